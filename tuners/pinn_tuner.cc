@@ -420,7 +420,7 @@ void PinnTuner::Learn(const Observation& obs, const Filtered& fn, double rate_gt
     MarkFault("non-finite loss or gradient; update skipped, parameters kept at the last good values");
     return;
   }
-  net_.Backward(upstream);
+  net_.Backward(upstream, /*with_input_grad=*/false);
   const double norm = std::sqrt(net_.GradNormSquared());
   stats_.last_grad_norm = norm;
   if (!std::isfinite(norm) || norm > config_.max_grad_norm) {

@@ -2,11 +2,15 @@
 
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <fstream>
 #include <limits>
 #include <random>
 #include <string>
+#include <type_traits>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -182,6 +186,101 @@ TEST(Mlp, InitialisationIsSeededAndZeroOutputScaleGivesZeroOutput) {
   // PyTorch bound 1/sqrt(fan_in) on the first layer.
   EXPECT_LE(a.weight(0).cwiseAbs().maxCoeff(), 1.0 / std::sqrt(3.0));
   EXPECT_GT(a.weight(0).cwiseAbs().maxCoeff(), 0.5 / std::sqrt(3.0));
+}
+
+// ApplySgd is deferred into the next Forward (one pass over W for the update
+// and W a). Reading the parameters in between, or not, must give the same bits.
+TEST(Mlp, DeferredUpdateMatchesUpdateAppliedAtOnceBitForBit) {
+  Mlp fused(PinnLayerSizes());
+  fused.InitializeUniform(21, 0.5);
+  Mlp flushed = fused;
+  Mlp::Vector x(3), up(3);
+  for (int k = 0; k < 6; ++k) {
+    x << 0.3 * k - 0.5, 0.2 - 0.1 * k, 0.05 * k * k;
+    up << 1.0 - 0.3 * k, 0.5, 0.1 * k - 0.7;
+    const Mlp::Vector out_fused = fused.Forward(x);
+    const Mlp::Vector out_flushed = flushed.Forward(x);
+    ASSERT_EQ(out_fused, out_flushed) << "step " << k;
+    fused.Backward(up);
+    flushed.Backward(up);
+    ASSERT_EQ(fused.input_grad(), flushed.input_grad()) << "step " << k;
+    const Mlp::Vector before = flushed.params();
+    fused.ApplySgd(1e-2);
+    flushed.ApplySgd(1e-2);
+    EXPECT_TRUE(fused.has_pending_update());
+    // Every accessor applies the pending update first.
+    EXPECT_NE(flushed.weight(1)(2, 3), before(flushed.weight_offset(1) + 2 * 256 + 3));
+    EXPECT_FALSE(flushed.has_pending_update());
+  }
+  fused.Forward(x);
+  flushed.Forward(x);
+  EXPECT_FALSE(fused.has_pending_update());
+  EXPECT_EQ(fused.params(), flushed.params());
+  // A copy carries the pending update, and const access sees it.
+  fused.Backward(up);
+  fused.ApplySgd(1e-2);
+  const Mlp copy = fused;
+  flushed.Backward(up);
+  flushed.ApplySgd(1e-2);
+  EXPECT_EQ(copy.params(), flushed.params());
+  EXPECT_TRUE(copy.ParamsFinite());
+  // The storage is on a 64-byte boundary, in copies too.
+  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(copy.params().data()) % 64, 0u);
+  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(fused.params().data()) % 64, 0u);
+}
+
+// Every kernel path the CPU has gives the bits of the baseline (SSE2) path:
+// forward, input gradient, gradient norm and parameters after online steps,
+// in double and in float.
+template <typename Scalar>
+void RunSteps(MlpKernelPath path, std::vector<Scalar>* trace, typename MlpT<Scalar>::Vector* params) {
+  ASSERT_TRUE(SetMlpKernelPath(path));
+  MlpT<Scalar> net(PinnLayerSizes());
+  net.InitializeUniform(13, Scalar(0.7));
+  typename MlpT<Scalar>::Vector x(3), up(3);
+  trace->clear();
+  for (int k = 0; k < 8; ++k) {
+    x << Scalar(0.9 - 0.2 * k), Scalar(0.1 * k), Scalar(-0.4 + 0.15 * k);
+    up << Scalar(0.5), Scalar(-1.0 + 0.25 * k), Scalar(0.3);
+    const auto& out = net.Forward(x);
+    trace->insert(trace->end(), out.data(), out.data() + out.size());
+    net.Backward(up);
+    trace->insert(trace->end(), net.input_grad().data(), net.input_grad().data() + 3);
+    trace->push_back(net.GradNormSquared());
+    net.ApplySgd(Scalar(0.05));
+  }
+  *params = net.params();
+}
+
+template <typename Scalar>
+int CheckPathsAgree() {
+  std::vector<Scalar> ref_trace, trace;
+  typename MlpT<Scalar>::Vector ref_params, params;
+  RunSteps<Scalar>(MlpKernelPath::kBaseline, &ref_trace, &ref_params);
+  using Bits = std::conditional_t<sizeof(Scalar) == 8, std::uint64_t, std::uint32_t>;
+  int compared = 0;
+  for (MlpKernelPath p : {MlpKernelPath::kAvx2, MlpKernelPath::kAvx512}) {
+    if (!SetMlpKernelPath(p)) continue;
+    RunSteps<Scalar>(p, &trace, &params);
+    EXPECT_EQ(trace.size(), ref_trace.size());
+    for (std::size_t i = 0; i < std::min(trace.size(), ref_trace.size()); ++i)
+      EXPECT_EQ(std::bit_cast<Bits>(trace[i]), std::bit_cast<Bits>(ref_trace[i]))
+          << "path " << static_cast<int>(p) << " value " << i;
+    EXPECT_EQ(params, ref_params) << "path " << static_cast<int>(p);
+    ++compared;
+  }
+  return compared;
+}
+
+TEST(Mlp, EveryKernelPathGivesTheSameBits) {
+  const MlpKernelPath active = ActiveMlpKernelPath();
+  const int compared = CheckPathsAgree<double>();
+  CheckPathsAgree<float>();
+  ASSERT_TRUE(SetMlpKernelPath(MlpKernelPath::kAuto));
+  EXPECT_EQ(ActiveMlpKernelPath(), active);
+  EXPECT_NE(active, MlpKernelPath::kAuto);
+  if (compared == 0) GTEST_SKIP() << "only the baseline path is available on this CPU";
+  RecordProperty("paths_compared_with_baseline", compared);
 }
 
 TEST(Mlp, RejectsBadSizes) {

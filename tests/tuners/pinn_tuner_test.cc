@@ -137,6 +137,28 @@ TEST(PinnTuner, SameSeedGivesIdenticalRunsAndOtherSeedDiffers) {
   EXPECT_NE(ta.u_kg_s, tc.u_kg_s);
 }
 
+// The replay must not depend on the machine: the closed loop with online
+// learning gives the same bits on every kernel path this CPU has.
+TEST(PinnTuner, SameRunOnEveryKernelPath) {
+  ASSERT_TRUE(SetMlpKernelPath(MlpKernelPath::kBaseline));
+  PinnTuner base;
+  const LoopTrace tb = RunLeakLoop(base, 42, 1300.0);
+  int compared = 0;
+  for (MlpKernelPath p : {MlpKernelPath::kAvx2, MlpKernelPath::kAvx512}) {
+    if (!SetMlpKernelPath(p)) continue;
+    PinnTuner t;
+    const LoopTrace tr = RunLeakLoop(t, 42, 1300.0);
+    EXPECT_EQ(tr.y_c, tb.y_c) << "path " << static_cast<int>(p);
+    EXPECT_EQ(tr.u_kg_s, tb.u_kg_s) << "path " << static_cast<int>(p);
+    EXPECT_EQ(t.network().params(), base.network().params()) << "path " << static_cast<int>(p);
+    EXPECT_EQ(t.leak_learned_kg_s(), base.leak_learned_kg_s());
+    ++compared;
+  }
+  ASSERT_TRUE(SetMlpKernelPath(MlpKernelPath::kAuto));
+  EXPECT_GT(base.stats().updates, 1000);
+  if (compared == 0) GTEST_SKIP() << "only the baseline kernel path is available on this CPU";
+}
+
 // ---------------------------------------------------------------- transform
 
 TEST(GainTransform, CentreAtZeroEnvelopeForAnyInputAndDerivative) {
