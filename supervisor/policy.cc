@@ -34,6 +34,8 @@ Decision FaultTriggeredPolicy::Decide(const Scoreboard&, const estimators::LeakE
 
 Decision PredictedCostPolicy::Decide(const Scoreboard& board, const estimators::LeakEstimate&,
                                      const SupervisorState& state) const {
+  if (servo_hold_s_ > 0.0 && state.t_now_s - state.last_setpoint_move_s < servo_hold_s_)
+    return {0, "setpoint_move", "PI for the servo response"};
   const int active = state.active;
   int best = -1;
   double best_cost = std::numeric_limits<double>::infinity();
@@ -66,12 +68,12 @@ std::unique_ptr<ArbitrationPolicy> MakePolicy(const std::string& name, const std
   const bool is_known = std::find(known_names.begin(), known_names.end(), name) != known_names.end();
   if (is_known && name.rfind("fixed:", 0) == 0) return std::make_unique<FixedPolicy>(name.substr(6), index_of(name.substr(6)));
   if (is_known && name.rfind("fault:", 0) == 0) return std::make_unique<FaultTriggeredPolicy>(name.substr(6), index_of(name.substr(6)));
-  if (is_known && name.rfind("simplex:", 0) == 0) return std::make_unique<SimplexPolicy>(name.substr(8), index_of(name.substr(8)));
+  if (is_known && name.rfind("simplex:", 0) == 0) return std::make_unique<SimplexPolicy>(name.substr(8), index_of(name.substr(8)), kServoHoldS);
   if (is_known && name == "predicted-cost") {
     std::vector<int> candidates;
     for (size_t i = 0; i < tuner_ids.size(); ++i)
       if (Arbitrable(tuner_ids[i])) candidates.push_back(static_cast<int>(i));
-    return std::make_unique<PredictedCostPolicy>(candidates);
+    return std::make_unique<PredictedCostPolicy>(candidates, 0.2, 300.0, kServoHoldS);
   }
   std::string known;
   for (const auto& n : PolicyNames(tuner_ids)) known += (known.empty() ? "" : ", ") + n;

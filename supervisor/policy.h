@@ -38,6 +38,8 @@ struct SupervisorState {
   double active_since_s{0.0};    ///< time of the last switch
   double last_alarm_s{-1e300};   ///< last step the leak alarm was up [s]
   double t_now_s{0.0};           ///< time of the step being decided [s]
+  /// Last step the setpoint moved by more than Supervisor's threshold [s].
+  double last_setpoint_move_s{-1e300};
 };
 
 struct Decision {
@@ -95,10 +97,17 @@ class FaultTriggeredPolicy final : public ArbitrationPolicy {
 /// the active tuner's by the hysteresis fraction and the active tuner has
 /// driven for at least min_dwell_s (estimator-based supervisory control,
 /// Morse/Hespanha style: dwell time and hysteresis prevent chattering).
+///
+/// With servo_hold_s > 0 (MakePolicy: 300 s) the PI baseline drives for
+/// servo_hold_s after every setpoint move (reason "setpoint_move"): the SIMC
+/// baseline is tuned for the servo response, the learning tuners adapt to
+/// disturbances and leaks (docs/supervisor.md, "Setpoint moves").
 class PredictedCostPolicy final : public ArbitrationPolicy {
  public:
-  PredictedCostPolicy(std::vector<int> candidates, double hysteresis = 0.2, double min_dwell_s = 300.0)
-      : candidates_(std::move(candidates)), hysteresis_(hysteresis), min_dwell_s_(min_dwell_s) {}
+  PredictedCostPolicy(std::vector<int> candidates, double hysteresis = 0.2, double min_dwell_s = 300.0,
+                      double servo_hold_s = 0.0)
+      : candidates_(std::move(candidates)), hysteresis_(hysteresis), min_dwell_s_(min_dwell_s),
+        servo_hold_s_(servo_hold_s) {}
   std::string name() const override { return "predicted-cost"; }
   bool wants_prediction() const override { return true; }
   Decision Decide(const Scoreboard& board, const estimators::LeakEstimate& leak,
@@ -108,24 +117,37 @@ class PredictedCostPolicy final : public ArbitrationPolicy {
   std::vector<int> candidates_;
   double hysteresis_;
   double min_dwell_s_;
+  double servo_hold_s_;
 };
 
 /// `simplex:<tuner>`: <tuner> drives, guarded by the supervisor's look-ahead
 /// (the PI baseline takes over when the predicted trajectory would leave the
 /// temperature envelope, and hands back after the clear condition).
+/// With servo_hold_s > 0 (MakePolicy: 300 s) PI drives for servo_hold_s
+/// after every setpoint move, as in PredictedCostPolicy.
 class SimplexPolicy final : public ArbitrationPolicy {
  public:
-  SimplexPolicy(std::string tuner, int index) : tuner_(std::move(tuner)), index_(index) {}
+  SimplexPolicy(std::string tuner, int index, double servo_hold_s = 0.0)
+      : tuner_(std::move(tuner)), index_(index), servo_hold_s_(servo_hold_s) {}
   std::string name() const override { return "simplex:" + tuner_; }
   bool safety_lookahead() const override { return true; }
-  Decision Decide(const Scoreboard&, const estimators::LeakEstimate&, const SupervisorState&) const override {
+  Decision Decide(const Scoreboard&, const estimators::LeakEstimate&, const SupervisorState& state) const override {
+    if (servo_hold_s_ > 0.0 && state.t_now_s - state.last_setpoint_move_s < servo_hold_s_)
+      return {0, "setpoint_move", "PI for the servo response"};
     return {index_, "policy", "simplex:" + tuner_};
   }
 
  private:
   std::string tuner_;
   int index_;
+  double servo_hold_s_;
 };
+
+/// Hold of the PI baseline after a setpoint move in the shipped arbitrating
+/// policies [s]: 300 s, about 3 dominant time constants of the final
+/// superheater (~90 s), by which the servo transient has largely decayed (the
+/// same reasoning as the dwell time).
+inline constexpr double kServoHoldS = 300.0;
 
 /// Builds a policy by name against the tuner ids in `tuner_ids` (index order).
 /// @throws std::invalid_argument naming the policy and the known ones.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 namespace hrsg::supervisor {
@@ -18,11 +19,18 @@ std::string LookaheadOptions::Validate() const {
 LookaheadResult Lookahead(const plant::ReducedModel& model, const LookaheadStart& s, tuners::ControlLaw law,
                           const tuners::Gains& g, double dt_s, const LookaheadOptions& opt) {
   LookaheadResult res;
+  if (!std::isfinite(dt_s) || !(dt_s > 0.0)) {
+    res.finite = false;
+    res.cost = std::numeric_limits<double>::infinity();
+    return res;
+  }
+  dt_s = std::max(dt_s, opt.horizon_s / 2000.0);
   plant::ReducedState x{s.y_c, s.x2_c};
   double u_v = s.u_applied_kg_s, u_prev = s.u_applied_kg_s;
   const int steps = std::max(1, static_cast<int>(std::lround(opt.horizon_s / dt_s)));
   const double a = std::min(1.0, dt_s / opt.valve_tau_s);
   res.y_min_c = res.y_max_c = x.x1_c;
+  res.x2_min_c = x.x2_c;
   double sse = 0.0, moves = 0.0;
   for (int k = 0; k < steps; ++k) {
     const double e = s.r_c - x.x1_c;
@@ -41,6 +49,7 @@ LookaheadResult Lookahead(const plant::ReducedModel& model, const LookaheadStart
     }
     res.y_min_c = std::min(res.y_min_c, x.x1_c);
     res.y_max_c = std::max(res.y_max_c, x.x1_c);
+    res.x2_min_c = std::min(res.x2_min_c, x.x2_c);
     sse += (s.r_c - x.x1_c) * (s.r_c - x.x1_c) * dt_s;
   }
   res.cost = sse / (steps * dt_s) + opt.lambda_u * moves;

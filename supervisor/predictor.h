@@ -8,6 +8,11 @@
 ///   T_in, T_gt, m_s, r: held at their current values
 ///   J = (1/H) sum (r - x1_k)^2 dt  +  lambda_u sum (u_k - u_{k-1})^2
 ///
+/// The rollout step is max(dt, H / 2000): at most 2000 steps whatever dt the
+/// caller passes (dt = 1 s in every shipped scenario gives 120 steps, so the
+/// cap never acts there); a dt that is not finite and positive gives no
+/// prediction (finite = false).
+///
 /// Used by the predicted-cost policy (lowest J wins) and by the Simplex
 /// safety check (the predicted x1 must stay inside [r - band, r + band]).
 
@@ -32,6 +37,7 @@ struct LookaheadStart {
 struct LookaheadResult {
   double cost{0.0};
   double y_min_c{0.0}, y_max_c{0.0};
+  double x2_min_c{0.0};  ///< lowest predicted desuperheater outlet [degC] (the saturation margin)
   bool finite{true};
 };
 

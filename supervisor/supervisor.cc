@@ -1,26 +1,204 @@
 #include "supervisor/supervisor.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <ctime>
+#include <exception>
 #include <limits>
+#include <mutex>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 namespace hrsg::supervisor {
 namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+/// A JSON number, or null when not finite (events.csv's evidence is strict JSON).
+void Num(std::ostream& os, double v) {
+  if (std::isfinite(v)) os << v;
+  else os << "null";
+}
+
+/// A JSON string literal (tuner messages may carry quotes or control bytes).
+std::string Quote(const std::string& s) {
+  std::string out = "\"";
+  for (const char c : s) {
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += c;
+    } else if (static_cast<unsigned char>(c) < 0x20) {
+      out += ' ';
+    } else {
+      out += c;
+    }
+  }
+  out += '"';
+  return out;
+}
+
 std::string GainsJson(const tuners::Gains& g) {
   std::ostringstream os;
   os.precision(9);
   os << "{\"kp\":" << g.kp << ",\"ki\":" << g.ki << ",\"kff\":" << g.kff << "}";
-  return std::isfinite(g.kp) && std::isfinite(g.ki) && std::isfinite(g.kff) ? os.str() : "null";
+  return g.finite() ? os.str() : "null";
 }
+
+double SteadySeconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+/// CPU time of the calling thread [s] (POSIX): unaffected by preemption.
+double ThreadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+/// What one call of a tuner gave: its proposal and health, read together.
+struct CallResult {
+  tuners::Gains gains{kNaN, kNaN, kNaN};
+  tuners::TunerHealth health{tuners::TunerHealth::kOk};
+  std::string detail;
+  bool threw{false};  ///< an exception left the tuner (Propose guards DoPropose; health() etc. may not)
+  bool late{false};   ///< over the time budget, or still running from an earlier step
+  bool got{false};    ///< the tuner answered this step (false while a late call is outstanding)
+  double elapsed_s{0.0};
+  double cpu_s{-1.0};  ///< CPU time bound when the wall time was over the budget (-1: not measured)
+};
+
+CallResult Call(tuners::GainTuner& tuner, const tuners::Observation& obs) {
+  CallResult r;
+  try {
+    r.gains = tuner.Propose(obs);
+    r.health = tuner.health();
+    r.detail = tuner.health_detail();
+  } catch (const std::exception& e) {
+    r.threw = true;
+    r.detail = e.what();
+    r.gains = {kNaN, kNaN, kNaN};
+  } catch (...) {
+    r.threw = true;
+    r.detail = "non-standard exception";
+    r.gains = {kNaN, kNaN, kNaN};
+  }
+  r.got = true;
+  return r;
+}
+
 }  // namespace
 
+/// One tuner's worker thread (TunerTiming::kAsynchronous). The control thread
+/// posts an observation and waits for the answer until a deadline; the tuner
+/// object is touched only by the worker while a call is outstanding.
+struct Supervisor::Async {
+  explicit Async(tuners::GainTuner* t) : tuner(t), worker([this] { Run(); }) {}
+  ~Async() {
+    {
+      std::lock_guard<std::mutex> lk(m);
+      stop = true;
+    }
+    cv.notify_all();
+    worker.join();  // a stuck tuner holds the destructor: a thread cannot be killed safely
+  }
+  Async(const Async&) = delete;
+  Async& operator=(const Async&) = delete;
+
+  void Post(const tuners::Observation& o) {
+    {
+      std::lock_guard<std::mutex> lk(m);
+      obs = o;
+      job = true;
+      done = false;
+    }
+    cv.notify_all();
+  }
+  /// True (and the result) if the call finished by `deadline`.
+  bool WaitUntil(std::chrono::steady_clock::time_point deadline, CallResult& out) {
+    std::unique_lock<std::mutex> lk(m);
+    if (!cv.wait_until(lk, deadline, [&] { return done; })) return false;
+    out = result;
+    done = false;
+    return true;
+  }
+  /// True if an outstanding late call has returned (its result is dropped).
+  bool Returned() {
+    std::lock_guard<std::mutex> lk(m);
+    if (!done) return false;
+    done = false;
+    return true;
+  }
+
+ private:
+  void Run() {
+    std::unique_lock<std::mutex> lk(m);
+    for (;;) {
+      cv.wait(lk, [&] { return stop || job; });
+      if (stop) return;
+      const tuners::Observation o = obs;
+      job = false;
+      lk.unlock();
+      CallResult r = Call(*tuner, o);
+      lk.lock();
+      result = std::move(r);
+      done = true;
+      cv.notify_all();
+    }
+  }
+
+  tuners::GainTuner* tuner;
+  std::mutex m;
+  std::condition_variable cv;
+  bool job{false}, done{false}, stop{false};
+  tuners::Observation obs;
+  CallResult result;
+  std::thread worker;  // last: started once every other member is constructed
+};
+
+struct Supervisor::Slot {
+  TunerEntry entry;
+  tuners::ControlLaw law;
+  tuners::Gains last_valid{};  ///< the gains its law last used from a valid proposal
+  tuners::TunerHealth last_health{tuners::TunerHealth::kOk};
+  // Latched fallback (clear condition).
+  bool latched{false};
+  std::string latch_cause;
+  double latched_since_s{0.0};
+  int clean_steps{0};
+  int required_steps{0};
+  std::vector<double> trips_s;   ///< trip times within the repeat window
+  bool fallback_logged{false};   ///< this fallback episode's event is out
+  bool rate_episode{false};      ///< a GAIN_RATE episode is going on (logged once)
+  // Asynchronous mode.
+  std::unique_ptr<Async> async;
+  bool busy{false};              ///< a late call is still outstanding
+  double busy_since_s{0.0};
+};
+
 std::string SupervisorConfig::Validate() const {
+  std::ostringstream os;
   if (auto e = lookahead.Validate(); !e.empty()) return "lookahead." + e;
-  if (!std::isfinite(simplex_band_c) || simplex_band_c <= 0.0)
-    return "simplex_band_c: " + std::to_string(simplex_band_c) + " (expected > 0)";
+  auto positive = [&os](const char* name, double v) {
+    if (os.str().empty() && (!std::isfinite(v) || v <= 0.0)) os << name << ": " << v << " (expected > 0)";
+  };
+  positive("simplex_band_c", simplex_band_c);
+  positive("tuner_budget_s", tuner_budget_s);
+  positive("gain_rate_per_s", gain_rate_per_s);
+  positive("latch_repeat_window_s", latch_repeat_window_s);
+  positive("simplex_f_max_kg_s", simplex_f_max_kg_s);
+  positive("setpoint_move_c", setpoint_move_c);
+  if (!os.str().empty()) return os.str();
+  if (!std::isfinite(t_max_c) || !std::isfinite(t_sat_c) || !std::isfinite(saturation_margin_c) ||
+      saturation_margin_c < 0.0 || t_sat_c + saturation_margin_c >= t_max_c)
+    return "t_sat_c + saturation_margin_c must be finite and below t_max_c";
+  if (!std::isfinite(simplex_leak_sigmas) || simplex_leak_sigmas < 0.0) return "simplex_leak_sigmas: expected >= 0";
   if (simplex_clear_steps < 1) return "simplex_clear_steps: " + std::to_string(simplex_clear_steps) + " (expected >= 1)";
+  if (latch_clear_steps < 1) return "latch_clear_steps: " + std::to_string(latch_clear_steps) + " (expected >= 1)";
+  if (latch_max_doublings < 0 || latch_max_doublings > 10)
+    return "latch_max_doublings: " + std::to_string(latch_max_doublings) + " (expected 0..10)";
   return {};
 }
 
@@ -37,15 +215,32 @@ Supervisor::Supervisor(std::vector<TunerEntry> tuners, std::unique_ptr<Arbitrati
   if (tuners.empty()) throw std::invalid_argument("Supervisor: no tuners");
   if (!policy_) throw std::invalid_argument("Supervisor: no policy");
   for (auto& t : tuners) {
+    if (!t.tuner) throw std::invalid_argument("Supervisor: null tuner");
     ids_.emplace_back(t.tuner->name());
-    slots_.push_back(Slot{std::move(t), tuners::ControlLaw(law_params), {}, tuners::TunerHealth::kOk});
+    Slot s;
+    s.entry = std::move(t);
+    s.law = tuners::ControlLaw(law_params);
+    slots_.push_back(std::move(s));
   }
+  // The PI baseline (index 0) always runs in the control thread: it is the
+  // fallback and is always computed (R2).
+  if (config_.timing == TunerTiming::kAsynchronous)
+    for (size_t i = 1; i < slots_.size(); ++i) slots_[i].async = std::make_unique<Async>(slots_[i].entry.tuner.get());
+}
+
+Supervisor::~Supervisor() = default;
+Supervisor::Supervisor(Supervisor&&) noexcept = default;
+Supervisor& Supervisor::operator=(Supervisor&&) noexcept = default;
+
+bool Supervisor::latched(int index) const {
+  return index >= 0 && index < static_cast<int>(slots_.size()) && slots_[index].latched;
 }
 
 void Supervisor::Initialize(const tuners::Observation& obs, double u0_kg_s) {
   // Nothing is proposed here: every tuner sees each observation once, in
   // Step, whose first call tracks every law to u0 with that step's proposals.
   start_u_kg_s_ = u0_kg_s;
+  last_u_kg_s_ = u0_kg_s;
   pending_start_ = true;
   Scoreboard board;
   const Decision d = policy_->Decide(board, {}, state_);
@@ -55,29 +250,107 @@ void Supervisor::Initialize(const tuners::Observation& obs, double u0_kg_s) {
 
 StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::LeakEstimate& leak,
                             std::vector<Event>& events, std::optional<double> recorded_u_kg_s) {
-  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  const size_t n = slots_.size();
   StepOutput out;
-  out.slots.resize(slots_.size());
+  out.slots.resize(n);
   Scoreboard board;
   board.t_s = obs.t_s;
-  // 1. Every tuner proposes; every proposal is validated.
-  for (size_t i = 0; i < slots_.size(); ++i) {
+  const tuners::Gains applied_before = slots_[std::clamp(state_.active, 0, static_cast<int>(n) - 1)].law.gains();
+
+  // 1. Every tuner proposes, within its time budget.
+  std::vector<CallResult> calls(n);
+  const bool async = config_.timing == TunerTiming::kAsynchronous;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                                std::chrono::duration<double>(config_.tuner_budget_s));
+  std::vector<bool> posted(n, false);
+  if (async) {
+    for (size_t i = 1; i < n; ++i) {
+      Slot& s = slots_[i];
+      if (s.busy && s.async->Returned()) s.busy = false;  // the late answer is dropped
+      if (!s.busy) {
+        s.async->Post(obs);
+        posted[i] = true;
+      }
+    }
+  }
+  // Synchronous budget check. With an injected clock: its time. Otherwise a
+  // call over the budget on the (cheap) steady clock is confirmed on the
+  // thread's CPU time, so that preemption on a loaded machine never rejects a
+  // proposal: a simulated run stays deterministic. The CPU time since the
+  // last mark bounds the call's own from above; one system call per step.
+  const std::function<double()>& clock = config_.clock;
+  double cpu_mark = (!clock && (!async || n > 0)) ? ThreadCpuSeconds() : 0.0;
+  for (size_t i = 0; i < n; ++i) {
+    if (async && i > 0) continue;
+    const double t0 = clock ? clock() : SteadySeconds();
+    calls[i] = Call(*slots_[i].entry.tuner, obs);
+    const double t1 = clock ? clock() : SteadySeconds();
+    calls[i].elapsed_s = t1 - t0;
+    if (!clock && !(calls[i].elapsed_s <= config_.tuner_budget_s)) {
+      const double cpu = ThreadCpuSeconds();
+      calls[i].cpu_s = cpu - cpu_mark;
+      cpu_mark = cpu;
+      calls[i].late = !(calls[i].cpu_s <= config_.tuner_budget_s);
+    } else {
+      calls[i].late = !(calls[i].elapsed_s <= config_.tuner_budget_s);
+    }
+  }
+  if (async) {
+    for (size_t i = 1; i < n; ++i) {
+      Slot& s = slots_[i];
+      if (posted[i] && s.async->WaitUntil(deadline, calls[i])) continue;
+      if (posted[i]) {
+        s.busy = true;
+        s.busy_since_s = obs.t_s;
+      }
+      calls[i] = CallResult{};
+      calls[i].late = true;
+    }
+  }
+
+  // 2. Validation: exception, deadline, health, finite, envelope.
+  std::vector<bool> passed(n, false);
+  std::vector<std::string> causes(n);
+  for (size_t i = 0; i < n; ++i) {
     Slot& s = slots_[i];
+    const CallResult& c = calls[i];
     Proposal p;
     p.tuner = ids_[i];
-    p.gains = s.entry.tuner->Propose(obs);
-    p.health = s.entry.tuner->health();
-    if (p.health == tuners::TunerHealth::kFailed) p.rejection = "tuner failed: " + s.entry.tuner->health_detail();
-    else if (!s.entry.envelope.Contains(p.gains)) p.rejection = s.entry.envelope.Violation(p.gains);
-    p.valid = p.rejection.empty();
-    if (p.health != s.last_health) {
-      events.push_back({obs.t_s, "tuner_health", std::string(tuners::ToString(s.last_health)),
-                        std::string(tuners::ToString(p.health)), ids_[i],
-                        "{\"detail\":\"" + s.entry.tuner->health_detail() + "\"}"});
-      s.last_health = p.health;
+    p.gains = c.gains;
+    p.health = c.got ? c.health : s.last_health;
+    std::ostringstream why;
+    why.precision(6);
+    std::string cause_code;
+    if (c.threw || (c.got && c.health == tuners::TunerHealth::kFailed && !c.gains.finite())) {
+      cause_code = cause::kTunerException;
+      why << "tuner threw: " << c.detail;
+    } else if (c.late) {
+      cause_code = cause::kTunerDeadline;
+      if (c.got && c.cpu_s >= 0.0)
+        why << "took " << c.cpu_s << " s CPU (" << c.elapsed_s << " s wall) > budget " << config_.tuner_budget_s << " s";
+      else if (c.got) why << "took " << c.elapsed_s << " s > budget " << config_.tuner_budget_s << " s";
+      else why << "no answer within the budget " << config_.tuner_budget_s << " s (call of t=" << s.busy_since_s << " s outstanding)";
+    } else if (c.health == tuners::TunerHealth::kFailed) {
+      cause_code = cause::kTunerFailed;
+      why << "tuner failed: " << c.detail;
+    } else if (!c.gains.finite()) {
+      cause_code = cause::kGainNonfinite;
+      why << s.entry.envelope.Violation(c.gains);
+    } else if (!s.entry.envelope.Contains(c.gains)) {
+      cause_code = cause::kGainEnvelope;
+      why << s.entry.envelope.Violation(c.gains);
     }
-    out.slots[i].gains = p.gains;
-    out.slots[i].valid = p.valid;
+    passed[i] = cause_code.empty();
+    causes[i] = cause_code;
+    p.rejection = why.str();
+    if (c.got && c.health != s.last_health) {
+      events.push_back({obs.t_s, "tuner_health", std::string(tuners::ToString(s.last_health)),
+                        std::string(tuners::ToString(c.health)), ids_[i], "{\"detail\":" + Quote(c.detail) + "}"});
+      s.last_health = c.health;
+    }
+    out.slots[i].gains = out.slots[i].proposed = p.gains;
+    out.slots[i].valid = passed[i];
+    out.slots[i].cause = cause_code;
     board.proposals.push_back(std::move(p));
   }
   // Fault accommodation: once the leak is sized, every law (and so every
@@ -90,11 +363,9 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
       std::ostringstream ev;
       ev.precision(6);
       ev << "{\"f_hat_kg_s\":";
-      if (finite) ev << leak.f_kg_s;
-      else ev << "null";
+      Num(ev, leak.f_kg_s);
       ev << ",\"f_hat_sd_kg_s\":";
-      if (std::isfinite(leak.sigma_kg_s)) ev << leak.sigma_kg_s;
-      else ev << "null";
+      Num(ev, leak.sigma_kg_s);
       ev << "}";
       events.push_back({obs.t_s, engaged ? "accommodation_on" : "accommodation_off", "", "",
                         engaged ? "leak_sized" : (finite ? "alarm_cleared" : "estimate_not_finite"), ev.str()});
@@ -105,25 +376,107 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
   // Bumpless start (after Initialize): every law tracks the start command
   // with its tuner's first valid proposal (else the PI baseline's).
   if (pending_start_) {
-    const tuners::Gains fallback = board.proposals[0].valid ? board.proposals[0].gains : slots_[0].last_valid;
-    for (size_t i = 0; i < slots_.size(); ++i) {
+    const tuners::Gains fallback = passed[0] ? board.proposals[0].gains : slots_[0].last_valid;
+    for (size_t i = 0; i < n; ++i) {
       Slot& s = slots_[i];
-      s.last_valid = board.proposals[i].valid ? board.proposals[i].gains : fallback;
+      s.last_valid = passed[i] ? board.proposals[i].gains : fallback;
       s.law.Track(start_u_kg_s_, obs.e_c, obs.t_gt_c, s.last_valid);
     }
     pending_start_ = false;
   }
-  // 2. Model look-ahead of every valid proposal, when the policy or the
-  //    safety check needs it.
-  const bool predict = policy_->wants_prediction() || policy_->safety_lookahead();
-  if (predict) {
-    const LookaheadStart start{obs.y_c, obs.x2_c, obs.t_in_c, obs.t_gt_c, obs.steam_flow_kg_s, obs.r_c,
-                               obs.u_applied_kg_s, std::max(0.0, leak.f_kg_s)};
-    const bool start_ok = std::isfinite(obs.y_c) && std::isfinite(obs.x2_c) && std::isfinite(obs.t_in_c) &&
-                          std::isfinite(obs.t_gt_c) && std::isfinite(obs.steam_flow_kg_s) && obs.valid;
-    for (size_t i = 0; i < slots_.size() && start_ok; ++i) {
+  // 3. Gain-rate limit: a valid proposal's law follows it at no more than
+  //    gain_rate_per_s of the envelope width per second (slewed, not rejected).
+  std::vector<tuners::Gains> law_gains(n);
+  std::vector<bool> slewed(n, false);
+  const double dt_rate = std::isfinite(obs.dt_s) && obs.dt_s > 0.0 ? obs.dt_s : 0.0;
+  for (size_t i = 0; i < n; ++i) {
+    Slot& s = slots_[i];
+    if (!passed[i]) {
+      law_gains[i] = s.last_valid;
+      continue;
+    }
+    const tuners::GainEnvelope& env = s.entry.envelope;
+    const tuners::Gains& want = board.proposals[i].gains;
+    tuners::Gains g = want;
+    auto slew = [&](double& v, double from, double lo, double hi) {
+      const double step = config_.gain_rate_per_s * (hi - lo) * dt_rate;
+      // Only from a previous value inside the envelope (the box is convex:
+      // the slewed value stays inside it).
+      if (!(from >= lo && from <= hi)) return;
+      if (v > from + step) v = from + step, slewed[i] = true;
+      else if (v < from - step) v = from - step, slewed[i] = true;
+    };
+    slew(g.kp, s.last_valid.kp, env.kp_min, env.kp_max);
+    slew(g.ki, s.last_valid.ki, env.ki_min, env.ki_max);
+    slew(g.kff, s.last_valid.kff, env.kff_min, env.kff_max);
+    law_gains[i] = g;
+    out.slots[i].gains = g;
+    if (slewed[i] && !s.rate_episode) {
+      std::ostringstream ev;
+      ev.precision(9);
+      ev << "{\"proposed\":" << GainsJson(want) << ",\"applied\":" << GainsJson(g)
+         << ",\"rate_per_s\":" << config_.gain_rate_per_s << "}";
+      events.push_back({obs.t_s, "gain_rate_limit", ids_[i], "", cause::kGainRate, ev.str()});
+    }
+    s.rate_episode = slewed[i];
+  }
+  // 4. Latched fallback with its clear condition (index 0, the fallback
+  //    itself, is never latched out: there is nothing to fall back to).
+  for (size_t i = 1; i < n; ++i) {
+    Slot& s = slots_[i];
+    if (!passed[i]) {
+      s.clean_steps = 0;
+      if (!s.latched) {
+        const double window = config_.latch_repeat_window_s;
+        s.trips_s.erase(std::remove_if(s.trips_s.begin(), s.trips_s.end(),
+                                       [&](double t) { return !(obs.t_s - t < window); }),
+                        s.trips_s.end());
+        s.trips_s.push_back(obs.t_s);
+        const int doublings = std::min(static_cast<int>(s.trips_s.size()) - 1, config_.latch_max_doublings);
+        s.required_steps = config_.latch_clear_steps << doublings;
+        s.latched = true;
+        s.latch_cause = causes[i];
+        s.latched_since_s = obs.t_s;
+        std::ostringstream ev;
+        ev.precision(9);
+        ev << "{\"rejection\":" << Quote(board.proposals[i].rejection) << ",\"gains\":" << GainsJson(calls[i].gains)
+           << ",\"clear_steps_required\":" << s.required_steps << ",\"trips_in_window\":" << s.trips_s.size() << "}";
+        events.push_back({obs.t_s, "tuner_latch", ids_[i], "", causes[i], ev.str()});
+      }
+    } else if (s.latched) {
+      ++s.clean_steps;
+      if (s.clean_steps >= s.required_steps && !slewed[i]) {
+        std::ostringstream ev;
+        ev.precision(9);
+        ev << "{\"clean_steps\":" << s.clean_steps << ",\"required\":" << s.required_steps
+           << ",\"latched_for_s\":" << obs.t_s - s.latched_since_s << ",\"cause\":" << Quote(s.latch_cause)
+           << ",\"gains\":" << GainsJson(law_gains[i]) << "}";
+        events.push_back({obs.t_s, "tuner_clear", ids_[i], "", cause::kClearCondition, ev.str()});
+        s.latched = false;
+        s.clean_steps = 0;
+      }
+    }
+    out.slots[i].latched = s.latched;
+    Proposal& p = board.proposals[i];
+    p.valid = passed[i] && !s.latched;
+    if (passed[i] && s.latched) {
+      std::ostringstream why;
+      why << "latched (" << s.latch_cause << "): " << s.clean_steps << "/" << s.required_steps << " clean steps";
+      p.rejection = why.str();
+    }
+  }
+  board.proposals[0].valid = passed[0];
+  // 5. Model look-ahead (nominal leak) of every valid proposal, when the
+  //    policy scores by predicted cost.
+  const LookaheadStart start{obs.y_c, obs.x2_c, obs.t_in_c, obs.t_gt_c, obs.steam_flow_kg_s, obs.r_c,
+                             obs.u_applied_kg_s, std::max(0.0, leak.f_kg_s)};
+  const bool start_ok = std::isfinite(obs.y_c) && std::isfinite(obs.x2_c) && std::isfinite(obs.t_in_c) &&
+                        std::isfinite(obs.t_gt_c) && std::isfinite(obs.steam_flow_kg_s) && std::isfinite(obs.r_c) &&
+                        std::isfinite(obs.u_applied_kg_s) && obs.valid;
+  if (policy_->wants_prediction() && start_ok && std::isfinite(start.leak_kg_s)) {
+    for (size_t i = 0; i < n; ++i) {
       Proposal& p = board.proposals[i];
-      if (!p.valid) continue;
+      if (!passed[i]) continue;
       const LookaheadResult la = Lookahead(model_, start, slots_[i].law, p.gains, obs.dt_s, config_.lookahead);
       p.has_prediction = la.finite;
       p.predicted_cost = la.cost;
@@ -131,77 +484,138 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
       p.predicted_y_max_c = la.y_max_c;
     }
   }
-  // 3. The policy picks; an invalid pick falls back to the PI baseline (index 0).
+  // 6. The policy picks; an unusable pick falls back to the PI baseline
+  //    (index 0) in the same step, with one event per episode.
   state_.t_now_s = obs.t_s;
   if (leak.alarm) state_.last_alarm_s = obs.t_s;
-  Decision d = policy_->Decide(board, leak, state_);
-  if (d.active < 0 || d.active >= static_cast<int>(slots_.size())) d = {0, "fallback_bad_index", d.detail};
-  if (!board.proposals[d.active].valid && d.active != 0) {
-    const std::string why = board.proposals[d.active].rejection;
-    if (why != last_fallback_reason_)
-      events.push_back({obs.t_s, "fallback", ids_[d.active], ids_[0], "proposal_invalid",
-                        "{\"rejection\":\"" + why + "\",\"gains\":" + GainsJson(board.proposals[d.active].gains) + "}"});
-    last_fallback_reason_ = why;
-    d = {0, "fallback_invalid", why};
-  } else {
-    last_fallback_reason_.clear();
+  if (std::isfinite(obs.r_c)) {
+    if (std::isfinite(last_r_c_) && std::abs(obs.r_c - last_r_c_) > config_.setpoint_move_c)
+      state_.last_setpoint_move_s = obs.t_s;
+    last_r_c_ = obs.r_c;
   }
-  // Simplex: a non-PI choice whose predicted trajectory leaves the envelope is
-  // rejected before actuation; latched until the clear condition holds.
+  Decision d = policy_->Decide(board, leak, state_);
+  if (d.active < 0 || d.active >= static_cast<int>(n)) d = {0, cause::kBadIndex, d.detail};
+  const int pick = d.active;
+  if (pick != 0 && !board.proposals[pick].valid) {
+    const std::string code = passed[pick] ? cause::kLatched : causes[pick];
+    const std::string why = board.proposals[pick].rejection;
+    if (!slots_[pick].fallback_logged)
+      events.push_back({obs.t_s, "fallback", ids_[pick], ids_[0], code,
+                        "{\"rejection\":" + Quote(why) + ",\"gains\":" + GainsJson(board.proposals[pick].gains) + "}"});
+    slots_[pick].fallback_logged = true;
+    d = {0, code, why};
+  }
+  for (size_t i = 0; i < n; ++i)
+    if (static_cast<int>(i) != pick || board.proposals[i].valid) slots_[i].fallback_logged = false;
+  if (force_baseline_) d = {0, cause::kForced, "PI forced by the caller"};
+  // 7. Simplex: a non-PI choice is rolled out with the worst-case leak and
+  //    rejected before actuation if it would leave the envelope; latched
+  //    until the clear condition holds.
   if (policy_->safety_lookahead() && d.active != 0) {
     const Proposal& p = board.proposals[d.active];
     const double band = config_.simplex_band_c;
-    const bool inside = p.has_prediction && p.predicted_y_min_c >= obs.r_c - band && p.predicted_y_max_c <= obs.r_c + band;
+    const double y_lo = obs.r_c - band, y_hi = std::min(obs.r_c + band, config_.t_max_c);
+    const double x2_lo = config_.t_sat_c + config_.saturation_margin_c;
+    const bool have_estimate = std::isfinite(leak.f_kg_s) && std::isfinite(leak.sigma_kg_s) && leak.sigma_kg_s >= 0.0;
+    const double k = config_.simplex_leak_sigmas;
+    const double f_lo = have_estimate ? std::max(0.0, leak.f_kg_s - k * leak.sigma_kg_s) : 0.0;
+    const double f_hi = have_estimate ? std::max(0.0, leak.f_kg_s) + k * leak.sigma_kg_s : config_.simplex_f_max_kg_s;
+    double y_min = kNaN, y_max = kNaN, x2_min = kNaN;
+    bool inside = start_ok && std::isfinite(f_hi);
+    if (inside) {
+      LookaheadStart ws = start;
+      ws.leak_kg_s = f_hi;  // most spray: the low limits
+      const LookaheadResult hi = Lookahead(model_, ws, slots_[d.active].law, p.gains, obs.dt_s, config_.lookahead);
+      ws.leak_kg_s = f_lo;  // least spray: the high limit
+      const LookaheadResult lo = Lookahead(model_, ws, slots_[d.active].law, p.gains, obs.dt_s, config_.lookahead);
+      y_min = std::min(hi.y_min_c, lo.y_min_c);
+      y_max = std::max(hi.y_max_c, lo.y_max_c);
+      x2_min = std::min(hi.x2_min_c, lo.x2_min_c);
+      inside = hi.finite && lo.finite && y_min >= y_lo && y_max <= y_hi && x2_min >= x2_lo;
+    }
     if (!inside && !simplex_latched_) {
       std::ostringstream ev;
       ev.precision(6);
-      ev << "{\"y_min_c\":" << p.predicted_y_min_c << ",\"y_max_c\":" << p.predicted_y_max_c << ",\"r_c\":" << obs.r_c
-         << ",\"band_c\":" << band << ",\"gains\":" << GainsJson(p.gains) << "}";
-      events.push_back({obs.t_s, "simplex_reject", ids_[d.active], ids_[0], "predicted_envelope_violation", ev.str()});
+      ev << "{\"y_min_c\":";
+      Num(ev, y_min);
+      ev << ",\"y_max_c\":";
+      Num(ev, y_max);
+      ev << ",\"x2_min_c\":";
+      Num(ev, x2_min);
+      ev << ",\"r_c\":";
+      Num(ev, obs.r_c);
+      ev << ",\"band_c\":" << band << ",\"y_low_c\":";
+      Num(ev, y_lo);
+      ev << ",\"y_high_c\":";
+      Num(ev, y_hi);
+      ev << ",\"x2_low_c\":" << x2_lo << ",\"f_low_kg_s\":" << f_lo << ",\"f_high_kg_s\":" << f_hi
+         << ",\"leak_estimate\":" << (have_estimate ? "true" : "false") << ",\"gains\":" << GainsJson(p.gains) << "}";
+      events.push_back({obs.t_s, "simplex_reject", ids_[d.active], ids_[0], cause::kSimplexUnsafe, ev.str()});
       simplex_latched_ = true;
+      simplex_clear_count_ = 0;
     }
     if (simplex_latched_) {
       simplex_clear_count_ = inside ? simplex_clear_count_ + 1 : 0;
       if (simplex_clear_count_ >= config_.simplex_clear_steps) {
         simplex_latched_ = false;
         simplex_clear_count_ = 0;
-        events.push_back({obs.t_s, "simplex_clear", ids_[0], ids_[d.active], "clear_condition",
+        events.push_back({obs.t_s, "simplex_clear", ids_[0], ids_[d.active], cause::kClearCondition,
                           "{\"steps_inside\":" + std::to_string(config_.simplex_clear_steps) + "}"});
       } else {
-        d = {0, "simplex_fallback", "predicted trajectory outside the envelope"};
+        d = {0, cause::kSimplexUnsafe, "worst-case predicted trajectory outside the envelope"};
       }
     }
   }
+  const int from = state_.active;
   if (d.active != state_.active) {
-    events.push_back({obs.t_s, "switch", ids_[state_.active], ids_[d.active], d.reason,
-                      "{\"detail\":\"" + d.detail + "\",\"f_hat_kg_s\":" + std::to_string(leak.f_kg_s) + "}"});
     state_.active = d.active;
     state_.active_since_s = obs.t_s;
   }
-  // 4. Each valid proposal gives a would-be command through its own law.
-  for (size_t i = 0; i < slots_.size(); ++i) {
+  // 8. Each valid proposal gives a would-be command through its own law.
+  for (size_t i = 0; i < n; ++i) {
     Slot& s = slots_[i];
-    if (board.proposals[i].valid) s.last_valid = board.proposals[i].gains;
-    const tuners::Gains& g = board.proposals[i].valid ? board.proposals[i].gains : s.last_valid;
+    if (passed[i]) s.last_valid = law_gains[i];
+    const tuners::Gains& g = law_gains[i];
     const tuners::LawOutput lo = s.law.Step(obs.e_c, obs.t_gt_c, g, obs.dt_s);
-    out.slots[i].u_would_kg_s = board.proposals[i].valid ? lo.u_kg_s : kNaN;
+    out.slots[i].u_would_kg_s = passed[i] ? lo.u_kg_s : kNaN;
     if (static_cast<int>(i) == state_.active) {
       out.u_kg_s = lo.u_kg_s;
       out.saturated = lo.saturated;
       out.applied_gains = g;
     }
   }
-  // 5. Every other law tracks the applied command (bumpless transfer later).
+  // Every switch carries its evidence: time, from, to, cause, scores, gains
+  // and command before and after.
+  if (from != state_.active) {
+    std::ostringstream ev;
+    ev.precision(9);
+    ev << "{\"detail\":" << Quote(d.detail) << ",\"cause\":" << Quote(d.reason) << ",\"f_hat_kg_s\":";
+    Num(ev, leak.f_kg_s);
+    ev << ",\"scores\":{";
+    for (size_t i = 0; i < n; ++i) {
+      ev << (i ? "," : "") << Quote(ids_[i]) << ":";
+      if (board.proposals[i].has_prediction) Num(ev, board.proposals[i].predicted_cost);
+      else ev << "null";
+    }
+    ev << "},\"gains_before\":" << GainsJson(applied_before) << ",\"gains_after\":" << GainsJson(out.applied_gains)
+       << ",\"u_before_kg_s\":";
+    Num(ev, last_u_kg_s_);
+    ev << ",\"u_after_kg_s\":";
+    Num(ev, out.u_kg_s);
+    ev << "}";
+    events.push_back({obs.t_s, "switch", ids_[from], ids_[state_.active], d.reason, ev.str()});
+  }
+  // 9. Every other law tracks the applied command (bumpless transfer later).
   const double applied = recorded_u_kg_s ? *recorded_u_kg_s : out.u_kg_s;
-  for (size_t i = 0; i < slots_.size(); ++i) {
+  for (size_t i = 0; i < n; ++i) {
     if (static_cast<int>(i) == state_.active && !recorded_u_kg_s) continue;
     // Replay of a run's own record: the active law already gave the recorded
     // command; re-basing its integrator would only add rounding, and the
     // replay must reproduce the live run bit for bit.
     if (static_cast<int>(i) == state_.active && *recorded_u_kg_s == out.u_kg_s) continue;
-    const tuners::Gains& g = board.proposals[i].valid ? board.proposals[i].gains : slots_[i].last_valid;
-    slots_[i].law.Track(applied, obs.e_c, obs.t_gt_c, g);
+    slots_[i].law.Track(applied, obs.e_c, obs.t_gt_c, law_gains[i]);
   }
+  last_u_kg_s_ = applied;
   out.active = state_.active;
   return out;
 }

@@ -1,12 +1,19 @@
 #pragma once
 /// @file The supervisor: every step, every tuner observes the same
-/// measurements and proposes gains; each proposal is validated (finite, inside
-/// its envelope, tuner not failed) and turned into a would-be command through
-/// that tuner's own copy of the control law; the policy picks which drives;
-/// the chosen command is applied and every other law tracks it (so a shadow
-/// tuner takes over without a bump). The decision module is the only writer
-/// of u, and u is always finite and inside the valve range.
+/// measurements and proposes gains; each proposal is validated (the tuner
+/// answered within its time budget without an exception, gains finite and
+/// inside its envelope, changing no faster than the gain-rate limit) and
+/// turned into a would-be command through that tuner's own copy of the
+/// control law; a tuner that failed a check is latched out until its clear
+/// condition holds; the policy picks which drives; a Simplex policy's pick
+/// must also pass a look-ahead with the worst-case leak; the chosen command
+/// is applied and every other law tracks it (so a shadow tuner takes over
+/// without a bump). The decision module is the only writer of u, and u is
+/// always finite and inside the valve range. docs/supervisor.md has the
+/// design, every cause code and every parameter's reason.
 
+#include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -30,11 +37,30 @@ struct Event {
   std::string evidence;  ///< JSON object text with the numbers behind the decision
 };
 
+/// Cause codes the supervisor itself gives (events' `reason`; a policy's own
+/// switch reasons are lower-case, e.g. "policy", "predicted_cost").
+namespace cause {
+inline constexpr const char* kGainNonfinite = "GAIN_NONFINITE";    ///< a gain is NaN or infinite
+inline constexpr const char* kGainEnvelope = "GAIN_ENVELOPE";      ///< outside the envelope (bound named)
+inline constexpr const char* kGainRate = "GAIN_RATE";              ///< faster than the rate limit: slewed
+inline constexpr const char* kTunerException = "TUNER_EXCEPTION";  ///< Propose threw (contained)
+inline constexpr const char* kTunerFailed = "TUNER_FAILED";        ///< the tuner reports kFailed
+inline constexpr const char* kTunerDeadline = "TUNER_DEADLINE";    ///< over its time budget (or still running)
+inline constexpr const char* kLatched = "LATCHED";                 ///< valid again, clear condition not yet met
+inline constexpr const char* kSimplexUnsafe = "SIMPLEX_UNSAFE";    ///< worst-case look-ahead leaves the envelope
+inline constexpr const char* kBadIndex = "BAD_INDEX";              ///< the policy picked no tuner
+inline constexpr const char* kForced = "FORCED";                   ///< ForceBaseline() (e.g. bad inputs)
+inline constexpr const char* kClearCondition = "CLEAR_CONDITION";  ///< a latch released
+}  // namespace cause
+
 /// One tuner's row this step.
 struct SlotOutput {
-  tuners::Gains gains;
-  double u_would_kg_s{0.0};  ///< NaN if the proposal was invalid
-  bool valid{false};
+  tuners::Gains gains;        ///< what its law used: the proposal, slewed by the rate limit (the raw proposal if invalid)
+  tuners::Gains proposed;     ///< as proposed
+  double u_would_kg_s{0.0};   ///< NaN if the proposal was invalid
+  bool valid{false};          ///< the proposal passed every check (it may still be latched out)
+  bool latched{false};        ///< latched out: the policy may not hand it the valve
+  std::string cause;          ///< the check that failed this step (empty if valid)
 };
 
 struct StepOutput {
@@ -43,6 +69,27 @@ struct StepOutput {
   tuners::Gains applied_gains;
   bool saturated{false};
   std::vector<SlotOutput> slots;
+};
+
+/// How the tuners' time budget is enforced (docs/supervisor.md, "Time budget").
+enum class TunerTiming {
+  /// Default (simulation, replay): every tuner is called in the control
+  /// thread; each call is timed (on `SupervisorConfig::clock` if injected,
+  /// else on the steady clock, and a call over the budget there is confirmed
+  /// on the thread's CPU time, so that preemption on a loaded machine never
+  /// rejects a proposal); a call over the budget has its proposal rejected
+  /// (TUNER_DEADLINE) and latched. The step is as late as the call was: this
+  /// mode detects CPU overruns, it cannot preempt, and a tuner that blocks
+  /// without computing (sleep, I/O) is the asynchronous mode's case.
+  /// Deterministic: the outcome depends on time only if a call really
+  /// computes for longer than the budget.
+  kSynchronous,
+  /// Live use: every tuner but the PI baseline proposes on its own worker
+  /// thread; the control thread waits at most the budget (measured from the
+  /// start of the step on the steady clock), discards a late proposal
+  /// (TUNER_DEADLINE) and does not call that tuner again until the late call
+  /// has returned. A step is never later than the budget.
+  kAsynchronous,
 };
 
 struct SupervisorConfig {
@@ -57,6 +104,65 @@ struct SupervisorConfig {
   /// Clear condition of a Simplex rejection: this many consecutive steps of
   /// the rejected tuner's predictions inside the envelope before re-admission.
   int simplex_clear_steps{60};
+  /// Hard limits of the Simplex envelope, whatever the setpoint. Outlet
+  /// (x1) at most t_max_c [degC]: 540 degC, 25 degC above the 515 degC
+  /// rated outlet, taken as the design limit of the final superheater outlet
+  /// header (set it from the unit's data). Desuperheater outlet (x2) at least
+  /// t_sat_c + saturation_margin_c: 311 degC is the saturation temperature at
+  /// the HP drum pressure of the truth plant (plant/truth_plant.h, ~99 bar);
+  /// 28 degC (50 degF) is the customary minimum superheat after a spray
+  /// attemperator, so that no water reaches the downstream tubes (ASME TDP-1).
+  double t_max_c{540.0};
+  double t_sat_c{311.0};
+  double saturation_margin_c{28.0};
+  /// Worst-case leak of the Simplex look-ahead [kg/s]: the pick is rolled out
+  /// twice, with f_hat + k sd (more spray: the low limits) and
+  /// max(0, f_hat - k sd) (the high limits). k = 2: a two-sided 95 % band of
+  /// the estimate (R2). With no estimate (f_hat or sd not finite, sd < 0) the
+  /// bounds are 0 and simplex_f_max_kg_s.
+  double simplex_leak_sigmas{2.0};
+  /// 2.0 kg/s, the valve's full range: a seat that has failed completely
+  /// passes at most the valve's rated flow. With no estimate the Simplex then
+  /// in effect keeps PI (the verified baseline) in control, which is the intent.
+  double simplex_f_max_kg_s{2.0};
+  /// Time budget of one tuner's Propose [s] and how it is enforced. 0.2 s:
+  /// the control period is 1 s and, in the synchronous mode, the three
+  /// learning tuners run one after the other; 3 x 0.2 s leaves 0.4 s for the
+  /// rest of the step. The shipped tuners take ~10-40 us, four orders of
+  /// magnitude below, so no fault-free step comes near it.
+  double tuner_budget_s{0.2};
+  TunerTiming timing{TunerTiming::kSynchronous};
+  /// Monotonic clock [s] for the synchronous budget check; empty: the steady
+  /// clock. Injected by tests (a tuner that "sleeps" by advancing it).
+  std::function<double()> clock;
+  /// Gain-rate limit: no gain of the law moves by more than this fraction of
+  /// its envelope's width per second of dt; a faster proposal is followed at
+  /// that rate (slewed, event GAIN_RATE), not rejected (docs/supervisor.md).
+  /// Default 1.0 /s: one envelope width per 1 s step, so with dt <= 1 s it
+  /// never binds for a proposal inside the envelope. Measured: 0.1 /s (cross
+  /// the envelope in 10 s) turns fixed:pinn on setpoint-steps from IAE 2705
+  /// to 10490 degC s, because the PINN jumps between envelope corners there
+  /// and its learning feeds on the slewed loop; the smoothing belongs in the
+  /// tuner. Set it lower for tuners without that coupling (tested at 0.1).
+  double gain_rate_per_s{1.0};
+  /// Latched fallback (clear condition): after a rejection for a non-finite
+  /// or out-of-envelope gain, an exception, a kFailed health or a deadline
+  /// miss, the tuner is re-admitted only after this many consecutive steps
+  /// whose proposals pass every check and whose gains are not being slewed.
+  /// 60 steps: one minute, the ISA-18.2 chattering window, as the Simplex
+  /// clear condition.
+  int latch_clear_steps{60};
+  /// A trip within latch_repeat_window_s of the tuner's previous trip doubles
+  /// the steps required (x2 per trip in the window, at most
+  /// 2^latch_max_doublings): 600 s is ISA-18.2's 10-minute window; 4
+  /// doublings cap the latch at 16 min of clean proposals.
+  double latch_repeat_window_s{600.0};
+  int latch_max_doublings{4};
+  /// A setpoint change larger than this between two steps is a setpoint
+  /// move (SupervisorState::last_setpoint_move_s) [degC]: 0.05 degC, above
+  /// any rounding, below any deliberate move (an operator's smallest is
+  /// ~0.5 degC; a ramp of 3 degC/min is 0.05 degC per 1 s step).
+  double setpoint_move_c{0.05};
   /// Fault accommodation (docs/supervisor.md), for any policy. Off: the
   /// supervisor behaves exactly as without it. On: once the leak is sized
   /// (alarm raised and estimate converged; released when the alarm clears)
@@ -72,6 +178,11 @@ class Supervisor {
   /// @throws std::invalid_argument if `tuners` is empty or the config is invalid.
   Supervisor(std::vector<TunerEntry> tuners, std::unique_ptr<ArbitrationPolicy> policy,
              tuners::ControlLawParams law_params, SupervisorConfig config = {});
+  ~Supervisor();
+  Supervisor(Supervisor&&) noexcept;
+  Supervisor& operator=(Supervisor&&) noexcept;
+  Supervisor(const Supervisor&) = delete;
+  Supervisor& operator=(const Supervisor&) = delete;
 
   /// Bumpless start: the first Step tracks every law to `u0_kg_s` (the
   /// command held before it) with that step's proposals. Proposes nothing.
@@ -83,29 +194,38 @@ class Supervisor {
   StepOutput Step(const tuners::Observation& obs, const estimators::LeakEstimate& leak, std::vector<Event>& events,
                   std::optional<double> recorded_u_kg_s = std::nullopt);
 
+  /// While set, the PI baseline drives whatever the policy says (cause
+  /// FORCED; a switch event on entry and on release). For callers that judge
+  /// the inputs themselves (e.g. input quality in ControlLoop). Tuners keep
+  /// proposing in shadow; latches and the Simplex state are unaffected.
+  void ForceBaseline(bool on) { force_baseline_ = on; }
+  bool baseline_forced() const { return force_baseline_; }
+
   const std::vector<std::string>& tuner_ids() const { return ids_; }
   const ArbitrationPolicy& policy() const { return *policy_; }
+  const SupervisorConfig& config() const { return config_; }
   int active() const { return state_.active; }
+  /// True while tuner `index` is latched out (waiting for its clear condition).
+  bool latched(int index) const;
+
+  struct Slot;  // per-tuner state (supervisor.cc)
+  struct Async;  // a tuner's worker thread (supervisor.cc)
 
  private:
-  struct Slot {
-    TunerEntry entry;
-    tuners::ControlLaw law;
-    tuners::Gains last_valid;
-    tuners::TunerHealth last_health{tuners::TunerHealth::kOk};
-  };
   std::vector<Slot> slots_;
   std::vector<std::string> ids_;
   std::unique_ptr<ArbitrationPolicy> policy_;
   SupervisorConfig config_;
   plant::ReducedModel model_;
   SupervisorState state_;
-  std::string last_fallback_reason_;
   bool simplex_latched_{false};
   bool pending_start_{false};
   double start_u_kg_s_{0.0};
   int simplex_clear_count_{0};
   bool accommodating_{false};
+  bool force_baseline_{false};
+  double last_u_kg_s_{0.0};
+  double last_r_c_{std::numeric_limits<double>::quiet_NaN()};
 };
 
 }  // namespace hrsg::supervisor

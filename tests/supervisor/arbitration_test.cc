@@ -328,29 +328,46 @@ TEST(Arbitration, InvalidProposalFallsBackToPiWithinOneStep) {
     const Trace tr = Simulate(sc, WithPi(Tuners(std::make_unique<FaultyTuner>(kGood, 500.0, 510.0, 800.0, 810.0))),
                               std::move(p));
     ExpectValidCommands(tr);
+    // Latched until the clear condition: 60 clean steps after the first
+    // episode (clear at 570 s); the second trip, 300 s after the first, is
+    // within the 600 s repeat window and needs 120 (clear at 930 s).
+    const SupervisorConfig defaults;
+    const double clear1 = 510.0 + defaults.latch_clear_steps - 1.0, clear2 = 810.0 + 2 * defaults.latch_clear_steps - 1.0;
     for (const auto& s : tr.steps) {
       const bool bad = (s.t_s >= 500.0 && s.t_s < 510.0) || (s.t_s >= 800.0 && s.t_s < 810.0);
+      const bool latched = (s.t_s >= 500.0 && s.t_s < clear1) || (s.t_s >= 800.0 && s.t_s < clear2);
+      if (latched && !bad && policy == 0) {
+        EXPECT_EQ(s.so.active, 0) << "t " << s.t_s;
+        EXPECT_TRUE(s.so.slots[1].valid);
+        EXPECT_TRUE(s.so.slots[1].latched);
+      }
       if (bad) {
         EXPECT_EQ(s.so.active, 0) << "policy " << policy << " t " << s.t_s;  // the very step the proposal goes bad
         EXPECT_FALSE(s.so.slots[1].valid);
         EXPECT_TRUE(std::isnan(s.so.slots[1].u_would_kg_s));
         EXPECT_EQ(s.so.applied_gains, tuners::BaselinePiGains());
         EXPECT_EQ(s.u_kg_s, s.so.slots[0].u_would_kg_s);
-      } else if (s.t_s > 0.0 && policy == 0) {
+      } else if (s.t_s > 0.0 && policy == 0 && !latched) {
         EXPECT_EQ(s.so.active, 1) << "t " << s.t_s;
       }
     }
-    int fallbacks = 0;
-    for (const auto& e : tr.result.events)
+    int fallbacks = 0, clears = 0;
+    for (const auto& e : tr.result.events) {
       if (e.kind == "fallback") {
         ++fallbacks;
         EXPECT_EQ(e.from, "faulty");
         EXPECT_EQ(e.to, "pi");
-        EXPECT_EQ(e.reason, "proposal_invalid");
+        EXPECT_EQ(e.reason, e.t_s == 500.0 ? cause::kGainNonfinite : cause::kGainEnvelope);
         EXPECT_TRUE(e.t_s == 500.0 || e.t_s == 800.0) << e.t_s;
         EXPECT_NE(e.evidence.find(e.t_s == 500.0 ? "not finite" : "kp_max"), std::string::npos) << e.evidence;
       }
+      if (e.kind == "tuner_clear") {
+        ++clears;
+        EXPECT_TRUE(e.t_s == clear1 || e.t_s == clear2) << e.t_s;
+      }
+    }
     EXPECT_EQ(fallbacks, 2);
+    EXPECT_EQ(clears, 2);
     EXPECT_LE(ExpectBumpless(tr), MaxMoveWithoutSwitch(tr));
   }
 }
@@ -384,7 +401,7 @@ TEST(Arbitration, SimplexRejectsPlausibleButUnsafeGainsBeforeActuation) {
         t_reject = e.t_s;
         EXPECT_EQ(e.from, "alt");
         EXPECT_EQ(e.to, "pi");
-        EXPECT_EQ(e.reason, "predicted_envelope_violation");
+        EXPECT_EQ(e.reason, cause::kSimplexUnsafe);
         EXPECT_NE(e.evidence.find("\"band_c\":10"), std::string::npos) << e.evidence;
       }
       if (e.kind == "simplex_clear") t_clear = e.t_s;

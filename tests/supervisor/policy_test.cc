@@ -215,3 +215,39 @@ TEST(MakePolicy, RefusesUnknownNamesNamingTheKnownOnes) {
 
 }  // namespace
 }  // namespace hrsg::supervisor
+
+namespace hrsg::supervisor {
+namespace {
+
+TEST(SetpointMoveRule, SimplexAndPredictedCostHandPiTheServoResponse) {
+  Scoreboard board;
+  for (const char* id : {"pi", "nn"}) {
+    Proposal p;
+    p.tuner = id;
+    p.valid = p.has_prediction = true;
+    p.predicted_cost = std::string(id) == "nn" ? 0.1 : 1.0;
+    board.proposals.push_back(p);
+  }
+  SupervisorState st;
+  st.active = 1;
+  st.active_since_s = -1000.0;
+  st.last_setpoint_move_s = 100.0;
+  const SimplexPolicy simplex("nn", 1, kServoHoldS);
+  const PredictedCostPolicy cost({0, 1}, 0.2, 300.0, kServoHoldS);
+  for (double t : {100.0, 250.0, 399.0}) {
+    st.t_now_s = t;
+    EXPECT_EQ(simplex.Decide(board, {}, st).active, 0) << t;
+    EXPECT_EQ(simplex.Decide(board, {}, st).reason, "setpoint_move");
+    EXPECT_EQ(cost.Decide(board, {}, st).active, 0) << t;
+  }
+  st.t_now_s = 400.0;  // the hold is over
+  EXPECT_EQ(simplex.Decide(board, {}, st).active, 1);
+  EXPECT_EQ(cost.Decide(board, {}, st).active, 1);
+  // Off (0 s, the constructors' default): no effect.
+  st.t_now_s = 150.0;
+  EXPECT_EQ(SimplexPolicy("nn", 1).Decide(board, {}, st).active, 1);
+  EXPECT_EQ(PredictedCostPolicy({0, 1}).Decide(board, {}, st).active, 1);
+}
+
+}  // namespace
+}  // namespace hrsg::supervisor
