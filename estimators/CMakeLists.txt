@@ -5,5 +5,6 @@ hrsg_add_library(estimators
   residual.cc
   leak_sizer.cc
   leak_estimator.cc
+  input_quality.cc
 )
 target_link_libraries(hrsg_estimators PUBLIC hrsg::plant Eigen3::Eigen)

@@ -6,12 +6,13 @@ hrsg_add_library(plant
   model_file.cc
   reduced_model.cc
   reduced_plant.cc
+  sensor_faults.cc
   sensors.cc
   truth_plant.cc
   valve.cc
 )
 target_link_libraries(hrsg_plant
-  PUBLIC Eigen3::Eigen
+  PUBLIC Eigen3::Eigen hrsg::scenarios
   PRIVATE SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
           SUNDIALS::sunmatrixdense_shared SUNDIALS::sunmatrixband_shared
           SUNDIALS::sunlinsoldense_shared SUNDIALS::sunlinsolband_shared)

@@ -38,6 +38,26 @@ double Schedule::At(double t_s) const {
 std::string_view ToString(FaultKind k) {
   switch (k) {
     case FaultKind::kValveLeak: return "valve_leak";
+    case FaultKind::kSensorNaN: return "sensor_nan";
+    case FaultKind::kSensorInf: return "sensor_inf";
+    case FaultKind::kSensorOutOfRange: return "sensor_out_of_range";
+    case FaultKind::kSensorFrozen: return "sensor_frozen";
+    case FaultKind::kSensorSpike: return "sensor_spike";
+    case FaultKind::kSensorDrift: return "sensor_drift";
+    case FaultKind::kSensorDropout: return "sensor_dropout";
+  }
+  return "unknown";
+}
+
+bool IsSensorFault(FaultKind k) { return k != FaultKind::kValveLeak; }
+
+std::string_view ToString(SensorChannel c) {
+  switch (c) {
+    case SensorChannel::kY: return "y";
+    case SensorChannel::kX2: return "x2";
+    case SensorChannel::kTin: return "t_in";
+    case SensorChannel::kTgt: return "t_gt";
+    case SensorChannel::kSteamFlow: return "steam_flow";
   }
   return "unknown";
 }
@@ -98,7 +118,29 @@ constexpr Range kSetpoint{300.0, 600.0, "degC, superheated steam temperatures an
 constexpr Range kExhaust{300.0, 700.0, "degC, gas-turbine exhaust temperatures"};
 constexpr Range kSteamFlow{5.0, 150.0, "kg/s, steam flows of this unit's class (nominal 65)"};
 constexpr Range kLeak{0.0, 2.0, "kg/s, a leak cannot exceed the valve's full flow"};
+// Sensor-fault parameters, in the channel's unit (degC or kg/s).
+constexpr Range kSensorValue{-1.0e6, 1.0e6, "the reading a failed transmitter reports, finite"};
+constexpr Range kSpike{-1.0e4, 1.0e4, "added to one sample"};
+constexpr Range kDrift{-100.0, 100.0, "per s"};
 constexpr double kMaxDuration_s = 400.0 * 86400.0;  // 400 days of simulated time
+
+constexpr FaultKind kFaultKinds[] = {FaultKind::kValveLeak,        FaultKind::kSensorNaN,   FaultKind::kSensorInf,
+                                     FaultKind::kSensorOutOfRange, FaultKind::kSensorFrozen, FaultKind::kSensorSpike,
+                                     FaultKind::kSensorDrift,      FaultKind::kSensorDropout};
+constexpr SensorChannel kSensorChannels[] = {SensorChannel::kY, SensorChannel::kX2, SensorChannel::kTin,
+                                             SensorChannel::kTgt, SensorChannel::kSteamFlow};
+
+/// Keys a [[faults]] table of this kind may have.
+std::set<std::string> AllowedFaultKeys(FaultKind k) {
+  switch (k) {
+    case FaultKind::kValveLeak: return {"kind", "start_s", "size_kg_s", "ramp_s", "end_s"};
+    case FaultKind::kSensorInf: return {"kind", "channel", "start_s", "end_s", "sign"};
+    case FaultKind::kSensorOutOfRange: return {"kind", "channel", "start_s", "end_s", "value"};
+    case FaultKind::kSensorSpike: return {"kind", "channel", "start_s", "size"};
+    case FaultKind::kSensorDrift: return {"kind", "channel", "start_s", "end_s", "rate_per_s"};
+    default: return {"kind", "channel", "start_s", "end_s"};
+  }
+}
 constexpr double kMaxSteps = 5.0e7;
 
 class Reader {
@@ -241,16 +283,67 @@ Scenario Build(const toml::table& root, const std::string& file) {
     for (size_t i = 0; i < arr->size(); ++i) {
       const std::string p = "faults[" + std::to_string(i) + "].";
       const toml::table& ft = rd.Table((*arr)[i], "faults[" + std::to_string(i) + "]");
-      rd.OnlyKeys(ft, p, {"kind", "start_s", "size_kg_s", "ramp_s", "end_s"});
       FaultSpec f;
       const toml::node& kind = rd.Required(ft, arr->get(i), p, "kind");
       const std::string k = rd.String(kind, p + "kind");
-      if (k == "valve_leak") f.kind = FaultKind::kValveLeak;
-      else rd.Fail(&kind, p + "kind", "unknown fault kind '" + k + "' (known: valve_leak)");
+      bool known = false;
+      for (FaultKind fk : kFaultKinds)
+        if (k == ToString(fk)) {
+          f.kind = fk;
+          known = true;
+        }
+      if (!known) {
+        std::string list;
+        for (FaultKind fk : kFaultKinds) {
+          if (!list.empty()) list += ", ";
+          list += ToString(fk);
+        }
+        rd.Fail(&kind, p + "kind", "unknown fault kind '" + k + "' (known: " + list + ")");
+      }
+      rd.OnlyKeys(ft, p, AllowedFaultKeys(f.kind));
       f.start_s = rd.Number(rd.Required(ft, arr->get(i), p, "start_s"), p + "start_s",
                             {0.0, sc.duration_s, "s, within the scenario"});
-      f.size = rd.Number(rd.Required(ft, arr->get(i), p, "size_kg_s"), p + "size_kg_s", kLeak);
-      if (auto r = ft.get("ramp_s")) f.ramp_s = rd.Number(*r, p + "ramp_s", {0.0, kMaxDuration_s, "s, >= 0"});
+      if (f.kind == FaultKind::kValveLeak) {
+        f.size = rd.Number(rd.Required(ft, arr->get(i), p, "size_kg_s"), p + "size_kg_s", kLeak);
+        if (auto r = ft.get("ramp_s")) f.ramp_s = rd.Number(*r, p + "ramp_s", {0.0, kMaxDuration_s, "s, >= 0"});
+      } else {
+        const toml::node& ch = rd.Required(ft, arr->get(i), p, "channel");
+        const std::string c = rd.String(ch, p + "channel");
+        bool found = false;
+        std::string list;
+        for (SensorChannel sc_ch : kSensorChannels) {
+          if (!list.empty()) list += ", ";
+          list += ToString(sc_ch);
+          if (c == ToString(sc_ch)) {
+            f.channel = sc_ch;
+            found = true;
+          }
+        }
+        if (!found) rd.Fail(&ch, p + "channel", "unknown channel '" + c + "' (known: " + list + ")");
+        switch (f.kind) {
+          case FaultKind::kSensorInf:
+            if (auto sn = ft.get("sign")) {
+              auto iv = sn->as_integer();
+              if (!iv) rd.Fail(sn, p + "sign", "expected 1 or -1, got a non-integer");
+              if (iv->get() != 1 && iv->get() != -1)
+                rd.Fail(sn, p + "sign", "expected 1 or -1, got " + std::to_string(iv->get()));
+              f.sign = static_cast<int>(iv->get());
+            }
+            break;
+          case FaultKind::kSensorOutOfRange:
+            f.value = rd.Number(rd.Required(ft, arr->get(i), p, "value"), p + "value", kSensorValue);
+            break;
+          case FaultKind::kSensorSpike:
+            f.size = rd.Number(rd.Required(ft, arr->get(i), p, "size"), p + "size", kSpike);
+            if (f.size == 0.0) rd.Fail(ft.get("size"), p + "size", "must not be 0");
+            break;
+          case FaultKind::kSensorDrift:
+            f.rate_per_s = rd.Number(rd.Required(ft, arr->get(i), p, "rate_per_s"), p + "rate_per_s", kDrift);
+            if (f.rate_per_s == 0.0) rd.Fail(ft.get("rate_per_s"), p + "rate_per_s", "must not be 0");
+            break;
+          default: break;
+        }
+      }
       if (auto e = ft.get("end_s")) {
         f.end_s = rd.Number(*e, p + "end_s", {0.0, kMaxDuration_s, "s"});
         if (!(f.end_s > f.start_s)) rd.Fail(e, p + "end_s", "must be after start_s");

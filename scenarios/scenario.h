@@ -32,21 +32,46 @@ class Schedule {
   std::vector<Breakpoint> points_;
 };
 
-/// Fault kinds a scenario may inject.
+/// Fault kinds a scenario may inject (docs/scenarios.md).
 enum class FaultKind {
-  kValveLeak,  ///< uncommanded spray f >= 0 [kg/s] through the valve
+  kValveLeak,         ///< uncommanded spray f >= 0 [kg/s] through the valve
+  kSensorNaN,         ///< "sensor_nan": the channel reads NaN
+  kSensorInf,         ///< "sensor_inf": the channel reads sign * Inf
+  kSensorOutOfRange,  ///< "sensor_out_of_range": the channel reads `value`
+  kSensorFrozen,      ///< "sensor_frozen": the channel holds its value at start_s
+  kSensorSpike,       ///< "sensor_spike": `size` added to the one sample at start_s
+  kSensorDrift,       ///< "sensor_drift": rate_per_s * (t - start_s) added
+  kSensorDropout,     ///< "sensor_dropout": no sample (a GAP on the channel)
 };
 std::string_view ToString(FaultKind k);
+/// True for every sensor_* kind.
+bool IsSensorFault(FaultKind k);
 
-/// One injected fault. Magnitude grows linearly from 0 at start_s to size over
-/// ramp_s (0: a step), and stops at end_s (default: never).
+/// Measured channels a sensor fault can act on.
+enum class SensorChannel {
+  kY,          ///< "y": final outlet temperature [degC]
+  kX2,         ///< "x2": desuperheater outlet temperature [degC]
+  kTin,        ///< "t_in": desuperheater inlet temperature [degC]
+  kTgt,        ///< "t_gt": exhaust temperature [degC]
+  kSteamFlow,  ///< "steam_flow": steam flow [kg/s]
+};
+std::string_view ToString(SensorChannel c);
+
+/// One injected fault. A leak's magnitude grows linearly from 0 at start_s to
+/// size over ramp_s (0: a step), and stops at end_s (default: never). A
+/// sensor fault acts on `channel` while start_s <= t < end_s (a spike: on
+/// the one step at start_s); its parameters are in the channel's unit.
 struct FaultSpec {
   FaultKind kind{FaultKind::kValveLeak};
   double start_s{0.0};
-  double size{0.0};  ///< kg/s for a leak
+  double size{0.0};  ///< kg/s for a leak; the spike's size for sensor_spike (channel unit)
   double ramp_s{0.0};
   double end_s{std::numeric_limits<double>::infinity()};
-  /// Magnitude at time t_s (0 before start and after end).
+  SensorChannel channel{SensorChannel::kY};  ///< sensor faults
+  double value{0.0};       ///< sensor_out_of_range: the reading (channel unit)
+  double rate_per_s{0.0};  ///< sensor_drift: drift rate (channel unit per s)
+  int sign{1};             ///< sensor_inf: +1 or -1
+  /// Magnitude of a leak at time t_s (0 before start and after end).
   double MagnitudeAt(double t_s) const;
 };
 

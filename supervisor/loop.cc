@@ -17,13 +17,21 @@ std::vector<std::string> Header(const std::vector<std::string>& ids) {
   for (const char* c : {"f_hat_kg_s", "f_hat_sd_kg_s", "residual_kg_s", "residual_sd_kg_s", "statistic", "threshold",
                         "alarm", "estimator_status"})
     h.push_back(c);
+  // Input quality (appended: earlier columns keep their places and names).
+  for (const char* c : {"quality", "q_y", "q_x2", "q_t_in", "q_tgt", "q_steam_flow", "q_u"}) h.push_back(c);
   return h;
 }
 
 }  // namespace
 
-ControlLoop::ControlLoop(Supervisor& supervisor, const std::string& out_dir, estimators::LeakEstimatorConfig estimator)
-    : sup_(supervisor), estimator_(std::move(estimator)), ids_(supervisor.tuner_ids()), write_(!out_dir.empty()),
+ControlLoop::ControlLoop(Supervisor& supervisor, const std::string& out_dir, estimators::LeakEstimatorConfig estimator,
+                         estimators::InputQualityConfig quality, estimators::FallbackConfig fallback)
+    : sup_(supervisor),
+      estimator_(std::move(estimator)),
+      monitor_(std::move(quality)),
+      fallback_(fallback),
+      ids_(supervisor.tuner_ids()),
+      write_(!out_dir.empty()),
       dir_(out_dir) {
   for (const auto& id : ids_) active_time_[id] = 0.0;
   if (write_) {
@@ -35,25 +43,65 @@ ControlLoop::ControlLoop(Supervisor& supervisor, const std::string& out_dir, est
 }
 
 StepOutput ControlLoop::Step(double t, double dt, double r, const plant::Measurements& m,
-                             const plant::PlantOutputs& truth, std::optional<double> recorded_u) {
+                             const plant::PlantOutputs& truth, std::optional<double> recorded_u,
+                             const InputPresence& present) {
+  using estimators::Channel;
+  using estimators::FallbackLevel;
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  // ---- Input quality: every channel validated; only usable samples go on.
+  // The u channel is the command this step records: the replay's recorded
+  // one, or (live) the loop's own previous command.
+  const double u_channel = recorded_u ? *recorded_u : u_applied_kg_s_;
+  qevents_.clear();
+  quality_ = monitor_.Update(t, dt, {m.y_c, m.x2_c, m.t_in_c, m.t_gt_c, m.steam_flow_kg_s, u_channel}, present,
+                             qevents_);
+  for (const auto& q : qevents_) {
+    std::string from = estimators::ToString(q.channel), to = from;
+    from += ":";
+    from += estimators::ToString(q.from);
+    to += ":";
+    to += estimators::ToString(q.to);
+    events_.push_back({q.t_s, "input_quality", from, to, estimators::ToString(q.cause), q.evidence});
+  }
+  const FallbackLevel level_before = fallback_.level();
+  ftrans_.clear();
+  const FallbackLevel level = fallback_.Update(t, dt, quality_, ftrans_);
+  for (const auto& f : ftrans_)
+    events_.push_back({t, "input_fallback", estimators::ToString(f.from), estimators::ToString(f.to), f.cause,
+                       f.evidence});
+  const bool y_ok = quality_.usable(Channel::kY), tgt_ok = quality_.usable(Channel::kTgt);
+  const bool x2_ok = quality_.usable(Channel::kX2), tin_ok = quality_.usable(Channel::kTin),
+             flow_ok = quality_.usable(Channel::kSteamFlow), u_ok = quality_.usable(Channel::kU);
+  if (tgt_ok) last_tgt_c_ = m.t_gt_c;
+  // Replay: a recorded command that is not usable is replaced by the last
+  // usable one for the laws to track (never a bad value, never NaN).
+  std::optional<double> track_u = recorded_u;
+  if (recorded_u) {
+    if (u_ok) last_recorded_u_ = *recorded_u;
+    else track_u = last_recorded_u_ ? *last_recorded_u_ : u_applied_kg_s_;
+  }
+
   tuners::Observation obs;
   obs.t_s = t;
   obs.dt_s = dt;
   obs.r_c = r;
-  obs.y_c = m.y_c;
-  obs.e_c = r - m.y_c;
-  obs.x2_c = m.x2_c;
-  obs.t_in_c = m.t_in_c;
-  obs.t_gt_c = m.t_gt_c;
-  obs.steam_flow_kg_s = m.steam_flow_kg_s;
+  // A channel that is not usable is NaN (tuners::Observation's contract): y
+  // NaN makes e NaN, on which every law holds its state and its command.
+  obs.y_c = y_ok ? m.y_c : kNaN;
+  obs.e_c = r - obs.y_c;
+  obs.x2_c = x2_ok ? m.x2_c : kNaN;
+  obs.t_in_c = tin_ok ? m.t_in_c : kNaN;
+  // T_gt not usable: the feedforward input is frozen at the last usable value.
+  obs.t_gt_c = tgt_ok ? m.t_gt_c : last_tgt_c_;
+  obs.steam_flow_kg_s = flow_ok ? m.steam_flow_kg_s : kNaN;
   obs.u_applied_kg_s = u_applied_kg_s_;
-  obs.valid = std::isfinite(m.y_c) && std::isfinite(m.t_gt_c) && std::isfinite(m.x2_c) && std::isfinite(m.t_in_c) &&
-              std::isfinite(m.steam_flow_kg_s) && std::isfinite(r);
+  obs.valid = quality_.all_usable() && u_applied_ok_ && std::isfinite(r);
 
   // The leak estimator sees the same measurements and the applied command;
-  // its estimate feeds the tuners and the policy.
-  const estimators::LeakEstimatorOutput est =
-      estimator_.Update({t, dt, m.x2_c, m.t_in_c, m.steam_flow_kg_s, u_applied_kg_s_, obs.valid});
+  // its estimate feeds the tuners and the policy. Only its own inputs gate it.
+  const bool est_valid = x2_ok && tin_ok && flow_ok && u_applied_ok_ && quality_.timestamp_ok;
+  est_ = estimator_.Update({t, dt, obs.x2_c, obs.t_in_c, obs.steam_flow_kg_s, u_applied_kg_s_, est_valid});
+  const estimators::LeakEstimatorOutput& est = est_;
   const estimators::LeakEstimate& leak = est.leak;
   obs.leak_estimate_kg_s = leak.f_kg_s;
   obs.leak_sigma_kg_s = leak.sigma_kg_s;
@@ -101,8 +149,14 @@ StepOutput ControlLoop::Step(double t, double dt, double r, const plant::Measure
     sup_.Initialize(obs, u_applied_kg_s_);
     first_ = false;
   }
-  const StepOutput so = sup_.Step(obs, leak, events_, recorded_u);
-  u_applied_kg_s_ = recorded_u ? *recorded_u : so.u_kg_s;
+  // Hold the last command computed on good data while y is unusable.
+  const bool hold = level == FallbackLevel::kHoldLastGood || level == FallbackLevel::kOperator;
+  if (hold && !(level_before == FallbackLevel::kHoldLastGood || level_before == FallbackLevel::kOperator))
+    held_u_kg_s_ = u_applied_kg_s_;
+  StepOutput so = sup_.Step(obs, leak, events_, track_u);
+  if (hold) so.u_kg_s = held_u_kg_s_;
+  u_applied_kg_s_ = track_u ? *track_u : so.u_kg_s;
+  u_applied_ok_ = recorded_u ? u_ok : true;
   active_time_[ids_[so.active]] += dt;
 
   kt_.push_back(t);
@@ -125,6 +179,8 @@ void ControlLoop::Row(double t, double r, const plant::Measurements& m, const pl
     ts.Num(s.gains.kp).Num(s.gains.ki).Num(s.gains.kff).Num(s.u_would_kg_s).Num(s.valid ? 1 : 0);
   ts.Num(est.leak.f_kg_s).Num(est.leak.sigma_kg_s).Num(est.residual.value).Num(est.residual.sigma);
   ts.Num(est.detector.statistic).Num(est.detector.threshold).Num(est.leak.alarm ? 1 : 0).Str(estimators::ToString(est.status));
+  ts.Str(estimators::ToString(fallback_.level()));
+  for (const auto& c : quality_.ch) ts.Str(estimators::ToString(c.flag));
   ts.EndRow();
   for (; events_written_ < events_.size(); ++events_written_) {
     const Event& e = events_[events_written_];

@@ -3,7 +3,20 @@
 /// their source (a simulated plant, or recorded data in replay): observation,
 /// leak estimator, supervisor, per-step log row, events, KPI samples. The
 /// estimator, tuners and supervisor cannot tell the two sources apart.
+///
+/// Input quality (docs/reliability.md): every step each channel (y, x2, t_in,
+/// T_gt, steam flow and the applied/recorded command u) is validated by an
+/// estimators::InputQualityMonitor; only usable samples reach the estimator,
+/// the tuners and the laws, and an estimators::FallbackLogic picks the ordered
+/// fallback: a channel that is not usable is NaN in the tuners' Observation
+/// (valid false: nothing learns); y unusable makes the error NaN, so every law
+/// holds its state and the valve command is held at the last command computed
+/// on good data; T_gt unusable freezes the feedforward input at its last
+/// usable value; x2, t_in or steam flow unusable freezes the estimator. Flag
+/// changes ("input_quality") and fallback changes ("input_fallback") are
+/// events with their cause code and evidence.
 
+#include <array>
 #include <filesystem>
 #include <limits>
 #include <map>
@@ -12,6 +25,7 @@
 #include <string>
 #include <vector>
 
+#include "estimators/input_quality.h"
 #include "estimators/leak_estimator.h"
 #include "plant/plant.h"
 #include "plant/sensors.h"
@@ -22,18 +36,32 @@
 
 namespace hrsg::supervisor {
 
+/// Which channels delivered a sample this step, indexed by estimators::Channel.
+using InputPresence = std::array<bool, estimators::kChannelCount>;
+inline InputPresence AllPresent() { return {true, true, true, true, true, true}; }
+
 class ControlLoop {
  public:
   /// `out_dir` empty: nothing written. @throws std::runtime_error if the
   /// output files cannot be opened.
-  ControlLoop(Supervisor& supervisor, const std::string& out_dir, estimators::LeakEstimatorConfig estimator);
+  ControlLoop(Supervisor& supervisor, const std::string& out_dir, estimators::LeakEstimatorConfig estimator,
+              estimators::InputQualityConfig quality = estimators::DefaultInputQualityConfig(),
+              estimators::FallbackConfig fallback = {});
 
   /// One step at t_s. `truth` holds the plant's true values (NaN in replay).
   /// `recorded_u_kg_s` is set in replay: nothing is actuated, the returned
   /// command is the policy's would-be command, and every law tracks the
-  /// recorded one.
+  /// recorded one. `present[c]` false: channel c delivered no sample this
+  /// step (a dropout or a replay gap; its value is ignored).
   StepOutput Step(double t_s, double dt_s, double r_c, const plant::Measurements& m, const plant::PlantOutputs& truth,
-                  std::optional<double> recorded_u_kg_s);
+                  std::optional<double> recorded_u_kg_s, const InputPresence& present = AllPresent());
+
+  /// Input quality and fallback of the last step; the estimator's last output.
+  const estimators::InputQualityStep& quality() const { return quality_; }
+  estimators::FallbackLevel fallback_level() const { return fallback_.level(); }
+  const estimators::LeakEstimatorOutput& estimator_output() const { return est_; }
+  const estimators::LeakEstimator& estimator() const { return estimator_; }
+  const std::vector<Event>& events() const { return events_; }
 
   /// Logs an event from the measurement source (e.g. a data gap in replay).
   void AddEvent(Event e) { events_.push_back(std::move(e)); }
@@ -52,6 +80,16 @@ class ControlLoop {
 
   Supervisor& sup_;
   estimators::LeakEstimator estimator_;
+  estimators::InputQualityMonitor monitor_;
+  estimators::FallbackLogic fallback_;
+  estimators::InputQualityStep quality_;
+  estimators::LeakEstimatorOutput est_;
+  std::vector<estimators::QualityEvent> qevents_;
+  std::vector<estimators::FallbackTransition> ftrans_;
+  double last_tgt_c_{std::numeric_limits<double>::quiet_NaN()};  ///< last usable T_gt [degC]
+  double held_u_kg_s_{0.0};       ///< command held while y is unusable [kg/s]
+  bool u_applied_ok_{true};       ///< the command applied over the previous step was usable
+  std::optional<double> last_recorded_u_;  ///< replay: last usable recorded command [kg/s]
   FaultKpis fault_;
   double leak_onset_s_{std::numeric_limits<double>::quiet_NaN()};
   std::vector<std::string> ids_;

@@ -131,11 +131,11 @@ RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   truth.y_c = truth.x2_c = truth.t_in_c = truth.t_gt_c = truth.steam_flow_kg_s = kNaN;
   truth.valve_flow_kg_s = truth.spray_kg_s = truth.leak_kg_s = kNaN;
 
-  plant::Measurements last{};
   bool have_last = false;
   double last_u = kNaN, last_r = opt.setpoint_c, t_prev = -std::numeric_limits<double>::infinity();
   double t_step = 0.0;  // time of the control step being evaluated
   bool started = false;
+  bool after_skip = false;  // "skip": this row follows a gap
 
   auto event = [&](double at, const char* kind, const std::string& reason, const std::string& detail) {
     loop.AddEvent({at, kind, "", "", reason, "{\"detail\":\"" + detail + "\"}"});
@@ -166,16 +166,24 @@ RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
       st.gap_steps += opt.gaps == GapPolicy::kHold ? held_steps : static_cast<long>(std::min(missing_d, 1e15));
       event(t_prev + dt, "data_gap", opt.gaps == GapPolicy::kHold ? "gap_hold" : "gap_skip", os.str());
       if (opt.gaps == GapPolicy::kHold && have_last) {
-        plant::Measurements held = last;
-        held.y_c = kNaN;  // flagged invalid: nothing learns from fabricated data
+        // No sample on any channel: the loop flags every channel GAP, the laws
+        // hold, nothing learns and the estimator freezes. Nothing is
+        // fabricated: the values are NaN and marked absent.
+        plant::Measurements held;
+        held.y_c = held.x2_c = held.t_in_c = held.t_gt_c = held.steam_flow_kg_s = kNaN;
+        InputPresence none;
+        none.fill(false);
         for (long k = 0; k < held_steps; ++k) {
           t_step += dt;
           held.t_s = t_step;
-          loop.Step(t_step, dt, last_r, held, truth, last_u);
+          loop.Step(t_step, dt, last_r, held, truth, last_u, none);
           ++st.steps;
           ++st.invalid_steps;
         }
       }
+      // Skip: the row after the jump is evaluated on the regular time axis,
+      // but flagged GAP (its channels must prove themselves again).
+      if (opt.gaps == GapPolicy::kSkip) after_skip = true;
     }
     // The row's values; a bad cell invalidates this step.
     auto cell = [&](const char* role) { return ParseCell(table.Cell(row, idx[role])); };
@@ -220,10 +228,12 @@ RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
     }
     m.t_s = t_step;
     if (idx.count("leak_true")) truth.leak_kg_s = cell("leak_true");
-    loop.Step(t_step, dt, std::isnan(r) ? last_r : r, m, truth, u);
+    InputPresence present = AllPresent();
+    if (after_skip) present.fill(false);
+    after_skip = false;
+    loop.Step(t_step, dt, std::isnan(r) ? last_r : r, m, truth, u, present);
     ++st.steps;
     if (bad == 0) {
-      last = m;
       have_last = true;
       last_r = r;
     }

@@ -6,14 +6,18 @@
 /// have commanded, which one the policy would have chosen, and the alarms.
 ///
 /// Data quality, never silent (each an event in events.csv and a count in
-/// kpis.json's `replay` object):
+/// kpis.json's `replay` object; and, per channel, the loop's input-quality
+/// flags: "input_quality" events with INPUT_GAP / INPUT_NONFINITE / ... at
+/// the start and end of each episode, its duration in the end event's
+/// evidence, and the q_* columns of timeseries.csv):
 ///   - a row whose time is not after the previous one (backward, duplicate) is
 ///     rejected with its line number ("skip"/"hold": dropped; "refuse": error);
 ///   - a forward jump larger than dt (1 + dt_tolerance) is a GAP: "hold" fills
-///     the missing steps with the last measurements flagged invalid (tuners do
-///     not learn and the estimator freezes on them; the laws hold; at most
-///     max_hold_steps per gap), "skip"
-///     resumes at the next row, "refuse" stops with an error;
+///     the missing steps with no sample on any channel (every channel GAP;
+///     nothing is interpolated or fabricated: tuners do not learn, the
+///     estimator freezes, the laws and the command hold; at most
+///     max_hold_steps per gap), "skip" resumes at the next row with that row
+///     flagged GAP, "refuse" stops with an error;
 ///   - a missing, empty or non-numeric cell (NaN, Inf) makes that step's
 ///     measurements invalid ("hold": the step is evaluated flagged invalid, so
 ///     the laws hold and nothing learns or feeds the detector; "skip": the row

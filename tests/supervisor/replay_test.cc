@@ -98,6 +98,14 @@ std::string Join(const std::vector<std::string>& f) {
   return s;
 }
 
+/// Index of the column `name` in the header line.
+size_t ColumnIndex(const std::vector<std::string>& lines, const std::string& name) {
+  const auto header = Split(lines[0]);
+  size_t c = 0;
+  while (c < header.size() && header[c] != name) ++c;
+  return c;
+}
+
 /// Sets the cell (data row `row`, column `name`) in a copy of the lines.
 void SetCell(std::vector<std::string>& lines, size_t row, const std::string& name, const std::string& value) {
   const auto header = Split(lines[0]);
@@ -206,9 +214,10 @@ TEST(Replay, GapsAreCountedHeldInvalidAndRefusedWithTheLine) {
 // without end: the gap is held for max_hold_steps, then the replay resumes.
 TEST(Replay, AHugeTimestampJumpIsHeldAtMostMaxHoldStepsThenResumes) {
   auto lines = ReadLines(LiveRun() / "timeseries.csv");
+  const size_t ct = ColumnIndex(lines, "t_s");
   for (size_t i = 1 + 500; i < lines.size(); ++i) {  // rows 500.. jump by 1e12 s
     auto cells = Split(lines[i]);
-    cells[0] = std::to_string(std::stod(cells[0]) + 1e12);
+    cells[ct] = std::to_string(std::stod(cells[ct]) + 1e12);
     std::string joined;
     for (size_t c = 0; c < cells.size(); ++c) joined += (c ? "," : "") + cells[c];
     lines[i] = joined;
@@ -231,8 +240,9 @@ TEST(Replay, DuplicateAndBackwardTimestampsRejectedWithTheirLines) {
   auto lines = ReadLines(LiveRun() / "timeseries.csv");
   // A duplicate of data row 100 after it, and later a row 5 s back in time.
   lines.insert(lines.begin() + 1 + 101, lines[1 + 100]);  // file line 103
+  const size_t ct = ColumnIndex(lines, "t_s");
   auto back = Split(lines[1 + 401]);
-  back[0] = std::to_string(std::stod(back[0]) - 5.0);
+  back[ct] = std::to_string(std::stod(back[ct]) - 5.0);
   lines.insert(lines.begin() + 1 + 402, Join(back));  // file line 404
   const fs::path dir = TestDir("dups");
   WriteLines(dir / "dups.csv", lines);

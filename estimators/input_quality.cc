@@ -1,0 +1,371 @@
+#include "estimators/input_quality.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace hrsg::estimators {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+/// Shortest round-trip text of a number for the JSON evidence; "null" if not finite.
+void Json(std::string& s, double v) {
+  if (!std::isfinite(v)) {
+    s += "null";
+    return;
+  }
+  char buf[32];
+  auto [ptr, ec] = std::to_chars(buf, buf + sizeof buf, v);
+  s.append(buf, ec == std::errc() ? ptr : buf);
+}
+
+bool BadNumber(double v, double lo, double hi) { return !std::isfinite(v) || v < lo || v > hi; }
+
+}  // namespace
+
+const char* ToString(Quality q) {
+  switch (q) {
+    case Quality::kGood: return "good";
+    case Quality::kBad: return "bad";
+    case Quality::kFrozen: return "frozen";
+    case Quality::kGap: return "gap";
+  }
+  return "unknown";
+}
+
+const char* ToString(QualityCause c) {
+  switch (c) {
+    case QualityCause::kNone: return "";
+    case QualityCause::kNonFinite: return "INPUT_NONFINITE";
+    case QualityCause::kRange: return "INPUT_RANGE";
+    case QualityCause::kRate: return "INPUT_RATE";
+    case QualityCause::kFrozen: return "INPUT_FROZEN";
+    case QualityCause::kGap: return "INPUT_GAP";
+  }
+  return "unknown";
+}
+
+const char* ToString(Channel c) {
+  switch (c) {
+    case Channel::kY: return "y";
+    case Channel::kX2: return "x2";
+    case Channel::kTin: return "t_in";
+    case Channel::kTgt: return "t_gt";
+    case Channel::kSteamFlow: return "steam_flow";
+    case Channel::kU: return "u";
+  }
+  return "unknown";
+}
+
+const char* ToString(FallbackLevel l) {
+  switch (l) {
+    case FallbackLevel::kNormal: return "normal";
+    case FallbackLevel::kWarn: return "warn";
+    case FallbackLevel::kNoFeedforward: return "no_feedforward";
+    case FallbackLevel::kHoldLastGood: return "hold_last_good";
+    case FallbackLevel::kOperator: return "operator";
+  }
+  return "unknown";
+}
+
+std::string ChannelLimits::Validate() const {
+  std::ostringstream os;
+  if (std::isnan(min) || std::isnan(max) || !(min < max)) os << "range [" << min << ", " << max << "] (expected min < max)";
+  else if (!(max_rate_per_s > 0.0)) os << "max_rate_per_s: " << max_rate_per_s << " (expected > 0)";
+  else if (BadNumber(rate_allowance, 0.0, 1e9)) os << "rate_allowance: " << rate_allowance << " (expected >= 0)";
+  else if (BadNumber(freeze_band, 0.0, 1e9)) os << "freeze_band: " << freeze_band << " (expected >= 0)";
+  else if (BadNumber(t_freeze_s, 1e-9, 1e7)) os << "t_freeze_s: " << t_freeze_s << " (expected > 0 s)";
+  return os.str();
+}
+
+std::string InputQualityConfig::Validate() const {
+  std::ostringstream os;
+  if (n_bad_range < 1) os << "n_bad_range: " << n_bad_range << " (expected >= 1)";
+  else if (n_bad_rate < 1) os << "n_bad_rate: " << n_bad_rate << " (expected >= 1)";
+  else if (n_good < 1) os << "n_good: " << n_good << " (expected >= 1)";
+  else if (BadNumber(dt_tolerance, 0.0, 1.0)) os << "dt_tolerance: " << dt_tolerance << " (expected 0..1)";
+  else
+    for (int i = 0; i < kChannelCount; ++i)
+      if (auto e = channels[static_cast<size_t>(i)].Validate(); !e.empty()) {
+        os << "channels." << ToString(static_cast<Channel>(i)) << "." << e;
+        break;
+      }
+  return os.str();
+}
+
+std::string FallbackConfig::Validate() const {
+  std::ostringstream os;
+  if (BadNumber(t_hold_s, 0.0, 1e7)) os << "t_hold_s: " << t_hold_s << " (expected 0..1e7 s)";
+  else if (operator_clear_steps < 1) os << "operator_clear_steps: " << operator_clear_steps << " (expected >= 1)";
+  return os.str();
+}
+
+InputQualityConfig DefaultInputQualityConfig(double temperature_noise_sd_c, double exhaust_noise_sd_c,
+                                             double flow_noise_sd_kg_s) {
+  InputQualityConfig c;
+  // Rate allowance: 8 sd of the difference of two noisy samples (8 sqrt(2) sd),
+  // plus a floor for quantisation, so noise alone never trips the gate.
+  auto allowance = [](double sd, double floor) { return floor + 8.0 * std::sqrt(2.0) * std::max(0.0, sd); };
+  auto& y = c.channels[static_cast<size_t>(Channel::kY)];
+  // Final outlet: superheated steam of this unit is never below 250 degC (the
+  // HP saturation temperature is ~310 degC) nor above 650 degC (the exhaust
+  // that heats it never exceeds 700 degC; the steam stays ~50 degC below it).
+  y.min = 250.0;
+  y.max = 650.0;
+  // Spike gate: the lagged outlet thermocouple moves slowly on this plant:
+  // the largest step-to-step change over the six shipped scenarios under
+  // fixed:pi, simplex:pinn, predicted-cost and fixed:lstm is 0.33 degC, noise
+  // included; 2 degC/s (+ allowance: 3.1 degC per step) is a 9x margin.
+  y.max_rate_per_s = 2.0;
+  y.rate_allowance = allowance(temperature_noise_sd_c, 0.5);
+  y.frozen_check = temperature_noise_sd_c > 0.0;
+  auto& x2 = c.channels[static_cast<size_t>(Channel::kX2)];
+  // Desuperheater outlet: at least saturation (~310 degC; 200 with margin for
+  // a wet, faulted attemperator), at most the primary superheater outlet (< 650).
+  x2.min = 200.0;
+  x2.max = 650.0;
+  // Directly after the spray, the fastest channel: measured max 0.85 degC per
+  // step (setpoint steps); a full valve stroke in 10 s through the 5 s
+  // thermocouple lag stays under 10 degC/s.
+  x2.max_rate_per_s = 10.0;
+  x2.rate_allowance = allowance(temperature_noise_sd_c, 0.5);
+  x2.frozen_check = temperature_noise_sd_c > 0.0;
+  auto& tin = c.channels[static_cast<size_t>(Channel::kTin)];
+  // Desuperheater inlet (primary superheater outlet): 250..700 degC.
+  tin.min = 250.0;
+  tin.max = 700.0;
+  tin.max_rate_per_s = 5.0;  // follows the exhaust through the superheater; measured max 0.32 degC per step
+  tin.rate_allowance = allowance(temperature_noise_sd_c, 0.5);
+  tin.frozen_check = temperature_noise_sd_c > 0.0;
+  auto& tgt = c.channels[static_cast<size_t>(Channel::kTgt)];
+  // Gas-turbine exhaust: 250..750 degC (the scenarios' 300..700 with margin).
+  tgt.min = 250.0;
+  tgt.max = 750.0;
+  // A gas turbine's exhaust moves ~0.1 degC/s on a 6 MW/min ramp and ~2 degC/s
+  // on a fast load rejection; 5 degC/s (measured max 1.28 degC per step, all
+  // of it the 0.2 degC noise).
+  tgt.max_rate_per_s = 5.0;
+  tgt.rate_allowance = allowance(exhaust_noise_sd_c, 1.0);
+  tgt.frozen_check = exhaust_noise_sd_c > 0.0;
+  auto& m = c.channels[static_cast<size_t>(Channel::kSteamFlow)];
+  // Steam flow: 0..180 kg/s (never negative; 150 kg/s is the scenarios' upper
+  // bound, the transmitter span ends at 180).
+  m.min = 0.0;
+  m.max = 180.0;
+  m.max_rate_per_s = 5.0;  // ~8 %/s: faster than any load change of the unit; measured max 0.61 kg/s per step
+  m.rate_allowance = allowance(flow_noise_sd_kg_s, 0.5);
+  m.frozen_check = flow_noise_sd_kg_s > 0.0;
+  auto& u = c.channels[static_cast<size_t>(Channel::kU)];
+  // Applied (or recorded) command: the valve range [0, 2] kg/s, with 0.01 kg/s
+  // of rounding margin. No rate gate (a recorded command is what the plant got)
+  // and no frozen check (a command saturated at a bound is constant).
+  u.min = -0.01;
+  u.max = 2.01;
+  return c;
+}
+
+// ---------------------------------------------------------------- ChannelValidator
+
+ChannelValidator::ChannelValidator(Channel channel, ChannelLimits limits, const InputQualityConfig& config)
+    : channel_(channel),
+      lim_(limits),
+      n_bad_range_(config.n_bad_range),
+      n_bad_rate_(config.n_bad_rate),
+      n_good_(config.n_good) {}
+
+QualityCause ChannelValidator::Check(double t_s, double dt_s, double v, bool present, bool step_gap) {
+  if (!present || step_gap) return QualityCause::kGap;
+  if (!std::isfinite(v)) return QualityCause::kNonFinite;
+  if (v < lim_.min || v > lim_.max) return QualityCause::kRange;
+  if (std::isfinite(st_.last_accepted)) {
+    const double elapsed = std::max(dt_s, t_s - last_accepted_t_s_);
+    if (std::abs(v - st_.last_accepted) > lim_.max_rate_per_s * elapsed + lim_.rate_allowance) return QualityCause::kRate;
+  }
+  return QualityCause::kNone;
+}
+
+const ChannelStatus& ChannelValidator::Update(double t_s, double dt_s, double v, bool present, bool step_gap,
+                                              std::vector<QualityEvent>& events) {
+  const Quality before = st_.flag;
+  const QualityCause cause_before = st_.cause;
+  st_.value = present ? v : kNaN;
+  QualityCause c = Check(t_s, dt_s, v, present, step_gap);
+  // Frozen: unchanged values on a channel whose noise must dither them.
+  if (c == QualityCause::kNone && lim_.frozen_check) {
+    if (std::isfinite(prev_value_) && std::abs(v - prev_value_) <= lim_.freeze_band) st_.unchanged_s += dt_s;
+    else st_.unchanged_s = 0.0;
+    if (st_.unchanged_s >= lim_.t_freeze_s - 1e-9) c = QualityCause::kFrozen;
+  } else if (c != QualityCause::kNone) {
+    st_.unchanged_s = 0.0;
+  }
+  prev_value_ = present && std::isfinite(v) ? v : kNaN;
+
+  st_.sample_ok = c == QualityCause::kNone;
+  if (st_.sample_ok) {
+    ++st_.accept_run;
+    st_.reject_run = 0;
+    run_cause_ = QualityCause::kNone;
+    st_.last_accepted = v;
+    last_accepted_t_s_ = t_s;
+  } else {
+    st_.accept_run = 0;
+    st_.reject_run = run_cause_ == c ? st_.reject_run + 1 : 1;
+    run_cause_ = c;
+  }
+
+  // Flag with persistence (to bad) and hysteresis (back to good).
+  Quality to = st_.flag;
+  if (!st_.sample_ok) {
+    const int need = c == QualityCause::kRange ? n_bad_range_ : c == QualityCause::kRate ? n_bad_rate_ : 1;
+    if (st_.reject_run >= need) {
+      to = c == QualityCause::kGap ? Quality::kGap : c == QualityCause::kFrozen ? Quality::kFrozen : Quality::kBad;
+    }
+  } else if (st_.flag != Quality::kGood && st_.accept_run >= n_good_) {
+    to = Quality::kGood;
+  }
+  if (to != before) {
+    QualityEvent e;
+    e.t_s = t_s;
+    e.channel = channel_;
+    e.from = before;
+    e.to = to;
+    e.cause = to == Quality::kGood ? cause_before : c;
+    std::string ev = "{\"channel\":\"";
+    ev += ToString(channel_);
+    ev += "\",\"value\":";
+    Json(ev, st_.value);
+    ev += ",\"last_accepted\":";
+    Json(ev, st_.last_accepted);
+    if (to == Quality::kGood) {
+      ev += ",\"accepted_samples\":";
+      ev += std::to_string(st_.accept_run);
+      ev += ",\"duration_s\":";
+      Json(ev, t_s - bad_since_s_);
+    } else {
+      ev += ",\"rejected_samples\":";
+      ev += std::to_string(st_.reject_run);
+      ev += ",\"range\":[";
+      Json(ev, lim_.min);
+      ev += ",";
+      Json(ev, lim_.max);
+      ev += "]";
+      if (c == QualityCause::kFrozen) {
+        ev += ",\"unchanged_s\":";
+        Json(ev, st_.unchanged_s);
+      }
+      if (c == QualityCause::kRate) {
+        ev += ",\"max_rate_per_s\":";
+        Json(ev, lim_.max_rate_per_s);
+      }
+      if (before == Quality::kGood) bad_since_s_ = t_s;
+    }
+    ev += "}";
+    e.evidence = std::move(ev);
+    events.push_back(std::move(e));
+    st_.flag = to;
+  }
+  if (st_.flag != Quality::kGood) {
+    if (!st_.sample_ok) st_.cause = c;
+  } else {
+    st_.cause = st_.sample_ok ? QualityCause::kNone : c;
+  }
+  st_.usable = st_.sample_ok && st_.flag == Quality::kGood;
+  return st_;
+}
+
+// ---------------------------------------------------------------- Monitor
+
+bool InputQualityStep::all_usable() const {
+  return std::all_of(ch.begin(), ch.end(), [](const ChannelStatus& s) { return s.usable; });
+}
+
+InputQualityMonitor::InputQualityMonitor(InputQualityConfig config) : config_(std::move(config)) {
+  if (auto e = config_.Validate(); !e.empty()) throw std::invalid_argument("InputQualityConfig: " + e);
+  for (int i = 0; i < kChannelCount; ++i)
+    v_.emplace_back(static_cast<Channel>(i), config_.channels[static_cast<size_t>(i)], config_);
+}
+
+InputQualityStep InputQualityMonitor::Update(double t_s, double dt_nominal_s,
+                                             const std::array<double, kChannelCount>& values,
+                                             const std::array<bool, kChannelCount>& present,
+                                             std::vector<QualityEvent>& events) {
+  InputQualityStep out;
+  // Timestamps strictly increasing, and the step within tolerance of the
+  // nominal dt; the first step has nothing to compare with.
+  bool gap = !std::isfinite(t_s);
+  if (!gap && std::isfinite(t_prev_s_)) {
+    const double dt = t_s - t_prev_s_;
+    gap = !(dt > 0.0) || std::abs(dt - dt_nominal_s) > config_.dt_tolerance * dt_nominal_s;
+  }
+  out.timestamp_ok = !gap;
+  // A backward or duplicate time does not move the clock on.
+  if (std::isfinite(t_s) && (!std::isfinite(t_prev_s_) || t_s > t_prev_s_)) t_prev_s_ = t_s;
+  for (int i = 0; i < kChannelCount; ++i)
+    out.ch[static_cast<size_t>(i)] = v_[static_cast<size_t>(i)].Update(
+        t_s, dt_nominal_s, values[static_cast<size_t>(i)], present[static_cast<size_t>(i)], gap, events);
+  return out;
+}
+
+// ---------------------------------------------------------------- Fallback
+
+FallbackLogic::FallbackLogic(FallbackConfig config) : config_(config) {
+  if (auto e = config_.Validate(); !e.empty()) throw std::invalid_argument("FallbackConfig: " + e);
+}
+
+FallbackLevel FallbackLogic::Update(double t_s, double dt_s, const InputQualityStep& q,
+                                    std::vector<FallbackTransition>& out) {
+  (void)t_s;
+  const bool y_ok = q.usable(Channel::kY);
+  hold_s_ = y_ok ? 0.0 : hold_s_ + dt_s;
+  y_good_steps_ = y_ok ? y_good_steps_ + 1 : 0;
+
+  // The level the channels ask for now, and the channel that sets it.
+  FallbackLevel want = FallbackLevel::kNormal;
+  Channel why = Channel::kY;
+  if (!y_ok) {
+    want = hold_s_ > config_.t_hold_s + 1e-9 ? FallbackLevel::kOperator : FallbackLevel::kHoldLastGood;
+  } else if (!q.usable(Channel::kTgt)) {
+    want = FallbackLevel::kNoFeedforward;
+    why = Channel::kTgt;
+  } else {
+    for (Channel c : {Channel::kX2, Channel::kTin, Channel::kSteamFlow, Channel::kU})
+      if (!q.usable(c)) {
+        want = FallbackLevel::kWarn;
+        why = c;
+        break;
+      }
+  }
+  // kOperator is latched until y has been usable operator_clear_steps steps.
+  FallbackLevel next = want;
+  if (level_ == FallbackLevel::kOperator && y_good_steps_ < config_.operator_clear_steps)
+    next = FallbackLevel::kOperator;
+  if (next != level_) {
+    FallbackTransition tr;
+    tr.from = level_;
+    tr.to = next;
+    const ChannelStatus& s = q.ch[static_cast<size_t>(why)];
+    // More severe: the cause of the channel that asks for it; less severe:
+    // the clear condition of the level left.
+    if (static_cast<int>(next) < static_cast<int>(level_)) tr.cause = "CLEAR_CONDITION";
+    else if (next == FallbackLevel::kOperator) tr.cause = "HOLD_TIMEOUT";
+    else tr.cause = ToString(s.cause);
+    std::string ev = "{\"channel\":\"";
+    ev += next == FallbackLevel::kNormal ? "" : ToString(why);
+    ev += "\",\"flag\":\"";
+    ev += ToString(s.flag);
+    ev += "\",\"hold_s\":";
+    Json(ev, hold_s_);
+    ev += ",\"y_good_steps\":";
+    ev += std::to_string(y_good_steps_);
+    ev += "}";
+    tr.evidence = std::move(ev);
+    out.push_back(std::move(tr));
+    level_ = next;
+  }
+  return level_;
+}
+
+}  // namespace hrsg::estimators
