@@ -18,3 +18,6 @@ target_link_libraries(truth_plant_bench PRIVATE hrsg::plant)
 
 hrsg_add_bench(pinn_bench pinn_bench.cc)
 target_link_libraries(pinn_bench PRIVATE hrsg::tuners)
+
+hrsg_add_bench(run_log_bench run_log_bench.cc)
+target_link_libraries(run_log_bench PRIVATE hrsg::supervisor)

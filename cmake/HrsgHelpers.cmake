@@ -12,9 +12,38 @@ endif()
 # FMA contraction is disabled so that two builds of one source agree.
 add_library(hrsg_options INTERFACE)
 target_compile_options(hrsg_options INTERFACE -ffp-contract=off)
+# HRSG_SANITIZE: AddressSanitizer (with LeakSanitizer) and UndefinedBehavior-
+# Sanitizer, plus the floating-point checks T38 asks for, every report fatal
+# (-fno-sanitize-recover). scripts/test.sh runs the whole suite so in build-asan.
 if(HRSG_SANITIZE)
+  include(CheckCXXSourceCompiles)
+  set(_hrsg_fp_checks float-divide-by-zero)
+  set(CMAKE_REQUIRED_FLAGS "-fsanitize=float-cast-overflow")
+  set(CMAKE_REQUIRED_LINK_OPTIONS "-fsanitize=float-cast-overflow")
+  check_cxx_source_compiles("int main(int c, char**) { return static_cast<int>(c * 0.5); }"
+    HRSG_HAVE_FLOAT_CAST_OVERFLOW)
+  unset(CMAKE_REQUIRED_FLAGS)
+  unset(CMAKE_REQUIRED_LINK_OPTIONS)
+  if(HRSG_HAVE_FLOAT_CAST_OVERFLOW)
+    list(APPEND _hrsg_fp_checks float-cast-overflow)
+  endif()
+  list(JOIN _hrsg_fp_checks "," _hrsg_fp_checks)
   target_compile_options(hrsg_options INTERFACE -fsanitize=address,undefined
-    -fsanitize=float-divide-by-zero -fno-omit-frame-pointer -fno-sanitize-recover=all)
+    -fsanitize=${_hrsg_fp_checks} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  target_link_options(hrsg_options INTERFACE -fsanitize=address,undefined -fsanitize=${_hrsg_fp_checks})
+  target_compile_definitions(hrsg_options INTERFACE HRSG_SANITIZED=1)
+endif()
+
+# HRSG_FUZZ (clang only, build-fuzz via scripts/fuzz.sh): every library is
+# instrumented for libFuzzer's coverage feedback and built with ASan + UBSan;
+# tests/fuzz links its targets with -fsanitize=fuzzer.
+option(HRSG_FUZZ "Build the libFuzzer targets of tests/fuzz (clang)" OFF)
+if(HRSG_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "HRSG_FUZZ needs clang (configure with -DCMAKE_CXX_COMPILER=clang++)")
+  endif()
+  target_compile_options(hrsg_options INTERFACE -fsanitize=fuzzer-no-link,address,undefined
+    -fno-omit-frame-pointer -fno-sanitize-recover=all -g)
   target_link_options(hrsg_options INTERFACE -fsanitize=address,undefined)
 endif()
 

@@ -1,8 +1,34 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds everything (Release) and runs the whole
-# test suite with CTest.
+# test suite with CTest; then (docs/logging.md, reliability tests T10, T11, T38):
+#  1. the whole suite again under AddressSanitizer (+ LeakSanitizer) and
+#     UndefinedBehaviorSanitizer in build-asan (HRSG_SANITIZE=ON), every
+#     report fatal; tests labelled `slow` are left out there (they run in the
+#     Release pass);
+#  2. a short libFuzzer run of every fuzz target (scripts/fuzz.sh, clang,
+#     build-fuzz), 30 s each.
+# HRSG_SANITIZE_TESTS=0 or HRSG_FUZZ_SECONDS=0 skips a step (local use only;
+# CI runs both).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
+jobs=${HRSG_JOBS:-$(nproc)}
 "$root/scripts/install-deps.sh"
 "$root/scripts/build.sh"
-ctest --test-dir "${HRSG_BUILD_DIR:-$root/build}" --output-on-failure -j "${HRSG_JOBS:-$(nproc)}"
+ctest --test-dir "${HRSG_BUILD_DIR:-$root/build}" --output-on-failure -j "$jobs"
+
+if [ "${HRSG_SANITIZE_TESTS:-1}" != 0 ]; then
+  asan=${HRSG_ASAN_BUILD_DIR:-$root/build-asan}
+  start=$(date +%s)
+  cmake -S "$root" -B "$asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHRSG_SANITIZE=ON -DHRSG_BUILD_BENCH=OFF >/dev/null
+  cmake --build "$asan" -j "$jobs"
+  built=$(date +%s)
+  export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1
+  export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+  export LSAN_OPTIONS=suppressions=$root/tests/fuzz/lsan.supp:print_suppressions=0
+  ctest --test-dir "$asan" --output-on-failure -j "$jobs" -LE slow
+  echo "test.sh: sanitizer build $((built - start)) s, sanitizer tests $(( $(date +%s) - built )) s"
+fi
+
+if [ "${HRSG_FUZZ_SECONDS:-30}" != 0 ]; then
+  bash "$root/scripts/fuzz.sh" "${HRSG_FUZZ_SECONDS:-30}"
+fi

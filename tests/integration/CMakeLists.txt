@@ -12,3 +12,10 @@ target_compile_definitions(report_browser_test PRIVATE HRSG_CLI_PATH="$<TARGET_F
 add_dependencies(report_browser_test hrsg)
 
 hrsg_add_test(estimator_quiet_test SOURCES estimator_quiet_test.cc LIBS hrsg::supervisor LABELS integration)
+hrsg_add_test(sensor_fault_test SOURCES sensor_fault_test.cc
+  LIBS hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)
+
+# T31: `hrsg run` killed with SIGKILL at seeded random instants (docs/logging.md).
+hrsg_add_test(crash_test SOURCES crash_test.cc LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS integration)
+target_compile_definitions(crash_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>")
+add_dependencies(crash_test hrsg)

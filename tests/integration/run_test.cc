@@ -126,7 +126,7 @@ TEST_F(RunFolders, PaperScenarioUnderPiWritesTheDocumentedFiles) {
   EXPECT_EQ(leak[1001], 0.25);
 
   const std::string events = Read(out / "events.csv");
-  EXPECT_EQ(events.substr(0, events.find('\n')), "t_s,kind,from,to,reason,evidence");
+  EXPECT_EQ(events.substr(0, events.find('\n')), "seq,t_s,kind,from,to,reason,evidence");
 
   const nlohmann::json k = nlohmann::json::parse(Read(out / "kpis.json"));
   EXPECT_EQ(k.at("scenario"), "paper-load-ramp-leak");

@@ -5,3 +5,4 @@ hrsg_add_test(reduced_plant_test SOURCES reduced_plant_test.cc LIBS hrsg::plant 
 hrsg_add_test(truth_plant_test SOURCES truth_plant_test.cc LIBS hrsg::plant)
 hrsg_add_test(calibration_test SOURCES calibration_test.cc LIBS hrsg::plant)
 hrsg_add_test(model_file_test SOURCES model_file_test.cc LIBS hrsg::plant)
+hrsg_add_test(csv_table_test SOURCES csv_table_test.cc LIBS hrsg::plant LABELS unit)

@@ -169,16 +169,16 @@ TEST(Calibration, NonIncreasingTimeNamesTheLine) {
 TEST(Calibration, NanCellNamesColumnAndLine) {
   const std::string text = ReplaceLine(GoodCsvText(200), 31, "29,0.9,nan,65,495,482,515,pi");
   const std::string e = ErrorFor("nan.csv", text);
-  EXPECT_NE(e.find("nan.csv:31: column 'tgt_meas_c': non-finite value 'nan'"), std::string::npos) << e;
+  EXPECT_NE(e.find("nan.csv:31:8: column 'tgt_meas_c': non-finite value 'nan'"), std::string::npos) << e;
 }
 
 TEST(Calibration, NonNumericAndEmptyCellsNameColumnAndLine) {
   std::string e = ErrorFor("text.csv", ReplaceLine(GoodCsvText(200), 12, "10,0.9,535,65,abc,482,515,pi"));
-  EXPECT_NE(e.find("text.csv:12: column 't_in_meas_c': 'abc' is not a number"), std::string::npos) << e;
+  EXPECT_NE(e.find("text.csv:12:15: column 't_in_meas_c': 'abc' is not a number"), std::string::npos) << e;
   e = ErrorFor("empty.csv", ReplaceLine(GoodCsvText(200), 13, "11,0.9,535,65,495,482,,pi"));
-  EXPECT_NE(e.find("empty.csv:13: column 'y_meas_c': empty cell"), std::string::npos) << e;
+  EXPECT_NE(e.find("empty.csv:13:23: column 'y_meas_c': empty cell"), std::string::npos) << e;
   e = ErrorFor("ragged.csv", ReplaceLine(GoodCsvText(200), 14, "12,0.9,535"));
-  EXPECT_NE(e.find("ragged.csv:14: row has 3 fields, header has 8"), std::string::npos) << e;
+  EXPECT_NE(e.find("ragged.csv:14:8: row has 3 fields, header has 8"), std::string::npos) << e;
 }
 
 TEST(Calibration, TooFewRowsIsAnError) {

@@ -1,6 +1,10 @@
 // Tests of supervisor/run_log: the number format round-trips exactly, CSV
 // files appear only on Commit(), an aborted or destroyed stream leaves nothing,
-// rows of the wrong width are refused, and RFC 4180 quoting.
+// rows of the wrong width are refused, and RFC 4180 quoting. The rest of the
+// file (after the original tests): sequence numbers, bytes independent of the
+// writer policy, write/fsync errors injected through the file-layer seam
+// (T32), a stalled disk (T33), the tolerant reader on every truncation, and
+// strict JSON with non-finite values (T37).
 #include "supervisor/run_log.h"
 
 #include <gtest/gtest.h>
@@ -113,7 +117,7 @@ TEST_F(RunLogFiles, CsvStreamWritesToPartialAndRenamesOnlyOnCommit) {
     EXPECT_TRUE(fs::exists(final_path));
     EXPECT_FALSE(fs::exists(partial));
   }  // destroying a committed stream leaves the file alone
-  EXPECT_EQ(Read(final_path), "t_s,y_c\n0,515\n1,514.75\n");
+  EXPECT_EQ(Read(final_path), "seq,t_s,y_c\n1,0,515\n2,1,514.75\n");  // seq added by the stream
   EXPECT_EQ(FileCount(), 1);
 }
 
@@ -141,7 +145,7 @@ TEST_F(RunLogFiles, CommitReplacesAnOlderFile) {
   CsvStream csv(dir_ / "x.csv", {"new"});
   EXPECT_EQ(Read(dir_ / "x.csv"), "old\n");  // untouched until commit
   csv.Commit();
-  EXPECT_EQ(Read(dir_ / "x.csv"), "new\n");
+  EXPECT_EQ(Read(dir_ / "x.csv"), "seq,new\n");
 }
 
 TEST_F(RunLogFiles, RowOfTheWrongWidthThrows) {
@@ -171,10 +175,10 @@ TEST_F(RunLogFiles, QuotesPerRfc4180) {
     csv.Commit();
   }
   EXPECT_EQ(Read(p),
-            "plain,\"with,comma\"\n"
-            "\"a,b\",\"say \"\"hi\"\"\"\n"
-            "\"line1\nline2\",\"cr\rhere\"\n"
-            ",\"{\"\"kp\"\":0.1}\"\n");
+            "seq,plain,\"with,comma\"\n"
+            "1,\"a,b\",\"say \"\"hi\"\"\"\n"
+            "2,\"line1\nline2\",\"cr\rhere\"\n"
+            "3,,\"{\"\"kp\"\":0.1}\"\n");
 }
 
 TEST_F(RunLogFiles, UnopenablePathThrowsNamingIt) {

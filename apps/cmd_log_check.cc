@@ -1,0 +1,25 @@
+// hrsg log-check DIR: read a run's logs tolerantly (a killed run's .partial
+// files too) and report records, sequence gaps and a truncated final record.
+#include <iostream>
+#include <memory>
+#include <stdexcept>
+
+#include "apps/commands.h"
+#include "supervisor/log_reader.h"
+
+namespace hrsg::apps {
+
+void RegisterLogCheck(CLI::App& app) {
+  auto dir = std::make_shared<std::string>();
+  auto* cmd = app.add_subcommand("log-check",
+                                 "Check a run folder's logs: records, seq gaps, truncated tail (exit 1 if inconsistent)");
+  cmd->add_option("dir", *dir, "Run folder (timeseries.csv, events.csv or their .partial files)")->required();
+  cmd->callback([dir] {
+    const supervisor::RunLogCheck c = supervisor::CheckRunLogs(*dir);
+    std::cout << supervisor::FormatRunLogCheck(c);
+    for (const auto& f : c.files)
+      if (!f.exists || !f.Consistent()) throw std::runtime_error("log-check: " + f.path.string() + " is missing or inconsistent");
+  });
+}
+
+}  // namespace hrsg::apps

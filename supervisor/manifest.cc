@@ -1,0 +1,466 @@
+#include "supervisor/manifest.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <stdexcept>
+#include <vector>
+
+#include "supervisor/run_log.h"
+
+#ifndef HRSG_SOURCE_DIR
+#define HRSG_SOURCE_DIR "."
+#endif
+#ifndef HRSG_BUILD_TYPE
+#define HRSG_BUILD_TYPE "unknown"
+#endif
+#ifndef HRSG_CXX_FLAGS
+#define HRSG_CXX_FLAGS "unknown"
+#endif
+#ifndef HRSG_CXX_COMPILER_ID
+#define HRSG_CXX_COMPILER_ID "unknown"
+#endif
+
+namespace hrsg::supervisor {
+namespace fs = std::filesystem;
+using ordered_json = nlohmann::ordered_json;
+
+// ---------------------------------------------------------------- SHA-256
+
+namespace {
+
+constexpr std::array<std::uint32_t, 64> kK{
+    0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4, 0xab1c5ed5,
+    0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe, 0x9bdc06a7, 0xc19bf174,
+    0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f, 0x4a7484aa, 0x5cb0a9dc, 0x76f988da,
+    0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7, 0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967,
+    0x27b70a85, 0x2e1b2138, 0x4d2c6dfc, 0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85,
+    0xa2bfe8a1, 0xa81a664b, 0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070,
+    0x19a4c116, 0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
+    0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7, 0xc67178f2};
+
+constexpr std::uint32_t Rotr(std::uint32_t x, int n) { return (x >> n) | (x << (32 - n)); }
+
+class Sha256 {
+ public:
+  void Update(const unsigned char* p, std::size_t n) {
+    total_ += n;
+    while (n > 0) {
+      const std::size_t take = std::min(n, sizeof block_ - used_);
+      std::memcpy(block_ + used_, p, take);
+      used_ += take;
+      p += take;
+      n -= take;
+      if (used_ == sizeof block_) {
+        Compress(block_);
+        used_ = 0;
+      }
+    }
+  }
+  std::string HexDigest() {
+    const std::uint64_t bits = total_ * 8;
+    const unsigned char pad = 0x80;
+    Update(&pad, 1);
+    const unsigned char zero = 0;
+    while (used_ != 56) Update(&zero, 1);
+    unsigned char len[8];
+    for (int i = 0; i < 8; ++i) len[i] = static_cast<unsigned char>(bits >> (56 - 8 * i));
+    Update(len, 8);
+    static const char* hex = "0123456789abcdef";
+    std::string out;
+    for (std::uint32_t v : h_)
+      for (int s = 28; s >= 0; s -= 4) out += hex[(v >> s) & 0xf];
+    return out;
+  }
+
+ private:
+  void Compress(const unsigned char* b) {
+    std::uint32_t w[64];
+    for (int i = 0; i < 16; ++i)
+      w[i] = (std::uint32_t{b[4 * i]} << 24) | (std::uint32_t{b[4 * i + 1]} << 16) | (std::uint32_t{b[4 * i + 2]} << 8) |
+             std::uint32_t{b[4 * i + 3]};
+    for (int i = 16; i < 64; ++i) {
+      const std::uint32_t s0 = Rotr(w[i - 15], 7) ^ Rotr(w[i - 15], 18) ^ (w[i - 15] >> 3);
+      const std::uint32_t s1 = Rotr(w[i - 2], 17) ^ Rotr(w[i - 2], 19) ^ (w[i - 2] >> 10);
+      w[i] = w[i - 16] + s0 + w[i - 7] + s1;
+    }
+    std::uint32_t a = h_[0], bb = h_[1], c = h_[2], d = h_[3], e = h_[4], f = h_[5], g = h_[6], h = h_[7];
+    for (int i = 0; i < 64; ++i) {
+      const std::uint32_t S1 = Rotr(e, 6) ^ Rotr(e, 11) ^ Rotr(e, 25);
+      const std::uint32_t ch = (e & f) ^ (~e & g);
+      const std::uint32_t t1 = h + S1 + ch + kK[static_cast<std::size_t>(i)] + w[i];
+      const std::uint32_t S0 = Rotr(a, 2) ^ Rotr(a, 13) ^ Rotr(a, 22);
+      const std::uint32_t maj = (a & bb) ^ (a & c) ^ (bb & c);
+      const std::uint32_t t2 = S0 + maj;
+      h = g;
+      g = f;
+      f = e;
+      e = d + t1;
+      d = c;
+      c = bb;
+      bb = a;
+      a = t1 + t2;
+    }
+    h_[0] += a;
+    h_[1] += bb;
+    h_[2] += c;
+    h_[3] += d;
+    h_[4] += e;
+    h_[5] += f;
+    h_[6] += g;
+    h_[7] += h;
+  }
+  std::uint32_t h_[8]{0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a, 0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19};
+  unsigned char block_[64]{};
+  std::size_t used_{0};
+  std::uint64_t total_{0};
+};
+
+std::string ReadAll(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) throw std::runtime_error(p.string() + ": cannot open file");
+  std::ostringstream os;
+  os << in.rdbuf();
+  if (in.bad()) throw std::runtime_error(p.string() + ": read error");
+  return os.str();
+}
+
+/// A double in the manifest: the shortest round-trip decimal as a JSON number,
+/// or the string "NaN"/"Infinity"/"-Infinity" (strict JSON either way).
+ordered_json Num(double v) {
+  if (const char* name = NonFiniteName(v)) return name;
+  std::string s;
+  AppendNumber(s, v);
+  return ordered_json::parse(s);
+}
+
+double NumFrom(const ordered_json& j) {
+  if (j.is_string()) {
+    const std::string s = j.get<std::string>();
+    if (s == "NaN") return std::numeric_limits<double>::quiet_NaN();
+    if (s == "Infinity") return std::numeric_limits<double>::infinity();
+    if (s == "-Infinity") return -std::numeric_limits<double>::infinity();
+    throw std::runtime_error("manifest: '" + s + "' is not a number");
+  }
+  return j.get<double>();
+}
+
+ordered_json ScheduleJson(const scenarios::Schedule& s) {
+  ordered_json a = ordered_json::array();
+  for (const auto& b : s.points()) a.push_back(ordered_json::array({Num(b.t_s), Num(b.value)}));
+  return a;
+}
+
+scenarios::Schedule ScheduleFrom(const ordered_json& a) {
+  std::vector<scenarios::Breakpoint> pts;
+  for (const auto& p : a) pts.push_back({NumFrom(p.at(0)), NumFrom(p.at(1))});
+  return scenarios::Schedule(std::move(pts));
+}
+
+/// Every field of the scenario as loaded.
+ordered_json ScenarioJson(const scenarios::Scenario& sc) {
+  ordered_json j;
+  j["name"] = sc.name;
+  j["description"] = sc.description;
+  j["duration_s"] = Num(sc.duration_s);
+  j["dt_s"] = Num(sc.dt_s);
+  j["seed"] = sc.seed;
+  j["setpoint_c"] = ScheduleJson(sc.setpoint_c);
+  j["exhaust_temp_c"] = ScheduleJson(sc.exhaust_temp_c);
+  j["steam_flow_kg_s"] = ScheduleJson(sc.steam_flow_kg_s);
+  ordered_json faults = ordered_json::array();
+  for (const auto& f : sc.faults) {
+    ordered_json fj;
+    fj["kind"] = std::string(scenarios::ToString(f.kind));
+    fj["start_s"] = Num(f.start_s);
+    fj["size"] = Num(f.size);
+    fj["ramp_s"] = Num(f.ramp_s);
+    fj["end_s"] = Num(f.end_s);
+    faults.push_back(fj);
+  }
+  j["faults"] = faults;
+  j["sensors"] = {{"temperature_noise_sd_c", Num(sc.sensors.temperature_noise_sd_c)},
+                  {"thermocouple_tau_s", Num(sc.sensors.thermocouple_tau_s)},
+                  {"exhaust_noise_sd_c", Num(sc.sensors.exhaust_noise_sd_c)},
+                  {"flow_noise_sd_kg_s", Num(sc.sensors.flow_noise_sd_kg_s)}};
+  j["kpi"] = {{"from_s", Num(sc.kpi.from_s)}, {"band_c", Num(sc.kpi.band_c)}};
+  return j;
+}
+
+scenarios::Scenario ScenarioFrom(const ordered_json& j, const std::string& source) {
+  scenarios::Scenario sc;
+  sc.source = source;
+  sc.name = j.at("name").get<std::string>();
+  sc.description = j.at("description").get<std::string>();
+  sc.duration_s = NumFrom(j.at("duration_s"));
+  sc.dt_s = NumFrom(j.at("dt_s"));
+  sc.seed = j.at("seed").get<std::uint64_t>();
+  sc.setpoint_c = ScheduleFrom(j.at("setpoint_c"));
+  sc.exhaust_temp_c = ScheduleFrom(j.at("exhaust_temp_c"));
+  sc.steam_flow_kg_s = ScheduleFrom(j.at("steam_flow_kg_s"));
+  for (const auto& fj : j.at("faults")) {
+    scenarios::FaultSpec f;
+    const std::string kind = fj.at("kind").get<std::string>();
+    if (kind != scenarios::ToString(scenarios::FaultKind::kValveLeak))
+      throw std::runtime_error("manifest: fault kind '" + kind + "' cannot be rebuilt without the scenario text");
+    f.kind = scenarios::FaultKind::kValveLeak;
+    f.start_s = NumFrom(fj.at("start_s"));
+    f.size = NumFrom(fj.at("size"));
+    f.ramp_s = NumFrom(fj.at("ramp_s"));
+    f.end_s = NumFrom(fj.at("end_s"));
+    sc.faults.push_back(f);
+  }
+  const auto& s = j.at("sensors");
+  sc.sensors.temperature_noise_sd_c = NumFrom(s.at("temperature_noise_sd_c"));
+  sc.sensors.thermocouple_tau_s = NumFrom(s.at("thermocouple_tau_s"));
+  sc.sensors.exhaust_noise_sd_c = NumFrom(s.at("exhaust_noise_sd_c"));
+  sc.sensors.flow_noise_sd_kg_s = NumFrom(s.at("flow_noise_sd_kg_s"));
+  sc.kpi.from_s = NumFrom(j.at("kpi").at("from_s"));
+  sc.kpi.band_c = NumFrom(j.at("kpi").at("band_c"));
+  return sc;
+}
+
+std::string SourceDir(const RunOptions& opt) { return opt.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : opt.source_dir; }
+
+/// SHA-256 of every regular file under SOURCE/data, by relative path (sorted).
+ordered_json DataFiles(const std::string& source_dir) {
+  ordered_json a = ordered_json::array();
+  const fs::path root = fs::path(source_dir) / "data";
+  std::error_code ec;
+  if (!fs::is_directory(root, ec)) return a;
+  std::vector<fs::path> files;
+  for (const auto& e : fs::recursive_directory_iterator(root))
+    if (e.is_regular_file()) files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  for (const auto& f : files)
+    a.push_back({{"path", fs::relative(f, source_dir).generic_string()}, {"sha256", FileSha256Hex(f)}});
+  return a;
+}
+
+ordered_json ConfigJson(const scenarios::Scenario& sc, const RunOptions& opt, const std::optional<std::string>& text) {
+  ordered_json c;
+  ordered_json s;
+  s["source"] = sc.source;
+  s["text"] = text ? ordered_json(*text) : ordered_json(nullptr);
+  s["loaded"] = ScenarioJson(sc);
+  c["scenario"] = s;
+  c["policy"] = opt.policy;
+  c["plant"] = opt.plant;
+  c["accommodate"] = opt.accommodate;
+  c["law"] = {{"u_min_kg_s", Num(opt.law.u_min_kg_s)},
+              {"u_max_kg_s", Num(opt.law.u_max_kg_s)},
+              {"feedforward_ref_c", Num(opt.law.feedforward_ref_c)}};
+  c["data_files"] = DataFiles(SourceDir(opt));
+  return c;
+}
+
+/// The scenario file's text if it is readable and loads into exactly `sc`.
+std::optional<std::string> ScenarioText(const scenarios::Scenario& sc) {
+  std::error_code ec;
+  if (sc.source.empty() || !fs::is_regular_file(sc.source, ec)) return std::nullopt;
+  std::string text;
+  try {
+    text = ReadAll(sc.source);
+    if (ScenarioJson(scenarios::ParseScenario(text, sc.source)) != ScenarioJson(sc)) return std::nullopt;
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+  return text;
+}
+
+}  // namespace
+
+std::string Sha256Hex(std::string_view data) {
+  Sha256 h;
+  h.Update(reinterpret_cast<const unsigned char*>(data.data()), data.size());
+  return h.HexDigest();
+}
+
+std::string FileSha256Hex(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path.string() + ": cannot open file");
+  Sha256 h;
+  std::vector<char> buf(1 << 16);
+  while (in) {
+    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    h.Update(reinterpret_cast<const unsigned char*>(buf.data()), static_cast<std::size_t>(in.gcount()));
+  }
+  if (in.bad()) throw std::runtime_error(path.string() + ": read error");
+  return h.HexDigest();
+}
+
+std::string RunManifestJson(const scenarios::Scenario& sc, const RunOptions& opt) {
+  const ordered_json config = ConfigJson(sc, opt, ScenarioText(sc));
+  ordered_json m;
+  m["format"] = "hrsg-run-manifest/1";
+  m["kind"] = "run";
+  m["master_seed"] = sc.seed;
+  m["config_sha256"] = Sha256Hex(config.dump());
+  m["config"] = config;
+  m["build"] = {{"compiler_id", HRSG_CXX_COMPILER_ID},
+                {"compiler", __VERSION__},
+                {"build_type", HRSG_BUILD_TYPE},
+                {"cxx_flags", HRSG_CXX_FLAGS}};
+  m["source_dir"] = SourceDir(opt);
+  m["rerun"] = "hrsg rerun DIR";
+  return m.dump(2) + "\n";
+}
+
+void WriteRunManifest(const scenarios::Scenario& sc, const RunOptions& opt) {
+  if (opt.out_dir.empty()) return;
+  fs::create_directories(opt.out_dir);
+  WriteFileAtomically(fs::path(opt.out_dir) / "manifest.json", RunManifestJson(sc, opt));
+}
+
+// ---------------------------------------------------------------- compare
+
+namespace {
+
+std::vector<std::string> SplitLine(const std::string& line) {
+  std::vector<std::string> f(1);
+  bool q = false;
+  for (char c : line) {
+    if (c == '"') q = !q;
+    if (c == ',' && !q) f.emplace_back();
+    else f.back() += c;
+  }
+  return f;
+}
+
+std::vector<std::string> Lines(const std::string& s) {
+  std::vector<std::string> out;
+  std::size_t b = 0;
+  while (b < s.size()) {
+    std::size_t e = s.find('\n', b);
+    if (e == std::string::npos) e = s.size();
+    out.push_back(s.substr(b, e - b));
+    b = e + 1;
+  }
+  return out;
+}
+
+std::string Short(const std::string& s) { return s.size() > 80 ? s.substr(0, 80) + "..." : s; }
+
+}  // namespace
+
+LogComparison CompareLogFiles(const fs::path& a, const fs::path& b) {
+  LogComparison c;
+  const std::string ta = ReadAll(a), tb = ReadAll(b);
+  c.sha_a = Sha256Hex(ta);
+  c.sha_b = Sha256Hex(tb);
+  c.same = c.sha_a == c.sha_b;
+  if (c.same) return c;
+  const auto la = Lines(ta), lb = Lines(tb);
+  const std::vector<std::string> header = la.empty() ? std::vector<std::string>{} : SplitLine(la[0]);
+  for (std::size_t i = 0; i < std::max(la.size(), lb.size()); ++i) {
+    const std::string x = i < la.size() ? la[i] : "<end of file>", y = i < lb.size() ? lb[i] : "<end of file>";
+    if (x == y) continue;
+    c.line = i + 1;
+    const auto fa = SplitLine(x), fb = SplitLine(y);
+    if (i > 0 && !header.empty() && header[0] == "seq" && !fa.empty()) c.seq = fa[0];
+    if (fa.size() == fb.size() && fa.size() == header.size()) {
+      for (std::size_t k = 0; k < fa.size(); ++k)
+        if (fa[k] != fb[k]) {
+          c.column = header[k];
+          c.a = Short(fa[k]);
+          c.b = Short(fb[k]);
+          break;
+        }
+    } else {
+      c.a = Short(x);
+      c.b = Short(y);
+    }
+    break;
+  }
+  return c;
+}
+
+// ---------------------------------------------------------------- rerun
+
+namespace {
+
+fs::path LogOf(const fs::path& dir, const char* name) {
+  std::error_code ec;
+  if (fs::exists(dir / name, ec)) return dir / name;
+  return dir / (std::string(name) + ".partial");
+}
+
+}  // namespace
+
+RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
+  const fs::path mpath = dir / "manifest.json";
+  ordered_json m;
+  try {
+    m = ordered_json::parse(ReadAll(mpath));
+  } catch (const ordered_json::exception& e) {
+    throw std::runtime_error(mpath.string() + ": not valid JSON: " + e.what());
+  }
+  RerunReport r;
+  r.original = dir;
+  r.rerun = out;
+  try {
+    if (m.at("format") != "hrsg-run-manifest/1")
+      throw std::runtime_error("unknown format " + m.at("format").dump());
+    const ordered_json& c = m.at("config");
+    r.config_sha256 = m.at("config_sha256").get<std::string>();
+    if (Sha256Hex(c.dump()) != r.config_sha256)
+      throw std::runtime_error("config_sha256 does not match the recorded config (the manifest was edited)");
+    const ordered_json& s = c.at("scenario");
+    const std::string source = s.at("source").get<std::string>();
+    scenarios::Scenario sc = s.at("text").is_string() ? scenarios::ParseScenario(s.at("text").get<std::string>(), source)
+                                                      : ScenarioFrom(s.at("loaded"), source);
+    if (ScenarioJson(sc) != s.at("loaded"))
+      throw std::runtime_error("the recorded scenario text no longer loads into the recorded scenario (loader changed)");
+    RunOptions opt;
+    opt.policy = c.at("policy").get<std::string>();
+    opt.plant = c.at("plant").get<std::string>();
+    opt.accommodate = c.at("accommodate").get<bool>();
+    opt.law.u_min_kg_s = NumFrom(c.at("law").at("u_min_kg_s"));
+    opt.law.u_max_kg_s = NumFrom(c.at("law").at("u_max_kg_s"));
+    opt.law.feedforward_ref_c = NumFrom(c.at("law").at("feedforward_ref_c"));
+    opt.out_dir = out.string();
+    r.config_sha256_now = Sha256Hex(ConfigJson(sc, opt, s.at("text").is_string()
+                                                            ? std::optional<std::string>(s.at("text").get<std::string>())
+                                                            : std::nullopt)
+                                        .dump());
+    if (r.config_sha256_now != r.config_sha256 && !force) {
+      std::string changed;
+      const ordered_json now = DataFiles(SourceDir(opt));
+      if (now != c.at("data_files")) changed = " (files under data/ differ from the recorded SHA-256s)";
+      throw std::runtime_error("the configuration rebuilt from the current tree has SHA-256 " + r.config_sha256_now +
+                               ", the run had " + r.config_sha256 + changed + "; --force reruns anyway");
+    }
+    RunScenario(sc, opt);
+  } catch (const ordered_json::exception& e) {
+    throw std::runtime_error(mpath.string() + ": " + e.what());
+  }
+  r.timeseries = CompareLogFiles(LogOf(dir, "timeseries.csv"), out / "timeseries.csv");
+  r.events = CompareLogFiles(LogOf(dir, "events.csv"), out / "events.csv");
+  return r;
+}
+
+std::string FormatRerun(const RerunReport& r) {
+  std::ostringstream os;
+  os << "rerun of " << r.original.string() << " into " << r.rerun.string() << "\n";
+  os << "  config sha256 " << r.config_sha256 << (r.config_sha256 == r.config_sha256_now ? " (same now)" : " (DIFFERS now: " + r.config_sha256_now + ")") << "\n";
+  for (const auto& entry : {std::pair{"timeseries.csv", &r.timeseries}, std::pair{"events.csv", &r.events}}) {
+    const char* name = entry.first;
+    const LogComparison* c = entry.second;
+    os << "  " << name << ": " << (c->same ? "MATCH" : "DIFFER") << " sha256 " << c->sha_a;
+    if (!c->same) {
+      os << " vs " << c->sha_b << "; first difference at line " << c->line;
+      if (!c->seq.empty()) os << " (seq " << c->seq << ")";
+      if (!c->column.empty()) os << ", column '" << c->column << "'";
+      os << ": '" << c->a << "' vs '" << c->b << "'";
+    }
+    os << "\n";
+  }
+  return os.str();
+}
+
+}  // namespace hrsg::supervisor

@@ -1,0 +1,27 @@
+# Fuzz targets (reliability tests T10, T11): LLVMFuzzerTestOneInput for the
+# scenario loader, the CSV reader and the model-file loader.
+#  - HRSG_FUZZ=ON (clang, build-fuzz, scripts/fuzz.sh): real libFuzzer binaries
+#    with ASan + UBSan, run for a given time over corpus/<target>/.
+#  - otherwise (GCC, the normal build): the same targets linked with a plain
+#    driver main that replays corpus/<target>/ once, as a CTest test, so the
+#    targets always compile and every seed (and saved reproducer) is rerun.
+set(_hrsg_fuzz_libs_scenario hrsg::scenarios)
+set(_hrsg_fuzz_libs_csv hrsg::plant)
+set(_hrsg_fuzz_libs_model_file hrsg::plant)
+foreach(t scenario csv model_file)
+  if(HRSG_FUZZ)
+    add_executable(fuzz_${t} fuzz_${t}.cc)
+    target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
+    target_compile_options(fuzz_${t} PRIVATE -Werror)  # warning-clean under clang too
+  else()
+    add_executable(fuzz_${t} fuzz_${t}.cc corpus_driver.cc)
+    add_test(NAME fuzz_${t}_corpus COMMAND fuzz_${t} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})
+    set_tests_properties(fuzz_${t}_corpus PROPERTIES LABELS "unit;fuzz")
+  endif()
+  target_link_libraries(fuzz_${t} PRIVATE ${_hrsg_fuzz_libs_${t}} hrsg_warnings)
+endforeach()
+
+if(NOT HRSG_FUZZ)
+  # T11: a fixed list of scenario-file mutants, each a valid load or one precise error.
+  hrsg_add_test(scenario_mutants_test SOURCES scenario_mutants_test.cc LIBS hrsg::scenarios LABELS unit)
+endif()
