@@ -9,5 +9,8 @@ add_executable(hrsg
   cmd_replay.cc
   cmd_report.cc
   cmd_run.cc
+  cmd_rerun.cc
+  cmd_log_check.cc
+  cmd_campaign.cc
 )
 target_link_libraries(hrsg PRIVATE hrsg::supervisor CLI11::CLI11 hrsg_warnings)

@@ -16,5 +16,8 @@ void RegisterLstm(CLI::App& app);
 void RegisterPolicies(CLI::App& app);
 void RegisterReport(CLI::App& app);
 void RegisterFdi(CLI::App& app);
+void RegisterRerun(CLI::App& app);
+void RegisterLogCheck(CLI::App& app);
+void RegisterCampaign(CLI::App& app);
 
 }  // namespace hrsg::apps

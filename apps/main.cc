@@ -15,6 +15,9 @@ int main(int argc, char** argv) {
   hrsg::apps::RegisterPolicies(app);
   hrsg::apps::RegisterReport(app);
   hrsg::apps::RegisterFdi(app);
+  hrsg::apps::RegisterRerun(app);
+  hrsg::apps::RegisterLogCheck(app);
+  hrsg::apps::RegisterCampaign(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -12,8 +12,10 @@
 #include "plant/model_file.h"
 #include "plant/reduced_plant.h"
 #include "plant/truth_plant.h"
+#include "plant/sensor_faults.h"
 #include "plant/sensors.h"
 #include "supervisor/loop.h"
+#include "supervisor/manifest.h"
 #include "supervisor/run_log.h"
 
 #ifndef HRSG_SOURCE_DIR
@@ -47,6 +49,7 @@ Supervisor MakeSupervisor(const RunOptions& opt, std::uint64_t seed, const plant
                           const plant::ReducedModelParams& model) {
   TunerContext ctx{opt.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : opt.source_dir, seed, model};
   std::vector<TunerEntry> tuner_set = MakeTuners(ctx);
+  if (opt.wrap_tuners) opt.wrap_tuners(tuner_set);
   std::vector<std::string> ids;
   for (const auto& t : tuner_set) ids.emplace_back(t.tuner->name());
   auto policy = MakePolicy(opt.policy, ids);
@@ -76,7 +79,10 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
   sp.exhaust_noise_sd_c = sc.sensors.exhaust_noise_sd_c;
   sp.flow_noise_sd_kg_s = sc.sensors.flow_noise_sd_kg_s;
   plant::SensorSuite sensors(sp, sc.seed);
-  ControlLoop loop(sup, opt.out_dir, estimators::LeakEstimatorConfigFor(opt.plant));
+  ControlLoop loop(sup, opt.out_dir, estimators::LeakEstimatorConfigFor(opt.plant),
+                   estimators::DefaultInputQualityConfig(sp.temperature_noise_sd_c, sp.exhaust_noise_sd_c,
+                                                         sp.flow_noise_sd_kg_s));
+  WriteRunManifest(sc, opt);  // DIR/manifest.json: seed, config SHA-256, build (supervisor/manifest.h)
 
   RunResult res;
   res.scenario = sc.name;
@@ -92,11 +98,19 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
   loop.set_initial_command(plant->InitializeSteady(0.0, InputsAt(sc, 0.0), sc.setpoint_c.At(0.0)));
   sensors.Initialize(plant->Outputs());
 
+  // Sensor faults of the scenario act on the sampled measurements
+  // (plant/sensor_faults.h); a dropout reaches the loop as a missing sample.
+  plant::SensorFaultInjector sensor_faults(sc.faults);
   for (long k = 0; k < n; ++k) {
     const double t = static_cast<double>(k) * dt;
     const plant::PlantOutputs truth = plant->Outputs();
-    const plant::Measurements m = sensors.Sample(truth, dt);
-    const StepOutput so = loop.Step(t, dt, sc.setpoint_c.At(t), m, truth, std::nullopt);
+    const plant::FaultedMeasurements fm = sensor_faults.Apply(t, dt, sensors.Sample(truth, dt));
+    InputPresence present = AllPresent();
+    for (int c = 0; c < plant::kSensorChannels; ++c) present[static_cast<size_t>(c)] = fm.present[static_cast<size_t>(c)];
+    const StepOutput so = loop.Step(t, dt, sc.setpoint_c.At(t), fm.m, truth, std::nullopt, present);
+    if (opt.on_step)
+      opt.on_step({t, &so, plant->valve().u_min_kg_s, plant->valve().u_max_kg_s, sup.tuner_ids().size(),
+                   loop.estimator_output().detector.statistic});
     const plant::IntegratorStatus st = plant->Advance(so.u_kg_s, InputsAt(sc, t), dt);
     if (!st.ok()) {
       std::ostringstream os;

@@ -6,6 +6,7 @@
 /// with timeseries.csv, events.csv and kpis.json written atomically to the
 /// output folder (supervisor/run_log.h).
 
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -18,6 +19,15 @@
 
 namespace hrsg::supervisor {
 
+/// What RunOptions::on_step sees after each control step.
+struct StepTrace {
+  double t_s{0.0};
+  const StepOutput* out{nullptr};
+  double u_min_kg_s{0.0}, u_max_kg_s{0.0};  ///< the valve's command range [kg/s]
+  size_t tuners{0};                          ///< number of tuners in the supervisor
+  double detector_statistic{0.0};            ///< the leak detector's statistic after the step
+};
+
 struct RunOptions {
   std::string policy{"fixed:pi"};
   std::string plant{"truth"};  ///< "truth" (plant/truth_plant.h, default) or "reduced" (the paper's model)
@@ -28,6 +38,11 @@ struct RunOptions {
   /// sized the valve command is reduced by f_hat. Recorded in kpis.json as
   /// "accommodate": true when on (the key is absent when off).
   bool accommodate{false};
+  /// Fault-campaign and test hooks, not part of a run's configuration (not in
+  /// the manifest): `wrap_tuners` may replace tuners (supervisor/
+  /// fault_injection.h) after they are built; `on_step` sees every step.
+  std::function<void(std::vector<TunerEntry>&)> wrap_tuners;
+  std::function<void(const StepTrace&)> on_step;
 };
 
 /// Fault-detection KPIs of a run (issue 6), under every policy.
