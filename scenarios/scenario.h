@@ -115,6 +115,7 @@ class ScenarioError : public std::runtime_error {
   ScenarioError(std::string file, int line, int column, std::string key, std::string message);
   const std::string& file() const { return file_; }
   int line() const { return line_; }
+  int column() const { return column_; }
   const std::string& key() const { return key_; }
   const std::string& message() const { return message_; }
 

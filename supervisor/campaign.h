@@ -63,7 +63,10 @@ struct CampaignOptions {
   std::vector<std::string> policies;
   std::string plant{"truth"};
   /// Wall time a stalled tuner blocks per faulty call [ms]: 250 ms, more
-  /// than the supervisor's tuner time budget, so each stall is a deadline miss.
+  /// than the supervisor's 0.2 s tuner budget. The stall sleeps, and the
+  /// default synchronous budget check confirms an overrun on thread CPU time,
+  /// so a stall is not rejected as a deadline miss there: what the campaign
+  /// checks is that every step still ends with a valid command.
   double stall_ms{250.0};
   int threads{0};              ///< 0: OpenMP's default
   std::string out_dir;         ///< campaign.{json,csv,md}; empty: nothing written
