@@ -28,8 +28,10 @@ command -v "$cxx" >/dev/null || { echo "fuzz.sh: $cxx not found (scripts/install
 # The libraries are built without -Werror here (clang warns where GCC does
 # not, in code the fuzz targets only link); the fuzz targets themselves are
 # always -Werror (tests/fuzz/CMakeLists.txt).
+# -O1 (asserts on), as libFuzzer's documentation builds its targets; it
+# also halves the build time against -O2 (scripts/test.sh, CI's budget).
 env -u CI cmake -S "$root" -B "$build" -DCMAKE_CXX_COMPILER="$cxx" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHRSG_FUZZ=ON \
-  -DHRSG_BUILD_BENCH=OFF >/dev/null
+  "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1" -DHRSG_BUILD_BENCH=OFF >/dev/null
 env -u CI cmake --build "$build" -j "$jobs" --target "${targets[@]/#/fuzz_}"
 
 summary=$build/fuzz-summary.md

@@ -6,7 +6,7 @@ target_compile_definitions(run_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>")
 add_dependencies(run_test hrsg)
 # The report in a real headless browser (Debian's chromium; fails if it is missing).
 find_package(PNG REQUIRED)
-hrsg_add_test(report_browser_test SOURCES report_browser_test.cc LIBS PNG::PNG LABELS integration)
+hrsg_add_test(report_browser_test SOURCES report_browser_test.cc LIBS PNG::PNG LABELS integration external)
 target_compile_definitions(report_browser_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>"
   HRSG_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 add_dependencies(report_browser_test hrsg)
@@ -16,6 +16,6 @@ hrsg_add_test(sensor_fault_test SOURCES sensor_fault_test.cc
   LIBS hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)
 
 # T31: `hrsg run` killed with SIGKILL at seeded random instants (docs/logging.md).
-hrsg_add_test(crash_test SOURCES crash_test.cc LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS integration)
+hrsg_add_test(crash_test SOURCES crash_test.cc LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS integration external)
 target_compile_definitions(crash_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>")
 add_dependencies(crash_test hrsg)
