@@ -1,6 +1,7 @@
 #include "supervisor/policy.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -20,7 +21,9 @@ std::vector<std::string> PolicyNames(const std::vector<std::string>& tuner_ids) 
     if (id != "pi" && Arbitrable(id)) names.push_back("fault:" + id);
   names.push_back("predicted-cost");
   for (const auto& id : tuner_ids)
-    if (id != "pi") names.push_back("simplex:" + id);
+    if (id != "pi" && Arbitrable(id)) names.push_back("simplex:" + id);
+  for (const auto& id : tuner_ids)
+    if (id != "pi" && Arbitrable(id)) names.push_back("transient:" + id);
   return names;
 }
 
@@ -58,6 +61,26 @@ Decision PredictedCostPolicy::Decide(const Scoreboard& board, const estimators::
   return {active, "hysteresis", why.str()};
 }
 
+Decision TransientPolicy::Decide(const Scoreboard&, const estimators::LeakEstimate&,
+                                 const SupervisorState& state) const {
+  const double t = state.t_now_s;
+  if (servo_hold_s_ > 0.0 && t - state.last_setpoint_move_s < servo_hold_s_)
+    return {0, "setpoint_move", "PI for the servo response"};
+  // An error excursion counts only after the servo hold of the last move.
+  const bool error_recent = state.last_error_excursion_s >= state.last_setpoint_move_s + servo_hold_s_ &&
+                            t - state.last_error_excursion_s < rest_s_;
+  const bool load_recent = t - state.last_load_disturbance_s < rest_s_;
+  if (!error_recent && !load_recent) {
+    if (state.active == index_ && std::abs(state.command_deviation_kg_s) > handback_tolerance_kg_s_)
+      return {index_, "handback_wait", "command off its filtered value by " + std::to_string(state.command_deviation_kg_s) + " kg/s"};
+    return {0, "at_rest", "no disturbance for " + std::to_string(rest_s_) + " s"};
+  }
+  std::string why = std::string(state.disturbance) + " " + std::to_string(state.disturbance_value) + " at t=" +
+                    std::to_string(std::max(error_recent ? state.last_error_excursion_s : -1e300,
+                                            load_recent ? state.last_load_disturbance_s : -1e300)) + " s";
+  return {index_, "disturbance", std::move(why)};
+}
+
 std::unique_ptr<ArbitrationPolicy> MakePolicy(const std::string& name, const std::vector<std::string>& tuner_ids) {
   auto index_of = [&](const std::string& id) {
     for (size_t i = 0; i < tuner_ids.size(); ++i)
@@ -69,6 +92,9 @@ std::unique_ptr<ArbitrationPolicy> MakePolicy(const std::string& name, const std
   if (is_known && name.rfind("fixed:", 0) == 0) return std::make_unique<FixedPolicy>(name.substr(6), index_of(name.substr(6)));
   if (is_known && name.rfind("fault:", 0) == 0) return std::make_unique<FaultTriggeredPolicy>(name.substr(6), index_of(name.substr(6)));
   if (is_known && name.rfind("simplex:", 0) == 0) return std::make_unique<SimplexPolicy>(name.substr(8), index_of(name.substr(8)), kServoHoldS);
+  if (is_known && name.rfind("transient:", 0) == 0)
+    return std::make_unique<TransientPolicy>(name.substr(10), index_of(name.substr(10)), kRestS, kServoHoldS,
+                                             kHandbackToleranceKgS);
   if (is_known && name == "predicted-cost") {
     std::vector<int> candidates;
     for (size_t i = 0; i < tuner_ids.size(); ++i)

@@ -40,6 +40,23 @@ struct SupervisorState {
   double t_now_s{0.0};           ///< time of the step being decided [s]
   /// Last step the setpoint moved by more than Supervisor's threshold [s].
   double last_setpoint_move_s{-1e300};
+  /// Disturbance detector (SupervisorConfig::disturbance_*), for policies
+  /// that tell transients from rest. Last step the measured control error
+  /// exceeded disturbance_error_c [s]:
+  double last_error_excursion_s{-1e300};
+  /// Last step a measured load input moved (exhaust temperature or steam flow,
+  /// fast-minus-slow filter beyond its threshold) or the leak alarm was raised
+  /// (its rising edge) [s]:
+  double last_load_disturbance_s{-1e300};
+  /// What was seen at the later of the two: "error", "exhaust_temp",
+  /// "steam_flow" or "leak_alarm" (static strings), and its value (degC,
+  /// degC, kg/s, kg/s f_hat).
+  const char* disturbance{""};
+  double disturbance_value{0.0};
+  /// Applied command of the previous step minus its filtered value
+  /// (SupervisorConfig::handback_filter_s) [kg/s]: the part of the command a
+  /// bumpless hand-over would make the incoming law's integrator inherit.
+  double command_deviation_kg_s{0.0};
 };
 
 struct Decision {
@@ -142,6 +159,53 @@ class SimplexPolicy final : public ArbitrationPolicy {
   int index_;
   double servo_hold_s_;
 };
+
+/// `transient:<tuner>`: <tuner> drives disturbance transients, the PI
+/// baseline regulates at rest. A transient starts when the measured error
+/// leaves the disturbance band or a measured load input moves or the leak
+/// alarm is raised (SupervisorState::last_*, computed by the supervisor) and
+/// ends rest_s after the last such sign. Why: the learning tuners reject load
+/// disturbances and leaks faster (higher, adapted gains and feedforward) but
+/// pass more measurement noise to the valve at rest, where the SIMC PI is the
+/// better regulator (docs/supervisor.md, "Transient and rest"). Guarded by the
+/// Simplex look-ahead like `simplex:<tuner>`; PI for servo_hold_s after a
+/// setpoint move, and error excursions inside that hold are the servo
+/// response, not a disturbance.
+class TransientPolicy final : public ArbitrationPolicy {
+ public:
+  TransientPolicy(std::string tuner, int index, double rest_s, double servo_hold_s, double handback_tolerance_kg_s)
+      : tuner_(std::move(tuner)), index_(index), rest_s_(rest_s), servo_hold_s_(servo_hold_s),
+        handback_tolerance_kg_s_(handback_tolerance_kg_s) {}
+  std::string name() const override { return "transient:" + tuner_; }
+  bool safety_lookahead() const override { return true; }
+  Decision Decide(const Scoreboard& board, const estimators::LeakEstimate& leak,
+                  const SupervisorState& state) const override;
+
+ private:
+  std::string tuner_;
+  int index_;
+  double rest_s_;
+  double servo_hold_s_;
+  double handback_tolerance_kg_s_;
+};
+
+/// Hand-back tolerance of `transient:<tuner>` [kg/s]: at rest, the valve goes
+/// back to PI only on a step whose applied command is within 0.005 kg/s of
+/// its filtered value. The bumpless hand-over re-bases PI's integrator on the
+/// applied command, so PI keeps whatever the learning tuner's last move added
+/// to it; at rest that is measurement noise (the PINN's command noise is
+/// ~0.02 kg/s sd), and PI, integrating slowly, then spends a minute working
+/// an offset off (measured: 0.03 kg/s inherited gave a 0.13 degC excursion
+/// on the paper scenario). 0.005 kg/s, 0.25 % of the valve range, bounds the
+/// inherited offset to a ~0.02 degC shift; with that noise a step within it
+/// comes every few seconds.
+inline constexpr double kHandbackToleranceKgS = 0.005;
+
+/// Rest time of `transient:<tuner>` [s]: 300 s without a sign of disturbance,
+/// about three dominant time constants of the final superheater (~90 s), so a
+/// disturbance's effect has settled before PI takes the valve back (the same
+/// reasoning as the dwell time and the servo hold).
+inline constexpr double kRestS = 300.0;
 
 /// Hold of the PI baseline after a setpoint move in the shipped arbitrating
 /// policies [s]: 300 s, about 3 dominant time constants of the final

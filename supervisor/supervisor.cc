@@ -190,10 +190,17 @@ std::string SupervisorConfig::Validate() const {
   positive("latch_repeat_window_s", latch_repeat_window_s);
   positive("simplex_f_max_kg_s", simplex_f_max_kg_s);
   positive("setpoint_move_c", setpoint_move_c);
+  positive("disturbance_error_c", disturbance_error_c);
+  positive("disturbance_fast_s", disturbance_fast_s);
+  positive("disturbance_slow_s", disturbance_slow_s);
+  positive("disturbance_exhaust_c", disturbance_exhaust_c);
+  positive("disturbance_flow_kg_s", disturbance_flow_kg_s);
+  positive("handback_filter_s", handback_filter_s);
   if (!os.str().empty()) return os.str();
   if (!std::isfinite(t_max_c) || !std::isfinite(t_sat_c) || !std::isfinite(saturation_margin_c) ||
       saturation_margin_c < 0.0 || t_sat_c + saturation_margin_c >= t_max_c)
     return "t_sat_c + saturation_margin_c must be finite and below t_max_c";
+  if (disturbance_fast_s >= disturbance_slow_s) return "disturbance_fast_s must be below disturbance_slow_s";
   if (!std::isfinite(simplex_leak_sigmas) || simplex_leak_sigmas < 0.0) return "simplex_leak_sigmas: expected >= 0";
   if (simplex_clear_steps < 1) return "simplex_clear_steps: " + std::to_string(simplex_clear_steps) + " (expected >= 1)";
   if (latch_clear_steps < 1) return "latch_clear_steps: " + std::to_string(latch_clear_steps) + " (expected >= 1)";
@@ -246,6 +253,43 @@ void Supervisor::Initialize(const tuners::Observation& obs, double u0_kg_s) {
   const Decision d = policy_->Decide(board, {}, state_);
   state_.active = (d.active >= 0 && d.active < static_cast<int>(slots_.size())) ? d.active : 0;
   state_.active_since_s = obs.t_s;
+}
+
+void Supervisor::UpdateDisturbance(const tuners::Observation& obs, const estimators::LeakEstimate& leak) {
+  const double t = obs.t_s;
+  auto mark = [&](double& last_s, const char* what, double value) {
+    last_s = t;
+    state_.disturbance = what;
+    state_.disturbance_value = value;
+  };
+  if (leak.alarm && !last_alarm_) mark(state_.last_load_disturbance_s, "leak_alarm", leak.f_kg_s);
+  last_alarm_ = leak.alarm;
+  if (std::isfinite(obs.u_applied_kg_s) && std::isfinite(obs.dt_s) && obs.dt_s > 0.0) {
+    if (!std::isfinite(u_filtered_kg_s_)) u_filtered_kg_s_ = obs.u_applied_kg_s;
+    state_.command_deviation_kg_s = obs.u_applied_kg_s - u_filtered_kg_s_;
+    u_filtered_kg_s_ += (1.0 - std::exp(-obs.dt_s / config_.handback_filter_s)) * (obs.u_applied_kg_s - u_filtered_kg_s_);
+  }
+  if (!obs.valid) return;
+  if (std::isfinite(obs.e_c) && std::abs(obs.e_c) > config_.disturbance_error_c)
+    mark(state_.last_error_excursion_s, "error", obs.e_c);
+  if (!std::isfinite(obs.t_gt_c) || !std::isfinite(obs.steam_flow_kg_s) || !std::isfinite(obs.dt_s) || obs.dt_s <= 0.0)
+    return;
+  if (!detector_primed_) {
+    tgt_fast_c_ = tgt_slow_c_ = obs.t_gt_c;
+    flow_fast_kg_s_ = flow_slow_kg_s_ = obs.steam_flow_kg_s;
+    detector_primed_ = true;
+    return;
+  }
+  const double a_fast = 1.0 - std::exp(-obs.dt_s / config_.disturbance_fast_s);
+  const double a_slow = 1.0 - std::exp(-obs.dt_s / config_.disturbance_slow_s);
+  tgt_fast_c_ += a_fast * (obs.t_gt_c - tgt_fast_c_);
+  tgt_slow_c_ += a_slow * (obs.t_gt_c - tgt_slow_c_);
+  flow_fast_kg_s_ += a_fast * (obs.steam_flow_kg_s - flow_fast_kg_s_);
+  flow_slow_kg_s_ += a_slow * (obs.steam_flow_kg_s - flow_slow_kg_s_);
+  if (std::abs(tgt_fast_c_ - tgt_slow_c_) > config_.disturbance_exhaust_c)
+    mark(state_.last_load_disturbance_s, "exhaust_temp", tgt_fast_c_ - tgt_slow_c_);
+  if (std::abs(flow_fast_kg_s_ - flow_slow_kg_s_) > config_.disturbance_flow_kg_s)
+    mark(state_.last_load_disturbance_s, "steam_flow", flow_fast_kg_s_ - flow_slow_kg_s_);
 }
 
 StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::LeakEstimate& leak,
@@ -493,6 +537,7 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
       state_.last_setpoint_move_s = obs.t_s;
     last_r_c_ = obs.r_c;
   }
+  UpdateDisturbance(obs, leak);
   Decision d = policy_->Decide(board, leak, state_);
   if (d.active < 0 || d.active >= static_cast<int>(n)) d = {0, cause::kBadIndex, d.detail};
   const int pick = d.active;

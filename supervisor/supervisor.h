@@ -163,6 +163,30 @@ struct SupervisorConfig {
   /// any rounding, below any deliberate move (an operator's smallest is
   /// ~0.5 degC; a ramp of 3 degC/min is 0.05 degC per 1 s step).
   double setpoint_move_c{0.05};
+  /// Disturbance detector (SupervisorState::last_error_excursion_s,
+  /// last_load_disturbance_s; policy `transient:<tuner>`), on valid
+  /// observations only. Error band [degC]: |r - y_meas| above 0.3 degC is a
+  /// disturbance; 6 sd of the 0.05 degC outlet thermocouple noise of the
+  /// shipped scenarios (a false trip per ~10^9 samples), well below the ~1 degC
+  /// dip of the smallest leak worth sizing. Set it to >= 6 x the unit's noise.
+  double disturbance_error_c{0.3};
+  /// Load inputs: each of the measured exhaust temperature and steam flow is
+  /// filtered by a fast and a slow first-order filter (time constants [s]);
+  /// the input is moving while |fast - slow| exceeds its threshold. 10 s
+  /// averages the sensor noise down by a factor ~4.5; 120 s is longer than
+  /// any ramp's onset, so a ramp of rate v shows as ~v x 110 s. Thresholds:
+  /// 0.5 degC, 11 sd of the fast filter's noise at the 0.2 degC exhaust
+  /// noise (a 0.1 degC/s load ramp crosses it in ~5 s); 0.3 kg/s, 13 sd at
+  /// the 0.1 kg/s flow noise, 0.5 % of the 65 kg/s rated flow.
+  double disturbance_fast_s{10.0};
+  double disturbance_slow_s{120.0};
+  double disturbance_exhaust_c{0.5};
+  double disturbance_flow_kg_s{0.3};
+  /// Time constant of the applied command's filter [s]
+  /// (SupervisorState::command_deviation_kg_s): 60 s averages the command
+  /// noise down by a factor ~11 and is shorter than the rest time (300 s),
+  /// so at rest the filter has settled on the command's mean.
+  double handback_filter_s{60.0};
   /// Fault accommodation (docs/supervisor.md), for any policy. Off: the
   /// supervisor behaves exactly as without it. On: once the leak is sized
   /// (alarm raised and estimate converged; released when the alarm clears)
@@ -226,6 +250,13 @@ class Supervisor {
   bool force_baseline_{false};
   double last_u_kg_s_{0.0};
   double last_r_c_{std::numeric_limits<double>::quiet_NaN()};
+  // Disturbance detector: fast and slow filters of exhaust temperature and
+  // steam flow (primed by the first valid observation), the alarm's last level.
+  void UpdateDisturbance(const tuners::Observation& obs, const estimators::LeakEstimate& leak);
+  bool detector_primed_{false};
+  double tgt_fast_c_{0.0}, tgt_slow_c_{0.0}, flow_fast_kg_s_{0.0}, flow_slow_kg_s_{0.0};
+  double u_filtered_kg_s_{std::numeric_limits<double>::quiet_NaN()};
+  bool last_alarm_{false};
 };
 
 }  // namespace hrsg::supervisor

@@ -512,3 +512,106 @@ TEST(Arbitration, AccommodationDoesNotWindWhenTheLeakAloneOverCools) {
 
 }  // namespace
 }  // namespace hrsg::supervisor
+
+namespace hrsg::supervisor {
+namespace {
+
+/// A load ramp (exhaust 530 -> 560 degC over 500-800 s) and a 0.3 kg/s leak
+/// at 2500 s, with the shipped sensor noise (0.05 degC outlet, 0.2 degC
+/// exhaust, 0.1 kg/s flow): two disturbance episodes and rest around them.
+scenarios::Scenario RampThenLeakScenario() {
+  return Scenario(R"(
+[signals]
+setpoint_c = [[0, 515.0]]
+exhaust_temp_c = [[0, 530.0], [500, 530.0], [800, 560.0]]
+steam_flow_kg_s = [[0, 65.0]]
+[[faults]]
+kind = "valve_leak"
+start_s = 2500.0
+size_kg_s = 0.3
+[sensors]
+temperature_noise_sd_c = 0.05
+[kpi]
+from_s = 0.0
+)",
+                  4200.0);
+}
+
+std::unique_ptr<ArbitrationPolicy> Transient() {
+  return std::make_unique<TransientPolicy>("nn", 1, kRestS, kServoHoldS, kHandbackToleranceKgS);
+}
+
+double Iae(const Trace& tr) {
+  double iae = 0.0;
+  for (const auto& s : tr.steps) iae += std::abs(s.r_c - s.y_c);
+  return iae;
+}
+
+TEST(Arbitration, TransientPolicyGivesTheTunerEachDisturbanceAndPiTheRest) {
+  const auto sc = RampThenLeakScenario();
+  const Trace tr = Simulate(sc, WithPi(Tuners(std::make_unique<tuners::FixedGainTuner>("nn", kBrisk))), Transient());
+  ExpectValidCommands(tr);
+  std::vector<const Event*> sw;
+  for (const auto& e : tr.result.events)
+    if (e.kind == "switch") sw.push_back(&e);
+  ASSERT_EQ(sw.size(), 4u) << "two episodes, each: to the tuner, back to PI";
+  // Ramp: seen on the exhaust temperature within 30 s (0.1 degC/s crosses
+  // the 0.5 degC fast-minus-slow threshold in ~10 s), before the error grows.
+  EXPECT_EQ(sw[0]->to, "nn");
+  EXPECT_EQ(sw[0]->reason, "disturbance");
+  EXPECT_GE(sw[0]->t_s, 500.0);
+  EXPECT_LE(sw[0]->t_s, 530.0);
+  EXPECT_NE(sw[0]->evidence.find("exhaust_temp"), std::string::npos) << sw[0]->evidence;
+  // Back to PI only after 300 s of rest, and before the leak.
+  EXPECT_EQ(sw[1]->to, "pi");
+  EXPECT_EQ(sw[1]->reason, "at_rest");
+  EXPECT_GE(sw[1]->t_s, 800.0 + kRestS);
+  EXPECT_LT(sw[1]->t_s, 2500.0);
+  // Leak: the alarm or the error hands the tuner the valve within a minute.
+  EXPECT_EQ(sw[2]->to, "nn");
+  EXPECT_GE(sw[2]->t_s, 2500.0);
+  EXPECT_LE(sw[2]->t_s, 2560.0);
+  EXPECT_EQ(sw[3]->to, "pi");
+  EXPECT_GE(sw[3]->t_s, sw[2]->t_s + kRestS);
+  // Every switch bumpless; the hand-back never re-triggers a disturbance
+  // (it inherits no more than the tolerance: no switch follows within the
+  // rest time, checked by the count above).
+  int n = 0;
+  ExpectBumpless(tr, &n);
+  EXPECT_EQ(n, 4);
+  EXPECT_EQ(MaxSwitchesIn60s(SwitchTimes(tr)), 1);
+
+  // The point of the policy: better than either tuner alone (measured IAE
+  // 324 vs 330 for PI and 328 degC s for the brisk gains), because the
+  // brisk gains reject the disturbances faster and PI passes less noise at rest.
+  const double iae = Iae(tr);
+  const Trace pi = Simulate(sc, WithPi(Tuners(std::make_unique<tuners::FixedGainTuner>("nn", kBrisk))),
+                            std::make_unique<FixedPolicy>("pi", 0));
+  const Trace nn = Simulate(sc, WithPi(Tuners(std::make_unique<tuners::FixedGainTuner>("nn", kBrisk))),
+                            std::make_unique<FixedPolicy>("nn", 1));
+  EXPECT_LT(iae, Iae(pi)) << "PI alone " << Iae(pi);
+  EXPECT_LT(iae, Iae(nn)) << "brisk alone " << Iae(nn);
+}
+
+TEST(Arbitration, TransientPolicyNeverLeavesPiOnAQuietLoop) {
+  // Six hours at steady load with the shipped sensor noise: the disturbance
+  // detector's thresholds (6 sd and more) must not trip on noise alone.
+  const auto sc = Scenario(R"(
+[signals]
+setpoint_c = [[0, 515.0]]
+exhaust_temp_c = [[0, 545.0]]
+steam_flow_kg_s = [[0, 65.0]]
+[sensors]
+temperature_noise_sd_c = 0.05
+[kpi]
+from_s = 0.0
+)",
+                           21600.0);
+  const Trace tr = Simulate(sc, WithPi(Tuners(std::make_unique<tuners::FixedGainTuner>("nn", kBrisk))), Transient());
+  ExpectValidCommands(tr);
+  EXPECT_EQ(SwitchTimes(tr).size(), 0u);
+  for (const auto& s : tr.steps) ASSERT_EQ(s.so.active, 0) << "t " << s.t_s;
+}
+
+}  // namespace
+}  // namespace hrsg::supervisor

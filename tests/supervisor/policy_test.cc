@@ -179,8 +179,9 @@ TEST(PredictedCostPolicy, DetailCarriesTheCostsAsEvidence) {
 }
 
 TEST(MakePolicy, BuildsEveryKnownName) {
-  const std::vector<std::string> expected{"fixed:pi",       "fixed:pi_paper", "fixed:pinn",  "fault:pinn",
-                                          "predicted-cost", "simplex:pi_paper", "simplex:pinn"};
+  // The paper's reference gains are never arbitrated (only fixed:pi_paper).
+  const std::vector<std::string> expected{"fixed:pi",       "fixed:pi_paper", "fixed:pinn",    "fault:pinn",
+                                          "predicted-cost", "simplex:pinn",   "transient:pinn"};
   EXPECT_EQ(PolicyNames(kIds), expected);
   for (const auto& name : PolicyNames(kIds)) {
     const auto p = MakePolicy(name, kIds);
@@ -189,7 +190,10 @@ TEST(MakePolicy, BuildsEveryKnownName) {
   }
   // Indices follow the tuner order.
   EXPECT_EQ(MakePolicy("fixed:pinn", kIds)->Decide(Board({1, 1, 1}), {}, {}).active, 2);
-  EXPECT_EQ(MakePolicy("simplex:pi_paper", kIds)->Decide(Board({1, 1, 1}), {}, {}).active, 1);
+  EXPECT_EQ(MakePolicy("simplex:pinn", kIds)->Decide(Board({1, 1, 1}), {}, {}).active, 2);
+  SupervisorState disturbed = State(0, 0.0, 1e4);
+  disturbed.last_load_disturbance_s = 1e4;
+  EXPECT_EQ(MakePolicy("transient:pinn", kIds)->Decide(Board({1, 1, 1}), {}, disturbed).active, 2);
   estimators::LeakEstimate alarm;
   alarm.alarm = true;
   EXPECT_EQ(MakePolicy("fault:pinn", kIds)->Decide(Board({1, 1, 1}), alarm, {}).active, 2);
@@ -198,7 +202,8 @@ TEST(MakePolicy, BuildsEveryKnownName) {
 }
 
 TEST(MakePolicy, RefusesUnknownNamesNamingTheKnownOnes) {
-  for (const std::string bad : {"fixed:lstmx", "fault:pi", "simplex:pi", "predicted_cost", "", "fixed:", "FIXED:PI"}) {
+  for (const std::string bad : {"fixed:lstmx", "fault:pi", "simplex:pi", "simplex:pi_paper", "transient:pi",
+                                 "transient:pi_paper", "transient:", "predicted_cost", "", "fixed:", "FIXED:PI"}) {
     try {
       MakePolicy(bad, kIds);
       ADD_FAILURE() << "accepted '" << bad << "'";
@@ -247,6 +252,57 @@ TEST(SetpointMoveRule, SimplexAndPredictedCostHandPiTheServoResponse) {
   st.t_now_s = 150.0;
   EXPECT_EQ(SimplexPolicy("nn", 1).Decide(board, {}, st).active, 1);
   EXPECT_EQ(PredictedCostPolicy({0, 1}).Decide(board, {}, st).active, 1);
+}
+
+}  // namespace
+}  // namespace hrsg::supervisor
+
+namespace hrsg::supervisor {
+namespace {
+
+// transient:<tuner> as a table: (state) -> (tuner, reason).
+TEST(TransientPolicy, DecisionTable) {
+  const TransientPolicy p("pinn", 2, 300.0, 300.0, 0.005);
+  EXPECT_EQ(p.name(), "transient:pinn");
+  EXPECT_TRUE(p.safety_lookahead());
+  EXPECT_FALSE(p.wants_prediction());
+  struct Row {
+    const char* what;
+    int active;
+    double t_s, last_move_s, last_error_s, last_load_s, deviation_kg_s;
+    int expected;
+    const char* reason;
+  };
+  const Row rows[] = {
+      {"nothing ever happened", 0, 5000, -1e300, -1e300, -1e300, 0.0, 0, "at_rest"},
+      {"error excursion 10 s ago", 0, 5000, -1e300, 4990, -1e300, 0.0, 2, "disturbance"},
+      {"error excursion 299 s ago", 2, 5000, -1e300, 4701, -1e300, 0.0, 2, "disturbance"},
+      {"error excursion 300 s ago: rest", 2, 5000, -1e300, 4700, -1e300, 0.0, 0, "at_rest"},
+      {"load moved 1 s ago", 0, 5000, -1e300, -1e300, 4999, 0.0, 2, "disturbance"},
+      {"load moved 300 s ago", 2, 5000, -1e300, -1e300, 4700, 0.0, 0, "at_rest"},
+      {"inside the servo hold, load moving", 2, 5000, 4800, -1e300, 4999, 0.0, 0, "setpoint_move"},
+      {"error inside the servo hold is the servo response", 0, 5000, 4600, 4899, -1e300, 0.0, 0, "at_rest"},
+      {"error after the servo hold", 0, 5000, 4600, 4901, -1e300, 0.0, 2, "disturbance"},
+      {"load move during the hold still counts after it", 0, 5000, 4600, -1e300, 4899, 0.0, 2, "disturbance"},
+      {"at rest, command off its mean: wait", 2, 5000, -1e300, -1e300, 4000, 0.0051, 2, "handback_wait"},
+      {"at rest, command off its mean (below): wait", 2, 5000, -1e300, -1e300, 4000, -0.02, 2, "handback_wait"},
+      {"at rest, command at its mean: hand back", 2, 5000, -1e300, -1e300, 4000, 0.0049, 0, "at_rest"},
+      {"PI active, command off its mean: stays PI", 0, 5000, -1e300, -1e300, 4000, 0.05, 0, "at_rest"},
+      {"non-finite deviation: hand back (the safe side)", 2, 5000, -1e300, -1e300, 4000,
+       std::numeric_limits<double>::quiet_NaN(), 0, "at_rest"},
+  };
+  for (const Row& r : rows) {
+    SupervisorState s = State(r.active, 0.0, r.t_s);
+    s.last_setpoint_move_s = r.last_move_s;
+    s.last_error_excursion_s = r.last_error_s;
+    s.last_load_disturbance_s = r.last_load_s;
+    s.command_deviation_kg_s = r.deviation_kg_s;
+    s.disturbance = "error";
+    const Decision d = p.Decide(Board({1, 1, 1}), {}, s);
+    EXPECT_EQ(d.active, r.expected) << r.what;
+    EXPECT_EQ(d.reason, r.reason) << r.what;
+    EXPECT_FALSE(d.detail.empty()) << r.what;
+  }
 }
 
 }  // namespace
