@@ -19,3 +19,9 @@ hrsg_add_test(sensor_fault_test SOURCES sensor_fault_test.cc
 hrsg_add_test(crash_test SOURCES crash_test.cc LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS integration external)
 target_compile_definitions(crash_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>")
 add_dependencies(crash_test hrsg)
+
+# T38: IEEE exception flags (FE_INVALID, FE_DIVBYZERO, FE_OVERFLOW) over whole
+# closed-loop runs, with sensor and tuner faults, and one run with the traps on.
+# Labelled slow (48 runs, ~30 s): the sanitized pass's UBSan float-divide-by-zero
+# covers part of it there.
+hrsg_add_test(fe_trap_test SOURCES fe_trap_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS integration slow)
