@@ -17,7 +17,9 @@ std::string_view ToString(TunerHealth h) {
 
 Gains GainTuner::Propose(const Observation& obs) {
   try {
-    return DoPropose(obs);
+    const Gains g = DoPropose(obs);
+    threw_ = false;  // recovered: a throw is not a latch (the supervisor latches, with a clear rule)
+    return g;
   } catch (const std::exception& ex) {
     threw_ = true;
     exception_what_ = ex.what();
@@ -25,6 +27,7 @@ Gains GainTuner::Propose(const Observation& obs) {
     threw_ = true;
     exception_what_ = "non-standard exception";
   }
+  ++exception_count_;
   constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
   return {kNaN, kNaN, kNaN};
 }

@@ -3,6 +3,7 @@
 /// never touches the valve. Every tuner sees the same Observation every step,
 /// including the command actually applied, so one not in control stays ready.
 
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -45,18 +46,30 @@ class GainTuner {
  public:
   virtual ~GainTuner() = default;
   /// Observes step k and proposes gains for it. Never throws: an exception
-  /// from DoPropose marks the tuner kFailed and returns NaN gains, which the
-  /// supervisor rejects.
+  /// from DoPropose sets threw() and returns NaN gains, which the supervisor
+  /// rejects; the next call whose DoPropose returns normally clears threw()
+  /// again, so a tuner that threw once is not failed for the rest of the run
+  /// (its health() may report kFailed only while threw() holds).
   Gains Propose(const Observation& obs);
   virtual std::string_view name() const = 0;
   virtual TunerHealth health() const = 0;
   /// Free-form detail of the last health change (logged by the supervisor).
   virtual std::string health_detail() const { return {}; }
 
+  /// True if the last Propose() call ended in an exception from DoPropose.
+  bool threw() const { return threw_; }
+  /// what() of the most recent exception from DoPropose ("non-standard
+  /// exception" for one not derived from std::exception); kept after the
+  /// tuner recovers, empty if it never threw.
+  const std::string& last_exception() const { return exception_what_; }
+  /// Number of Propose() calls that ended in an exception, over the run.
+  std::uint64_t exception_count() const { return exception_count_; }
+
  protected:
   virtual Gains DoPropose(const Observation& obs) = 0;
-  bool threw_{false};
-  std::string exception_what_;
+  bool threw_{false};            ///< the last Propose() threw (cleared by the next normal return)
+  std::string exception_what_;   ///< last_exception()
+  std::uint64_t exception_count_{0};
 };
 
 /// A tuner that always proposes the same gains (the PI baseline).

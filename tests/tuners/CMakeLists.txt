@@ -5,3 +5,4 @@ hrsg_add_test(baseline_pi_test SOURCES baseline_pi_test.cc LIBS hrsg::tuners hrs
 hrsg_add_test(mlp_test SOURCES mlp_test.cc LIBS hrsg::tuners nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(pinn_tuner_test SOURCES pinn_tuner_test.cc LIBS hrsg::tuners hrsg::plant LABELS unit)
 hrsg_add_test(lstm_tuner_test SOURCES lstm_tuner_test.cc LIBS hrsg::tuners)
+hrsg_add_test(tuner_test SOURCES tuner_test.cc LIBS hrsg::tuners LABELS unit)
