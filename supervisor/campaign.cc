@@ -19,6 +19,7 @@
 #include "estimators/leak_estimator.h"
 #include "supervisor/fdi_eval.h"
 #include "supervisor/policy.h"
+#include "supervisor/json_rule.h"
 #include "supervisor/run_log.h"
 
 namespace hrsg::supervisor {
@@ -62,7 +63,8 @@ std::string Label(std::string_view kind, double start_s) {
 }  // namespace
 
 bool IsAnnunciated(const Event& e) {
-  if (e.kind == "alarm_raise" || e.kind == "fallback" || e.kind == "simplex_reject" || e.kind == "tuner_latch")
+  if (e.kind == "alarm_raise" || e.kind == "fallback" || e.kind == "simplex_reject" || e.kind == "tuner_latch" ||
+      e.kind == "log_error")
     return true;
   if (e.kind == "input_fallback") return e.to == "operator";
   // "y:good" -> "y:bad": the start of an input fault; its end is not an alarm.
@@ -383,6 +385,7 @@ CampaignReport RunCampaign(const CampaignOptions& opt) {
     j["switches"] = rep.alarms.switches;
     j["rss_mib_warm"] = rep.rss_mib_warm;
     j["rss_mib_final"] = rep.rss_mib_final;
+    StringifyNonFinite(j);  // T37 (json_rule.h)
     WriteFileAtomically(out / "campaign.json", j.dump(2) + "\n");
     WriteFileAtomically(out / "campaign.md", CampaignMarkdown(rep));
   }
@@ -472,6 +475,7 @@ SoakReport RunSoak(const SoakOptions& opt) {
     j["invariant_violations"] = rep.invariants.violations();
     j["steps"] = rep.invariants.steps;
     j["rss_mib"] = rep.rss_mib;
+    StringifyNonFinite(j);  // T37 (json_rule.h)
     WriteFileAtomically(out / "soak.json", j.dump(2) + "\n");
     WriteFileAtomically(out / "soak.md", SoakMarkdown(rep));
   }

@@ -7,6 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "supervisor/json_rule.h"
 #include "supervisor/run_log.h"
 #include "supervisor/tuner_registry.h"
 
@@ -93,6 +94,7 @@ std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& s
   }
   WriteFileAtomically(out / "summary.csv", csv.str());
   WriteFileAtomically(out / "summary.md", KpiTable(results));
+  StringifyNonFinite(list);  // T37: the kpis.json rule ("NaN", "Infinity", "-Infinity")
   WriteFileAtomically(out / "summary.json", list.dump(2) + "\n");  // last: the completion marker
   return results;
 }

@@ -14,6 +14,7 @@
 
 #include "estimators/leak_estimator.h"
 #include "supervisor/policy.h"
+#include "supervisor/json_rule.h"
 #include "supervisor/run_log.h"
 #include "supervisor/tuner_registry.h"
 
@@ -33,7 +34,7 @@ std::string CellName(double size, FdiOnset onset, double ramp) {
 }
 
 nlohmann::ordered_json Opt(const std::optional<double>& v) {
-  return v ? nlohmann::ordered_json(*v) : nlohmann::ordered_json(nullptr);
+  return v ? NumberJson(*v) : nlohmann::ordered_json(nullptr);
 }
 
 std::string Fixed(const std::optional<double>& v, int digits) {
@@ -284,6 +285,7 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
     f["alarms_per_day"] = ff.alarms_per_day;
     f["design_alarms_per_day"] = ff.design_alarms_per_day;
     j["fault_free"] = f;
+    StringifyNonFinite(j);  // T37 (json_rule.h)
     WriteFileAtomically(out / "fdi.json", j.dump(2) + "\n");
     WriteFileAtomically(out / "fdi.md", FdiMarkdown(rep));
   }

@@ -6,6 +6,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "supervisor/run_log.h"
+
 namespace hrsg::supervisor {
 namespace fs = std::filesystem;
 
@@ -15,9 +17,21 @@ std::uint64_t LogFileReport::LostInside() const {
   return n;
 }
 
-LogFileReport ReadLogFile(const fs::path& path) {
+const char* ToString(LogFileState s) {
+  switch (s) {
+    case LogFileState::kCommitted: return "committed";
+    case LogFileState::kPartial: return "partial";
+    case LogFileState::kFailed: return "FAILED";
+  }
+  return "unknown";
+}
+
+LogFileReport ReadLogFile(const fs::path& path, std::uint64_t after_seq) {
   LogFileReport rep;
   rep.path = path;
+  const std::string fname = path.filename().string();
+  if (fname.ends_with(".partial")) rep.state = LogFileState::kPartial;
+  if (fname.ends_with(kFailedSuffix)) rep.state = LogFileState::kFailed;
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) return rep;
   rep.exists = true;
@@ -85,9 +99,14 @@ LogFileReport ReadLogFile(const fs::path& path) {
       rep.bad_lines.push_back(start_line);
       continue;
     }
+    if (!have_prev && seq <= after_seq && rep.records == rep.overlap + 1) {
+      // Repeated from the file before (the prefix of a failed write).
+      ++rep.overlap;
+      continue;
+    }
     if (!have_prev) {
       rep.first_seq = seq;
-      if (seq > 1) rep.gaps.push_back({0, seq - 1});
+      if (seq > after_seq + 1) rep.gaps.push_back({after_seq, seq - after_seq - 1});
     } else if (seq != prev + 1) {
       if (seq > prev + 1) rep.gaps.push_back({prev, seq - prev - 1});
       else rep.bad_lines.push_back(start_line);  // repeated or backwards
@@ -99,24 +118,63 @@ LogFileReport ReadLogFile(const fs::path& path) {
   return rep;
 }
 
+std::size_t LogChainReport::failed_files() const {
+  std::size_t n = 0;
+  for (const auto& f : files) n += f.state == LogFileState::kFailed;
+  return n;
+}
+
+bool LogChainReport::Consistent() const {
+  if (files.empty() || !gaps.empty()) return false;
+  for (const auto& f : files)
+    if (f.header.empty() || !f.bad_lines.empty()) return false;
+  return true;
+}
+
+std::uint64_t LogChainReport::LostInside() const {
+  std::uint64_t n = 0;
+  for (const auto& g : gaps) n += g.missing;
+  return n;
+}
+
+LogChainReport ReadLogChain(const fs::path& dir, const std::string& name) {
+  LogChainReport c;
+  c.name = name;
+  std::error_code ec;
+  std::uint64_t last = 0;
+  // Replacements are numbered without holes; the bound only guards a folder
+  // full of stray names.
+  for (int k = 0; k < 10000; ++k) {
+    const fs::path seg = LogSegmentPath(dir / name, k);
+    fs::path p;
+    for (const std::string suffix : {"", ".partial", kFailedSuffix})
+      if (fs::is_regular_file(seg.string() + suffix, ec)) {
+        p = seg.string() + suffix;
+        break;
+      }
+    if (p.empty()) break;
+    LogFileReport f = ReadLogFile(p, last);
+    const std::uint64_t distinct = f.records - f.overlap;
+    if (distinct > 0) {
+      if (c.records == 0) c.first_seq = f.first_seq;
+      c.last_seq = last = f.last_seq;
+      c.records += distinct;
+    }
+    c.gaps.insert(c.gaps.end(), f.gaps.begin(), f.gaps.end());
+    c.files.push_back(std::move(f));
+  }
+  return c;
+}
+
 RunLogCheck CheckRunLogs(const fs::path& dir) {
   RunLogCheck c;
   c.dir = dir;
   std::error_code ec;
   bool any_partial = false;
   for (const char* name : {"timeseries.csv", "events.csv"}) {
-    const fs::path final_path = dir / name;
-    const fs::path partial = dir / (std::string(name) + ".partial");
-    if (fs::exists(final_path, ec)) {
-      c.files.push_back(ReadLogFile(final_path));
-    } else if (fs::exists(partial, ec)) {
-      any_partial = true;
-      c.files.push_back(ReadLogFile(partial));
-    } else {
-      LogFileReport missing;
-      missing.path = final_path;
-      c.files.push_back(missing);
-    }
+    LogChainReport chain = ReadLogChain(dir, name);
+    for (const auto& f : chain.files) any_partial = any_partial || f.state == LogFileState::kPartial;
+    c.logs.push_back(std::move(chain));
   }
   c.complete = fs::exists(dir / "kpis.json", ec) && !any_partial;
   if (std::ifstream m(dir / "manifest.json", std::ios::binary); m) {
@@ -130,30 +188,55 @@ RunLogCheck CheckRunLogs(const fs::path& dir) {
   return c;
 }
 
+namespace {
+
+void FormatFile(std::ostringstream& os, const LogFileReport& f) {
+  if (f.header.empty()) {
+    os << "no complete header line";
+  } else {
+    os << f.records - f.overlap << " records";
+    if (f.has_seq && f.records > f.overlap) os << " (seq " << f.first_seq << ".." << f.last_seq << ")";
+    if (!f.has_seq) os << " (no seq column)";
+    if (f.overlap > 0) os << " after " << f.overlap << " repeated from the failed file";
+    os << ", " << f.gaps.size() << " gaps (" << f.LostInside() << " records missing)";
+    os << ", " << f.bad_lines.size() << " bad lines";
+  }
+  if (f.truncated_tail) os << ", truncated final record at line " << f.tail_line << " (" << f.tail_bytes << " bytes)";
+}
+
+}  // namespace
+
 std::string FormatRunLogCheck(const RunLogCheck& c) {
   std::ostringstream os;
   os << c.dir.string() << ": " << (c.complete ? "complete run" : "INCOMPLETE run (killed, failed or still running)")
      << "; manifest.json " << (c.manifest ? "ok" : "missing or invalid") << "\n";
-  for (const auto& f : c.files) {
-    os << "  " << f.path.filename().string() << ": ";
-    if (!f.exists) {
-      os << "missing\n";
+  for (const auto& l : c.logs) {
+    if (!l.exists()) {
+      os << "  " << l.name << ": missing  [NOT CONSISTENT]\n";
       continue;
     }
-    if (f.header.empty()) {
-      os << "no complete header line";
+    if (l.files.size() == 1) {
+      const auto& f = l.files.front();
+      os << "  " << f.path.filename().string() << ": ";
+      FormatFile(os, f);
+      if (f.state == LogFileState::kFailed) os << " (FAILED file, no replacement)";
     } else {
-      os << f.records << " records";
-      if (f.has_seq && f.records > 0) os << " (seq " << f.first_seq << ".." << f.last_seq << ")";
-      if (!f.has_seq) os << " (no seq column)";
-      os << ", " << f.gaps.size() << " gaps (" << f.LostInside() << " records missing)";
-      os << ", " << f.bad_lines.size() << " bad lines";
+      os << "  " << l.name << ": " << l.records << " records in " << l.files.size() << " files (" << l.failed_files()
+         << " failed, replaced)";
+      if (l.records > 0) os << " (seq " << l.first_seq << ".." << l.last_seq << ")";
+      os << ", " << l.gaps.size() << " gaps (" << l.LostInside() << " records missing)";
     }
-    if (f.truncated_tail) os << ", truncated final record at line " << f.tail_line << " (" << f.tail_bytes << " bytes)";
-    os << (f.Consistent() ? "  [ok]" : "  [NOT CONSISTENT]") << "\n";
-    for (const auto& g : f.gaps) os << "    gap after seq " << g.after_seq << ": " << g.missing << " missing\n";
-    for (std::size_t i = 0; i < f.bad_lines.size() && i < 10; ++i)
-      os << "    bad record at line " << f.bad_lines[i] << "\n";
+    os << (l.Consistent() ? "  [ok]" : "  [NOT CONSISTENT]") << "\n";
+    if (l.files.size() > 1)
+      for (const auto& f : l.files) {
+        os << "    " << f.path.filename().string() << " [" << ToString(f.state) << "]: ";
+        FormatFile(os, f);
+        os << "\n";
+      }
+    for (const auto& g : l.gaps) os << "    gap after seq " << g.after_seq << ": " << g.missing << " missing\n";
+    for (const auto& f : l.files)
+      for (std::size_t i = 0; i < f.bad_lines.size() && i < 10; ++i)
+        os << "    " << f.path.filename().string() << ": bad record at line " << f.bad_lines[i] << "\n";
   }
   for (const auto& i : c.issues) os << "  log issue: " << i << "\n";
   return os.str();

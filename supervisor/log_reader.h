@@ -4,6 +4,14 @@
 /// it reports. A complete record ends with a line feed; a last record without
 /// one (or with a quote left open) is the truncated tail, reported and not
 /// counted. Records carry CsvStream's leading `seq` column; gaps are listed.
+///
+/// Replacement files (T32, supervisor/run_log.h): a stream whose file failed
+/// continues in NAME.1.csv, NAME.2.csv, ... (LogSegmentPath), the failed one
+/// kept as NAME.failed. CheckRunLogs reads such a chain in order as one log:
+/// seq continues across the files, a record repeated at the start of a
+/// replacement (the part of a failed write that reached the failed file
+/// before the error, written again in full to the replacement) is counted as
+/// an overlap, not as bad, and the gaps are those of the whole chain.
 
 #include <cstdint>
 #include <filesystem>
@@ -17,8 +25,17 @@ struct SeqGap {
   std::uint64_t missing{0};    ///< seq numbers skipped
 };
 
+/// Where a file of a log chain stands.
+enum class LogFileState {
+  kCommitted,  ///< NAME: the run completed
+  kPartial,    ///< NAME.partial: killed, failed or still running
+  kFailed,     ///< NAME.failed: a write or fsync error; kept as evidence, never written again
+};
+const char* ToString(LogFileState s);
+
 struct LogFileReport {
   std::filesystem::path path;
+  LogFileState state{LogFileState::kCommitted};
   bool exists{false};
   std::vector<std::string> header;   ///< empty if not even the header is complete
   bool has_seq{false};               ///< first column is "seq"
@@ -29,6 +46,7 @@ struct LogFileReport {
   bool truncated_tail{false};            ///< the file ends inside a record
   std::uint64_t tail_bytes{0};           ///< bytes of that partial record
   std::uint64_t tail_line{0};            ///< file line it starts on
+  std::uint64_t overlap{0};              ///< records at the start with seq <= after_seq (repeated from the file before)
   /// Parseable up to at most the final partial record: header present, no bad line, no gap.
   bool Consistent() const { return !header.empty() && bad_lines.empty() && gaps.empty(); }
   /// Records missing inside the file (gaps), i.e. beyond a truncated tail.
@@ -36,16 +54,35 @@ struct LogFileReport {
 };
 
 /// Reads one log file. Never throws for content; std::runtime_error only if
-/// the file exists but cannot be read.
-LogFileReport ReadLogFile(const std::filesystem::path& path);
+/// the file exists but cannot be read. `after_seq`: the last seq of the file
+/// before this one in a chain (0 for a first file): the records are expected
+/// to continue at after_seq + 1; records at the start with seq <= after_seq
+/// are counted in `overlap`, and a first seq beyond after_seq + 1 is a gap.
+LogFileReport ReadLogFile(const std::filesystem::path& path, std::uint64_t after_seq = 0);
 
-/// The log files of a run folder: timeseries.csv and events.csv, each the
-/// committed file if present, else its NAME.partial (a killed run).
+/// One log (timeseries.csv or events.csv) read as its chain of files: file 0
+/// (NAME, else NAME.partial, else NAME.failed), then each replacement
+/// NAME.k.csv the same way, until the first index with no file.
+struct LogChainReport {
+  std::string name;                  ///< "timeseries.csv"
+  std::vector<LogFileReport> files;  ///< in chain order; empty if the log is missing
+  std::uint64_t records{0};          ///< distinct complete records over the chain
+  std::uint64_t first_seq{0}, last_seq{0};
+  std::vector<SeqGap> gaps;          ///< over the whole chain
+  bool exists() const { return !files.empty(); }
+  std::size_t failed_files() const;
+  /// Every file has its header and no bad line, and the chain has no gap.
+  bool Consistent() const;
+  std::uint64_t LostInside() const;
+};
+LogChainReport ReadLogChain(const std::filesystem::path& dir, const std::string& name);
+
+/// The logs of a run folder: timeseries.csv and events.csv, each as a chain.
 struct RunLogCheck {
   std::filesystem::path dir;
   bool complete{false};         ///< kpis.json present and no .partial log left
   bool manifest{false};         ///< manifest.json present and valid JSON
-  std::vector<LogFileReport> files;
+  std::vector<LogChainReport> logs;
   std::vector<std::string> issues;  ///< lines of DIR/log_issues.jsonl (DROPOUT, ERROR)
 };
 RunLogCheck CheckRunLogs(const std::filesystem::path& dir);

@@ -159,6 +159,8 @@ StepOutput ControlLoop::Step(double t, double dt, double r, const plant::Measure
   u_applied_ok_ = recorded_u ? u_ok : true;
   active_time_[ids_[so.active]] += dt;
 
+  if (write_) PollLogIssues(t);
+
   kt_.push_back(t);
   kr_.push_back(r);
   ky_.push_back(std::isfinite(truth.y_c) ? truth.y_c : m.y_c);
@@ -182,10 +184,27 @@ void ControlLoop::Row(double t, double r, const plant::Measurements& m, const pl
   ts.Str(estimators::ToString(fallback_.level()));
   for (const auto& c : quality_.ch) ts.Str(estimators::ToString(c.flag));
   ts.EndRow();
+  WriteEvents();
+}
+
+void ControlLoop::WriteEvents() {
   for (; events_written_ < events_.size(); ++events_written_) {
     const Event& e = events_[events_written_];
     ev_->Num(e.t_s).Str(e.kind).Str(e.from).Str(e.to).Str(e.reason).Str(e.evidence);
     ev_->EndRow();
+  }
+}
+
+void ControlLoop::PollLogIssues(double t) {
+  // Two atomic loads per step; the issue records are copied only when new.
+  for (auto [stream, seen] : {std::pair{ts_.get(), &ts_issues_seen_}, std::pair{ev_.get(), &ev_issues_seen_}}) {
+    if (stream->issue_count() == *seen) continue;
+    for (const LogIssue& is : stream->issues(*seen)) {
+      ++*seen;
+      ++log_issues_;
+      const std::string to = is.type == "DROPOUT" ? is.file : is.replacement;
+      events_.push_back({t, "log_error", is.file, to, is.cause, LogIssueJson(is)});
+    }
   }
 }
 
@@ -199,8 +218,25 @@ void ControlLoop::Finish(const scenarios::KpiSpec& kpi, double dt, RunResult& re
   if (!std::isnan(leak_onset_s_)) fault_.onset_s = leak_onset_s_;
   res.fault = fault_;
   if (write_) {
-    ts_->Commit();
-    ev_->Commit();
+    // Drain and fsync both logs first: an error there is still an event.
+    ts_->Sync();
+    ev_->Sync();
+    PollLogIssues(kt_.empty() ? 0.0 : kt_.back());
+    WriteEvents();
+    res.events = events_;
+    std::string failed;
+    for (CsvStream* s : {ts_.get(), ev_.get()}) {
+      try {
+        s->Commit();
+      } catch (const std::exception& e) {
+        failed += (failed.empty() ? "" : "; ") + std::string(e.what());
+      }
+    }
+    // An issue of the final close/rename cannot be an event any more: it is
+    // in log_issues.jsonl and counted here.
+    res.log_issues = static_cast<int>(ts_->issue_count() + ev_->issue_count());
+    res.log_records_lost = ts_->status().Lost() + ev_->status().Lost();
+    if (!failed.empty()) throw std::runtime_error("run logs could not be kept: " + failed);
     WriteFileAtomically(dir_ / "kpis.json", KpisJson(res) + "\n");
   }
 }

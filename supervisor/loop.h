@@ -15,6 +15,18 @@
 /// usable value; x2, t_in or steam flow unusable freezes the estimator. Flag
 /// changes ("input_quality") and fallback changes ("input_fallback") are
 /// events with their cause code and evidence.
+///
+/// Log health (reliability test T32, docs/logging.md "Write errors"): every
+/// step the loop polls its two log streams' issue counters (two atomic loads).
+/// A new issue, a write/fsync error (the stream has marked the file failed,
+/// kept it as NAME.failed and opened a replacement) or a DROPOUT, becomes a
+/// `log_error` event: from = the file, to = its replacement, reason = the
+/// cause code (LOG_WRITE_ERROR, LOG_FSYNC_ERROR, LOG_OPEN_ERROR, LOG_DROPOUT,
+/// LOG_RECORDS_LOST), evidence = the issue's JSON (file, errno, error text,
+/// records kept and lost). It is written to events.csv, or to its
+/// replacement if events.csv is what failed, and counted in kpis.json
+/// (`log_issues`, `log_records_lost`). The control path does not read the
+/// logs: the valve commands are those of a run with a healthy disk.
 
 #include <array>
 #include <filesystem>
@@ -70,13 +82,23 @@ class ControlLoop {
   double u_applied_kg_s() const { return u_applied_kg_s_; }
   void set_initial_command(double u_kg_s) { u_applied_kg_s_ = u_kg_s; }
 
-  /// Computes the KPIs and, if writing, commits timeseries.csv, events.csv and
-  /// kpis.json (last). Fills res.kpis, events, switch_count, time_active_s.
+  /// Computes the KPIs and, if writing, syncs the logs (an fsync error there
+  /// is still logged as a log_error event), commits timeseries.csv and
+  /// events.csv (or their replacements), then kpis.json (last). Fills
+  /// res.kpis, events, switch_count, time_active_s, log_issues,
+  /// log_records_lost. @throws std::runtime_error, after committing what it
+  /// can and writing no kpis.json, if a log was left with no usable file.
   void Finish(const scenarios::KpiSpec& kpi, double dt_s, RunResult& res);
+
+  /// Log issues turned into log_error events so far.
+  int log_issues() const { return log_issues_; }
 
  private:
   void Row(double t, double r, const plant::Measurements& m, const plant::PlantOutputs& truth,
            const tuners::Observation& obs, const StepOutput& so, const estimators::LeakEstimatorOutput& est);
+  void WriteEvents();
+  /// New issues of the log streams -> log_error events at t_s.
+  void PollLogIssues(double t_s);
 
   Supervisor& sup_;
   estimators::LeakEstimator estimator_;
@@ -98,6 +120,8 @@ class ControlLoop {
   std::unique_ptr<CsvStream> ts_, ev_;
   std::vector<Event> events_;
   size_t events_written_{0};
+  std::size_t ts_issues_seen_{0}, ev_issues_seen_{0};  ///< issues already turned into events
+  int log_issues_{0};
   std::vector<double> kt_, kr_, ky_, ku_;
   std::map<std::string, double> active_time_;
   double u_applied_kg_s_{0.0};

@@ -317,6 +317,86 @@ void WriteRunManifest(const scenarios::Scenario& sc, const RunOptions& opt) {
   WriteFileAtomically(fs::path(opt.out_dir) / "manifest.json", RunManifestJson(sc, opt));
 }
 
+namespace {
+
+const char* GapName(GapPolicy g) {
+  switch (g) {
+    case GapPolicy::kHold: return "hold";
+    case GapPolicy::kSkip: return "skip";
+    case GapPolicy::kRefuse: return "refuse";
+  }
+  return "hold";
+}
+
+std::string ReplaySourceDir(const ReplayOptions& opt) {
+  return opt.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : opt.source_dir;
+}
+
+/// The canonical configuration of a replay: the input file (path as given
+/// and SHA-256) and every option that can change its outputs.
+ordered_json ReplayConfigJson(const std::string& data_path, const std::string& data_sha256, const ReplayOptions& opt) {
+  ordered_json c;
+  c["mode"] = "replay";
+  c["data"] = {{"path", data_path}, {"sha256", data_sha256}};
+  c["policy"] = opt.policy;
+  c["estimator_model"] = opt.estimator_model;
+  c["gaps"] = GapName(opt.gaps);
+  c["dt_s"] = Num(opt.dt_s);
+  c["dt_tolerance"] = Num(opt.dt_tolerance);
+  c["max_hold_steps"] = opt.max_hold_steps;
+  c["setpoint_c"] = Num(opt.setpoint_c);
+  c["kpi"] = {{"from_s", Num(opt.kpi.from_s)}, {"band_c", Num(opt.kpi.band_c)}};
+  ordered_json cols = ordered_json::object();
+  for (const auto& [role, name] : opt.columns) cols[role] = name;  // std::map: sorted, so canonical
+  c["columns"] = cols;
+  c["seed"] = opt.seed;
+  c["data_files"] = DataFiles(ReplaySourceDir(opt));
+  return c;
+}
+
+ReplayOptions ReplayOptionsFrom(const ordered_json& c) {
+  ReplayOptions o;
+  o.policy = c.at("policy").get<std::string>();
+  o.estimator_model = c.at("estimator_model").get<std::string>();
+  o.gaps = ParseGapPolicy(c.at("gaps").get<std::string>());
+  o.dt_s = NumFrom(c.at("dt_s"));
+  o.dt_tolerance = NumFrom(c.at("dt_tolerance"));
+  o.max_hold_steps = c.at("max_hold_steps").get<long>();
+  o.setpoint_c = NumFrom(c.at("setpoint_c"));
+  o.kpi.from_s = NumFrom(c.at("kpi").at("from_s"));
+  o.kpi.band_c = NumFrom(c.at("kpi").at("band_c"));
+  for (const auto& [role, name] : c.at("columns").items()) o.columns[role] = name.get<std::string>();
+  o.seed = c.at("seed").get<std::uint64_t>();
+  return o;
+}
+
+}  // namespace
+
+std::string ReplayManifestJson(const std::string& data_path, const ReplayOptions& opt) {
+  const ordered_json config = ReplayConfigJson(data_path, FileSha256Hex(data_path), opt);
+  ordered_json m;
+  m["format"] = "hrsg-run-manifest/1";
+  m["kind"] = "replay";
+  m["master_seed"] = opt.seed;
+  m["config_sha256"] = Sha256Hex(config.dump());
+  m["config"] = config;
+  m["build"] = {{"compiler_id", HRSG_CXX_COMPILER_ID},
+                {"compiler", __VERSION__},
+                {"build_type", HRSG_BUILD_TYPE},
+                {"cxx_flags", HRSG_CXX_FLAGS}};
+  m["source_dir"] = ReplaySourceDir(opt);
+  std::error_code ec;
+  m["data_file_absolute"] = fs::absolute(data_path, ec).lexically_normal().string();
+  m["rerun"] = "hrsg rerun DIR";
+  return m.dump(2) + "\n";
+}
+
+void WriteReplayManifest(const std::string& data_path, const ReplayOptions& opt) {
+  if (opt.out_dir.empty()) return;
+  fs::create_directories(opt.out_dir);
+  WriteFileAtomically(fs::path(opt.out_dir) / "manifest.json", ReplayManifestJson(data_path, opt));
+}
+
 // ---------------------------------------------------------------- compare
 
 namespace {
@@ -392,6 +472,45 @@ fs::path LogOf(const fs::path& dir, const char* name) {
 
 }  // namespace
 
+namespace {
+
+/// A replay's rerun: the data file checked against its recorded SHA-256, the
+/// options rebuilt from the manifest, the replay run again into `out`.
+void RerunReplay(const ordered_json& m, const fs::path& mpath, const fs::path& out, bool force, RerunReport& r) {
+  const ordered_json& c = m.at("config");
+  const std::string path = c.at("data").at("path").get<std::string>();
+  const std::string sha = c.at("data").at("sha256").get<std::string>();
+  // The path as given (the replay's events cite it); else the absolute path
+  // recorded beside it (a rerun from another working directory).
+  std::string use = path;
+  std::error_code ec;
+  if (!fs::is_regular_file(use, ec) && m.contains("data_file_absolute")) {
+    const std::string abs = m.at("data_file_absolute").get<std::string>();
+    if (fs::is_regular_file(abs, ec)) use = abs;
+  }
+  if (!fs::is_regular_file(use, ec))
+    throw std::runtime_error(mpath.string() + ": the replay's data file " + path + " is missing (recorded SHA-256 " +
+                             sha + "); rerun refused");
+  const std::string now = FileSha256Hex(use);
+  if (now != sha)
+    throw std::runtime_error("data file " + use + " changed since the replay: SHA-256 now " + now + ", recorded " +
+                             sha + " in " + mpath.string() + "; rerun refused (other data cannot reproduce it)");
+  r.data_file = use;
+  ReplayOptions opt = ReplayOptionsFrom(c);
+  r.config_sha256_now = Sha256Hex(ReplayConfigJson(path, now, opt).dump());
+  if (r.config_sha256_now != r.config_sha256 && !force) {
+    std::string changed;
+    if (DataFiles(ReplaySourceDir(opt)) != c.at("data_files")) changed = " (files under data/ differ from the recorded SHA-256s)";
+    throw std::runtime_error("the replay configuration rebuilt from the current tree has SHA-256 " +
+                             r.config_sha256_now + ", the replay had " + r.config_sha256 + changed +
+                             "; --force reruns anyway");
+  }
+  opt.out_dir = out.string();
+  ReplayRecording(use, opt);
+}
+
+}  // namespace
+
 RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
   const fs::path mpath = dir / "manifest.json";
   ordered_json m;
@@ -406,36 +525,44 @@ RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
   try {
     if (m.at("format") != "hrsg-run-manifest/1")
       throw std::runtime_error("unknown format " + m.at("format").dump());
+    r.kind = m.value("kind", std::string("run"));
     const ordered_json& c = m.at("config");
     r.config_sha256 = m.at("config_sha256").get<std::string>();
     if (Sha256Hex(c.dump()) != r.config_sha256)
       throw std::runtime_error("config_sha256 does not match the recorded config (the manifest was edited)");
-    const ordered_json& s = c.at("scenario");
-    const std::string source = s.at("source").get<std::string>();
-    scenarios::Scenario sc = s.at("text").is_string() ? scenarios::ParseScenario(s.at("text").get<std::string>(), source)
-                                                      : ScenarioFrom(s.at("loaded"), source);
-    if (ScenarioJson(sc) != s.at("loaded"))
-      throw std::runtime_error("the recorded scenario text no longer loads into the recorded scenario (loader changed)");
-    RunOptions opt;
-    opt.policy = c.at("policy").get<std::string>();
-    opt.plant = c.at("plant").get<std::string>();
-    opt.accommodate = c.at("accommodate").get<bool>();
-    opt.law.u_min_kg_s = NumFrom(c.at("law").at("u_min_kg_s"));
-    opt.law.u_max_kg_s = NumFrom(c.at("law").at("u_max_kg_s"));
-    opt.law.feedforward_ref_c = NumFrom(c.at("law").at("feedforward_ref_c"));
-    opt.out_dir = out.string();
-    r.config_sha256_now = Sha256Hex(ConfigJson(sc, opt, s.at("text").is_string()
-                                                            ? std::optional<std::string>(s.at("text").get<std::string>())
-                                                            : std::nullopt)
-                                        .dump());
-    if (r.config_sha256_now != r.config_sha256 && !force) {
-      std::string changed;
-      const ordered_json now = DataFiles(SourceDir(opt));
-      if (now != c.at("data_files")) changed = " (files under data/ differ from the recorded SHA-256s)";
-      throw std::runtime_error("the configuration rebuilt from the current tree has SHA-256 " + r.config_sha256_now +
-                               ", the run had " + r.config_sha256 + changed + "; --force reruns anyway");
+    if (r.kind == "replay") {
+      RerunReplay(m, mpath, out, force, r);
+    } else if (r.kind != "run") {
+      throw std::runtime_error("unknown manifest kind '" + r.kind + "' (known: run, replay)");
+    } else {
+      const ordered_json& s = c.at("scenario");
+      const std::string source = s.at("source").get<std::string>();
+      scenarios::Scenario sc = s.at("text").is_string()
+                                   ? scenarios::ParseScenario(s.at("text").get<std::string>(), source)
+                                   : ScenarioFrom(s.at("loaded"), source);
+      if (ScenarioJson(sc) != s.at("loaded"))
+        throw std::runtime_error("the recorded scenario text no longer loads into the recorded scenario (loader changed)");
+      RunOptions opt;
+      opt.policy = c.at("policy").get<std::string>();
+      opt.plant = c.at("plant").get<std::string>();
+      opt.accommodate = c.at("accommodate").get<bool>();
+      opt.law.u_min_kg_s = NumFrom(c.at("law").at("u_min_kg_s"));
+      opt.law.u_max_kg_s = NumFrom(c.at("law").at("u_max_kg_s"));
+      opt.law.feedforward_ref_c = NumFrom(c.at("law").at("feedforward_ref_c"));
+      opt.out_dir = out.string();
+      r.config_sha256_now = Sha256Hex(ConfigJson(sc, opt, s.at("text").is_string()
+                                                              ? std::optional<std::string>(s.at("text").get<std::string>())
+                                                              : std::nullopt)
+                                          .dump());
+      if (r.config_sha256_now != r.config_sha256 && !force) {
+        std::string changed;
+        const ordered_json now = DataFiles(SourceDir(opt));
+        if (now != c.at("data_files")) changed = " (files under data/ differ from the recorded SHA-256s)";
+        throw std::runtime_error("the configuration rebuilt from the current tree has SHA-256 " + r.config_sha256_now +
+                                 ", the run had " + r.config_sha256 + changed + "; --force reruns anyway");
+      }
+      RunScenario(sc, opt);
     }
-    RunScenario(sc, opt);
   } catch (const ordered_json::exception& e) {
     throw std::runtime_error(mpath.string() + ": " + e.what());
   }
@@ -446,7 +573,9 @@ RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
 
 std::string FormatRerun(const RerunReport& r) {
   std::ostringstream os;
-  os << "rerun of " << r.original.string() << " into " << r.rerun.string() << "\n";
+  os << (r.kind == "replay" ? "rerun of the replay " : "rerun of ") << r.original.string() << " into "
+     << r.rerun.string() << "\n";
+  if (!r.data_file.empty()) os << "  data file " << r.data_file << ": SHA-256 as recorded\n";
   os << "  config sha256 " << r.config_sha256 << (r.config_sha256 == r.config_sha256_now ? " (same now)" : " (DIFFERS now: " + r.config_sha256_now + ")") << "\n";
   for (const auto& entry : {std::pair{"timeseries.csv", &r.timeseries}, std::pair{"events.csv", &r.events}}) {
     const char* name = entry.first;

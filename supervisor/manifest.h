@@ -11,6 +11,12 @@
 /// field) and its file text when it has one, the policy, the plant, the
 /// options (accommodate, the control-law bounds) and the SHA-256 of every
 /// file under data/ (the model files a run may read).
+///
+/// A replay (`hrsg replay DATA --out DIR`, kind "replay") writes the same
+/// manifest with, as its configuration, the input data file (the path as
+/// given, since the replay's events cite it, and its SHA-256), every
+/// ReplayOptions field and the data/ hashes; `hrsg rerun DIR` then refuses to
+/// run, naming the file, if the data file is missing or its SHA-256 changed.
 
 #include <cstdint>
 #include <filesystem>
@@ -19,6 +25,7 @@
 #include <string_view>
 
 #include "scenarios/scenario.h"
+#include "supervisor/replay.h"
 #include "supervisor/runner.h"
 
 namespace hrsg::supervisor {
@@ -33,6 +40,12 @@ std::string RunManifestJson(const scenarios::Scenario& scenario, const RunOption
 /// Writes DIR/manifest.json (atomically) when options.out_dir is set; no-op otherwise.
 void WriteRunManifest(const scenarios::Scenario& scenario, const RunOptions& options);
 
+/// The manifest text of a replay of `data_path` (the path exactly as given)
+/// with `options`. @throws std::runtime_error if the data file cannot be read.
+std::string ReplayManifestJson(const std::string& data_path, const ReplayOptions& options);
+/// Writes DIR/manifest.json of a replay when options.out_dir is set; no-op otherwise.
+void WriteReplayManifest(const std::string& data_path, const ReplayOptions& options);
+
 /// Where two log files first differ.
 struct LogComparison {
   bool same{false};
@@ -45,6 +58,8 @@ struct LogComparison {
 LogComparison CompareLogFiles(const std::filesystem::path& a, const std::filesystem::path& b);
 
 struct RerunReport {
+  std::string kind{"run"};          ///< the manifest's kind: "run" or "replay"
+  std::string data_file;            ///< replay: the input data file used, SHA-256 checked
   std::filesystem::path original, rerun;
   std::string config_sha256;        ///< recorded in the manifest
   std::string config_sha256_now;    ///< recomputed from the current tree
@@ -53,9 +68,13 @@ struct RerunReport {
 };
 /// Repeats the run described by DIR/manifest.json into `out` (created) and
 /// compares its logs with DIR's (the committed files, or NAME.partial of a
-/// killed run). @throws std::runtime_error if the manifest is missing or
-/// invalid, or (unless `force`) if the configuration recomputed from the
-/// current tree (scenario, data files) differs from the recorded hash.
+/// killed run). A replay's manifest is replayed again from its data file.
+/// @throws std::runtime_error if the manifest is missing or invalid; for a
+/// replay, if the input data file is missing or its SHA-256 differs from the
+/// recorded one (even with `force`: other data cannot reproduce the replay;
+/// the message names the file); unless `force`, if the configuration
+/// recomputed from the current tree (scenario, data/ files) differs from the
+/// recorded hash.
 RerunReport Rerun(const std::filesystem::path& dir, const std::filesystem::path& out, bool force = false);
 std::string FormatRerun(const RerunReport& report);
 

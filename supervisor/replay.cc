@@ -13,6 +13,7 @@
 
 #include "plant/csv_table.h"
 #include "supervisor/loop.h"
+#include "supervisor/manifest.h"
 
 namespace hrsg::supervisor {
 namespace {
@@ -117,6 +118,9 @@ RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   plant::ValveParams valve;  // the law's bounds: the valve's range [0, 2] kg/s
   Supervisor sup = MakeSupervisor(ro, opt.seed, valve, ModelFor(opt.estimator_model, opt.source_dir));
   ControlLoop loop(sup, opt.out_dir, estimators::LeakEstimatorConfigFor(opt.estimator_model));
+  // DIR/manifest.json: the data file's SHA-256 and every option, so that
+  // `hrsg rerun DIR` repeats this replay bit for bit (T34, supervisor/manifest.h).
+  WriteReplayManifest(path, opt);
 
   RunResult res;
   res.scenario = std::filesystem::path(path).filename().string();

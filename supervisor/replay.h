@@ -23,6 +23,11 @@
 ///     the laws hold and nothing learns or feeds the detector; "skip": the row
 ///     is dropped; "refuse": error naming the column and the line).
 /// The laws always integrate with the nominal dt, never a raw time difference.
+///
+/// With an output folder, DIR/manifest.json is written before the first step
+/// (kind "replay": the data file's path and SHA-256, every option below, the
+/// data/ hashes), so `hrsg rerun DIR` reproduces the replay bit for bit and
+/// refuses if the data file changed (supervisor/manifest.h, T34).
 
 #include <map>
 #include <string>

@@ -24,6 +24,7 @@
 #include <system_error>
 
 #include "supervisor/compare.h"
+#include "supervisor/json_rule.h"
 #include "supervisor/run_log.h"
 
 extern char** environ;
@@ -874,9 +875,10 @@ struct KpiColumn {
   std::function<std::string(const Run&)> text{};           ///< overrides value when set
 };
 
+/// A KPI: a JSON number, or "NaN"/"Infinity"/"-Infinity" (json_rule.h, T37).
 std::optional<double> JsonNumber(const ordered_json& j, const std::string& key) {
-  if (!j.is_object() || !j.contains(key) || !j[key].is_number()) return std::nullopt;
-  return j[key].get<double>();
+  if (!j.is_object() || !j.contains(key)) return std::nullopt;
+  return DoubleFromJson(j[key]);
 }
 
 std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
@@ -887,6 +889,7 @@ std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
   cols.push_back({"Ts [s]", k("settling_time_s"), 0, true,
                   [](const Run& r) {
                     const auto v = JsonNumber(r.kpis, "settling_time_s");
+                    if (v && NonFiniteName(*v)) return std::string(NonFiniteName(*v));
                     return v ? Fixed(*v, 0) : std::string("never");
                   }});
   cols.push_back({"CEV [(kg/s)²]", k("control_effort_variance"), 5, true});
@@ -927,7 +930,10 @@ std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
                       const ordered_json f = r.kpis.value("fault", ordered_json());
                       if (!f.is_object() || !f.contains(key) || f[key].is_null()) return "—";
                       if (f[key].is_boolean()) return f[key].get<bool>() ? "yes" : "no";
-                      if (f[key].is_number()) return Fixed(f[key].get<double>(), dec);
+                      if (f[key].is_number()) {
+                        const double v = f[key].get<double>();
+                        return NonFiniteName(v) ? std::string(NonFiniteName(v)) : Fixed(v, dec);
+                      }
                       return f[key].is_string() ? f[key].get<std::string>() : f[key].dump();
                     }});
   }
@@ -937,6 +943,7 @@ std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
 std::string CellText(const KpiColumn& c, const Run& r) {
   if (c.text) return c.text(r);
   const auto v = c.value(r);
+  if (v && NonFiniteName(*v)) return NonFiniteName(*v);  // shown as such, never as a missing value
   return v ? Fixed(*v, c.decimals) : "—";
 }
 

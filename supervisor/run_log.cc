@@ -80,25 +80,67 @@ void JsonEscape(std::string& out, std::string_view s) {
   out += '"';
 }
 
-/// Records a DROPOUT or ERROR: stderr and one strict-JSON line appended to
+/// Writes one issue to stderr and, as one strict-JSON line, appends it to
 /// DIR/log_issues.jsonl (best effort: the disk may be what failed).
-void RecordIssue(const std::filesystem::path& file, const std::string& json_fields, const std::string& text) {
+void RecordIssue(const std::filesystem::path& dir, const std::string& json_line, const std::string& text) {
   g_issues.fetch_add(1);
-  std::cerr << "hrsg: log: " << file.string() << ": " << text << "\n";
-  std::string line = "{\"file\":";
-  JsonEscape(line, file.filename().string());
-  line += ',';
-  line += json_fields;
-  line += "}\n";
+  std::cerr << "hrsg: log: " << text << "\n";
+  const std::string line = json_line + "\n";
   const FileOps& ops = CurrentFileOps();
-  const std::filesystem::path issues = file.parent_path() / "log_issues.jsonl";
+  const std::filesystem::path issues = dir / "log_issues.jsonl";
   const int fd = ops.open(issues.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
   if (fd < 0) return;
   WriteAll(ops, fd, line.data(), line.size());
   ops.close(fd);
 }
 
+/// The seq number a row starts with (0 if it has none).
+std::uint64_t SeqOf(const std::string& row) {
+  std::uint64_t seq = 0;
+  std::from_chars(row.data(), row.data() + row.size(), seq);
+  return seq;
+}
+
+int Errno() { return errno ? errno : EIO; }
+
 }  // namespace
+
+std::string LogIssueJson(const LogIssue& is) {
+  std::string j = "{\"file\":";
+  JsonEscape(j, is.file);
+  j += ",\"type\":";
+  JsonEscape(j, is.type);
+  j += ",\"cause\":";
+  JsonEscape(j, is.cause);
+  if (is.type == "DROPOUT") {
+    j += ",\"first_seq\":" + std::to_string(is.first_lost_seq) + ",\"count\":" + std::to_string(is.records_lost) +
+         ",\"duration_s\":";
+    AppendNumber(j, is.duration_s);
+  } else {
+    if (!is.op.empty()) {
+      j += ",\"op\":";
+      JsonEscape(j, is.op);
+      j += ",\"errno\":" + std::to_string(is.err) + ",\"error\":";
+      JsonEscape(j, is.error);
+    }
+    j += ",\"kept_as\":";
+    JsonEscape(j, is.kept_as);
+    j += ",\"records_kept\":" + std::to_string(is.records_kept);
+    j += ",\"replacement\":";
+    JsonEscape(j, is.replacement);
+    j += ",\"first_lost_seq\":" + std::to_string(is.first_lost_seq);
+  }
+  j += ",\"records_lost\":" + std::to_string(is.records_lost);
+  j += '}';
+  return j;
+}
+
+std::filesystem::path LogSegmentPath(const std::filesystem::path& final_path, int index) {
+  if (index <= 0) return final_path;
+  const std::string ext = final_path.extension().string();
+  const std::string stem = final_path.stem().string();
+  return final_path.parent_path() / (stem + "." + std::to_string(index) + ext);
+}
 
 void AppendNumber(std::string& out, double v) {
   if (const char* name = NonFiniteName(v)) {
@@ -143,38 +185,43 @@ CsvStream::CsvStream(const std::filesystem::path& final_path, const std::vector<
 CsvStream::CsvStream(const std::filesystem::path& final_path, const std::vector<std::string>& header,
                      const LogPolicy& policy)
     : final_path_(final_path),
+      seg_path_(final_path),
       partial_path_(final_path.string() + ".partial"),
       policy_(policy),
       ops_(&CurrentFileOps()),
       width_(header.size() + 1) {
   if (policy_.flush_rows == 0) policy_.flush_rows = 1;
   if (policy_.queue_rows < policy_.flush_rows) policy_.queue_rows = policy_.flush_rows;
-  fd_ = ops_->open(partial_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  if (fd_ < 0) throw std::runtime_error("cannot open " + partial_path_.string() + " for writing: " + std::strerror(errno));
-  // The header goes straight to the file: a file that exists has its header.
-  std::string head = "seq";
+  if (policy_.max_replacement_files < 0) policy_.max_replacement_files = 0;
+  head_ = "seq";
   for (const auto& h : header) {
-    head += ',';
+    head_ += ',';
     line_.clear();
     cells_ = 1;  // Str() must not add a leading comma
     Str(h);
-    head += line_.substr(1);
+    head_ += line_.substr(1);
   }
-  head += '\n';
+  head_ += '\n';
   line_.clear();
   cells_ = 0;
-  if (const int err = WriteAll(*ops_, fd_, head.data(), head.size()); err != 0) {
+  // The first file must open: a stream that cannot start is a configuration
+  // error, refused before the first step (no replacement is tried).
+  fd_ = ops_->open(partial_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd_ < 0) throw std::runtime_error("cannot open " + partial_path_.string() + " for writing: " + std::strerror(errno));
+  // The header goes straight to the file: a file that exists has its header.
+  if (const int err = WriteAll(*ops_, fd_, head_.data(), head_.size()); err != 0) {
     ops_->close(fd_);
     fd_ = -1;
     std::error_code ec;
     std::filesystem::remove(partial_path_, ec);
     throw std::runtime_error("write failed: " + partial_path_.string() + ": " + std::strerror(err));
   }
+  status_.file = seg_path_.filename().string();
   if (policy_.async) writer_ = std::thread([this] { WriterLoop(); });
 }
 
 CsvStream::~CsvStream() {
-  if (fd_ >= 0) Abort();
+  if (!finished_) Abort();
 }
 
 void CsvStream::Cell() {
@@ -228,7 +275,9 @@ void CsvStream::EndRow() {
 void CsvStream::Enqueue(std::string&& line) {
   std::unique_lock lock(mu_);
   ++status_.records;
-  if (status_.failed) {
+  if (!status_.usable) {
+    // No file left (every replacement failed): counted, reported on Sync().
+    if (status_.lost_to_error == reported_lost_) first_unreported_lost_seq_ = rows_;
     ++status_.lost_to_error;
     return;
   }
@@ -249,8 +298,9 @@ void CsvStream::Enqueue(std::string&& line) {
   // The queue has room again: a dropout is over (the writer thread records it).
   in_dropout_ = false;
   queue_.push_back(std::move(line));
-  if (!policy_.async) {
-    if (queue_.size() >= policy_.flush_rows) {
+  if (!policy_.async || !writer_.joinable()) {
+    // Synchronous policy (or after Sync() stopped the writer: rows wait for Commit).
+    if (!policy_.async && queue_.size() >= policy_.flush_rows) {
       std::vector<std::string> batch;
       batch.swap(queue_);
       lock.unlock();
@@ -280,46 +330,164 @@ void CsvStream::WriterLoop() {
   }
 }
 
+// Runs in the one thread that writes (the writer thread; the caller's under
+// the synchronous policy, on Sync() and on Commit()): fd_ and the segment
+// state are touched only here, status_ under mu_.
 void CsvStream::WriteBatch(std::vector<std::string>& batch) {
   if (batch.empty()) return;
-  {
+  if (fd_ < 0) {
     std::lock_guard lock(mu_);
-    if (status_.failed) {
-      status_.lost_to_error += batch.size();
-      return;
-    }
+    if (status_.lost_to_error == reported_lost_) first_unreported_lost_seq_ = SeqOf(batch.front());
+    status_.lost_to_error += batch.size();
+    return;
   }
   std::string buf;
   size_t total = 0;
   for (const auto& l : batch) total += l.size();
   buf.reserve(total);
   for (const auto& l : batch) buf += l;
-  if (const int err = WriteAll(*ops_, fd_, buf.data(), buf.size()); err != 0) {
-    Fail("write", err, batch.size());
-    return;
+  const std::uint64_t n = batch.size();
+  while (true) {
+    const int err = WriteAll(*ops_, fd_, buf.data(), buf.size());
+    if (err == 0) {
+      if (seg_records_ == 0) seg_first_seq_ = SeqOf(batch.front());
+      seg_records_ += n;
+      std::lock_guard lock(mu_);
+      status_.written += n;
+      return;
+    }
+    // The file failed: it is never written again. The batch is still here:
+    // it goes to the replacement, if one opens.
+    if (!Replace("write", err, SeqOf(batch.front()), n)) return;
   }
-  std::lock_guard lock(mu_);
-  status_.written += batch.size();
 }
 
-void CsvStream::Fail(const char* what, int err, std::uint64_t lost) {
-  std::string text;
-  std::uint64_t first_lost = 0;
+int CsvStream::OpenSegment(const char** op) {
+  seg_path_ = LogSegmentPath(final_path_, segment_);
+  partial_path_ = seg_path_.string() + ".partial";
+  *op = "open";
+  fd_ = ops_->open(partial_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd_ < 0) return Errno();
+  *op = "write";
+  if (const int err = WriteAll(*ops_, fd_, head_.data(), head_.size()); err != 0) return err;
+  seg_records_ = 0;
+  return 0;
+}
+
+bool CsvStream::Replace(const char* op, int err, std::uint64_t pending_first_seq, std::uint64_t pending) {
+  std::vector<LogIssue> raised;
+  // 1. The failed file: closed, never written again, kept as NAME.failed.
+  //    Its records are kept only if they are known durable: after a failed
+  //    write, one fsync says so (it writes nothing); after a failed fsync
+  //    they are not (the kernel may have dropped the dirty pages).
+  LogIssue is;
+  is.type = "ERROR";
+  is.op = op;
+  is.cause = std::strcmp(op, "fsync") == 0 ? log_cause::kFsyncError
+             : std::strcmp(op, "close") == 0 ? log_cause::kCloseError
+                                             : log_cause::kWriteError;
+  is.err = err;
+  is.error = std::strerror(err);
+  is.file = seg_path_.filename().string();
+  bool durable = std::strcmp(op, "fsync") != 0;
+  if (durable && policy_.fsync && seg_records_ > 0 && ops_->fsync(fd_) != 0) durable = false;
+  ops_->close(fd_);
+  fd_ = -1;
+  const std::filesystem::path failed = seg_path_.string() + kFailedSuffix;
+  std::error_code ec;
+  std::filesystem::rename(partial_path_, failed, ec);
+  is.kept_as = (ec ? partial_path_ : failed).filename().string();
+  is.records_kept = durable ? seg_records_ : 0;
+  const std::uint64_t lost_kept = durable ? 0 : seg_records_;
   {
     std::lock_guard lock(mu_);
-    status_.lost_to_error += lost;
-    if (status_.failed) return;
     status_.failed = true;
-    status_.error = ErrnoText(what, err);
-    text = status_.error;
-    first_lost = status_.written + status_.dropped + 1;
+    if (status_.error.empty()) status_.error = ErrnoText(op, err);
+    status_.failed_files.push_back(is.kept_as);
+    status_.written -= lost_kept;
+    status_.lost_to_error += lost_kept;
+    reported_lost_ += lost_kept;
   }
-  std::string j = "\"type\":\"ERROR\",\"op\":\"";
-  j += what;
-  j += "\",\"errno\":" + std::to_string(err) + ",\"error\":";
-  JsonEscape(j, std::strerror(err));
-  j += ",\"first_lost_seq\":" + std::to_string(first_lost);
-  RecordIssue(final_path_, j, text + " (file marked failed; later records are counted as lost, not retried)");
+  if (lost_kept > 0) is.first_lost_seq = seg_first_seq_;
+  is.records_lost = lost_kept;
+  raised.push_back(is);
+  // 2. A replacement: the next file name, the header, the same seq numbers.
+  bool ok = false;
+  while (segment_ < policy_.max_replacement_files) {
+    ++segment_;
+    const char* what = "open";
+    const int e = OpenSegment(&what);
+    if (e == 0) {
+      ok = true;
+      break;
+    }
+    LogIssue r;
+    r.type = "ERROR";
+    r.op = what;
+    r.cause = std::strcmp(what, "open") == 0 ? log_cause::kOpenError : log_cause::kWriteError;
+    r.err = e;
+    r.error = std::strerror(e);
+    r.file = seg_path_.filename().string();
+    if (fd_ >= 0) {
+      ops_->close(fd_);
+      fd_ = -1;
+      std::error_code ec2;
+      std::filesystem::rename(partial_path_, seg_path_.string() + kFailedSuffix, ec2);
+      r.kept_as = ec2 ? partial_path_.filename().string() : seg_path_.filename().string() + kFailedSuffix;
+      std::lock_guard lock(mu_);
+      status_.failed_files.push_back(r.kept_as);
+    }
+    raised.push_back(r);
+  }
+  {
+    std::lock_guard lock(mu_);
+    status_.usable = ok;
+    status_.file = ok ? seg_path_.filename().string() : std::string();
+    if (!ok) {
+      // The batch in hand is lost, and every later record (reported on Sync()).
+      status_.lost_to_error += pending;
+      reported_lost_ += pending;
+    }
+  }
+  // Each failure of the chain names the file that finally took its place.
+  for (auto& r : raised) r.replacement = ok ? seg_path_.filename().string() : std::string();
+  if (!ok && pending > 0) {
+    LogIssue& last = raised.front();
+    if (last.records_lost == 0) last.first_lost_seq = pending_first_seq;
+    last.records_lost += pending;
+  }
+  for (auto& r : raised) Raise(std::move(r));
+  return ok;
+}
+
+void CsvStream::Raise(LogIssue issue) {
+  std::string text = issue.file + ": ";
+  if (issue.type == "DROPOUT") {
+    text += "DROPOUT: " + std::to_string(issue.records_lost) + " records from seq " +
+            std::to_string(issue.first_lost_seq) + " lost (writer queue full)";
+  } else if (issue.cause == log_cause::kRecordsLost) {
+    text += std::to_string(issue.records_lost) + " more records from seq " + std::to_string(issue.first_lost_seq) +
+            " lost: no usable file left";
+  } else {
+    text += ErrnoText(issue.op.c_str(), issue.err) + " (file marked failed, kept as " +
+            (issue.kept_as.empty() ? std::string("nothing") : issue.kept_as) + ", never written again; " +
+            (issue.replacement.empty() ? std::string("no replacement could be opened")
+                                       : "replaced by " + issue.replacement) +
+            "; " + std::to_string(issue.records_lost) + " records lost)";
+  }
+  const std::string json = LogIssueJson(issue);
+  {
+    std::lock_guard lock(mu_);
+    issues_.push_back(std::move(issue));
+  }
+  issue_count_.fetch_add(1, std::memory_order_release);
+  RecordIssue(final_path_.parent_path(), json, text);
+}
+
+std::vector<LogIssue> CsvStream::issues(std::size_t first) const {
+  std::lock_guard lock(mu_);
+  if (first >= issues_.size()) return {};
+  return {issues_.begin() + static_cast<std::ptrdiff_t>(first), issues_.end()};
 }
 
 void CsvStream::StopWriter() {
@@ -347,12 +515,33 @@ void CsvStream::ReportDropouts(bool all) {
     for (; reported_dropouts_ < closed; ++reported_dropouts_) todo.push_back(status_.dropouts[reported_dropouts_]);
   }
   for (const Dropout& d : todo) {
-    std::string j = "\"type\":\"DROPOUT\",\"first_seq\":" + std::to_string(d.first_seq) +
-                    ",\"count\":" + std::to_string(d.count) + ",\"duration_s\":";
-    AppendNumber(j, d.duration_s);
-    RecordIssue(final_path_, j, "DROPOUT: " + std::to_string(d.count) + " records from seq " +
-                                    std::to_string(d.first_seq) + " lost (writer queue full)");
+    LogIssue is;
+    is.type = "DROPOUT";
+    is.cause = log_cause::kDropout;
+    {
+      std::lock_guard lock(mu_);
+      is.file = status_.file.empty() ? seg_path_.filename().string() : status_.file;
+    }
+    is.first_lost_seq = d.first_seq;
+    is.records_lost = d.count;
+    is.duration_s = d.duration_s;
+    Raise(std::move(is));
   }
+}
+
+void CsvStream::ReportRemainingLoss() {
+  LogIssue is;
+  {
+    std::lock_guard lock(mu_);
+    if (status_.lost_to_error <= reported_lost_) return;
+    is.records_lost = status_.lost_to_error - reported_lost_;
+    is.first_lost_seq = first_unreported_lost_seq_;
+    reported_lost_ = status_.lost_to_error;
+  }
+  is.type = "ERROR";
+  is.cause = log_cause::kRecordsLost;
+  is.file = final_path_.filename().string();
+  Raise(std::move(is));
 }
 
 LogStatus CsvStream::status() const {
@@ -360,33 +549,61 @@ LogStatus CsvStream::status() const {
   return status_;
 }
 
-void CsvStream::Commit() {
-  if (fd_ < 0) throw std::runtime_error("CsvStream::Commit: " + partial_path_.string() + " is not open");
+void CsvStream::Sync() {
+  if (finished_) throw std::runtime_error("CsvStream::Sync: " + final_path_.string() + " is already closed");
   StopWriter();
   ReportDropouts(true);
-  if (!status_.failed && policy_.fsync && ops_->fsync(fd_) != 0) Fail("fsync", errno ? errno : EIO, 0);
-  const int closed = ops_->close(fd_);
-  const int close_err = errno;
-  fd_ = -1;
-  if (closed != 0 && !status_.failed) Fail("close", close_err ? close_err : EIO, 0);
+  // A failed fsync fails the file; its replacement (header only) is fsynced in turn.
+  while (fd_ >= 0 && policy_.fsync && ops_->fsync(fd_) != 0) Replace("fsync", Errno(), 0, 0);
+  ReportRemainingLoss();
+}
+
+void CsvStream::Commit() {
+  Sync();
+  finished_ = true;
   const LogStatus st = status();
-  if (st.failed)
-    throw std::runtime_error("write failed: " + partial_path_.string() + ": " + st.error + "; " +
-                             std::to_string(st.lost_to_error) + " of " + std::to_string(st.records) +
-                             " records lost; the partial file is kept");
-  std::filesystem::rename(partial_path_, final_path_);
+  if (fd_ < 0)
+    throw std::runtime_error("write failed: " + final_path_.string() + ": " + st.error + "; no usable file left (" +
+                             std::to_string(st.failed_files.size()) + " failed files kept); " +
+                             std::to_string(st.Lost()) + " of " + std::to_string(st.records) + " records lost");
+  const int closed = ops_->close(fd_);
+  const int close_err = Errno();
+  fd_ = -1;
+  if (closed != 0) {
+    LogIssue is;
+    is.type = "ERROR";
+    is.cause = log_cause::kCloseError;
+    is.op = "close";
+    is.err = close_err;
+    is.error = std::strerror(close_err);
+    is.file = seg_path_.filename().string();
+    is.kept_as = partial_path_.filename().string();
+    {
+      std::lock_guard lock(mu_);
+      status_.failed = true;
+      status_.usable = false;
+      if (status_.error.empty()) status_.error = ErrnoText("close", close_err);
+    }
+    Raise(is);
+    throw std::runtime_error("close failed: " + partial_path_.string() + ": " + std::strerror(close_err) +
+                             "; the partial file is kept");
+  }
+  std::filesystem::rename(partial_path_, seg_path_);
   if (policy_.fsync) {
-    if (const int err = FsyncFolder(*ops_, final_path_); err != 0)
-      throw std::runtime_error("fsync of the folder of " + final_path_.string() + " failed: " + std::strerror(err));
+    if (const int err = FsyncFolder(*ops_, seg_path_); err != 0)
+      throw std::runtime_error("fsync of the folder of " + seg_path_.string() + " failed: " + std::strerror(err));
   }
 }
 
 void CsvStream::Abort() {
+  finished_ = true;
   StopWriter();
-  if (fd_ >= 0) ops_->close(fd_);
-  fd_ = -1;
-  std::error_code ec;
-  std::filesystem::remove(partial_path_, ec);
+  if (fd_ >= 0) {
+    ops_->close(fd_);
+    fd_ = -1;
+    std::error_code ec;
+    std::filesystem::remove(partial_path_, ec);
+  }
 }
 
 void WriteFileAtomically(const std::filesystem::path& path, std::string_view text) {

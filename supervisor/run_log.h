@@ -24,10 +24,23 @@
 /// stalled disk) the row is dropped, counted, and a DROPOUT record (first
 /// lost seq, count, duration) is kept: LogStatus, stderr, DIR/log_issues.jsonl.
 /// Durability: fsync(2) of the file on Commit(), rename, then fsync(2) of the
-/// folder. The first failed write or fsync is fatal for that file: it is
-/// marked failed, the error is recorded (same three places), later records
-/// are counted as lost and never retried on that file; the control loop keeps
-/// running and Commit() then throws, keeping NAME.partial as evidence.
+/// folder.
+///
+/// Write errors (reliability test T32, docs/logging.md "Write errors"): the
+/// first failed write or fsync is fatal for that *file*, never retried on it
+/// (the PostgreSQL fsync lesson): the file is closed, renamed NAME.failed (its
+/// records up to the failure stay readable there as evidence), and a
+/// replacement file is opened in its place, LogSegmentPath(): timeseries.csv
+/// -> timeseries.1.csv -> timeseries.2.csv ..., with the header, continuing the
+/// seq numbers. The batch that failed is still in memory and goes to the
+/// replacement, so a failed write loses no record when a replacement opens.
+/// Records are counted lost exactly: those of a failed file whose fsync failed
+/// (not known durable), and every record once no replacement could be opened
+/// (at most LogPolicy::max_replacement_files). Each failure is a LogIssue:
+/// stderr, one strict-JSON line of DIR/log_issues.jsonl, CsvStream::issues()
+/// (what ControlLoop turns into a `log_error` event) and LogIssueCount().
+/// The control loop keeps running: EndRow() never throws for I/O, and
+/// Commit() throws only if the stream ended with no usable file.
 /// Output bytes do not depend on the policy (sync or async, batch sizes).
 
 #include <atomic>
@@ -71,6 +84,12 @@ struct LogPolicy {
   double flush_seconds{0.5};      ///< ... or this long after a row was queued
   std::size_t queue_rows{65536};  ///< bounded queue; beyond it rows are dropped (DROPOUT)
   bool fsync{true};               ///< fsync the file on Commit and the folder after the rename
+  /// Replacement files a stream may open after write errors (T32). One is
+  /// enough for a transient fault (one bad sector, a quota blip); a disk that
+  /// keeps failing (full, read-only) fails every replacement at its header,
+  /// so the bound stops a failing disk from collecting empty files and the
+  /// issue log from flooding. Beyond it, later records are counted lost.
+  int max_replacement_files{3};
 };
 /// Policy used by streams opened afterwards (default: LogPolicy{}).
 void SetDefaultLogPolicy(const LogPolicy& policy);
@@ -83,19 +102,60 @@ struct Dropout {
   double duration_s{0.0};  ///< wall time from the first to the last lost row
 };
 
-/// What happened to one file.
+/// Cause codes of a LogIssue (the `reason` of a `log_error` event).
+namespace log_cause {
+inline constexpr const char* kWriteError = "LOG_WRITE_ERROR";   ///< write(2) failed (ENOSPC, EIO, ...)
+inline constexpr const char* kFsyncError = "LOG_FSYNC_ERROR";   ///< fsync(2) failed: the file's records are not known durable
+inline constexpr const char* kOpenError = "LOG_OPEN_ERROR";     ///< a replacement file could not be created
+inline constexpr const char* kCloseError = "LOG_CLOSE_ERROR";   ///< close(2) failed on Commit
+inline constexpr const char* kDropout = "LOG_DROPOUT";          ///< the writer queue was full (stalled disk)
+inline constexpr const char* kRecordsLost = "LOG_RECORDS_LOST"; ///< records lost after the last file failed (summary)
+}  // namespace log_cause
+
+/// One DROPOUT or write error of one stream, as written to log_issues.jsonl.
+struct LogIssue {
+  std::string type;      ///< "ERROR" or "DROPOUT"
+  std::string cause;     ///< a log_cause code
+  std::string file;      ///< the file it happened to, e.g. "timeseries.csv" (a replacement: "timeseries.1.csv")
+  std::string op;        ///< "write", "fsync", "open", "close" ("" for DROPOUT and LOG_RECORDS_LOST)
+  int err{0};            ///< errno (0 for DROPOUT and LOG_RECORDS_LOST)
+  std::string error;     ///< strerror(err)
+  std::string kept_as;   ///< the failed file's name on disk, e.g. "timeseries.csv.failed" ("" if none)
+  std::string replacement;          ///< the file opened in its place ("" if none could be)
+  std::uint64_t first_lost_seq{0};  ///< first seq lost (0: none lost)
+  std::uint64_t records_lost{0};    ///< records this issue lost (never written to a usable file)
+  std::uint64_t records_kept{0};    ///< ERROR: records the failed file keeps (durable); DROPOUT: 0
+  double duration_s{0.0};           ///< DROPOUT: wall time from the first to the last lost row [s]
+};
+/// The issue as one strict-JSON object (no newline): the line of log_issues.jsonl
+/// and the evidence of the `log_error` event.
+std::string LogIssueJson(const LogIssue& issue);
+
+/// Path of file number `index` of a stream whose first file is `final_path`
+/// (T32 replacements): index 0 is final_path itself; index k >= 1 puts ".k"
+/// before the extension: DIR/timeseries.csv -> DIR/timeseries.1.csv,
+/// DIR/timeseries.2.csv; a name without extension gets ".k" appended.
+std::filesystem::path LogSegmentPath(const std::filesystem::path& final_path, int index);
+/// Suffix of a failed file kept as evidence: timeseries.csv.failed.
+inline constexpr const char* kFailedSuffix = ".failed";
+
+/// What happened to one stream (all its files).
 struct LogStatus {
   std::uint64_t records{0};        ///< data records handed to the stream
-  std::uint64_t written{0};        ///< data records written to the file
+  std::uint64_t written{0};        ///< data records written to a usable file (or a failed one that kept them)
   std::uint64_t dropped{0};        ///< lost to a full queue (sum of dropouts)
-  std::uint64_t lost_to_error{0};  ///< lost because the file had failed
+  std::uint64_t lost_to_error{0};  ///< lost to write/fsync errors (see LogIssue::records_lost)
   std::vector<Dropout> dropouts;
-  bool failed{false};
-  std::string error;  ///< first write/fsync error, e.g. "write: No space left on device"
+  bool failed{false};              ///< at least one file of the stream failed
+  bool usable{true};               ///< a file is open to write to (false: every record from now on is lost)
+  std::string error;               ///< first write/fsync error, e.g. "write: No space left on device"
+  std::string file;                ///< the file written now (final name, e.g. "timeseries.1.csv"); "" if none
+  std::vector<std::string> failed_files;  ///< failed files as kept on disk, in order
+  std::uint64_t Lost() const { return dropped + lost_to_error; }
 };
-
 /// Number of DROPOUT and write-error records raised by any stream in this
-/// process (for a control loop that turns them into alarms).
+/// process. A control loop polls its own streams' CsvStream::issue_count()
+/// instead (runs in parallel, as in `hrsg compare`, do not see each other's).
 std::uint64_t LogIssueCount();
 
 /// A CSV file written row by row to DIR/NAME.partial.
@@ -113,30 +173,61 @@ class CsvStream {
   /// Ends the row and hands it to the writer; never blocks on the disk.
   /// @throws std::runtime_error if the row's width is wrong (a programming error).
   void EndRow();
-  /// Drains the queue, fsyncs, closes and renames into place (then fsyncs the
-  /// folder). Dropped rows do not stop the commit (they are gaps in seq and
-  /// DROPOUT records). @throws std::runtime_error if the file failed earlier
-  /// or an I/O error occurs now; NAME.partial is then kept.
+  /// Drains the queue (stopping the writer thread; later rows are written on
+  /// Commit) and fsyncs the current file. A failed fsync is a write error:
+  /// the file is marked failed and replaced (its records counted lost). Lets
+  /// a caller log the issues this raised before Commit(). Never throws for I/O.
+  void Sync();
+  /// Sync(), then closes and renames the current file into place (then fsyncs
+  /// the folder). Dropped rows and earlier failed files do not stop the commit
+  /// (they are gaps in seq, NAME.failed files and LogIssues).
+  /// @throws std::runtime_error if no usable file is left (every replacement
+  /// failed) or closing/renaming fails; the partial and failed files are kept.
   void Commit();
   /// Closes and deletes the partial file (called by the destructor if not committed).
   void Abort();
   size_t rows() const { return rows_; }
   /// A snapshot (thread-safe).
   LogStatus status() const;
+  /// Issues raised so far (a lock-free read, cheap enough for every control step).
+  std::uint64_t issue_count() const { return issue_count_.load(std::memory_order_acquire); }
+  /// Issues from number `first` on (0-based, in the order they were raised).
+  std::vector<LogIssue> issues(std::size_t first = 0) const;
 
  private:
   void Cell();
   void Enqueue(std::string&& line);
   void WriterLoop();
   void WriteBatch(std::vector<std::string>& batch);
-  void Fail(const char* what, int err, std::uint64_t lost);
+  /// The current file failed in `op` ("write", "fsync") with errno `err`:
+  /// closes it (never written again), keeps it as NAME.failed, counts its
+  /// records lost unless an fsync proves them durable, and opens the next
+  /// replacement (header first). `pending` rows from seq `pending_first_seq`
+  /// are in the caller's hand: it writes them to the replacement, or they
+  /// are counted lost if none opens. Returns true if a replacement is open.
+  bool Replace(const char* op, int err, std::uint64_t pending_first_seq, std::uint64_t pending);
+  /// Opens file number segment_ and writes the header. Returns 0 or errno;
+  /// `*op` names the call that failed ("open" or "write").
+  int OpenSegment(const char** op);
+  /// Records an issue: issues_, issue_count_, stderr, log_issues.jsonl.
+  void Raise(LogIssue issue);
   void StopWriter();
   void ReportDropouts(bool all);
+  void ReportRemainingLoss();
 
-  std::filesystem::path final_path_, partial_path_;
+  std::filesystem::path final_path_;  ///< final name of file 0 (e.g. DIR/timeseries.csv)
+  std::filesystem::path seg_path_;    ///< final name of the current file
+  std::filesystem::path partial_path_;///< its partial name (seg_path_ + ".partial")
+  int segment_{0};                    ///< index of the current file (LogSegmentPath)
+  std::string head_;                  ///< the header line, for replacements
   LogPolicy policy_;
   const FileOps* ops_;
-  int fd_{-1};
+  int fd_{-1};                        ///< current file; -1 when none is usable
+  bool finished_{false};              ///< committed or aborted
+  std::uint64_t seg_records_{0};      ///< records written to the current file
+  std::uint64_t seg_first_seq_{0};    ///< seq of its first record
+  std::uint64_t reported_lost_{0};    ///< lost_to_error already carried by an issue
+  std::uint64_t first_unreported_lost_seq_{0};
   std::string line_;
   size_t width_{0}, cells_{0}, rows_{0};
 
@@ -145,6 +236,8 @@ class CsvStream {
   std::vector<std::string> queue_;
   bool stop_{false};
   LogStatus status_;
+  std::vector<LogIssue> issues_;
+  std::atomic<std::uint64_t> issue_count_{0};
   bool in_dropout_{false};
   std::size_t reported_dropouts_{0};
   double dropout_t0_{0.0};

@@ -15,6 +15,7 @@
 #include "plant/sensor_faults.h"
 #include "plant/sensors.h"
 #include "supervisor/loop.h"
+#include "supervisor/json_rule.h"
 #include "supervisor/manifest.h"
 #include "supervisor/run_log.h"
 
@@ -139,8 +140,10 @@ std::string KpisJson(const RunResult& r) {
   j["time_outside_5c_s"] = r.kpis.time_outside_5c_s;
   j["switch_count"] = r.switch_count;
   j["time_active_s"] = r.time_active_s;
-  auto opt = [](const std::optional<double>& v) { return v ? nlohmann::ordered_json(*v) : nlohmann::ordered_json(nullptr); };
-  auto num = [](double v) { return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(nullptr); };
+  // T37: a non-finite KPI is "NaN"/"Infinity"/"-Infinity" (json_rule.h);
+  // null only for a value that does not exist (an empty optional).
+  auto opt = [](const std::optional<double>& v) { return v ? NumberJson(*v) : nlohmann::ordered_json(nullptr); };
+  auto num = [](double v) { return NumberJson(v); };
   nlohmann::ordered_json f;
   f["detected"] = r.fault.detected;
   f["onset_s"] = opt(r.fault.onset_s);
@@ -168,6 +171,11 @@ std::string KpisJson(const RunResult& r) {
     q["invalid_steps"] = s.invalid_steps;
     j["replay"] = q;
   }
+  // Log health (T32): issues raised by the run's log files (write errors,
+  // dropouts; each also a log_error event) and the records they lost.
+  j["log_issues"] = r.log_issues;
+  j["log_records_lost"] = r.log_records_lost;
+  StringifyNonFinite(j);  // every double above, under the same rule
   return j.dump(2);
 }
 

@@ -6,6 +6,7 @@
 /// with timeseries.csv, events.csv and kpis.json written atomically to the
 /// output folder (supervisor/run_log.h).
 
+#include <cstdint>
 #include <functional>
 #include <map>
 #include <memory>
@@ -90,6 +91,10 @@ struct RunResult {
   std::vector<Event> events;
   FaultKpis fault;
   std::optional<ReplayStats> replay;
+  /// Issues the run's log files raised (write/fsync errors, dropouts: each a
+  /// `log_error` event, supervisor/run_log.h), and the log records they lost.
+  int log_issues{0};
+  std::uint64_t log_records_lost{0};
   double wall_time_s{0.0};  ///< not written to kpis.json (not reproducible)
 };
 
@@ -115,7 +120,9 @@ Supervisor MakeSupervisor(const RunOptions& options, std::uint64_t seed, const p
 /// result files.
 RunResult RunScenario(const scenarios::Scenario& scenario, const RunOptions& options);
 
-/// The kpis.json object of a run (ordered keys).
+/// The kpis.json object of a run (ordered keys). Non-finite numbers are the
+/// strings "NaN", "Infinity", "-Infinity"; null marks a value that does not
+/// exist (supervisor/json_rule.h, T37).
 std::string KpisJson(const RunResult& result);
 
 /// One-line-per-run table in the paper's Table 3 layout (Markdown).

@@ -17,3 +17,6 @@ hrsg_add_test(supervisor_property_test SOURCES supervisor_property_test.cc LIBS 
 hrsg_add_test(supervisor_simplex_test SOURCES supervisor_simplex_test.cc LIBS hrsg::supervisor hrsg::tuners hrsg::plant LABELS unit)
 hrsg_add_test(replay_quality_test SOURCES replay_quality_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS integration)
 hrsg_add_test(campaign_test SOURCES campaign_test.cc LIBS hrsg::supervisor hrsg::tuners hrsg::scenarios LABELS integration)
+# T37: the non-finite rule of kpis.json, summary.json and the other JSON files.
+hrsg_add_test(json_rule_test SOURCES json_rule_test.cc
+  LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS unit)

@@ -1,7 +1,9 @@
 // The run manifest (T34, T35): SHA-256 against the FIPS 180-4 examples; two
 // runs of one configuration give identical log hashes; a rerun from the
 // manifest alone reproduces them; the config hash moves with the config; a
-// tampered manifest is refused.
+// tampered manifest is refused. A replay writes its manifest too: a rerun
+// reproduces it bit for bit, and is refused, naming the file, if the input
+// data file changed or is gone.
 #include "supervisor/manifest.h"
 
 #include <gtest/gtest.h>
@@ -14,6 +16,7 @@
 #include <string>
 
 #include "scenarios/scenario.h"
+#include "supervisor/replay.h"
 #include "supervisor/runner.h"
 
 namespace hrsg::supervisor {
@@ -142,6 +145,115 @@ TEST_F(Manifest, ATamperedOrMissingManifestIsRefused) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("config_sha256"), std::string::npos) << e.what();
   }
+}
+
+// ------------------------------------------------------------ replay (T34)
+
+/// A recording to replay: a short run's own timeseries.csv, with a leak (so
+/// the replay has alarms) and rows deleted (so it has gap events that cite
+/// the data file's path and lines).
+fs::path MakeRecording(const fs::path& root, const fs::path& scenario) {
+  RunOptions o;
+  o.policy = "fixed:pi";
+  o.plant = "reduced";
+  o.out_dir = (root / "recorded").string();
+  RunScenario(scenarios::LoadScenario(scenario.string()), o);
+  std::istringstream in(Read(root / "recorded" / "timeseries.csv"));
+  std::ostringstream out;
+  int line = 0;
+  for (std::string l; std::getline(in, l); ++line)
+    if (line < 300 || line >= 310) out << l << "\n";  // rows of t = 299..308 s missing
+  const fs::path data = root / "recording.csv";
+  std::ofstream(data, std::ios::binary) << out.str();
+  return data;
+}
+
+ReplayOptions Replay(const fs::path& out) {
+  ReplayOptions o;
+  o.policy = "simplex:pinn";
+  o.seed = 44;
+  o.out_dir = out.string();
+  return o;
+}
+
+TEST_F(Manifest, AReplayWritesAManifestAndItsRerunReproducesItBitForBit) {
+  const fs::path data = MakeRecording(root_, scenario_);
+  ReplayRecording(data.string(), Replay(root_ / "r1"));
+  ReplayRecording(data.string(), Replay(root_ / "r2"));
+  for (const char* f : {"timeseries.csv", "events.csv", "kpis.json"})
+    EXPECT_EQ(FileSha256Hex(root_ / "r1" / f), FileSha256Hex(root_ / "r2" / f)) << f;
+  const nlohmann::json m = nlohmann::json::parse(Read(root_ / "r1" / "manifest.json"));
+  EXPECT_EQ(m.at("kind"), "replay");
+  EXPECT_EQ(m.at("master_seed"), 44);
+  EXPECT_EQ(m.at("config").at("data").at("path"), data.string());
+  EXPECT_EQ(m.at("config").at("data").at("sha256"), FileSha256Hex(data));
+  EXPECT_EQ(m.at("config").at("policy"), "simplex:pinn");
+  EXPECT_EQ(m.at("config_sha256"), nlohmann::json::parse(Read(root_ / "r2" / "manifest.json")).at("config_sha256"));
+  EXPECT_NE(Read(root_ / "r1" / "events.csv").find("data_gap"), std::string::npos) << "the gap is an event";
+
+  const RerunReport r = Rerun(root_ / "r1", root_ / "r1.again");
+  EXPECT_EQ(r.kind, "replay");
+  EXPECT_EQ(r.data_file, data.string());
+  EXPECT_TRUE(r.Match()) << FormatRerun(r);
+  EXPECT_EQ(r.timeseries.sha_b, FileSha256Hex(root_ / "r1" / "timeseries.csv"));
+  EXPECT_EQ(r.events.sha_b, FileSha256Hex(root_ / "r1" / "events.csv"));
+  EXPECT_NE(FormatRerun(r).find("rerun of the replay"), std::string::npos);
+}
+
+TEST_F(Manifest, ReplayConfigHashMovesWithEveryOption) {
+  const fs::path data = MakeRecording(root_, scenario_);
+  const auto hash = [&](const ReplayOptions& o) {
+    return nlohmann::json::parse(ReplayManifestJson(data.string(), o)).at("config_sha256").get<std::string>();
+  };
+  const std::string h0 = hash(Replay(root_ / "x"));
+  EXPECT_EQ(h0, hash(Replay(root_ / "y"))) << "the output folder is not configuration";
+  ReplayOptions o = Replay(root_ / "x");
+  o.seed = 45;
+  EXPECT_NE(h0, hash(o));
+  o = Replay(root_ / "x");
+  o.policy = "fixed:pi";
+  EXPECT_NE(h0, hash(o));
+  o = Replay(root_ / "x");
+  o.gaps = GapPolicy::kSkip;
+  EXPECT_NE(h0, hash(o));
+  o = Replay(root_ / "x");
+  o.columns["y"] = "y_c";
+  EXPECT_NE(h0, hash(o));
+  o = Replay(root_ / "x");
+  o.kpi.band_c = 2.0;
+  EXPECT_NE(h0, hash(o));
+  std::ofstream(data, std::ios::app) << "\n";  // the data file's bytes are configuration too
+  EXPECT_NE(h0, hash(Replay(root_ / "x")));
+}
+
+TEST_F(Manifest, ARerunOfAReplayIsRefusedNamingTheDataFileIfItChangedOrIsGone) {
+  const fs::path data = MakeRecording(root_, scenario_);
+  ReplayRecording(data.string(), Replay(root_ / "r"));
+  const std::string original = Read(data);
+  const auto expect_refused = [&](bool force, const std::string& must_say) {
+    try {
+      Rerun(root_ / "r", root_ / "again", force);
+      ADD_FAILURE() << "a rerun ran on other data";
+    } catch (const std::runtime_error& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(data.string()), std::string::npos) << "names the file: " << what;
+      EXPECT_NE(what.find(must_say), std::string::npos) << what;
+    }
+    EXPECT_FALSE(fs::exists(root_ / "again" / "timeseries.csv")) << "nothing was run";
+  };
+  // One digit of one cell changed: same size, other bytes.
+  std::string edited = original;
+  const size_t at = edited.find("515", edited.find('\n', edited.size() / 2));
+  ASSERT_NE(at, std::string::npos);
+  edited[at + 2] = edited[at + 2] == '5' ? '6' : '5';
+  std::ofstream(data, std::ios::binary | std::ios::trunc) << edited;
+  expect_refused(false, "changed");
+  expect_refused(true, "changed");  // --force does not make other data reproduce a replay
+  fs::remove(data);
+  expect_refused(false, "missing");
+  // Restored, it reruns and matches.
+  std::ofstream(data, std::ios::binary) << original;
+  EXPECT_TRUE(Rerun(root_ / "r", root_ / "again").Match());
 }
 
 }  // namespace

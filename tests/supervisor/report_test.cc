@@ -245,6 +245,27 @@ TEST_F(ReportTest, DrawsWhatTheRunFilesHold) {
   for (const auto& n : rep.notes) EXPECT_EQ(n.find("leak"), std::string::npos) << n;
 }
 
+TEST_F(ReportTest, ReadsNonFiniteKpisWrittenAsStringsAndShowsThemAsSuch) {
+  // T37: kpis.json writes a non-finite KPI as "NaN"/"Infinity"/"-Infinity"
+  // (supervisor/json_rule.h); the report reads it as that number and shows
+  // its name, not a missing value.
+  WriteSyntheticRun(root_ / "run");
+  Write(root_ / "run" / "kpis.json",
+        R"({"scenario":"synthetic","policy":"fault:lstm","iae_c_s":"NaN","max_overshoot_c":"Infinity",)"
+        R"("settling_time_s":null,"control_effort_variance":0.001,"max_undershoot_c":"-Infinity","switch_count":1,)"
+        R"("time_active_s":{"pi":450.0,"lstm":750.0},)"
+        R"("fault":{"detected":true,"alarm_time_s":425.0,"detection_delay_s":25.0,"false_alarms":0,)"
+        R"("f_hat_final_kg_s":"NaN","f_true_kg_s":"-Infinity"}})");
+  WriteReport(root_ / "run");
+  std::map<std::string, std::string> figs;
+  for (const auto& [kind, text] : Figures(Read(root_ / "run" / "report.html"))) figs[kind] = text;
+  const std::string& table = figs["kpi_table"];
+  EXPECT_EQ(Count(table, "<td>NaN</td>"), 2u) << table;  // IAE, f_hat final
+  EXPECT_EQ(Count(table, "<td>Infinity</td>"), 1u) << table;
+  EXPECT_EQ(Count(table, "<td>-Infinity</td>"), 2u) << table;  // max undershoot, f true
+  EXPECT_NE(table.find("<td>never</td>"), std::string::npos) << "null is still 'no value'";
+}
+
 TEST_F(ReportTest, LongSeriesAreDecimatedButKeepTheirPeaks) {
   WriteSyntheticRun(root_ / "run");
   ReportOptions opt;

@@ -1,8 +1,10 @@
 // Logs that lose nothing (issue 9; reliability tests T31-T33, T36, T37):
 // sequence numbers, output bytes independent of the writer policy, write and
-// fsync errors injected through the file-layer seam, a stalled disk, the
-// tolerant reader on every truncation of a file, strict JSON with non-finite
-// values in every logged field.
+// fsync errors injected through the file-layer seam (the file is failed, kept,
+// replaced; the loss counted exactly; the control loop raises a log_error
+// event and its valve commands do not change), a stalled disk, the tolerant
+// reader on every truncation of a file, strict JSON with non-finite values in
+// every logged field and in kpis.json.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -10,9 +12,12 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <set>
@@ -103,136 +108,583 @@ TEST_F(LogFaults, RecordsCarrySequenceNumbersAndBytesDoNotDependOnTheWriterPolic
 
 // ------------------------------------------------------------ the seam
 
-struct Injector {
-  static inline std::atomic<int> writes{0}, fail_after{-1}, err{ENOSPC}, fsync_err{0}, writes_after_failure{0};
-  static inline std::atomic<bool> failed{false}, gate_closed{false};
-  static inline std::string target;  // only paths containing this fail
-  static inline std::atomic<int> target_fd{-1};
+/// A disk that fails on command, through the FileOps seam. Files are known by
+/// the name they were opened under (a failed file is renamed afterwards, and
+/// fd numbers are reused), so every write call is counted per file name.
+/// `target` is a log's final name (e.g. "timeseries.csv"): its first file is
+/// "timeseries.csv.partial", its replacements "timeseries.<k>.csv.partial".
+struct Disk {
+  // What fails.
+  static inline std::string target;
+  static inline int fail_write_call{-1};  ///< this write call (0 = the header) of the first file fails
+  static inline int write_err{ENOSPC};
+  static inline bool short_write{false};  ///< the failing call first writes half its bytes (a partial write)
+  static inline int fsync_err{0};         ///< every fsync of the first file fails with this errno
+  static inline bool replacements_fail{false};      ///< every write to a replacement fails (write_err)
+  static inline bool replacement_open_fails{false}; ///< creating a replacement fails (EACCES)
+  static inline std::atomic<bool> gate_closed{false};  ///< writes to the target's files block (a stalled disk)
+  // What happened.
+  static inline std::mutex mu;
+  static inline std::map<int, std::string> fd_name;
+  static inline std::map<std::string, int> writes;  ///< write calls per file name
+  static inline std::map<std::string, int> writes_after_failure;
+  static inline std::set<std::string> failed;       ///< files that were given an error
+  static inline bool pending_short_failure{false};
+
   static void Reset() {
-    writes = 0;
-    fail_after = -1;
-    err = ENOSPC;
+    target.clear();
+    fail_write_call = -1;
+    write_err = ENOSPC;
+    short_write = false;
     fsync_err = 0;
-    writes_after_failure = 0;
-    failed = false;
+    replacements_fail = false;
+    replacement_open_fails = false;
     gate_closed = false;
-    target_fd = -1;
+    std::lock_guard lock(mu);
+    fd_name.clear();
+    writes.clear();
+    writes_after_failure.clear();
+    failed.clear();
+    pending_short_failure = false;
+  }
+  /// 0: the target's first file; k >= 1: its replacement k; -1: another file.
+  static int Role(const std::string& name) {
+    if (target.empty()) return -1;
+    if (name == target + ".partial") return 0;
+    const fs::path t(target);
+    const std::string stem = t.stem().string() + ".", tail = t.extension().string() + ".partial";
+    if (name.size() <= stem.size() + tail.size() || !name.starts_with(stem) || !name.ends_with(tail)) return -1;
+    const std::string k = name.substr(stem.size(), name.size() - stem.size() - tail.size());
+    if (k.empty() || k.find_first_not_of("0123456789") != std::string::npos) return -1;
+    return std::stoi(k);
   }
   static int Open(const char* path, int flags, int mode) {
+    const std::string name = fs::path(path).filename().string();
+    if (replacement_open_fails && Role(name) >= 1) {
+      errno = EACCES;
+      return -1;
+    }
     const int fd = PosixFileOps().open(path, flags, mode);
-    if (std::string(path).find(target) != std::string::npos && fd >= 0) target_fd = fd;
+    if (fd >= 0) {
+      std::lock_guard lock(mu);
+      fd_name[fd] = name;
+    }
     return fd;
   }
   static ssize_t Write(int fd, const void* data, std::size_t size) {
-    if (fd == target_fd) {
+    std::string name;
+    int call = 0;
+    {
+      std::lock_guard lock(mu);
+      name = fd_name.count(fd) ? fd_name[fd] : std::string();
+      call = writes[name]++;
+      if (failed.count(name)) ++writes_after_failure[name];
+    }
+    const int role = Role(name);
+    if (role >= 0)
       while (gate_closed) std::this_thread::sleep_for(std::chrono::milliseconds(1));
-      if (failed) ++writes_after_failure;
-      if (fail_after >= 0 && writes++ >= fail_after) {
-        failed = true;
-        errno = err;
-        return -1;
+    bool fail = (role == 0 && call == fail_write_call) || (role >= 1 && replacements_fail);
+    {
+      std::lock_guard lock(mu);
+      if (role == 0 && pending_short_failure) {
+        pending_short_failure = false;
+        fail = true;
       }
+      if (fail && role == 0 && short_write && call == fail_write_call && size > 1) {
+        pending_short_failure = true;  // half now, the error on the next call
+        return PosixFileOps().write(fd, data, size / 2);
+      }
+      if (fail) failed.insert(name);
+    }
+    if (fail) {
+      errno = write_err;
+      return -1;
     }
     return PosixFileOps().write(fd, data, size);
   }
   static int Fsync(int fd) {
-    if (fd == target_fd && fsync_err != 0) {
+    std::string name;
+    {
+      std::lock_guard lock(mu);
+      name = fd_name.count(fd) ? fd_name[fd] : std::string();
+    }
+    if (fsync_err != 0 && Role(name) == 0) {
+      std::lock_guard lock(mu);
+      failed.insert(name);
       errno = fsync_err;
       return -1;
     }
     return PosixFileOps().fsync(fd);
   }
-  static int Close(int fd) { return PosixFileOps().close(fd); }
+  static int Close(int fd) {
+    {
+      std::lock_guard lock(mu);
+      fd_name.erase(fd);
+    }
+    return PosixFileOps().close(fd);
+  }
+  static int WritesAfterFailure() {
+    std::lock_guard lock(mu);
+    int n = 0;
+    for (const auto& [name, count] : writes_after_failure) n += count;
+    return n;
+  }
 };
-const FileOps kInjected{Injector::Open, Injector::Write, Injector::Fsync, Injector::Close};
+const FileOps kDisk{Disk::Open, Disk::Write, Disk::Fsync, Disk::Close};
 
-TEST_F(LogFaults, WriteErrorIsFatalForThatFileRecordedAndCountedNeverRetried) {
-  for (int e : {ENOSPC, EIO}) {
-    SCOPED_TRACE(e);
-    Injector::Reset();
-    Injector::target = "timeseries.csv";
-    Injector::err = e;
-    Injector::fail_after = 3;  // the header, then two batches succeed
-    SetFileOpsForTesting(&kInjected);
-    const std::uint64_t issues0 = LogIssueCount();
-    const fs::path f = dir_ / "timeseries.csv";
-    LogPolicy p;
-    p.async = false;  // batches of exactly 100 rows, so the failure point is exact
-    p.flush_rows = 100;
-    CsvStream csv(f, {"t_s", "y_c", "active"}, p);
-    CsvStream other(dir_ / "events.csv", {"t_s"}, p);  // a healthy file beside it
-    // The "control loop": every EndRow returns, quickly, whatever the disk does.
-    for (int i = 0; i < 3000; ++i) {
-      csv.Num(i).Num(1.0).Str("pi");
-      ASSERT_NO_THROW(csv.EndRow());
-      other.Num(i);
-      other.EndRow();
-    }
+std::vector<nlohmann::json> Issues(const fs::path& dir) {
+  std::vector<nlohmann::json> out;
+  std::ifstream is(dir / "log_issues.jsonl");
+  for (std::string l; std::getline(is, l);) out.push_back(nlohmann::json::parse(l));  // strict: throws if not JSON
+  return out;
+}
+
+/// The data lines of a log file (after its header).
+std::vector<std::string> DataLines(const fs::path& p) {
+  std::vector<std::string> out;
+  std::istringstream is(Read(p));
+  std::string l;
+  std::getline(is, l);
+  while (std::getline(is, l)) out.push_back(l);
+  return out;
+}
+
+/// Writes 3000 rows to DIR/timeseries.csv in batches of exactly 100 (the
+/// synchronous policy), so that a failing write call has a known place.
+LogStatus WriteThousands(const fs::path& dir, bool expect_commit, std::vector<LogIssue>* issues = nullptr) {
+  LogPolicy p;
+  p.async = false;
+  p.flush_rows = 100;
+  CsvStream csv(dir / "timeseries.csv", {"t_s", "y_c", "active"}, p);
+  CsvStream other(dir / "events.csv", {"t_s"}, p);  // a healthy file beside it
+  // The "control loop": every EndRow returns, whatever the disk does.
+  for (int i = 0; i < 3000; ++i) {
+    csv.Num(i).Num(515.0 + 0.001 * i).Str("pi");
+    EXPECT_NO_THROW(csv.EndRow());
+    other.Num(i);
+    other.EndRow();
+  }
+  if (expect_commit) {
+    EXPECT_NO_THROW(csv.Commit());
+  } else {
     EXPECT_THROW(csv.Commit(), std::runtime_error);
-    other.Commit();
-    const LogStatus st = csv.status();
-    EXPECT_TRUE(st.failed);
-    EXPECT_NE(st.error.find(std::strerror(e)), std::string::npos) << st.error;
-    EXPECT_EQ(st.records, 3000u);
-    EXPECT_EQ(st.written + st.lost_to_error, st.records) << "every record is written or counted lost";
-    EXPECT_EQ(st.written, 200u);
-    EXPECT_EQ(Injector::writes_after_failure.load(), 0) << "no retry on a failed file";
-    EXPECT_GT(LogIssueCount(), issues0);
-    // The partial file is kept as evidence and parses up to the failure; no final file.
-    EXPECT_FALSE(fs::exists(f));
-    const LogFileReport r = ReadLogFile(dir_ / "timeseries.csv.partial");
-    EXPECT_TRUE(r.Consistent());
-    EXPECT_EQ(r.records, 200u);
-    // The error record is strict JSON.
-    bool found = false;
-    std::ifstream is(dir_ / "log_issues.jsonl");
-    for (std::string l; std::getline(is, l);) {
-      const nlohmann::json j = nlohmann::json::parse(l);
-      if (j.at("type") == "ERROR" && j.at("file") == "timeseries.csv") {
-        found = true;
-        EXPECT_EQ(j.at("errno"), e);
-        EXPECT_EQ(j.at("first_lost_seq"), 201);
-      }
+  }
+  other.Commit();
+  EXPECT_EQ(ReadLogFile(dir / "events.csv").records, 3000u);
+  if (issues) *issues = csv.issues();
+  return csv.status();
+}
+
+TEST_F(LogFaults, WriteErrorFailsTheFileKeepsItAndContinuesInAReplacementWithoutLoss) {
+  // The same rows on a healthy disk: the reference.
+  const fs::path clean = dir_ / "clean";
+  fs::create_directories(clean);
+  WriteThousands(clean, true);
+  const std::string ref = Read(clean / "timeseries.csv");
+  for (int e : {ENOSPC, EIO})
+    for (bool partial : {false, true}) {
+      SCOPED_TRACE(std::string(std::strerror(e)) + (partial ? ", partial write" : ""));
+      const fs::path d = dir_ / (std::to_string(e) + (partial ? "p" : ""));
+      fs::create_directories(d);
+      Disk::Reset();
+      Disk::target = "timeseries.csv";
+      Disk::write_err = e;
+      Disk::fail_write_call = 3;  // the header and two batches succeed; the third batch fails
+      Disk::short_write = partial;
+      SetFileOpsForTesting(&kDisk);
+      const std::uint64_t issues0 = LogIssueCount();
+      std::vector<LogIssue> issues;
+      const LogStatus st = WriteThousands(d, true, &issues);
+      SetFileOpsForTesting(nullptr);
+      // Marked failed, kept, never written again; a replacement took over.
+      EXPECT_TRUE(st.failed);
+      EXPECT_TRUE(st.usable);
+      EXPECT_NE(st.error.find(std::strerror(e)), std::string::npos) << st.error;
+      EXPECT_EQ(st.failed_files, std::vector<std::string>{"timeseries.csv.failed"});
+      EXPECT_EQ(st.file, "timeseries.1.csv");
+      EXPECT_EQ(Disk::WritesAfterFailure(), 0) << "a failed file was written again";
+      EXPECT_EQ(Disk::writes["timeseries.csv.partial"], partial ? 5 : 4) << "header, 2 batches, the failing call(s)";
+      EXPECT_EQ(LogIssueCount(), issues0 + 1);
+      // Lost records counted exactly: the failed batch went to the replacement, so none.
+      EXPECT_EQ(st.records, 3000u);
+      EXPECT_EQ(st.written, 3000u);
+      EXPECT_EQ(st.lost_to_error, 0u);
+      EXPECT_FALSE(fs::exists(d / "timeseries.csv"));
+      EXPECT_FALSE(fs::exists(d / "timeseries.csv.partial"));
+      // The failed file holds the first 200 records (and, after a partial
+      // write, part of the third batch); the replacement starts with the
+      // header and continues the seq numbers from the failed batch.
+      const std::vector<std::string> failed = DataLines(d / "timeseries.csv.failed");
+      const std::vector<std::string> repl = DataLines(d / "timeseries.1.csv");
+      ASSERT_GE(failed.size(), 200u);
+      ASSERT_EQ(repl.size(), 2800u);
+      EXPECT_EQ(Read(d / "timeseries.1.csv").substr(0, ref.find('\n') + 1), ref.substr(0, ref.find('\n') + 1));
+      std::string joined = ref.substr(0, ref.find('\n') + 1);
+      for (size_t i = 0; i < 200; ++i) joined += failed[i] + "\n";
+      for (const auto& l : repl) joined += l + "\n";
+      EXPECT_EQ(joined, ref) << "failed file + replacement = the healthy disk's file, byte for byte";
+      const plant::CsvTable t = plant::CsvTable::Read((d / "timeseries.1.csv").string());  // strict parse
+      EXPECT_EQ(t.Cell(0, 0), "201");
+      // The reader sees one log of 3000 records in two files, no gap.
+      const LogChainReport chain = ReadLogChain(d, "timeseries.csv");
+      ASSERT_EQ(chain.files.size(), 2u);
+      EXPECT_EQ(chain.files[0].state, LogFileState::kFailed);
+      EXPECT_EQ(chain.files[1].state, LogFileState::kCommitted);
+      EXPECT_EQ(chain.records, 3000u);
+      EXPECT_EQ(chain.first_seq, 1u);
+      EXPECT_EQ(chain.last_seq, 3000u);
+      EXPECT_TRUE(chain.Consistent()) << FormatRunLogCheck(CheckRunLogs(d));
+      EXPECT_EQ(chain.files[1].overlap, failed.size() - 200) << "records of the partial write, written again";
+      // The issue: strict JSON, with the file, the error, what was kept and lost.
+      ASSERT_EQ(issues.size(), 1u);
+      EXPECT_EQ(issues[0].cause, log_cause::kWriteError);
+      const auto j = Issues(d);
+      ASSERT_EQ(j.size(), 1u);
+      EXPECT_EQ(j[0].at("type"), "ERROR");
+      EXPECT_EQ(j[0].at("file"), "timeseries.csv");
+      EXPECT_EQ(j[0].at("op"), "write");
+      EXPECT_EQ(j[0].at("errno"), e);
+      EXPECT_EQ(j[0].at("kept_as"), "timeseries.csv.failed");
+      EXPECT_EQ(j[0].at("replacement"), "timeseries.1.csv");
+      EXPECT_EQ(j[0].at("records_kept"), 200);
+      EXPECT_EQ(j[0].at("records_lost"), 0);
     }
-    EXPECT_TRUE(found);
-    EXPECT_EQ(ReadLogFile(dir_ / "events.csv").records, 3000u);
+}
+
+TEST_F(LogFaults, FsyncErrorAfterAWriteErrorLosesTheFailedFilesRecordsAndSaysHowMany) {
+  // The write fails and so does the fsync that would prove the earlier
+  // records durable: those 200 are counted lost (PostgreSQL: after a failed
+  // fsync the kernel may have dropped the pages); the rest continue.
+  Disk::Reset();
+  Disk::target = "timeseries.csv";
+  Disk::write_err = EIO;
+  Disk::fail_write_call = 3;
+  Disk::fsync_err = EIO;
+  SetFileOpsForTesting(&kDisk);
+  std::vector<LogIssue> issues;
+  const LogStatus st = WriteThousands(dir_, true, &issues);
+  EXPECT_EQ(Disk::WritesAfterFailure(), 0);
+  EXPECT_EQ(st.lost_to_error, 200u);
+  EXPECT_EQ(st.written, 2800u);
+  EXPECT_EQ(st.written + st.Lost(), st.records);
+  ASSERT_EQ(issues.size(), 1u);
+  EXPECT_EQ(issues[0].records_lost, 200u);
+  EXPECT_EQ(issues[0].records_kept, 0u);
+  EXPECT_EQ(issues[0].first_lost_seq, 1u);
+  EXPECT_EQ(ReadLogChain(dir_, "timeseries.csv").files.size(), 2u);
+  EXPECT_EQ(ReadLogFile(dir_ / "timeseries.1.csv", 200).records, 2800u);
+}
+
+TEST_F(LogFaults, FsyncErrorOnCommitFailsTheFileCountsItsRecordsLostAndCommitsTheReplacement) {
+  for (int e : {EIO, ENOSPC}) {
+    SCOPED_TRACE(std::strerror(e));
+    Disk::Reset();
+    Disk::target = "timeseries.csv";
+    Disk::fsync_err = e;
+    SetFileOpsForTesting(&kDisk);
+    std::vector<LogIssue> issues;
+    const LogStatus st = WriteThousands(dir_, true, &issues);
     SetFileOpsForTesting(nullptr);
+    EXPECT_EQ(Disk::WritesAfterFailure(), 0) << "a failed fsync is not retried by writing again";
+    EXPECT_EQ(st.lost_to_error, 3000u) << "none of the file's records is known durable";
+    EXPECT_EQ(st.written, 0u);
+    EXPECT_FALSE(fs::exists(dir_ / "timeseries.csv"));
+    EXPECT_TRUE(fs::exists(dir_ / "timeseries.csv.failed"));
+    // The replacement is committed: the header, no record.
+    const LogFileReport r = ReadLogFile(dir_ / "timeseries.1.csv");
+    EXPECT_EQ(r.header.size(), 4u);
+    EXPECT_EQ(r.records, 0u);
+    ASSERT_EQ(issues.size(), 1u);
+    EXPECT_EQ(issues[0].cause, log_cause::kFsyncError);
+    EXPECT_EQ(issues[0].op, "fsync");
+    EXPECT_EQ(issues[0].err, e);
+    EXPECT_EQ(issues[0].records_lost, 3000u);
+    EXPECT_EQ(issues[0].first_lost_seq, 1u);
+    EXPECT_EQ(issues[0].replacement, "timeseries.1.csv");
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
 }
 
-TEST_F(LogFaults, FsyncErrorOnCommitIsFatalAndTheFileIsNotRenamed) {
-  Injector::Reset();
-  Injector::target = "kpis_like.csv";
-  Injector::fsync_err = EIO;
-  SetFileOpsForTesting(&kInjected);
-  CsvStream csv(dir_ / "kpis_like.csv", {"a"});
-  csv.Num(1.0);
-  csv.EndRow();
-  try {
-    csv.Commit();
-    ADD_FAILURE() << "an fsync error was ignored";
-  } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("fsync"), std::string::npos) << e.what();
+TEST_F(LogFaults, WhenEveryReplacementFailsTheLossIsCountedExactlyAndCommitThrows) {
+  for (bool open_fails : {false, true}) {
+    SCOPED_TRACE(open_fails ? "replacements cannot be created" : "replacements fail at their header");
+    Disk::Reset();
+    Disk::target = "timeseries.csv";
+    Disk::fail_write_call = 3;
+    Disk::replacements_fail = !open_fails;
+    Disk::replacement_open_fails = open_fails;
+    SetFileOpsForTesting(&kDisk);
+    std::vector<LogIssue> issues;
+    const LogStatus st = WriteThousands(dir_, false, &issues);
+    SetFileOpsForTesting(nullptr);
+    const int max_repl = LogPolicy{}.max_replacement_files;
+    EXPECT_EQ(Disk::WritesAfterFailure(), 0);
+    EXPECT_FALSE(st.usable);
+    EXPECT_EQ(st.written, 200u) << "the first two batches, kept (their fsync succeeded)";
+    EXPECT_EQ(st.lost_to_error, 2800u) << "the failed batch and every later record";
+    EXPECT_EQ(st.failed_files.size(), open_fails ? 1u : static_cast<size_t>(1 + max_repl));
+    // The issues add up to the loss: the first failure carries its batch,
+    // the final summary the records that came after.
+    std::uint64_t reported = 0;
+    for (const auto& is : issues) reported += is.records_lost;
+    EXPECT_EQ(reported, st.lost_to_error);
+    ASSERT_EQ(issues.size(), static_cast<size_t>(1 + max_repl + 1));
+    EXPECT_EQ(issues.front().records_lost, 100u);
+    EXPECT_EQ(issues.front().first_lost_seq, 201u);
+    EXPECT_EQ(issues.front().replacement, "");
+    for (int k = 1; k <= max_repl; ++k)
+      EXPECT_EQ(issues[static_cast<size_t>(k)].cause, open_fails ? log_cause::kOpenError : log_cause::kWriteError);
+    EXPECT_EQ(issues.back().cause, log_cause::kRecordsLost);
+    EXPECT_EQ(issues.back().records_lost, 2700u);
+    EXPECT_EQ(issues.back().first_lost_seq, 301u);
+    EXPECT_EQ(Issues(dir_).size(), issues.size());
+    // Files are never created past the bound.
+    EXPECT_FALSE(fs::exists(LogSegmentPath(dir_ / "timeseries.csv", max_repl + 1).string() + ".failed"));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
   }
-  EXPECT_FALSE(fs::exists(dir_ / "kpis_like.csv"));
-  EXPECT_TRUE(fs::exists(dir_ / "kpis_like.csv.partial"));
-  EXPECT_TRUE(csv.status().failed);
+}
+
+TEST_F(LogFaults, SegmentNamesAreNumberedBeforeTheExtension) {
+  EXPECT_EQ(LogSegmentPath("/d/timeseries.csv", 0), fs::path("/d/timeseries.csv"));
+  EXPECT_EQ(LogSegmentPath("/d/timeseries.csv", 1), fs::path("/d/timeseries.1.csv"));
+  EXPECT_EQ(LogSegmentPath("/d/events.csv", 12), fs::path("/d/events.12.csv"));
+  EXPECT_EQ(LogSegmentPath("/d/log", 2), fs::path("/d/log.2"));
+}
+
+// ------------------------------------------------------------ T32 in the closed loop
+
+/// One closed-loop run of a 600 s copy of leak_step.toml (reduced plant,
+/// simplex:pinn, so every tuner and the estimator run) with `policy` for its
+/// logs: the valve command applied at every step, the result or the error.
+struct ClosedLoopRun {
+  std::vector<double> u_kg_s;
+  RunResult result;
+  std::string error;         ///< what RunScenario threw ("" if it completed)
+  double worst_step_s{0.0};  ///< longest wall time between two steps' ends [s]
+};
+
+ClosedLoopRun RunShortLeak(const fs::path& out, const LogPolicy& policy) {
+  std::string text = Read(fs::path(HRSG_SOURCE_DIR) / "scenarios" / "leak_step.toml");
+  text.replace(text.find("duration_s = 4000.0"), 19, "duration_s = 600.0");
+  text.replace(text.find("start_s = 1000.0"), 16, "start_s = 200.0");
+  text.replace(text.find("from_s = 1000.0"), 15, "from_s = 200.0");
+  const scenarios::Scenario sc = scenarios::ParseScenario(text, "leak_step_600s.toml");
+  RunOptions o;
+  o.policy = "simplex:pinn";
+  o.plant = "reduced";
+  o.out_dir = out.string();
+  ClosedLoopRun r;
+  auto last = std::chrono::steady_clock::now();
+  o.on_step = [&](const StepTrace& s) {
+    const auto now = std::chrono::steady_clock::now();
+    r.worst_step_s = std::max(r.worst_step_s, std::chrono::duration<double>(now - last).count());
+    last = now;
+    r.u_kg_s.push_back(s.out->u_kg_s);
+  };
+  SetDefaultLogPolicy(policy);
+  try {
+    r.result = RunScenario(sc, o);
+  } catch (const std::exception& e) {
+    r.error = e.what();
+  }
+  SetDefaultLogPolicy(LogPolicy{});
+  return r;
+}
+
+/// Bit-for-bit equality of two command sequences.
+bool BitIdentical(const std::vector<double>& a, const std::vector<double>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
+}
+
+/// The events of a run folder's events log (events.csv, or its replacement).
+plant::CsvTable EventsOf(const fs::path& dir) {
+  for (const char* name : {"events.csv", "events.1.csv"})
+    if (fs::exists(dir / name)) return plant::CsvTable::Read((dir / name).string());
+  throw std::runtime_error("no events file in " + dir.string());
+}
+
+/// Every event but the log_error ones, as text (to compare with a clean run).
+std::vector<std::string> NonLogEvents(const plant::CsvTable& ev) {
+  std::vector<std::string> out;
+  for (size_t r = 0; r < ev.rows(); ++r) {
+    if (ev.Cell(r, ev.Column("kind")) == "log_error") continue;
+    std::string row;
+    for (size_t c = 1; c < ev.names().size(); ++c) row += ev.Cell(r, c) + "|";  // all but seq
+    out.push_back(row);
+  }
+  return out;
+}
+
+TEST_F(LogFaults, T32WriteAndFsyncErrorsRaiseALogErrorEventOpenAReplacementAndLeaveControlUnchanged) {
+  LogPolicy sync;  // the failing write call then falls at a known step
+  sync.async = false;
+  sync.flush_rows = 50;
+  const ClosedLoopRun clean = RunShortLeak(dir_ / "clean", sync);
+  ASSERT_EQ(clean.error, "");
+  ASSERT_EQ(clean.u_kg_s.size(), 600u);
+  EXPECT_EQ(clean.result.log_issues, 0);
+  const std::string clean_ts = Read(dir_ / "clean" / "timeseries.csv");
+  const plant::CsvTable clean_ev = EventsOf(dir_ / "clean");
+  ASSERT_GT(clean_ev.rows(), 0u);
+
+  struct Case {
+    const char* what;
+    std::string target;        // the log whose file fails
+    int write_call;            // its failing write call (0 = header; -1: none)
+    int write_err;
+    int fsync_err;             // every fsync of its first file fails (0: none)
+    std::uint64_t lost;        // records lost, as the injection makes them
+    const char* cause;
+    double event_t_s;          // when the event is raised (NaN: at the end of the run)
+  };
+  const double kEnd = std::numeric_limits<double>::quiet_NaN();
+  const std::vector<Case> cases{
+      // Batch 3 of timeseries.csv (rows 101-150, written at step t = 149 s)
+      // fails; the loop notices at the next step. Nothing is lost: the batch
+      // goes to timeseries.1.csv.
+      {"ENOSPC on write, timeseries.csv", "timeseries.csv", 3, ENOSPC, 0, 0, log_cause::kWriteError, 150.0},
+      {"EIO on write, timeseries.csv", "timeseries.csv", 3, EIO, 0, 0, log_cause::kWriteError, 150.0},
+      // The fsync of the run's end fails: none of the 600 records is known durable.
+      {"EIO on fsync, timeseries.csv", "timeseries.csv", -1, 0, EIO, 600, log_cause::kFsyncError, kEnd},
+      {"ENOSPC on fsync, timeseries.csv", "timeseries.csv", -1, 0, ENOSPC, 600, log_cause::kFsyncError, kEnd},
+      // events.csv itself fails: the event goes to its replacement, events.1.csv.
+      {"EIO on write, events.csv", "events.csv", 1, EIO, 0, 0, log_cause::kWriteError, kEnd},
+      {"EIO on fsync, events.csv", "events.csv", -1, 0, EIO, clean_ev.rows(), log_cause::kFsyncError, kEnd},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.what);
+    const fs::path out = dir_ / (std::string("case_") + std::to_string(&c - cases.data()));
+    Disk::Reset();
+    Disk::target = c.target;
+    Disk::fail_write_call = c.write_call;
+    Disk::write_err = c.write_err;
+    Disk::fsync_err = c.fsync_err;
+    SetFileOpsForTesting(&kDisk);
+    const ClosedLoopRun run = RunShortLeak(out, sync);
+    SetFileOpsForTesting(nullptr);
+    ASSERT_EQ(run.error, "") << "the run completes: a replacement file took over";
+    // Control is unaffected: the same valve command at every step, bit for bit.
+    EXPECT_TRUE(BitIdentical(run.u_kg_s, clean.u_kg_s));
+    // The failed file is kept under its documented name and never written again.
+    EXPECT_EQ(Disk::WritesAfterFailure(), 0);
+    const fs::path t(c.target);
+    const std::string repl = t.stem().string() + ".1" + t.extension().string();
+    EXPECT_TRUE(fs::exists(out / (c.target + ".failed")));
+    EXPECT_FALSE(fs::exists(out / c.target));
+    // The replacement exists, is committed and parses strictly, with the header.
+    ASSERT_TRUE(fs::exists(out / repl));
+    const plant::CsvTable rt = plant::CsvTable::Read((out / repl).string());
+    // The event: in events.csv, or in its replacement when events.csv failed.
+    const plant::CsvTable ev = EventsOf(out);
+    EXPECT_EQ(ev.path(), (out / (c.target == "events.csv" ? repl : "events.csv")).string());
+    std::vector<size_t> log_rows;
+    for (size_t r = 0; r < ev.rows(); ++r)
+      if (ev.Cell(r, ev.Column("kind")) == "log_error") log_rows.push_back(r);
+    ASSERT_EQ(log_rows.size(), 1u);
+    const size_t r = log_rows[0];
+    EXPECT_EQ(ev.Cell(r, ev.Column("reason")), c.cause);
+    EXPECT_EQ(ev.Cell(r, ev.Column("from")), c.target);
+    EXPECT_EQ(ev.Cell(r, ev.Column("to")), repl);
+    const double t_event = std::stod(ev.Cell(r, ev.Column("t_s")));
+    EXPECT_EQ(t_event, std::isnan(c.event_t_s) ? 599.0 : c.event_t_s);
+    const nlohmann::json evidence = nlohmann::json::parse(ev.Cell(r, ev.Column("evidence")));  // strict
+    EXPECT_EQ(evidence.at("file"), c.target);
+    EXPECT_EQ(evidence.at("errno"), c.write_call >= 0 ? c.write_err : c.fsync_err);
+    EXPECT_EQ(evidence.at("error"), std::strerror(c.write_call >= 0 ? c.write_err : c.fsync_err));
+    EXPECT_EQ(evidence.at("kept_as"), c.target + ".failed");
+    EXPECT_EQ(evidence.at("replacement"), repl);
+    // Lost records reported (event, kpis.json) == lost records injected.
+    EXPECT_EQ(evidence.at("records_lost").get<std::uint64_t>(), c.lost);
+    const nlohmann::json k = nlohmann::json::parse(Read(out / "kpis.json"));
+    EXPECT_EQ(k.at("log_issues"), 1);
+    EXPECT_EQ(k.at("log_records_lost").get<std::uint64_t>(), c.lost);
+    EXPECT_EQ(run.result.log_records_lost, c.lost);
+    // Nothing else changed in the decision log. (After a failed fsync of
+    // events.csv, its records are in events.csv.failed, counted lost: the
+    // replacement holds only the log_error event.)
+    if (c.target == "events.csv" && c.lost > 0) {
+      EXPECT_EQ(ev.rows(), 1u);
+      EXPECT_EQ(NonLogEvents(plant::CsvTable::Read((out / "events.csv.failed").string())), NonLogEvents(clean_ev));
+    } else {
+      EXPECT_EQ(NonLogEvents(ev), NonLogEvents(clean_ev));
+    }
+    if (c.target == "timeseries.csv" && c.lost == 0) {
+      // The failed file's records plus the replacement's are the clean run's records.
+      const LogChainReport chain = ReadLogChain(out, "timeseries.csv");
+      EXPECT_EQ(chain.records, 600u);
+      EXPECT_TRUE(chain.Consistent());
+      std::string joined = clean_ts.substr(0, clean_ts.find('\n') + 1);
+      for (const auto& l : DataLines(out / "timeseries.csv.failed")) joined += l + "\n";
+      for (const auto& l : DataLines(out / repl)) joined += l + "\n";
+      EXPECT_EQ(joined, clean_ts);
+      EXPECT_EQ(rt.rows(), 500u);
+      EXPECT_EQ(rt.Cell(0, 0), "101");
+    }
+    if (c.target == "timeseries.csv" && c.lost > 0) {
+      EXPECT_EQ(rt.rows(), 0u) << "the replacement opened at the end: header only";
+    }
+    // log-check reads the chain and reports the failed file.
+    const std::string report = FormatRunLogCheck(CheckRunLogs(out));
+    EXPECT_NE(report.find(c.target + ".failed [FAILED]"), std::string::npos) << report;
+    EXPECT_NE(report.find(repl), std::string::npos) << report;
+  }
+}
+
+TEST_F(LogFaults, T32WithTheWriterThreadTheControlStepNeverWaitsAndTheEventIsRaised) {
+  // The default (asynchronous) policy: the failure and the replacement happen
+  // in the writer thread; the event comes at whatever step the loop notices.
+  const ClosedLoopRun clean = RunShortLeak(dir_ / "clean", LogPolicy{});
+  ASSERT_EQ(clean.error, "");
+  LogPolicy small;  // batches of 20 rows, so that the failure falls mid-run
+  small.flush_rows = 20;
+  small.flush_seconds = 0.001;
+  int overruns = 0, steps = 0;
+  double worst_s = 0.0;
+  for (int e : {ENOSPC, EIO}) {
+    SCOPED_TRACE(std::strerror(e));
+    const fs::path out = dir_ / ("async_" + std::to_string(e));
+    Disk::Reset();
+    Disk::target = "timeseries.csv";
+    Disk::fail_write_call = 2;  // the header and one batch succeed, whatever the batch sizes
+    Disk::write_err = e;
+    SetFileOpsForTesting(&kDisk);
+    const ClosedLoopRun run = RunShortLeak(out, small);
+    SetFileOpsForTesting(nullptr);
+    ASSERT_EQ(run.error, "");
+    EXPECT_TRUE(BitIdentical(run.u_kg_s, clean.u_kg_s));
+    EXPECT_EQ(Disk::WritesAfterFailure(), 0);
+    const LogChainReport chain = ReadLogChain(out, "timeseries.csv");
+    EXPECT_EQ(chain.records, 600u);
+    EXPECT_TRUE(chain.Consistent());
+    EXPECT_EQ(run.result.log_records_lost, 0u);
+    const plant::CsvTable ev = EventsOf(out);
+    int log_events = 0;
+    for (size_t r = 0; r < ev.rows(); ++r) log_events += ev.Cell(r, ev.Column("kind")) == "log_error";
+    EXPECT_EQ(log_events, 1);
+    // A control step is 1 s (dt); the run simulates 600 s in well under that.
+    overruns += run.worst_step_s >= 1.0;
+    steps += static_cast<int>(run.u_kg_s.size());
+    worst_s = std::max(worst_s, run.worst_step_s);
+  }
+  EXPECT_EQ(overruns, 0);
+  std::cout << "[ T32 ] control-step overruns " << overruns << " of " << steps
+            << " steps with a write error (dt 1 s); longest step " << worst_s * 1e3 << " ms\n";
 }
 
 TEST_F(LogFaults, StalledDiskNeverBlocksTheLoopAndDropoutsAreCountedExactly) {
-  Injector::Reset();
-  Injector::target = "timeseries.csv";
-  SetFileOpsForTesting(&kInjected);
+  Disk::Reset();
+  Disk::target = "timeseries.csv";
+  SetFileOpsForTesting(&kDisk);
   LogPolicy p;
   p.flush_rows = 10;
   p.queue_rows = 200;
   CsvStream csv(dir_ / "timeseries.csv", {"t_s", "y_c"}, p);  // header written before the stall
-  Injector::gate_closed = true;                                // the disk stalls
+  Disk::gate_closed = true;                                    // the disk stalls
   double worst_s = 0.0;
   for (int i = 0; i < 5000; ++i) {
-    if (i == 4000) Injector::gate_closed = false;  // ... and recovers
+    if (i == 4000) Disk::gate_closed = false;  // ... and recovers
     if (i >= 4000) std::this_thread::sleep_for(std::chrono::microseconds(20));
     const auto t0 = std::chrono::steady_clock::now();
     csv.Num(i).Num(515.0);
@@ -362,7 +814,19 @@ TEST_F(LogFaults, NonFiniteValuesInEveryLoggedFieldKeepEveryLineStrictlyParseabl
     if (!ev.Cell(r, col).empty()) {
       ASSERT_TRUE(nlohmann::json::accept(ev.Cell(r, col))) << ev.Where(r, col) << ": " << ev.Cell(r, col);
     }
-  ASSERT_TRUE(nlohmann::json::accept(Read(run / "kpis.json")));
+  // kpis.json: strict JSON, and a KPI made non-finite by the injected values
+  // is one of the three strings, never null (T37, supervisor/json_rule.h).
+  const nlohmann::json k = nlohmann::json::parse(Read(run / "kpis.json"));
+  int non_finite_kpis = 0;
+  for (const char* key : {"iae_c_s", "max_overshoot_c", "control_effort_variance", "max_undershoot_c",
+                          "time_outside_5c_s"}) {
+    ASSERT_FALSE(k.at(key).is_null()) << key;
+    if (k.at(key).is_string()) {
+      EXPECT_TRUE(names.count(k.at(key).get<std::string>())) << key << ": " << k.at(key);
+      ++non_finite_kpis;
+    }
+  }
+  EXPECT_GT(non_finite_kpis, 0) << "the NaN outlet samples made a KPI non-finite";
   // The manifest writes a non-finite number as a string.
   scenarios::Scenario sc;
   sc.name = "nonfinite";

@@ -62,7 +62,7 @@ class ScriptTuner final : public tuners::GainTuner {
  protected:
   tuners::Gains DoPropose(const tuners::Observation& obs) override {
     ++calls_;
-    threw_ = false;  // recovers after a throw (the shipped tuners stay kFailed)
+    threw_ = false;  // recovers at once (GainTuner::Propose also clears threw_ after a normal return)
     const Step s = script_(obs.t_s);
     if (clock_) *clock_ += s.advance_clock_s;
     if (s.sleep_s > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(s.sleep_s));
