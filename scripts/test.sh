@@ -8,6 +8,8 @@
 #     another process (the headless-browser rendering of the report, kill -9
 #     durability), 360 of the sanitized pass's ~1500 CPU seconds for code the
 #     other integration tests already drive under the sanitizers;
+#     then scripts/cross-build-hash.sh build build-asan (T34: the two build
+#     types write the same decision logs, bit for bit);
 #  2. a short libFuzzer run of every fuzz target (scripts/fuzz.sh, clang,
 #     build-fuzz), 30 s each.
 # HRSG_SANITIZE_TESTS=0 or HRSG_FUZZ_SECONDS=0 skips a step (local use only;
@@ -34,7 +36,10 @@ if [ "${HRSG_SANITIZE_TESTS:-1}" != 0 ]; then
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
   export LSAN_OPTIONS=suppressions=$root/tests/fuzz/lsan.supp:print_suppressions=0
   ctest --test-dir "$asan" --output-on-failure -j "$jobs" -LE "slow|external"
-  echo "test.sh: sanitizer build $((built - start)) s, sanitizer tests $(( $(date +%s) - built )) s"
+  # T34 on a second build type: the Release and the sanitizer build's hrsg
+  # must write the same decision logs, bit for bit (a run and a replay).
+  bash "$root/scripts/cross-build-hash.sh" "${HRSG_BUILD_DIR:-$root/build}" "$asan"
+  echo "test.sh: sanitizer build $((built - start)) s, sanitizer tests and cross-build hash $(( $(date +%s) - built )) s"
 fi
 
 if [ "${HRSG_FUZZ_SECONDS:-30}" != 0 ]; then

@@ -12,15 +12,19 @@
 #include <stdexcept>
 #include <thread>
 
+#include "supervisor/run_log.h"
+
 namespace hrsg::supervisor {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-/// A JSON number, or null when not finite (events.csv's evidence is strict JSON).
+/// A JSON number, or "NaN" / "Infinity" / "-Infinity" (the one rule of
+/// supervisor/json_rule.h, T37: events.csv's evidence is strict JSON and null
+/// only ever means "no value", e.g. a tuner's score when nothing predicted it).
 void Num(std::ostream& os, double v) {
-  if (std::isfinite(v)) os << v;
-  else os << "null";
+  if (const char* name = NonFiniteName(v)) os << '"' << name << '"';
+  else os << v;
 }
 
 /// A JSON string literal (tuner messages may carry quotes or control bytes).
@@ -43,8 +47,14 @@ std::string Quote(const std::string& s) {
 std::string GainsJson(const tuners::Gains& g) {
   std::ostringstream os;
   os.precision(9);
-  os << "{\"kp\":" << g.kp << ",\"ki\":" << g.ki << ",\"kff\":" << g.kff << "}";
-  return g.finite() ? os.str() : "null";
+  os << "{\"kp\":";
+  Num(os, g.kp);
+  os << ",\"ki\":";
+  Num(os, g.ki);
+  os << ",\"kff\":";
+  Num(os, g.kff);
+  os << "}";
+  return os.str();
 }
 
 double SteadySeconds() {
@@ -76,6 +86,11 @@ CallResult Call(tuners::GainTuner& tuner, const tuners::Observation& obs) {
     r.gains = tuner.Propose(obs);
     r.health = tuner.health();
     r.detail = tuner.health_detail();
+    // GainTuner::Propose contains DoPropose's exceptions; it says so.
+    if (tuner.threw()) {
+      r.threw = true;
+      r.detail = tuner.last_exception();
+    }
   } catch (const std::exception& e) {
     r.threw = true;
     r.detail = e.what();
@@ -365,7 +380,7 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
     std::ostringstream why;
     why.precision(6);
     std::string cause_code;
-    if (c.threw || (c.got && c.health == tuners::TunerHealth::kFailed && !c.gains.finite())) {
+    if (c.threw) {
       cause_code = cause::kTunerException;
       why << "tuner threw: " << c.detail;
     } else if (c.late) {

@@ -12,7 +12,8 @@ hrsg_add_test(run_log_faults_test SOURCES run_log_faults_test.cc
   LIBS hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(manifest_test SOURCES manifest_test.cc
   LIBS hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
-hrsg_add_test(supervisor_faults_test SOURCES supervisor_faults_test.cc LIBS hrsg::supervisor hrsg::tuners LABELS unit)
+hrsg_add_test(supervisor_faults_test SOURCES supervisor_faults_test.cc
+  LIBS hrsg::supervisor hrsg::tuners nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(supervisor_property_test SOURCES supervisor_property_test.cc LIBS hrsg::supervisor hrsg::tuners nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(supervisor_simplex_test SOURCES supervisor_simplex_test.cc LIBS hrsg::supervisor hrsg::tuners hrsg::plant LABELS unit)
 hrsg_add_test(replay_quality_test SOURCES replay_quality_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS integration)

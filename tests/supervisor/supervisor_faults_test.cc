@@ -29,6 +29,8 @@
 #include <thread>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "supervisor/policy.h"
 #include "supervisor/supervisor.h"
 #include "tuners/baseline_pi.h"
@@ -225,6 +227,12 @@ TEST(SupervisorFaults, T13NaNGainsWhileActiveRejectedSameStepBumplessAndLatched)
     for (const char* key : {"\"cause\":", "\"scores\":", "\"gains_before\":", "\"gains_after\":", "\"u_before_kg_s\":",
                             "\"u_after_kg_s\":"})
       EXPECT_NE(e->evidence.find(key), std::string::npos) << key << " in " << e->evidence;
+  // T37: every event's evidence passes a strict JSON parser, and the NaN
+  // gains of the rejected proposal are spelled "NaN", not null.
+  for (const Event& e : r.events) EXPECT_TRUE(nlohmann::json::accept(e.evidence)) << e.kind << ": " << e.evidence;
+  const nlohmann::json latch = nlohmann::json::parse(r.Of("tuner_latch")[0]->evidence);
+  ASSERT_TRUE(latch.contains("gains")) << latch.dump();
+  EXPECT_EQ(latch["gains"]["kp"], "NaN") << latch.dump();
 }
 
 // ---------------------------------------------------------------- T14 ----
