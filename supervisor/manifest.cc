@@ -294,19 +294,28 @@ std::string FileSha256Hex(const fs::path& path) {
   return h.HexDigest();
 }
 
-std::string RunManifestJson(const scenarios::Scenario& sc, const RunOptions& opt) {
-  const ordered_json config = ConfigJson(sc, opt, ScenarioText(sc));
+namespace {
+/// The keys every manifest has, in order: format, kind, seed, the
+/// configuration and its SHA-256, the build, the source folder.
+ordered_json ManifestHead(const char* kind, std::uint64_t seed, const ordered_json& config,
+                          const std::string& source_dir) {
   ordered_json m;
   m["format"] = "hrsg-run-manifest/1";
-  m["kind"] = "run";
-  m["master_seed"] = sc.seed;
+  m["kind"] = kind;
+  m["master_seed"] = seed;
   m["config_sha256"] = Sha256Hex(config.dump());
   m["config"] = config;
   m["build"] = {{"compiler_id", HRSG_CXX_COMPILER_ID},
                 {"compiler", __VERSION__},
                 {"build_type", HRSG_BUILD_TYPE},
                 {"cxx_flags", HRSG_CXX_FLAGS}};
-  m["source_dir"] = SourceDir(opt);
+  m["source_dir"] = source_dir;
+  return m;
+}
+}  // namespace
+
+std::string RunManifestJson(const scenarios::Scenario& sc, const RunOptions& opt) {
+  ordered_json m = ManifestHead("run", sc.seed, ConfigJson(sc, opt, ScenarioText(sc)), SourceDir(opt));
   m["rerun"] = "hrsg rerun DIR";
   return m.dump(2) + "\n";
 }
@@ -373,18 +382,8 @@ ReplayOptions ReplayOptionsFrom(const ordered_json& c) {
 }  // namespace
 
 std::string ReplayManifestJson(const std::string& data_path, const ReplayOptions& opt) {
-  const ordered_json config = ReplayConfigJson(data_path, FileSha256Hex(data_path), opt);
-  ordered_json m;
-  m["format"] = "hrsg-run-manifest/1";
-  m["kind"] = "replay";
-  m["master_seed"] = opt.seed;
-  m["config_sha256"] = Sha256Hex(config.dump());
-  m["config"] = config;
-  m["build"] = {{"compiler_id", HRSG_CXX_COMPILER_ID},
-                {"compiler", __VERSION__},
-                {"build_type", HRSG_BUILD_TYPE},
-                {"cxx_flags", HRSG_CXX_FLAGS}};
-  m["source_dir"] = ReplaySourceDir(opt);
+  ordered_json m = ManifestHead("replay", opt.seed, ReplayConfigJson(data_path, FileSha256Hex(data_path), opt),
+                                ReplaySourceDir(opt));
   std::error_code ec;
   m["data_file_absolute"] = fs::absolute(data_path, ec).lexically_normal().string();
   m["rerun"] = "hrsg rerun DIR";
