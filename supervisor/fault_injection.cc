@@ -61,6 +61,9 @@ tuners::Gains FaultyTuner::DoPropose(const tuners::Observation& obs) {
   // The inner tuner always observes, so that it learns and stays warm like a
   // real tuner would (a fault corrupts its output, not its input).
   const tuners::Gains g = inner_->Propose(obs);
+  // The inner tuner's own exception (contained by its Propose) is passed on,
+  // so that the supervisor sees this tuner throw, as it would see the real one.
+  if (inner_->threw()) throw std::runtime_error(inner_->last_exception());
   for (const auto& f : faults_) {
     if (obs.t_s < f.start_s || obs.t_s >= f.end_s) continue;
     ++faulty_calls_;

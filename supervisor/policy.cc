@@ -71,7 +71,14 @@ Decision TransientPolicy::Decide(const Scoreboard&, const estimators::LeakEstima
                             t - state.last_error_excursion_s < rest_s_;
   const bool load_recent = t - state.last_load_disturbance_s < rest_s_;
   if (!error_recent && !load_recent) {
-    if (state.active == index_ && std::abs(state.command_deviation_kg_s) > handback_tolerance_kg_s_)
+    // Rest began rest_s after the last sign that counted; the wait for a
+    // quiet step is bounded by kHandbackMaxWaitS (a command still trending).
+    const double last_error = state.last_error_excursion_s >= state.last_setpoint_move_s + servo_hold_s_
+                                  ? state.last_error_excursion_s
+                                  : -1e300;
+    const double rest_since_s = std::max(last_error, state.last_load_disturbance_s) + rest_s_;
+    if (state.active == index_ && std::abs(state.command_deviation_kg_s) > handback_tolerance_kg_s_ &&
+        t - rest_since_s < kHandbackMaxWaitS)
       return {index_, "handback_wait", "command off its filtered value by " + std::to_string(state.command_deviation_kg_s) + " kg/s"};
     return {0, "at_rest", "no disturbance for " + std::to_string(rest_s_) + " s"};
   }

@@ -200,6 +200,10 @@ class TransientPolicy final : public ArbitrationPolicy {
 /// inherited offset to a ~0.02 degC shift; with that noise a step within it
 /// comes every few seconds.
 inline constexpr double kHandbackToleranceKgS = 0.005;
+/// Longest wait for such a step after rest begins [s]: 60 s, a fifth of the
+/// rest time; a command that has not come within the tolerance of its mean by
+/// then is trending, and PI takes the valve anyway.
+inline constexpr double kHandbackMaxWaitS = 60.0;
 
 /// Rest time of `transient:<tuner>` [s]: 300 s without a sign of disturbance,
 /// about three dominant time constants of the final superheater (~90 s), so a

@@ -957,12 +957,14 @@ std::string KpiTableHtml(const std::vector<Run>& runs, const std::vector<KpiColu
     for (const auto& c : cols) {
       bool best = false;
       const auto v = c.value(r);
-      if (c.lower_is_better && v && runs.size() > 1) {
+      // Only finite values compete: a NaN is never "best" (every comparison
+      // with it is false), nor is -Infinity.
+      if (c.lower_is_better && v && std::isfinite(*v) && runs.size() > 1) {
         best = true;
         for (const auto& o : runs)
           if (o.scenario == r.scenario) {
             const auto w = c.value(o);
-            if (w && *w < *v) best = false;
+            if (w && std::isfinite(*w) && *w < *v) best = false;
           }
       }
       os << (best ? "<td class=\"best\">" : "<td>") << HtmlEscape(CellText(c, r)) << "</td>";

@@ -283,6 +283,8 @@ void Supervisor::UpdateDisturbance(const tuners::Observation& obs, const estimat
     if (!std::isfinite(u_filtered_kg_s_)) u_filtered_kg_s_ = obs.u_applied_kg_s;
     state_.command_deviation_kg_s = obs.u_applied_kg_s - u_filtered_kg_s_;
     u_filtered_kg_s_ += (1.0 - std::exp(-obs.dt_s / config_.handback_filter_s)) * (obs.u_applied_kg_s - u_filtered_kg_s_);
+  } else {
+    state_.command_deviation_kg_s = kNaN;  // unknown: no wait for a quiet step
   }
   if (!obs.valid) return;
   if (std::isfinite(obs.e_c) && std::abs(obs.e_c) > config_.disturbance_error_c)
@@ -625,6 +627,15 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
         d = {0, cause::kSimplexUnsafe, "worst-case predicted trajectory outside the envelope"};
       }
     }
+  } else if (policy_->safety_lookahead() && simplex_latched_ && pick == 0) {
+    // The policy itself handed PI the valve (a servo hold, or transient:'s
+    // rest): the rejection is moot and is not carried into the next time the
+    // tuner is picked, which gets a fresh look-ahead (and is rejected again
+    // if still unsafe).
+    simplex_latched_ = false;
+    simplex_clear_count_ = 0;
+    events.push_back({obs.t_s, "simplex_clear", ids_[0], "", cause::kClearCondition,
+                      "{\"released\":\"the policy chose PI\",\"reason\":" + Quote(d.reason) + "}"});
   }
   const int from = state_.active;
   if (d.active != state_.active) {

@@ -176,7 +176,7 @@ struct SupervisorConfig {
   /// averages the sensor noise down by a factor ~4.5; 120 s is longer than
   /// any ramp's onset, so a ramp of rate v shows as ~v x 110 s. Thresholds:
   /// 0.5 degC, 11 sd of the fast filter's noise at the 0.2 degC exhaust
-  /// noise (a 0.1 degC/s load ramp crosses it in ~5 s); 0.3 kg/s, 13 sd at
+  /// noise (a 0.1 degC/s load ramp crosses it in ~13 s); 0.3 kg/s, 13 sd at
   /// the 0.1 kg/s flow noise, 0.5 % of the 65 kg/s rated flow.
   double disturbance_fast_s{10.0};
   double disturbance_slow_s{120.0};

@@ -22,6 +22,6 @@ add_dependencies(crash_test hrsg)
 
 # T38: IEEE exception flags (FE_INVALID, FE_DIVBYZERO, FE_OVERFLOW) over whole
 # closed-loop runs, with sensor and tuner faults, and one run with the traps on.
-# Labelled slow (48 runs, ~30 s): the sanitized pass's UBSan float-divide-by-zero
+# Labelled slow (42 runs, ~30 s): the sanitized pass's UBSan float-divide-by-zero
 # covers part of it there.
 hrsg_add_test(fe_trap_test SOURCES fe_trap_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS integration slow)

@@ -556,7 +556,7 @@ TEST(Arbitration, TransientPolicyGivesTheTunerEachDisturbanceAndPiTheRest) {
     if (e.kind == "switch") sw.push_back(&e);
   ASSERT_EQ(sw.size(), 4u) << "two episodes, each: to the tuner, back to PI";
   // Ramp: seen on the exhaust temperature within 30 s (0.1 degC/s crosses
-  // the 0.5 degC fast-minus-slow threshold in ~10 s), before the error grows.
+  // the 0.5 degC fast-minus-slow threshold in ~13 s), before the error grows.
   EXPECT_EQ(sw[0]->to, "nn");
   EXPECT_EQ(sw[0]->reason, "disturbance");
   EXPECT_GE(sw[0]->t_s, 500.0);

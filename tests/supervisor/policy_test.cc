@@ -284,12 +284,15 @@ TEST(TransientPolicy, DecisionTable) {
       {"error inside the servo hold is the servo response", 0, 5000, 4600, 4899, -1e300, 0.0, 0, "at_rest"},
       {"error after the servo hold", 0, 5000, 4600, 4901, -1e300, 0.0, 2, "disturbance"},
       {"load move during the hold still counts after it", 0, 5000, 4600, -1e300, 4899, 0.0, 2, "disturbance"},
-      {"at rest, command off its mean: wait", 2, 5000, -1e300, -1e300, 4000, 0.0051, 2, "handback_wait"},
-      {"at rest, command off its mean (below): wait", 2, 5000, -1e300, -1e300, 4000, -0.02, 2, "handback_wait"},
-      {"at rest, command at its mean: hand back", 2, 5000, -1e300, -1e300, 4000, 0.0049, 0, "at_rest"},
+      {"at rest, command off its mean: wait", 2, 5000, -1e300, -1e300, 4680, 0.0051, 2, "handback_wait"},
+      {"at rest, command off its mean (below): wait", 2, 5000, -1e300, -1e300, 4680, -0.02, 2, "handback_wait"},
+      {"at rest, command at its mean: hand back", 2, 5000, -1e300, -1e300, 4680, 0.0049, 0, "at_rest"},
       {"PI active, command off its mean: stays PI", 0, 5000, -1e300, -1e300, 4000, 0.05, 0, "at_rest"},
       {"non-finite deviation: hand back (the safe side)", 2, 5000, -1e300, -1e300, 4000,
        std::numeric_limits<double>::quiet_NaN(), 0, "at_rest"},
+      {"rest began 59 s ago, command off: wait", 2, 5000, -1e300, -1e300, 4641, 0.02, 2, "handback_wait"},
+      {"rest began 60 s ago, command off: hand back anyway", 2, 5000, -1e300, -1e300, 4640, 0.02, 0, "at_rest"},
+      {"error excursion exactly at the end of the hold counts", 0, 5000, 4600, 4900, -1e300, 0.0, 2, "disturbance"},
   };
   for (const Row& r : rows) {
     SupervisorState s = State(r.active, 0.0, r.t_s);
@@ -302,6 +305,11 @@ TEST(TransientPolicy, DecisionTable) {
     EXPECT_EQ(d.active, r.expected) << r.what;
     EXPECT_EQ(d.reason, r.reason) << r.what;
     EXPECT_FALSE(d.detail.empty()) << r.what;
+    // The evidence names the sign and its time.
+    if (d.reason == "disturbance") {
+      EXPECT_NE(d.detail.find("error"), std::string::npos) << r.what << ": " << d.detail;
+      EXPECT_NE(d.detail.find(" at t="), std::string::npos) << r.what << ": " << d.detail;
+    }
   }
 }
 
