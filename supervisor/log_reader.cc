@@ -1,6 +1,9 @@
 #include "supervisor/log_reader.h"
 
+#include <algorithm>
 #include <charconv>
+#include <cstring>
+#include <map>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -124,10 +127,19 @@ std::size_t LogChainReport::failed_files() const {
   return n;
 }
 
+bool LogChainReport::ends_failed() const { return !files.empty() && files.back().state == LogFileState::kFailed; }
+
 bool LogChainReport::Consistent() const {
-  if (files.empty() || !gaps.empty()) return false;
-  for (const auto& f : files)
-    if (f.header.empty() || !f.bad_lines.empty()) return false;
+  if (files.empty() || !gaps.empty() || !duplicates.empty()) return false;
+  // Later records were lost: the chain ends in a failed file (no replacement
+  // could take over), or log_issues.jsonl says a write error lost records.
+  if (ends_failed() || records_lost > 0) return false;
+  for (const auto& f : files) {
+    if (!f.bad_lines.empty()) return false;
+    // A replacement whose header write failed: kept as .failed, no header,
+    // no record. It holds nothing to read; the chain goes on after it.
+    if (f.header.empty() && !(f.state == LogFileState::kFailed && f.records == 0)) return false;
+  }
   return true;
 }
 
@@ -137,22 +149,54 @@ std::uint64_t LogChainReport::LostInside() const {
   return n;
 }
 
+namespace {
+
+/// The chain index of `filename` in the log `name` (0 for NAME itself, k for
+/// LogSegmentPath(name, k)), ignoring a .partial or .failed suffix; -1 if it
+/// is not a file of that log.
+long SegmentIndex(const std::string& name, std::string filename) {
+  if (filename.ends_with(".partial")) filename.resize(filename.size() - 8);
+  else if (filename.ends_with(kFailedSuffix)) filename.resize(filename.size() - std::strlen(kFailedSuffix));
+  if (filename == name) return 0;
+  const fs::path n(name);
+  const std::string stem = n.stem().string() + ".", ext = n.extension().string();
+  if (filename.size() <= stem.size() + ext.size() || !filename.starts_with(stem) || !filename.ends_with(ext)) return -1;
+  const std::string k = filename.substr(stem.size(), filename.size() - stem.size() - ext.size());
+  if (k.empty() || k.size() > 9 || k.find_first_not_of("0123456789") != std::string::npos) return -1;
+  const long v = std::stol(k);
+  return v >= 1 ? v : -1;
+}
+
+}  // namespace
+
 LogChainReport ReadLogChain(const fs::path& dir, const std::string& name) {
   LogChainReport c;
   c.name = name;
   std::error_code ec;
+  // Every file of the log, by index. The writer leaves no missing index (a
+  // failed open uses none up), but the reader does not rely on it: it reads
+  // every index present, in order, so a hole (a folder from an older build)
+  // never hides a later replacement; a missing record shows as a seq gap.
+  std::map<long, std::vector<fs::path>> by_index;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    std::error_code e2;
+    if (!it->is_regular_file(e2)) continue;
+    const long k = SegmentIndex(name, it->path().filename().string());
+    if (k >= 0) by_index[k].push_back(it->path());
+  }
   std::uint64_t last = 0;
-  // Replacements are numbered without holes; the bound only guards a folder
-  // full of stray names.
-  for (int k = 0; k < 10000; ++k) {
-    const fs::path seg = LogSegmentPath(dir / name, k);
+  for (auto& [k, paths] : by_index) {
+    // One file per index: NAME, else NAME.partial, else NAME.failed. More
+    // than one means files of two runs: reported, the chain is inconsistent.
+    const fs::path seg = LogSegmentPath(dir / name, static_cast<int>(k));
     fs::path p;
-    for (const std::string suffix : {"", ".partial", kFailedSuffix})
-      if (fs::is_regular_file(seg.string() + suffix, ec)) {
-        p = seg.string() + suffix;
-        break;
-      }
-    if (p.empty()) break;
+    for (const std::string suffix : {"", ".partial", kFailedSuffix}) {
+      const fs::path cand = seg.string() + suffix;
+      if (std::find(paths.begin(), paths.end(), cand) == paths.end()) continue;
+      if (p.empty()) p = cand;
+      else c.duplicates.push_back(cand.filename().string());
+    }
+    if (p.empty()) continue;
     LogFileReport f = ReadLogFile(p, last);
     const std::uint64_t distinct = f.records - f.overlap;
     if (distinct > 0) {
@@ -163,6 +207,24 @@ LogChainReport ReadLogChain(const fs::path& dir, const std::string& name) {
     c.gaps.insert(c.gaps.end(), f.gaps.begin(), f.gaps.end());
     c.files.push_back(std::move(f));
   }
+  // Records lost to write errors, as the writer counted them (log_issues.jsonl).
+  if (std::ifstream is(dir / "log_issues.jsonl"); is)
+    for (std::string l; std::getline(is, l);) {
+      const nlohmann::json j = nlohmann::json::parse(l, nullptr, false);
+      if (!j.is_object() || j.value("type", "") != "ERROR") continue;
+      const auto file = j.find("file");
+      if (file == j.end() || !file->is_string() || SegmentIndex(name, file->get<std::string>()) < 0) continue;
+      const auto lost = j.find("records_lost");
+      if (lost == j.end() || !lost->is_number_unsigned()) continue;
+      const std::uint64_t n = lost->get<std::uint64_t>();
+      if (n == 0) continue;
+      c.records_lost += n;
+      const auto first = j.find("first_lost_seq");
+      if (first != j.end() && first->is_number_unsigned()) {
+        const std::uint64_t s = first->get<std::uint64_t>();
+        if (s > 0 && (c.first_lost_seq == 0 || s < c.first_lost_seq)) c.first_lost_seq = s;
+      }
+    }
   return c;
 }
 
@@ -226,7 +288,16 @@ std::string FormatRunLogCheck(const RunLogCheck& c) {
       if (l.records > 0) os << " (seq " << l.first_seq << ".." << l.last_seq << ")";
       os << ", " << l.gaps.size() << " gaps (" << l.LostInside() << " records missing)";
     }
-    os << (l.Consistent() ? "  [ok]" : "  [NOT CONSISTENT]") << "\n";
+    os << (l.Consistent() ? "  [ok]" : "  [NOT CONSISTENT]");
+    if (l.ends_failed()) os << "; ends in a failed file: later records lost (no replacement)";
+    if (l.records_lost > 0)
+      os << "; " << l.records_lost << " records lost to write errors"
+         << (l.first_lost_seq > 0 ? " (first seq " + std::to_string(l.first_lost_seq) + ")" : std::string())
+         << " per log_issues.jsonl";
+    else if (l.ends_failed())
+      os << "; count unknown (not in log_issues.jsonl)";
+    os << "\n";
+    for (const auto& d : l.duplicates) os << "    " << d << ": a second file for one place of the chain (another run's?)\n";
     if (l.files.size() > 1)
       for (const auto& f : l.files) {
         os << "    " << f.path.filename().string() << " [" << ToString(f.state) << "]: ";

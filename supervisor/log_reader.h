@@ -62,16 +62,26 @@ LogFileReport ReadLogFile(const std::filesystem::path& path, std::uint64_t after
 
 /// One log (timeseries.csv or events.csv) read as its chain of files: file 0
 /// (NAME, else NAME.partial, else NAME.failed), then each replacement
-/// NAME.k.csv the same way, until the first index with no file.
+/// NAME.k.csv present in the folder the same way, in index order (a missing
+/// index does not end the chain). Also reads DIR/log_issues.jsonl for the
+/// records the writer counted lost to write errors in this log.
 struct LogChainReport {
   std::string name;                  ///< "timeseries.csv"
   std::vector<LogFileReport> files;  ///< in chain order; empty if the log is missing
   std::uint64_t records{0};          ///< distinct complete records over the chain
   std::uint64_t first_seq{0}, last_seq{0};
   std::vector<SeqGap> gaps;          ///< over the whole chain
+  std::vector<std::string> duplicates;  ///< second files found for one index (e.g. NAME and NAME.failed)
+  std::uint64_t records_lost{0};     ///< sum of records_lost of this log's ERROR issues in log_issues.jsonl
+  std::uint64_t first_lost_seq{0};   ///< smallest first_lost_seq among them (0: none)
   bool exists() const { return !files.empty(); }
   std::size_t failed_files() const;
-  /// Every file has its header and no bad line, and the chain has no gap.
+  /// The last file is a failed one: no replacement took over, later records were lost.
+  bool ends_failed() const;
+  /// Every file has its header (except a failed replacement with no record,
+  /// whose header write failed) and no bad line, the chain has no gap and no
+  /// duplicate, does not end in a failed file, and log_issues.jsonl reports
+  /// no record of it lost.
   bool Consistent() const;
   std::uint64_t LostInside() const;
 };

@@ -14,6 +14,7 @@
 #include "plant/csv_table.h"
 #include "supervisor/loop.h"
 #include "supervisor/manifest.h"
+#include "supervisor/run_log.h"
 
 namespace hrsg::supervisor {
 namespace {
@@ -64,6 +65,9 @@ RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   if (!opt.out_dir.empty()) {
     std::error_code ec;
     std::filesystem::remove(std::filesystem::path(opt.out_dir) / "kpis.json", ec);
+    // An older run's logs and log_issues.jsonl too (as in RunScenario), but
+    // never the input: a replay may read DIR/timeseries.csv of its own folder.
+    RemoveOldRunLogs(opt.out_dir, path);
   }
   // ---- Columns by role; every required one must exist.
   auto cols = DefaultReplayColumns();

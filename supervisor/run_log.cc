@@ -142,6 +142,36 @@ std::filesystem::path LogSegmentPath(const std::filesystem::path& final_path, in
   return final_path.parent_path() / (stem + "." + std::to_string(index) + ext);
 }
 
+bool IsRunLogFileName(const std::string& filename) {
+  if (filename == "log_issues.jsonl") return true;
+  std::string_view n = filename;
+  if (n.ends_with(".partial")) n.remove_suffix(8);
+  else if (n.ends_with(kFailedSuffix)) n.remove_suffix(std::strlen(kFailedSuffix));
+  for (std::string_view base : {std::string_view("timeseries."), std::string_view("events.")}) {
+    if (!n.starts_with(base)) continue;
+    std::string_view rest = n.substr(base.size());
+    if (rest == "csv") return true;
+    // NAME.k.csv with k >= 1 digits
+    if (!rest.ends_with(".csv")) continue;
+    rest.remove_suffix(4);
+    if (!rest.empty() && rest.find_first_not_of("0123456789") == std::string_view::npos) return true;
+  }
+  return false;
+}
+
+void RemoveOldRunLogs(const std::filesystem::path& dir, const std::filesystem::path& keep) {
+  std::error_code ec;
+  if (dir.empty() || !std::filesystem::is_directory(dir, ec)) return;
+  std::vector<std::filesystem::path> doomed;
+  for (std::filesystem::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec))
+    if (IsRunLogFileName(it->path().filename().string()) && it->is_regular_file(ec)) doomed.push_back(it->path());
+  for (const auto& p : doomed) {
+    std::error_code e2;
+    if (!keep.empty() && std::filesystem::equivalent(p, keep, e2)) continue;
+    std::filesystem::remove(p, e2);
+  }
+}
+
 void AppendNumber(std::string& out, double v) {
   if (const char* name = NonFiniteName(v)) {
     out += name;
@@ -277,7 +307,7 @@ void CsvStream::Enqueue(std::string&& line) {
   ++status_.records;
   if (!status_.usable) {
     // No file left (every replacement failed): counted, reported on Sync().
-    if (status_.lost_to_error == reported_lost_) first_unreported_lost_seq_ = rows_;
+    NoteUnreportedLoss(rows_);
     ++status_.lost_to_error;
     return;
   }
@@ -312,6 +342,13 @@ void CsvStream::Enqueue(std::string&& line) {
   if (queue_.size() == policy_.flush_rows) cv_.notify_one();
 }
 
+// Under mu_. Rows still queued when the last file failed are counted by the
+// writer after later rows were already counted by Enqueue: the issue names the
+// smallest unreported lost seq, whichever order they were counted in.
+void CsvStream::NoteUnreportedLoss(std::uint64_t seq) {
+  if (status_.lost_to_error == reported_lost_ || seq < first_unreported_lost_seq_) first_unreported_lost_seq_ = seq;
+}
+
 void CsvStream::WriterLoop() {
   const auto period = std::chrono::duration<double>(policy_.flush_seconds > 0.0 ? policy_.flush_seconds : 1e9);
   std::vector<std::string> batch;
@@ -337,7 +374,7 @@ void CsvStream::WriteBatch(std::vector<std::string>& batch) {
   if (batch.empty()) return;
   if (fd_ < 0) {
     std::lock_guard lock(mu_);
-    if (status_.lost_to_error == reported_lost_) first_unreported_lost_seq_ = SeqOf(batch.front());
+    NoteUnreportedLoss(SeqOf(batch.front()));
     status_.lost_to_error += batch.size();
     return;
   }
@@ -412,8 +449,12 @@ bool CsvStream::Replace(const char* op, int err, std::uint64_t pending_first_seq
   is.records_lost = lost_kept;
   raised.push_back(is);
   // 2. A replacement: the next file name, the header, the same seq numbers.
+  //    An index is used up only by a file that exists: a failed open creates
+  //    nothing, and the next attempt takes the same name, so the chain on
+  //    disk has no missing index (log_reader.h). The bound counts attempts.
   bool ok = false;
-  while (segment_ < policy_.max_replacement_files) {
+  while (replacement_attempts_ < policy_.max_replacement_files) {
+    ++replacement_attempts_;
     ++segment_;
     const char* what = "open";
     const int e = OpenSegment(&what);
@@ -421,6 +462,7 @@ bool CsvStream::Replace(const char* op, int err, std::uint64_t pending_first_seq
       ok = true;
       break;
     }
+    if (fd_ < 0) --segment_;  // nothing was created under that name
     LogIssue r;
     r.type = "ERROR";
     r.op = what;

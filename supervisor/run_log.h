@@ -3,9 +3,9 @@
 /// atomically (docs/logging.md, reliability rule R6).
 ///
 /// Files: every file is written as NAME.partial and renamed into place only
-/// when the run completes, and an old kpis.json is removed before a run
-/// starts, so a failed or refused run never leaves output that looks like a
-/// result. A run killed outright (kill -9, power loss) leaves NAME.partial:
+/// when the run completes, and an old kpis.json and the older run's logs
+/// (RemoveOldRunLogs) are removed before a run starts, so a failed or refused
+/// run never leaves output that looks like a result. A run killed outright (kill -9, power loss) leaves NAME.partial:
 /// `hrsg log-check DIR` (supervisor/log_reader.h) reads those.
 ///
 /// Records: CsvStream adds a leading `seq` column itself: the header is
@@ -139,6 +139,17 @@ std::filesystem::path LogSegmentPath(const std::filesystem::path& final_path, in
 /// Suffix of a failed file kept as evidence: timeseries.csv.failed.
 inline constexpr const char* kFailedSuffix = ".failed";
 
+/// True if `filename` is one of the log files a run writes into its folder:
+/// timeseries.csv / events.csv, their replacements NAME.k.csv, each with or
+/// without .partial or .failed, and log_issues.jsonl.
+bool IsRunLogFileName(const std::string& filename);
+/// Removes every file of `dir` that IsRunLogFileName() names (never another
+/// file), except `keep` if given (a replay's input may be DIR/timeseries.csv).
+/// Called before a run's or a replay's first step, so that a reused folder
+/// never shows an older run's records or issues as this run's (log-check and
+/// ReadLogChain would otherwise chain them). Best effort: errors are ignored.
+void RemoveOldRunLogs(const std::filesystem::path& dir, const std::filesystem::path& keep = {});
+
 /// What happened to one stream (all its files).
 struct LogStatus {
   std::uint64_t records{0};        ///< data records handed to the stream
@@ -214,11 +225,14 @@ class CsvStream {
   void StopWriter();
   void ReportDropouts(bool all);
   void ReportRemainingLoss();
+  /// Keeps first_unreported_lost_seq_ the smallest seq lost since the last report (under mu_).
+  void NoteUnreportedLoss(std::uint64_t seq);
 
   std::filesystem::path final_path_;  ///< final name of file 0 (e.g. DIR/timeseries.csv)
   std::filesystem::path seg_path_;    ///< final name of the current file
   std::filesystem::path partial_path_;///< its partial name (seg_path_ + ".partial")
   int segment_{0};                    ///< index of the current file (LogSegmentPath)
+  int replacement_attempts_{0};       ///< replacements tried (bounded by max_replacement_files)
   std::string head_;                  ///< the header line, for replacements
   LogPolicy policy_;
   const FileOps* ops_;

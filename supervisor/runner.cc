@@ -66,10 +66,13 @@ Supervisor MakeSupervisor(const RunOptions& opt, std::uint64_t seed, const plant
 RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
   const auto wall0 = std::chrono::steady_clock::now();
   // An older run's completion marker goes first, so that a refused run does
-  // not leave a result that looks like its own.
+  // not leave a result that looks like its own; so do its logs (timeseries*,
+  // events*, their .partial/.failed/replacement files, log_issues.jsonl), so
+  // that log-check and the reader never chain them with this run's.
   if (!opt.out_dir.empty()) {
     std::error_code ec;
     std::filesystem::remove(std::filesystem::path(opt.out_dir) / "kpis.json", ec);
+    RemoveOldRunLogs(opt.out_dir);
   }
   // ---- Everything that can be refused is refused before the first step.
   std::unique_ptr<plant::Plant> plant = MakePlant(opt.plant, sc);

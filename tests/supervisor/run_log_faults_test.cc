@@ -123,6 +123,10 @@ struct Disk {
   static inline bool replacements_fail{false};      ///< every write to a replacement fails (write_err)
   static inline bool replacement_open_fails{false}; ///< creating a replacement fails (EACCES)
   static inline std::atomic<bool> gate_closed{false};  ///< writes to the target's files block (a stalled disk)
+  static inline int replacement_open_failures{0};    ///< this many replacement creations fail (EACCES), then they work
+  static inline int replacement_header_failures{0};  ///< this many replacement header writes fail, then they work
+  static inline std::atomic<bool> open_gate_closed{false};  ///< creating a replacement blocks until opened
+  static inline std::atomic<bool> in_replacement_open{false};  ///< a replacement creation was reached
   // What happened.
   static inline std::mutex mu;
   static inline std::map<int, std::string> fd_name;
@@ -140,6 +144,10 @@ struct Disk {
     replacements_fail = false;
     replacement_open_fails = false;
     gate_closed = false;
+    replacement_open_failures = 0;
+    replacement_header_failures = 0;
+    open_gate_closed = false;
+    in_replacement_open = false;
     std::lock_guard lock(mu);
     fd_name.clear();
     writes.clear();
@@ -160,9 +168,21 @@ struct Disk {
   }
   static int Open(const char* path, int flags, int mode) {
     const std::string name = fs::path(path).filename().string();
-    if (replacement_open_fails && Role(name) >= 1) {
-      errno = EACCES;
-      return -1;
+    if (Role(name) >= 1) {
+      in_replacement_open = true;
+      while (open_gate_closed) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      bool fail = replacement_open_fails;
+      {
+        std::lock_guard lock(mu);
+        if (replacement_open_failures > 0) {
+          --replacement_open_failures;
+          fail = true;
+        }
+      }
+      if (fail) {
+        errno = EACCES;
+        return -1;
+      }
     }
     const int fd = PosixFileOps().open(path, flags, mode);
     if (fd >= 0) {
@@ -186,6 +206,10 @@ struct Disk {
     bool fail = (role == 0 && call == fail_write_call) || (role >= 1 && replacements_fail);
     {
       std::lock_guard lock(mu);
+      if (role >= 1 && call == 0 && replacement_header_failures > 0) {
+        --replacement_header_failures;
+        fail = true;
+      }
       if (role == 0 && pending_short_failure) {
         pending_short_failure = false;
         fail = true;
@@ -446,6 +470,155 @@ TEST_F(LogFaults, WhenEveryReplacementFailsTheLossIsCountedExactlyAndCommitThrow
   }
 }
 
+TEST_F(LogFaults, ALogThatEndsInAFailedFileOrLostRecordsIsNotConsistentAndSaysHowManyWereLost) {
+  // Every replacement cannot be created (or fails at its header): the chain
+  // ends in a failed file, later records are lost; log-check must say so.
+  for (bool open_fails : {true, false}) {
+    SCOPED_TRACE(open_fails ? "replacements cannot be created" : "replacements fail at their header");
+    Disk::Reset();
+    Disk::target = "timeseries.csv";
+    Disk::fail_write_call = 3;
+    Disk::replacement_open_fails = open_fails;
+    Disk::replacements_fail = !open_fails;
+    SetFileOpsForTesting(&kDisk);
+    WriteThousands(dir_, false);
+    SetFileOpsForTesting(nullptr);
+    const LogChainReport chain = ReadLogChain(dir_, "timeseries.csv");
+    EXPECT_EQ(chain.records, 200u);
+    EXPECT_TRUE(chain.ends_failed());
+    EXPECT_EQ(chain.records_lost, 2800u);
+    EXPECT_EQ(chain.first_lost_seq, 201u);
+    EXPECT_TRUE(chain.gaps.empty()) << "no gap inside: the loss is after the last record";
+    EXPECT_FALSE(chain.Consistent());
+    const std::string report = FormatRunLogCheck(CheckRunLogs(dir_));
+    EXPECT_NE(report.find("2800 records lost"), std::string::npos) << report;
+    EXPECT_NE(report.find("[NOT CONSISTENT]"), std::string::npos) << report;
+    // Without log_issues.jsonl (best effort: it may not have been written) the
+    // chain still ends in a failed file, so it is still not consistent.
+    fs::remove(dir_ / "log_issues.jsonl");
+    EXPECT_FALSE(ReadLogChain(dir_, "timeseries.csv").Consistent());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  // The final fsync fails: the replacement is committed (header only), but
+  // the failed file's 3000 records are not known durable: lost, not consistent.
+  Disk::Reset();
+  Disk::target = "timeseries.csv";
+  Disk::fsync_err = EIO;
+  SetFileOpsForTesting(&kDisk);
+  WriteThousands(dir_, true);
+  SetFileOpsForTesting(nullptr);
+  const LogChainReport chain = ReadLogChain(dir_, "timeseries.csv");
+  EXPECT_FALSE(chain.ends_failed());
+  EXPECT_EQ(chain.records_lost, 3000u);
+  EXPECT_FALSE(chain.Consistent());
+  // events.csv beside it is untouched and consistent.
+  EXPECT_TRUE(ReadLogChain(dir_, "events.csv").Consistent());
+}
+
+TEST_F(LogFaults, AFailedReplacementOpenUsesNoIndexAndAFailedHeaderKeepsTheChainConsistent) {
+  // The first replacement cannot be created, the next one can: it takes the
+  // same index (timeseries.1.csv), so the chain has no hole.
+  Disk::Reset();
+  Disk::target = "timeseries.csv";
+  Disk::fail_write_call = 3;
+  Disk::replacement_open_failures = 1;
+  SetFileOpsForTesting(&kDisk);
+  std::vector<LogIssue> issues;
+  LogStatus st = WriteThousands(dir_, true, &issues);
+  SetFileOpsForTesting(nullptr);
+  EXPECT_EQ(st.lost_to_error, 0u);
+  EXPECT_EQ(st.file, "timeseries.1.csv");
+  ASSERT_EQ(issues.size(), 2u);
+  EXPECT_EQ(issues[1].cause, log_cause::kOpenError);
+  EXPECT_TRUE(fs::exists(dir_ / "timeseries.1.csv"));
+  EXPECT_FALSE(fs::exists(dir_ / "timeseries.2.csv"));
+  LogChainReport chain = ReadLogChain(dir_, "timeseries.csv");
+  ASSERT_EQ(chain.files.size(), 2u);
+  EXPECT_EQ(chain.records, 3000u);
+  EXPECT_TRUE(chain.Consistent()) << FormatRunLogCheck(CheckRunLogs(dir_));
+  // A hole in the indices (a folder from a writer that used one up) does not
+  // end the chain: the reader still finds the later replacement.
+  fs::rename(dir_ / "timeseries.1.csv", dir_ / "timeseries.2.csv");
+  chain = ReadLogChain(dir_, "timeseries.csv");
+  ASSERT_EQ(chain.files.size(), 2u);
+  EXPECT_EQ(chain.records, 3000u);
+  EXPECT_EQ(chain.last_seq, 3000u);
+  EXPECT_TRUE(chain.Consistent()) << FormatRunLogCheck(CheckRunLogs(dir_));
+  fs::remove_all(dir_);
+  fs::create_directories(dir_);
+
+  // The first replacement fails at its header (kept as .failed, no header,
+  // no record), the next one works: the chain reads through it, consistent.
+  Disk::Reset();
+  Disk::target = "timeseries.csv";
+  Disk::fail_write_call = 3;
+  Disk::replacement_header_failures = 1;
+  SetFileOpsForTesting(&kDisk);
+  st = WriteThousands(dir_, true, &issues);
+  SetFileOpsForTesting(nullptr);
+  EXPECT_EQ(st.lost_to_error, 0u);
+  EXPECT_EQ(st.file, "timeseries.2.csv");
+  EXPECT_TRUE(fs::exists(dir_ / "timeseries.1.csv.failed"));
+  chain = ReadLogChain(dir_, "timeseries.csv");
+  ASSERT_EQ(chain.files.size(), 3u);
+  EXPECT_EQ(chain.files[1].state, LogFileState::kFailed);
+  EXPECT_EQ(chain.files[1].records, 0u);
+  EXPECT_TRUE(chain.files[1].header.empty());
+  EXPECT_EQ(chain.records, 3000u);
+  EXPECT_TRUE(chain.Consistent()) << FormatRunLogCheck(CheckRunLogs(dir_));
+}
+
+TEST_F(LogFaults, WithTheWriterThreadTheRecordsLostIssueNamesTheFirstLostSeq) {
+  // Rows 101-150 are queued while the writer is replacing the failed file;
+  // the replacement cannot be created; rows 151-200 arrive after that and are
+  // counted lost at once, the queued ones only later by the writer. The
+  // LOG_RECORDS_LOST issue must still start at 101.
+  Disk::Reset();
+  Disk::target = "timeseries.csv";
+  Disk::fail_write_call = 1;  // the first batch fails
+  Disk::replacement_open_fails = true;
+  Disk::open_gate_closed = true;
+  SetFileOpsForTesting(&kDisk);
+  LogPolicy p;
+  p.flush_rows = 100;
+  p.flush_seconds = 60.0;  // the writer waits for a full batch (or Sync)
+  p.max_replacement_files = 1;
+  {
+    CsvStream csv(dir_ / "timeseries.csv", {"t_s"}, p);
+    auto rows = [&](int from, int to) {
+      for (int i = from; i < to; ++i) {
+        csv.Num(i);
+        csv.EndRow();
+      }
+    };
+    auto wait_for = [](auto pred) {
+      const auto t0 = std::chrono::steady_clock::now();
+      while (!pred() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(20))
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      return pred();
+    };
+    rows(0, 100);
+    ASSERT_TRUE(wait_for([] { return Disk::in_replacement_open.load(); }));
+    rows(100, 150);  // queued: the file is still "usable" while the writer replaces it
+    Disk::open_gate_closed = false;
+    ASSERT_TRUE(wait_for([&] { return csv.issue_count() >= 2; }));  // write error, open error
+    rows(150, 200);  // no usable file: counted lost at once
+    csv.Sync();
+    const LogStatus st = csv.status();
+    EXPECT_EQ(st.lost_to_error, 200u);
+    const std::vector<LogIssue> issues = csv.issues();
+    ASSERT_EQ(issues.size(), 3u);
+    EXPECT_EQ(issues[0].records_lost, 100u);
+    EXPECT_EQ(issues[0].first_lost_seq, 1u);
+    EXPECT_EQ(issues[2].cause, log_cause::kRecordsLost);
+    EXPECT_EQ(issues[2].records_lost, 100u);
+    EXPECT_EQ(issues[2].first_lost_seq, 101u);
+    csv.Abort();
+  }
+  SetFileOpsForTesting(nullptr);
+}
+
 TEST_F(LogFaults, SegmentNamesAreNumberedBeforeTheExtension) {
   EXPECT_EQ(LogSegmentPath("/d/timeseries.csv", 0), fs::path("/d/timeseries.csv"));
   EXPECT_EQ(LogSegmentPath("/d/timeseries.csv", 1), fs::path("/d/timeseries.1.csv"));
@@ -630,6 +803,72 @@ TEST_F(LogFaults, T32WriteAndFsyncErrorsRaiseALogErrorEventOpenAReplacementAndLe
     EXPECT_NE(report.find(c.target + ".failed [FAILED]"), std::string::npos) << report;
     EXPECT_NE(report.find(repl), std::string::npos) << report;
   }
+}
+
+TEST_F(LogFaults, AFolderReusedAfterAFailedRunShowsNoneOfTheOldRunsRecordsOrIssues) {
+  LogPolicy sync;
+  sync.async = false;
+  sync.flush_rows = 50;
+  const fs::path out = dir_ / "reused";
+  // An older run, then stray files of older failures beside it, and files
+  // that are not logs (they must survive).
+  ASSERT_EQ(RunShortLeak(out, sync).error, "");
+  const std::string old_ts = Read(out / "timeseries.csv");
+  fs::copy_file(out / "timeseries.csv", out / "timeseries.1.csv");
+  fs::copy_file(out / "events.csv", out / "events.2.csv.failed");
+  fs::copy_file(out / "timeseries.csv", out / "timeseries.3.csv.partial");
+  { std::ofstream(out / "log_issues.jsonl") << "{\"file\":\"timeseries.csv\",\"type\":\"ERROR\",\"records_lost\":7}\n"; }
+  { std::ofstream(out / "notes.txt") << "keep me\n"; }
+  { std::ofstream(out / "timeseries_notes.csv") << "keep me too\n"; }
+  // This run's timeseries.csv fails after 100 records and no replacement works.
+  Disk::Reset();
+  Disk::target = "timeseries.csv";
+  Disk::fail_write_call = 3;
+  Disk::replacements_fail = true;
+  SetFileOpsForTesting(&kDisk);
+  const ClosedLoopRun failed = RunShortLeak(out, sync);
+  SetFileOpsForTesting(nullptr);
+  EXPECT_NE(failed.error, "") << "no usable file left: the run fails";
+  EXPECT_FALSE(fs::exists(out / "timeseries.csv")) << "the older run's file would look like this run's";
+  EXPECT_FALSE(fs::exists(out / "timeseries.3.csv.partial"));
+  EXPECT_FALSE(fs::exists(out / "events.2.csv.failed"));
+  EXPECT_FALSE(fs::exists(out / "kpis.json"));
+  EXPECT_TRUE(fs::exists(out / "notes.txt"));
+  EXPECT_TRUE(fs::exists(out / "timeseries_notes.csv"));
+  EXPECT_TRUE(fs::exists(out / "manifest.json"));
+  const RunLogCheck check = CheckRunLogs(out);
+  const std::string report = FormatRunLogCheck(check);
+  ASSERT_EQ(check.logs.size(), 2u);
+  const LogChainReport& ts = check.logs[0];
+  EXPECT_EQ(ts.records, 100u) << report;
+  EXPECT_EQ(ts.last_seq, 100u) << report;
+  EXPECT_EQ(ts.records_lost, 500u) << report;
+  EXPECT_TRUE(ts.duplicates.empty()) << report;
+  EXPECT_FALSE(ts.Consistent()) << report;
+  for (const auto& f : ts.files) EXPECT_EQ(f.state, LogFileState::kFailed) << f.path;
+  for (const auto& l : check.issues) EXPECT_EQ(l.find("\"records_lost\":7}"), std::string::npos) << "an old issue: " << l;
+  // events.csv is this run's (committed, with the log_error event).
+  EXPECT_TRUE(check.logs[1].Consistent()) << report;
+  bool has_log_error = false;
+  const plant::CsvTable ev = EventsOf(out);
+  for (size_t r = 0; r < ev.rows(); ++r) has_log_error |= ev.Cell(r, ev.Column("kind")) == "log_error";
+  EXPECT_TRUE(has_log_error);
+
+  // A healthy run into the same folder: none of the failed run's files is
+  // chained onto it, and there are no issues.
+  fs::copy_file(out / "timeseries.csv.failed", out / "timeseries.1.csv");
+  ASSERT_EQ(RunShortLeak(out, sync).error, "");
+  const RunLogCheck again = CheckRunLogs(out);
+  EXPECT_TRUE(again.complete);
+  EXPECT_TRUE(again.issues.empty()) << FormatRunLogCheck(again);
+  EXPECT_FALSE(fs::exists(out / "log_issues.jsonl"));
+  for (const auto& l : again.logs) {
+    EXPECT_EQ(l.files.size(), 1u) << FormatRunLogCheck(again);
+    EXPECT_TRUE(l.Consistent()) << FormatRunLogCheck(again);
+  }
+  EXPECT_EQ(again.logs[0].records, 600u);
+  EXPECT_EQ(Read(out / "timeseries.csv"), old_ts) << "the same run, the same bytes";
+  EXPECT_TRUE(fs::exists(out / "notes.txt"));
 }
 
 TEST_F(LogFaults, T32WithTheWriterThreadTheControlStepNeverWaitsAndTheEventIsRaised) {
