@@ -5,8 +5,11 @@ hrsg_add_test(run_test SOURCES run_test.cc
 target_compile_definitions(run_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>")
 add_dependencies(run_test hrsg)
 # The report in a real headless browser (Debian's chromium; fails if it is missing).
+# One label per test program: gtest_discover_tests flattens a list of labels
+# into separate properties. `external`: the subject is another process (the
+# browser here, kill -9 below); scripts/test.sh leaves it out under sanitizers.
 find_package(PNG REQUIRED)
-hrsg_add_test(report_browser_test SOURCES report_browser_test.cc LIBS PNG::PNG LABELS integration external)
+hrsg_add_test(report_browser_test SOURCES report_browser_test.cc LIBS PNG::PNG LABELS external)
 target_compile_definitions(report_browser_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>"
   HRSG_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 add_dependencies(report_browser_test hrsg)
@@ -16,7 +19,7 @@ hrsg_add_test(sensor_fault_test SOURCES sensor_fault_test.cc
   LIBS hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)
 
 # T31: `hrsg run` killed with SIGKILL at seeded random instants (docs/logging.md).
-hrsg_add_test(crash_test SOURCES crash_test.cc LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS integration external)
+hrsg_add_test(crash_test SOURCES crash_test.cc LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS external)
 target_compile_definitions(crash_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>")
 add_dependencies(crash_test hrsg)
 
@@ -24,4 +27,4 @@ add_dependencies(crash_test hrsg)
 # closed-loop runs, with sensor and tuner faults, and one run with the traps on.
 # Labelled slow (42 runs, ~30 s): the sanitized pass's UBSan float-divide-by-zero
 # covers part of it there.
-hrsg_add_test(fe_trap_test SOURCES fe_trap_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS integration slow)
+hrsg_add_test(fe_trap_test SOURCES fe_trap_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)

@@ -15,6 +15,7 @@
 #include <gtest/gtest.h>
 
 #include <cfenv>
+#include <cmath>
 #include <algorithm>
 #include <filesystem>
 #include <limits>
@@ -57,20 +58,25 @@ int FlagsOfRun(const scenarios::Scenario& sc, RunOptions o) {
 }
 
 TEST(FloatingPointExceptions, TheFlagsSeeAnInvalidOperation) {
-  // The instrument works: 0/0 raises FE_INVALID, 1/0 FE_DIVBYZERO, and
-  // comparing a NaN with < raises FE_INVALID too (what a missed isfinite does).
-  volatile double zero = 0.0, nan = std::numeric_limits<double>::quiet_NaN();
+  // The instrument works: sqrt(-1) raises FE_INVALID, log(0) FE_DIVBYZERO
+  // (a pole), exp(1000) FE_OVERFLOW, and comparing a NaN with < raises
+  // FE_INVALID too (what a missed isfinite does). Library calls, not / by
+  // zero, so that the sanitizer build's float-divide-by-zero check does not
+  // stop the test at its own deliberate operation.
+  volatile double minus_one = -1.0, zero = 0.0, big = 1000.0, nan = std::numeric_limits<double>::quiet_NaN();
   std::feclearexcept(FE_ALL_EXCEPT);
-  volatile double q = zero / zero;
-  (void)q;
+  volatile double r = std::sqrt(minus_one);
   EXPECT_EQ(Raised(std::fetestexcept(kTrapped)), " FE_INVALID");
   std::feclearexcept(FE_ALL_EXCEPT);
-  volatile double inf = 1.0 / zero;
-  (void)inf;
+  r = std::log(zero);
   EXPECT_EQ(Raised(std::fetestexcept(kTrapped)), " FE_DIVBYZERO");
+  std::feclearexcept(FE_ALL_EXCEPT);
+  r = std::exp(big);
+  EXPECT_NE(std::fetestexcept(kTrapped) & FE_OVERFLOW, 0);
   std::feclearexcept(FE_ALL_EXCEPT);
   volatile bool less = nan < 1.0;
   (void)less;
+  (void)r;
   EXPECT_EQ(Raised(std::fetestexcept(kTrapped)), " FE_INVALID");
   std::feclearexcept(FE_ALL_EXCEPT);
 }
