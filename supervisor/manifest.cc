@@ -328,15 +328,6 @@ void WriteRunManifest(const scenarios::Scenario& sc, const RunOptions& opt) {
 
 namespace {
 
-const char* GapName(GapPolicy g) {
-  switch (g) {
-    case GapPolicy::kHold: return "hold";
-    case GapPolicy::kSkip: return "skip";
-    case GapPolicy::kRefuse: return "refuse";
-  }
-  return "hold";
-}
-
 std::string ReplaySourceDir(const ReplayOptions& opt) {
   return opt.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : opt.source_dir;
 }
@@ -349,7 +340,7 @@ ordered_json ReplayConfigJson(const std::string& data_path, const std::string& d
   c["data"] = {{"path", data_path}, {"sha256", data_sha256}};
   c["policy"] = opt.policy;
   c["estimator_model"] = opt.estimator_model;
-  c["gaps"] = GapName(opt.gaps);
+  c["gaps"] = ToString(opt.gaps);
   c["dt_s"] = Num(opt.dt_s);
   c["dt_tolerance"] = Num(opt.dt_tolerance);
   c["max_hold_steps"] = opt.max_hold_steps;

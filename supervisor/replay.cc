@@ -60,6 +60,15 @@ GapPolicy ParseGapPolicy(const std::string& s) {
   throw std::invalid_argument("unknown gap policy '" + s + "' (known: hold, skip, refuse)");
 }
 
+const char* ToString(GapPolicy g) {
+  switch (g) {
+    case GapPolicy::kHold: return "hold";
+    case GapPolicy::kSkip: return "skip";
+    case GapPolicy::kRefuse: return "refuse";
+  }
+  return "hold";
+}
+
 RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   const auto wall0 = std::chrono::steady_clock::now();
   if (!opt.out_dir.empty()) {
@@ -133,7 +142,7 @@ RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   res.seed = opt.seed;
   ReplayStats st;
   st.rows = static_cast<long>(table.rows());
-  st.gap_policy = opt.gaps == GapPolicy::kHold ? "hold" : opt.gaps == GapPolicy::kSkip ? "skip" : "refuse";
+  st.gap_policy = ToString(opt.gaps);
 
   plant::PlantOutputs truth;
   truth.y_c = truth.x2_c = truth.t_in_c = truth.t_gt_c = truth.steam_flow_kg_s = kNaN;

@@ -68,6 +68,8 @@ std::map<std::string, std::string> DefaultReplayColumns();
 
 /// Parses "hold", "skip", "refuse". @throws std::invalid_argument.
 GapPolicy ParseGapPolicy(const std::string& s);
+/// "hold", "skip" or "refuse": the name ParseGapPolicy reads.
+const char* ToString(GapPolicy g);
 
 /// @throws std::runtime_error naming the file, the column and the line for
 /// missing columns, too few rows, refused data; std::invalid_argument for an
