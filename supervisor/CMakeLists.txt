@@ -3,6 +3,7 @@ hrsg_add_library(supervisor
   fdi_eval.cc
   kpis.cc
   loop.cc
+  oscillation_monitor.cc
   policy.cc
   predictor.cc
   report.cc

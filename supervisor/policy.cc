@@ -57,7 +57,8 @@ Decision PredictedCostPolicy::Decide(const Scoreboard& board, const estimators::
   if (!active_ok) return {best, "active_invalid", why.str()};
   if (best == active) return {active, "predicted_cost", why.str()};
   if (state.t_now_s - state.active_since_s < min_dwell_s_) return {active, "dwell", why.str()};
-  if (best_cost < (1.0 - hysteresis_) * cur.predicted_cost) return {best, "predicted_cost", why.str()};
+  if (cur.predicted_cost - best_cost > std::max(hysteresis_ * cur.predicted_cost, cost_floor_))
+    return {best, "predicted_cost", why.str()};
   return {active, "hysteresis", why.str()};
 }
 
@@ -106,7 +107,7 @@ std::unique_ptr<ArbitrationPolicy> MakePolicy(const std::string& name, const std
     std::vector<int> candidates;
     for (size_t i = 0; i < tuner_ids.size(); ++i)
       if (Arbitrable(tuner_ids[i])) candidates.push_back(static_cast<int>(i));
-    return std::make_unique<PredictedCostPolicy>(candidates, 0.2, 300.0, kServoHoldS);
+    return std::make_unique<PredictedCostPolicy>(candidates, 0.2, 300.0, kServoHoldS, kCostFloor);
   }
   std::string known;
   for (const auto& n : PolicyNames(tuner_ids)) known += (known.empty() ? "" : ", ") + n;

@@ -76,6 +76,10 @@ class ArbitrationPolicy {
   /// True if the supervisor must reject, before actuation, a non-PI choice
   /// whose predicted trajectory leaves the temperature envelope (Simplex).
   virtual bool safety_lookahead() const { return false; }
+  /// Whether the supervisor's oscillation monitor may latch the driving
+  /// tuner out (docs/supervisor.md, "Oscillation monitor"): every policy
+  /// that arbitrates; a fixed policy is the tuner as it is.
+  virtual bool monitors_oscillation() const { return true; }
 };
 
 /// `fixed:<tuner>`: that tuner always drives (unless its proposal is invalid,
@@ -87,6 +91,7 @@ class FixedPolicy final : public ArbitrationPolicy {
   Decision Decide(const Scoreboard&, const estimators::LeakEstimate&, const SupervisorState&) const override {
     return {index_, "policy", "fixed:" + tuner_};
   }
+  bool monitors_oscillation() const override { return false; }
 
  private:
   std::string tuner_;
@@ -121,10 +126,13 @@ class FaultTriggeredPolicy final : public ArbitrationPolicy {
 /// disturbances and leaks (docs/supervisor.md, "Setpoint moves").
 class PredictedCostPolicy final : public ArbitrationPolicy {
  public:
+  /// A candidate replaces the active tuner when J_active - J_best exceeds
+  /// max(hysteresis x J_active, cost_floor): the relative margin alone is a
+  /// vanishing one when every cost is near zero (at rest).
   PredictedCostPolicy(std::vector<int> candidates, double hysteresis = 0.2, double min_dwell_s = 300.0,
-                      double servo_hold_s = 0.0)
+                      double servo_hold_s = 0.0, double cost_floor = 0.0)
       : candidates_(std::move(candidates)), hysteresis_(hysteresis), min_dwell_s_(min_dwell_s),
-        servo_hold_s_(servo_hold_s) {}
+        servo_hold_s_(servo_hold_s), cost_floor_(cost_floor) {}
   std::string name() const override { return "predicted-cost"; }
   bool wants_prediction() const override { return true; }
   Decision Decide(const Scoreboard& board, const estimators::LeakEstimate& leak,
@@ -135,6 +143,7 @@ class PredictedCostPolicy final : public ArbitrationPolicy {
   double hysteresis_;
   double min_dwell_s_;
   double servo_hold_s_;
+  double cost_floor_;
 };
 
 /// `simplex:<tuner>`: <tuner> drives, guarded by the supervisor's look-ahead
@@ -216,6 +225,16 @@ inline constexpr double kRestS = 300.0;
 /// superheater (~90 s), by which the servo transient has largely decayed (the
 /// same reasoning as the dwell time).
 inline constexpr double kServoHoldS = 300.0;
+
+/// Absolute floor of the predicted-cost margin in the shipped
+/// `predicted-cost` policy (J: mean squared error [degC^2] + 10 x sum of
+/// squared moves [(kg/s)^2]): 0.05, a mean squared error of (0.22 degC)^2.
+/// At rest the rollout starts from a measurement with 0.05 degC of noise and
+/// every tuner's J lies in 0.001-0.035 (setpoint-steps, the switch events'
+/// scores), so a 20 % margin there is a coin toss between near-zero costs: 12
+/// switches among three tuners at rest, 6.6 % more IAE than PI. A disturbance
+/// worth a switch (a leak's ~1 degC dip) costs 0.3 and more.
+inline constexpr double kCostFloor = 0.05;
 
 /// Builds a policy by name against the tuner ids in `tuner_ids` (index order).
 /// @throws std::invalid_argument naming the policy and the known ones.

@@ -185,6 +185,7 @@ struct Supervisor::Slot {
   int clean_steps{0};
   int required_steps{0};
   std::vector<double> trips_s;   ///< trip times within the repeat window
+  std::vector<double> osc_trips_s;  ///< oscillation trips within their repeat window
   bool fallback_logged{false};   ///< this fallback episode's event is out
   bool rate_episode{false};      ///< a GAIN_RATE episode is going on (logged once)
   // Asynchronous mode.
@@ -211,7 +212,13 @@ std::string SupervisorConfig::Validate() const {
   positive("disturbance_exhaust_c", disturbance_exhaust_c);
   positive("disturbance_flow_kg_s", disturbance_flow_kg_s);
   positive("handback_filter_s", handback_filter_s);
+  positive("oscillation_repeat_window_s", oscillation_repeat_window_s);
   if (!os.str().empty()) return os.str();
+  if (auto e = oscillation.Validate(); !e.empty()) return "oscillation." + e;
+  if (oscillation_hold_steps < 1)
+    return "oscillation_hold_steps: " + std::to_string(oscillation_hold_steps) + " (expected >= 1)";
+  if (oscillation_max_doublings < 0 || oscillation_max_doublings > 10)
+    return "oscillation_max_doublings: " + std::to_string(oscillation_max_doublings) + " (expected 0..10)";
   if (!std::isfinite(t_max_c) || !std::isfinite(t_sat_c) || !std::isfinite(saturation_margin_c) ||
       saturation_margin_c < 0.0 || t_sat_c + saturation_margin_c >= t_max_c)
     return "t_sat_c + saturation_margin_c must be finite and below t_max_c";
@@ -233,7 +240,7 @@ const SupervisorConfig& Validated(const SupervisorConfig& c) {
 
 Supervisor::Supervisor(std::vector<TunerEntry> tuners, std::unique_ptr<ArbitrationPolicy> policy,
                        tuners::ControlLawParams law_params, SupervisorConfig config)
-    : policy_(std::move(policy)), config_(Validated(config)), model_(config_.model) {
+    : policy_(std::move(policy)), config_(Validated(config)), model_(config_.model), osc_(config_.oscillation) {
   if (tuners.empty()) throw std::invalid_argument("Supervisor: no tuners");
   if (!policy_) throw std::invalid_argument("Supervisor: no policy");
   for (auto& t : tuners) {
@@ -481,6 +488,9 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
     }
     s.rate_episode = slewed[i];
   }
+  // Oscillation monitor: the loop driven over the last step; latches the
+  //    tuner that drove it (cleared below like any latch).
+  MonitorOscillation(obs, passed, law_gains, events);
   // 4. Latched fallback with its clear condition (index 0, the fallback
   //    itself, is never latched out: there is nothing to fall back to).
   for (size_t i = 1; i < n; ++i) {
@@ -689,6 +699,56 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
   last_u_kg_s_ = applied;
   out.active = state_.active;
   return out;
+}
+
+void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::vector<bool>& passed,
+                                    const std::vector<tuners::Gains>& law_gains, std::vector<Event>& events) {
+  // A new loop starts the count afresh: another tuner drives, or the
+  // setpoint moved (a servo response is not an oscillation of the loop).
+  if (state_.active != osc_tuner_) {
+    osc_.Reset();
+    osc_tuner_ = state_.active;
+  }
+  if (std::isfinite(obs.r_c)) {
+    if (std::isfinite(osc_last_r_c_) && std::abs(obs.r_c - osc_last_r_c_) > config_.setpoint_move_c) osc_.Reset();
+    osc_last_r_c_ = obs.r_c;
+  }
+  if (!obs.valid || !policy_->monitors_oscillation()) return;
+  if (!osc_.Update(obs.t_s, obs.e_c, obs.dt_s)) return;
+  const auto i = static_cast<size_t>(osc_tuner_);
+  if (osc_tuner_ == 0 || i >= slots_.size() || slots_[i].latched) {
+    // PI (the fallback) is never latched; its oscillation is for the report
+    // (a run's KPIs), not for the supervisor to act on.
+    osc_.Reset();
+    return;
+  }
+  Slot& s = slots_[i];
+  const double window = config_.oscillation_repeat_window_s;
+  s.osc_trips_s.erase(std::remove_if(s.osc_trips_s.begin(), s.osc_trips_s.end(),
+                                     [&](double t) { return !(obs.t_s - t < window); }),
+                      s.osc_trips_s.end());
+  s.osc_trips_s.push_back(obs.t_s);
+  const int doublings = std::min(static_cast<int>(s.osc_trips_s.size()) - 1, config_.oscillation_max_doublings);
+  s.required_steps = config_.oscillation_hold_steps << doublings;
+  s.latched = true;
+  s.latch_cause = cause::kOscillation;
+  s.latched_since_s = obs.t_s;
+  s.clean_steps = 0;
+  std::ostringstream ev;
+  ev.precision(6);
+  ev << "{\"half_waves\":[";
+  bool first = true;
+  for (const HalfWave& w : osc_.large_half_waves()) {
+    ev << (first ? "" : ",") << "{\"t_end_s\":" << w.t_end_s << ",\"duration_s\":" << w.duration_s
+       << ",\"iae_c_s\":" << w.iae_c_s << "}";
+    first = false;
+  }
+  ev << "],\"iae_limit_c_s\":" << osc_.iae_limit_c_s() << ",\"window_s\":" << osc_.window_s()
+     << ",\"amplitude_c\":" << config_.oscillation.amplitude_c << ",\"period_s\":" << config_.oscillation.period_s
+     << ",\"gains\":" << GainsJson(passed[i] ? law_gains[i] : s.last_valid)
+     << ",\"clear_steps_required\":" << s.required_steps << ",\"trips_in_window\":" << s.osc_trips_s.size() << "}";
+  events.push_back({obs.t_s, "tuner_latch", ids_[i], "", cause::kOscillation, ev.str()});
+  osc_.Reset();
 }
 
 }  // namespace hrsg::supervisor

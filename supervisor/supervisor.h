@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "plant/reduced_model.h"
+#include "supervisor/oscillation_monitor.h"
 #include "supervisor/policy.h"
 #include "supervisor/predictor.h"
 #include "supervisor/tuner_registry.h"
@@ -51,6 +52,7 @@ inline constexpr const char* kSimplexUnsafe = "SIMPLEX_UNSAFE";    ///< worst-ca
 inline constexpr const char* kBadIndex = "BAD_INDEX";              ///< the policy picked no tuner
 inline constexpr const char* kForced = "FORCED";                   ///< ForceBaseline() (e.g. bad inputs)
 inline constexpr const char* kClearCondition = "CLEAR_CONDITION";  ///< a latch released
+inline constexpr const char* kOscillation = "OSCILLATION";         ///< the loop it drove oscillates
 }  // namespace cause
 
 /// One tuner's row this step.
@@ -187,6 +189,26 @@ struct SupervisorConfig {
   /// noise down by a factor ~11 and is shorter than the rest time (300 s),
   /// so at rest the filter has settled on the command's mean.
   double handback_filter_s{60.0};
+  /// Oscillation monitor of the driven loop (docs/supervisor.md,
+  /// "Oscillation monitor"): with a policy that arbitrates, a non-PI tuner
+  /// under which the loop oscillates is latched out (cause OSCILLATION) for
+  /// oscillation_hold_steps clean proposals, doubled per earlier oscillation
+  /// trip of that tuner within oscillation_repeat_window_s (at most
+  /// 2^oscillation_max_doublings). Filter 10 s: the measured error's 0.05
+  /// degC noise falls to ~0.011 degC sd, the ~100 s oscillation passes.
+  /// Amplitude 0.03 degC: ~3 sd of that filtered noise; at rest the PI
+  /// baseline holds the outlet to ~0.005 degC sd, and a loop that turns its
+  /// noise into a 0.03 degC oscillation at its natural period is poorly
+  /// damped (the PINN at its envelope corner on the truth plant: 0.04-0.1
+  /// degC, growing). Period 100 s: the oscillations measured on the truth
+  /// plant (the PINN at kp 0.5, the paper's gains: 95-110 s). Count 6: three
+  /// periods of a sustained oscillation, three times what one disturbance
+  /// gives. Hold 1800 steps (30 min at 1 s), the repeat window 2 h, 3
+  /// doublings (4 h at most).
+  OscillationMonitorParams oscillation{};
+  int oscillation_hold_steps{1800};
+  double oscillation_repeat_window_s{7200.0};
+  int oscillation_max_doublings{3};
   /// Fault accommodation (docs/supervisor.md), for any policy. Off: the
   /// supervisor behaves exactly as without it. On: once the leak is sized
   /// (alarm raised and estimate converged; released when the alarm clears)
@@ -257,6 +279,12 @@ class Supervisor {
   double tgt_fast_c_{0.0}, tgt_slow_c_{0.0}, flow_fast_kg_s_{0.0}, flow_slow_kg_s_{0.0};
   double u_filtered_kg_s_{std::numeric_limits<double>::quiet_NaN()};
   bool last_alarm_{false};
+  // Oscillation monitor of the loop the tuner `osc_tuner_` drives.
+  void MonitorOscillation(const tuners::Observation& obs, const std::vector<bool>& passed,
+                          const std::vector<tuners::Gains>& law_gains, std::vector<Event>& events);
+  OscillationMonitor osc_;
+  int osc_tuner_{0};
+  double osc_last_r_c_{std::numeric_limits<double>::quiet_NaN()};
 };
 
 }  // namespace hrsg::supervisor

@@ -4,6 +4,7 @@ hrsg_add_test(run_log_test SOURCES run_log_test.cc LIBS hrsg::supervisor LABELS 
 hrsg_add_test(supervisor_test SOURCES supervisor_test.cc LIBS hrsg::supervisor hrsg::tuners LABELS unit)
 hrsg_add_test(report_test SOURCES report_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS unit)
 hrsg_add_test(policy_test SOURCES policy_test.cc LIBS hrsg::supervisor LABELS unit)
+hrsg_add_test(oscillation_monitor_test SOURCES oscillation_monitor_test.cc LIBS hrsg::supervisor hrsg::tuners nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(arbitration_test SOURCES arbitration_test.cc LIBS hrsg::supervisor hrsg::tuners hrsg::plant hrsg::estimators hrsg::scenarios LABELS unit)
 hrsg_add_test(replay_test SOURCES replay_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS unit)
 hrsg_add_test(compare_test SOURCES compare_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS unit)

@@ -171,6 +171,45 @@ TEST(PredictedCostPolicy, DecisionTable) {
   }
 }
 
+TEST(PredictedCostPolicy, AbsoluteFloorKeepsTheActiveTunerWhenEveryCostIsNearZero) {
+  // Hysteresis 20 %, no dwell, floor 0.05: a candidate must beat the active
+  // tuner by max(0.2 J_active, 0.05).
+  const PredictedCostPolicy p({0, 2}, 0.2, 0.0, 0.0, 0.05);
+  struct Row {
+    const char* what;
+    double j_pi, j_pinn;
+    int expected;
+    const char* reason;
+  };
+  const std::vector<Row> rows{
+      {"at rest: 3x lower but only 0.02 lower", 0.030, 0.010, 0, "hysteresis"},
+      {"at rest: 0.049 lower", 0.050, 0.001, 0, "hysteresis"},
+      {"just past the floor", 0.0601, 0.010, 2, "predicted_cost"},
+      {"large costs: the relative margin binds (0.2 x 1.0 > 0.05)", 1.0, 0.81, 0, "hysteresis"},
+      {"large costs: past the relative margin", 1.0, 0.79, 2, "predicted_cost"},
+  };
+  for (const auto& r : rows) {
+    const Decision d = p.Decide(Board({r.j_pi, 9.0, r.j_pinn}, 1000.0), {}, State(0, 0.0, 1000.0));
+    EXPECT_EQ(d.active, r.expected) << r.what;
+    EXPECT_EQ(d.reason, r.reason) << r.what;
+  }
+  // Without the floor the first row switches (the behaviour it replaces).
+  const PredictedCostPolicy no_floor({0, 2}, 0.2, 0.0);
+  EXPECT_EQ(no_floor.Decide(Board({0.030, 9.0, 0.010}, 1000.0), {}, State(0, 0.0, 1000.0)).active, 2);
+  // The shipped policy has the floor.
+  const auto shipped = MakePolicy("predicted-cost", kIds);
+  EXPECT_EQ(shipped->Decide(Board({0.030, 9.0, 0.010}, 1000.0), {}, State(0, 0.0, 1000.0)).active, 0);
+  EXPECT_EQ(shipped->Decide(Board({0.30, 9.0, 0.10}, 1000.0), {}, State(0, 0.0, 1000.0)).active, 2);
+  EXPECT_DOUBLE_EQ(kCostFloor, 0.05);
+}
+
+TEST(PolicyMonitorsOscillation, EveryPolicyButFixed) {
+  for (const std::string& name : PolicyNames(kIds)) {
+    const auto p = MakePolicy(name, kIds);
+    EXPECT_EQ(p->monitors_oscillation(), name.rfind("fixed:", 0) != 0) << name;
+  }
+}
+
 TEST(PredictedCostPolicy, DetailCarriesTheCostsAsEvidence) {
   const PredictedCostPolicy p({0, 2}, 0.2, 300.0);
   const Decision d = p.Decide(Board({1.5, 9.0, 0.25}), {}, State(0, 0.0, 1000.0));
