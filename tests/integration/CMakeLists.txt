@@ -28,3 +28,6 @@ add_dependencies(crash_test hrsg)
 # Labelled slow (42 runs, ~30 s): the sanitized pass's UBSan float-divide-by-zero
 # covers part of it there.
 hrsg_add_test(fe_trap_test SOURCES fe_trap_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
+
+# Issue 7's targets on the shipped scenarios (~40 closed-loop runs; slow).
+hrsg_add_test(supervisor_targets_test SOURCES supervisor_targets_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
