@@ -12,7 +12,7 @@ void RegisterCompare(CLI::App& app) {
   struct Args {
     std::vector<std::string> scenarios;
     std::vector<std::string> policies{"all"};
-    std::string out, plant{"truth"};
+    std::string out, plant{"truth"}, policy_file;
     int threads{0};
     bool accommodate{false};
     bool no_report{false};
@@ -22,6 +22,9 @@ void RegisterCompare(CLI::App& app) {
   cmd->add_option("scenarios", args->scenarios, "Scenario files (TOML)")->required();
   cmd->add_option("--policies", args->policies, "Policies (comma-separated) or 'all'")->delimiter(',')->capture_default_str();
   cmd->add_option("--plant", args->plant, "Simulated plant: truth or reduced")->capture_default_str();
+  cmd->add_option("--policy-file", args->policy_file,
+                  "TOML file with a [supervisor] table whose parameters every run uses over its scenario's "
+                  "(its policy name is not used: --policies names them)");
   cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")->capture_default_str();
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_flag("--accommodate", args->accommodate,
@@ -36,6 +39,7 @@ void RegisterCompare(CLI::App& app) {
     opt.out_dir = args->out;
     opt.threads = args->threads;
     opt.accommodate = args->accommodate;
+    if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
     const auto results = supervisor::ComparePolicies(scs, opt);
     std::cout << supervisor::KpiTable(results);
     std::cout << "wrote " << args->out << "/{summary.json,summary.csv,summary.md} and one folder per run\n";

@@ -3,6 +3,8 @@
 #include <iostream>
 
 #include "apps/commands.h"
+#include "supervisor/runner.h"
+#include "scenarios/scenario.h"
 #include "supervisor/replay.h"
 #include "supervisor/report.h"
 
@@ -10,7 +12,7 @@ namespace hrsg::apps {
 
 void RegisterReplay(CLI::App& app) {
   struct Args {
-    std::string data, out, policy{"fixed:pi"}, gaps{"hold"}, model{"truth"};
+    std::string data, out, policy, policy_file, gaps{"hold"}, model{"truth"};
     std::vector<std::string> columns;
     double dt{0.0}, setpoint{515.0}, from{0.0}, band{1.0};
     std::uint64_t seed{0};
@@ -21,7 +23,10 @@ void RegisterReplay(CLI::App& app) {
   cmd->add_option("data", args->data, "Recorded data (CSV with a header; a run's own timeseries.csv works as is)")
       ->required();
   cmd->add_option("--out", args->out, "Output folder")->required();
-  cmd->add_option("--policy", args->policy, "Policy whose choice is recorded")->capture_default_str();
+  cmd->add_option("--policy", args->policy,
+                  "Policy whose choice is recorded (default: the policy file's, else fixed:pi)");
+  cmd->add_option("--policy-file", args->policy_file,
+                  "TOML file with a [supervisor] table: the policy and its parameters (docs/scenarios.md)");
   cmd->add_option("--gaps", args->gaps, "Gaps, bad cells and bad timestamps: hold, skip or refuse")->capture_default_str();
   cmd->add_option("--column", args->columns,
                   "Map a role to a column, ROLE=NAME (roles: t, r, y, x2, t_in, tgt, steam_flow, u, u_prev, leak_true)");
@@ -35,7 +40,8 @@ void RegisterReplay(CLI::App& app) {
   cmd->add_option("--band", args->band, "Settling band [C]")->capture_default_str();
   cmd->callback([args] {
     supervisor::ReplayOptions opt;
-    opt.policy = args->policy;
+    if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
+    opt.policy = supervisor::ResolvePolicyName(args->policy, opt.supervisor);
     opt.out_dir = args->out;
     opt.gaps = supervisor::ParseGapPolicy(args->gaps);
     opt.estimator_model = args->model;

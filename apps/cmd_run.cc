@@ -1,4 +1,4 @@
-// hrsg run SCENARIO.toml --policy NAME --out DIR
+// hrsg run SCENARIO.toml [--policy NAME] [--policy-file FILE.toml] --out DIR
 #include <filesystem>
 #include <iomanip>
 #include <system_error>
@@ -13,14 +13,19 @@ namespace hrsg::apps {
 
 void RegisterRun(CLI::App& app) {
   struct Args {
-    std::string scenario, policy{"fixed:pi"}, out, plant{"truth"};
+    std::string scenario, policy, policy_file, out, plant{"truth"};
     bool accommodate{false};
     bool no_report{false};
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("run", "Simulate one scenario in closed loop under one policy");
   cmd->add_option("scenario", args->scenario, "Scenario file (TOML, docs/scenarios.md)")->required();
-  cmd->add_option("--policy", args->policy, "Arbitration policy, e.g. fixed:pi, fixed:pi_paper")->capture_default_str();
+  cmd->add_option("--policy", args->policy,
+                  "Arbitration policy, e.g. fixed:pi, transient:pinn (default: the policy file's, else the "
+                  "scenario's [supervisor] policy, else fixed:pi)");
+  cmd->add_option("--policy-file", args->policy_file,
+                  "TOML file with a [supervisor] table: the policy and its parameters (docs/scenarios.md); "
+                  "its keys override the scenario's");
   cmd->add_option("--plant", args->plant, "Simulated plant: truth (distributed, default) or reduced (the paper's model)")->capture_default_str();
   cmd->add_option("--out", args->out, "Output folder (timeseries.csv, events.csv, kpis.json)")->required();
   cmd->add_flag("--accommodate", args->accommodate,
@@ -32,7 +37,8 @@ void RegisterRun(CLI::App& app) {
     std::filesystem::remove(std::filesystem::path(args->out) / "kpis.json", ec);
     const scenarios::Scenario sc = scenarios::LoadScenario(args->scenario);
     supervisor::RunOptions opt;
-    opt.policy = args->policy;
+    if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
+    opt.policy = supervisor::ResolvePolicyName(args->policy, sc.supervisor.Overlay(opt.supervisor));
     opt.plant = args->plant;
     opt.out_dir = args->out;
     opt.accommodate = args->accommodate;

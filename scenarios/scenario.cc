@@ -84,6 +84,53 @@ double Scenario::FirstLeakOnset() const {
   return t;
 }
 
+// ---------------------------------------------------------------- [supervisor]
+
+const std::vector<SupervisorKey>& SupervisorKeys() {
+  static const std::vector<SupervisorKey> keys{
+      // policies (supervisor/policy.h PolicyParams)
+      {"hysteresis", 0.0, 0.99, false, "predicted-cost's relative margin [-]"},
+      {"min_dwell_s", 0.0, 86400.0, false, "predicted-cost's minimum dwell [s]"},
+      {"cost_floor", 0.0, 1.0e6, false, "predicted-cost's absolute margin on J"},
+      {"servo_hold_s", 0.0, 86400.0, false, "PI after a setpoint move [s]"},
+      {"fault_hold_s", 0.0, 86400.0, false, "fault: hold after the alarm clears [s]"},
+      {"rest_s", 1.0, 86400.0, false, "transient: rest before PI takes the valve back [s]"},
+      {"handback_tolerance_kg_s", 0.0, 2.0, false, "transient: quiet-step tolerance [kg/s]"},
+      {"handback_max_wait_s", 0.0, 86400.0, false, "transient: longest wait for a quiet step [s]"},
+      // supervisor (supervisor/supervisor.h SupervisorConfig)
+      {"simplex_band_c", 0.1, 100.0, false, "Simplex band around the setpoint [degC]"},
+      {"simplex_clear_steps", 1.0, 86400.0, true, "Simplex clear condition [steps]"},
+      {"t_max_c", 300.0, 700.0, false, "outlet design limit [degC]"},
+      {"t_sat_c", 100.0, 374.0, false, "drum saturation temperature [degC]"},
+      {"saturation_margin_c", 0.0, 200.0, false, "minimum superheat after the spray [degC]"},
+      {"setpoint_move_c", 1.0e-6, 10.0, false, "setpoint change that is a move [degC]"},
+      {"disturbance_error_c", 1.0e-6, 100.0, false, "transient: error band [degC]"},
+      {"disturbance_fast_s", 1.0e-3, 3600.0, false, "transient: fast load filter [s]"},
+      {"disturbance_slow_s", 1.0e-3, 86400.0, false, "transient: slow load filter [s]"},
+      {"disturbance_exhaust_c", 1.0e-6, 100.0, false, "transient: exhaust threshold [degC]"},
+      {"disturbance_flow_kg_s", 1.0e-6, 100.0, false, "transient: steam-flow threshold [kg/s]"},
+      {"handback_filter_s", 1.0e-3, 3600.0, false, "transient: command filter [s]"},
+      {"oscillation_filter_s", 0.0, 600.0, false, "oscillation monitor: error filter [s]"},
+      {"oscillation_amplitude_c", 1.0e-6, 100.0, false, "oscillation monitor: acceptable amplitude [degC]"},
+      {"oscillation_period_s", 1.0, 86400.0, false, "oscillation monitor: period [s]"},
+      {"oscillation_count", 2.0, 1000.0, true, "oscillation monitor: large half-waves [-]"},
+      {"oscillation_hold_steps", 1.0, 1.0e7, true, "oscillation latch [steps]"},
+      {"latch_clear_steps", 1.0, 1.0e6, true, "tuner latch clear condition [steps]"},
+  };
+  return keys;
+}
+
+SupervisorSpec SupervisorSpec::Overlay(const SupervisorSpec& over) const {
+  SupervisorSpec r = *this;
+  if (over.policy) {
+    r.policy = over.policy;
+    r.policy_where = over.policy_where;
+  }
+  for (const auto& [k, v] : over.values) r.values[k] = v;
+  if (!over.where.empty()) r.where = over.where;
+  return r;
+}
+
 // ---------------------------------------------------------------- Errors
 
 namespace {
@@ -201,6 +248,33 @@ class Reader {
     return *t;
   }
 
+  static std::string Where(const std::string& file, const toml::node& n) {
+    return file + ":" + std::to_string(n.source().begin.line) + ":" + std::to_string(n.source().begin.column);
+  }
+
+  /// A [supervisor] table: `policy` (a non-empty string) and SupervisorKeys().
+  SupervisorSpec Supervisor(const toml::node& node) const {
+    const toml::table& t = Table(node, "supervisor");
+    std::set<std::string> allowed{"policy"};
+    for (const auto& k : SupervisorKeys()) allowed.insert(k.name);
+    OnlyKeys(t, "supervisor.", allowed);
+    SupervisorSpec spec;
+    spec.where = Where(file_, node);
+    if (auto p = t.get("policy")) {
+      spec.policy = String(*p, "supervisor.policy");
+      if (spec.policy->empty()) Fail(p, "supervisor.policy", "must not be empty");
+      spec.policy_where = Where(file_, *p);
+    }
+    for (const auto& k : SupervisorKeys()) {
+      const toml::node* v = t.get(k.name);
+      if (!v) continue;
+      const std::string key = std::string("supervisor.") + k.name;
+      if (k.integer && !v->as_integer()) Fail(v, key, std::string("expected an integer, got ") + TypeName(*v));
+      spec.values[k.name] = Number(*v, key, {k.lo, k.hi, k.what});
+    }
+    return spec;
+  }
+
   Schedule Breakpoints(const toml::node& node, const std::string& key, Range range, double duration_s) const {
     auto arr = node.as_array();
     if (!arr) Fail(&node, key, std::string("expected an array of [time_s, value] pairs, got ") + TypeName(node));
@@ -248,7 +322,8 @@ class Reader {
 
 Scenario Build(const toml::table& root, const std::string& file) {
   Reader rd(file);
-  rd.OnlyKeys(root, "", {"name", "description", "duration_s", "dt_s", "seed", "signals", "faults", "sensors", "kpi"});
+  rd.OnlyKeys(root, "", {"name", "description", "duration_s", "dt_s", "seed", "signals", "faults", "sensors", "kpi",
+                         "supervisor"});
   Scenario sc;
   sc.source = file;
   sc.name = rd.String(rd.Required(root, nullptr, "", "name"), "name");
@@ -373,6 +448,7 @@ Scenario Build(const toml::table& root, const std::string& file) {
     if (!(sc.kpi.band_c > 0.0)) rd.Fail(kt.get("band_c"), "kpi.band_c", "must be > 0");
     if (!(sc.kpi.from_s < sc.duration_s)) rd.Fail(kt.get("from_s"), "kpi.from_s", "must be before duration_s");
   }
+  if (auto snode = root.get("supervisor")) sc.supervisor = rd.Supervisor(*snode);
   return sc;
 }
 
@@ -389,6 +465,36 @@ Scenario ParseScenario(std::string_view toml_text, const std::string& source_nam
   }
   return Build(root, source_name);
 }
+
+namespace {
+toml::table ParseToml(std::string_view toml_text, const std::string& source_name) {
+  try {
+    return toml::parse(toml_text, source_name);
+  } catch (const toml::parse_error& err) {
+    throw ScenarioError(source_name, static_cast<int>(err.source().begin.line),
+                        static_cast<int>(err.source().begin.column), "",
+                        "not valid TOML: " + std::string(err.description()));
+  }
+}
+
+std::string ReadFileText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ScenarioError(path, 0, 0, "", "cannot open the file");
+  std::ostringstream buf;
+  buf << in.rdbuf();
+  if (in.bad()) throw ScenarioError(path, 0, 0, "", "read error");
+  return buf.str();
+}
+}  // namespace
+
+SupervisorSpec ParsePolicyFile(std::string_view toml_text, const std::string& source_name) {
+  const toml::table root = ParseToml(toml_text, source_name);
+  Reader rd(source_name);
+  rd.OnlyKeys(root, "", {"supervisor"});
+  return rd.Supervisor(rd.Required(root, nullptr, "", "supervisor"));
+}
+
+SupervisorSpec LoadPolicyFile(const std::string& path) { return ParsePolicyFile(ReadFileText(path), path); }
 
 Scenario LoadScenario(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

@@ -6,7 +6,10 @@
 /// lives in free functions that refuse a bad file with one precise message
 /// naming the file, the line and the key, before anything is simulated.
 
+#include <cstdint>
 #include <limits>
+#include <map>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -87,6 +90,33 @@ struct KpiSpec {
   double band_c{1.0};  ///< settling band +- [degC]
 };
 
+/// One numeric parameter a [supervisor] table may set: its range and unit
+/// (the supervisor applies it: supervisor/runner.h ApplySupervisorSpec;
+/// docs/scenarios.md lists them with their defaults and reasons).
+struct SupervisorKey {
+  const char* name;
+  double lo, hi;
+  bool integer;
+  const char* what;
+};
+/// Every key [supervisor] accepts besides `policy`.
+const std::vector<SupervisorKey>& SupervisorKeys();
+
+/// A [supervisor] table, in a scenario or alone in a policy file: the policy
+/// by name and the parameters it sets; every parameter not set keeps its
+/// default. Validated against SupervisorKeys() on loading; the policy name
+/// and cross-field rules are checked when the supervisor is built, and those
+/// messages cite `policy_where` / `where`.
+struct SupervisorSpec {
+  std::optional<std::string> policy;
+  std::string policy_where;              ///< "FILE:LINE:COL" of the policy key
+  std::map<std::string, double> values;  ///< set parameters by key
+  std::string where;                     ///< "FILE:LINE:COL" of the [supervisor] table
+  bool empty() const { return !policy && values.empty(); }
+  /// This spec with `over`'s policy and values in place of its own.
+  SupervisorSpec Overlay(const SupervisorSpec& over) const;
+};
+
 struct Scenario {
   std::string name;
   std::string description;
@@ -100,6 +130,7 @@ struct Scenario {
   std::vector<FaultSpec> faults;
   SensorSpec sensors;
   KpiSpec kpi;
+  SupervisorSpec supervisor;  ///< the optional [supervisor] table
 
   /// Number of control steps: round(duration_s / dt_s).
   long steps() const;
@@ -130,5 +161,10 @@ class ScenarioError : public std::runtime_error {
 Scenario LoadScenario(const std::string& path);
 /// Same, from text; `source_name` is used in messages.
 Scenario ParseScenario(std::string_view toml_text, const std::string& source_name);
+
+/// A policy file: a TOML file holding one [supervisor] table (the same keys
+/// as a scenario's). @throws ScenarioError naming file, line and key.
+SupervisorSpec LoadPolicyFile(const std::string& path);
+SupervisorSpec ParsePolicyFile(std::string_view toml_text, const std::string& source_name);
 
 }  // namespace hrsg::scenarios

@@ -27,6 +27,11 @@ std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& s
   const auto known = PolicyNames(TunerIds());
   if (policies.empty() || (policies.size() == 1 && policies[0] == "all")) policies = known;
   for (const auto& p : policies) MakePolicy(p, TunerIds());  // refuse unknown names before any run
+  for (const auto& sc : scs) {  // and bad parameters
+    SupervisorConfig c;
+    PolicyParams pp;
+    ApplySupervisorSpec(sc.supervisor.Overlay(opt.supervisor), c, pp);
+  }
   for (size_t i = 0; i < scs.size(); ++i)
     for (size_t j = 0; j < i; ++j)
       if (scs[i].name == scs[j].name)
@@ -48,6 +53,8 @@ std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& s
     ro.policy = policy;
     ro.plant = opt.plant;
     ro.accommodate = opt.accommodate;
+    ro.supervisor = opt.supervisor;
+    ro.supervisor.policy.reset();  // the names come from `policies`
     ro.out_dir = (out / sc.name / PolicyFolder(policy)).string();
     try {
       results[i] = RunScenario(sc, ro);

@@ -21,12 +21,16 @@ struct CompareOptions {
   std::string out_dir;                ///< required
   int threads{0};                     ///< 0: OpenMP's default
   bool accommodate{false};            ///< RunOptions::accommodate for every run
+  /// RunOptions::supervisor for every run (a policy file's parameters; its
+  /// policy name is not used).
+  scenarios::SupervisorSpec supervisor;
 };
 
 /// Folder-safe form of a policy name ("fixed:pi" -> "fixed_pi").
 std::string PolicyFolder(const std::string& policy);
 
-/// @throws std::invalid_argument for an unknown policy (before any run),
+/// @throws std::invalid_argument for an unknown policy or invalid
+/// [supervisor] parameters of a scenario or the policy file (before any run),
 /// std::runtime_error naming the scenario and policy of a run that failed
 /// (after all runs ended; no summary is written then).
 std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& scenarios, const CompareOptions& options);

@@ -163,6 +163,26 @@ scenarios::Schedule ScheduleFrom(const ordered_json& a) {
 }
 
 /// Every field of the scenario as loaded.
+ordered_json SupervisorSpecJson(const scenarios::SupervisorSpec& spec) {
+  ordered_json j;
+  j["policy"] = spec.policy ? ordered_json(*spec.policy) : ordered_json(nullptr);
+  j["policy_where"] = spec.policy_where;
+  j["where"] = spec.where;
+  ordered_json v = ordered_json::object();
+  for (const auto& [k, x] : spec.values) v[k] = Num(x);
+  j["values"] = v;
+  return j;
+}
+
+scenarios::SupervisorSpec SupervisorSpecFrom(const ordered_json& j) {
+  scenarios::SupervisorSpec spec;
+  if (j.at("policy").is_string()) spec.policy = j.at("policy").get<std::string>();
+  spec.policy_where = j.at("policy_where").get<std::string>();
+  spec.where = j.at("where").get<std::string>();
+  for (const auto& [k, x] : j.at("values").items()) spec.values[k] = NumFrom(x);
+  return spec;
+}
+
 ordered_json ScenarioJson(const scenarios::Scenario& sc) {
   ordered_json j;
   j["name"] = sc.name;
@@ -189,6 +209,8 @@ ordered_json ScenarioJson(const scenarios::Scenario& sc) {
                   {"exhaust_noise_sd_c", Num(sc.sensors.exhaust_noise_sd_c)},
                   {"flow_noise_sd_kg_s", Num(sc.sensors.flow_noise_sd_kg_s)}};
   j["kpi"] = {{"from_s", Num(sc.kpi.from_s)}, {"band_c", Num(sc.kpi.band_c)}};
+  // Only when set, so that the manifests of scenarios without one keep their hash.
+  if (!sc.supervisor.empty()) j["supervisor"] = SupervisorSpecJson(sc.supervisor);
   return j;
 }
 
@@ -222,6 +244,7 @@ scenarios::Scenario ScenarioFrom(const ordered_json& j, const std::string& sourc
   sc.sensors.flow_noise_sd_kg_s = NumFrom(s.at("flow_noise_sd_kg_s"));
   sc.kpi.from_s = NumFrom(j.at("kpi").at("from_s"));
   sc.kpi.band_c = NumFrom(j.at("kpi").at("band_c"));
+  if (j.contains("supervisor")) sc.supervisor = SupervisorSpecFrom(j.at("supervisor"));
   return sc;
 }
 
@@ -255,6 +278,7 @@ ordered_json ConfigJson(const scenarios::Scenario& sc, const RunOptions& opt, co
   c["law"] = {{"u_min_kg_s", Num(opt.law.u_min_kg_s)},
               {"u_max_kg_s", Num(opt.law.u_max_kg_s)},
               {"feedforward_ref_c", Num(opt.law.feedforward_ref_c)}};
+  if (!opt.supervisor.empty()) c["supervisor"] = SupervisorSpecJson(opt.supervisor);  // the policy file's
   c["data_files"] = DataFiles(SourceDir(opt));
   return c;
 }
@@ -350,6 +374,7 @@ ordered_json ReplayConfigJson(const std::string& data_path, const std::string& d
   for (const auto& [role, name] : opt.columns) cols[role] = name;  // std::map: sorted, so canonical
   c["columns"] = cols;
   c["seed"] = opt.seed;
+  if (!opt.supervisor.empty()) c["supervisor"] = SupervisorSpecJson(opt.supervisor);
   c["data_files"] = DataFiles(ReplaySourceDir(opt));
   return c;
 }
@@ -367,6 +392,7 @@ ReplayOptions ReplayOptionsFrom(const ordered_json& c) {
   o.kpi.band_c = NumFrom(c.at("kpi").at("band_c"));
   for (const auto& [role, name] : c.at("columns").items()) o.columns[role] = name.get<std::string>();
   o.seed = c.at("seed").get<std::uint64_t>();
+  if (c.contains("supervisor")) o.supervisor = SupervisorSpecFrom(c.at("supervisor"));
   return o;
 }
 
@@ -539,6 +565,7 @@ RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
       opt.law.u_min_kg_s = NumFrom(c.at("law").at("u_min_kg_s"));
       opt.law.u_max_kg_s = NumFrom(c.at("law").at("u_max_kg_s"));
       opt.law.feedforward_ref_c = NumFrom(c.at("law").at("feedforward_ref_c"));
+      if (c.contains("supervisor")) opt.supervisor = SupervisorSpecFrom(c.at("supervisor"));
       opt.out_dir = out.string();
       r.config_sha256_now = Sha256Hex(ConfigJson(sc, opt, s.at("text").is_string()
                                                               ? std::optional<std::string>(s.at("text").get<std::string>())

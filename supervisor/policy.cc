@@ -73,13 +73,13 @@ Decision TransientPolicy::Decide(const Scoreboard&, const estimators::LeakEstima
   const bool load_recent = t - state.last_load_disturbance_s < rest_s_;
   if (!error_recent && !load_recent) {
     // Rest began rest_s after the last sign that counted; the wait for a
-    // quiet step is bounded by kHandbackMaxWaitS (a command still trending).
+    // quiet step is bounded by handback_max_wait_s (a command still trending).
     const double last_error = state.last_error_excursion_s >= state.last_setpoint_move_s + servo_hold_s_
                                   ? state.last_error_excursion_s
                                   : -1e300;
     const double rest_since_s = std::max(last_error, state.last_load_disturbance_s) + rest_s_;
     if (state.active == index_ && std::abs(state.command_deviation_kg_s) > handback_tolerance_kg_s_ &&
-        t - rest_since_s < kHandbackMaxWaitS)
+        t - rest_since_s < handback_max_wait_s_)
       return {index_, "handback_wait", "command off its filtered value by " + std::to_string(state.command_deviation_kg_s) + " kg/s"};
     return {0, "at_rest", "no disturbance for " + std::to_string(rest_s_) + " s"};
   }
@@ -89,7 +89,8 @@ Decision TransientPolicy::Decide(const Scoreboard&, const estimators::LeakEstima
   return {index_, "disturbance", std::move(why)};
 }
 
-std::unique_ptr<ArbitrationPolicy> MakePolicy(const std::string& name, const std::vector<std::string>& tuner_ids) {
+std::unique_ptr<ArbitrationPolicy> MakePolicy(const std::string& name, const std::vector<std::string>& tuner_ids,
+                                              const PolicyParams& pp) {
   auto index_of = [&](const std::string& id) {
     for (size_t i = 0; i < tuner_ids.size(); ++i)
       if (tuner_ids[i] == id) return static_cast<int>(i);
@@ -98,16 +99,19 @@ std::unique_ptr<ArbitrationPolicy> MakePolicy(const std::string& name, const std
   const auto known_names = PolicyNames(tuner_ids);
   const bool is_known = std::find(known_names.begin(), known_names.end(), name) != known_names.end();
   if (is_known && name.rfind("fixed:", 0) == 0) return std::make_unique<FixedPolicy>(name.substr(6), index_of(name.substr(6)));
-  if (is_known && name.rfind("fault:", 0) == 0) return std::make_unique<FaultTriggeredPolicy>(name.substr(6), index_of(name.substr(6)));
-  if (is_known && name.rfind("simplex:", 0) == 0) return std::make_unique<SimplexPolicy>(name.substr(8), index_of(name.substr(8)), kServoHoldS);
+  if (is_known && name.rfind("fault:", 0) == 0)
+    return std::make_unique<FaultTriggeredPolicy>(name.substr(6), index_of(name.substr(6)), pp.fault_hold_s);
+  if (is_known && name.rfind("simplex:", 0) == 0)
+    return std::make_unique<SimplexPolicy>(name.substr(8), index_of(name.substr(8)), pp.servo_hold_s);
   if (is_known && name.rfind("transient:", 0) == 0)
-    return std::make_unique<TransientPolicy>(name.substr(10), index_of(name.substr(10)), kRestS, kServoHoldS,
-                                             kHandbackToleranceKgS);
+    return std::make_unique<TransientPolicy>(name.substr(10), index_of(name.substr(10)), pp.rest_s, pp.servo_hold_s,
+                                             pp.handback_tolerance_kg_s, pp.handback_max_wait_s);
   if (is_known && name == "predicted-cost") {
     std::vector<int> candidates;
     for (size_t i = 0; i < tuner_ids.size(); ++i)
       if (Arbitrable(tuner_ids[i])) candidates.push_back(static_cast<int>(i));
-    return std::make_unique<PredictedCostPolicy>(candidates, 0.2, 300.0, kServoHoldS, kCostFloor);
+    return std::make_unique<PredictedCostPolicy>(candidates, pp.hysteresis, pp.min_dwell_s, pp.servo_hold_s,
+                                                 pp.cost_floor);
   }
   std::string known;
   for (const auto& n : PolicyNames(tuner_ids)) known += (known.empty() ? "" : ", ") + n;

@@ -182,9 +182,11 @@ class SimplexPolicy final : public ArbitrationPolicy {
 /// response, not a disturbance.
 class TransientPolicy final : public ArbitrationPolicy {
  public:
-  TransientPolicy(std::string tuner, int index, double rest_s, double servo_hold_s, double handback_tolerance_kg_s)
+  /// handback_max_wait_s: the default is kHandbackMaxWaitS (below).
+  TransientPolicy(std::string tuner, int index, double rest_s, double servo_hold_s, double handback_tolerance_kg_s,
+                  double handback_max_wait_s = 60.0)
       : tuner_(std::move(tuner)), index_(index), rest_s_(rest_s), servo_hold_s_(servo_hold_s),
-        handback_tolerance_kg_s_(handback_tolerance_kg_s) {}
+        handback_tolerance_kg_s_(handback_tolerance_kg_s), handback_max_wait_s_(handback_max_wait_s) {}
   std::string name() const override { return "transient:" + tuner_; }
   bool safety_lookahead() const override { return true; }
   Decision Decide(const Scoreboard& board, const estimators::LeakEstimate& leak,
@@ -196,6 +198,7 @@ class TransientPolicy final : public ArbitrationPolicy {
   double rest_s_;
   double servo_hold_s_;
   double handback_tolerance_kg_s_;
+  double handback_max_wait_s_;
 };
 
 /// Hand-back tolerance of `transient:<tuner>` [kg/s]: at rest, the valve goes
@@ -236,9 +239,24 @@ inline constexpr double kServoHoldS = 300.0;
 /// worth a switch (a leak's ~1 degC dip) costs 0.3 and more.
 inline constexpr double kCostFloor = 0.05;
 
+/// Parameters of the shipped policies (the defaults are the constants above;
+/// a scenario's or a policy file's [supervisor] table may set them:
+/// docs/scenarios.md). Units in the names.
+struct PolicyParams {
+  double hysteresis{0.2};            ///< predicted-cost: relative margin (20 %)
+  double min_dwell_s{300.0};         ///< predicted-cost: minimum dwell (~3 x the 90 s lag)
+  double cost_floor{kCostFloor};     ///< predicted-cost: absolute margin on J
+  double servo_hold_s{kServoHoldS};  ///< predicted-cost, simplex:, transient:: PI after a setpoint move
+  double fault_hold_s{600.0};        ///< fault:: hold after the alarm clears (ISA-18.2's 10 min)
+  double rest_s{kRestS};             ///< transient:: rest before the hand-back
+  double handback_tolerance_kg_s{kHandbackToleranceKgS};
+  double handback_max_wait_s{kHandbackMaxWaitS};
+};
+
 /// Builds a policy by name against the tuner ids in `tuner_ids` (index order).
 /// @throws std::invalid_argument naming the policy and the known ones.
-std::unique_ptr<ArbitrationPolicy> MakePolicy(const std::string& name, const std::vector<std::string>& tuner_ids);
+std::unique_ptr<ArbitrationPolicy> MakePolicy(const std::string& name, const std::vector<std::string>& tuner_ids,
+                                              const PolicyParams& params = {});
 
 /// Every policy name MakePolicy accepts for these tuners.
 std::vector<std::string> PolicyNames(const std::vector<std::string>& tuner_ids);

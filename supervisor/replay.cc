@@ -128,6 +128,7 @@ RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   RunOptions ro;
   ro.policy = opt.policy;
   ro.source_dir = opt.source_dir;
+  ro.supervisor = opt.supervisor;
   plant::ValveParams valve;  // the law's bounds: the valve's range [0, 2] kg/s
   Supervisor sup = MakeSupervisor(ro, opt.seed, valve, ModelFor(opt.estimator_model, opt.source_dir));
   ControlLoop loop(sup, opt.out_dir, estimators::LeakEstimatorConfigFor(opt.estimator_model));

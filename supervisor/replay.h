@@ -61,6 +61,8 @@ struct ReplayOptions {
   /// Seed of the learning tuners: the recorded run's own seed (its kpis.json)
   /// reproduces its shadow proposals.
   std::uint64_t seed{0};
+  /// Policy and supervisor parameters (a policy file's [supervisor] table).
+  scenarios::SupervisorSpec supervisor;
 };
 
 /// Default column names by role (those of timeseries.csv).

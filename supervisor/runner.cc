@@ -46,6 +46,46 @@ plant::ReducedModelParams ModelFor(const std::string& plant, const std::string& 
   return {};
 }
 
+std::string ResolvePolicyName(const std::string& explicit_name, const scenarios::SupervisorSpec& spec) {
+  if (!explicit_name.empty()) return explicit_name;
+  return spec.policy ? *spec.policy : std::string("fixed:pi");
+}
+
+void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig& c, PolicyParams& p) {
+  for (const auto& [key, v] : spec.values) {
+    const int n = static_cast<int>(std::lround(v));
+    if (key == "hysteresis") p.hysteresis = v;
+    else if (key == "min_dwell_s") p.min_dwell_s = v;
+    else if (key == "cost_floor") p.cost_floor = v;
+    else if (key == "servo_hold_s") p.servo_hold_s = v;
+    else if (key == "fault_hold_s") p.fault_hold_s = v;
+    else if (key == "rest_s") p.rest_s = v;
+    else if (key == "handback_tolerance_kg_s") p.handback_tolerance_kg_s = v;
+    else if (key == "handback_max_wait_s") p.handback_max_wait_s = v;
+    else if (key == "simplex_band_c") c.simplex_band_c = v;
+    else if (key == "simplex_clear_steps") c.simplex_clear_steps = n;
+    else if (key == "t_max_c") c.t_max_c = v;
+    else if (key == "t_sat_c") c.t_sat_c = v;
+    else if (key == "saturation_margin_c") c.saturation_margin_c = v;
+    else if (key == "setpoint_move_c") c.setpoint_move_c = v;
+    else if (key == "disturbance_error_c") c.disturbance_error_c = v;
+    else if (key == "disturbance_fast_s") c.disturbance_fast_s = v;
+    else if (key == "disturbance_slow_s") c.disturbance_slow_s = v;
+    else if (key == "disturbance_exhaust_c") c.disturbance_exhaust_c = v;
+    else if (key == "disturbance_flow_kg_s") c.disturbance_flow_kg_s = v;
+    else if (key == "handback_filter_s") c.handback_filter_s = v;
+    else if (key == "oscillation_filter_s") c.oscillation.filter_s = v;
+    else if (key == "oscillation_amplitude_c") c.oscillation.amplitude_c = v;
+    else if (key == "oscillation_period_s") c.oscillation.period_s = v;
+    else if (key == "oscillation_count") c.oscillation.count = n;
+    else if (key == "oscillation_hold_steps") c.oscillation_hold_steps = n;
+    else if (key == "latch_clear_steps") c.latch_clear_steps = n;
+    else throw std::invalid_argument(spec.where + ": table 'supervisor': key '" + key + "' is not applied (internal)");
+  }
+  if (auto err = c.Validate(); !err.empty())
+    throw std::invalid_argument((spec.where.empty() ? std::string() : spec.where + ": ") + "table 'supervisor': " + err);
+}
+
 Supervisor MakeSupervisor(const RunOptions& opt, std::uint64_t seed, const plant::ValveParams& valve,
                           const plant::ReducedModelParams& model) {
   TunerContext ctx{opt.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : opt.source_dir, seed, model};
@@ -53,11 +93,21 @@ Supervisor MakeSupervisor(const RunOptions& opt, std::uint64_t seed, const plant
   if (opt.wrap_tuners) opt.wrap_tuners(tuner_set);
   std::vector<std::string> ids;
   for (const auto& t : tuner_set) ids.emplace_back(t.tuner->name());
-  auto policy = MakePolicy(opt.policy, ids);
+  SupervisorConfig config;
+  PolicyParams params;
+  ApplySupervisorSpec(opt.supervisor, config, params);
+  std::unique_ptr<ArbitrationPolicy> policy;
+  try {
+    policy = MakePolicy(opt.policy, ids, params);
+  } catch (const std::invalid_argument& e) {
+    // Name the file and line when the name came from a [supervisor] table.
+    if (opt.supervisor.policy && *opt.supervisor.policy == opt.policy && !opt.supervisor.policy_where.empty())
+      throw std::invalid_argument(opt.supervisor.policy_where + ": key 'supervisor.policy': " + e.what());
+    throw;
+  }
   tuners::ControlLawParams law = opt.law;
   law.u_min_kg_s = valve.u_min_kg_s;
   law.u_max_kg_s = valve.u_max_kg_s;
-  SupervisorConfig config;
   config.accommodate = opt.accommodate;
   config.model = model;
   return Supervisor(std::move(tuner_set), std::move(policy), law, config);
@@ -76,7 +126,9 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
   }
   // ---- Everything that can be refused is refused before the first step.
   std::unique_ptr<plant::Plant> plant = MakePlant(opt.plant, sc);
-  Supervisor sup = MakeSupervisor(opt, sc.seed, plant->valve(), ModelFor(opt.plant, opt.source_dir));
+  RunOptions effective = opt;  // the scenario's [supervisor] under the policy file's
+  effective.supervisor = sc.supervisor.Overlay(opt.supervisor);
+  Supervisor sup = MakeSupervisor(effective, sc.seed, plant->valve(), ModelFor(opt.plant, opt.source_dir));
   plant::SensorParams sp;
   sp.temperature_noise_sd_c = sc.sensors.temperature_noise_sd_c;
   sp.thermocouple_tau_s = sc.sensors.thermocouple_tau_s;

@@ -39,6 +39,11 @@ struct RunOptions {
   /// sized the valve command is reduced by f_hat. Recorded in kpis.json as
   /// "accommodate": true when on (the key is absent when off).
   bool accommodate{false};
+  /// Policy and supervisor parameters from a policy file (`--policy-file`),
+  /// overlaid on the scenario's own [supervisor] table (its keys win); the
+  /// policy name itself is `policy` above (the CLI resolves it: --policy,
+  /// else the policy file's, else the scenario's, else fixed:pi).
+  scenarios::SupervisorSpec supervisor;
   /// Fault-campaign and test hooks, not part of a run's configuration (not in
   /// the manifest): `wrap_tuners` may replace tuners (supervisor/
   /// fault_injection.h) after they are built; `on_step` sees every step.
@@ -107,9 +112,21 @@ std::unique_ptr<plant::Plant> MakePlant(const std::string& name, const scenarios
 /// itself (the defaults). @throws std::runtime_error if the file is bad.
 plant::ReducedModelParams ModelFor(const std::string& plant, const std::string& source_dir);
 
+/// The policy a run uses: `explicit_name` if not empty, else the spec's
+/// policy, else "fixed:pi".
+std::string ResolvePolicyName(const std::string& explicit_name, const scenarios::SupervisorSpec& spec);
+
+/// Sets the parameters `spec` names in `config` and `params` (every key of
+/// scenarios::SupervisorKeys(); tested key by key). @throws
+/// std::invalid_argument naming the spec's table (FILE:LINE:COL) if the
+/// result breaks a cross-field rule of SupervisorConfig::Validate.
+void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig& config, PolicyParams& params);
+
 /// The supervisor of a run: every registered tuner in shadow mode, the named
-/// policy, the law bounded by the valve's range. @throws std::invalid_argument
-/// for an unknown policy, std::runtime_error if a tuner cannot be built.
+/// policy with options.supervisor's parameters, the law bounded by the
+/// valve's range. @throws std::invalid_argument for an unknown policy (naming
+/// where a spec set it) or invalid parameters, std::runtime_error if a tuner
+/// cannot be built.
 Supervisor MakeSupervisor(const RunOptions& options, std::uint64_t seed, const plant::ValveParams& valve,
                           const plant::ReducedModelParams& model = {});
 

@@ -280,5 +280,53 @@ TEST_F(RunFolders, CliMissingScenarioAndUnknownPolicyExitNonZero) {
   EXPECT_EQ(Files(out), 0);
 }
 
+TEST_F(RunFolders, CliPolicyComesFromTheFlagThePolicyFileOrTheScenarioInThatOrder) {
+  const fs::path sc = root_ / "short.toml";
+  std::ofstream(sc) << "name = \"short\"\nduration_s = 200.0\ndt_s = 1.0\nseed = 3\n"
+                       "[signals]\nsetpoint_c = [[0, 515.0]]\nexhaust_temp_c = [[0, 530.0]]\n"
+                       "steam_flow_kg_s = [[0, 65.0]]\n"
+                       "[supervisor]\npolicy = \"fixed:lstm\"\nservo_hold_s = 100\n";
+  const fs::path pf = root_ / "policy.toml";
+  std::ofstream(pf) << "[supervisor]\npolicy = \"fault:pinn\"\nfault_hold_s = 60\n";
+  auto policy_of = [&](const std::string& extra, const std::string& folder) {
+    const fs::path out = root_ / folder;
+    const Cli c = RunCli("run \"" + sc.string() + "\" " + extra + " --no-report --out \"" + out.string() + "\"", root_);
+    EXPECT_EQ(c.exit_code, 0) << c.err;
+    const auto k = nlohmann::json::parse(Read(out / "kpis.json"));
+    return k.at("policy").get<std::string>();
+  };
+  EXPECT_EQ(policy_of("", "from_scenario"), "fixed:lstm");
+  EXPECT_EQ(policy_of("--policy-file \"" + pf.string() + "\"", "from_file"), "fault:pinn");
+  EXPECT_EQ(policy_of("--policy fixed:pi --policy-file \"" + pf.string() + "\"", "from_flag"), "fixed:pi");
+  // The manifest carries the policy file's parameters: a rerun reproduces the run.
+  const Cli rr = RunCli("rerun \"" + (root_ / "from_file").string() + "\" --out \"" + (root_ / "rr").string() + "\"",
+                        root_);
+  EXPECT_EQ(rr.exit_code, 0) << rr.err << rr.out;
+  EXPECT_NE(rr.out.find("events.csv: MATCH"), std::string::npos) << rr.out;
+}
+
+TEST_F(RunFolders, CliBadPolicyFileNamesFileLineAndKeyAndLeavesNoOutput) {
+  const fs::path pf = root_ / "bad_policy.toml";
+  std::ofstream(pf) << "[supervisor]\nhysteresis = \"high\"\n";
+  const fs::path out = root_ / "fresh_out";
+  const Cli c = RunCli("run \"" + kPaper.string() + "\" --policy-file \"" + pf.string() + "\" --out \"" +
+                           out.string() + "\"",
+                       root_);
+  EXPECT_NE(c.exit_code, 0);
+  EXPECT_NE(c.err.find("bad_policy.toml:2:"), std::string::npos) << c.err;
+  EXPECT_NE(c.err.find("supervisor.hysteresis"), std::string::npos) << c.err;
+  EXPECT_EQ(Files(out), 0);
+  // An unknown policy name in the file is refused naming its line too.
+  std::ofstream(pf) << "[supervisor]\npolicy = \"simplex:nothing\"\n";
+  const Cli u = RunCli("run \"" + kPaper.string() + "\" --policy-file \"" + pf.string() + "\" --out \"" +
+                           out.string() + "\"",
+                       root_);
+  EXPECT_NE(u.exit_code, 0);
+  EXPECT_NE(u.err.find("bad_policy.toml:2:10: key 'supervisor.policy': unknown policy 'simplex:nothing'"),
+            std::string::npos)
+      << u.err;
+  EXPECT_EQ(Files(out), 0);
+}
+
 }  // namespace
 }  // namespace hrsg::supervisor

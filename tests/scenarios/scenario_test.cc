@@ -279,6 +279,20 @@ std::vector<BadCase> BadCases() {
       {"faults not an array of tables", Insert(Remove(Remove(Remove(Remove(Base(), 12), 11), 10), 9), 5, "faults = 3"), 5, "faults", "expected an array"},
       {"signals not a table", Insert(Remove(Remove(Remove(Remove(Base(), 8), 7), 6), 5), 5, "signals = 1"), 5,
        "signals", "expected a table"},
+      {"unknown [supervisor] key", Insert(Base(), 13, "[supervisor]\nhysterisis = 0.1"), 14, "supervisor.hysterisis",
+       "unknown key"},
+      {"[supervisor] policy not a string", Insert(Base(), 13, "[supervisor]\npolicy = 3"), 14, "supervisor.policy",
+       "expected a string"},
+      {"[supervisor] empty policy", Insert(Base(), 13, "[supervisor]\npolicy = \"\""), 14, "supervisor.policy",
+       "must not be empty"},
+      {"[supervisor] float for a step count", Insert(Base(), 13, "[supervisor]\noscillation_count = 6.5"), 14,
+       "supervisor.oscillation_count", "expected an integer"},
+      {"[supervisor] hysteresis of 1", Insert(Base(), 13, "[supervisor]\nhysteresis = 1.0"), 14,
+       "supervisor.hysteresis", "outside"},
+      {"[supervisor] nan amplitude", Insert(Base(), 13, "[supervisor]\noscillation_amplitude_c = nan"), 14,
+       "supervisor.oscillation_amplitude_c", "finite"},
+      {"[supervisor] not a table", Insert(Base(), 5, "supervisor = \"simplex:pinn\""), 5, "supervisor",
+       "expected a table"},
   };
 }
 
@@ -394,6 +408,72 @@ TEST_F(ScenarioFiles, LoadScenarioReportsTheFilePathInParseErrors) {
     EXPECT_EQ(e.key(), "dtt_s");
     EXPECT_EQ(std::string(e.what()).rfind(path + ":3:", 0), 0u) << e.what();
   }
+}
+
+TEST(ParseScenario, SupervisorTableSetsThePolicyAndTheParametersItNames) {
+  const Scenario plain = ParseScenario(Text(Base()), "good.toml");
+  EXPECT_TRUE(plain.supervisor.empty());
+  const Scenario sc = ParseScenario(
+      Text(Insert(Base(), 13, "[supervisor]\npolicy = \"transient:pinn\"\nrest_s = 120\noscillation_count = 8")),
+      "good.toml");
+  ASSERT_TRUE(sc.supervisor.policy.has_value());
+  EXPECT_EQ(*sc.supervisor.policy, "transient:pinn");
+  EXPECT_EQ(sc.supervisor.policy_where, "good.toml:14:10");
+  EXPECT_EQ(sc.supervisor.where.rfind("good.toml:13:", 0), 0u) << sc.supervisor.where;
+  ASSERT_EQ(sc.supervisor.values.size(), 2u);
+  EXPECT_EQ(sc.supervisor.values.at("rest_s"), 120.0);
+  EXPECT_EQ(sc.supervisor.values.at("oscillation_count"), 8.0);
+  // The other sections are untouched.
+  EXPECT_EQ(sc.kpi.from_s, plain.kpi.from_s);
+}
+
+TEST(SupervisorSpec, OverlayTakesTheOverridesPolicyAndValues) {
+  SupervisorSpec base;
+  base.policy = "simplex:pinn";
+  base.policy_where = "a.toml:2:10";
+  base.values = {{"rest_s", 100.0}, {"hysteresis", 0.1}};
+  SupervisorSpec over;
+  over.values = {{"rest_s", 200.0}};
+  const SupervisorSpec a = base.Overlay(over);
+  EXPECT_EQ(*a.policy, "simplex:pinn");  // over sets no policy
+  EXPECT_EQ(a.values.at("rest_s"), 200.0);
+  EXPECT_EQ(a.values.at("hysteresis"), 0.1);
+  over.policy = "fixed:pi";
+  over.policy_where = "b.toml:2:10";
+  const SupervisorSpec b = base.Overlay(over);
+  EXPECT_EQ(*b.policy, "fixed:pi");
+  EXPECT_EQ(b.policy_where, "b.toml:2:10");
+}
+
+TEST(ParsePolicyFile, OneSupervisorTableAndNothingElse) {
+  const SupervisorSpec spec = ParsePolicyFile("[supervisor]\npolicy = \"predicted-cost\"\ncost_floor = 0.1\n", "p.toml");
+  EXPECT_EQ(*spec.policy, "predicted-cost");
+  EXPECT_EQ(spec.values.at("cost_floor"), 0.1);
+  auto refused = [](const std::string& text, int line, const std::string& key) {
+    try {
+      ParsePolicyFile(text, "p.toml");
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const ScenarioError& e) {
+      EXPECT_EQ(e.line(), line) << e.what();
+      EXPECT_EQ(e.key(), key) << e.what();
+    }
+  };
+  refused("name = \"x\"\n[supervisor]\npolicy = \"fixed:pi\"\n", 1, "name");
+  refused("policy = \"fixed:pi\"\n", 1, "policy");
+  refused("", 1, "supervisor");
+  refused("[supervisor]\nmin_dwell_s = -1\n", 2, "supervisor.min_dwell_s");
+  refused("[supervisor\n", 1, "");
+  EXPECT_THROW(LoadPolicyFile("/nonexistent/policy.toml"), ScenarioError);
+}
+
+TEST(SupervisorKeys, NamesAreUniqueAndRangesAreOrdered) {
+  std::set<std::string> names;
+  for (const auto& k : SupervisorKeys()) {
+    EXPECT_TRUE(names.insert(k.name).second) << k.name;
+    EXPECT_LT(k.lo, k.hi) << k.name;
+    EXPECT_NE(std::string(k.name), "policy");
+  }
+  EXPECT_GE(names.size(), 20u);
 }
 
 }  // namespace

@@ -3,9 +3,14 @@
 // fault-triggered policy's hold as a time sequence, and MakePolicy's names.
 #include "supervisor/policy.h"
 
+#include "supervisor/runner.h"
+#include "supervisor/supervisor.h"
+
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -350,6 +355,109 @@ TEST(TransientPolicy, DecisionTable) {
       EXPECT_NE(d.detail.find(" at t="), std::string::npos) << r.what << ": " << d.detail;
     }
   }
+}
+
+// ---------------------------------------------------------------- [supervisor] parameters
+
+/// Every field a [supervisor] key can reach, flattened.
+std::vector<double> Fields(const SupervisorConfig& c, const PolicyParams& p) {
+  return {p.hysteresis, p.min_dwell_s, p.cost_floor, p.servo_hold_s, p.fault_hold_s, p.rest_s,
+          p.handback_tolerance_kg_s, p.handback_max_wait_s, c.simplex_band_c, double(c.simplex_clear_steps),
+          c.t_max_c, c.t_sat_c, c.saturation_margin_c, c.setpoint_move_c, c.disturbance_error_c,
+          c.disturbance_fast_s, c.disturbance_slow_s, c.disturbance_exhaust_c, c.disturbance_flow_kg_s,
+          c.handback_filter_s, c.oscillation.filter_s, c.oscillation.amplitude_c, c.oscillation.period_s,
+          double(c.oscillation.count), double(c.oscillation_hold_steps), double(c.latch_clear_steps)};
+}
+
+TEST(ApplySupervisorSpec, EveryKeyReachesExactlyOneFieldWithItsValue) {
+  const SupervisorConfig c0;
+  const PolicyParams p0;
+  const std::vector<double> f0 = Fields(c0, p0);
+  EXPECT_EQ(f0.size(), scenarios::SupervisorKeys().size());
+  std::set<size_t> reached;
+  for (const auto& k : scenarios::SupervisorKeys()) {
+    // A value inside the key's range that passes the cross-field rules.
+    bool applied = false;
+    for (double frac : {0.001, 0.999, 0.5, 0.01}) {
+      double v = k.lo + frac * (k.hi - k.lo);
+      if (k.integer) v = std::round(v);
+      scenarios::SupervisorSpec spec;
+      spec.values[k.name] = v;
+      SupervisorConfig c;
+      PolicyParams p;
+      try {
+        ApplySupervisorSpec(spec, c, p);
+      } catch (const std::invalid_argument&) {
+        continue;
+      }
+      const std::vector<double> f = Fields(c, p);
+      int changed = 0;
+      for (size_t i = 0; i < f.size(); ++i)
+        if (f[i] != f0[i]) {
+          ++changed;
+          EXPECT_DOUBLE_EQ(f[i], v) << k.name;
+          reached.insert(i);
+        }
+      if (changed == 0) continue;  // the value happened to be the field's default
+      EXPECT_EQ(changed, 1) << k.name << " = " << v;
+      applied = true;
+      break;
+    }
+    EXPECT_TRUE(applied) << k.name;
+  }
+  EXPECT_EQ(reached.size(), f0.size());  // no two keys share a field
+}
+
+TEST(ApplySupervisorSpec, CrossFieldRuleNamesTheTable) {
+  scenarios::SupervisorSpec spec;
+  spec.where = "unit.toml:7:1";
+  spec.values["disturbance_fast_s"] = 500.0;  // above the 120 s slow filter
+  SupervisorConfig c;
+  PolicyParams p;
+  try {
+    ApplySupervisorSpec(spec, c, p);
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();
+    EXPECT_EQ(what.rfind("unit.toml:7:1: table 'supervisor': ", 0), 0u) << what;
+    EXPECT_NE(what.find("disturbance_fast_s"), std::string::npos) << what;
+  }
+}
+
+TEST(ResolvePolicyName, ExplicitThenSpecThenFixedPi) {
+  scenarios::SupervisorSpec spec;
+  EXPECT_EQ(ResolvePolicyName("", spec), "fixed:pi");
+  spec.policy = "transient:pinn";
+  EXPECT_EQ(ResolvePolicyName("", spec), "transient:pinn");
+  EXPECT_EQ(ResolvePolicyName("fixed:lstm", spec), "fixed:lstm");
+}
+
+TEST(MakePolicy, ParametersReachThePolicies) {
+  const std::vector<std::string> ids{"pi", "pi_paper", "pinn"};
+  // predicted-cost without margin or dwell: a 1 % lower cost switches.
+  PolicyParams eager;
+  eager.hysteresis = 0.0;
+  eager.cost_floor = 0.0;
+  eager.min_dwell_s = 0.0;
+  const Scoreboard b = Board({1.0, 9.0, 0.99}, 10.0);
+  EXPECT_EQ(MakePolicy("predicted-cost", ids, eager)->Decide(b, {}, State(0, 5.0, 10.0)).active, 2);
+  EXPECT_EQ(MakePolicy("predicted-cost", ids)->Decide(b, {}, State(0, 5.0, 10.0)).active, 0);
+  // fault: with a 60 s hold: back to PI 60 s after the alarm instead of 600.
+  PolicyParams short_hold;
+  short_hold.fault_hold_s = 60.0;
+  const SupervisorState after = State(2, 0.0, 1100.0, /*last_alarm_s=*/1000.0);
+  EXPECT_EQ(MakePolicy("fault:pinn", ids, short_hold)->Decide(Board({1, 1, 1}), {}, after).active, 0);
+  EXPECT_EQ(MakePolicy("fault:pinn", ids)->Decide(Board({1, 1, 1}), {}, after).active, 2);
+  // simplex: with no servo hold drives right after a setpoint move.
+  PolicyParams no_hold;
+  no_hold.servo_hold_s = 0.0;
+  SupervisorState moved = State(2, 0.0, 1010.0);
+  moved.last_setpoint_move_s = 1000.0;
+  EXPECT_EQ(MakePolicy("simplex:pinn", ids, no_hold)->Decide(Board({1, 1, 1}), {}, moved).active, 2);
+  EXPECT_EQ(MakePolicy("simplex:pinn", ids)->Decide(Board({1, 1, 1}), {}, moved).active, 0);
+  // The defaults are the documented constants.
+  EXPECT_DOUBLE_EQ(PolicyParams{}.handback_max_wait_s, kHandbackMaxWaitS);
+  EXPECT_DOUBLE_EQ(PolicyParams{}.rest_s, kRestS);
 }
 
 }  // namespace
