@@ -14,6 +14,8 @@ std::string OscillationMonitorParams::Validate() const {
   else if (!positive(amplitude_c)) os << "amplitude_c: " << amplitude_c << " (expected > 0 degC)";
   else if (!positive(period_s)) os << "period_s: " << period_s << " (expected > 0 s)";
   else if (count < 2 || count > 1000) os << "count: " << count << " (expected 2..1000)";
+  else if (!std::isfinite(amplitude_c * period_s) || !std::isfinite(count * period_s))
+    os << "amplitude_c x period_s and count x period_s must be finite";
   return os.str();
 }
 

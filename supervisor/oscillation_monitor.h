@@ -42,9 +42,9 @@ class OscillationMonitor {
   /// @throws std::invalid_argument if the parameters are invalid.
   explicit OscillationMonitor(OscillationMonitorParams params = {});
   /// One sample of the measured error at t_s, held over dt_s; a non-finite
-  /// sample or step is skipped (the filter keeps its value). True when the
-  /// large half-waves in the window reach `count` (the list is then kept
-  /// until Reset()).
+  /// sample or step is skipped (the filter keeps its value). True while the
+  /// large half-waves in the window number at least `count` (the caller acts
+  /// and calls Reset()).
   bool Update(double t_s, double e_c, double dt_s);
   /// Forget everything (a new loop: another tuner drives, or the setpoint moved).
   void Reset();

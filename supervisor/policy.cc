@@ -57,7 +57,8 @@ Decision PredictedCostPolicy::Decide(const Scoreboard& board, const estimators::
   if (!active_ok) return {best, "active_invalid", why.str()};
   if (best == active) return {active, "predicted_cost", why.str()};
   if (state.t_now_s - state.active_since_s < min_dwell_s_) return {active, "dwell", why.str()};
-  if (cur.predicted_cost - best_cost > std::max(hysteresis_ * cur.predicted_cost, cost_floor_))
+  // Written so that an infinite active cost still loses to a finite one.
+  if (best_cost < (1.0 - hysteresis_) * cur.predicted_cost && cur.predicted_cost - best_cost > cost_floor_)
     return {best, "predicted_cost", why.str()};
   return {active, "hysteresis", why.str()};
 }

@@ -185,7 +185,8 @@ struct Supervisor::Slot {
   int clean_steps{0};
   int required_steps{0};
   std::vector<double> trips_s;   ///< trip times within the repeat window
-  std::vector<double> osc_trips_s;  ///< oscillation trips within their repeat window
+  int osc_level{0};                 ///< doublings of the oscillation hold now in force
+  double osc_last_clear_s{-1e300};  ///< when its last oscillation latch cleared
   bool fallback_logged{false};   ///< this fallback episode's event is out
   bool rate_episode{false};      ///< a GAIN_RATE episode is going on (logged once)
   // Asynchronous mode.
@@ -219,6 +220,12 @@ std::string SupervisorConfig::Validate() const {
     return "oscillation_hold_steps: " + std::to_string(oscillation_hold_steps) + " (expected >= 1)";
   if (oscillation_max_doublings < 0 || oscillation_max_doublings > 10)
     return "oscillation_max_doublings: " + std::to_string(oscillation_max_doublings) + " (expected 0..10)";
+  if (oscillation_hold_steps > (std::numeric_limits<int>::max() >> oscillation_max_doublings))
+    return "oscillation_hold_steps: " + std::to_string(oscillation_hold_steps) + " (expected <= INT_MAX >> " +
+           std::to_string(oscillation_max_doublings) + ", the most doubled hold must fit)";
+  if (latch_clear_steps > (std::numeric_limits<int>::max() >> latch_max_doublings))
+    return "latch_clear_steps: " + std::to_string(latch_clear_steps) + " (expected <= INT_MAX >> " +
+           std::to_string(latch_max_doublings) + ", the most doubled latch must fit)";
   if (!std::isfinite(t_max_c) || !std::isfinite(t_sat_c) || !std::isfinite(saturation_margin_c) ||
       saturation_margin_c < 0.0 || t_sat_c + saturation_margin_c >= t_max_c)
     return "t_sat_c + saturation_margin_c must be finite and below t_max_c";
@@ -490,13 +497,18 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
   }
   // Oscillation monitor: the loop driven over the last step; latches the
   //    tuner that drove it (cleared below like any latch).
-  MonitorOscillation(obs, passed, law_gains, events);
+  MonitorOscillation(obs, passed, law_gains, recorded_u_kg_s.has_value(), events);
   // 4. Latched fallback with its clear condition (index 0, the fallback
   //    itself, is never latched out: there is nothing to fall back to).
   for (size_t i = 1; i < n; ++i) {
     Slot& s = slots_[i];
     if (!passed[i]) {
+      // A real fault during an oscillation hold is latched as itself (its own
+      // event and clear rule), keeping what is left of the hold.
+      const bool escalate = s.latched && s.latch_cause == cause::kOscillation;
+      const int hold_left = s.required_steps - std::max(s.clean_steps, 0);
       s.clean_steps = 0;
+      if (escalate) s.latched = false;
       if (!s.latched) {
         const double window = config_.latch_repeat_window_s;
         s.trips_s.erase(std::remove_if(s.trips_s.begin(), s.trips_s.end(),
@@ -505,6 +517,7 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
         s.trips_s.push_back(obs.t_s);
         const int doublings = std::min(static_cast<int>(s.trips_s.size()) - 1, config_.latch_max_doublings);
         s.required_steps = config_.latch_clear_steps << doublings;
+        if (escalate) s.required_steps = std::max(s.required_steps, hold_left);
         s.latched = true;
         s.latch_cause = causes[i];
         s.latched_since_s = obs.t_s;
@@ -523,6 +536,7 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
            << ",\"latched_for_s\":" << obs.t_s - s.latched_since_s << ",\"cause\":" << Quote(s.latch_cause)
            << ",\"gains\":" << GainsJson(law_gains[i]) << "}";
         events.push_back({obs.t_s, "tuner_clear", ids_[i], "", cause::kClearCondition, ev.str()});
+        if (s.latch_cause == cause::kOscillation) s.osc_last_clear_s = obs.t_s;
         s.latched = false;
         s.clean_steps = 0;
       }
@@ -569,7 +583,11 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
   if (d.active < 0 || d.active >= static_cast<int>(n)) d = {0, cause::kBadIndex, d.detail};
   const int pick = d.active;
   if (pick != 0 && !board.proposals[pick].valid) {
-    const std::string code = passed[pick] ? cause::kLatched : causes[pick];
+    // A pick latched out by the oscillation monitor falls back with that cause
+    // (logged, not annunciated: the supervisor's own remedy, campaign.h).
+    const std::string code = passed[pick] ? (slots_[pick].latch_cause == cause::kOscillation ? cause::kOscillation
+                                                                                             : cause::kLatched)
+                                          : causes[pick];
     const std::string why = board.proposals[pick].rejection;
     if (!slots_[pick].fallback_logged)
       events.push_back({obs.t_s, "fallback", ids_[pick], ids_[0], code,
@@ -697,21 +715,27 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
     slots_[i].law.Track(applied, obs.e_c, obs.t_gt_c, law_gains[i]);
   }
   last_u_kg_s_ = applied;
+  last_active_u_kg_s_ = out.u_kg_s;
   out.active = state_.active;
   return out;
 }
 
 void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::vector<bool>& passed,
-                                    const std::vector<tuners::Gains>& law_gains, std::vector<Event>& events) {
+                                    const std::vector<tuners::Gains>& law_gains, bool replaying,
+                                    std::vector<Event>& events) {
   // A new loop starts the count afresh: another tuner drives, or the
-  // setpoint moved (a servo response is not an oscillation of the loop).
+  // setpoint moved (last_r_c_ still holds the previous step's setpoint).
   if (state_.active != osc_tuner_) {
     osc_.Reset();
     osc_tuner_ = state_.active;
   }
-  if (std::isfinite(obs.r_c)) {
-    if (std::isfinite(osc_last_r_c_) && std::abs(obs.r_c - osc_last_r_c_) > config_.setpoint_move_c) osc_.Reset();
-    osc_last_r_c_ = obs.r_c;
+  if (std::isfinite(obs.r_c) && std::isfinite(last_r_c_) && std::abs(obs.r_c - last_r_c_) > config_.setpoint_move_c)
+    osc_.Reset();
+  // In replay the recorded commands drove the plant: the error is the active
+  // tuner's loop only while the recorded command is the one its law gave.
+  if (replaying && !(obs.u_applied_kg_s == last_active_u_kg_s_)) {
+    osc_.Reset();
+    return;
   }
   if (!obs.valid || !policy_->monitors_oscillation()) return;
   if (!osc_.Update(obs.t_s, obs.e_c, obs.dt_s)) return;
@@ -723,30 +747,41 @@ void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::v
     return;
   }
   Slot& s = slots_[i];
-  const double window = config_.oscillation_repeat_window_s;
-  s.osc_trips_s.erase(std::remove_if(s.osc_trips_s.begin(), s.osc_trips_s.end(),
-                                     [&](double t) { return !(obs.t_s - t < window); }),
-                      s.osc_trips_s.end());
-  s.osc_trips_s.push_back(obs.t_s);
-  const int doublings = std::min(static_cast<int>(s.osc_trips_s.size()) - 1, config_.oscillation_max_doublings);
-  s.required_steps = config_.oscillation_hold_steps << doublings;
+  // A trip within the repeat window after the previous oscillation latch
+  // cleared doubles that latch's hold (counted from the clear, so that the
+  // holds themselves do not age the earlier trips out).
+  s.osc_level = obs.t_s - s.osc_last_clear_s < config_.oscillation_repeat_window_s
+                    ? std::min(s.osc_level + 1, config_.oscillation_max_doublings)
+                    : 0;
+  s.required_steps = config_.oscillation_hold_steps << s.osc_level;
   s.latched = true;
   s.latch_cause = cause::kOscillation;
   s.latched_since_s = obs.t_s;
-  s.clean_steps = 0;
+  s.clean_steps = -1;  // the latch loop counts this step: the hold starts with the next one
   std::ostringstream ev;
-  ev.precision(6);
+  ev.precision(9);
   ev << "{\"half_waves\":[";
   bool first = true;
   for (const HalfWave& w : osc_.large_half_waves()) {
-    ev << (first ? "" : ",") << "{\"t_end_s\":" << w.t_end_s << ",\"duration_s\":" << w.duration_s
-       << ",\"iae_c_s\":" << w.iae_c_s << "}";
+    ev << (first ? "" : ",") << "{\"t_end_s\":";
+    Num(ev, w.t_end_s);
+    ev << ",\"duration_s\":";
+    Num(ev, w.duration_s);
+    ev << ",\"iae_c_s\":";
+    Num(ev, w.iae_c_s);
+    ev << "}";
     first = false;
   }
-  ev << "],\"iae_limit_c_s\":" << osc_.iae_limit_c_s() << ",\"window_s\":" << osc_.window_s()
-     << ",\"amplitude_c\":" << config_.oscillation.amplitude_c << ",\"period_s\":" << config_.oscillation.period_s
-     << ",\"gains\":" << GainsJson(passed[i] ? law_gains[i] : s.last_valid)
-     << ",\"clear_steps_required\":" << s.required_steps << ",\"trips_in_window\":" << s.osc_trips_s.size() << "}";
+  ev << "],\"iae_limit_c_s\":";
+  Num(ev, osc_.iae_limit_c_s());
+  ev << ",\"window_s\":";
+  Num(ev, osc_.window_s());
+  ev << ",\"amplitude_c\":";
+  Num(ev, config_.oscillation.amplitude_c);
+  ev << ",\"period_s\":";
+  Num(ev, config_.oscillation.period_s);
+  ev << ",\"gains\":" << GainsJson(passed[i] ? law_gains[i] : s.last_valid)
+     << ",\"clear_steps_required\":" << s.required_steps << ",\"repeat_level\":" << s.osc_level << "}";
   events.push_back({obs.t_s, "tuner_latch", ids_[i], "", cause::kOscillation, ev.str()});
   osc_.Reset();
 }

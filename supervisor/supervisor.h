@@ -52,7 +52,7 @@ inline constexpr const char* kSimplexUnsafe = "SIMPLEX_UNSAFE";    ///< worst-ca
 inline constexpr const char* kBadIndex = "BAD_INDEX";              ///< the policy picked no tuner
 inline constexpr const char* kForced = "FORCED";                   ///< ForceBaseline() (e.g. bad inputs)
 inline constexpr const char* kClearCondition = "CLEAR_CONDITION";  ///< a latch released
-inline constexpr const char* kOscillation = "OSCILLATION";         ///< the loop it drove oscillates
+inline constexpr const char* kOscillation = "OSCILLATION";         ///< the loop it drove oscillates (latch, and the fallback it causes)
 }  // namespace cause
 
 /// One tuner's row this step.
@@ -192,9 +192,9 @@ struct SupervisorConfig {
   /// Oscillation monitor of the driven loop (docs/supervisor.md,
   /// "Oscillation monitor"): with a policy that arbitrates, a non-PI tuner
   /// under which the loop oscillates is latched out (cause OSCILLATION) for
-  /// oscillation_hold_steps clean proposals, doubled per earlier oscillation
-  /// trip of that tuner within oscillation_repeat_window_s (at most
-  /// 2^oscillation_max_doublings). Filter 10 s: the measured error's 0.05
+  /// oscillation_hold_steps clean proposals, doubled when it trips again
+  /// within oscillation_repeat_window_s of its previous oscillation latch's
+  /// clear (at most 2^oscillation_max_doublings). Filter 10 s: the measured error's 0.05
   /// degC noise falls to ~0.011 degC sd, the ~100 s oscillation passes.
   /// Amplitude 0.03 degC: ~3 sd of that filtered noise; at rest the PI
   /// baseline holds the outlet to ~0.005 degC sd, and a loop that turns its
@@ -203,12 +203,15 @@ struct SupervisorConfig {
   /// degC, growing). Period 100 s: the oscillations measured on the truth
   /// plant (the PINN at kp 0.5, the paper's gains: 95-110 s). Count 6: three
   /// periods of a sustained oscillation, three times what one disturbance
-  /// gives. Hold 1800 steps (30 min at 1 s), the repeat window 2 h, 3
-  /// doublings (4 h at most).
+  /// gives. Hold 1800 steps (30 min at 1 s). Repeats: no doubling by
+  /// default (measured on the 24 h scenario, simplex:pinn: holds doubling up
+  /// to 4 h gave IAE 2511.6 degC s, a flat 30 min 1616-1623: the PINN is the
+  /// better tuner in the day's load moves, and a longer hold hands them to
+  /// PI); the window is 2 h after the previous oscillation latch's clear.
   OscillationMonitorParams oscillation{};
   int oscillation_hold_steps{1800};
   double oscillation_repeat_window_s{7200.0};
-  int oscillation_max_doublings{3};
+  int oscillation_max_doublings{0};
   /// Fault accommodation (docs/supervisor.md), for any policy. Off: the
   /// supervisor behaves exactly as without it. On: once the leak is sized
   /// (alarm raised and estimate converged; released when the alarm clears)
@@ -281,10 +284,10 @@ class Supervisor {
   bool last_alarm_{false};
   // Oscillation monitor of the loop the tuner `osc_tuner_` drives.
   void MonitorOscillation(const tuners::Observation& obs, const std::vector<bool>& passed,
-                          const std::vector<tuners::Gains>& law_gains, std::vector<Event>& events);
+                          const std::vector<tuners::Gains>& law_gains, bool replaying, std::vector<Event>& events);
   OscillationMonitor osc_;
   int osc_tuner_{0};
-  double osc_last_r_c_{std::numeric_limits<double>::quiet_NaN()};
+  double last_active_u_kg_s_{std::numeric_limits<double>::quiet_NaN()};  ///< the active law's last command
 };
 
 }  // namespace hrsg::supervisor

@@ -9,9 +9,10 @@
 //     below every fixed policy's;
 //   - the oscillation monitor is what keeps simplex:pinn within 5 % on
 //     setpoint-steps (its OSCILLATION latch is in the run's events).
-// Labelled slow (~40 runs).
+// Labelled slow (49 closed-loop runs, ~30 s in Release).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <limits>
 #include <map>
 #include <string>
@@ -76,7 +77,7 @@ TEST(SupervisorTargets, OscillationMonitorLatchesThePinnOutAtRestOnSetpointSteps
   int latches = 0;
   for (const Event& e : r.events) latches += e.kind == "tuner_latch" && e.reason == cause::kOscillation && e.from == "pinn";
   EXPECT_GE(latches, 1);
-  // fixed:pinn, not monitored, oscillates on: more than twice PI's IAE.
+  // fixed:pinn, not monitored, oscillates on: more than 1.5 x PI's IAE.
   const auto sc = Load("setpoint_steps.toml");
   EXPECT_GT(RunPolicy(sc, "fixed:pinn").kpis.iae_c_s, 1.5 * RunPolicy(sc, "fixed:pi").kpis.iae_c_s);
 }

@@ -75,6 +75,13 @@ TEST(InjectTunerFaults, RefusesThePiBaselineUnknownTunersAndBadWindows) {
   EXPECT_THROW(TunerFaultKindFromString("sleep"), std::invalid_argument);
 }
 
+TEST(AlarmRates, OscillationLatchesAndTheirFallbacksAreLoggedNotAnnunciated) {
+  EXPECT_FALSE(IsAnnunciated({0.0, "tuner_latch", "pinn", "", "OSCILLATION", "{}"}));
+  EXPECT_FALSE(IsAnnunciated({0.0, "fallback", "pinn", "pi", "OSCILLATION", "{}"}));
+  EXPECT_TRUE(IsAnnunciated({0.0, "tuner_latch", "pinn", "", "GAIN_NONFINITE", "{}"}));
+  EXPECT_TRUE(IsAnnunciated({0.0, "fallback", "pinn", "pi", "LATCHED", "{}"}));
+}
+
 TEST(AlarmRates, FloodsChatteringAndWindowsFollowIsa182) {
   std::vector<Event> ev;
   // 12 leak alarms 25 s apart from t = 1000: one flood, 4 chattering episodes

@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <numbers>
 #include <random>
@@ -103,23 +104,36 @@ TEST(OscillationMonitor, NoFalseDetectionIn24HoursOfThermocoupleNoise) {
   EXPECT_LT(most, 3u);  // far from the 6 it takes
 }
 
-TEST(OscillationMonitor, ResetAndNonFiniteSamples) {
-  OscillationMonitor m;
+TEST(OscillationMonitor, NonFiniteSamplesAreSkippedAndResetStartsAgain) {
   auto e = [](double t) { return 0.1 * std::sin(2 * kPi * t / 100.0); };
-  for (int k = 0; k < 250; ++k) m.Update(k, e(k), 1.0);
-  EXPECT_GE(m.large_half_waves().size(), 4u);
-  const size_t before = m.large_half_waves().size();
-  // NaN samples and steps are skipped, not counted and not crossings.
-  EXPECT_FALSE(m.Update(250, std::nan(""), 1.0));
-  EXPECT_FALSE(m.Update(250, 0.1, std::nan("")));
-  EXPECT_FALSE(m.Update(250, 0.1, -1.0));
-  EXPECT_EQ(m.large_half_waves().size(), before);
-  m.Reset();
-  EXPECT_TRUE(m.large_half_waves().empty());
-  // After a reset the count starts again: 6 more half-waves.
-  int k = 250;
-  while (!m.Update(k, e(k), 1.0)) ++k;
-  EXPECT_GT(k, 250 + 5 * 50 - 10);
+  {
+    // NaN samples and steps in the middle of the oscillation: skipped (no
+    // crossing, no IAE, the filter keeps its value), so the detection comes
+    // when it would have without them (309 +- 3 s).
+    OscillationMonitor m;
+    int k = 0;
+    for (; k < 250; ++k) ASSERT_FALSE(m.Update(k, e(k), 1.0));
+    const size_t before = m.large_half_waves().size();
+    EXPECT_GE(before, 4u);
+    EXPECT_FALSE(m.Update(k, std::nan(""), 1.0));
+    EXPECT_FALSE(m.Update(k, std::numeric_limits<double>::infinity(), 1.0));
+    EXPECT_FALSE(m.Update(k, 0.1, std::nan("")));
+    EXPECT_FALSE(m.Update(k, 0.1, -1.0));
+    EXPECT_FALSE(m.Update(std::nan(""), 0.1, 1.0));
+    EXPECT_EQ(m.large_half_waves().size(), before);
+    while (!m.Update(k, e(k), 1.0)) ASSERT_LT(++k, 2000);
+    EXPECT_NEAR(k, 309, 3);
+  }
+  {
+    OscillationMonitor m;
+    for (int k = 0; k < 250; ++k) m.Update(k, e(k), 1.0);
+    m.Reset();
+    EXPECT_TRUE(m.large_half_waves().empty());
+    // After a reset the count starts again: six more half-waves.
+    int k = 250;
+    while (!m.Update(k, e(k), 1.0)) ++k;
+    EXPECT_GT(k, 250 + 5 * 50 - 10);
+  }
 }
 
 TEST(OscillationMonitor, InvalidParametersAreNamed) {
@@ -202,40 +216,105 @@ std::vector<const Event*> Latches(const LoopRun& r, const std::string& cause) {
   return v;
 }
 
-TEST(SupervisorOscillation, TheDrivingTunerIsLatchedOutAndPiDrivesFromThatStep) {
+TEST(SupervisorOscillation, TheDrivingTunerIsLatchedOutAndPiDrivesFromThatStepForTheHold) {
   SupervisorConfig cfg;
-  cfg.oscillation_hold_steps = 600;  // shorter than shipped, to see the repeat
+  cfg.oscillation_hold_steps = 600;    // shorter than shipped, to see the repeats
+  cfg.oscillation_max_doublings = 3;   // the shipped default is 0 (a flat hold)
   Supervisor sup(PiAndOther(), std::make_unique<AlwaysOne>(), {}, cfg);
-  const LoopRun r = Drive(sup, 2500);
+  const LoopRun r = Drive(sup, 12000);
   const auto latches = Latches(r, cause::kOscillation);
-  ASSERT_GE(latches.size(), 2u);
+  ASSERT_GE(latches.size(), 5u);
   const int t1 = static_cast<int>(latches[0]->t_s);
   EXPECT_NEAR(t1, 309, 3);
   EXPECT_EQ(latches[0]->from, "pinn");
-  // PI from the step of the detection (the policy's pick falls back at once).
+  // PI from the step of the detection (the policy's pick falls back at
+  // once, with cause OSCILLATION) for exactly the hold.
   for (int k = 0; k < t1; ++k) ASSERT_EQ(r.active[k], 1) << k;
-  for (int k = t1; k < t1 + 599; ++k) ASSERT_EQ(r.active[k], 0) << k;
+  for (int k = t1; k < t1 + 600; ++k) ASSERT_EQ(r.active[k], 0) << k;
+  int fallbacks = 0;
+  for (const auto& e : r.events) fallbacks += e.kind == "fallback" && e.reason == cause::kOscillation;
+  EXPECT_GE(fallbacks, 1);
   // Evidence: the six half-waves, the limit, the gains, the steps required.
   const auto ev = nlohmann::json::parse(latches[0]->evidence);
   EXPECT_EQ(ev.at("half_waves").size(), 6u);
-  EXPECT_NEAR(ev.at("iae_limit_c_s").get<double>(), 0.03 * 100.0 / kPi, 1e-5);
+  EXPECT_NEAR(ev.at("iae_limit_c_s").get<double>(), 0.03 * 100.0 / kPi, 1e-9);
   EXPECT_EQ(ev.at("clear_steps_required").get<int>(), 600);
+  EXPECT_EQ(ev.at("repeat_level").get<int>(), 0);
   EXPECT_DOUBLE_EQ(ev.at("gains").at("kp").get<double>(), 0.5);
-  // Released after the hold, tripped again by the same oscillation (the
-  // count starts afresh when it drives again), now for twice the hold.
-  int clear_t = -1;
+  // Released after the hold and tripped again by the same oscillation (the
+  // count starts afresh when it drives again) within the 2 h window after
+  // each clear: the hold doubles up to 2^3.
+  std::vector<int> clears;
   for (const auto& e : r.events)
-    if (e.kind == "tuner_clear" && e.t_s > t1) {
-      clear_t = static_cast<int>(e.t_s);
-      break;
-    }
-  EXPECT_EQ(clear_t, t1 + 599);
-  EXPECT_EQ(r.active[clear_t], 1);  // cleared before the policy decides
-  const auto ev2 = nlohmann::json::parse(latches[1]->evidence);
-  EXPECT_EQ(ev2.at("clear_steps_required").get<int>(), 1200);
-  EXPECT_EQ(ev2.at("trips_in_window").get<int>(), 2);
-  EXPECT_GT(latches[1]->t_s, clear_t + 250);
+    if (e.kind == "tuner_clear") clears.push_back(static_cast<int>(e.t_s));
+  ASSERT_GE(clears.size(), 4u);
+  EXPECT_EQ(clears[0], t1 + 600);
+  EXPECT_EQ(r.active[clears[0]], 1);  // cleared before the policy decides
+  std::vector<int> required;
+  for (const Event* l : latches) required.push_back(nlohmann::json::parse(l->evidence).at("clear_steps_required"));
+  EXPECT_EQ(required[1], 1200);
+  EXPECT_EQ(required[2], 2400);
+  EXPECT_EQ(required[3], 4800);
+  EXPECT_EQ(required[4], 4800);  // capped at 2^3
+  // With the shipped default (no doubling) every hold is the base one.
+  SupervisorConfig flat;
+  flat.oscillation_hold_steps = 600;
+  Supervisor sup_flat(PiAndOther(), std::make_unique<AlwaysOne>(), {}, flat);
+  const LoopRun rf = Drive(sup_flat, 4000);
+  const auto lf = Latches(rf, cause::kOscillation);
+  ASSERT_GE(lf.size(), 3u);
+  for (const Event* l : lf) EXPECT_EQ(nlohmann::json::parse(l->evidence).at("clear_steps_required").get<int>(), 600);
+  for (size_t i = 1; i < 4; ++i) {
+    EXPECT_EQ(clears[i] - static_cast<int>(latches[i]->t_s), required[i]) << i;
+    EXPECT_GT(latches[i]->t_s, clears[i - 1] + 250) << i;  // six half-waves after re-admission
+  }
 }
+
+TEST(SupervisorOscillation, ARealFaultDuringTheHoldIsLatchedAsItselfAndKeepsTheHold) {
+  // pinn's gains turn NaN ~110 s into its oscillation hold.
+  class NaNAfter final : public tuners::GainTuner {
+   public:
+    std::string_view name() const override { return "pinn"; }
+    tuners::TunerHealth health() const override { return tuners::TunerHealth::kOk; }
+    std::string health_detail() const override { return {}; }
+
+   protected:
+    tuners::Gains DoPropose(const tuners::Observation& o) override {
+      if (o.t_s >= 420 && o.t_s < 423) return {std::nan(""), 3e-3, 0.02};
+      return {0.5, 3e-3, 0.02};
+    }
+  };
+  std::vector<TunerEntry> v;
+  v.push_back({std::make_unique<tuners::FixedGainTuner>("pi", tuners::BaselinePiGains()), tuners::GainEnvelope{}});
+  v.push_back({std::make_unique<NaNAfter>(), tuners::GainEnvelope{}});
+  SupervisorConfig cfg;
+  cfg.oscillation_hold_steps = 600;
+  Supervisor sup(std::move(v), std::make_unique<AlwaysOne>(), {}, cfg);
+  const LoopRun r = Drive(sup, 1150);  // before a second oscillation trip (~300 s after re-admission)
+  const auto osc = Latches(r, cause::kOscillation);
+  const auto nan = Latches(r, cause::kGainNonfinite);
+  ASSERT_EQ(osc.size(), 1u);
+  ASSERT_EQ(nan.size(), 1u);
+  EXPECT_EQ(nan[0]->t_s, 420);
+  // Out for max(the fault's 60, what was left of the 600-step hold) clean
+  // steps, counted from the first clean one after the fault (as T19).
+  const int t1 = static_cast<int>(osc[0]->t_s);
+  const int left = 600 - (420 - t1 - 1);  // clean steps t1+1 .. 419 were counted
+  ASSERT_GT(left, 60);
+  const auto ev = nlohmann::json::parse(nan[0]->evidence);
+  EXPECT_EQ(ev.at("clear_steps_required").get<int>(), left);
+  for (int k = t1; k < 423 + left - 1; ++k) ASSERT_EQ(r.active[k], 0) << k;
+  EXPECT_EQ(r.active[423 + left - 1], 1);
+}
+
+/// An arbitrating policy that always picks the PI baseline.
+class AlwaysZero final : public ArbitrationPolicy {
+ public:
+  std::string name() const override { return "test:always-zero"; }
+  Decision Decide(const Scoreboard&, const estimators::LeakEstimate&, const SupervisorState&) const override {
+    return {0, "policy", "always PI"};
+  }
+};
 
 TEST(SupervisorOscillation, FixedPolicyAndThePiBaselineAreNeverLatchedForIt) {
   {
@@ -245,10 +324,45 @@ TEST(SupervisorOscillation, FixedPolicyAndThePiBaselineAreNeverLatchedForIt) {
     for (int a : r.active) ASSERT_EQ(a, 1);
   }
   {
-    Supervisor sup(PiAndOther(), std::make_unique<FixedPolicy>("pi", 0), {});
+    // An arbitrating policy (the monitor runs) with PI driving the
+    // oscillating loop: nothing to latch.
+    Supervisor sup(PiAndOther(), std::make_unique<AlwaysZero>(), {});
+    ASSERT_TRUE(sup.policy().monitors_oscillation());
     const LoopRun r = Drive(sup, 3000);
     EXPECT_TRUE(Latches(r, cause::kOscillation).empty());
+    for (int a : r.active) ASSERT_EQ(a, 0);
   }
+}
+
+TEST(SupervisorOscillation, ReplayJudgesOnlyTheLoopTheRecordedCommandsAreTheActiveTunersOf) {
+  auto drive = [](bool own_record) {
+    Supervisor sup(PiAndOther(), std::make_unique<AlwaysOne>(), {});
+    std::vector<Event> events;
+    double would = 1.0;
+    for (int k = 0; k < 3000; ++k) {
+      tuners::Observation o;
+      o.t_s = k;
+      o.dt_s = 1.0;
+      o.r_c = 515.0;
+      o.e_c = 0.1 * std::sin(2 * kPi * k / 100.0);
+      o.y_c = o.r_c - o.e_c;
+      o.x2_c = 430.0;
+      o.t_in_c = 470.0;
+      o.t_gt_c = 540.0;
+      o.steam_flow_kg_s = 65.0;
+      // A run's own record applied the active law's command; another
+      // controller's record did not (here: a constant command).
+      const double recorded = own_record ? would : 1.0;
+      o.u_applied_kg_s = recorded;
+      if (k == 0) sup.Initialize(o, 1.0);
+      would = sup.Step(o, {}, events, recorded).u_kg_s;
+    }
+    int n = 0;
+    for (const auto& e : events) n += e.kind == "tuner_latch" && e.reason == cause::kOscillation;
+    return n;
+  };
+  EXPECT_GE(drive(true), 1);
+  EXPECT_EQ(drive(false), 0);
 }
 
 }  // namespace
