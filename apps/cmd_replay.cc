@@ -1,6 +1,7 @@
 // hrsg replay DATA.csv --out DIR: shadow-mode evaluation on recorded data.
 #include <iomanip>
 #include <iostream>
+#include <stdexcept>
 
 #include "apps/commands.h"
 #include "supervisor/runner.h"
@@ -23,7 +24,7 @@ void RegisterReplay(CLI::App& app) {
   cmd->add_option("data", args->data, "Recorded data (CSV with a header; a run's own timeseries.csv works as is)")
       ->required();
   cmd->add_option("--out", args->out, "Output folder")->required();
-  cmd->add_option("--policy", args->policy,
+  auto* policy_opt = cmd->add_option("--policy", args->policy,
                   "Policy whose choice is recorded (default: the policy file's, else fixed:pi)");
   cmd->add_option("--policy-file", args->policy_file,
                   "TOML file with a [supervisor] table: the policy and its parameters (docs/scenarios.md)");
@@ -38,7 +39,8 @@ void RegisterReplay(CLI::App& app) {
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
   cmd->add_option("--kpi-from", args->from, "KPIs from this time on [s]")->capture_default_str();
   cmd->add_option("--band", args->band, "Settling band [C]")->capture_default_str();
-  cmd->callback([args] {
+  cmd->callback([args, policy_opt] {
+    if (policy_opt->count() > 0 && args->policy.empty()) throw std::invalid_argument("--policy: empty name");
     supervisor::ReplayOptions opt;
     if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
     opt.policy = supervisor::ResolvePolicyName(args->policy, opt.supervisor);

@@ -3,6 +3,7 @@
 #include <iomanip>
 #include <system_error>
 #include <iostream>
+#include <stdexcept>
 
 #include "apps/commands.h"
 #include "scenarios/scenario.h"
@@ -20,7 +21,7 @@ void RegisterRun(CLI::App& app) {
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("run", "Simulate one scenario in closed loop under one policy");
   cmd->add_option("scenario", args->scenario, "Scenario file (TOML, docs/scenarios.md)")->required();
-  cmd->add_option("--policy", args->policy,
+  auto* policy_opt = cmd->add_option("--policy", args->policy,
                   "Arbitration policy, e.g. fixed:pi, transient:pinn (default: the policy file's, else the "
                   "scenario's [supervisor] policy, else fixed:pi)");
   cmd->add_option("--policy-file", args->policy_file,
@@ -31,7 +32,8 @@ void RegisterRun(CLI::App& app) {
   cmd->add_flag("--accommodate", args->accommodate,
                 "Fault accommodation: once the leak is sized, reduce the valve command by f_hat");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
-  cmd->callback([args] {
+  cmd->callback([args, policy_opt] {
+    if (policy_opt->count() > 0 && args->policy.empty()) throw std::invalid_argument("--policy: empty name");
     // A refused scenario must not leave an older run's kpis.json looking like its result.
     std::error_code ec;
     std::filesystem::remove(std::filesystem::path(args->out) / "kpis.json", ec);

@@ -115,6 +115,8 @@ const std::vector<SupervisorKey>& SupervisorKeys() {
       {"oscillation_period_s", 1.0, 86400.0, false, "oscillation monitor: period [s]"},
       {"oscillation_count", 2.0, 1000.0, true, "oscillation monitor: large half-waves [-]"},
       {"oscillation_hold_steps", 1.0, 1.0e7, true, "oscillation latch [steps]"},
+      {"oscillation_max_doublings", 0.0, 10.0, true, "oscillation latch: doublings on repeats [-]"},
+      {"oscillation_repeat_window_s", 1.0, 1.0e7, false, "oscillation latch: repeat window after a clear [s]"},
       {"latch_clear_steps", 1.0, 1.0e6, true, "tuner latch clear condition [steps]"},
   };
   return keys;
@@ -454,18 +456,6 @@ Scenario Build(const toml::table& root, const std::string& file) {
 
 }  // namespace
 
-Scenario ParseScenario(std::string_view toml_text, const std::string& source_name) {
-  toml::table root;
-  try {
-    root = toml::parse(toml_text, source_name);
-  } catch (const toml::parse_error& err) {
-    throw ScenarioError(source_name, static_cast<int>(err.source().begin.line),
-                        static_cast<int>(err.source().begin.column), "",
-                        "not valid TOML: " + std::string(err.description()));
-  }
-  return Build(root, source_name);
-}
-
 namespace {
 toml::table ParseToml(std::string_view toml_text, const std::string& source_name) {
   try {
@@ -487,6 +477,10 @@ std::string ReadFileText(const std::string& path) {
 }
 }  // namespace
 
+Scenario ParseScenario(std::string_view toml_text, const std::string& source_name) {
+  return Build(ParseToml(toml_text, source_name), source_name);
+}
+
 SupervisorSpec ParsePolicyFile(std::string_view toml_text, const std::string& source_name) {
   const toml::table root = ParseToml(toml_text, source_name);
   Reader rd(source_name);
@@ -497,12 +491,7 @@ SupervisorSpec ParsePolicyFile(std::string_view toml_text, const std::string& so
 SupervisorSpec LoadPolicyFile(const std::string& path) { return ParsePolicyFile(ReadFileText(path), path); }
 
 Scenario LoadScenario(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ScenarioError(path, 0, 0, "", "cannot open the file");
-  std::ostringstream buf;
-  buf << in.rdbuf();
-  if (in.bad()) throw ScenarioError(path, 0, 0, "", "read error");
-  const std::string text = buf.str();
+  const std::string text = ReadFileText(path);
   if (text.empty()) throw ScenarioError(path, 1, 1, "", "empty file (missing required key 'name')");
   return ParseScenario(text, path);
 }

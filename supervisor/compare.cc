@@ -27,11 +27,7 @@ std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& s
   const auto known = PolicyNames(TunerIds());
   if (policies.empty() || (policies.size() == 1 && policies[0] == "all")) policies = known;
   for (const auto& p : policies) MakePolicy(p, TunerIds());  // refuse unknown names before any run
-  for (const auto& sc : scs) {  // and bad parameters
-    SupervisorConfig c;
-    PolicyParams pp;
-    ApplySupervisorSpec(sc.supervisor.Overlay(opt.supervisor), c, pp);
-  }
+  for (const auto& sc : scs) EffectiveSupervisorSpec(sc.supervisor, opt.supervisor);  // and bad parameters
   for (size_t i = 0; i < scs.size(); ++i)
     for (size_t j = 0; j < i; ++j)
       if (scs[i].name == scs[j].name)
@@ -55,6 +51,7 @@ std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& s
     ro.accommodate = opt.accommodate;
     ro.supervisor = opt.supervisor;
     ro.supervisor.policy.reset();  // the names come from `policies`
+    ro.supervisor.policy_where.clear();
     ro.out_dir = (out / sc.name / PolicyFolder(policy)).string();
     try {
       results[i] = RunScenario(sc, ro);

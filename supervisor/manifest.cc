@@ -162,12 +162,11 @@ scenarios::Schedule ScheduleFrom(const ordered_json& a) {
   return scenarios::Schedule(std::move(pts));
 }
 
-/// Every field of the scenario as loaded.
+/// A [supervisor] spec: the policy and the values, not where they were
+/// written (a key moved to another line is the same configuration).
 ordered_json SupervisorSpecJson(const scenarios::SupervisorSpec& spec) {
   ordered_json j;
   j["policy"] = spec.policy ? ordered_json(*spec.policy) : ordered_json(nullptr);
-  j["policy_where"] = spec.policy_where;
-  j["where"] = spec.where;
   ordered_json v = ordered_json::object();
   for (const auto& [k, x] : spec.values) v[k] = Num(x);
   j["values"] = v;
@@ -177,12 +176,11 @@ ordered_json SupervisorSpecJson(const scenarios::SupervisorSpec& spec) {
 scenarios::SupervisorSpec SupervisorSpecFrom(const ordered_json& j) {
   scenarios::SupervisorSpec spec;
   if (j.at("policy").is_string()) spec.policy = j.at("policy").get<std::string>();
-  spec.policy_where = j.at("policy_where").get<std::string>();
-  spec.where = j.at("where").get<std::string>();
   for (const auto& [k, x] : j.at("values").items()) spec.values[k] = NumFrom(x);
   return spec;
 }
 
+/// Every field of the scenario as loaded.
 ordered_json ScenarioJson(const scenarios::Scenario& sc) {
   ordered_json j;
   j["name"] = sc.name;

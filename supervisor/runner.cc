@@ -18,6 +18,7 @@
 #include "supervisor/json_rule.h"
 #include "supervisor/manifest.h"
 #include "supervisor/run_log.h"
+#include "supervisor/tuner_registry.h"
 
 #ifndef HRSG_SOURCE_DIR
 #define HRSG_SOURCE_DIR "."
@@ -52,7 +53,20 @@ std::string ResolvePolicyName(const std::string& explicit_name, const scenarios:
 }
 
 void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig& c, PolicyParams& p) {
+  const std::string at = spec.where.empty() ? std::string() : spec.where + ": ";
   for (const auto& [key, v] : spec.values) {
+    // The loader checked these; a spec built in code or read back from a
+    // manifest is checked again against the same table.
+    const scenarios::SupervisorKey* k = nullptr;
+    for (const auto& x : scenarios::SupervisorKeys())
+      if (key == x.name) k = &x;
+    if (!k) throw std::invalid_argument(at + "table 'supervisor': unknown key '" + key + "'");
+    if (!(v >= k->lo && v <= k->hi) || (k->integer && v != std::round(v))) {
+      std::ostringstream os;
+      os << at << "key 'supervisor." << key << "': value " << v << " outside [" << k->lo << ", " << k->hi << "]"
+         << (k->integer ? " or not an integer" : "") << " (" << k->what << ")";
+      throw std::invalid_argument(os.str());
+    }
     const int n = static_cast<int>(std::lround(v));
     if (key == "hysteresis") p.hysteresis = v;
     else if (key == "min_dwell_s") p.min_dwell_s = v;
@@ -79,11 +93,35 @@ void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig
     else if (key == "oscillation_period_s") c.oscillation.period_s = v;
     else if (key == "oscillation_count") c.oscillation.count = n;
     else if (key == "oscillation_hold_steps") c.oscillation_hold_steps = n;
+    else if (key == "oscillation_max_doublings") c.oscillation_max_doublings = n;
+    else if (key == "oscillation_repeat_window_s") c.oscillation_repeat_window_s = v;
     else if (key == "latch_clear_steps") c.latch_clear_steps = n;
-    else throw std::invalid_argument(spec.where + ": table 'supervisor': key '" + key + "' is not applied (internal)");
+    else throw std::invalid_argument(at + "table 'supervisor': key '" + key + "' is not applied (internal)");
   }
-  if (auto err = c.Validate(); !err.empty())
-    throw std::invalid_argument((spec.where.empty() ? std::string() : spec.where + ": ") + "table 'supervisor': " + err);
+  if (auto err = c.Validate(); !err.empty()) throw std::invalid_argument(at + "table 'supervisor': " + err);
+}
+
+scenarios::SupervisorSpec EffectiveSupervisorSpec(const scenarios::SupervisorSpec& scenario,
+                                                  const scenarios::SupervisorSpec& file) {
+  auto check = [](const scenarios::SupervisorSpec& spec) {
+    SupervisorConfig c;
+    PolicyParams p;
+    ApplySupervisorSpec(spec, c, p);
+    if (spec.policy) {
+      try {
+        MakePolicy(*spec.policy, TunerIds());
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument((spec.policy_where.empty() ? std::string() : spec.policy_where + ": ") +
+                                    "key 'supervisor.policy': " + e.what());
+      }
+    }
+  };
+  check(scenario);
+  check(file);
+  scenarios::SupervisorSpec eff = scenario.Overlay(file);
+  if (!scenario.where.empty() && !file.where.empty()) eff.where = file.where + " over " + scenario.where;
+  check(eff);
+  return eff;
 }
 
 Supervisor MakeSupervisor(const RunOptions& opt, std::uint64_t seed, const plant::ValveParams& valve,
@@ -127,7 +165,7 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
   // ---- Everything that can be refused is refused before the first step.
   std::unique_ptr<plant::Plant> plant = MakePlant(opt.plant, sc);
   RunOptions effective = opt;  // the scenario's [supervisor] under the policy file's
-  effective.supervisor = sc.supervisor.Overlay(opt.supervisor);
+  effective.supervisor = EffectiveSupervisorSpec(sc.supervisor, opt.supervisor);
   Supervisor sup = MakeSupervisor(effective, sc.seed, plant->valve(), ModelFor(opt.plant, opt.source_dir));
   plant::SensorParams sp;
   sp.temperature_noise_sd_c = sc.sensors.temperature_noise_sd_c;

@@ -112,6 +112,14 @@ std::unique_ptr<plant::Plant> MakePlant(const std::string& name, const scenarios
 /// itself (the defaults). @throws std::runtime_error if the file is bad.
 plant::ReducedModelParams ModelFor(const std::string& plant, const std::string& source_dir);
 
+/// The [supervisor] parameters a run of a scenario uses: its own table
+/// under the policy file's (`file`). The scenario's table is checked alone
+/// first, so that its own errors name it; the combination's errors name both
+/// tables; a policy name in either must be known. @throws
+/// std::invalid_argument naming FILE:LINE:COL.
+scenarios::SupervisorSpec EffectiveSupervisorSpec(const scenarios::SupervisorSpec& scenario,
+                                                  const scenarios::SupervisorSpec& file);
+
 /// The policy a run uses: `explicit_name` if not empty, else the spec's
 /// policy, else "fixed:pi".
 std::string ResolvePolicyName(const std::string& explicit_name, const scenarios::SupervisorSpec& spec);
@@ -130,7 +138,10 @@ void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig
 Supervisor MakeSupervisor(const RunOptions& options, std::uint64_t seed, const plant::ValveParams& valve,
                           const plant::ReducedModelParams& model = {});
 
-/// Runs the scenario. Configuration errors (unknown policy or plant, a tuner
+/// Runs the scenario under options.policy (the scenario's [supervisor]
+/// policy name is not consulted here: the CLI resolves the name,
+/// ResolvePolicyName; its parameters are, under options.supervisor's).
+/// Configuration errors (unknown policy or plant, a tuner
 /// that cannot be built, an output folder that cannot be written) throw
 /// before the first step; a numerical failure of the plant ends the run with
 /// std::runtime_error naming the time and the CVODE flag, and leaves no

@@ -204,10 +204,11 @@ struct SupervisorConfig {
   /// plant (the PINN at kp 0.5, the paper's gains: 95-110 s). Count 6: three
   /// periods of a sustained oscillation, three times what one disturbance
   /// gives. Hold 1800 steps (30 min at 1 s). Repeats: no doubling by
-  /// default (measured on the 24 h scenario, simplex:pinn: holds doubling up
-  /// to 4 h gave IAE 2511.6 degC s, a flat 30 min 1616-1623: the PINN is the
-  /// better tuner in the day's load moves, and a longer hold hands them to
-  /// PI); the window is 2 h after the previous oscillation latch's clear.
+  /// default, the simplest rule; the 24 h scenario does not favour one
+  /// (simplex:pinn IAE 2164.1 degC s flat, 1897.3 with 1 doubling, 2511.6
+  /// with 3, every one below PI's 2581.6: which load moves fall inside a hold
+  /// decides it). With doublings, a repeat is a trip within the window (2 h)
+  /// after the previous oscillation latch's clear.
   OscillationMonitorParams oscillation{};
   int oscillation_hold_steps{1800};
   double oscillation_repeat_window_s{7200.0};

@@ -298,11 +298,41 @@ TEST_F(RunFolders, CliPolicyComesFromTheFlagThePolicyFileOrTheScenarioInThatOrde
   EXPECT_EQ(policy_of("", "from_scenario"), "fixed:lstm");
   EXPECT_EQ(policy_of("--policy-file \"" + pf.string() + "\"", "from_file"), "fault:pinn");
   EXPECT_EQ(policy_of("--policy fixed:pi --policy-file \"" + pf.string() + "\"", "from_flag"), "fixed:pi");
+}
+
+TEST_F(RunFolders, CliPolicyFileParametersTakeEffectAndARerunReproducesThem) {
+  // A setpoint step under simplex:pinn: the servo hold decides who drives
+  // after it, so servo_hold_s = 0 changes the run.
+  const fs::path sc = root_ / "step.toml";
+  std::ofstream(sc) << "name = \"step\"\nduration_s = 400.0\ndt_s = 1.0\nseed = 3\n"
+                       "[signals]\nsetpoint_c = [[0, 515.0], [50, 515.0], [51, 518.0]]\n"
+                       "exhaust_temp_c = [[0, 530.0]]\nsteam_flow_kg_s = [[0, 65.0]]\n";
+  const fs::path pf = root_ / "no_hold.toml";
+  std::ofstream(pf) << "[supervisor]\npolicy = \"simplex:pinn\"\nservo_hold_s = 0\n";
+  auto run = [&](const std::string& extra, const std::string& folder) {
+    const fs::path out = root_ / folder;
+    const Cli c = RunCli("run \"" + sc.string() + "\" " + extra + " --no-report --out \"" + out.string() + "\"", root_);
+    EXPECT_EQ(c.exit_code, 0) << c.err;
+    return nlohmann::json::parse(Read(out / "kpis.json"));
+  };
+  const auto with_hold = run("--policy simplex:pinn", "hold");
+  const auto no_hold = run("--policy-file \"" + pf.string() + "\"", "no_hold");
+  EXPECT_EQ(no_hold.at("policy"), "simplex:pinn");
+  EXPECT_NE(no_hold.at("iae_c_s").get<double>(), with_hold.at("iae_c_s").get<double>());
+  EXPECT_LT(no_hold.at("switch_count").get<int>(), with_hold.at("switch_count").get<int>());  // no hand-over to PI
   // The manifest carries the policy file's parameters: a rerun reproduces the run.
-  const Cli rr = RunCli("rerun \"" + (root_ / "from_file").string() + "\" --out \"" + (root_ / "rr").string() + "\"",
+  const Cli rr = RunCli("rerun \"" + (root_ / "no_hold").string() + "\" --out \"" + (root_ / "rr").string() + "\"",
                         root_);
   EXPECT_EQ(rr.exit_code, 0) << rr.err << rr.out;
+  EXPECT_NE(rr.out.find("timeseries.csv: MATCH"), std::string::npos) << rr.out;
   EXPECT_NE(rr.out.find("events.csv: MATCH"), std::string::npos) << rr.out;
+  // compare takes the names from --policies and the parameters from the
+  // file: its simplex:pinn run is the no-hold run.
+  const Cli cmp = RunCli("compare \"" + sc.string() + "\" --policies simplex:pinn --policy-file \"" + pf.string() +
+                             "\" --no-report --out \"" + (root_ / "cmp").string() + "\"",
+                         root_);
+  EXPECT_EQ(cmp.exit_code, 0) << cmp.err;
+  EXPECT_EQ(Read(root_ / "cmp" / "step" / "simplex_pinn" / "timeseries.csv"), Read(root_ / "no_hold" / "timeseries.csv"));
 }
 
 TEST_F(RunFolders, CliBadPolicyFileNamesFileLineAndKeyAndLeavesNoOutput) {

@@ -47,7 +47,9 @@ TEST(SupervisorTargets, FaultFreeEveryArbitratingPolicyWithinFivePercentOfPi) {
       if (IsFixed(p)) continue;
       const RunResult r = RunPolicy(sc, p);
       EXPECT_LE(r.kpis.iae_c_s, 1.05 * pi) << file << " " << p << ": " << r.kpis.iae_c_s << " vs PI " << pi;
-      if (p.rfind("fault:", 0) == 0) EXPECT_EQ(r.switch_count, 0) << file << " " << p;
+      if (p.rfind("fault:", 0) == 0) {
+        EXPECT_EQ(r.switch_count, 0) << file << " " << p;
+      }
       EXPECT_EQ(r.fault.false_alarms, 0) << file << " " << p;
     }
   }

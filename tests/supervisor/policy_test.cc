@@ -366,7 +366,8 @@ std::vector<double> Fields(const SupervisorConfig& c, const PolicyParams& p) {
           c.t_max_c, c.t_sat_c, c.saturation_margin_c, c.setpoint_move_c, c.disturbance_error_c,
           c.disturbance_fast_s, c.disturbance_slow_s, c.disturbance_exhaust_c, c.disturbance_flow_kg_s,
           c.handback_filter_s, c.oscillation.filter_s, c.oscillation.amplitude_c, c.oscillation.period_s,
-          double(c.oscillation.count), double(c.oscillation_hold_steps), double(c.latch_clear_steps)};
+          double(c.oscillation.count), double(c.oscillation_hold_steps), double(c.oscillation_max_doublings),
+          c.oscillation_repeat_window_s, double(c.latch_clear_steps)};
 }
 
 TEST(ApplySupervisorSpec, EveryKeyReachesExactlyOneFieldWithItsValue) {
@@ -375,6 +376,7 @@ TEST(ApplySupervisorSpec, EveryKeyReachesExactlyOneFieldWithItsValue) {
   const std::vector<double> f0 = Fields(c0, p0);
   EXPECT_EQ(f0.size(), scenarios::SupervisorKeys().size());
   std::set<size_t> reached;
+  size_t key_index = 0;
   for (const auto& k : scenarios::SupervisorKeys()) {
     // A value inside the key's range that passes the cross-field rules.
     bool applied = false;
@@ -396,6 +398,7 @@ TEST(ApplySupervisorSpec, EveryKeyReachesExactlyOneFieldWithItsValue) {
         if (f[i] != f0[i]) {
           ++changed;
           EXPECT_DOUBLE_EQ(f[i], v) << k.name;
+          EXPECT_EQ(i, key_index) << k.name << " reached another key's field";  // Fields() is in key order
           reached.insert(i);
         }
       if (changed == 0) continue;  // the value happened to be the field's default
@@ -404,6 +407,7 @@ TEST(ApplySupervisorSpec, EveryKeyReachesExactlyOneFieldWithItsValue) {
       break;
     }
     EXPECT_TRUE(applied) << k.name;
+    ++key_index;
   }
   EXPECT_EQ(reached.size(), f0.size());  // no two keys share a field
 }
@@ -422,6 +426,60 @@ TEST(ApplySupervisorSpec, CrossFieldRuleNamesTheTable) {
     EXPECT_EQ(what.rfind("unit.toml:7:1: table 'supervisor': ", 0), 0u) << what;
     EXPECT_NE(what.find("disturbance_fast_s"), std::string::npos) << what;
   }
+}
+
+TEST(ApplySupervisorSpec, ValuesOutsideTheKeyTableAreRefusedEvenWhenBuiltInCode) {
+  SupervisorConfig c;
+  PolicyParams p;
+  scenarios::SupervisorSpec spec;
+  spec.values["oscillation_count"] = 6.4;  // not an integer
+  EXPECT_THROW(ApplySupervisorSpec(spec, c, p), std::invalid_argument);
+  spec.values = {{"hysteresis", 2.0}};
+  EXPECT_THROW(ApplySupervisorSpec(spec, c, p), std::invalid_argument);
+  spec.values = {{"no_such_key", 1.0}};
+  EXPECT_THROW(ApplySupervisorSpec(spec, c, p), std::invalid_argument);
+}
+
+TEST(EffectiveSupervisorSpec, ErrorsNameTheTableThatMadeThem) {
+  scenarios::SupervisorSpec sc, file;
+  sc.where = "scenario.toml:20:1";
+  file.where = "policy.toml:1:1";
+  file.policy = "fixed:pi";
+  file.policy_where = "policy.toml:2:10";
+  sc.values["disturbance_fast_s"] = 200.0;  // the scenario alone breaks fast < slow
+  try {
+    EffectiveSupervisorSpec(sc, file);
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("scenario.toml:20:1: ", 0), 0u) << e.what();
+  }
+  // Each alone is fine, the combination is not: both are named.
+  sc.values = {{"disturbance_fast_s", 100.0}};
+  file.values = {{"disturbance_slow_s", 50.0}};
+  try {
+    EffectiveSupervisorSpec(sc, file);
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("policy.toml:1:1 over scenario.toml:20:1: ", 0), 0u) << e.what();
+  }
+  // An unknown policy name is refused naming its key's line.
+  file.values.clear();
+  file.policy = "simplex:nothing";
+  try {
+    EffectiveSupervisorSpec({}, file);
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("policy.toml:2:10: key 'supervisor.policy': unknown policy", 0), 0u)
+        << e.what();
+  }
+  // The overlay: the file's values over the scenario's.
+  sc.values = {{"rest_s", 100.0}, {"hysteresis", 0.1}};
+  file.values = {{"rest_s", 200.0}};
+  file.policy = "transient:pinn";
+  const auto eff = EffectiveSupervisorSpec(sc, file);
+  EXPECT_EQ(eff.values.at("rest_s"), 200.0);
+  EXPECT_EQ(eff.values.at("hysteresis"), 0.1);
+  EXPECT_EQ(*eff.policy, "transient:pinn");
 }
 
 TEST(ResolvePolicyName, ExplicitThenSpecThenFixedPi) {
