@@ -179,24 +179,26 @@ struct LoopRun {
   std::vector<Event> events;
 };
 
-/// The measured error oscillates (0.1 degC, 100 s) whoever drives: the
-/// supervisor only sees the observations.
+/// Step k of a loop whose measured error oscillates (0.1 degC, 100 s)
+/// whoever drives: the supervisor only sees the observations.
+tuners::Observation OscillatingObs(int k) {
+  tuners::Observation o;
+  o.t_s = k;
+  o.dt_s = 1.0;
+  o.r_c = 515.0;
+  o.e_c = 0.1 * std::sin(2 * kPi * k / 100.0);
+  o.y_c = o.r_c - o.e_c;
+  o.x2_c = 430.0;
+  o.t_in_c = 470.0;
+  o.t_gt_c = 540.0;
+  o.steam_flow_kg_s = 65.0;
+  o.u_applied_kg_s = 1.0;
+  return o;
+}
+
 LoopRun Drive(Supervisor& sup, int n) {
   LoopRun r;
-  auto obs = [](int k) {
-    tuners::Observation o;
-    o.t_s = k;
-    o.dt_s = 1.0;
-    o.r_c = 515.0;
-    o.e_c = 0.1 * std::sin(2 * kPi * k / 100.0);
-    o.y_c = o.r_c - o.e_c;
-    o.x2_c = 430.0;
-    o.t_in_c = 470.0;
-    o.t_gt_c = 540.0;
-    o.steam_flow_kg_s = 65.0;
-    o.u_applied_kg_s = 1.0;
-    return o;
-  };
+  auto obs = OscillatingObs;
   sup.Initialize(obs(0), 1.0);
   double u = 1.0;
   for (int k = 0; k < n; ++k) {
@@ -340,16 +342,7 @@ TEST(SupervisorOscillation, ReplayJudgesOnlyTheLoopTheRecordedCommandsAreTheActi
     std::vector<Event> events;
     double would = 1.0;
     for (int k = 0; k < 3000; ++k) {
-      tuners::Observation o;
-      o.t_s = k;
-      o.dt_s = 1.0;
-      o.r_c = 515.0;
-      o.e_c = 0.1 * std::sin(2 * kPi * k / 100.0);
-      o.y_c = o.r_c - o.e_c;
-      o.x2_c = 430.0;
-      o.t_in_c = 470.0;
-      o.t_gt_c = 540.0;
-      o.steam_flow_kg_s = 65.0;
+      tuners::Observation o = OscillatingObs(k);
       // A run's own record applied the active law's command; another
       // controller's record did not (here: a constant command).
       const double recorded = own_record ? would : 1.0;
