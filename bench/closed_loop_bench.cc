@@ -3,9 +3,13 @@
 // over dt = 1 s), and a whole paper-scenario run without file output.
 #include <benchmark/benchmark.h>
 
+#include <filesystem>
+#include <unistd.h>
+
 #include "plant/reduced_plant.h"
 #include "plant/sensors.h"
 #include "scenarios/scenario.h"
+#include "supervisor/compare.h"
 #include "supervisor/runner.h"
 #include "supervisor/supervisor.h"
 
@@ -69,6 +73,26 @@ void BM_PaperScenarioRun(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_PaperScenarioRun)->Unit(benchmark::kMillisecond);
+
+// Issue 7's target: `hrsg compare` of every policy on the paper scenario
+// "in a few seconds" on 2 cores. The whole comparison as the CLI runs it
+// (without the report): 11 runs over OpenMP threads, every run's files and
+// the summaries written to a scratch folder. Wall time is what counts here.
+void BM_ComparePaperAllPolicies(benchmark::State& state) {
+  const auto sc = scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/paper_load_ramp_leak.toml");
+  const std::filesystem::path out =
+      std::filesystem::temp_directory_path() / ("hrsg_bench_compare_" + std::to_string(::getpid()));
+  supervisor::CompareOptions opt;
+  opt.policies = {"all"};
+  opt.out_dir = out.string();
+  opt.threads = static_cast<int>(state.range(0));
+  for (auto _ : state) {
+    auto r = supervisor::ComparePolicies({sc}, opt);
+    benchmark::DoNotOptimize(r.size());
+  }
+  std::filesystem::remove_all(out);
+}
+BENCHMARK(BM_ComparePaperAllPolicies)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 
 }  // namespace
 
