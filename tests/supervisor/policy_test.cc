@@ -5,6 +5,7 @@
 
 #include "supervisor/runner.h"
 #include "supervisor/supervisor.h"
+#include "supervisor/tuner_registry.h"
 
 #include <gtest/gtest.h>
 
@@ -480,6 +481,18 @@ TEST(EffectiveSupervisorSpec, ErrorsNameTheTableThatMadeThem) {
   EXPECT_EQ(eff.values.at("rest_s"), 200.0);
   EXPECT_EQ(eff.values.at("hysteresis"), 0.1);
   EXPECT_EQ(*eff.policy, "transient:pinn");
+}
+
+TEST(ShippedPolicyFile, NoisyUnitLoadsAndBuilds) {
+  const auto spec = scenarios::LoadPolicyFile(std::string(HRSG_SOURCE_DIR) + "/scenarios/policies/noisy_unit.toml");
+  ASSERT_TRUE(spec.policy.has_value());
+  const auto eff = EffectiveSupervisorSpec({}, spec);
+  SupervisorConfig c;
+  PolicyParams p;
+  ApplySupervisorSpec(eff, c, p);
+  EXPECT_DOUBLE_EQ(c.disturbance_error_c, 2.0 * SupervisorConfig{}.disturbance_error_c);
+  EXPECT_DOUBLE_EQ(c.oscillation.amplitude_c, 2.0 * SupervisorConfig{}.oscillation.amplitude_c);
+  EXPECT_NO_THROW(MakePolicy(*spec.policy, TunerIds(), p));
 }
 
 TEST(ResolvePolicyName, ExplicitThenSpecThenFixedPi) {
