@@ -182,9 +182,10 @@ class SimplexPolicy final : public ArbitrationPolicy {
 /// response, not a disturbance.
 class TransientPolicy final : public ArbitrationPolicy {
  public:
-  /// handback_max_wait_s: the default is kHandbackMaxWaitS (below).
+  /// The shipped values: PolicyParams (kRestS, kServoHoldS,
+  /// kHandbackToleranceKgS, kHandbackMaxWaitS).
   TransientPolicy(std::string tuner, int index, double rest_s, double servo_hold_s, double handback_tolerance_kg_s,
-                  double handback_max_wait_s = 60.0)
+                  double handback_max_wait_s)
       : tuner_(std::move(tuner)), index_(index), rest_s_(rest_s), servo_hold_s_(servo_hold_s),
         handback_tolerance_kg_s_(handback_tolerance_kg_s), handback_max_wait_s_(handback_max_wait_s) {}
   std::string name() const override { return "transient:" + tuner_; }

@@ -739,8 +739,10 @@ void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::v
   }
   if (!obs.valid || !policy_->monitors_oscillation()) return;
   if (!osc_.Update(obs.t_s, obs.e_c, obs.dt_s)) return;
+  // osc_tuner_ is the active tuner: a valid index, and never a latched one
+  // (a latched pick falls back to PI in the step it is made).
   const auto i = static_cast<size_t>(osc_tuner_);
-  if (osc_tuner_ == 0 || i >= slots_.size() || slots_[i].latched) {
+  if (osc_tuner_ == 0) {
     // PI (the fallback) is never latched; its oscillation is for the report
     // (a run's KPIs), not for the supervisor to act on.
     osc_.Reset();

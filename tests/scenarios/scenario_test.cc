@@ -464,6 +464,15 @@ TEST(ParsePolicyFile, OneSupervisorTableAndNothingElse) {
   refused("[supervisor]\nmin_dwell_s = -1\n", 2, "supervisor.min_dwell_s");
   refused("[supervisor\n", 1, "");
   EXPECT_THROW(LoadPolicyFile("/nonexistent/policy.toml"), ScenarioError);
+  // A directory is named as one, not read as an empty file.
+  for (auto load : {+[](const std::string& p) { LoadPolicyFile(p); }, +[](const std::string& p) { LoadScenario(p); }}) {
+    try {
+      load(kScenarioDir.string());
+      ADD_FAILURE() << "a directory was accepted";
+    } catch (const ScenarioError& e) {
+      EXPECT_NE(e.message().find("is a directory"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(SupervisorKeys, NamesAreUniqueAndRangesAreOrdered) {

@@ -538,7 +538,7 @@ from_s = 0.0
 }
 
 std::unique_ptr<ArbitrationPolicy> Transient() {
-  return std::make_unique<TransientPolicy>("nn", 1, kRestS, kServoHoldS, kHandbackToleranceKgS);
+  return std::make_unique<TransientPolicy>("nn", 1, kRestS, kServoHoldS, kHandbackToleranceKgS, kHandbackMaxWaitS);
 }
 
 double Iae(const Trace& tr) {

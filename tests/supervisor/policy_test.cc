@@ -307,7 +307,7 @@ namespace {
 
 // transient:<tuner> as a table: (state) -> (tuner, reason).
 TEST(TransientPolicy, DecisionTable) {
-  const TransientPolicy p("pinn", 2, 300.0, 300.0, 0.005);
+  const TransientPolicy p("pinn", 2, 300.0, 300.0, 0.005, 60.0);
   EXPECT_EQ(p.name(), "transient:pinn");
   EXPECT_TRUE(p.safety_lookahead());
   EXPECT_FALSE(p.wants_prediction());
