@@ -11,6 +11,7 @@ hrsg_add_library(supervisor
   run_log.cc
   runner.cc
   supervisor.cc
+  sweep.cc
   tuner_registry.cc
 )
 target_link_libraries(hrsg_supervisor

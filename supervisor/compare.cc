@@ -20,44 +20,44 @@ std::string PolicyFolder(const std::string& policy) {
   return s;
 }
 
-std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& scs, const CompareOptions& opt) {
-  if (opt.out_dir.empty()) throw std::invalid_argument("compare: an output folder is required");
+std::vector<std::string> CheckedPolicies(const std::vector<scenarios::Scenario>& scs, const CompareOptions& opt) {
   if (scs.empty()) throw std::invalid_argument("compare: no scenarios");
   std::vector<std::string> policies = opt.policies;
   const auto known = PolicyNames(TunerIds());
   if (policies.empty() || (policies.size() == 1 && policies[0] == "all")) policies = known;
   for (const auto& p : policies) MakePolicy(p, TunerIds());  // refuse unknown names before any run
+  for (size_t i = 0; i < policies.size(); ++i)
+    for (size_t j = 0; j < i; ++j)
+      if (policies[i] == policies[j]) throw std::invalid_argument("compare: policy '" + policies[i] + "' is listed twice");
   for (const auto& sc : scs) EffectiveSupervisorSpec(sc.supervisor, opt.supervisor);  // and bad parameters
   for (size_t i = 0; i < scs.size(); ++i)
     for (size_t j = 0; j < i; ++j)
       if (scs[i].name == scs[j].name)
         throw std::invalid_argument("compare: two scenarios are named '" + scs[i].name + "'");
+  return policies;
+}
 
-  const std::filesystem::path out(opt.out_dir);
-  std::filesystem::create_directories(out);
-  for (const char* f : {"summary.json", "summary.csv", "summary.md"}) std::filesystem::remove(out / f);
-
-  const int n = static_cast<int>(scs.size() * policies.size());
-  std::vector<RunResult> results(n);
-  std::vector<std::string> errors(n);
+std::vector<RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOptions& opt) {
+  const int n = static_cast<int>(runs.size());
+  std::vector<RunResult> results(runs.size());
+  std::vector<std::string> errors(runs.size());
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
 #pragma omp parallel for schedule(dynamic, 1)
   for (int i = 0; i < n; ++i) {
-    const auto& sc = scs[i / policies.size()];
-    const auto& policy = policies[i % policies.size()];
+    const GridRun& run = runs[i];
     RunOptions ro;
-    ro.policy = policy;
+    ro.policy = run.policy;
     ro.plant = opt.plant;
     ro.accommodate = opt.accommodate;
     ro.supervisor = opt.supervisor;
-    ro.supervisor.policy.reset();  // the names come from `policies`
+    ro.supervisor.policy.reset();  // the names come from the grid
     ro.supervisor.policy_where.clear();
-    ro.out_dir = (out / sc.name / PolicyFolder(policy)).string();
+    ro.out_dir = run.out_dir;
     try {
-      results[i] = RunScenario(sc, ro);
+      results[i] = RunScenario(run.scenario, ro);
     } catch (const std::exception& ex) {
       std::ostringstream os;
-      os << sc.name << " / " << policy << ": " << ex.what();
+      os << run.scenario.name << " (seed " << run.scenario.seed << ") / " << run.policy << ": " << ex.what();
       errors[i] = os.str();
     }
   }
@@ -68,38 +68,63 @@ std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& s
       all_errors += e;
     }
   if (!all_errors.empty()) throw std::runtime_error("compare: runs failed:\n" + all_errors);
+  return results;
+}
 
+std::string SummaryCsvHeader() {
+  return "scenario,policy,plant,iae_c_s,max_overshoot_c,settling_time_s,control_effort_variance,max_undershoot_c,"
+         "time_outside_5c_s,switch_count";
+}
+
+std::string SummaryCsvRow(const RunResult& r) {
+  std::string line;
+  for (const std::string* field : {&r.scenario, &r.policy, &r.plant}) {
+    line += *field;
+    line += ',';
+  }
+  AppendNumber(line, r.kpis.iae_c_s);
+  line += ",";
+  AppendNumber(line, r.kpis.max_overshoot_c);
+  line += ",";
+  if (r.kpis.settling_time_s) AppendNumber(line, *r.kpis.settling_time_s);
+  line += ",";
+  AppendNumber(line, r.kpis.control_effort_variance);
+  line += ",";
+  AppendNumber(line, r.kpis.max_undershoot_c);
+  line += ",";
+  AppendNumber(line, r.kpis.time_outside_5c_s);
+  line += ',';
+  line += std::to_string(r.switch_count);
+  return line;
+}
+
+void WriteCompareSummary(const std::filesystem::path& out, const std::vector<RunResult>& results) {
   nlohmann::ordered_json list = nlohmann::ordered_json::array();
-  std::ostringstream csv;
-  csv << "scenario,policy,plant,iae_c_s,max_overshoot_c,settling_time_s,control_effort_variance,max_undershoot_c,"
-         "time_outside_5c_s,switch_count\n";
+  std::string csv = SummaryCsvHeader() + "\n";
   for (const auto& r : results) {
     list.push_back(nlohmann::ordered_json::parse(KpisJson(r)));
-    std::string line;
-    for (const std::string* field : {&r.scenario, &r.policy, &r.plant}) {
-      line += *field;
-      line += ',';
-    }
-    AppendNumber(line, r.kpis.iae_c_s);
-    line += ",";
-    AppendNumber(line, r.kpis.max_overshoot_c);
-    line += ",";
-    if (r.kpis.settling_time_s) AppendNumber(line, *r.kpis.settling_time_s);
-    line += ",";
-    AppendNumber(line, r.kpis.control_effort_variance);
-    line += ",";
-    AppendNumber(line, r.kpis.max_undershoot_c);
-    line += ",";
-    AppendNumber(line, r.kpis.time_outside_5c_s);
-    line += ',';
-    line += std::to_string(r.switch_count);
-    line += '\n';
-    csv << line;
+    csv += SummaryCsvRow(r);
+    csv += '\n';
   }
-  WriteFileAtomically(out / "summary.csv", csv.str());
+  WriteFileAtomically(out / "summary.csv", csv);
   WriteFileAtomically(out / "summary.md", KpiTable(results));
   StringifyNonFinite(list);  // T37: the kpis.json rule ("NaN", "Infinity", "-Infinity")
   WriteFileAtomically(out / "summary.json", list.dump(2) + "\n");  // last: the completion marker
+}
+
+std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& scs, const CompareOptions& opt) {
+  if (opt.out_dir.empty()) throw std::invalid_argument("compare: an output folder is required");
+  const std::vector<std::string> policies = CheckedPolicies(scs, opt);
+
+  const std::filesystem::path out(opt.out_dir);
+  std::filesystem::create_directories(out);
+  for (const char* f : {"summary.json", "summary.csv", "summary.md"}) std::filesystem::remove(out / f);
+
+  std::vector<GridRun> runs;
+  for (const auto& sc : scs)
+    for (const auto& policy : policies) runs.push_back({sc, policy, (out / sc.name / PolicyFolder(policy)).string()});
+  const std::vector<RunResult> results = RunGrid(runs, opt);
+  WriteCompareSummary(out, results);
   return results;
 }
 

@@ -7,6 +7,7 @@
 /// OUT/summary.json (the list of kpis.json objects), OUT/summary.csv and
 /// OUT/summary.md (a Table-3-style table), all atomically.
 
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -28,6 +29,34 @@ struct CompareOptions {
 
 /// Folder-safe form of a policy name ("fixed:pi" -> "fixed_pi").
 std::string PolicyFolder(const std::string& policy);
+
+/// The policies `options` names ({"all"} or empty: every registered policy),
+/// each checked, and every scenario's [supervisor] table with the policy
+/// file's, before any run. @throws std::invalid_argument for an unknown
+/// policy, bad parameters or two scenarios of the same name.
+std::vector<std::string> CheckedPolicies(const std::vector<scenarios::Scenario>& scenarios,
+                                         const CompareOptions& options);
+
+/// One run of a comparison grid: `scenario` under `policy`, written to `out_dir`.
+struct GridRun {
+  scenarios::Scenario scenario;
+  std::string policy;
+  std::string out_dir;
+};
+
+/// Runs every entry in parallel (OpenMP, options.threads), each exactly as
+/// `hrsg run` would alone; results in the order of `runs`. @throws
+/// std::runtime_error naming the scenario, seed and policy of every run that
+/// failed, after all runs ended.
+std::vector<RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOptions& options);
+
+/// summary.csv's header line and one run's row (no newline).
+std::string SummaryCsvHeader();
+std::string SummaryCsvRow(const RunResult& result);
+
+/// Writes DIR/summary.csv, DIR/summary.md and, last, DIR/summary.json (the
+/// completion marker) of `results`, each atomically.
+void WriteCompareSummary(const std::filesystem::path& dir, const std::vector<RunResult>& results);
 
 /// @throws std::invalid_argument for an unknown policy or invalid
 /// [supervisor] parameters of a scenario or the policy file (before any run),
