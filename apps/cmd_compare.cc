@@ -1,10 +1,11 @@
-// hrsg compare SCENARIO... --policies LIST|all --out DIR
+// hrsg compare SCENARIO... --policies LIST|all --out DIR [--seeds LIST [--baseline POLICY]]
 #include <iomanip>
 #include <iostream>
 
 #include "apps/commands.h"
 #include "supervisor/compare.h"
 #include "supervisor/report.h"
+#include "supervisor/sweep.h"
 
 namespace hrsg::apps {
 
@@ -12,7 +13,7 @@ void RegisterCompare(CLI::App& app) {
   struct Args {
     std::vector<std::string> scenarios;
     std::vector<std::string> policies{"all"};
-    std::string out, plant{"truth"}, policy_file;
+    std::string out, plant{"truth"}, policy_file, seeds, baseline;
     int threads{0};
     bool accommodate{false};
     bool no_report{false};
@@ -30,7 +31,15 @@ void RegisterCompare(CLI::App& app) {
   cmd->add_flag("--accommodate", args->accommodate,
                 "Fault accommodation in every run: once the leak is sized, reduce the valve command by f_hat");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
-  cmd->callback([args] {
+  auto* seeds_opt = cmd->add_option(
+      "--seeds", args->seeds,
+      "Seed sweep: repeat the comparison with each seed in place of the scenarios' own (e.g. 1-20 or 3,7,40-42); "
+      "writes OUT/seed_K/ per seed and the paired statistics OUT/sweep.{md,csv,json} (docs/supervisor.md)");
+  cmd->add_option("--baseline", args->baseline,
+                  "Seed sweep: the policy every other is paired against (default: per scenario, the fixed:* "
+                  "policy with the lowest median IAE)")
+      ->needs(seeds_opt);
+  cmd->callback([args, seeds_opt] {
     std::vector<scenarios::Scenario> scs;
     for (const auto& path : args->scenarios) scs.push_back(scenarios::LoadScenario(path));
     supervisor::CompareOptions opt;
@@ -40,6 +49,19 @@ void RegisterCompare(CLI::App& app) {
     opt.threads = args->threads;
     opt.accommodate = args->accommodate;
     if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
+    if (seeds_opt->count() > 0) {
+      supervisor::SweepOptions so;
+      so.seeds = supervisor::ParseSeedList(args->seeds);
+      so.baseline = args->baseline;
+      so.compare = opt;
+      const auto sweep = supervisor::SeedSweep(scs, so);
+      std::cout << supervisor::SweepTable(sweep);
+      std::cout << "wrote " << args->out << "/{sweep.json,sweep.csv,sweep.md} and " << args->out << "/seed_K/ for K in "
+                << supervisor::FormatSeedList(sweep.seeds) << "\n";
+      if (!args->no_report)
+        std::cout << "no report for a sweep: hrsg report " << args->out << "/seed_K draws one seed's comparison\n";
+      return;
+    }
     const auto results = supervisor::ComparePolicies(scs, opt);
     std::cout << supervisor::KpiTable(results);
     std::cout << "wrote " << args->out << "/{summary.json,summary.csv,summary.md} and one folder per run\n";

@@ -1,4 +1,5 @@
-// hrsg run SCENARIO.toml [--policy NAME] [--policy-file FILE.toml] --out DIR
+// hrsg run SCENARIO.toml [--policy NAME] [--policy-file FILE.toml] [--seed K] --out DIR
+#include <cstdint>
 #include <filesystem>
 #include <iomanip>
 #include <system_error>
@@ -15,6 +16,7 @@ namespace hrsg::apps {
 void RegisterRun(CLI::App& app) {
   struct Args {
     std::string scenario, policy, policy_file, out, plant{"truth"};
+    std::uint64_t seed{0};
     bool accommodate{false};
     bool no_report{false};
   };
@@ -29,15 +31,20 @@ void RegisterRun(CLI::App& app) {
                   "its keys override the scenario's");
   cmd->add_option("--plant", args->plant, "Simulated plant: truth (distributed, default) or reduced (the paper's model)")->capture_default_str();
   cmd->add_option("--out", args->out, "Output folder (timeseries.csv, events.csv, kpis.json)")->required();
+  auto* seed_opt = cmd->add_option("--seed", args->seed,
+                                   "Seed in place of the scenario's own (it draws the sensor noise and the PINN's "
+                                   "initialisation); recorded in the manifest, so hrsg rerun repeats it");
+  seed_opt->check(CLI::Range(std::uint64_t{0}, (std::uint64_t{1} << 63) - 1));
   cmd->add_flag("--accommodate", args->accommodate,
                 "Fault accommodation: once the leak is sized, reduce the valve command by f_hat");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
-  cmd->callback([args, policy_opt] {
+  cmd->callback([args, policy_opt, seed_opt] {
     if (policy_opt->count() > 0 && args->policy.empty()) throw std::invalid_argument("--policy: empty name");
     // A refused scenario must not leave an older run's kpis.json looking like its result.
     std::error_code ec;
     std::filesystem::remove(std::filesystem::path(args->out) / "kpis.json", ec);
-    const scenarios::Scenario sc = scenarios::LoadScenario(args->scenario);
+    scenarios::Scenario sc = scenarios::LoadScenario(args->scenario);
+    if (seed_opt->count() > 0) sc.seed = args->seed;
     supervisor::RunOptions opt;
     if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
     opt.policy = supervisor::ResolvePolicyName(args->policy, sc.supervisor.Overlay(opt.supervisor));

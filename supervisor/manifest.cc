@@ -281,14 +281,18 @@ ordered_json ConfigJson(const scenarios::Scenario& sc, const RunOptions& opt, co
   return c;
 }
 
-/// The scenario file's text if it is readable and loads into exactly `sc`.
+/// The scenario file's text if it is readable and loads into exactly `sc`,
+/// but for the seed (`hrsg run --seed`, a sweep): the recorded "loaded"
+/// scenario holds the seed used, and a rerun takes it from there.
 std::optional<std::string> ScenarioText(const scenarios::Scenario& sc) {
   std::error_code ec;
   if (sc.source.empty() || !fs::is_regular_file(sc.source, ec)) return std::nullopt;
   std::string text;
   try {
     text = ReadAll(sc.source);
-    if (ScenarioJson(scenarios::ParseScenario(text, sc.source)) != ScenarioJson(sc)) return std::nullopt;
+    scenarios::Scenario parsed = scenarios::ParseScenario(text, sc.source);
+    parsed.seed = sc.seed;
+    if (ScenarioJson(parsed) != ScenarioJson(sc)) return std::nullopt;
   } catch (const std::exception&) {
     return std::nullopt;
   }
@@ -554,6 +558,7 @@ RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
       scenarios::Scenario sc = s.at("text").is_string()
                                    ? scenarios::ParseScenario(s.at("text").get<std::string>(), source)
                                    : ScenarioFrom(s.at("loaded"), source);
+      sc.seed = s.at("loaded").at("seed").get<std::uint64_t>();  // the text's, or the one given in its place
       if (ScenarioJson(sc) != s.at("loaded"))
         throw std::runtime_error("the recorded scenario text no longer loads into the recorded scenario (loader changed)");
       RunOptions opt;

@@ -358,5 +358,45 @@ TEST_F(RunFolders, CliBadPolicyFileNamesFileLineAndKeyAndLeavesNoOutput) {
   EXPECT_EQ(Files(out), 0);
 }
 
+TEST_F(RunFolders, CliSeedReplacesTheScenariosAndASweepWritesItsStatistics) {
+  const fs::path sc = root_ / "short.toml";
+  std::ofstream(sc) << "name = \"short\"\nduration_s = 200.0\ndt_s = 1.0\nseed = 3\n"
+                       "[signals]\nsetpoint_c = [[0, 515.0]]\nexhaust_temp_c = [[0, 530.0]]\n"
+                       "steam_flow_kg_s = [[0, 65.0]]\n";
+  const Cli run = RunCli("run \"" + sc.string() + "\" --seed 2 --no-report --out \"" + (root_ / "s2").string() + "\"",
+                         root_);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_EQ(nlohmann::json::parse(Read(root_ / "s2" / "kpis.json")).at("seed"), 2);
+  const Cli neg = RunCli("run \"" + sc.string() + "\" --seed -1 --out \"" + (root_ / "neg").string() + "\"", root_);
+  EXPECT_NE(neg.exit_code, 0);
+  EXPECT_NE(neg.err.find("--seed"), std::string::npos) << neg.err;
+  EXPECT_EQ(Files(root_ / "neg"), 0);
+
+  const fs::path sw = root_ / "sweep";
+  const Cli c = RunCli("compare \"" + sc.string() + "\" --policies fixed:pi,fixed:lstm --seeds 2-3 --out \"" +
+                           sw.string() + "\"",
+                       root_);
+  ASSERT_EQ(c.exit_code, 0) << c.err;
+  EXPECT_NE(c.out.find("### short: seeds 2,3 (n = 2), paired against"), std::string::npos) << c.out;
+  EXPECT_NE(c.out.find("no report for a sweep"), std::string::npos) << c.out;
+  EXPECT_TRUE(fs::exists(sw / "sweep.json"));
+  EXPECT_FALSE(fs::exists(sw / "report.html"));
+  // The sweep's seed-2 run of fixed:pi is `run --seed 2`.
+  EXPECT_EQ(Read(sw / "seed_2" / "short" / "fixed_pi" / "timeseries.csv"), Read(root_ / "s2" / "timeseries.csv"));
+
+  const fs::path bad = root_ / "bad_sweep";
+  const Cli back = RunCli("compare \"" + sc.string() + "\" --policies fixed:pi --seeds 3-1 --out \"" + bad.string() + "\"",
+                          root_);
+  EXPECT_NE(back.exit_code, 0);
+  EXPECT_NE(back.err.find("'3-1' runs backwards"), std::string::npos) << back.err;
+  EXPECT_EQ(Files(bad), 0);
+  const Cli lone = RunCli("compare \"" + sc.string() + "\" --policies fixed:pi --baseline fixed:pi --out \"" +
+                              bad.string() + "\"",
+                          root_);
+  EXPECT_NE(lone.exit_code, 0) << "--baseline without --seeds";
+  EXPECT_NE(lone.err.find("--seeds"), std::string::npos) << lone.err;
+  EXPECT_EQ(Files(bad), 0);
+}
+
 }  // namespace
 }  // namespace hrsg::supervisor

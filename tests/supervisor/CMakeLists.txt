@@ -22,3 +22,4 @@ hrsg_add_test(campaign_test SOURCES campaign_test.cc LIBS hrsg::supervisor hrsg:
 # T37: the non-finite rule of kpis.json, summary.json and the other JSON files.
 hrsg_add_test(json_rule_test SOURCES json_rule_test.cc
   LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS unit)
+hrsg_add_test(sweep_test SOURCES sweep_test.cc LIBS hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)

@@ -114,8 +114,15 @@ TEST_F(Manifest, ConfigHashMovesWithTheConfigurationAndADifferenceIsLocated) {
   scenarios::Scenario seed = sc;
   seed.seed = 45;
   EXPECT_NE(h0, hash(RunManifestJson(seed, Options("x"))));
-  // Changed in code after loading: the text is not recorded, the loaded fields are.
-  EXPECT_TRUE(nlohmann::json::parse(RunManifestJson(seed, Options("x"))).at("config").at("scenario").at("text").is_null());
+  // A seed in place of the file's (run --seed, a sweep) keeps the text; the loaded fields hold the seed used.
+  const auto seeded = nlohmann::json::parse(RunManifestJson(seed, Options("x"))).at("config").at("scenario");
+  EXPECT_TRUE(seeded.at("text").is_string());
+  EXPECT_EQ(seeded.at("loaded").at("seed"), 45);
+  // Any other field changed in code after loading: the text is not recorded, the loaded fields are.
+  scenarios::Scenario longer = sc;
+  longer.duration_s += 10.0;
+  EXPECT_NE(h0, hash(RunManifestJson(longer, Options("x"))));
+  EXPECT_TRUE(nlohmann::json::parse(RunManifestJson(longer, Options("x"))).at("config").at("scenario").at("text").is_null());
 
   // Two runs that differ: CompareLogFiles names the first differing record and column.
   RunScenario(sc, Options("s44"));
@@ -125,9 +132,13 @@ TEST_F(Manifest, ConfigHashMovesWithTheConfigurationAndADifferenceIsLocated) {
   EXPECT_GE(c.line, 2u);
   EXPECT_EQ(c.seq, std::to_string(c.line - 1));
   EXPECT_FALSE(c.column.empty());
-  // The code-built scenario reruns from its recorded fields.
+  // The re-seeded scenario reruns from its text and recorded seed, the code-built one from its recorded fields.
   const RerunReport r = Rerun(root_ / "s45", root_ / "s45again");
   EXPECT_TRUE(r.Match()) << FormatRerun(r);
+  RunScenario(longer, Options("long"));
+  const RerunReport rl = Rerun(root_ / "long", root_ / "long_again");
+  EXPECT_TRUE(rl.Match()) << FormatRerun(rl);
+  EXPECT_EQ(rl.config_sha256_now, rl.config_sha256);
 }
 
 TEST_F(Manifest, ATamperedOrMissingManifestIsRefused) {

@@ -1,0 +1,111 @@
+#pragma once
+/// @file Seed sweep: a policy comparison repeated over noise realisations,
+/// with paired statistics (`hrsg compare ... --seeds 1-20`).
+///
+/// One run's KPIs are one draw of the sensor noise (and of the PINN's
+/// hidden-layer initialisation): a difference of a few thousandths of a degree
+/// in overshoot between two policies on one seed says nothing about which is
+/// better. A sweep runs every policy on every scenario with each seed in
+/// place of the scenario's own, and compares the policies seed by seed, so
+/// that each pair of runs shares its noise realisation (a paired design).
+///
+/// Layout of OUT:
+///   seed_<k>/               one complete comparison per seed, exactly what
+///                           `hrsg compare` writes for the scenarios with
+///                           seed = k (summary.{json,csv,md}, one folder per run)
+///   sweep.csv               one row per run: seed first, then summary.csv's columns
+///   sweep.md                per scenario, the statistics table (below)
+///   sweep.json              the same statistics, written last: the completion marker
+///
+/// Statistics, per scenario and policy, over the seeds: median, mean, sample
+/// standard deviation, min and max of the IAE, the max overshoot and the
+/// switch count; and, against the scenario's baseline policy, paired on the
+/// seed: the mean and standard deviation of the difference (policy minus
+/// baseline; negative is better for both KPIs), how many seeds the policy is
+/// lower, equal or higher, and the two-sided exact sign test's p-value
+/// (ties dropped). The baseline is `baseline` if named, else the `fixed:*`
+/// policy with the lowest median IAE on that scenario (the first policy if
+/// none is fixed).
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "scenarios/scenario.h"
+#include "supervisor/compare.h"
+#include "supervisor/runner.h"
+
+namespace hrsg::supervisor {
+
+/// Parses a seed list: comma-separated seeds or inclusive ranges A-B
+/// ("1-12", "3,7,40-42"). Seeds are decimal integers in [0, 2^63). @throws
+/// std::invalid_argument naming the bad token (empty list or item, not a
+/// number, A > B, a repeated seed, more than kMaxSweepSeeds).
+std::vector<std::uint64_t> ParseSeedList(const std::string& spec);
+inline constexpr std::size_t kMaxSweepSeeds = 10000;
+
+/// "1-3,7": the compact form of a seed list (runs of consecutive seeds joined).
+std::string FormatSeedList(const std::vector<std::uint64_t>& seeds);
+
+/// Spread of one KPI over the seeds. sd is the sample standard deviation
+/// (n - 1); NaN when n < 2. All NaN when n == 0.
+struct Spread {
+  int n{0};
+  double median{0.0}, mean{0.0}, sd{0.0}, min{0.0}, max{0.0};
+};
+Spread SpreadOf(std::vector<double> values);
+
+/// Two-sided exact sign test: p = min(1, 2 P(X <= min(lower, higher))),
+/// X ~ Binomial(lower + higher, 1/2); 1 when lower + higher == 0.
+double SignTestP(int lower, int higher);
+
+/// Policy against baseline, paired element by element (same seed).
+/// diff = policy - baseline; lower: diff < 0.
+struct Paired {
+  int n{0}, lower{0}, ties{0}, higher{0};
+  double mean_diff{0.0}, sd_diff{0.0};  ///< sd_diff NaN when n < 2
+  double sign_test_p{1.0};
+};
+/// @throws std::invalid_argument if the lengths differ.
+Paired PairedOf(const std::vector<double>& policy, const std::vector<double>& baseline);
+
+struct SweepRow {
+  std::string scenario, policy;
+  Spread iae_c_s, max_overshoot_c, switch_count;
+  bool is_baseline{false};
+  Paired iae_vs_baseline, overshoot_vs_baseline;  ///< unset (n = 0) for the baseline itself
+};
+
+struct SweepResult {
+  std::vector<std::uint64_t> seeds;
+  std::vector<std::string> scenarios;   ///< in the order given
+  std::vector<std::string> policies;    ///< in the order compared
+  std::vector<std::string> baselines;   ///< per scenario
+  std::vector<SweepRow> rows;           ///< scenario-major, then policy order
+  std::vector<RunResult> runs;          ///< seed-major, then scenario, then policy
+};
+
+struct SweepOptions {
+  CompareOptions compare;             ///< out_dir: the sweep's folder
+  std::vector<std::uint64_t> seeds;   ///< non-empty, distinct
+  std::string baseline;               ///< empty: per scenario, the best fixed policy by median IAE
+};
+
+/// The statistics of a sweep's runs (pure; SeedSweep calls it). `runs` must
+/// hold exactly one run per seed, scenario and policy. @throws
+/// std::invalid_argument if one is missing or `baseline` is not a policy.
+SweepResult SweepStatistics(std::vector<RunResult> runs, const std::vector<std::uint64_t>& seeds,
+                            const std::vector<std::string>& scenarios, const std::vector<std::string>& policies,
+                            const std::string& baseline);
+
+/// Runs the sweep (all runs of all seeds in one parallel pool) and writes
+/// OUT as the file comment says. Before any run, checks what ComparePolicies
+/// checks, the seeds and the baseline. If any run fails, nothing but the
+/// runs' own folders is written. @throws std::invalid_argument,
+/// std::runtime_error.
+SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scenarios, const SweepOptions& options);
+
+/// The Markdown of sweep.md.
+std::string SweepTable(const SweepResult& sweep);
+
+}  // namespace hrsg::supervisor
