@@ -8,11 +8,18 @@
 //   - leak scenarios (paper, leak-step): the best arbitrating policy's IAE is
 //     below every fixed policy's;
 //   - the oscillation monitor is what keeps simplex:pinn within 5 % on
-//     setpoint-steps (its OSCILLATION latch is in the run's events).
-// Labelled slow (49 closed-loop runs, ~30 s in Release).
+//     setpoint-steps (its OSCILLATION latch is in the run's events);
+//   - over other noise draws (a seed sweep, 8 seeds): transient:pinn's IAE
+//     below fixed:pinn's on at least 7 of 8 seeds of each leak scenario
+//     (sign test p <= 0.07), its mean overshoot within 0.005 degC of it.
+// Labelled slow (81 closed-loop runs, ~40 s in Release).
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <cmath>
+#include <filesystem>
 #include <limits>
 #include <map>
 #include <string>
@@ -21,6 +28,7 @@
 #include "scenarios/scenario.h"
 #include "supervisor/policy.h"
 #include "supervisor/runner.h"
+#include "supervisor/sweep.h"
 #include "supervisor/tuner_registry.h"
 
 namespace hrsg::supervisor {
@@ -82,6 +90,24 @@ TEST(SupervisorTargets, OscillationMonitorLatchesThePinnOutAtRestOnSetpointSteps
   // fixed:pinn, not monitored, oscillates on: more than 1.5 x PI's IAE.
   const auto sc = Load("setpoint_steps.toml");
   EXPECT_GT(RunPolicy(sc, "fixed:pinn").kpis.iae_c_s, 1.5 * RunPolicy(sc, "fixed:pi").kpis.iae_c_s);
+}
+
+TEST(SupervisorTargets, OverEightSeedsTransientPinnBeatsTheBestFixedPolicyInIae) {
+  SweepOptions so;
+  so.compare.policies = {"fixed:pinn", "transient:pinn"};
+  so.compare.out_dir = (std::filesystem::temp_directory_path() /
+                        ("hrsg_targets_sweep_" + std::to_string(::getpid())))
+                           .string();
+  so.seeds = ParseSeedList("1-8");
+  const SweepResult sw = SeedSweep({Load("paper_load_ramp_leak.toml"), Load("leak_step.toml")}, so);
+  std::filesystem::remove_all(so.compare.out_dir);
+  ASSERT_EQ(sw.baselines, (std::vector<std::string>{"fixed:pinn", "fixed:pinn"}));
+  for (const SweepRow& r : sw.rows) {
+    if (r.policy != "transient:pinn") continue;
+    EXPECT_GE(r.iae_vs_baseline.lower, 7) << r.scenario;
+    EXPECT_LT(r.iae_vs_baseline.mean_diff, -5.0) << r.scenario << " [degC s]";
+    EXPECT_LT(std::abs(r.overshoot_vs_baseline.mean_diff), 0.005) << r.scenario << " [degC]";
+  }
 }
 
 }  // namespace
