@@ -10,6 +10,7 @@
 #include "scenarios/scenario.h"
 #include "supervisor/report.h"
 #include "supervisor/runner.h"
+#include "supervisor/sweep.h"
 
 namespace hrsg::apps {
 
@@ -34,7 +35,7 @@ void RegisterRun(CLI::App& app) {
   auto* seed_opt = cmd->add_option("--seed", args->seed,
                                    "Seed in place of the scenario's own (it draws the sensor noise and the PINN's "
                                    "initialisation); recorded in the manifest, so hrsg rerun repeats it");
-  seed_opt->check(CLI::Range(std::uint64_t{0}, (std::uint64_t{1} << 63) - 1));
+  seed_opt->check(CLI::Range(std::uint64_t{0}, supervisor::kSeedLimit - 1));
   cmd->add_flag("--accommodate", args->accommodate,
                 "Fault accommodation: once the leak is sized, reduce the valve command by f_hat");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");

@@ -118,7 +118,9 @@ std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& s
 
   const std::filesystem::path out(opt.out_dir);
   std::filesystem::create_directories(out);
-  for (const char* f : {"summary.json", "summary.csv", "summary.md"}) std::filesystem::remove(out / f);
+  // An older comparison's or seed sweep's summaries must not outlive a failed run as this one's result.
+  for (const char* f : {"summary.json", "summary.csv", "summary.md", "sweep.json", "sweep.csv", "sweep.md"})
+    std::filesystem::remove(out / f);
 
   std::vector<GridRun> runs;
   for (const auto& sc : scs)

@@ -5,7 +5,9 @@
 ///
 /// Writes OUT/<scenario>/<policy>/{timeseries.csv,events.csv,kpis.json} and
 /// OUT/summary.json (the list of kpis.json objects), OUT/summary.csv and
-/// OUT/summary.md (a Table-3-style table), all atomically.
+/// OUT/summary.md (a Table-3-style table), all atomically. An older
+/// comparison's or seed sweep's (supervisor/sweep.h) summaries in OUT are
+/// removed before the runs.
 
 #include <filesystem>
 #include <string>

@@ -1122,7 +1122,11 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
   // ---- What is DIR?
   std::vector<Run> runs;
   bool comparison = false;
-  if (fs::is_regular_file(dir / "summary.json")) {
+  if (fs::is_regular_file(dir / "sweep.json")) {
+    throw std::runtime_error("report: " + dir.string() +
+                             " is a seed sweep (sweep.json; its statistics are in sweep.md); a report draws one "
+                             "seed's comparison: hrsg report " + (dir / "seed_K").string());
+  } else if (fs::is_regular_file(dir / "summary.json")) {
     comparison = true;
     const ordered_json list = ReadJson(dir / "summary.json");
     if (!list.is_array() || list.empty())
@@ -1141,10 +1145,7 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
     runs.back().slug = "";
   } else if (!fs::is_directory(dir)) {
     throw std::runtime_error("report: " + dir.string() + " is not a folder");
-  } else if (fs::is_regular_file(dir / "sweep.json")) {
-    throw std::runtime_error("report: " + dir.string() +
-                             " is a seed sweep (sweep.json; its statistics are in sweep.md); a report draws one "
-                             "seed's comparison: hrsg report " + (dir / "seed_K").string());
+
   } else {
     throw std::runtime_error("report: " + (dir / "summary.json").string() + " and " + (dir / "kpis.json").string() +
                              " are both missing (expected a comparison or a run folder)");

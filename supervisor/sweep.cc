@@ -19,13 +19,11 @@ namespace hrsg::supervisor {
 
 namespace {
 
-constexpr std::uint64_t kMaxSeed = std::uint64_t{1} << 63;
-
 std::uint64_t ParseSeed(std::string_view token, std::string_view item) {
   std::uint64_t v = 0;
   const char* end = token.data() + token.size();
   const auto [ptr, ec] = std::from_chars(token.data(), end, v);
-  if (token.empty() || ec != std::errc() || ptr != end || v >= kMaxSeed)
+  if (token.empty() || ec != std::errc() || ptr != end || v >= kSeedLimit)
     throw std::invalid_argument("--seeds: '" + std::string(item) + "' is not a seed or a range A-B of seeds " +
                                 "(decimal integers in [0, 2^63))");
   return v;
@@ -41,7 +39,7 @@ std::string Trim(std::string_view s) {
 double Nan() { return std::numeric_limits<double>::quiet_NaN(); }
 
 nlohmann::ordered_json SpreadJson(const Spread& s) {
-  return {{"n", s.n}, {"median", s.median}, {"mean", s.mean}, {"sd", s.sd}, {"min", s.min}, {"max", s.max}};
+  return {{"n", s.n}, {"nonfinite", s.nonfinite}, {"median", s.median}, {"mean", s.mean}, {"sd", s.sd}, {"min", s.min}, {"max", s.max}};
 }
 
 nlohmann::ordered_json PairedJson(const Paired& p) {
@@ -75,6 +73,11 @@ std::string PValue(double p) {
   return Fixed(p, 3);
 }
 
+void CheckBaseline(const std::string& baseline, const std::vector<std::string>& policies) {
+  if (!baseline.empty() && std::find(policies.begin(), policies.end(), baseline) == policies.end())
+    throw std::invalid_argument("--baseline: '" + baseline + "' is not one of the compared policies");
+}
+
 }  // namespace
 
 std::vector<std::uint64_t> ParseSeedList(const std::string& spec) {
@@ -96,7 +99,8 @@ std::vector<std::uint64_t> ParseSeedList(const std::string& spec) {
       if (a > b) throw std::invalid_argument("--seeds: range '" + item + "' runs backwards (expected A-B with A <= B)");
     }
     if (b - a >= kMaxSweepSeeds || seeds.size() + (b - a + 1) > kMaxSweepSeeds)
-      throw std::invalid_argument("--seeds: more than " + std::to_string(kMaxSweepSeeds) + " seeds");
+      throw std::invalid_argument("--seeds: more than " + std::to_string(kMaxSweepSeeds) + " seeds (at '" + item +
+                                  "')");
     for (std::uint64_t s = a;; ++s) {
       if (!seen.insert(s).second)
         throw std::invalid_argument("--seeds: seed " + std::to_string(s) + " is listed twice (in '" + item + "')");
@@ -127,6 +131,10 @@ std::string FormatSeedList(const std::vector<std::uint64_t>& seeds) {
 
 Spread SpreadOf(std::vector<double> v) {
   Spread s;
+  // std::sort needs a strict weak order, which NaN breaks: keep the finite values only.
+  const auto finite_end = std::partition(v.begin(), v.end(), [](double x) { return std::isfinite(x); });
+  s.nonfinite = static_cast<int>(v.end() - finite_end);
+  v.erase(finite_end, v.end());
   s.n = static_cast<int>(v.size());
   if (v.empty()) {
     s.median = s.mean = s.sd = s.min = s.max = Nan();
@@ -183,10 +191,12 @@ Paired PairedOf(const std::vector<double>& policy, const std::vector<double>& ba
 SweepResult SweepStatistics(std::vector<RunResult> runs, const std::vector<std::uint64_t>& seeds,
                             const std::vector<std::string>& scenarios, const std::vector<std::string>& policies,
                             const std::string& baseline) {
-  if (!baseline.empty() && std::find(policies.begin(), policies.end(), baseline) == policies.end())
-    throw std::invalid_argument("--baseline: '" + baseline + "' is not one of the compared policies");
+  CheckBaseline(baseline, policies);
   std::map<std::tuple<std::string, std::string, std::uint64_t>, const RunResult*> index;
-  for (const auto& r : runs) index[{r.scenario, r.policy, r.seed}] = &r;
+  for (const auto& r : runs)
+    if (!index.emplace(std::make_tuple(r.scenario, r.policy, r.seed), &r).second)
+      throw std::invalid_argument("sweep: two runs of " + r.scenario + " / " + r.policy + " with seed " +
+                                  std::to_string(r.seed));
   auto series = [&](const std::string& sc, const std::string& po, auto kpi) {
     std::vector<double> v;
     for (const auto seed : seeds) {
@@ -217,7 +227,11 @@ SweepResult SweepStatistics(std::vector<RunResult> runs, const std::vector<std::
           base = po;
         }
       }
-      if (base.empty()) base = policies.front();
+      if (base.empty()) {  // no fixed policy, or every fixed median NaN
+        const auto first_fixed = std::find_if(policies.begin(), policies.end(),
+                                              [](const std::string& p) { return p.rfind("fixed:", 0) == 0; });
+        base = first_fixed != policies.end() ? *first_fixed : policies.front();
+      }
     }
     out.baselines.push_back(base);
     const auto base_iae = series(sc, base, iae);
@@ -267,6 +281,14 @@ std::string SweepTable(const SweepResult& sw) {
          << PValue(a.sign_test_p) << " | " << SignedMeanSd(b.mean_diff, b.sd_diff, 4) << " | " << b.lower << "/"
          << b.ties << "/" << b.higher << " | " << PValue(b.sign_test_p) << " |\n";
     }
+    for (const auto& r : sw.rows) {
+      if (r.scenario != sw.scenarios[s]) continue;
+      for (const auto& [what, spread] : {std::pair<const char*, const Spread*>{"IAE", &r.iae_c_s},
+                                         std::pair<const char*, const Spread*>{"MO", &r.max_overshoot_c}})
+        if (spread->nonfinite > 0)
+          os << "- " << r.policy << ": " << spread->nonfinite << " non-finite " << what
+             << " value(s) left out of its statistics\n";
+    }
     os << "\n";
   }
   os << "d = policy minus baseline on the same seed (negative is better); lower/tie/higher counts the seeds; "
@@ -277,21 +299,29 @@ std::string SweepTable(const SweepResult& sw) {
 SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scs, const SweepOptions& opt) {
   if (opt.compare.out_dir.empty()) throw std::invalid_argument("compare: an output folder is required");
   if (opt.seeds.empty()) throw std::invalid_argument("--seeds: empty list");
+  if (opt.seeds.size() > kMaxSweepSeeds)
+    throw std::invalid_argument("--seeds: more than " + std::to_string(kMaxSweepSeeds) + " seeds");
   {
-    std::set<std::uint64_t> distinct(opt.seeds.begin(), opt.seeds.end());
-    if (distinct.size() != opt.seeds.size()) throw std::invalid_argument("--seeds: a seed is listed twice");
+    std::set<std::uint64_t> seen;
+    for (const auto seed : opt.seeds) {
+      if (seed >= kSeedLimit) throw std::invalid_argument("--seeds: seed " + std::to_string(seed) + " is not below 2^63");
+      if (!seen.insert(seed).second)
+        throw std::invalid_argument("--seeds: seed " + std::to_string(seed) + " is listed twice");
+    }
   }
   const std::vector<std::string> policies = CheckedPolicies(scs, opt.compare);
-  if (!opt.baseline.empty() && std::find(policies.begin(), policies.end(), opt.baseline) == policies.end())
-    throw std::invalid_argument("--baseline: '" + opt.baseline + "' is not one of the compared policies");
+  CheckBaseline(opt.baseline, policies);
 
   namespace fs = std::filesystem;
   const fs::path out(opt.compare.out_dir);
   fs::create_directories(out);
-  for (const char* f : {"sweep.json", "sweep.csv", "sweep.md"}) fs::remove(out / f);
+  // No summary from an earlier sweep or comparison in OUT may look like this sweep's result.
+  for (const char* f : {"sweep.json", "sweep.csv", "sweep.md", "summary.json", "summary.csv", "summary.md"})
+    fs::remove(out / f);
+  for (const auto& e : fs::directory_iterator(out))
+    if (e.is_directory() && e.path().filename().string().rfind("seed_", 0) == 0)
+      for (const char* f : {"summary.json", "summary.csv", "summary.md"}) fs::remove(e.path() / f);
   auto seed_dir = [&](std::uint64_t seed) { return out / ("seed_" + std::to_string(seed)); };
-  for (const auto seed : opt.seeds)
-    for (const char* f : {"summary.json", "summary.csv", "summary.md"}) fs::remove(seed_dir(seed) / f);
 
   std::vector<GridRun> grid;
   for (const auto seed : opt.seeds)

@@ -24,8 +24,11 @@
 /// baseline; negative is better for both KPIs), how many seeds the policy is
 /// lower, equal or higher, and the two-sided exact sign test's p-value
 /// (ties dropped). The baseline is `baseline` if named, else the `fixed:*`
-/// policy with the lowest median IAE on that scenario (the first policy if
-/// none is fixed).
+/// policy with the lowest median IAE on that scenario (the first fixed
+/// policy if every fixed median is NaN, the first policy if none is fixed).
+/// The default baseline is chosen from the same runs it is then compared
+/// with, so the other fixed policies' p-values against it lean towards
+/// "worse"; name one with --baseline for an unbiased test of them.
 
 #include <cstdint>
 #include <string>
@@ -43,14 +46,20 @@ namespace hrsg::supervisor {
 /// number, A > B, a repeated seed, more than kMaxSweepSeeds).
 std::vector<std::uint64_t> ParseSeedList(const std::string& spec);
 inline constexpr std::size_t kMaxSweepSeeds = 10000;
+/// Seeds are below this (they fit a signed 64-bit integer, as in JSON readers
+/// that parse integers as int64): for the sweep and `hrsg run --seed`.
+inline constexpr std::uint64_t kSeedLimit = std::uint64_t{1} << 63;
 
 /// "1-3,7": the compact form of a seed list (runs of consecutive seeds joined).
 std::string FormatSeedList(const std::vector<std::uint64_t>& seeds);
 
-/// Spread of one KPI over the seeds. sd is the sample standard deviation
+/// Spread of one KPI over the seeds, of its finite values: n counts them,
+/// nonfinite counts the NaN and infinite ones left out (a KPI can be
+/// non-finite, kpis.json's T37 rule). sd is the sample standard deviation
 /// (n - 1); NaN when n < 2. All NaN when n == 0.
 struct Spread {
   int n{0};
+  int nonfinite{0};
   double median{0.0}, mean{0.0}, sd{0.0}, min{0.0}, max{0.0};
 };
 Spread SpreadOf(std::vector<double> values);
@@ -60,7 +69,9 @@ Spread SpreadOf(std::vector<double> values);
 double SignTestP(int lower, int higher);
 
 /// Policy against baseline, paired element by element (same seed).
-/// diff = policy - baseline; lower: diff < 0.
+/// diff = policy - baseline; lower: diff < 0 (an infinite difference counts
+/// by its sign, a NaN one in none); n, mean_diff and sd_diff are over the
+/// finite differences.
 struct Paired {
   int n{0}, lower{0}, ties{0}, higher{0};
   double mean_diff{0.0}, sd_diff{0.0};  ///< sd_diff NaN when n < 2
@@ -93,16 +104,18 @@ struct SweepOptions {
 
 /// The statistics of a sweep's runs (pure; SeedSweep calls it). `runs` must
 /// hold exactly one run per seed, scenario and policy. @throws
-/// std::invalid_argument if one is missing or `baseline` is not a policy.
+/// std::invalid_argument if one is missing or repeated or `baseline` is not
+/// a policy.
 SweepResult SweepStatistics(std::vector<RunResult> runs, const std::vector<std::uint64_t>& seeds,
                             const std::vector<std::string>& scenarios, const std::vector<std::string>& policies,
                             const std::string& baseline);
 
 /// Runs the sweep (all runs of all seeds in one parallel pool) and writes
 /// OUT as the file comment says. Before any run, checks what ComparePolicies
-/// checks, the seeds and the baseline. If any run fails, nothing but the
-/// runs' own folders is written. @throws std::invalid_argument,
-/// std::runtime_error.
+/// checks, the seeds and the baseline; then removes OUT's summary.* and
+/// sweep.* and every OUT/seed_*/summary.* (an older sweep's or comparison's),
+/// so that if a run fails no summary is left that looks like this sweep's
+/// result. @throws std::invalid_argument, std::runtime_error.
 SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scenarios, const SweepOptions& options);
 
 /// The Markdown of sweep.md.

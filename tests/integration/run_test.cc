@@ -381,6 +381,11 @@ TEST_F(RunFolders, CliSeedReplacesTheScenariosAndASweepWritesItsStatistics) {
   EXPECT_NE(c.out.find("no report for a sweep"), std::string::npos) << c.out;
   EXPECT_TRUE(fs::exists(sw / "sweep.json"));
   EXPECT_FALSE(fs::exists(sw / "report.html"));
+  const Cli named = RunCli("compare \"" + sc.string() + "\" --policies fixed:pi,fixed:lstm --seeds 2 --baseline fixed:lstm "
+                           "--out \"" + (root_ / "named").string() + "\"",
+                           root_);
+  ASSERT_EQ(named.exit_code, 0) << named.err;
+  EXPECT_NE(named.out.find("paired against fixed:lstm"), std::string::npos) << named.out;
   // The sweep's seed-2 run of fixed:pi is `run --seed 2`.
   EXPECT_EQ(Read(sw / "seed_2" / "short" / "fixed_pi" / "timeseries.csv"), Read(root_ / "s2" / "timeseries.csv"));
 

@@ -9,10 +9,11 @@
 //     below every fixed policy's;
 //   - the oscillation monitor is what keeps simplex:pinn within 5 % on
 //     setpoint-steps (its OSCILLATION latch is in the run's events);
-//   - over other noise draws (a seed sweep, 8 seeds): transient:pinn's IAE
-//     below fixed:pinn's on at least 7 of 8 seeds of each leak scenario
-//     (sign test p <= 0.07), its mean overshoot within 0.005 degC of it.
-// Labelled slow (81 closed-loop runs, ~40 s in Release).
+//   - over other noise draws (a seed sweep, 8 seeds, every fixed policy):
+//     the best fixed policy by median IAE is fixed:pinn, and transient:pinn's
+//     IAE is below its on at least 7 of 8 seeds of each leak scenario (sign
+//     test p = 0.07 at 7 of 8), its mean overshoot within 0.005 degC of it.
+// Labelled slow (113 closed-loop runs, ~45 s in Release).
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -94,7 +95,7 @@ TEST(SupervisorTargets, OscillationMonitorLatchesThePinnOutAtRestOnSetpointSteps
 
 TEST(SupervisorTargets, OverEightSeedsTransientPinnBeatsTheBestFixedPolicyInIae) {
   SweepOptions so;
-  so.compare.policies = {"fixed:pinn", "transient:pinn"};
+  so.compare.policies = {"fixed:pi", "fixed:lstm", "fixed:pinn", "transient:pinn"};
   so.compare.out_dir = (std::filesystem::temp_directory_path() /
                         ("hrsg_targets_sweep_" + std::to_string(::getpid())))
                            .string();

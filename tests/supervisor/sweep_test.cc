@@ -1,8 +1,9 @@
 // Tests of supervisor/sweep: the seed list grammar and its errors, the
 // statistics against closed forms (exact binomial sums, a hand-computed
-// sample sd), the baseline choice, a sweep equal to separate runs with the
-// seed set (byte for byte, per-seed summaries included), refusals before any
-// run, and a run with a seed in place of its scenario's reproduced by rerun.
+// sample sd) and with non-finite KPIs, the baseline choice, a sweep equal to
+// separate runs with the seed set (byte for byte, per-seed summaries
+// included), no stale summary after a failed run, refusals before any run,
+// and a run with a seed in place of its scenario's reproduced by rerun.
 #include "supervisor/sweep.h"
 
 #include <gtest/gtest.h>
@@ -11,6 +12,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <stdexcept>
@@ -115,6 +117,33 @@ TEST(SweepStatistics, SpreadMatchesHandComputedValues) {
   EXPECT_TRUE(std::isnan(none.median) && std::isnan(none.mean));
 }
 
+TEST(SweepStatistics, NonFiniteValuesAreCountedAndLeftOut) {
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  // The finite values are {4, 3, 2, 1}: a NaN anywhere must not disturb their order statistics.
+  for (const std::vector<double>& v : {std::vector<double>{nan, 4.0, 3.0, 2.0, 1.0, inf},
+                                       std::vector<double>{4.0, nan, 3.0, -inf, 2.0, 1.0},
+                                       std::vector<double>{1.0, 2.0, 3.0, 4.0, nan, nan}}) {
+    const Spread s = SpreadOf(v);
+    EXPECT_EQ(s.n, 4);
+    EXPECT_EQ(s.nonfinite, 2);
+    EXPECT_EQ(s.min, 1.0);
+    EXPECT_EQ(s.max, 4.0);
+    EXPECT_DOUBLE_EQ(s.median, 2.5);
+    EXPECT_DOUBLE_EQ(s.mean, 2.5);
+  }
+  const Spread all_bad = SpreadOf({nan, inf});
+  EXPECT_EQ(all_bad.n, 0);
+  EXPECT_EQ(all_bad.nonfinite, 2);
+  EXPECT_TRUE(std::isnan(all_bad.median));
+  // Paired: an infinite difference counts by its sign, a NaN one in none; the mean is over the finite ones.
+  const Paired p = PairedOf({1.0, inf, nan, 3.0}, {2.0, 1.0, 1.0, 1.0});
+  EXPECT_EQ(p.lower, 1);
+  EXPECT_EQ(p.higher, 2);
+  EXPECT_EQ(p.ties, 0);
+  EXPECT_EQ(p.n, 2);
+  EXPECT_DOUBLE_EQ(p.mean_diff, 0.5);
+}
+
 TEST(SweepStatistics, SignTestEqualsExactBinomialSums) {
   // References: exact rational sums 2 * sum_{i<=k} C(m, i) / 2^m (Python fractions.Fraction).
   EXPECT_NEAR(SignTestP(9, 1), 11.0 / 512.0, 1e-15);
@@ -186,6 +215,14 @@ TEST(SweepStatistics, DefaultBaselineIsTheFixedPolicyWithTheLowestMedianIae) {
   EXPECT_EQ(none_fixed.baselines[0], "transient:pinn") << "without a fixed policy, the first is the baseline";
 
   EXPECT_THROW(SweepStatistics(runs, seeds, {"s"}, {"fixed:pi"}, "fixed:lstm"), std::invalid_argument);
+  std::vector<RunResult> twice = runs;
+  twice.push_back(runs.front());
+  try {
+    SweepStatistics(twice, seeds, {"s"}, {"fixed:pi", "fixed:pinn", "transient:pinn"}, "");
+    ADD_FAILURE() << "accepted a repeated run";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("two runs of s / fixed:pi with seed 1"), std::string::npos) << e.what();
+  }
   runs.pop_back();  // transient:pinn, seed 3
   try {
     SweepStatistics(runs, seeds, {"s"}, {"fixed:pi", "transient:pinn"}, "");
@@ -193,6 +230,23 @@ TEST(SweepStatistics, DefaultBaselineIsTheFixedPolicyWithTheLowestMedianIae) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("transient:pinn with seed 3"), std::string::npos) << e.what();
   }
+}
+
+TEST(SweepStatistics, EveryFixedMedianNanFallsBackToTheFirstFixedPolicyAndTheTableSaysNa) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::vector<RunResult> runs;
+  for (std::uint64_t seed : {1u, 2u}) {
+    runs.push_back(Fake("s", "transient:pinn", seed, 5.0, 0.2));
+    runs.push_back(Fake("s", "fixed:pi", seed, nan, 0.1));
+    runs.push_back(Fake("s", "fixed:lstm", seed, nan, 0.1));
+  }
+  const auto sw = SweepStatistics(runs, {1, 2}, {"s"}, {"transient:pinn", "fixed:pi", "fixed:lstm"}, "");
+  EXPECT_EQ(sw.baselines[0], "fixed:pi");
+  EXPECT_EQ(sw.rows[1].iae_c_s.nonfinite, 2);
+  const std::string md = SweepTable(sw);
+  EXPECT_NE(md.find("| fixed:pi | n/a | n/a ± n/a |"), std::string::npos) << md;
+  EXPECT_NE(md.find("- fixed:pi: 2 non-finite IAE value(s) left out of its statistics"), std::string::npos) << md;
+  EXPECT_NE(md.find("| fixed:lstm | n/a |"), std::string::npos) << md;
 }
 
 // ------------------------------------------------------------- whole sweeps
@@ -217,6 +271,22 @@ from_s = 100.0
                                   "sw-leak.toml");
 }
 
+scenarios::Scenario Ramp() {
+  return scenarios::ParseScenario(R"(
+name = "sw-ramp"
+duration_s = 300.0
+dt_s = 1.0
+seed = 22
+[signals]
+setpoint_c = [[0, 515.0]]
+exhaust_temp_c = [[0, 530.0], [100, 530.0], [200, 545.0]]
+steam_flow_kg_s = [[0, 65.0]]
+[kpi]
+from_s = 100.0
+)",
+                                  "sw-ramp.toml");
+}
+
 const std::vector<std::string> kPolicies{"fixed:pi", "transient:pinn"};
 const std::vector<std::uint64_t> kSeeds{4, 9};
 
@@ -227,46 +297,55 @@ TEST(SeedSweep, EqualsSeparateRunsWithTheSeedSetAndWritesEverySummary) {
   so.compare.out_dir = out.string();
   so.compare.threads = 2;
   so.seeds = kSeeds;
-  const SweepResult sw = SeedSweep({Leak()}, so);
-  ASSERT_EQ(sw.runs.size(), 4u);
-  EXPECT_EQ(sw.baselines, std::vector<std::string>{"fixed:pi"});
+  const SweepResult sw = SeedSweep({Leak(), Ramp()}, so);
+  ASSERT_EQ(sw.runs.size(), 8u);
+  EXPECT_EQ(sw.baselines, (std::vector<std::string>{"fixed:pi", "fixed:pi"}));
 
+  size_t i = 0;
   for (const auto seed : kSeeds) {
-    scenarios::Scenario sc = Leak();
-    sc.seed = seed;
-    // The seed's folder is what a plain comparison of the re-seeded scenario writes.
+    std::vector<scenarios::Scenario> both{Leak(), Ramp()};
+    for (auto& sc : both) sc.seed = seed;
+    // The seed's folder is what a plain comparison of the re-seeded scenarios writes.
     CompareOptions co;
     co.policies = kPolicies;
     co.out_dir = TestDir("plain_" + std::to_string(seed)).string();
-    ComparePolicies({sc}, co);
+    ComparePolicies(both, co);
     const fs::path mine = out / ("seed_" + std::to_string(seed));
     for (const char* f : {"summary.json", "summary.csv", "summary.md"})
       EXPECT_EQ(Slurp(mine / f), Slurp(fs::path(co.out_dir) / f)) << seed << " / " << f;
-    for (const auto& policy : kPolicies) {
-      RunOptions ro;
-      ro.policy = policy;
-      ro.out_dir = TestDir("alone").string();
-      const RunResult r = RunScenario(sc, ro);
-      EXPECT_EQ(r.seed, seed);
-      for (const char* f : {"timeseries.csv", "events.csv", "kpis.json", "manifest.json"})
-        EXPECT_EQ(Slurp(mine / sc.name / PolicyFolder(policy) / f), Slurp(fs::path(ro.out_dir) / f))
-            << seed << " / " << policy << " / " << f;
+    for (const auto& sc : both) {
+      for (const auto& policy : kPolicies) {
+        // Results come seed-major, then scenario, then policy.
+        EXPECT_EQ(sw.runs[i].seed, seed);
+        EXPECT_EQ(sw.runs[i].scenario, sc.name);
+        EXPECT_EQ(sw.runs[i].policy, policy);
+        ++i;
+        RunOptions ro;
+        ro.policy = policy;
+        ro.out_dir = TestDir("alone").string();
+        const RunResult r = RunScenario(sc, ro);
+        EXPECT_EQ(r.seed, seed);
+        EXPECT_EQ(r.kpis.iae_c_s, sw.runs[i - 1].kpis.iae_c_s);
+        for (const char* f : {"timeseries.csv", "events.csv", "kpis.json", "manifest.json"})
+          EXPECT_EQ(Slurp(mine / sc.name / PolicyFolder(policy) / f), Slurp(fs::path(ro.out_dir) / f))
+              << seed << " / " << sc.name << " / " << policy << " / " << f;
+      }
     }
   }
   // The seed takes effect: two seeds, two noise realisations.
   EXPECT_NE(Slurp(out / "seed_4" / "sw-leak" / "fixed_pi" / "timeseries.csv"),
             Slurp(out / "seed_9" / "sw-leak" / "fixed_pi" / "timeseries.csv"));
-  EXPECT_NE(sw.runs[0].kpis.iae_c_s, sw.runs[2].kpis.iae_c_s);
+  EXPECT_NE(sw.runs[0].kpis.iae_c_s, sw.runs[4].kpis.iae_c_s);
 
   // sweep.csv: a header and one row per run, seed first.
   std::istringstream csv(Slurp(out / "sweep.csv"));
   std::string line;
   std::vector<std::string> lines;
   while (std::getline(csv, line)) lines.push_back(line);
-  ASSERT_EQ(lines.size(), 5u);
+  ASSERT_EQ(lines.size(), 9u);
   EXPECT_EQ(lines[0], "seed," + SummaryCsvHeader());
   EXPECT_EQ(lines[1], "4," + SummaryCsvRow(sw.runs[0]));
-  EXPECT_EQ(lines[4], "9," + SummaryCsvRow(sw.runs[3]));
+  EXPECT_EQ(lines[8], "9," + SummaryCsvRow(sw.runs[7]));
 
   // sweep.json holds the statistics SweepStatistics computes from the runs.
   const auto j = nlohmann::json::parse(Slurp(out / "sweep.json"));
@@ -276,9 +355,10 @@ TEST(SeedSweep, EqualsSeparateRunsWithTheSeedSetAndWritesEverySummary) {
   ASSERT_EQ(rows.size(), 2u);
   EXPECT_TRUE(rows[0].at("baseline").get<bool>());
   EXPECT_TRUE(rows[0].at("iae_vs_baseline").is_null());
-  const double iae_tr_4 = sw.runs[1].kpis.iae_c_s, iae_tr_9 = sw.runs[3].kpis.iae_c_s;
+  EXPECT_EQ(j.at("scenarios").at(0).at("scenario"), "sw-leak");
+  const double iae_tr_4 = sw.runs[1].kpis.iae_c_s, iae_tr_9 = sw.runs[5].kpis.iae_c_s;
   EXPECT_DOUBLE_EQ(rows[1].at("iae_c_s").at("mean").get<double>(), 0.5 * (iae_tr_4 + iae_tr_9));
-  const double d4 = iae_tr_4 - sw.runs[0].kpis.iae_c_s, d9 = iae_tr_9 - sw.runs[2].kpis.iae_c_s;
+  const double d4 = iae_tr_4 - sw.runs[0].kpis.iae_c_s, d9 = iae_tr_9 - sw.runs[4].kpis.iae_c_s;
   EXPECT_DOUBLE_EQ(rows[1].at("iae_vs_baseline").at("mean_diff").get<double>(), 0.5 * (d4 + d9));
   EXPECT_EQ(rows[1].at("iae_vs_baseline").at("lower").get<int>(), (d4 < 0) + (d9 < 0));
   const std::string md = Slurp(out / "sweep.md");
@@ -293,6 +373,39 @@ TEST(SeedSweep, EqualsSeparateRunsWithTheSeedSetAndWritesEverySummary) {
     EXPECT_NE(std::string(e.what()).find("seed sweep"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("seed_K"), std::string::npos) << e.what();
   }
+}
+
+TEST(SeedSweep, AFailedRunLeavesNoSummaryOfThisOrAnEarlierSweepOrComparison) {
+  const fs::path out = TestDir("stale");
+  SweepOptions so;
+  so.compare.policies = kPolicies;
+  so.compare.out_dir = out.string();
+  so.seeds = {4, 5, 6};
+  SeedSweep({Leak()}, so);  // an earlier sweep of three seeds
+  CompareOptions co = so.compare;
+  ComparePolicies({Leak()}, co);  // and an earlier plain comparison in the same folder
+  ASSERT_TRUE(fs::exists(out / "summary.json"));
+  ASSERT_TRUE(fs::exists(out / "seed_6" / "summary.json"));
+  // A plain comparison removed the sweep's own files.
+  EXPECT_FALSE(fs::exists(out / "sweep.json"));
+  SeedSweep({Leak()}, so);
+  EXPECT_FALSE(fs::exists(out / "summary.json")) << "a sweep removes a comparison's summaries";
+  ASSERT_TRUE(fs::exists(out / "sweep.json"));
+
+  // Now a sweep of seeds 4-5 where one run cannot write its folder (a file is in the way).
+  fs::remove_all(out / "seed_5" / "sw-leak" / "transient_pinn");
+  std::ofstream(out / "seed_5" / "sw-leak" / "transient_pinn") << "in the way\n";
+  so.seeds = {4, 5};
+  try {
+    SeedSweep({Leak()}, so);
+    ADD_FAILURE() << "a failed run went unreported";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("sw-leak (seed 5) / transient:pinn"), std::string::npos) << e.what();
+  }
+  for (const fs::path& f : {out / "sweep.json", out / "sweep.md", out / "sweep.csv", out / "summary.json",
+                            out / "seed_4" / "summary.json", out / "seed_5" / "summary.json",
+                            out / "seed_6" / "summary.json"})
+    EXPECT_FALSE(fs::exists(f)) << f << " survived a failed sweep";
 }
 
 TEST(SeedSweep, RefusesBadRequestsBeforeAnyRun) {
@@ -318,7 +431,14 @@ TEST(SeedSweep, RefusesBadRequestsBeforeAnyRun) {
   refused(bad, "--seeds: empty");
   bad = so;
   bad.seeds = {3, 3};
-  refused(bad, "listed twice");
+  refused(bad, "--seeds: seed 3 is listed twice");
+  bad = so;
+  bad.seeds = {kSeedLimit};
+  refused(bad, "is not below 2^63");
+  bad = so;
+  bad.seeds.resize(kMaxSweepSeeds + 1);
+  for (size_t k = 0; k < bad.seeds.size(); ++k) bad.seeds[k] = k;
+  refused(bad, "more than 10000 seeds");
   bad = so;
   bad.compare.policies = {"fixed:pi", "fixed:nonesuch"};
   refused(bad, "fixed:nonesuch");
