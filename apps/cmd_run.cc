@@ -19,6 +19,7 @@ void RegisterRun(CLI::App& app) {
     std::string scenario, policy, policy_file, out, plant{"truth"};
     std::uint64_t seed{0};
     bool accommodate{false};
+    bool no_anti_windup{false};
     bool no_report{false};
   };
   auto args = std::make_shared<Args>();
@@ -38,6 +39,9 @@ void RegisterRun(CLI::App& app) {
   seed_opt->check(CLI::Range(std::uint64_t{0}, supervisor::kSeedLimit - 1));
   cmd->add_flag("--accommodate", args->accommodate,
                 "Fault accommodation: once the leak is sized, reduce the valve command by f_hat");
+  cmd->add_flag("--no-anti-windup", args->no_anti_windup,
+                "Test baseline only (RELIABILITY.md T20/T21, docs/reliability.md): the integrator integrates "
+                "through valve saturation; never for a plant");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
   cmd->callback([args, policy_opt, seed_opt] {
     if (policy_opt->count() > 0 && args->policy.empty()) throw std::invalid_argument("--policy: empty name");
@@ -52,6 +56,7 @@ void RegisterRun(CLI::App& app) {
     opt.plant = args->plant;
     opt.out_dir = args->out;
     opt.accommodate = args->accommodate;
+    opt.law.anti_windup = !args->no_anti_windup;
     const supervisor::RunResult r = supervisor::RunScenario(sc, opt);
     std::cout << supervisor::KpiTable({r});
     std::cout << "wrote " << args->out << "/{timeseries.csv,events.csv,kpis.json}  (" << r.steps << " steps, "

@@ -276,6 +276,8 @@ ordered_json ConfigJson(const scenarios::Scenario& sc, const RunOptions& opt, co
   c["law"] = {{"u_min_kg_s", Num(opt.law.u_min_kg_s)},
               {"u_max_kg_s", Num(opt.law.u_max_kg_s)},
               {"feedforward_ref_c", Num(opt.law.feedforward_ref_c)}};
+  // Only when off (the T20/T21 baseline), so that every other manifest keeps its hash.
+  if (!opt.law.anti_windup) c["law"]["anti_windup"] = false;
   if (!opt.supervisor.empty()) c["supervisor"] = SupervisorSpecJson(opt.supervisor);  // the policy file's
   c["data_files"] = DataFiles(SourceDir(opt));
   return c;
@@ -568,6 +570,7 @@ RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
       opt.law.u_min_kg_s = NumFrom(c.at("law").at("u_min_kg_s"));
       opt.law.u_max_kg_s = NumFrom(c.at("law").at("u_max_kg_s"));
       opt.law.feedforward_ref_c = NumFrom(c.at("law").at("feedforward_ref_c"));
+      opt.law.anti_windup = c.at("law").value("anti_windup", true);
       if (c.contains("supervisor")) opt.supervisor = SupervisorSpecFrom(c.at("supervisor"));
       opt.out_dir = out.string();
       r.config_sha256_now = Sha256Hex(ConfigJson(sc, opt, s.at("text").is_string()

@@ -183,6 +183,7 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
   res.policy = opt.policy;
   res.plant = opt.plant;
   res.accommodate = opt.accommodate;
+  res.anti_windup = opt.law.anti_windup;
   res.seed = sc.seed;
   const long n = sc.steps();
   const double dt = sc.dt_s;
@@ -223,6 +224,7 @@ std::string KpisJson(const RunResult& r) {
   j["policy"] = r.policy;
   j["plant"] = r.plant;
   if (r.accommodate) j["accommodate"] = true;
+  if (!r.anti_windup) j["anti_windup"] = false;  // the T20/T21 baseline only
   j["seed"] = r.seed;
   j["steps"] = r.steps;
   j["iae_c_s"] = r.kpis.iae_c_s;
@@ -278,7 +280,7 @@ std::string KpiTable(const std::vector<RunResult>& results) {
         "detected | delay [s] | false alarms | f_hat [kg/s] | f true [kg/s] |\n";
   os << "|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|\n";
   for (const auto& r : results) {
-    os << "| " << r.scenario << " | " << r.policy << (r.accommodate ? " +acc" : "") << " | " << std::fixed << std::setprecision(1) << r.kpis.iae_c_s
+    os << "| " << r.scenario << " | " << r.policy << (r.accommodate ? " +acc" : "") << (r.anti_windup ? "" : " noAW") << " | " << std::fixed << std::setprecision(1) << r.kpis.iae_c_s
        << " | " << std::setprecision(2) << r.kpis.max_overshoot_c << " | ";
     if (r.kpis.settling_time_s) os << std::setprecision(0) << *r.kpis.settling_time_s;
     else os << "never";

@@ -88,6 +88,7 @@ struct RunResult {
   std::string policy;
   std::string plant;
   bool accommodate{false};  ///< fault accommodation was on
+  bool anti_windup{true};   ///< false: the naive-PI baseline of T20/T21 (ControlLawParams::anti_windup)
   std::uint64_t seed{0};
   long steps{0};
   ControlKpis kpis;

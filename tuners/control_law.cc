@@ -59,7 +59,8 @@ LawOutput ControlLaw::Step(double e_c, double t_gt_c, const Gains& g, double dt_
   if (s > hi || s < lo) {
     const double limit = s > hi ? hi : lo;
     out.saturated = true;
-    if (g.ki > 0.0) integral_c_s_ = (g.kff * (t_gt_c - params_.feedforward_ref_c) - g.kp * e_c - limit) / g.ki;
+    if (g.ki > 0.0 && params_.anti_windup)
+      integral_c_s_ = (g.kff * (t_gt_c - params_.feedforward_ref_c) - g.kp * e_c - limit) / g.ki;
     s = limit;
   }
   double u = std::clamp(s - offset_kg_s_, params_.u_min_kg_s, params_.u_max_kg_s);

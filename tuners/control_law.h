@@ -43,6 +43,11 @@ struct ControlLawParams {
   double u_min_kg_s{0.0};          ///< valve lower bound [kg/s]
   double u_max_kg_s{2.0};          ///< valve upper bound [kg/s]
   double feedforward_ref_c{530.0}; ///< T_ff [degC]: nominal exhaust temperature
+  /// Back-calculation at the valve limits (the file comment). false lets the
+  /// integrator integrate through saturation, the output still clamped: the
+  /// naive PI that RELIABILITY.md T20/T21 compare against (`hrsg run
+  /// --no-anti-windup`); never for a plant.
+  bool anti_windup{true};
 };
 
 /// What one evaluation of the law did.

@@ -133,6 +133,28 @@ TEST(ControlLaw, AntiWindupAtTheLowerLimitInTheLeakCase) {
   EXPECT_GT(naive_steps, 1000);
 }
 
+TEST(ControlLaw, WithoutAntiWindupItIsTheNaivePiClampedOnlyAtTheOutput) {
+  // The T20/T21 baseline (ControlLawParams::anti_windup = false) must be the
+  // naive PI above, step for step, through both limits.
+  const Gains g{0.1242, 1.261e-3, 0.02034};
+  ControlLawParams p;
+  p.anti_windup = false;
+  ControlLaw law(p);
+  NaivePi naive;
+  law.Track(1.0, 0.0, 530.0, g);
+  naive.integral = law.integral_c_s();
+  int saturated = 0;
+  for (int k = 0; k < 1800; ++k) {
+    const double e = k < 600 ? -10.0 : (k < 1200 ? 5.0 : -0.5);  // upper limit, lower limit, back inside
+    const LawOutput o = law.Step(e, 530.0, g, 1.0);
+    const double u_naive = naive.Step(e, 530.0, g, 1.0);
+    ASSERT_NEAR(o.u_kg_s, u_naive, 1e-12) << k;
+    ASSERT_NEAR(law.integral_c_s(), naive.integral, 1e-9 * std::max(1.0, std::abs(naive.integral))) << k;
+    saturated += o.saturated;
+  }
+  EXPECT_GT(saturated, 900);  // both limits were reached
+}
+
 TEST(ControlLaw, BumplessGainChange) {
   std::mt19937_64 rng(12345);
   const GainEnvelope env;
