@@ -31,3 +31,7 @@ hrsg_add_test(fe_trap_test SOURCES fe_trap_test.cc LIBS hrsg::supervisor hrsg::s
 
 # Issue 7's targets on the shipped scenarios (~40 closed-loop runs; slow).
 hrsg_add_test(supervisor_targets_test SOURCES supervisor_targets_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
+
+# T20, T21: back-calculation against the naive-PI baseline in closed loop (6 runs of 3600 steps).
+hrsg_add_test(windup_test SOURCES windup_test.cc
+  LIBS hrsg::supervisor hrsg::scenarios hrsg::plant nlohmann_json::nlohmann_json LABELS integration)
