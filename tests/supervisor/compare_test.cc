@@ -17,24 +17,16 @@
 
 #include "scenarios/scenario.h"
 #include "supervisor/runner.h"
+#include "tests/supervisor/test_files.h"
 
 namespace hrsg::supervisor {
 namespace {
 
 namespace fs = std::filesystem;
 
-fs::path TestDir(const std::string& leaf) {
-  const fs::path d = fs::temp_directory_path() / ("hrsg_compare_test_" + std::to_string(::getpid())) / leaf;
-  fs::remove_all(d);
-  return d;
-}
+fs::path TestDir(const std::string& leaf) { return test_files::FreshTestDir("hrsg_compare_test", leaf); }
 
-std::string Slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+using test_files::Slurp;
 
 /// Every regular file under `root`, by relative path, with its bytes.
 std::map<std::string, std::string> Tree(const fs::path& root) {
