@@ -428,7 +428,15 @@ SoakReport RunSoak(const SoakOptions& opt) {
     const double len = std::min(1.0, opt.days - static_cast<double>(d)) * 86400.0;
     days.push_back(FdiFaultFreeScenario(opt.seed + static_cast<std::uint64_t>(d), std::max(len, 600.0), 0.05));
   }
-  std::vector<Checked> results(static_cast<size_t>(n));
+  // Each day keeps only what the figures need: a day's events (with their
+  // evidence) are dropped as soon as its alarm rates are counted, so the
+  // resident set does not grow with the number of days.
+  struct DaySummary {
+    AlarmRates alarms;
+    InvariantCounts inv;
+    int false_alarms{0};
+  };
+  std::vector<DaySummary> results(static_cast<size_t>(n));
   std::vector<std::string> errors(static_cast<size_t>(n));
   std::mutex mu;
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
@@ -438,7 +446,10 @@ SoakReport RunSoak(const SoakOptions& opt) {
     ro.policy = opt.policy;
     ro.plant = opt.plant;
     try {
-      results[static_cast<size_t>(d)] = CheckedRun(days[static_cast<size_t>(d)], ro, {});
+      const auto& day = days[static_cast<size_t>(d)];
+      const Checked c = CheckedRun(day, ro, {});
+      results[static_cast<size_t>(d)] = {ComputeAlarmRates(c.result.events, day.duration_s), c.inv,
+                                         c.result.fault.false_alarms};
     } catch (const std::exception& ex) {
       errors[static_cast<size_t>(d)] = days[static_cast<size_t>(d)].name + ": " + ex.what();
     }
@@ -448,10 +459,10 @@ SoakReport RunSoak(const SoakOptions& opt) {
   }
   for (const auto& e : errors)
     if (!e.empty()) throw std::runtime_error("soak: " + e);
-  for (size_t d = 0; d < results.size(); ++d) {
-    Accumulate(rep.alarms, ComputeAlarmRates(results[d].result.events, days[d].duration_s));
-    rep.invariants.Add(results[d].inv);
-    rep.leak_alarms += results[d].result.fault.false_alarms;
+  for (const DaySummary& day : results) {
+    Accumulate(rep.alarms, day.alarms);
+    rep.invariants.Add(day.inv);
+    rep.leak_alarms += day.false_alarms;
   }
   rep.design_leak_alarms_per_day = 86400.0 / estimators::LeakEstimatorConfigFor(opt.plant).target_arl0_samples;
   rep.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();

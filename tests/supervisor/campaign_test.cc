@@ -4,10 +4,16 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
+#include <filesystem>
+#include <string>
 
 #include "supervisor/fault_injection.h"
+#include "supervisor/fdi_eval.h"
+#include "supervisor/runner.h"
 
 namespace hrsg::supervisor {
 namespace {
@@ -159,6 +165,35 @@ TEST(Campaign, EveryStepKeepsTheInvariantsUnderInjectedFaults) {
     EXPECT_EQ(a.scripts[i].iae_c_s, b.scripts[i].iae_c_s) << i;
     EXPECT_EQ(a.scripts[i].alarms.annunciated, b.scripts[i].alarms.annunciated) << i;
   }
+}
+
+TEST(Soak, ADaysFiguresAreThoseOfItsOwnRunAndTheReportIsWritten) {
+  // One short day (0.05 d = 4320 s): the soak keeps only each day's summary,
+  // which must equal the figures of the same day run on its own.
+  const auto out = std::filesystem::temp_directory_path() / ("hrsg_soak_test_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(out);
+  SoakOptions o;
+  o.days = 0.05;
+  o.seed = 11;  // a day with disturbances in its first 4320 s (4 switches)
+  o.policy = "transient:pinn";
+  o.threads = 1;
+  o.out_dir = out.string();
+  const SoakReport rep = RunSoak(o);
+  RunOptions ro;
+  ro.policy = o.policy;
+  const RunResult alone = RunScenario(FdiFaultFreeScenario(11, 4320.0, 0.05), ro);
+  const AlarmRates want = ComputeAlarmRates(alone.events, 4320.0);
+  EXPECT_GT(want.switches, 0) << "a day without switches would make this comparison empty";
+  EXPECT_EQ(rep.alarms.switches, want.switches);
+  EXPECT_EQ(rep.alarms.annunciated, want.annunciated);
+  EXPECT_EQ(rep.alarms.by_kind, want.by_kind);
+  EXPECT_DOUBLE_EQ(rep.alarms.switches_per_hour, want.switches_per_hour);
+  EXPECT_EQ(rep.leak_alarms, alone.fault.false_alarms);
+  EXPECT_EQ(rep.invariants.violations(), 0);
+  EXPECT_EQ(rep.rss_mib.size(), 1u);
+  EXPECT_TRUE(std::filesystem::exists(out / "soak.json"));
+  EXPECT_TRUE(std::filesystem::exists(out / "soak.md"));
+  std::filesystem::remove_all(out);
 }
 
 }  // namespace
