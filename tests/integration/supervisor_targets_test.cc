@@ -13,7 +13,7 @@
 //     the best fixed policy by median IAE is fixed:pinn, and transient:pinn's
 //     IAE is below its on at least 7 of 8 seeds of each leak scenario (sign
 //     test p = 0.07 at 7 of 8), its mean overshoot within 0.005 degC of it.
-// Labelled slow (113 closed-loop runs, ~45 s in Release).
+// Labelled slow (113 closed-loop runs, ~50 s in Release: 14.5 + 13.9 + 1.8 + 21.7 s in CI).
 #include <gtest/gtest.h>
 
 #include <unistd.h>
