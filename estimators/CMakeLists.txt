@@ -6,5 +6,6 @@ hrsg_add_library(estimators
   leak_sizer.cc
   leak_estimator.cc
   input_quality.cc
+  outlet_substitute.cc
 )
 target_link_libraries(hrsg_estimators PUBLIC hrsg::plant Eigen3::Eigen)

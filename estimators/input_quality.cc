@@ -66,6 +66,7 @@ const char* ToString(FallbackLevel l) {
     case FallbackLevel::kWarn: return "warn";
     case FallbackLevel::kNoFeedforward: return "no_feedforward";
     case FallbackLevel::kHoldLastGood: return "hold_last_good";
+    case FallbackLevel::kSubstitute: return "substitute";
     case FallbackLevel::kOperator: return "operator";
   }
   return "unknown";
@@ -100,6 +101,8 @@ std::string FallbackConfig::Validate() const {
   std::ostringstream os;
   if (BadNumber(t_hold_s, 0.0, 1e7)) os << "t_hold_s: " << t_hold_s << " (expected 0..1e7 s)";
   else if (operator_clear_steps < 1) os << "operator_clear_steps: " << operator_clear_steps << " (expected >= 1)";
+  else if (BadNumber(t_substitute_max_s, 0.0, 1e7))
+    os << "t_substitute_max_s: " << t_substitute_max_s << " (expected 0..1e7 s)";
   return os.str();
 }
 
@@ -316,7 +319,7 @@ FallbackLogic::FallbackLogic(FallbackConfig config) : config_(config) {
 }
 
 FallbackLevel FallbackLogic::Update(double t_s, double dt_s, const InputQualityStep& q,
-                                    std::vector<FallbackTransition>& out) {
+                                    std::vector<FallbackTransition>& out, bool substitute_available) {
   (void)t_s;
   const bool y_ok = q.usable(Channel::kY);
   hold_s_ = y_ok ? 0.0 : hold_s_ + dt_s;
@@ -325,8 +328,16 @@ FallbackLevel FallbackLogic::Update(double t_s, double dt_s, const InputQualityS
   // The level the channels ask for now, and the channel that sets it.
   FallbackLevel want = FallbackLevel::kNormal;
   Channel why = Channel::kY;
+  // Past the hold: the substitute while it is switched on, available and
+  // within its time (never back to it from the operator level), else the
+  // operator.
+  const bool past_hold = hold_s_ > config_.t_hold_s + 1e-9;
+  const bool substitute_timed_out = hold_s_ > config_.t_hold_s + config_.t_substitute_max_s + 1e-9;
   if (!y_ok) {
-    want = hold_s_ > config_.t_hold_s + 1e-9 ? FallbackLevel::kOperator : FallbackLevel::kHoldLastGood;
+    if (!past_hold) want = FallbackLevel::kHoldLastGood;
+    else if (config_.substitute && substitute_available && !substitute_timed_out && level_ != FallbackLevel::kOperator)
+      want = FallbackLevel::kSubstitute;
+    else want = FallbackLevel::kOperator;
   } else if (!q.usable(Channel::kTgt)) {
     want = FallbackLevel::kNoFeedforward;
     why = Channel::kTgt;
@@ -350,7 +361,9 @@ FallbackLevel FallbackLogic::Update(double t_s, double dt_s, const InputQualityS
     // More severe: the cause of the channel that asks for it; less severe:
     // the clear condition of the level left.
     if (static_cast<int>(next) < static_cast<int>(level_)) tr.cause = "CLEAR_CONDITION";
-    else if (next == FallbackLevel::kOperator) tr.cause = "HOLD_TIMEOUT";
+    else if (next == FallbackLevel::kOperator && level_ == FallbackLevel::kSubstitute)
+      tr.cause = substitute_timed_out ? "SUBSTITUTE_TIMEOUT" : "SUBSTITUTE_UNAVAILABLE";
+    else if (next == FallbackLevel::kOperator || next == FallbackLevel::kSubstitute) tr.cause = "HOLD_TIMEOUT";
     else tr.cause = ToString(s.cause);
     std::string ev = "{\"channel\":\"";
     ev += next == FallbackLevel::kNormal ? "" : ToString(why);

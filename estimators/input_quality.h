@@ -174,16 +174,24 @@ class InputQualityMonitor {
 ///   kHoldLastGood    y unusable: the laws cannot form an error; the valve
 ///                    command is held at the last command computed on good
 ///                    data (every law holds its state), at most t_hold_s.
-///   kOperator        y unusable longer than t_hold_s: the command stays held
-///                    (the documented safe action: no model substitute for y is
-///                    trusted), and an operator alarm is raised.
+///   kSubstitute      y unusable longer than t_hold_s, and the engineer has
+///                    switched the substitute on (FallbackConfig::substitute)
+///                    and it is available (estimators/outlet_substitute.h):
+///                    the loop closes on the model estimate of y, with the PI
+///                    baseline forced (no tuner learns or drives on a model
+///                    value), for at most t_substitute_max_s.
+///   kOperator        y unusable longer than t_hold_s without a substitute,
+///                    or longer than t_hold_s + t_substitute_max_s, or the
+///                    substitute lost its inputs: the command stays held (the
+///                    safe action), and an operator alarm is raised.
 /// Latched: a level is left only when its clear condition holds: every
 /// channel that triggered it usable again (after a BAD, FROZEN or GAP flag
 /// that needs n_good accepted samples; after a single rejected sample that
 /// did not change the flag, e.g. one spike, the next accepted sample), and
 /// for kOperator y usable for operator_clear_steps consecutive steps.
-enum class FallbackLevel { kNormal = 0, kWarn = 1, kNoFeedforward = 2, kHoldLastGood = 3, kOperator = 4 };
-const char* ToString(FallbackLevel l);  ///< "normal", "warn", "no_feedforward", "hold_last_good", "operator"
+enum class FallbackLevel { kNormal = 0, kWarn = 1, kNoFeedforward = 2, kHoldLastGood = 3, kSubstitute = 4, kOperator = 5 };
+/// "normal", "warn", "no_feedforward", "hold_last_good", "substitute", "operator"
+const char* ToString(FallbackLevel l);
 
 struct FallbackConfig {
   /// Longest hold of the last good command [s]: 60 s. The superheater's
@@ -194,6 +202,20 @@ struct FallbackConfig {
   /// Clear condition of kOperator: y usable this many consecutive steps
   /// (60: a minute of good readings before the loop closes again).
   int operator_clear_steps{60};
+  /// R3's engineer-defined substitute for y: off by default, because it is
+  /// only as good as the reduced model's calibration to the unit; an engineer
+  /// who has checked it on the unit's data switches it on (scenario key
+  /// `fallback.substitute`).
+  bool substitute{false};
+  /// Longest time on the substitute [s], counted from the end of the hold:
+  /// 1800 s. Over this long a loss of y the substitute stayed within
+  /// 0.22 degC of the true outlet through the shipped load, leak and flow
+  /// transients (its bias is frozen at the loss); across setpoint moves of
+  /// 5-10 degC it drifted to 1.34 degC, the exhaust-heat map being
+  /// linearised about one point (tests/integration/substitute_test.cc,
+  /// docs/reliability.md "Substitute for y"). A longer loss goes to the
+  /// operator.
+  double t_substitute_max_s{1800.0};
   std::string Validate() const;
 };
 
@@ -207,8 +229,11 @@ struct FallbackTransition {
 class FallbackLogic {
  public:
   explicit FallbackLogic(FallbackConfig config = {});  ///< @throws std::invalid_argument
-  /// One step: the new level; a transition is appended when the level changes.
-  FallbackLevel Update(double t_s, double dt_s, const InputQualityStep& q, std::vector<FallbackTransition>& out);
+  /// One step: the new level; a transition is appended when the level
+  /// changes. `substitute_available`: the substitute for y can be used this
+  /// step (ignored unless FallbackConfig::substitute).
+  FallbackLevel Update(double t_s, double dt_s, const InputQualityStep& q, std::vector<FallbackTransition>& out,
+                       bool substitute_available = false);
   FallbackLevel level() const { return level_; }
   double hold_time_s() const { return hold_s_; }
 

@@ -326,7 +326,7 @@ class Reader {
 Scenario Build(const toml::table& root, const std::string& file) {
   Reader rd(file);
   rd.OnlyKeys(root, "", {"name", "description", "duration_s", "dt_s", "seed", "signals", "faults", "sensors", "kpi",
-                         "supervisor"});
+                         "supervisor", "fallback"});
   Scenario sc;
   sc.source = file;
   sc.name = rd.String(rd.Required(root, nullptr, "", "name"), "name");
@@ -452,6 +452,28 @@ Scenario Build(const toml::table& root, const std::string& file) {
     if (!(sc.kpi.from_s < sc.duration_s)) rd.Fail(kt.get("from_s"), "kpi.from_s", "must be before duration_s");
   }
   if (auto snode = root.get("supervisor")) sc.supervisor = rd.Supervisor(*snode);
+  if (auto fnode = root.get("fallback")) {
+    const toml::table& ft = rd.Table(*fnode, "fallback");
+    rd.OnlyKeys(ft, "fallback.",
+                {"t_hold_s", "operator_clear_steps", "substitute", "substitute_max_s", "substitute_bias_filter_s"});
+    if (auto v = ft.get("t_hold_s")) sc.fallback.t_hold_s = rd.Number(*v, "fallback.t_hold_s", {0.0, 86400.0, "s"});
+    if (auto v = ft.get("operator_clear_steps")) {
+      if (!v->as_integer()) rd.Fail(v, "fallback.operator_clear_steps", "expected an integer");
+      sc.fallback.operator_clear_steps =
+          static_cast<int>(rd.Number(*v, "fallback.operator_clear_steps", {1.0, 86400.0, "steps"}));
+    }
+    if (auto v = ft.get("substitute")) {
+      auto b = v->as_boolean();
+      if (!b) rd.Fail(v, "fallback.substitute", "expected true or false");
+      sc.fallback.substitute = b->get();
+    }
+    if (auto v = ft.get("substitute_max_s"))
+      sc.fallback.substitute_max_s = rd.Number(*v, "fallback.substitute_max_s", {0.0, 86400.0, "s"});
+    if (auto v = ft.get("substitute_bias_filter_s")) {
+      sc.fallback.substitute_bias_filter_s =
+          rd.Number(*v, "fallback.substitute_bias_filter_s", {1.0, 86400.0, "s"});
+    }
+  }
   return sc;
 }
 

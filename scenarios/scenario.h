@@ -90,6 +90,17 @@ struct KpiSpec {
   double band_c{1.0};  ///< settling band +- [degC]
 };
 
+/// The optional [fallback] table: the input-fallback settings of RELIABILITY.md
+/// R3 (estimators/input_quality.h FallbackConfig, estimators/outlet_substitute.h).
+/// A key left out keeps the component's default; docs/scenarios.md lists them.
+struct FallbackSpec {
+  std::optional<double> t_hold_s;                  ///< longest hold of the last good command [s]
+  std::optional<int> operator_clear_steps;         ///< good y steps before the operator level clears
+  std::optional<bool> substitute;                  ///< close the loop on the model substitute for y after the hold
+  std::optional<double> substitute_max_s;          ///< longest time on the substitute [s]
+  std::optional<double> substitute_bias_filter_s;  ///< the substitute's bias filter time constant [s]
+};
+
 /// One numeric parameter a [supervisor] table may set: its range and unit
 /// (the supervisor applies it: supervisor/runner.h ApplySupervisorSpec;
 /// docs/scenarios.md lists them with their defaults and reasons).
@@ -131,6 +142,7 @@ struct Scenario {
   SensorSpec sensors;
   KpiSpec kpi;
   SupervisorSpec supervisor;  ///< the optional [supervisor] table
+  FallbackSpec fallback;      ///< the optional [fallback] table
 
   /// Number of control steps: round(duration_s / dt_s).
   long steps() const;

@@ -25,11 +25,13 @@ std::vector<std::string> Header(const std::vector<std::string>& ids) {
 }  // namespace
 
 ControlLoop::ControlLoop(Supervisor& supervisor, const std::string& out_dir, estimators::LeakEstimatorConfig estimator,
-                         estimators::InputQualityConfig quality, estimators::FallbackConfig fallback)
+                         estimators::InputQualityConfig quality, estimators::FallbackConfig fallback,
+                         estimators::OutletSubstituteConfig substitute)
     : sup_(supervisor),
       estimator_(std::move(estimator)),
       monitor_(std::move(quality)),
       fallback_(fallback),
+      substitute_(supervisor.config().model, substitute),
       ids_(supervisor.tuner_ids()),
       write_(!out_dir.empty()),
       dir_(out_dir) {
@@ -63,15 +65,30 @@ StepOutput ControlLoop::Step(double t, double dt, double r, const plant::Measure
     to += estimators::ToString(q.to);
     events_.push_back({q.t_s, "input_quality", from, to, estimators::ToString(q.cause), q.evidence});
   }
-  const FallbackLevel level_before = fallback_.level();
-  ftrans_.clear();
-  const FallbackLevel level = fallback_.Update(t, dt, quality_, ftrans_);
-  for (const auto& f : ftrans_)
-    events_.push_back({t, "input_fallback", estimators::ToString(f.from), estimators::ToString(f.to), f.cause,
-                       f.evidence});
   const bool y_ok = quality_.usable(Channel::kY), tgt_ok = quality_.usable(Channel::kTgt);
   const bool x2_ok = quality_.usable(Channel::kX2), tin_ok = quality_.usable(Channel::kTin),
              flow_ok = quality_.usable(Channel::kSteamFlow), u_ok = quality_.usable(Channel::kU);
+  // The substitute for y follows the usable measurements every step, so that
+  // it is warm (its bias learnt) when y is lost. Spray: the command applied
+  // over the step plus the last sized leak.
+  {
+    estimators::OutletSubstituteInputs si;
+    si.dt_s = dt;
+    si.y_meas_c = y_ok ? m.y_c : kNaN;
+    si.x2_c = x2_ok ? m.x2_c : kNaN;
+    si.t_gt_c = tgt_ok ? m.t_gt_c : kNaN;
+    si.steam_flow_kg_s = flow_ok ? m.steam_flow_kg_s : kNaN;
+    const double f_hat = est_.leak.f_kg_s;
+    si.spray_kg_s = u_applied_kg_s_ + (std::isfinite(f_hat) && f_hat > 0.0 ? f_hat : 0.0);
+    substitute_.Update(si);
+  }
+  const FallbackLevel level_before = fallback_.level();
+  ftrans_.clear();
+  const FallbackLevel level = fallback_.Update(t, dt, quality_, ftrans_, substitute_.available());
+  for (const auto& f : ftrans_)
+    events_.push_back({t, "input_fallback", estimators::ToString(f.from), estimators::ToString(f.to), f.cause,
+                       f.evidence});
+  const bool on_substitute = level == FallbackLevel::kSubstitute;
   if (tgt_ok) last_tgt_c_ = m.t_gt_c;
   // Replay: a recorded command that is not usable is replaced by the last
   // usable one for the laws to track (never a bad value, never NaN).
@@ -87,7 +104,8 @@ StepOutput ControlLoop::Step(double t, double dt, double r, const plant::Measure
   obs.r_c = r;
   // A channel that is not usable is NaN (tuners::Observation's contract): y
   // NaN makes e NaN, on which every law holds its state and its command.
-  obs.y_c = y_ok ? m.y_c : kNaN;
+  // On the substitute level the loop closes on the model estimate of y.
+  obs.y_c = y_ok ? m.y_c : on_substitute ? substitute_.value_c() : kNaN;
   obs.e_c = r - obs.y_c;
   obs.x2_c = x2_ok ? m.x2_c : kNaN;
   obs.t_in_c = tin_ok ? m.t_in_c : kNaN;
@@ -153,6 +171,8 @@ StepOutput ControlLoop::Step(double t, double dt, double r, const plant::Measure
   const bool hold = level == FallbackLevel::kHoldLastGood || level == FallbackLevel::kOperator;
   if (hold && !(level_before == FallbackLevel::kHoldLastGood || level_before == FallbackLevel::kOperator))
     held_u_kg_s_ = u_applied_kg_s_;
+  // No tuner drives (or learns: obs.valid is false) on a model value.
+  sup_.ForceBaseline(on_substitute);
   StepOutput so = sup_.Step(obs, leak, events_, track_u);
   if (hold) so.u_kg_s = held_u_kg_s_;
   u_applied_kg_s_ = track_u ? *track_u : so.u_kg_s;

@@ -12,7 +12,12 @@
 /// (valid false: nothing learns); y unusable makes the error NaN, so every law
 /// holds its state and the valve command is held at the last command computed
 /// on good data; T_gt unusable freezes the feedforward input at its last
-/// usable value; x2, t_in or steam flow unusable freezes the estimator. Flag
+/// usable value; x2, t_in or steam flow unusable freezes the estimator. With
+/// the engineer-defined substitute switched on (FallbackConfig::substitute),
+/// y lost past the hold closes the loop on the model estimate of y
+/// (estimators::OutletSubstitute, updated every step) with the PI baseline
+/// forced (Supervisor::ForceBaseline); e_c in the log is then r minus the
+/// substitute. Flag
 /// changes ("input_quality") and fallback changes ("input_fallback") are
 /// events with their cause code and evidence.
 ///
@@ -39,6 +44,7 @@
 
 #include "estimators/input_quality.h"
 #include "estimators/leak_estimator.h"
+#include "estimators/outlet_substitute.h"
 #include "plant/plant.h"
 #include "plant/sensors.h"
 #include "scenarios/scenario.h"
@@ -58,7 +64,7 @@ class ControlLoop {
   /// output files cannot be opened.
   ControlLoop(Supervisor& supervisor, const std::string& out_dir, estimators::LeakEstimatorConfig estimator,
               estimators::InputQualityConfig quality = estimators::DefaultInputQualityConfig(),
-              estimators::FallbackConfig fallback = {});
+              estimators::FallbackConfig fallback = {}, estimators::OutletSubstituteConfig substitute = {});
 
   /// One step at t_s. `truth` holds the plant's true values (NaN in replay).
   /// `recorded_u_kg_s` is set in replay: nothing is actuated, the returned
@@ -71,6 +77,8 @@ class ControlLoop {
   /// Input quality and fallback of the last step; the estimator's last output.
   const estimators::InputQualityStep& quality() const { return quality_; }
   estimators::FallbackLevel fallback_level() const { return fallback_.level(); }
+  /// The substitute for y, updated every step whether or not it is used.
+  const estimators::OutletSubstitute& substitute() const { return substitute_; }
   const estimators::LeakEstimatorOutput& estimator_output() const { return est_; }
   const estimators::LeakEstimator& estimator() const { return estimator_; }
   const std::vector<Event>& events() const { return events_; }
@@ -104,6 +112,7 @@ class ControlLoop {
   estimators::LeakEstimator estimator_;
   estimators::InputQualityMonitor monitor_;
   estimators::FallbackLogic fallback_;
+  estimators::OutletSubstitute substitute_;
   estimators::InputQualityStep quality_;
   estimators::LeakEstimatorOutput est_;
   std::vector<estimators::QualityEvent> qevents_;

@@ -151,6 +151,15 @@ Supervisor MakeSupervisor(const RunOptions& opt, std::uint64_t seed, const plant
   return Supervisor(std::move(tuner_set), std::move(policy), law, config);
 }
 
+void ApplyFallbackSpec(const scenarios::FallbackSpec& spec, estimators::FallbackConfig& fallback,
+                       estimators::OutletSubstituteConfig& substitute) {
+  if (spec.t_hold_s) fallback.t_hold_s = *spec.t_hold_s;
+  if (spec.operator_clear_steps) fallback.operator_clear_steps = *spec.operator_clear_steps;
+  if (spec.substitute) fallback.substitute = *spec.substitute;
+  if (spec.substitute_max_s) fallback.t_substitute_max_s = *spec.substitute_max_s;
+  if (spec.substitute_bias_filter_s) substitute.bias_filter_s = *spec.substitute_bias_filter_s;
+}
+
 RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
   const auto wall0 = std::chrono::steady_clock::now();
   // An older run's completion marker goes first, so that a refused run does
@@ -173,9 +182,13 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
   sp.exhaust_noise_sd_c = sc.sensors.exhaust_noise_sd_c;
   sp.flow_noise_sd_kg_s = sc.sensors.flow_noise_sd_kg_s;
   plant::SensorSuite sensors(sp, sc.seed);
+  estimators::FallbackConfig fallback;
+  estimators::OutletSubstituteConfig substitute;
+  ApplyFallbackSpec(sc.fallback, fallback, substitute);
   ControlLoop loop(sup, opt.out_dir, estimators::LeakEstimatorConfigFor(opt.plant),
                    estimators::DefaultInputQualityConfig(sp.temperature_noise_sd_c, sp.exhaust_noise_sd_c,
-                                                         sp.flow_noise_sd_kg_s));
+                                                         sp.flow_noise_sd_kg_s),
+                   fallback, substitute);
   WriteRunManifest(sc, opt);  // DIR/manifest.json: seed, config SHA-256, build (supervisor/manifest.h)
 
   RunResult res;

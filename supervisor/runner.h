@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "estimators/input_quality.h"
+#include "estimators/outlet_substitute.h"
 #include "plant/plant.h"
 #include "scenarios/scenario.h"
 #include "supervisor/kpis.h"
@@ -130,6 +132,11 @@ std::string ResolvePolicyName(const std::string& explicit_name, const scenarios:
 /// std::invalid_argument naming the spec's table (FILE:LINE:COL) if the
 /// result breaks a cross-field rule of SupervisorConfig::Validate.
 void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig& config, PolicyParams& params);
+
+/// Sets the input-fallback settings the scenario's [fallback] table names
+/// (the loader has checked their ranges); the others keep their defaults.
+void ApplyFallbackSpec(const scenarios::FallbackSpec& spec, estimators::FallbackConfig& fallback,
+                       estimators::OutletSubstituteConfig& substitute);
 
 /// The supervisor of a run: every registered tuner in shadow mode, the named
 /// policy with options.supervisor's parameters, the law bounded by the

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -266,6 +267,77 @@ TEST(FallbackLogic, HoldEscalatesToOperatorAfterTHoldAndIsLatched) {
   EXPECT_EQ(f.Update(k++, 1, AllUsable(), tr), FallbackLevel::kNormal);
   EXPECT_EQ(tr.back().cause, "CLEAR_CONDITION");
   EXPECT_EQ(tr.size(), 3u);
+}
+
+TEST(FallbackLogic, SubstituteAfterTheHoldThenOperatorAfterItsTime) {
+  FallbackConfig cfg;
+  cfg.t_hold_s = 60.0;
+  cfg.substitute = true;
+  cfg.t_substitute_max_s = 100.0;
+  FallbackLogic f(cfg);
+  std::vector<FallbackTransition> tr;
+  int k = 0;
+  const auto no_y = Without({Channel::kY});
+  for (; k < 60; ++k) ASSERT_EQ(f.Update(k, 1, no_y, tr, true), FallbackLevel::kHoldLastGood) << k;
+  // The first step past the hold: the substitute, entered on the hold's timeout.
+  EXPECT_EQ(f.Update(k++, 1, no_y, tr, true), FallbackLevel::kSubstitute);
+  EXPECT_EQ(tr.back().cause, "HOLD_TIMEOUT");
+  EXPECT_EQ(tr.back().from, FallbackLevel::kHoldLastGood);
+  // On it for t_substitute_max_s (hold_s 61 .. 160), then the operator.
+  for (; k < 160; ++k) ASSERT_EQ(f.Update(k, 1, no_y, tr, true), FallbackLevel::kSubstitute) << k;
+  EXPECT_EQ(f.Update(k++, 1, no_y, tr, true), FallbackLevel::kOperator);
+  EXPECT_EQ(tr.back().cause, "SUBSTITUTE_TIMEOUT");
+  EXPECT_EQ(tr.back().from, FallbackLevel::kSubstitute);
+  EXPECT_EQ(tr.size(), 3u);
+}
+
+TEST(FallbackLogic, SubstituteLeavesOnItsInputsOrOnYAndIsNeverReenteredFromOperator) {
+  FallbackConfig cfg;
+  cfg.t_hold_s = 2.0;
+  cfg.substitute = true;
+  cfg.operator_clear_steps = 3;
+  const auto no_y = Without({Channel::kY});
+  {
+    // y back: straight to normal on the clear condition, the loop closes on y.
+    FallbackLogic f(cfg);
+    std::vector<FallbackTransition> tr;
+    for (int k = 0; k < 5; ++k) f.Update(k, 1, no_y, tr, true);
+    ASSERT_EQ(f.level(), FallbackLevel::kSubstitute);
+    EXPECT_EQ(f.Update(5, 1, AllUsable(), tr, true), FallbackLevel::kNormal);
+    EXPECT_EQ(tr.back().cause, "CLEAR_CONDITION");
+  }
+  {
+    // The substitute loses its inputs: the operator, and no way back to the
+    // substitute when they return, until y clears the operator level.
+    FallbackLogic f(cfg);
+    std::vector<FallbackTransition> tr;
+    for (int k = 0; k < 5; ++k) f.Update(k, 1, no_y, tr, true);
+    EXPECT_EQ(f.Update(5, 1, no_y, tr, false), FallbackLevel::kOperator);
+    EXPECT_EQ(tr.back().cause, "SUBSTITUTE_UNAVAILABLE");
+    EXPECT_EQ(f.Update(6, 1, no_y, tr, true), FallbackLevel::kOperator);
+    for (int k = 7; k < 9; ++k) ASSERT_EQ(f.Update(k, 1, AllUsable(), tr, true), FallbackLevel::kOperator);
+    EXPECT_EQ(f.Update(9, 1, AllUsable(), tr, true), FallbackLevel::kNormal);
+  }
+  {
+    // Not available when the hold ends: the operator at once.
+    FallbackLogic f(cfg);
+    std::vector<FallbackTransition> tr;
+    for (int k = 0; k < 2; ++k) f.Update(k, 1, no_y, tr, false);
+    EXPECT_EQ(f.Update(2, 1, no_y, tr, false), FallbackLevel::kOperator);
+    EXPECT_EQ(tr.back().cause, "HOLD_TIMEOUT");
+  }
+  {
+    // Switched off (the default), an available substitute is not used.
+    cfg.substitute = false;
+    FallbackLogic f(cfg);
+    std::vector<FallbackTransition> tr;
+    for (int k = 0; k < 2; ++k) f.Update(k, 1, no_y, tr, true);
+    EXPECT_EQ(f.Update(2, 1, no_y, tr, true), FallbackLevel::kOperator);
+  }
+  FallbackConfig bad;
+  bad.t_substitute_max_s = -1.0;
+  EXPECT_NE(bad.Validate().find("t_substitute_max_s"), std::string::npos);
+  EXPECT_THROW(FallbackLogic{bad}, std::invalid_argument);
 }
 
 }  // namespace

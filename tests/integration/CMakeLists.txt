@@ -35,3 +35,7 @@ hrsg_add_test(supervisor_targets_test SOURCES supervisor_targets_test.cc LIBS hr
 # T20, T21: back-calculation against the naive-PI baseline in closed loop (6 runs of 3600 steps).
 hrsg_add_test(windup_test SOURCES windup_test.cc
   LIBS hrsg::supervisor hrsg::scenarios hrsg::plant nlohmann_json::nlohmann_json LABELS integration)
+
+# R3's substitute for y in closed loop: y lost through the paper's ramp and leak (4 runs of 4000 steps).
+hrsg_add_test(substitute_test SOURCES substitute_test.cc
+  LIBS hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)

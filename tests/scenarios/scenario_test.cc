@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <set>
 #include <string>
 #include <vector>
@@ -293,6 +294,19 @@ std::vector<BadCase> BadCases() {
        "supervisor.oscillation_amplitude_c", "finite"},
       {"[supervisor] not a table", Insert(Base(), 5, "supervisor = \"simplex:pinn\""), 5, "supervisor",
        "expected a table"},
+      {"unknown [fallback] key", Insert(Base(), 13, "[fallback]\nsubstitute_y = true"), 14, "fallback.substitute_y",
+       "unknown key"},
+      {"[fallback] number for substitute", Insert(Base(), 13, "[fallback]\nsubstitute = 1"), 14,
+       "fallback.substitute", "expected true or false"},
+      {"[fallback] float step count", Insert(Base(), 13, "[fallback]\noperator_clear_steps = 2.5"), 14,
+       "fallback.operator_clear_steps", "expected an integer"},
+      {"[fallback] negative hold", Insert(Base(), 13, "[fallback]\nt_hold_s = -1.0"), 14, "fallback.t_hold_s",
+       "outside"},
+      {"[fallback] zero bias filter", Insert(Base(), 13, "[fallback]\nsubstitute_bias_filter_s = 0.0"), 14,
+       "fallback.substitute_bias_filter_s", "outside"},
+      {"[fallback] nan substitute time", Insert(Base(), 13, "[fallback]\nsubstitute_max_s = nan"), 14,
+       "fallback.substitute_max_s", "finite"},
+      {"[fallback] not a table", Insert(Base(), 5, "fallback = true"), 5, "fallback", "expected a table"},
   };
 }
 
@@ -425,6 +439,25 @@ TEST(ParseScenario, SupervisorTableSetsThePolicyAndTheParametersItNames) {
   EXPECT_EQ(sc.supervisor.values.at("oscillation_count"), 8.0);
   // The other sections are untouched.
   EXPECT_EQ(sc.kpi.from_s, plain.kpi.from_s);
+}
+
+TEST(ParseScenario, FallbackTableSetsOnlyTheKeysItNames) {
+  const Scenario plain = ParseScenario(Text(Base()), "good.toml");
+  EXPECT_FALSE(plain.fallback.substitute.has_value());
+  EXPECT_FALSE(plain.fallback.t_hold_s.has_value());
+  const Scenario sc = ParseScenario(
+      Text(Insert(Base(), 13,
+                  "[fallback]\nsubstitute = true\nt_hold_s = 30\noperator_clear_steps = 20\n"
+                  "substitute_max_s = 900.0\nsubstitute_bias_filter_s = 300.0")),
+      "good.toml");
+  EXPECT_EQ(sc.fallback.substitute, std::optional<bool>(true));
+  EXPECT_EQ(sc.fallback.t_hold_s, std::optional<double>(30.0));
+  EXPECT_EQ(sc.fallback.operator_clear_steps, std::optional<int>(20));
+  EXPECT_EQ(sc.fallback.substitute_max_s, std::optional<double>(900.0));
+  EXPECT_EQ(sc.fallback.substitute_bias_filter_s, std::optional<double>(300.0));
+  const Scenario partial = ParseScenario(Text(Insert(Base(), 13, "[fallback]\nsubstitute = false")), "good.toml");
+  EXPECT_EQ(partial.fallback.substitute, std::optional<bool>(false));
+  EXPECT_FALSE(partial.fallback.t_hold_s.has_value());
 }
 
 TEST(SupervisorSpec, OverlayTakesTheOverridesPolicyAndValues) {

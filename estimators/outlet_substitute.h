@@ -1,0 +1,96 @@
+#pragma once
+/// @file Engineer-defined substitute for the outlet temperature y
+/// (RELIABILITY.md R3, fourth level): a model estimate the loop can close on
+/// when the outlet thermocouple is lost for longer than the hold.
+///
+/// The reduced model's first equation (plant/reduced_model.h), driven by the
+/// measured desuperheater outlet x2, exhaust T_gt and steam flow:
+///
+///   dx1/dt = K2 [ K1 (T_gt - T_ref) + w (x2 - x1) ],   w = m_s + s
+///
+/// With the inputs held over a step (zero-order hold, as the loop applies
+/// them) the equation is linear in x1 with a constant coefficient, so the
+/// step is its exact solution, not a numerical integration:
+///
+///   x1_ss = x2 + K1 (T_gt - T_ref) / w,   a = K2 w
+///   x1(t + dt) = x1_ss + (x1(t) - x1_ss) exp(-a dt)
+///
+/// The model's offset from the plant (calibration mismatch, the thermocouple's
+/// bias) is tracked while y is usable by a first-order filter of the
+/// difference, b += (1 - exp(-dt / tau_b)) ((y_meas - x1) - b), and frozen
+/// while y is not: the substitute is x1 + b.
+///
+/// Sign convention: as the model's, spray cools (s > 0 raises w and pulls x1
+/// towards x2, which the spray has already lowered).
+///
+/// Availability: the model needs x2, T_gt and the steam flow every step; a
+/// step without one of them leaves the state unknown, and the substitute is
+/// unavailable until y is usable again to restart it (x1 = y_meas - b). The
+/// first start is at the model's steady state with the bias taking up the
+/// difference to y, so that no start transient is mistaken for plant motion.
+
+#include <limits>
+#include <string>
+
+#include "plant/reduced_model.h"
+
+namespace hrsg::estimators {
+
+struct OutletSubstituteConfig {
+  /// Time constant tau_b of the bias filter [s]: 600 s. Long against the
+  /// final superheater's 90 s lag, so the bias holds the steady mismatch and
+  /// not a transient's, and it averages the outlet noise down by
+  /// sqrt(dt / 2 tau_b) (0.05 degC -> 0.0014 degC at dt = 1 s). 300 s and 1800 s
+  /// were tried offline on the fixed:pi logs of the shipped load, leak and
+  /// flow scenarios (30 min losses starting at 900-2000 s): neither was
+  /// better in every case, and 600 s was within 0.07 degC of the better one
+  /// in each.
+  double bias_filter_s{600.0};
+  std::string Validate() const;  ///< empty if valid, else "field: value (expected ...)"
+};
+
+/// One step's inputs; a quantity that is not usable this step is NaN.
+struct OutletSubstituteInputs {
+  double dt_s{1.0};               ///< time since the previous step [s], > 0
+  double y_meas_c{std::numeric_limits<double>::quiet_NaN()};  ///< measured outlet [degC], NaN if not usable
+  double x2_c{std::numeric_limits<double>::quiet_NaN()};      ///< measured desuperheater outlet [degC]
+  double t_gt_c{std::numeric_limits<double>::quiet_NaN()};    ///< measured exhaust temperature [degC]
+  double steam_flow_kg_s{std::numeric_limits<double>::quiet_NaN()};  ///< measured steam flow [kg/s]
+  /// Total spray [kg/s]: the applied valve command plus the sized leak
+  /// (0 if it is not finite); it only enters w = m_s + s, ~1 of 65 kg/s.
+  double spray_kg_s{0.0};
+};
+
+class OutletSubstitute {
+ public:
+  /// @throws std::invalid_argument naming the field if the model or the config is invalid.
+  OutletSubstitute(plant::ReducedModelParams model, OutletSubstituteConfig config = {});
+
+  /// Advances the model from the previous step (with that step's inputs
+  /// held) to this one, then updates the bias if y is usable. Never throws.
+  void Update(const OutletSubstituteInputs& in);
+
+  /// Whether value_c() can be used this step: the model is started and its
+  /// inputs were usable on this step and the previous one.
+  bool available() const { return available_; }
+  /// The substitute x1 + b [degC]; NaN when not available.
+  double value_c() const;
+  double model_c() const { return x1_c_; }  ///< the model state x1 [degC] (NaN before the start)
+  double bias_c() const { return bias_c_; }  ///< the tracked offset b = y - x1 [degC]
+  const OutletSubstituteConfig& config() const { return config_; }
+
+ private:
+  plant::ReducedModelParams model_;
+  OutletSubstituteConfig config_;
+  double x1_c_{std::numeric_limits<double>::quiet_NaN()};
+  double bias_c_{0.0};
+  bool started_{false};      // x1 follows the plant (advanced every step since its start)
+  bool bias_known_{false};   // b has been set once: a restart keeps it
+  bool available_{false};
+  // The previous step's inputs, held over the step now being advanced.
+  bool held_ok_{false};
+  double held_x1_ss_c_{0.0};
+  double held_rate_per_s_{0.0};
+};
+
+}  // namespace hrsg::estimators

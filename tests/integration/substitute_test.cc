@@ -1,0 +1,230 @@
+// RELIABILITY.md R3's fourth level in closed loop (truth plant): the outlet
+// thermocouple is lost from 900 s to 2400 s through the paper's load ramp
+// and leak (scenarios/reliability/r3_y_loss_substitute.toml). With the
+// engineer-defined substitute (estimators/outlet_substitute.h) the loop
+// holds for t_hold, then closes on the model estimate of y with PI forced,
+// and hands back to y and to the policy when y is usable again; without it
+// (the default) the command stays held and the operator is alarmed. Every
+// step's command is checked finite and in range; the test prints the figure
+// table docs/reliability.md quotes ("Substitute for y").
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "estimators/input_quality.h"
+#include "plant/csv_table.h"
+#include "scenarios/scenario.h"
+#include "supervisor/runner.h"
+
+namespace hrsg::supervisor {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr double kLossS = 900.0;   // y lost (the scenario's sensor_nan start)
+constexpr double kBackS = 2400.0;  // and back (its end)
+
+struct YLossRun {
+  RunResult run;
+  std::string dir;
+  int bad_commands{0};           ///< steps with u not finite or outside [u_min, u_max]
+  double max_dev_loss_c{0.0};    ///< max |y - r| of the true outlet while y is lost
+  double max_dev_after_c{0.0};   ///< max |y - r| from y's return + 300 s to the end
+  double max_sub_err_c{0.0};     ///< max |substitute - true y| on the substitute level
+  int substitute_steps{0};
+  bool pi_on_substitute{true};   ///< PI drove every step on the substitute level
+  double u_loss_min{0.0}, u_loss_max{0.0};  ///< the command's range while y is lost
+};
+
+fs::path Root() { return fs::temp_directory_path() / ("hrsg_substitute_test_" + std::to_string(::getpid())); }
+
+scenarios::Scenario Shipped() {
+  return scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/reliability/r3_y_loss_substitute.toml");
+}
+
+/// `back_s`: when y is back (the end of the scenario's y fault).
+YLossRun RunYLoss(const scenarios::Scenario& sc, const std::string& policy, const std::string& tag,
+                  double back_s = kBackS) {
+  RunOptions o;
+  o.policy = policy;
+  o.out_dir = (Root() / tag).string();
+  YLossRun r;
+  r.dir = o.out_dir;
+  o.on_step = [&](const StepTrace& s) {
+    const double u = s.out->u_kg_s;
+    r.bad_commands += !(std::isfinite(u) && u >= s.u_min_kg_s && u <= s.u_max_kg_s);
+  };
+  r.run = RunScenario(sc, o);
+  const auto ts = plant::CsvTable::Read(o.out_dir + "/timeseries.csv");
+  const auto t = ts.Numeric("t_s"), y = ts.Numeric("y_c"), rr = ts.Numeric("r_c"), u = ts.Numeric("u_cmd_kg_s");
+  const size_t cq = ts.Column("quality"), ce = ts.Column("e_c"), ca = ts.Column("active");
+  r.u_loss_min = r.u_loss_max = u[static_cast<size_t>(kLossS)];
+  for (size_t k = 0; k < t.size(); ++k) {
+    const double dev = std::abs(y[k] - rr[k]);
+    if (t[k] >= kLossS && t[k] < back_s) {
+      r.max_dev_loss_c = std::max(r.max_dev_loss_c, dev);
+      r.u_loss_min = std::min(r.u_loss_min, u[k]);
+      r.u_loss_max = std::max(r.u_loss_max, u[k]);
+    }
+    if (t[k] >= back_s + 300.0) r.max_dev_after_c = std::max(r.max_dev_after_c, dev);
+    if (ts.Cell(k, cq) == "substitute") {
+      ++r.substitute_steps;
+      const double substitute = rr[k] - std::stod(ts.Cell(k, ce));  // e_c = r - substitute
+      r.max_sub_err_c = std::max(r.max_sub_err_c, std::abs(substitute - y[k]));
+      r.pi_on_substitute = r.pi_on_substitute && ts.Cell(k, ca) == "pi";
+    }
+  }
+  return r;
+}
+
+std::vector<const Event*> Fallbacks(const RunResult& run) {
+  std::vector<const Event*> out;
+  for (const auto& e : run.events)
+    if (e.kind == "input_fallback") out.push_back(&e);
+  return out;
+}
+
+TEST(SubstituteForY, KeepsTheLoopClosedThroughTheRampAndTheLeakWhereTheHoldDoesNot) {
+  const scenarios::Scenario sc = Shipped();
+  ASSERT_TRUE(sc.fallback.substitute.value_or(false)) << "the shipped scenario switches the substitute on";
+  scenarios::Scenario off = sc;
+  off.fallback.substitute = false;
+  const YLossRun sub = RunYLoss(sc, "fixed:pi", "substitute");
+  const YLossRun hold = RunYLoss(off, "fixed:pi", "hold");
+  const double t_hold = estimators::FallbackConfig{}.t_hold_s;
+
+  for (const YLossRun* r : {&sub, &hold}) EXPECT_EQ(r->bad_commands, 0) << r->dir;
+  // The ladder with the substitute: hold at the loss, substitute at t_hold
+  // on the hold's timeout, normal when y is back; never the operator.
+  const auto fs_sub = Fallbacks(sub.run);
+  ASSERT_EQ(fs_sub.size(), 3u);
+  EXPECT_EQ(fs_sub[0]->t_s, kLossS);
+  EXPECT_EQ(fs_sub[0]->to, "hold_last_good");
+  EXPECT_EQ(fs_sub[1]->t_s, kLossS + t_hold);
+  EXPECT_EQ(fs_sub[1]->to, "substitute");
+  EXPECT_EQ(fs_sub[1]->reason, "HOLD_TIMEOUT");
+  EXPECT_GE(fs_sub[2]->t_s, kBackS);
+  EXPECT_LE(fs_sub[2]->t_s, kBackS + 60.0);  // y's n_good accepted samples
+  EXPECT_EQ(fs_sub[2]->to, "normal");
+  EXPECT_EQ(fs_sub[2]->reason, "CLEAR_CONDITION");
+  EXPECT_EQ(sub.substitute_steps, static_cast<int>(fs_sub[2]->t_s - fs_sub[1]->t_s));
+  // Without it: the operator at the same instant, and the command held flat
+  // through the whole loss.
+  const auto fs_hold = Fallbacks(hold.run);
+  ASSERT_GE(fs_hold.size(), 2u);
+  EXPECT_EQ(fs_hold[1]->t_s, kLossS + t_hold);
+  EXPECT_EQ(fs_hold[1]->to, "operator");
+  EXPECT_EQ(hold.substitute_steps, 0);
+  EXPECT_EQ(hold.u_loss_min, hold.u_loss_max);
+
+  // The substitute tracks the true outlet within 0.3 degC through the ramp
+  // and the leak (measured 0.20), PI drove every substitute step, and the
+  // outlet stays near the setpoint: within 1.6 degC (measured 1.34, fixed:pi
+  // dips 1.37 on the paper scenario with y), against the held valve's
+  // several degC (measured 4.95) and a third of it at most.
+  EXPECT_LE(sub.max_sub_err_c, 0.3);
+  EXPECT_TRUE(sub.pi_on_substitute);
+  EXPECT_LE(sub.max_dev_loss_c, 1.6);
+  EXPECT_LE(sub.max_dev_loss_c, hold.max_dev_loss_c / 3.0);
+  // Back on y, the loop is settled 300 s later with the substitute (measured
+  // 0.01 degC); the held run is still working off the ramp it did not
+  // follow (0.55 degC).
+  EXPECT_LE(sub.max_dev_after_c, 0.1);
+  EXPECT_GT(hold.max_dev_after_c, 0.3);
+  // No false leak alarm either way, and the leak is still found (its inputs
+  // are x2, t_in, the flow and u, not y).
+  for (const YLossRun* r : {&sub, &hold}) {
+    EXPECT_EQ(r->run.fault.false_alarms, 0) << r->dir;
+    EXPECT_TRUE(r->run.fault.detected) << r->dir;
+  }
+
+  std::cout << std::fixed << std::setprecision(2) << "FIGURE | fallback | max |y - r| while y is lost [C] | "
+            << "max |y - r| from 2700 s [C] | max |substitute - y| [C] | IAE from 900 s [C s]\n"
+            << "FIGURE | substitute | " << sub.max_dev_loss_c << " | " << sub.max_dev_after_c << " | "
+            << sub.max_sub_err_c << " | " << std::setprecision(1) << sub.run.kpis.iae_c_s << "\n"
+            << std::setprecision(2) << "FIGURE | hold, then operator | " << hold.max_dev_loss_c << " | "
+            << hold.max_dev_after_c << " | - | " << std::setprecision(1) << hold.run.kpis.iae_c_s << "\n";
+}
+
+TEST(SubstituteForY, ALearningTunerIsForcedOffInTheSameStepAndGetsTheValveBack) {
+  const YLossRun r = RunYLoss(Shipped(), "fixed:pinn", "pinn");
+  EXPECT_EQ(r.bad_commands, 0);
+  EXPECT_TRUE(r.pi_on_substitute);
+  const auto fb = Fallbacks(r.run);
+  ASSERT_EQ(fb.size(), 3u);
+  std::vector<const Event*> switches;
+  for (const auto& e : r.run.events)
+    if (e.kind == "switch") switches.push_back(&e);
+  ASSERT_EQ(switches.size(), 2u);
+  EXPECT_EQ(switches[0]->t_s, fb[1]->t_s);  // the step the substitute is entered
+  EXPECT_EQ(switches[0]->from, "pinn");
+  EXPECT_EQ(switches[0]->to, "pi");
+  EXPECT_EQ(switches[0]->reason, "FORCED");
+  EXPECT_EQ(switches[1]->t_s, fb[2]->t_s);  // the step y is back
+  EXPECT_EQ(switches[1]->to, "pinn");
+  EXPECT_EQ(r.run.time_active_s.at("pi"), static_cast<double>(r.substitute_steps));
+}
+
+TEST(SubstituteForY, LosingX2OnTheSubstituteGoesToTheOperatorAndHolds) {
+  scenarios::Scenario sc = Shipped();
+  scenarios::FaultSpec x2;
+  x2.kind = scenarios::FaultKind::kSensorNaN;
+  x2.channel = scenarios::SensorChannel::kX2;
+  x2.start_s = 1500.0;
+  x2.end_s = 1510.0;
+  sc.faults.push_back(x2);
+  const YLossRun r = RunYLoss(sc, "fixed:pi", "x2_lost");
+  EXPECT_EQ(r.bad_commands, 0);
+  const auto fb = Fallbacks(r.run);
+  ASSERT_GE(fb.size(), 3u);
+  EXPECT_EQ(fb[1]->to, "substitute");
+  EXPECT_EQ(fb[2]->t_s, 1500.0);
+  EXPECT_EQ(fb[2]->from, "substitute");
+  EXPECT_EQ(fb[2]->to, "operator");
+  EXPECT_EQ(fb[2]->reason, "SUBSTITUTE_UNAVAILABLE");
+  // Never back to the substitute while y is lost, though x2 returns at 1510.
+  for (size_t i = 3; i < fb.size(); ++i) EXPECT_NE(fb[i]->to, "substitute") << fb[i]->t_s;
+  EXPECT_EQ(r.substitute_steps, 1500 - static_cast<int>(fb[1]->t_s));
+}
+
+TEST(SubstituteForY, ItsErrorOverItsLongestUseOnTheShippedScenarios) {
+  // y lost at 900 s for the hold plus the longest substitute (1860 s): the
+  // documented bound of FallbackConfig::t_substitute_max_s. Through load,
+  // leak and flow transients at one operating point the substitute stays
+  // within 0.3 degC of the true outlet; across setpoint moves of 5-10 degC
+  // (the exhaust-heat map is linearised about one point, and the bias was
+  // learnt at another) it drifts by up to 2 degC, which is why the time on
+  // it is bounded and why it is the engineer's choice.
+  const estimators::FallbackConfig fb;
+  const double loss_end_s = 900.0 + fb.t_hold_s + fb.t_substitute_max_s;
+  std::cout << "FIGURE | scenario | max |substitute - y| [C] | max |y - r| while y is lost [C]\n";
+  for (const char* file : {"paper_load_ramp_leak", "load_ramp", "leak_step", "steam_flow_change", "setpoint_steps"}) {
+    scenarios::Scenario sc =
+        scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/" + file + ".toml");
+    sc.fallback.substitute = true;
+    scenarios::FaultSpec y;
+    y.kind = scenarios::FaultKind::kSensorNaN;
+    y.channel = scenarios::SensorChannel::kY;
+    y.start_s = 900.0;
+    y.end_s = loss_end_s;
+    sc.faults.push_back(y);
+    const YLossRun r = RunYLoss(sc, "fixed:pi", std::string("longest_") + file, loss_end_s);
+    EXPECT_EQ(r.bad_commands, 0) << file;
+    // On the substitute from the end of the hold to the end of the loss.
+    EXPECT_EQ(r.substitute_steps, static_cast<int>(fb.t_substitute_max_s)) << file;
+    const bool setpoint_moves = std::string(file) == "setpoint_steps";
+    EXPECT_LE(r.max_sub_err_c, setpoint_moves ? 2.0 : 0.3) << file;
+    std::cout << std::fixed << std::setprecision(2) << "FIGURE | " << sc.name << " | " << r.max_sub_err_c << " | "
+              << r.max_dev_loss_c << "\n";
+  }
+}
+
+}  // namespace
+}  // namespace hrsg::supervisor
