@@ -15,9 +15,9 @@ void RegisterReplay(CLI::App& app) {
   struct Args {
     std::string data, out, policy, policy_file, gaps{"hold"}, model{"truth"};
     std::vector<std::string> columns;
-    double dt{0.0}, setpoint{515.0}, from{0.0}, band{1.0};
+    double dt{0.0}, setpoint{515.0}, from{0.0}, band{1.0}, substitute_max{1800.0};
     std::uint64_t seed{0};
-    bool no_report{false};
+    bool no_report{false}, substitute{false};
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("replay", "Run the estimator and every tuner in shadow mode on recorded data");
@@ -39,8 +39,17 @@ void RegisterReplay(CLI::App& app) {
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
   cmd->add_option("--kpi-from", args->from, "KPIs from this time on [s]")->capture_default_str();
   cmd->add_option("--band", args->band, "Settling band [C]")->capture_default_str();
-  cmd->callback([args, policy_opt] {
+  cmd->add_flag("--substitute", args->substitute,
+                "y lost past the hold: close on the model substitute for y with PI forced (docs/reliability.md)");
+  auto* sub_max = cmd->add_option("--substitute-max", args->substitute_max,
+                                  "Longest time on the substitute [s], 0..86400 (needs --substitute)")
+                      ->capture_default_str();
+  cmd->callback([args, policy_opt, sub_max] {
     if (policy_opt->count() > 0 && args->policy.empty()) throw std::invalid_argument("--policy: empty name");
+    if (sub_max->count() > 0 && !args->substitute) throw std::invalid_argument("--substitute-max needs --substitute");
+    if (!(args->substitute_max >= 0.0 && args->substitute_max <= 86400.0))
+      throw std::invalid_argument("--substitute-max: " + std::to_string(args->substitute_max) +
+                                  " outside [0, 86400] s");
     supervisor::ReplayOptions opt;
     if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
     opt.policy = supervisor::ResolvePolicyName(args->policy, opt.supervisor);
@@ -52,6 +61,10 @@ void RegisterReplay(CLI::App& app) {
     opt.setpoint_c = args->setpoint;
     opt.kpi.from_s = args->from;
     opt.kpi.band_c = args->band;
+    if (args->substitute) {
+      opt.fallback.substitute = true;
+      if (sub_max->count() > 0) opt.fallback.substitute_max_s = args->substitute_max;
+    }
     for (const auto& c : args->columns) {
       const auto eq = c.find('=');
       if (eq == std::string::npos || eq == 0 || eq + 1 == c.size())

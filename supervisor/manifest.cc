@@ -180,6 +180,32 @@ scenarios::SupervisorSpec SupervisorSpecFrom(const ordered_json& j) {
   return spec;
 }
 
+bool FallbackSpecEmpty(const scenarios::FallbackSpec& f) {
+  return !f.t_hold_s && !f.operator_clear_steps && !f.substitute && !f.substitute_max_s &&
+         !f.substitute_bias_filter_s;
+}
+
+/// A [fallback] spec: the keys it sets (a key left out is absent).
+ordered_json FallbackSpecJson(const scenarios::FallbackSpec& f) {
+  ordered_json j = ordered_json::object();
+  if (f.t_hold_s) j["t_hold_s"] = Num(*f.t_hold_s);
+  if (f.operator_clear_steps) j["operator_clear_steps"] = *f.operator_clear_steps;
+  if (f.substitute) j["substitute"] = *f.substitute;
+  if (f.substitute_max_s) j["substitute_max_s"] = Num(*f.substitute_max_s);
+  if (f.substitute_bias_filter_s) j["substitute_bias_filter_s"] = Num(*f.substitute_bias_filter_s);
+  return j;
+}
+
+scenarios::FallbackSpec FallbackSpecFrom(const ordered_json& j) {
+  scenarios::FallbackSpec f;
+  if (j.contains("t_hold_s")) f.t_hold_s = NumFrom(j.at("t_hold_s"));
+  if (j.contains("operator_clear_steps")) f.operator_clear_steps = j.at("operator_clear_steps").get<int>();
+  if (j.contains("substitute")) f.substitute = j.at("substitute").get<bool>();
+  if (j.contains("substitute_max_s")) f.substitute_max_s = NumFrom(j.at("substitute_max_s"));
+  if (j.contains("substitute_bias_filter_s")) f.substitute_bias_filter_s = NumFrom(j.at("substitute_bias_filter_s"));
+  return f;
+}
+
 /// Every field of the scenario as loaded.
 ordered_json ScenarioJson(const scenarios::Scenario& sc) {
   ordered_json j;
@@ -209,6 +235,7 @@ ordered_json ScenarioJson(const scenarios::Scenario& sc) {
   j["kpi"] = {{"from_s", Num(sc.kpi.from_s)}, {"band_c", Num(sc.kpi.band_c)}};
   // Only when set, so that the manifests of scenarios without one keep their hash.
   if (!sc.supervisor.empty()) j["supervisor"] = SupervisorSpecJson(sc.supervisor);
+  if (!FallbackSpecEmpty(sc.fallback)) j["fallback"] = FallbackSpecJson(sc.fallback);
   return j;
 }
 
@@ -243,6 +270,7 @@ scenarios::Scenario ScenarioFrom(const ordered_json& j, const std::string& sourc
   sc.kpi.from_s = NumFrom(j.at("kpi").at("from_s"));
   sc.kpi.band_c = NumFrom(j.at("kpi").at("band_c"));
   if (j.contains("supervisor")) sc.supervisor = SupervisorSpecFrom(j.at("supervisor"));
+  if (j.contains("fallback")) sc.fallback = FallbackSpecFrom(j.at("fallback"));
   return sc;
 }
 
@@ -379,6 +407,7 @@ ordered_json ReplayConfigJson(const std::string& data_path, const std::string& d
   c["columns"] = cols;
   c["seed"] = opt.seed;
   if (!opt.supervisor.empty()) c["supervisor"] = SupervisorSpecJson(opt.supervisor);
+  if (!FallbackSpecEmpty(opt.fallback)) c["fallback"] = FallbackSpecJson(opt.fallback);
   c["data_files"] = DataFiles(ReplaySourceDir(opt));
   return c;
 }
@@ -397,6 +426,7 @@ ReplayOptions ReplayOptionsFrom(const ordered_json& c) {
   for (const auto& [role, name] : c.at("columns").items()) o.columns[role] = name.get<std::string>();
   o.seed = c.at("seed").get<std::uint64_t>();
   if (c.contains("supervisor")) o.supervisor = SupervisorSpecFrom(c.at("supervisor"));
+  if (c.contains("fallback")) o.fallback = FallbackSpecFrom(c.at("fallback"));
   return o;
 }
 

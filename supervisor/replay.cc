@@ -131,7 +131,11 @@ RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   ro.supervisor = opt.supervisor;
   plant::ValveParams valve;  // the law's bounds: the valve's range [0, 2] kg/s
   Supervisor sup = MakeSupervisor(ro, opt.seed, valve, ModelFor(opt.estimator_model, opt.source_dir));
-  ControlLoop loop(sup, opt.out_dir, estimators::LeakEstimatorConfigFor(opt.estimator_model));
+  estimators::FallbackConfig fallback;
+  estimators::OutletSubstituteConfig substitute;
+  ApplyFallbackSpec(opt.fallback, fallback, substitute);
+  ControlLoop loop(sup, opt.out_dir, estimators::LeakEstimatorConfigFor(opt.estimator_model),
+                   estimators::DefaultInputQualityConfig(), fallback, substitute);
   // DIR/manifest.json: the data file's SHA-256 and every option, so that
   // `hrsg rerun DIR` repeats this replay bit for bit (T34, supervisor/manifest.h).
   WriteReplayManifest(path, opt);

@@ -63,6 +63,9 @@ struct ReplayOptions {
   std::uint64_t seed{0};
   /// Policy and supervisor parameters (a policy file's [supervisor] table).
   scenarios::SupervisorSpec supervisor;
+  /// The input fallback's settings (`--substitute`, `--substitute-max`):
+  /// the recorded y lost past the hold can be replayed on the substitute.
+  scenarios::FallbackSpec fallback;
 };
 
 /// Default column names by role (those of timeseries.csv).

@@ -403,5 +403,31 @@ TEST_F(RunFolders, CliSeedReplacesTheScenariosAndASweepWritesItsStatistics) {
   EXPECT_EQ(Files(bad), 0);
 }
 
+TEST_F(RunFolders, CliReplaySubstituteOptionsAreCheckedAndRecorded) {
+  // A short recording to replay.
+  const fs::path sc = root_ / "short.toml";
+  std::ofstream(sc) << "name = \"short\"\nduration_s = 200.0\ndt_s = 1.0\nseed = 3\n[signals]\n"
+                       "setpoint_c = [[0, 515.0]]\nexhaust_temp_c = [[0, 530.0]]\nsteam_flow_kg_s = [[0, 65.0]]\n";
+  const fs::path rec = root_ / "rec";
+  ASSERT_EQ(RunCli("run \"" + sc.string() + "\" --no-report --out \"" + rec.string() + "\"", root_).exit_code, 0);
+  const std::string data = "\"" + (rec / "timeseries.csv").string() + "\"";
+  const fs::path bad = root_ / "bad_replay";
+  const Cli lone = RunCli("replay " + data + " --substitute-max 60 --no-report --out \"" + bad.string() + "\"", root_);
+  EXPECT_NE(lone.exit_code, 0);
+  EXPECT_NE(lone.err.find("--substitute-max needs --substitute"), std::string::npos) << lone.err;
+  const Cli range =
+      RunCli("replay " + data + " --substitute --substitute-max -5 --no-report --out \"" + bad.string() + "\"", root_);
+  EXPECT_NE(range.exit_code, 0);
+  EXPECT_NE(range.err.find("--substitute-max"), std::string::npos) << range.err;
+  EXPECT_EQ(Files(bad), 0);
+  const fs::path good = root_ / "sub_replay";
+  const Cli ok =
+      RunCli("replay " + data + " --substitute --substitute-max 900 --no-report --out \"" + good.string() + "\"", root_);
+  ASSERT_EQ(ok.exit_code, 0) << ok.err;
+  const auto m = nlohmann::json::parse(Read(good / "manifest.json"));
+  EXPECT_EQ(m.at("config").at("fallback").at("substitute"), true);
+  EXPECT_EQ(m.at("config").at("fallback").at("substitute_max_s"), 900.0);
+}
+
 }  // namespace
 }  // namespace hrsg::supervisor

@@ -21,6 +21,7 @@
 #include "estimators/input_quality.h"
 #include "plant/csv_table.h"
 #include "scenarios/scenario.h"
+#include "supervisor/replay.h"
 #include "supervisor/runner.h"
 
 namespace hrsg::supervisor {
@@ -224,6 +225,37 @@ TEST(SubstituteForY, ItsErrorOverItsLongestUseOnTheShippedScenarios) {
     std::cout << std::fixed << std::setprecision(2) << "FIGURE | " << sc.name << " | " << r.max_sub_err_c << " | "
               << r.max_dev_loss_c << "\n";
   }
+}
+
+TEST(SubstituteForY, AReplayOfTheRunWithTheSubstituteReproducesItsCommandsBitForBit) {
+  // The recorded run's y cells are NaN while y is lost; the replay rebuilds
+  // the substitute from the recorded x2, T_gt, flow and command, so its
+  // would-be commands, errors and levels are the live run's exactly.
+  const YLossRun live = RunYLoss(Shipped(), "fixed:pi", "replay_source");
+  ReplayOptions ro;
+  ro.policy = "fixed:pi";
+  ro.seed = Shipped().seed;
+  ro.fallback.substitute = true;
+  ro.out_dir = (Root() / "replay").string();
+  ReplayRecording(live.dir + "/timeseries.csv", ro);
+  const auto a = plant::CsvTable::Read(live.dir + "/timeseries.csv");
+  const auto b = plant::CsvTable::Read(ro.out_dir + "/timeseries.csv");
+  ASSERT_EQ(a.rows(), b.rows());
+  for (const char* col : {"u_cmd_kg_s", "pi_u_kg_s", "e_c", "quality", "active"}) {
+    const size_t ca = a.Column(col), cb = b.Column(col);
+    ASSERT_NE(ca, plant::CsvTable::npos) << col;
+    int differ = 0;
+    for (size_t r = 0; r < a.rows(); ++r) differ += a.Cell(r, ca) != b.Cell(r, cb);
+    EXPECT_EQ(differ, 0) << col;
+  }
+  // Without --substitute the same data replays onto the operator level.
+  ReplayOptions plain = ro;
+  plain.fallback = {};
+  plain.out_dir = (Root() / "replay_plain").string();
+  const RunResult held = ReplayRecording(live.dir + "/timeseries.csv", plain);
+  bool operator_seen = false;
+  for (const auto& e : held.events) operator_seen = operator_seen || (e.kind == "input_fallback" && e.to == "operator");
+  EXPECT_TRUE(operator_seen);
 }
 
 }  // namespace

@@ -123,6 +123,14 @@ TEST_F(Manifest, ConfigHashMovesWithTheConfigurationAndADifferenceIsLocated) {
   longer.duration_s += 10.0;
   EXPECT_NE(h0, hash(RunManifestJson(longer, Options("x"))));
   EXPECT_TRUE(nlohmann::json::parse(RunManifestJson(longer, Options("x"))).at("config").at("scenario").at("text").is_null());
+  // So is the [fallback] table (a scenario set to the substitute in code
+  // must not be recorded as its file's text, which has none).
+  scenarios::Scenario substitute = sc;
+  substitute.fallback.substitute = true;
+  EXPECT_NE(h0, hash(RunManifestJson(substitute, Options("x"))));
+  const auto sub_json = nlohmann::json::parse(RunManifestJson(substitute, Options("x"))).at("config").at("scenario");
+  EXPECT_TRUE(sub_json.at("text").is_null());
+  EXPECT_EQ(sub_json.at("loaded").at("fallback").at("substitute"), true);
 
   // Two runs that differ: CompareLogFiles names the first differing record and column.
   RunScenario(sc, Options("s44"));
@@ -233,6 +241,12 @@ TEST_F(Manifest, ReplayConfigHashMovesWithEveryOption) {
   o = Replay(root_ / "x");
   o.kpi.band_c = 2.0;
   EXPECT_NE(h0, hash(o));
+  o = Replay(root_ / "x");
+  o.fallback.substitute = true;
+  const std::string h_sub = hash(o);
+  EXPECT_NE(h0, h_sub);
+  o.fallback.substitute_max_s = 900.0;
+  EXPECT_NE(h_sub, hash(o));
   std::ofstream(data, std::ios::app) << "\n";  // the data file's bytes are configuration too
   EXPECT_NE(h0, hash(Replay(root_ / "x")));
 }
