@@ -8,6 +8,8 @@
 #   reproducibility  hrsg run twice + hrsg rerun from the manifest (SHA-256)
 #   fuzzing          scripts/fuzz.sh (libFuzzer, ASan + UBSan)
 #   reliability tests the GoogleTest suites of T01-T19 in the Release build
+#   windup           tests/integration/windup_test (T20, T21 against naive PI)
+#   substitute for y tests/integration/substitute_test (R3's fourth level)
 # Usage: scripts/reliability-figures.sh [--quick]
 #   full  (default): 1000 scripts x 2592 s (30 days), 30-day soak, 500 kills,
 #                    600 s of fuzzing per target; about 1.5 h on 2 cores.
@@ -47,6 +49,11 @@ ctest --test-dir "$build" -R 'InputQuality|SensorFault|ReplayQuality|SupervisorF
   >"$work/ctest.log" 2>&1 || true
 tests=$(grep -E 'tests passed|tests failed' "$work/ctest.log" | tail -1)
 
+"$build/tests/integration/windup_test" >"$work/windup.log" 2>&1 || true
+"$build/tests/integration/substitute_test" >"$work/substitute.log" 2>&1 || true
+# A suite's verdict line ("[  PASSED  ] N tests." or its FAILED lines) goes with its figures.
+verdict() { grep -E '^\[  (PASSED|FAILED)  \]' "$1" | head -1; }
+
 bash "$root/scripts/fuzz.sh" "$fuzz" >"$work/fuzz.log" 2>&1 || true
 fuzz_summary=${HRSG_FUZZ_BUILD_DIR:-$root/build-fuzz}/fuzz-summary.md
 
@@ -81,6 +88,20 @@ fuzz_summary=${HRSG_FUZZ_BUILD_DIR:-$root/build-fuzz}/fuzz-summary.md
   echo "### Reliability test suites (Release)"
   echo
   echo "$tests"
+  echo
+  echo "### Windup at the limits (T20, T21)"
+  echo
+  echo "\`build/tests/integration/windup_test\` ($(verdict "$work/windup.log")):"
+  echo
+  echo "| test | law | share of the forcing at the limit | at the limit after release [s] | overshoot [°C] | settling into ±1 °C [s] | IAE [°C s] |"
+  echo "|---|---|---:|---:|---:|---:|---:|"
+  grep -E '^\| T2[01] \|' "$work/windup.log" || echo "(no figures: see the test's log)"
+  echo
+  echo "### Substitute for y (R3)"
+  echo
+  echo "\`build/tests/integration/substitute_test\` ($(verdict "$work/substitute.log")):"
+  echo
+  grep -E '^FIGURE( |$)' "$work/substitute.log" | sed -E 's/^FIGURE ?//' || echo "(no figures: see the test's log)"
   echo
   echo "### Fuzzing (T10, T11)"
   echo

@@ -146,12 +146,14 @@ TEST(SubstituteForY, KeepsTheLoopClosedThroughTheRampAndTheLeakWhereTheHoldDoesN
     EXPECT_TRUE(r->run.fault.detected) << r->dir;
   }
 
-  std::cout << std::fixed << std::setprecision(2) << "FIGURE | fallback | max |y - r| while y is lost [C] | "
-            << "max |y - r| from 2700 s [C] | max |substitute - y| [C] | IAE from 900 s [C s]\n"
+  // The table docs/reliability.md quotes (scripts/reliability-figures.sh collects the FIGURE lines).
+  std::cout << std::fixed << std::setprecision(2) << "FIGURE | fallback | max abs(y - r) while y is lost [C] | "
+            << "max abs(y - r) from 2700 s [C] | max abs(substitute - y) [C] | IAE from 900 s [C s] |\n"
+            << "FIGURE |---|---:|---:|---:|---:|\n"
             << "FIGURE | substitute | " << sub.max_dev_loss_c << " | " << sub.max_dev_after_c << " | "
-            << sub.max_sub_err_c << " | " << std::setprecision(1) << sub.run.kpis.iae_c_s << "\n"
+            << sub.max_sub_err_c << " | " << std::setprecision(1) << sub.run.kpis.iae_c_s << " |\n"
             << std::setprecision(2) << "FIGURE | hold, then operator | " << hold.max_dev_loss_c << " | "
-            << hold.max_dev_after_c << " | - | " << std::setprecision(1) << hold.run.kpis.iae_c_s << "\n";
+            << hold.max_dev_after_c << " | - | " << std::setprecision(1) << hold.run.kpis.iae_c_s << " |\n";
 }
 
 TEST(SubstituteForY, ALearningTunerIsForcedOffInTheSameStepAndGetsTheValveBack) {
@@ -205,7 +207,8 @@ TEST(SubstituteForY, ItsErrorOverItsLongestUseOnTheShippedScenarios) {
   // it is bounded and why it is the engineer's choice.
   const estimators::FallbackConfig fb;
   const double loss_end_s = 900.0 + fb.t_hold_s + fb.t_substitute_max_s;
-  std::cout << "FIGURE | scenario | max |substitute - y| [C] | max |y - r| while y is lost [C]\n";
+  std::cout << "FIGURE\nFIGURE | scenario | max abs(substitute - y) [C] | max abs(y - r) while y is lost [C] |\n"
+            << "FIGURE |---|---:|---:|\n";
   for (const char* file : {"paper_load_ramp_leak", "load_ramp", "leak_step", "steam_flow_change", "setpoint_steps"}) {
     scenarios::Scenario sc =
         scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/" + file + ".toml");
@@ -223,7 +226,7 @@ TEST(SubstituteForY, ItsErrorOverItsLongestUseOnTheShippedScenarios) {
     const bool setpoint_moves = std::string(file) == "setpoint_steps";
     EXPECT_LE(r.max_sub_err_c, setpoint_moves ? 2.0 : 0.3) << file;
     std::cout << std::fixed << std::setprecision(2) << "FIGURE | " << sc.name << " | " << r.max_sub_err_c << " | "
-              << r.max_dev_loss_c << "\n";
+              << r.max_dev_loss_c << " |\n";
   }
 }
 
