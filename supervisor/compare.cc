@@ -98,6 +98,11 @@ std::string SummaryCsvRow(const RunResult& r) {
   return line;
 }
 
+void RemoveSummaries(const std::filesystem::path& dir) {
+  for (const char* f : kCompareSummaryFiles) std::filesystem::remove(dir / f);
+  for (const char* f : kSweepSummaryFiles) std::filesystem::remove(dir / f);
+}
+
 void WriteCompareSummary(const std::filesystem::path& out, const std::vector<RunResult>& results) {
   nlohmann::ordered_json list = nlohmann::ordered_json::array();
   std::string csv = SummaryCsvHeader() + "\n";
@@ -119,8 +124,7 @@ std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& s
   const std::filesystem::path out(opt.out_dir);
   std::filesystem::create_directories(out);
   // An older comparison's or seed sweep's summaries must not outlive a failed run as this one's result.
-  for (const char* f : {"summary.json", "summary.csv", "summary.md", "sweep.json", "sweep.csv", "sweep.md"})
-    std::filesystem::remove(out / f);
+  RemoveSummaries(out);
 
   std::vector<GridRun> runs;
   for (const auto& sc : scs)

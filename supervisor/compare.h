@@ -56,6 +56,15 @@ std::vector<RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOp
 std::string SummaryCsvHeader();
 std::string SummaryCsvRow(const RunResult& result);
 
+/// The files a comparison writes in its folder and a seed sweep in each
+/// seed's (summary.*), and those a sweep writes in its folder (sweep.*): each
+/// command removes both sets from the folder it writes before its first run,
+/// so no older result outlives a failed run as this one's.
+inline constexpr const char* kCompareSummaryFiles[] = {"summary.json", "summary.csv", "summary.md"};
+inline constexpr const char* kSweepSummaryFiles[] = {"sweep.json", "sweep.csv", "sweep.md"};
+/// Removes both sets from `dir` (absent files are fine).
+void RemoveSummaries(const std::filesystem::path& dir);
+
 /// Writes DIR/summary.csv, DIR/summary.md and, last, DIR/summary.json (the
 /// completion marker) of `results`, each atomically.
 void WriteCompareSummary(const std::filesystem::path& dir, const std::vector<RunResult>& results);

@@ -316,11 +316,10 @@ SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scs, const SweepOp
   const fs::path out(opt.compare.out_dir);
   fs::create_directories(out);
   // No summary from an earlier sweep or comparison in OUT may look like this sweep's result.
-  for (const char* f : {"sweep.json", "sweep.csv", "sweep.md", "summary.json", "summary.csv", "summary.md"})
-    fs::remove(out / f);
+  RemoveSummaries(out);
   for (const auto& e : fs::directory_iterator(out))
     if (e.is_directory() && e.path().filename().string().rfind("seed_", 0) == 0)
-      for (const char* f : {"summary.json", "summary.csv", "summary.md"}) fs::remove(e.path() / f);
+      for (const char* f : kCompareSummaryFiles) fs::remove(e.path() / f);
   auto seed_dir = [&](std::uint64_t seed) { return out / ("seed_" + std::to_string(seed)); };
 
   std::vector<GridRun> grid;
