@@ -13,7 +13,7 @@ namespace hrsg::apps {
 
 void RegisterReplay(CLI::App& app) {
   struct Args {
-    std::string data, out, policy, policy_file, gaps{"hold"}, model{"truth"};
+    std::string data, out, policy, policy_file, fallback_file, gaps{"hold"}, model{"truth"};
     std::vector<std::string> columns;
     double dt{0.0}, setpoint{515.0}, from{0.0}, band{1.0}, substitute_max{1800.0};
     std::uint64_t seed{0};
@@ -39,6 +39,8 @@ void RegisterReplay(CLI::App& app) {
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
   cmd->add_option("--kpi-from", args->from, "KPIs from this time on [s]")->capture_default_str();
   cmd->add_option("--band", args->band, "Settling band [C]")->capture_default_str();
+  cmd->add_option("--fallback-file", args->fallback_file,
+                  "TOML file with a [fallback] table: hold, operator and substitute settings (docs/scenarios.md)");
   cmd->add_flag("--substitute", args->substitute,
                 "y lost past the hold: close on the model substitute for y with PI forced (docs/reliability.md)");
   auto* sub_max = cmd->add_option("--substitute-max", args->substitute_max,
@@ -61,6 +63,8 @@ void RegisterReplay(CLI::App& app) {
     opt.setpoint_c = args->setpoint;
     opt.kpi.from_s = args->from;
     opt.kpi.band_c = args->band;
+    // The flags over the fallback file's table.
+    if (!args->fallback_file.empty()) opt.fallback = scenarios::LoadFallbackFile(args->fallback_file);
     if (args->substitute) {
       opt.fallback.substitute = true;
       if (sub_max->count() > 0) opt.fallback.substitute_max_s = args->substitute_max;

@@ -319,7 +319,8 @@ FallbackLogic::FallbackLogic(FallbackConfig config) : config_(config) {
 }
 
 FallbackLevel FallbackLogic::Update(double t_s, double dt_s, const InputQualityStep& q,
-                                    std::vector<FallbackTransition>& out, bool substitute_available) {
+                                    std::vector<FallbackTransition>& out, bool substitute_available,
+                                    std::string_view substitute_note) {
   (void)t_s;
   const bool y_ok = q.usable(Channel::kY);
   hold_s_ = y_ok ? 0.0 : hold_s_ + dt_s;
@@ -363,6 +364,8 @@ FallbackLevel FallbackLogic::Update(double t_s, double dt_s, const InputQualityS
     if (static_cast<int>(next) < static_cast<int>(level_)) tr.cause = "CLEAR_CONDITION";
     else if (next == FallbackLevel::kOperator && level_ == FallbackLevel::kSubstitute)
       tr.cause = substitute_timed_out ? "SUBSTITUTE_TIMEOUT" : "SUBSTITUTE_UNAVAILABLE";
+    else if (next == FallbackLevel::kOperator && config_.substitute && !substitute_available)
+      tr.cause = "SUBSTITUTE_UNAVAILABLE";  // at the hold's end: switched on, but not usable
     else if (next == FallbackLevel::kOperator || next == FallbackLevel::kSubstitute) tr.cause = "HOLD_TIMEOUT";
     else tr.cause = ToString(s.cause);
     std::string ev = "{\"channel\":\"";
@@ -373,6 +376,15 @@ FallbackLevel FallbackLogic::Update(double t_s, double dt_s, const InputQualityS
     Json(ev, hold_s_);
     ev += ",\"y_good_steps\":";
     ev += std::to_string(y_good_steps_);
+    if (config_.substitute) {
+      // Why the substitute is not available ("" when it is).
+      ev += ",\"substitute\":\"";
+      for (char c : substitute_available ? std::string_view{} : substitute_note) {
+        if (c == '"' || c == '\\') ev += '\\';
+        if (static_cast<unsigned char>(c) >= 0x20) ev += c;
+      }
+      ev += "\"";
+    }
     ev += "}";
     tr.evidence = std::move(ev);
     out.push_back(std::move(tr));

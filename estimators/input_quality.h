@@ -180,10 +180,14 @@ class InputQualityMonitor {
 ///                    the loop closes on the model estimate of y, with the PI
 ///                    baseline forced (no tuner learns or drives on a model
 ///                    value), for at most t_substitute_max_s.
-///   kOperator        y unusable longer than t_hold_s without a substitute,
-///                    or longer than t_hold_s + t_substitute_max_s, or the
-///                    substitute lost its inputs: the command stays held (the
-///                    safe action), and an operator alarm is raised.
+///   kOperator        y unusable longer than t_hold_s without a substitute
+///                    (cause HOLD_TIMEOUT), or longer than t_hold_s +
+///                    t_substitute_max_s (SUBSTITUTE_TIMEOUT), or with the
+///                    substitute switched on but not available
+///                    (SUBSTITUTE_UNAVAILABLE): the command stays held (the
+///                    safe action: the last command computed on good y, or,
+///                    coming from kSubstitute, the last one computed on the
+///                    substitute), and an operator alarm is raised.
 /// Latched: a level is left only when its clear condition holds: every
 /// channel that triggered it usable again (after a BAD, FROZEN or GAP flag
 /// that needs n_good accepted samples; after a single rejected sample that
@@ -231,9 +235,11 @@ class FallbackLogic {
   explicit FallbackLogic(FallbackConfig config = {});  ///< @throws std::invalid_argument
   /// One step: the new level; a transition is appended when the level
   /// changes. `substitute_available`: the substitute for y can be used this
-  /// step (ignored unless FallbackConfig::substitute).
+  /// step (ignored unless FallbackConfig::substitute); `substitute_note`:
+  /// why not, quoted in the transitions' evidence as "substitute" while the
+  /// substitute is switched on.
   FallbackLevel Update(double t_s, double dt_s, const InputQualityStep& q, std::vector<FallbackTransition>& out,
-                       bool substitute_available = false);
+                       bool substitute_available = false, std::string_view substitute_note = {});
   FallbackLevel level() const { return level_; }
   double hold_time_s() const { return hold_s_; }
 

@@ -8,8 +8,19 @@ namespace hrsg::estimators {
 
 std::string OutletSubstituteConfig::Validate() const {
   std::ostringstream os;
+  auto range = [&](const char* lo_name, double lo, const char* hi_name, double hi, const char* unit) {
+    if (!os.str().empty()) return;
+    if (!std::isfinite(lo)) os << lo_name << ": " << lo << " (expected a finite number of " << unit << ")";
+    else if (!std::isfinite(hi)) os << hi_name << ": " << hi << " (expected a finite number of " << unit << ")";
+    else if (!(lo < hi)) os << lo_name << ": " << lo << " (expected below " << hi_name << " " << hi << ")";
+  };
   if (!std::isfinite(bias_filter_s) || bias_filter_s <= 0.0 || bias_filter_s > 1e7)
     os << "bias_filter_s: " << bias_filter_s << " (expected (0, 1e7] s)";
+  else if (!(min_steam_flow_kg_s > 0.0))
+    os << "min_steam_flow_kg_s: " << min_steam_flow_kg_s << " (expected > 0 kg/s: the model divides by the flow)";
+  range("min_steam_flow_kg_s", min_steam_flow_kg_s, "max_steam_flow_kg_s", max_steam_flow_kg_s, "kg/s");
+  range("min_exhaust_c", min_exhaust_c, "max_exhaust_c", max_exhaust_c, "degC");
+  range("min_value_c", min_value_c, "max_value_c", max_value_c, "degC");
   return os.str();
 }
 
@@ -23,7 +34,20 @@ void OutletSubstitute::Update(const OutletSubstituteInputs& in) {
   const bool dt_ok = std::isfinite(in.dt_s) && in.dt_s > 0.0;
   const double s = std::isfinite(in.spray_kg_s) && in.spray_kg_s > 0.0 ? in.spray_kg_s : 0.0;
   const double w = in.steam_flow_kg_s + s;
-  const bool inputs_ok = dt_ok && std::isfinite(in.x2_c) && std::isfinite(in.t_gt_c) && std::isfinite(w) && w > 0.0;
+  // The inputs: usable, and inside the envelope the model is trusted in.
+  std::ostringstream why;
+  why.precision(4);
+  if (!dt_ok) why << "time step " << in.dt_s << " s not positive";
+  else if (!std::isfinite(in.x2_c)) why << "x2 not usable";
+  else if (!std::isfinite(in.t_gt_c)) why << "t_gt not usable";
+  else if (!std::isfinite(in.steam_flow_kg_s)) why << "steam_flow not usable";
+  else if (in.steam_flow_kg_s < config_.min_steam_flow_kg_s || in.steam_flow_kg_s > config_.max_steam_flow_kg_s)
+    why << "steam flow " << in.steam_flow_kg_s << " kg/s outside [" << config_.min_steam_flow_kg_s << ", "
+        << config_.max_steam_flow_kg_s << "]";
+  else if (in.t_gt_c < config_.min_exhaust_c || in.t_gt_c > config_.max_exhaust_c)
+    why << "exhaust " << in.t_gt_c << " degC outside [" << config_.min_exhaust_c << ", " << config_.max_exhaust_c
+        << "]";
+  const bool inputs_ok = why.str().empty();
   const bool y_ok = dt_ok && std::isfinite(in.y_meas_c);
 
   // 1. The previous step's inputs, held over dt, move x1 exactly; without
@@ -31,6 +55,14 @@ void OutletSubstitute::Update(const OutletSubstituteInputs& in) {
   if (started_) {
     if (held_ok_ && dt_ok) x1_c_ = held_x1_ss_c_ + (x1_c_ - held_x1_ss_c_) * std::exp(-held_rate_per_s_ * in.dt_s);
     else started_ = false;
+  }
+  // Defensive: a state or bias that is not finite is dropped (finite inputs
+  // inside the envelope cannot make one), and the bias relearnt from y.
+  if (started_ && !std::isfinite(x1_c_)) started_ = false;
+  if (!std::isfinite(bias_c_)) {
+    bias_c_ = 0.0;
+    bias_known_ = false;
+    started_ = false;
   }
   const double x1_ss = inputs_ok ? in.x2_c + model_.k1_kg_s * (in.t_gt_c - model_.t_ref_c) / w : 0.0;
   // 2. (Re)start on a step with y and the inputs: the first time at the
@@ -53,7 +85,18 @@ void OutletSubstitute::Update(const OutletSubstituteInputs& in) {
   held_ok_ = inputs_ok;
   held_x1_ss_c_ = x1_ss;
   held_rate_per_s_ = inputs_ok ? model_.k2_per_kg * w : 0.0;
-  available_ = started_ && inputs_ok;
+  const double value = x1_c_ + bias_c_;
+  if (!inputs_ok) why_ = why.str();
+  else if (!started_) why_ = "not started (no usable y since the inputs were last lost)";
+  else if (!(value >= config_.min_value_c && value <= config_.max_value_c)) {
+    std::ostringstream v;
+    v.precision(5);
+    v << "value " << value << " degC outside [" << config_.min_value_c << ", " << config_.max_value_c << "]";
+    why_ = v.str();
+  } else {
+    why_.clear();
+  }
+  available_ = why_.empty();
 }
 
 double OutletSubstitute::value_c() const {

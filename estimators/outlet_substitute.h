@@ -23,11 +23,18 @@
 /// Sign convention: as the model's, spray cools (s > 0 raises w and pulls x1
 /// towards x2, which the spray has already lowered).
 ///
-/// Availability: the model needs x2, T_gt and the steam flow every step; a
+/// Availability: the model needs x2, T_gt and the steam flow every step,
+/// inside the envelope it was calibrated in (OutletSubstituteConfig); a
 /// step without one of them leaves the state unknown, and the substitute is
 /// unavailable until y is usable again to restart it (x1 = y_meas - b). The
 /// first start is at the model's steady state with the bias taking up the
 /// difference to y, so that no start transient is mistaken for plant motion.
+/// A non-finite state or bias (which finite inputs inside the envelope cannot
+/// produce) is dropped and restarted from y.
+///
+/// The inputs are the measured values, held over the step: x2 is itself a
+/// lagged, noisy plant state rather than a true zero-order-hold input, so the
+/// step is exact for the model as driven, not for the plant.
 
 #include <limits>
 #include <string>
@@ -40,12 +47,26 @@ struct OutletSubstituteConfig {
   /// Time constant tau_b of the bias filter [s]: 600 s. Long against the
   /// final superheater's 90 s lag, so the bias holds the steady mismatch and
   /// not a transient's, and it averages the outlet noise down by
-  /// sqrt(dt / 2 tau_b) (0.05 degC -> 0.0014 degC at dt = 1 s). 300 s and 1800 s
-  /// were tried offline on the fixed:pi logs of the shipped load, leak and
-  /// flow scenarios (30 min losses starting at 900-2000 s): neither was
-  /// better in every case, and 600 s was within 0.07 degC of the better one
-  /// in each.
+  /// sqrt(dt / 2 tau_b) (0.05 degC -> 0.0014 degC at dt = 1 s).
   double bias_filter_s{600.0};
+  /// The envelope in which the model is trusted: steam flow [kg/s] and
+  /// exhaust temperature [degC]. Outside it the substitute is unavailable.
+  /// The exhaust-heat term K1 (T_gt - T_ref) / w is linearised about the
+  /// calibration point and grows without bound as w -> 0 (about +2180 degC
+  /// at 1 kg/s), so far from the data it was fitted to the estimate is
+  /// meaningless. Defaults: the shipped calibration's experiment
+  /// (plant/calibration.cc) spans 58-72 kg/s and 530-575 degC; with a margin
+  /// of 6 kg/s and 10-15 degC, the substitute's error over a 30 min loss
+  /// through a ramp to each edge stayed within 0.19 degC
+  /// (tests/integration/substitute_test.cc), against 0.29 degC at 45 kg/s.
+  double min_steam_flow_kg_s{52.0};
+  double max_steam_flow_kg_s{78.0};
+  double min_exhaust_c{520.0};
+  double max_exhaust_c{590.0};
+  /// The substitute's own range [degC]: y's physical range (the outlet
+  /// validator's, estimators/input_quality.cc); a value outside it is not used.
+  double min_value_c{250.0};
+  double max_value_c{650.0};
   std::string Validate() const;  ///< empty if valid, else "field: value (expected ...)"
 };
 
@@ -70,9 +91,13 @@ class OutletSubstitute {
   /// held) to this one, then updates the bias if y is usable. Never throws.
   void Update(const OutletSubstituteInputs& in);
 
-  /// Whether value_c() can be used this step: the model is started and its
-  /// inputs were usable on this step and the previous one.
+  /// Whether value_c() can be used this step: the model is started, its
+  /// inputs were usable on this step and the previous one and inside the
+  /// envelope, and the value is finite and inside its range.
   bool available() const { return available_; }
+  /// Why not, when not available ("" when it is): e.g. "x2 not usable",
+  /// "steam flow 45 kg/s outside [52, 78]", "not started".
+  const std::string& unavailable_reason() const { return why_; }
   /// The substitute x1 + b [degC]; NaN when not available.
   double value_c() const;
   double model_c() const { return x1_c_; }  ///< the model state x1 [degC] (NaN before the start)
@@ -87,6 +112,7 @@ class OutletSubstitute {
   bool started_{false};      // x1 follows the plant (advanced every step since its start)
   bool bias_known_{false};   // b has been set once: a restart keeps it
   bool available_{false};
+  std::string why_{"not started"};
   // The previous step's inputs, held over the step now being advanced.
   bool held_ok_{false};
   double held_x1_ss_c_{0.0};

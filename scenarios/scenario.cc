@@ -278,6 +278,41 @@ class Reader {
     return spec;
   }
 
+  /// A [fallback] table (its keys: docs/scenarios.md).
+  FallbackSpec Fallback(const toml::node& node) const {
+    const toml::table& ft = Table(node, "fallback");
+    FallbackSpec f;
+    f.where = Where(file_, node);
+    OnlyKeys(ft, "fallback.",
+             {"t_hold_s", "operator_clear_steps", "substitute", "substitute_max_s", "substitute_bias_filter_s",
+              "substitute_min_flow_kg_s", "substitute_max_flow_kg_s", "substitute_min_exhaust_c",
+              "substitute_max_exhaust_c"});
+    if (auto v = ft.get("t_hold_s")) f.t_hold_s = Number(*v, "fallback.t_hold_s", {0.0, 86400.0, "s"});
+    if (auto v = ft.get("operator_clear_steps")) {
+      if (!v->as_integer()) Fail(v, "fallback.operator_clear_steps", "expected an integer");
+      f.operator_clear_steps = static_cast<int>(Number(*v, "fallback.operator_clear_steps", {1.0, 86400.0, "steps"}));
+    }
+    if (auto v = ft.get("substitute")) {
+      auto b = v->as_boolean();
+      if (!b) Fail(v, "fallback.substitute", "expected true or false");
+      f.substitute = b->get();
+    }
+    if (auto v = ft.get("substitute_max_s"))
+      f.substitute_max_s = Number(*v, "fallback.substitute_max_s", {0.0, 86400.0, "s"});
+    if (auto v = ft.get("substitute_bias_filter_s"))
+      f.substitute_bias_filter_s = Number(*v, "fallback.substitute_bias_filter_s", {1.0, 86400.0, "s"});
+    // The envelope: inside the scenario ranges of the signals (docs/scenarios.md).
+    if (auto v = ft.get("substitute_min_flow_kg_s"))
+      f.substitute_min_flow_kg_s = Number(*v, "fallback.substitute_min_flow_kg_s", {5.0, 150.0, "kg/s"});
+    if (auto v = ft.get("substitute_max_flow_kg_s"))
+      f.substitute_max_flow_kg_s = Number(*v, "fallback.substitute_max_flow_kg_s", {5.0, 150.0, "kg/s"});
+    if (auto v = ft.get("substitute_min_exhaust_c"))
+      f.substitute_min_exhaust_c = Number(*v, "fallback.substitute_min_exhaust_c", {300.0, 700.0, "degC"});
+    if (auto v = ft.get("substitute_max_exhaust_c"))
+      f.substitute_max_exhaust_c = Number(*v, "fallback.substitute_max_exhaust_c", {300.0, 700.0, "degC"});
+    return f;
+  }
+
   Schedule Breakpoints(const toml::node& node, const std::string& key, Range range, double duration_s) const {
     auto arr = node.as_array();
     if (!arr) Fail(&node, key, std::string("expected an array of [time_s, value] pairs, got ") + TypeName(node));
@@ -452,28 +487,7 @@ Scenario Build(const toml::table& root, const std::string& file) {
     if (!(sc.kpi.from_s < sc.duration_s)) rd.Fail(kt.get("from_s"), "kpi.from_s", "must be before duration_s");
   }
   if (auto snode = root.get("supervisor")) sc.supervisor = rd.Supervisor(*snode);
-  if (auto fnode = root.get("fallback")) {
-    const toml::table& ft = rd.Table(*fnode, "fallback");
-    rd.OnlyKeys(ft, "fallback.",
-                {"t_hold_s", "operator_clear_steps", "substitute", "substitute_max_s", "substitute_bias_filter_s"});
-    if (auto v = ft.get("t_hold_s")) sc.fallback.t_hold_s = rd.Number(*v, "fallback.t_hold_s", {0.0, 86400.0, "s"});
-    if (auto v = ft.get("operator_clear_steps")) {
-      if (!v->as_integer()) rd.Fail(v, "fallback.operator_clear_steps", "expected an integer");
-      sc.fallback.operator_clear_steps =
-          static_cast<int>(rd.Number(*v, "fallback.operator_clear_steps", {1.0, 86400.0, "steps"}));
-    }
-    if (auto v = ft.get("substitute")) {
-      auto b = v->as_boolean();
-      if (!b) rd.Fail(v, "fallback.substitute", "expected true or false");
-      sc.fallback.substitute = b->get();
-    }
-    if (auto v = ft.get("substitute_max_s"))
-      sc.fallback.substitute_max_s = rd.Number(*v, "fallback.substitute_max_s", {0.0, 86400.0, "s"});
-    if (auto v = ft.get("substitute_bias_filter_s")) {
-      sc.fallback.substitute_bias_filter_s =
-          rd.Number(*v, "fallback.substitute_bias_filter_s", {1.0, 86400.0, "s"});
-    }
-  }
+  if (auto fnode = root.get("fallback")) sc.fallback = rd.Fallback(*fnode);
   return sc;
 }
 
@@ -514,6 +528,15 @@ SupervisorSpec ParsePolicyFile(std::string_view toml_text, const std::string& so
 }
 
 SupervisorSpec LoadPolicyFile(const std::string& path) { return ParsePolicyFile(ReadFileText(path), path); }
+
+FallbackSpec ParseFallbackFile(std::string_view toml_text, const std::string& source_name) {
+  const toml::table root = ParseToml(toml_text, source_name);
+  Reader rd(source_name);
+  rd.OnlyKeys(root, "", {"fallback"});
+  return rd.Fallback(rd.Required(root, nullptr, "", "fallback"));
+}
+
+FallbackSpec LoadFallbackFile(const std::string& path) { return ParseFallbackFile(ReadFileText(path), path); }
 
 Scenario LoadScenario(const std::string& path) {
   const std::string text = ReadFileText(path);

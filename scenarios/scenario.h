@@ -99,6 +99,10 @@ struct FallbackSpec {
   std::optional<bool> substitute;                  ///< close the loop on the model substitute for y after the hold
   std::optional<double> substitute_max_s;          ///< longest time on the substitute [s]
   std::optional<double> substitute_bias_filter_s;  ///< the substitute's bias filter time constant [s]
+  /// The envelope the substitute is trusted in: steam flow [kg/s], exhaust [degC].
+  std::optional<double> substitute_min_flow_kg_s, substitute_max_flow_kg_s;
+  std::optional<double> substitute_min_exhaust_c, substitute_max_exhaust_c;
+  std::string where;  ///< "FILE:LINE:COL" of the [fallback] table (for cross-key errors); not configuration
 };
 
 /// One numeric parameter a [supervisor] table may set: its range and unit
@@ -178,5 +182,11 @@ Scenario ParseScenario(std::string_view toml_text, const std::string& source_nam
 /// as a scenario's). @throws ScenarioError naming file, line and key.
 SupervisorSpec LoadPolicyFile(const std::string& path);
 SupervisorSpec ParsePolicyFile(std::string_view toml_text, const std::string& source_name);
+
+/// A fallback file: a TOML file holding a [fallback] table and nothing else
+/// (`hrsg replay --fallback-file`), checked as a scenario's [fallback].
+/// @throws ScenarioError naming FILE:LINE:COL and the key.
+FallbackSpec LoadFallbackFile(const std::string& path);
+FallbackSpec ParseFallbackFile(std::string_view toml_text, const std::string& source_name);
 
 }  // namespace hrsg::scenarios

@@ -69,7 +69,9 @@ bool IsAnnunciated(const Event& e) {
   if (e.kind == "alarm_raise" || e.kind == "fallback" || e.kind == "simplex_reject" || e.kind == "tuner_latch" ||
       e.kind == "log_error")
     return true;
-  if (e.kind == "input_fallback") return e.to == "operator";
+  // The operator is alarmed when the command is held too long, and told when
+  // the loop closes on the model substitute for y (up to 30 min of it).
+  if (e.kind == "input_fallback") return e.to == "operator" || e.to == "substitute";
   // "y:good" -> "y:bad": the start of an input fault; its end is not an alarm.
   if (e.kind == "input_quality") return !e.to.ends_with(":good");
   return false;
@@ -228,6 +230,11 @@ CampaignScript MakeCampaignScript(const CampaignOptions& opt, long index, const 
   name << "campaign-" << index;
   s.scenario.name = name.str();
   s.scenario.description = "fault campaign script";
+  // Every other script with R3's substitute for y switched on, so that the
+  // invariants are checked on its level too (a y fault longer than the
+  // 60 s hold: frozen y, 60-600 s, mostly). Parity, not the random stream:
+  // the fault scripts are the same with and without it.
+  s.scenario.fallback.substitute = index % 2 == 1;
   std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
   const int n_faults = 1 + static_cast<int>(rng() % 3);
   for (int k = 0; k < n_faults; ++k) {

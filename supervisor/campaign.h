@@ -32,7 +32,7 @@ namespace hrsg::supervisor {
 /// Which logged events are annunciated to the operator as alarms: the leak
 /// alarm (alarm_raise), the start of an input fault (input_quality to a flag
 /// other than good), the input fallback reaching `operator` (y held too
-/// long), a fallback of the chosen tuner to the PI baseline, a Simplex
+/// long) or `substitute` (the loop on the model estimate of y), a fallback of the chosen tuner to the PI baseline, a Simplex
 /// rejection, a tuner latched out for a fault (tuner_latch), and a log file
 /// that failed or dropped records (log_error, T32). Switches
 /// are counted apart; clears and health changes are logged, not annunciated.

@@ -29,7 +29,12 @@ std::vector<std::string> CheckedPolicies(const std::vector<scenarios::Scenario>&
   for (size_t i = 0; i < policies.size(); ++i)
     for (size_t j = 0; j < i; ++j)
       if (policies[i] == policies[j]) throw std::invalid_argument("compare: policy '" + policies[i] + "' is listed twice");
-  for (const auto& sc : scs) EffectiveSupervisorSpec(sc.supervisor, opt.supervisor);  // and bad parameters
+  for (const auto& sc : scs) {
+    EffectiveSupervisorSpec(sc.supervisor, opt.supervisor);  // and bad parameters
+    estimators::FallbackConfig fallback;
+    estimators::OutletSubstituteConfig substitute;
+    ApplyFallbackSpec(sc.fallback, fallback, substitute);
+  }
   for (size_t i = 0; i < scs.size(); ++i)
     for (size_t j = 0; j < i; ++j)
       if (scs[i].name == scs[j].name)

@@ -84,7 +84,8 @@ StepOutput ControlLoop::Step(double t, double dt, double r, const plant::Measure
   }
   const FallbackLevel level_before = fallback_.level();
   ftrans_.clear();
-  const FallbackLevel level = fallback_.Update(t, dt, quality_, ftrans_, substitute_.available());
+  const FallbackLevel level =
+      fallback_.Update(t, dt, quality_, ftrans_, substitute_.available(), substitute_.unavailable_reason());
   for (const auto& f : ftrans_)
     events_.push_back({t, "input_fallback", estimators::ToString(f.from), estimators::ToString(f.to), f.cause,
                        f.evidence});
@@ -167,13 +168,23 @@ StepOutput ControlLoop::Step(double t, double dt, double r, const plant::Measure
     sup_.Initialize(obs, u_applied_kg_s_);
     first_ = false;
   }
-  // Hold the last command computed on good data while y is unusable.
+  // Hold the last command while y is unusable (and on the operator level
+  // until it clears): the last one computed on good data, or, when the
+  // substitute gives up, the last one computed on the substitute.
   const bool hold = level == FallbackLevel::kHoldLastGood || level == FallbackLevel::kOperator;
   if (hold && !(level_before == FallbackLevel::kHoldLastGood || level_before == FallbackLevel::kOperator))
     held_u_kg_s_ = u_applied_kg_s_;
-  // No tuner drives (or learns: obs.valid is false) on a model value.
-  sup_.ForceBaseline(on_substitute);
-  StepOutput so = sup_.Step(obs, leak, events_, track_u);
+  // No tuner drives (or learns: obs.valid is false) on a model value. Set on
+  // the level's edges only, so that another caller's force is not undone.
+  if (on_substitute != (level_before == FallbackLevel::kSubstitute)) sup_.ForceBaseline(on_substitute);
+  // While the command is held every law, the active one included, tracks the
+  // held command (R4): once y is usable again on the operator level the
+  // laws run on a finite error, and without tracking the active law's
+  // output would jump when the hold ends (1.28 kg/s in one step on
+  // sensor-faults-load-change before this). On a NaN error Track leaves the
+  // laws as they are. In replay the laws track the recorded command anyway.
+  const std::optional<double> law_track = track_u ? track_u : hold ? std::optional<double>(held_u_kg_s_) : std::nullopt;
+  StepOutput so = sup_.Step(obs, leak, events_, law_track);
   if (hold) so.u_kg_s = held_u_kg_s_;
   u_applied_kg_s_ = track_u ? *track_u : so.u_kg_s;
   u_applied_ok_ = recorded_u ? u_ok : true;

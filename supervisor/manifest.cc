@@ -182,7 +182,8 @@ scenarios::SupervisorSpec SupervisorSpecFrom(const ordered_json& j) {
 
 bool FallbackSpecEmpty(const scenarios::FallbackSpec& f) {
   return !f.t_hold_s && !f.operator_clear_steps && !f.substitute && !f.substitute_max_s &&
-         !f.substitute_bias_filter_s;
+         !f.substitute_bias_filter_s && !f.substitute_min_flow_kg_s && !f.substitute_max_flow_kg_s &&
+         !f.substitute_min_exhaust_c && !f.substitute_max_exhaust_c;
 }
 
 /// A [fallback] spec: the keys it sets (a key left out is absent).
@@ -193,6 +194,10 @@ ordered_json FallbackSpecJson(const scenarios::FallbackSpec& f) {
   if (f.substitute) j["substitute"] = *f.substitute;
   if (f.substitute_max_s) j["substitute_max_s"] = Num(*f.substitute_max_s);
   if (f.substitute_bias_filter_s) j["substitute_bias_filter_s"] = Num(*f.substitute_bias_filter_s);
+  if (f.substitute_min_flow_kg_s) j["substitute_min_flow_kg_s"] = Num(*f.substitute_min_flow_kg_s);
+  if (f.substitute_max_flow_kg_s) j["substitute_max_flow_kg_s"] = Num(*f.substitute_max_flow_kg_s);
+  if (f.substitute_min_exhaust_c) j["substitute_min_exhaust_c"] = Num(*f.substitute_min_exhaust_c);
+  if (f.substitute_max_exhaust_c) j["substitute_max_exhaust_c"] = Num(*f.substitute_max_exhaust_c);
   return j;
 }
 
@@ -203,6 +208,10 @@ scenarios::FallbackSpec FallbackSpecFrom(const ordered_json& j) {
   if (j.contains("substitute")) f.substitute = j.at("substitute").get<bool>();
   if (j.contains("substitute_max_s")) f.substitute_max_s = NumFrom(j.at("substitute_max_s"));
   if (j.contains("substitute_bias_filter_s")) f.substitute_bias_filter_s = NumFrom(j.at("substitute_bias_filter_s"));
+  if (j.contains("substitute_min_flow_kg_s")) f.substitute_min_flow_kg_s = NumFrom(j.at("substitute_min_flow_kg_s"));
+  if (j.contains("substitute_max_flow_kg_s")) f.substitute_max_flow_kg_s = NumFrom(j.at("substitute_max_flow_kg_s"));
+  if (j.contains("substitute_min_exhaust_c")) f.substitute_min_exhaust_c = NumFrom(j.at("substitute_min_exhaust_c"));
+  if (j.contains("substitute_max_exhaust_c")) f.substitute_max_exhaust_c = NumFrom(j.at("substitute_max_exhaust_c"));
   return f;
 }
 

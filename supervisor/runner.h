@@ -135,6 +135,9 @@ void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig
 
 /// Sets the input-fallback settings the scenario's [fallback] table names
 /// (the loader has checked their ranges); the others keep their defaults.
+/// @throws std::invalid_argument naming the table (FILE:LINE:COL) if the
+/// result breaks a cross-key rule (e.g. the envelope's minimum not below its
+/// maximum).
 void ApplyFallbackSpec(const scenarios::FallbackSpec& spec, estimators::FallbackConfig& fallback,
                        estimators::OutletSubstituteConfig& substitute);
 

@@ -319,20 +319,24 @@ TEST(FallbackLogic, SubstituteLeavesOnItsInputsOrOnYAndIsNeverReenteredFromOpera
     EXPECT_EQ(f.Update(9, 1, AllUsable(), tr, true), FallbackLevel::kNormal);
   }
   {
-    // Not available when the hold ends: the operator at once.
+    // Not available when the hold ends: the operator at once, saying why.
     FallbackLogic f(cfg);
     std::vector<FallbackTransition> tr;
-    for (int k = 0; k < 2; ++k) f.Update(k, 1, no_y, tr, false);
-    EXPECT_EQ(f.Update(2, 1, no_y, tr, false), FallbackLevel::kOperator);
-    EXPECT_EQ(tr.back().cause, "HOLD_TIMEOUT");
+    for (int k = 0; k < 2; ++k) f.Update(k, 1, no_y, tr, false, "x2 not usable");
+    EXPECT_EQ(f.Update(2, 1, no_y, tr, false, "x2 not usable"), FallbackLevel::kOperator);
+    EXPECT_EQ(tr.back().cause, "SUBSTITUTE_UNAVAILABLE");
+    EXPECT_NE(tr.back().evidence.find("\"substitute\":\"x2 not usable\""), std::string::npos) << tr.back().evidence;
   }
   {
-    // Switched off (the default), an available substitute is not used.
+    // Switched off (the default), an available substitute is not used, and
+    // the evidence is what it was before the substitute existed.
     cfg.substitute = false;
     FallbackLogic f(cfg);
     std::vector<FallbackTransition> tr;
     for (int k = 0; k < 2; ++k) f.Update(k, 1, no_y, tr, true);
     EXPECT_EQ(f.Update(2, 1, no_y, tr, true), FallbackLevel::kOperator);
+    EXPECT_EQ(tr.back().cause, "HOLD_TIMEOUT");
+    EXPECT_EQ(tr.back().evidence.find("substitute"), std::string::npos) << tr.back().evidence;
   }
   FallbackConfig bad;
   bad.t_substitute_max_s = -1.0;

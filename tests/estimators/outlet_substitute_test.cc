@@ -182,9 +182,69 @@ TEST(OutletSubstitute, RefusesABadConfigOrModel) {
     EXPECT_NE(cfg.Validate().find("bias_filter_s"), std::string::npos) << tau;
     EXPECT_THROW(OutletSubstitute(Model(), cfg), std::invalid_argument) << tau;
   }
+  OutletSubstituteConfig flow;
+  flow.min_steam_flow_kg_s = 0.0;
+  EXPECT_NE(flow.Validate().find("min_steam_flow_kg_s"), std::string::npos);
+  OutletSubstituteConfig order;
+  order.min_exhaust_c = 600.0;
+  EXPECT_NE(order.Validate().find("min_exhaust_c"), std::string::npos);
+  OutletSubstituteConfig nan_value;
+  nan_value.max_value_c = kNaN;
+  EXPECT_NE(nan_value.Validate().find("max_value_c"), std::string::npos);
+  EXPECT_THROW(OutletSubstitute(Model(), order), std::invalid_argument);
   plant::ReducedModelParams bad = Model();
   bad.k2_per_kg = -1.0;
   EXPECT_THROW(OutletSubstitute(bad, {}), std::invalid_argument);
+}
+
+TEST(OutletSubstitute, OutsideItsEnvelopeOrRangeItIsUnavailableAndSaysWhy) {
+  const OutletSubstituteConfig cfg;  // 52-78 kg/s, 520-590 degC, value 250-650 degC
+  const OutletSubstituteInputs base = In(kNaN, 480.0);
+  const double x1 = SteadyX1(base);
+  struct Case {
+    const char* what;
+    double flow, t_gt;
+    const char* reason;
+  };
+  for (const Case& c : {Case{"low flow", 45.0, 545.0, "steam flow 45 kg/s outside [52, 78]"},
+                        Case{"high flow", 80.0, 545.0, "steam flow 80 kg/s outside [52, 78]"},
+                        Case{"cold exhaust", 64.0, 515.0, "exhaust 515 degC outside [520, 590]"},
+                        Case{"hot exhaust", 64.0, 600.0, "exhaust 600 degC outside [520, 590]"}}) {
+    OutletSubstitute sub(Model(), cfg);
+    OutletSubstituteInputs in = base;
+    in.y_meas_c = x1;
+    sub.Update(in);
+    ASSERT_TRUE(sub.available()) << c.what;
+    EXPECT_EQ(sub.unavailable_reason(), "") << c.what;
+    in.y_meas_c = kNaN;
+    in.steam_flow_kg_s = c.flow;
+    in.t_gt_c = c.t_gt;
+    sub.Update(in);
+    EXPECT_FALSE(sub.available()) << c.what;
+    EXPECT_TRUE(std::isnan(sub.value_c())) << c.what;
+    EXPECT_EQ(sub.unavailable_reason(), c.reason) << c.what;
+    // Back inside, but the state was not advanced through the excursion:
+    // still unavailable until y restarts it.
+    sub.Update(base);
+    EXPECT_FALSE(sub.available()) << c.what;
+    EXPECT_NE(sub.unavailable_reason().find("not started"), std::string::npos) << c.what;
+  }
+  // A value outside its own range is not used either.
+  OutletSubstituteConfig narrow;
+  narrow.max_value_c = x1 - 1.0;
+  OutletSubstitute sub(Model(), narrow);
+  OutletSubstituteInputs in = base;
+  in.y_meas_c = x1;
+  sub.Update(in);
+  EXPECT_FALSE(sub.available());
+  EXPECT_EQ(sub.unavailable_reason().rfind("value ", 0), 0u) << sub.unavailable_reason();
+  EXPECT_TRUE(std::isnan(sub.value_c()));
+  // Missing inputs name their channel.
+  OutletSubstitute lost(Model());
+  OutletSubstituteInputs no_x2 = base;
+  no_x2.x2_c = kNaN;
+  lost.Update(no_x2);
+  EXPECT_EQ(lost.unavailable_reason(), "x2 not usable");
 }
 
 }  // namespace

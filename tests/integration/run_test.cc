@@ -427,6 +427,44 @@ TEST_F(RunFolders, CliReplaySubstituteOptionsAreCheckedAndRecorded) {
   const auto m = nlohmann::json::parse(Read(good / "manifest.json"));
   EXPECT_EQ(m.at("config").at("fallback").at("substitute"), true);
   EXPECT_EQ(m.at("config").at("fallback").at("substitute_max_s"), 900.0);
+  // A fallback file sets the other keys; the flags go over it.
+  const fs::path ff = root_ / "fallback.toml";
+  std::ofstream(ff) << "[fallback]\nt_hold_s = 30\nsubstitute_max_s = 100\n";
+  const fs::path filed = root_ / "file_replay";
+  const Cli f = RunCli("replay " + data + " --fallback-file \"" + ff.string() + "\" --substitute --no-report --out \"" +
+                           filed.string() + "\"",
+                       root_);
+  ASSERT_EQ(f.exit_code, 0) << f.err;
+  const auto mf = nlohmann::json::parse(Read(filed / "manifest.json")).at("config").at("fallback");
+  EXPECT_EQ(mf.at("t_hold_s"), 30.0);
+  EXPECT_EQ(mf.at("substitute"), true);
+  EXPECT_EQ(mf.at("substitute_max_s"), 100.0);
+  // A bad fallback file is refused naming its file, line and key.
+  std::ofstream(ff) << "[fallback]\nt_hold = 30\n";
+  const Cli b = RunCli("replay " + data + " --fallback-file \"" + ff.string() + "\" --no-report --out \"" +
+                           bad.string() + "\"",
+                       root_);
+  EXPECT_NE(b.exit_code, 0);
+  EXPECT_NE(b.err.find("fallback.toml:2:10: key 'fallback.t_hold': unknown key"), std::string::npos) << b.err;
+  EXPECT_EQ(Files(bad), 0);
+}
+
+TEST_F(RunFolders, CliFallbackCrossKeyErrorNamesTheTableAndBothKeysAndLeavesNoOutput) {
+  const fs::path sc = root_ / "bad_fallback.toml";
+  std::ofstream(sc) << "name = \"x\"\nduration_s = 10.0\ndt_s = 1.0\n[signals]\nsetpoint_c = [[0, 515.0]]\n"
+                       "exhaust_temp_c = [[0, 530.0]]\nsteam_flow_kg_s = [[0, 65.0]]\n[fallback]\nsubstitute = true\n"
+                       "substitute_min_flow_kg_s = 90\n";
+  for (const char* cmd : {"run", "compare"}) {
+    const fs::path out = root_ / (std::string("bad_fallback_") + cmd);
+    const std::string extra = std::string(cmd) == "compare" ? " --policies fixed:pi" : "";
+    const Cli c = RunCli(std::string(cmd) + " \"" + sc.string() + "\"" + extra + " --out \"" + out.string() + "\"", root_);
+    EXPECT_NE(c.exit_code, 0) << cmd;
+    EXPECT_NE(c.err.find("bad_fallback.toml:8:1: table 'fallback': substitute_min_flow_kg_s (90) must be below "
+                         "substitute_max_flow_kg_s (78)"),
+              std::string::npos)
+        << cmd << ": " << c.err;
+    EXPECT_EQ(Files(out), 0) << cmd;
+  }
 }
 
 }  // namespace

@@ -341,6 +341,18 @@ TEST(SensorFaultT04, FrozenYDuringALoadRampIsFlaggedWithinTFreeze) {
   }
   // Recovery: y moves again at 2300; the operator latch clears after its clear steps.
   EXPECT_EQ(tr.steps.back().level, FallbackLevel::kNormal);
+  // Bumpless out of the hold (R4): every law tracked the held command while
+  // y was usable again on the operator level, so the step that releases the
+  // valve moves it no more than the loop's ordinary steps (0.04 kg/s here;
+  // 1.28 kg/s on the shipped sensor-faults scenario when the active law did
+  // not track).
+  double release_s = -1.0;
+  for (size_t k = 1; k < tr.steps.size(); ++k)
+    if (tr.steps[k - 1].level == FallbackLevel::kOperator && tr.steps[k].level == FallbackLevel::kNormal) {
+      release_s = tr.steps[k].t_s;
+      EXPECT_LE(std::abs(tr.steps[k].u_kg_s - tr.steps[k - 1].u_kg_s), 0.05) << "at " << release_s << " s";
+    }
+  EXPECT_GT(release_s, 2300.0) << "the operator level must have been left";
   std::printf("FIGURE T04: freeze-detection latency = %.0f s (t_freeze %.0f s); max |y_true - r| during the %.0f s "
               "hold = %.2f C, over the whole frozen episode and recovery = %.2f C\n",
               latency, t_freeze, t_hold, dev_hold, dev_all);

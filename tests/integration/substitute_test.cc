@@ -42,7 +42,18 @@ struct YLossRun {
   int substitute_steps{0};
   bool pi_on_substitute{true};   ///< PI drove every step on the substitute level
   double u_loss_min{0.0}, u_loss_max{0.0};  ///< the command's range while y is lost
+  std::vector<double> u;                    ///< the applied command, one per step (t = index)
 };
+
+/// The command is held at u(from_s - 1) on every step of [from_s, to_s).
+void ExpectHeld(const YLossRun& r, double from_s, double to_s) {
+  ASSERT_GE(from_s, 1.0);
+  ASSERT_LE(to_s, static_cast<double>(r.u.size()));
+  const double held = r.u[static_cast<size_t>(from_s) - 1];
+  int moved = 0;
+  for (auto k = static_cast<size_t>(from_s); k < static_cast<size_t>(to_s); ++k) moved += r.u[k] != held;
+  EXPECT_EQ(moved, 0) << "steps of [" << from_s << ", " << to_s << ") s off the held " << held << " kg/s";
+}
 
 fs::path Root() { return fs::temp_directory_path() / ("hrsg_substitute_test_" + std::to_string(::getpid())); }
 
@@ -66,6 +77,7 @@ YLossRun RunYLoss(const scenarios::Scenario& sc, const std::string& policy, cons
   const auto ts = plant::CsvTable::Read(o.out_dir + "/timeseries.csv");
   const auto t = ts.Numeric("t_s"), y = ts.Numeric("y_c"), rr = ts.Numeric("r_c"), u = ts.Numeric("u_cmd_kg_s");
   const size_t cq = ts.Column("quality"), ce = ts.Column("e_c"), ca = ts.Column("active");
+  r.u = u;
   r.u_loss_min = r.u_loss_max = u[static_cast<size_t>(kLossS)];
   for (size_t k = 0; k < t.size(); ++k) {
     const double dev = std::abs(y[k] - rr[k]);
@@ -195,6 +207,16 @@ TEST(SubstituteForY, LosingX2OnTheSubstituteGoesToTheOperatorAndHolds) {
   // Never back to the substitute while y is lost, though x2 returns at 1510.
   for (size_t i = 3; i < fb.size(); ++i) EXPECT_NE(fb[i]->to, "substitute") << fb[i]->t_s;
   EXPECT_EQ(r.substitute_steps, 1500 - static_cast<int>(fb[1]->t_s));
+  // The operator level holds the last command computed on the substitute
+  // until it clears (y usable for operator_clear_steps after 2400 s).
+  ASSERT_EQ(fb.size(), 4u);
+  EXPECT_EQ(fb[3]->from, "operator");
+  EXPECT_EQ(fb[3]->to, "normal");
+  EXPECT_GT(fb[3]->t_s, kBackS);
+  ExpectHeld(r, 1500.0, fb[3]->t_s);
+  // And the release is bumpless: every law tracked the held command.
+  const auto k = static_cast<size_t>(fb[3]->t_s);
+  EXPECT_LE(std::abs(r.u[k] - r.u[k - 1]), 0.05);
 }
 
 TEST(SubstituteForY, ItsErrorOverItsLongestUseOnTheShippedScenarios) {
@@ -223,6 +245,14 @@ TEST(SubstituteForY, ItsErrorOverItsLongestUseOnTheShippedScenarios) {
     EXPECT_EQ(r.bad_commands, 0) << file;
     // On the substitute from the end of the hold to the end of the loss.
     EXPECT_EQ(r.substitute_steps, static_cast<int>(fb.t_substitute_max_s)) << file;
+    // Then the operator, on the substitute's timeout, holding its last command.
+    std::vector<const Event*> to_operator;
+    for (const Event* e : Fallbacks(r.run))
+      if (e->to == "operator") to_operator.push_back(e);
+    ASSERT_EQ(to_operator.size(), 1u) << file;
+    EXPECT_EQ(to_operator[0]->t_s, loss_end_s) << file;
+    EXPECT_EQ(to_operator[0]->reason, "SUBSTITUTE_TIMEOUT") << file;
+    ExpectHeld(r, loss_end_s, loss_end_s + 60.0);
     const bool setpoint_moves = std::string(file) == "setpoint_steps";
     EXPECT_LE(r.max_sub_err_c, setpoint_moves ? 2.0 : 0.3) << file;
     std::cout << std::fixed << std::setprecision(2) << "FIGURE | " << sc.name << " | " << r.max_sub_err_c << " | "
@@ -244,7 +274,9 @@ TEST(SubstituteForY, AReplayOfTheRunWithTheSubstituteReproducesItsCommandsBitFor
   const auto a = plant::CsvTable::Read(live.dir + "/timeseries.csv");
   const auto b = plant::CsvTable::Read(ro.out_dir + "/timeseries.csv");
   ASSERT_EQ(a.rows(), b.rows());
-  for (const char* col : {"u_cmd_kg_s", "pi_u_kg_s", "e_c", "quality", "active"}) {
+  // (u_cmd_kg_s is the recorded command in a replay: equal by construction.
+  // The would-be command of the active PI is pi_u_kg_s.)
+  for (const char* col : {"pi_u_kg_s", "e_c", "quality", "active"}) {
     const size_t ca = a.Column(col), cb = b.Column(col);
     ASSERT_NE(ca, plant::CsvTable::npos) << col;
     int differ = 0;
@@ -259,6 +291,27 @@ TEST(SubstituteForY, AReplayOfTheRunWithTheSubstituteReproducesItsCommandsBitFor
   bool operator_seen = false;
   for (const auto& e : held.events) operator_seen = operator_seen || (e.kind == "input_fallback" && e.to == "operator");
   EXPECT_TRUE(operator_seen);
+}
+
+TEST(SubstituteForY, LeavingTheModelsEnvelopeGoesToTheOperatorSayingWhy) {
+  // The steam flow falls 65 -> 40 kg/s over 1200-1500 s while y is lost:
+  // below 52 kg/s (the calibration's 58 less 6) the substitute is not
+  // trusted (at 45 kg/s its error was 0.29 degC, at 15 kg/s 2 degC).
+  scenarios::Scenario sc = Shipped();
+  sc.steam_flow_kg_s = scenarios::Schedule({{0.0, 65.0}, {1200.0, 65.0}, {1500.0, 40.0}});
+  const YLossRun r = RunYLoss(sc, "fixed:pi", "low_flow");
+  EXPECT_EQ(r.bad_commands, 0);
+  const auto fb = Fallbacks(r.run);
+  ASSERT_GE(fb.size(), 3u);
+  EXPECT_EQ(fb[1]->to, "substitute");
+  EXPECT_EQ(fb[2]->from, "substitute");
+  EXPECT_EQ(fb[2]->to, "operator");
+  EXPECT_EQ(fb[2]->reason, "SUBSTITUTE_UNAVAILABLE");
+  EXPECT_NE(fb[2]->evidence.find("steam flow"), std::string::npos) << fb[2]->evidence;
+  // The measured flow (0.1 kg/s noise) crosses 52 kg/s at about 1356 s.
+  EXPECT_GT(fb[2]->t_s, 1340.0);
+  EXPECT_LT(fb[2]->t_s, 1375.0);
+  EXPECT_LE(r.max_sub_err_c, 0.3) << "inside the envelope";
 }
 
 }  // namespace

@@ -307,6 +307,10 @@ std::vector<BadCase> BadCases() {
       {"[fallback] nan substitute time", Insert(Base(), 13, "[fallback]\nsubstitute_max_s = nan"), 14,
        "fallback.substitute_max_s", "finite"},
       {"[fallback] not a table", Insert(Base(), 5, "fallback = true"), 5, "fallback", "expected a table"},
+      {"[fallback] flow envelope below the scenario range", Insert(Base(), 13, "[fallback]\nsubstitute_min_flow_kg_s = 1.0"),
+       14, "fallback.substitute_min_flow_kg_s", "outside"},
+      {"[fallback] exhaust envelope as a string", Insert(Base(), 13, "[fallback]\nsubstitute_max_exhaust_c = \"hot\""),
+       14, "fallback.substitute_max_exhaust_c", "expected a number"},
   };
 }
 
@@ -448,13 +452,19 @@ TEST(ParseScenario, FallbackTableSetsOnlyTheKeysItNames) {
   const Scenario sc = ParseScenario(
       Text(Insert(Base(), 13,
                   "[fallback]\nsubstitute = true\nt_hold_s = 30\noperator_clear_steps = 20\n"
-                  "substitute_max_s = 900.0\nsubstitute_bias_filter_s = 300.0")),
+                  "substitute_max_s = 900.0\nsubstitute_bias_filter_s = 300.0\nsubstitute_min_flow_kg_s = 40\n"
+                  "substitute_max_flow_kg_s = 90\nsubstitute_min_exhaust_c = 500\nsubstitute_max_exhaust_c = 600")),
       "good.toml");
   EXPECT_EQ(sc.fallback.substitute, std::optional<bool>(true));
   EXPECT_EQ(sc.fallback.t_hold_s, std::optional<double>(30.0));
   EXPECT_EQ(sc.fallback.operator_clear_steps, std::optional<int>(20));
   EXPECT_EQ(sc.fallback.substitute_max_s, std::optional<double>(900.0));
   EXPECT_EQ(sc.fallback.substitute_bias_filter_s, std::optional<double>(300.0));
+  EXPECT_EQ(sc.fallback.substitute_min_flow_kg_s, std::optional<double>(40.0));
+  EXPECT_EQ(sc.fallback.substitute_max_flow_kg_s, std::optional<double>(90.0));
+  EXPECT_EQ(sc.fallback.substitute_min_exhaust_c, std::optional<double>(500.0));
+  EXPECT_EQ(sc.fallback.substitute_max_exhaust_c, std::optional<double>(600.0));
+  EXPECT_EQ(sc.fallback.where.rfind("good.toml:13:", 0), 0u) << sc.fallback.where;
   const Scenario partial = ParseScenario(Text(Insert(Base(), 13, "[fallback]\nsubstitute = false")), "good.toml");
   EXPECT_EQ(partial.fallback.substitute, std::optional<bool>(false));
   EXPECT_FALSE(partial.fallback.t_hold_s.has_value());

@@ -88,6 +88,23 @@ TEST(AlarmRates, OscillationLatchesAndTheirFallbacksAreLoggedNotAnnunciated) {
   EXPECT_TRUE(IsAnnunciated({0.0, "fallback", "pinn", "pi", "LATCHED", "{}"}));
 }
 
+TEST(AlarmRates, TheOperatorIsToldOfTheHoldTimeoutAndOfTheSubstituteButNotOfTheirClears) {
+  EXPECT_TRUE(IsAnnunciated({0.0, "input_fallback", "hold_last_good", "operator", "HOLD_TIMEOUT", "{}"}));
+  EXPECT_TRUE(IsAnnunciated({0.0, "input_fallback", "hold_last_good", "substitute", "HOLD_TIMEOUT", "{}"}));
+  EXPECT_TRUE(IsAnnunciated({0.0, "input_fallback", "substitute", "operator", "SUBSTITUTE_TIMEOUT", "{}"}));
+  EXPECT_FALSE(IsAnnunciated({0.0, "input_fallback", "normal", "hold_last_good", "INPUT_NONFINITE", "{}"}));
+  EXPECT_FALSE(IsAnnunciated({0.0, "input_fallback", "substitute", "normal", "CLEAR_CONDITION", "{}"}));
+}
+
+TEST(CampaignScript, EveryOtherScriptHasTheSubstituteSwitchedOn) {
+  CampaignOptions o;
+  const std::vector<std::string> policies{"fixed:pi"};
+  for (long i = 0; i < 6; ++i) {
+    const CampaignScript s = MakeCampaignScript(o, i, policies);
+    EXPECT_EQ(s.scenario.fallback.substitute.value_or(false), i % 2 == 1) << i;
+  }
+}
+
 TEST(AlarmRates, FloodsChatteringAndWindowsFollowIsa182) {
   std::vector<Event> ev;
   // 12 leak alarms 25 s apart from t = 1000: one flood, 4 chattering episodes
