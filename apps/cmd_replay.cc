@@ -48,7 +48,6 @@ void RegisterReplay(CLI::App& app) {
                       ->capture_default_str();
   cmd->callback([args, policy_opt, sub_max] {
     if (policy_opt->count() > 0 && args->policy.empty()) throw std::invalid_argument("--policy: empty name");
-    if (sub_max->count() > 0 && !args->substitute) throw std::invalid_argument("--substitute-max needs --substitute");
     if (!(args->substitute_max >= 0.0 && args->substitute_max <= 86400.0))
       throw std::invalid_argument("--substitute-max: " + std::to_string(args->substitute_max) +
                                   " outside [0, 86400] s");
@@ -65,9 +64,11 @@ void RegisterReplay(CLI::App& app) {
     opt.kpi.band_c = args->band;
     // The flags over the fallback file's table.
     if (!args->fallback_file.empty()) opt.fallback = scenarios::LoadFallbackFile(args->fallback_file);
-    if (args->substitute) {
-      opt.fallback.substitute = true;
-      if (sub_max->count() > 0) opt.fallback.substitute_max_s = args->substitute_max;
+    if (args->substitute) opt.fallback.substitute = true;
+    if (sub_max->count() > 0) {
+      if (!opt.fallback.substitute.value_or(false))
+        throw std::invalid_argument("--substitute-max needs --substitute (or substitute = true in --fallback-file)");
+      opt.fallback.substitute_max_s = args->substitute_max;
     }
     for (const auto& c : args->columns) {
       const auto eq = c.find('=');

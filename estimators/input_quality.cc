@@ -380,8 +380,17 @@ FallbackLevel FallbackLogic::Update(double t_s, double dt_s, const InputQualityS
       // Why the substitute is not available ("" when it is).
       ev += ",\"substitute\":\"";
       for (char c : substitute_available ? std::string_view{} : substitute_note) {
-        if (c == '"' || c == '\\') ev += '\\';
-        if (static_cast<unsigned char>(c) >= 0x20) ev += c;
+        if (c == '"' || c == '\\') {
+          ev += '\\';
+          ev += c;
+        } else if (static_cast<unsigned char>(c) < 0x20) {
+          static constexpr char kHex[] = "0123456789abcdef";
+          ev += "\\u00";
+          ev += kHex[(c >> 4) & 0xf];
+          ev += kHex[c & 0xf];
+        } else {
+          ev += c;
+        }
       }
       ev += "\"";
     }

@@ -34,20 +34,19 @@ void OutletSubstitute::Update(const OutletSubstituteInputs& in) {
   const bool dt_ok = std::isfinite(in.dt_s) && in.dt_s > 0.0;
   const double s = std::isfinite(in.spray_kg_s) && in.spray_kg_s > 0.0 ? in.spray_kg_s : 0.0;
   const double w = in.steam_flow_kg_s + s;
-  // The inputs: usable, and inside the envelope the model is trusted in.
-  std::ostringstream why;
-  why.precision(4);
-  if (!dt_ok) why << "time step " << in.dt_s << " s not positive";
-  else if (!std::isfinite(in.x2_c)) why << "x2 not usable";
-  else if (!std::isfinite(in.t_gt_c)) why << "t_gt not usable";
-  else if (!std::isfinite(in.steam_flow_kg_s)) why << "steam_flow not usable";
+  // The inputs: usable, and inside the envelope the model is trusted in (the
+  // reason is only formatted when one fails).
+  enum class Gate { kOk, kDt, kX2, kTgt, kFlow, kFlowRange, kTgtRange };
+  Gate gate = Gate::kOk;
+  if (!dt_ok) gate = Gate::kDt;
+  else if (!std::isfinite(in.x2_c)) gate = Gate::kX2;
+  else if (!std::isfinite(in.t_gt_c)) gate = Gate::kTgt;
+  else if (!std::isfinite(in.steam_flow_kg_s)) gate = Gate::kFlow;
   else if (in.steam_flow_kg_s < config_.min_steam_flow_kg_s || in.steam_flow_kg_s > config_.max_steam_flow_kg_s)
-    why << "steam flow " << in.steam_flow_kg_s << " kg/s outside [" << config_.min_steam_flow_kg_s << ", "
-        << config_.max_steam_flow_kg_s << "]";
+    gate = Gate::kFlowRange;
   else if (in.t_gt_c < config_.min_exhaust_c || in.t_gt_c > config_.max_exhaust_c)
-    why << "exhaust " << in.t_gt_c << " degC outside [" << config_.min_exhaust_c << ", " << config_.max_exhaust_c
-        << "]";
-  const bool inputs_ok = why.str().empty();
+    gate = Gate::kTgtRange;
+  const bool inputs_ok = gate == Gate::kOk;
   const bool y_ok = dt_ok && std::isfinite(in.y_meas_c);
 
   // 1. The previous step's inputs, held over dt, move x1 exactly; without
@@ -86,11 +85,30 @@ void OutletSubstitute::Update(const OutletSubstituteInputs& in) {
   held_x1_ss_c_ = x1_ss;
   held_rate_per_s_ = inputs_ok ? model_.k2_per_kg * w : 0.0;
   const double value = x1_c_ + bias_c_;
-  if (!inputs_ok) why_ = why.str();
-  else if (!started_) why_ = "not started (no usable y since the inputs were last lost)";
-  else if (!(value >= config_.min_value_c && value <= config_.max_value_c)) {
+  if (!inputs_ok) {
+    std::ostringstream why;
+    why.precision(6);
+    switch (gate) {
+      case Gate::kDt: why << "time step " << in.dt_s << " s not positive"; break;
+      case Gate::kX2: why << "x2 not usable"; break;
+      case Gate::kTgt: why << "t_gt not usable"; break;
+      case Gate::kFlow: why << "steam_flow not usable"; break;
+      case Gate::kFlowRange:
+        why << "steam flow " << in.steam_flow_kg_s << " kg/s outside [" << config_.min_steam_flow_kg_s << ", "
+            << config_.max_steam_flow_kg_s << "]";
+        break;
+      case Gate::kTgtRange:
+        why << "exhaust " << in.t_gt_c << " degC outside [" << config_.min_exhaust_c << ", " << config_.max_exhaust_c
+            << "]";
+        break;
+      case Gate::kOk: break;
+    }
+    why_ = why.str();
+  } else if (!started_) {
+    why_ = "not started (no usable y since the inputs were last lost)";
+  } else if (!(value >= config_.min_value_c && value <= config_.max_value_c)) {
     std::ostringstream v;
-    v.precision(5);
+    v.precision(6);
     v << "value " << value << " degC outside [" << config_.min_value_c << ", " << config_.max_value_c << "]";
     why_ = v.str();
   } else {

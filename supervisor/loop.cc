@@ -174,9 +174,9 @@ StepOutput ControlLoop::Step(double t, double dt, double r, const plant::Measure
   const bool hold = level == FallbackLevel::kHoldLastGood || level == FallbackLevel::kOperator;
   if (hold && !(level_before == FallbackLevel::kHoldLastGood || level_before == FallbackLevel::kOperator))
     held_u_kg_s_ = u_applied_kg_s_;
-  // No tuner drives (or learns: obs.valid is false) on a model value. Set on
-  // the level's edges only, so that another caller's force is not undone.
-  if (on_substitute != (level_before == FallbackLevel::kSubstitute)) sup_.ForceBaseline(on_substitute);
+  // No tuner drives (or learns: obs.valid is false) on a model value. The
+  // loop's own force, apart from any other caller's.
+  sup_.ForceBaselineForInputs(on_substitute);
   // While the command is held every law, the active one included, tracks the
   // held command (R4): once y is usable again on the operator level the
   // laws run on a finite error, and without tracking the active law's

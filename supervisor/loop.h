@@ -16,7 +16,7 @@
 /// the engineer-defined substitute switched on (FallbackConfig::substitute),
 /// y lost past the hold closes the loop on the model estimate of y
 /// (estimators::OutletSubstitute, updated every step) with the PI baseline
-/// forced (Supervisor::ForceBaseline); e_c in the log is then r minus the
+/// forced (Supervisor::ForceBaselineForInputs); e_c in the log is then r minus the
 /// substitute. Flag
 /// changes ("input_quality") and fallback changes ("input_fallback") are
 /// events with their cause code and evidence.

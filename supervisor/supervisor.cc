@@ -598,6 +598,7 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
   for (size_t i = 0; i < n; ++i)
     if (static_cast<int>(i) != pick || board.proposals[i].valid) slots_[i].fallback_logged = false;
   if (force_baseline_) d = {0, cause::kForced, "PI forced by the caller"};
+  else if (force_for_inputs_) d = {0, cause::kForced, "PI forced by the input fallback (substitute for y)"};
   // 7. Simplex: a non-PI choice is rolled out with the worst-case leak and
   //    rejected before actuation if it would leave the envelope; latched
   //    until the clear condition holds.
@@ -733,7 +734,11 @@ void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::v
     osc_.Reset();
   // In replay the recorded commands drove the plant: the error is the active
   // tuner's loop only while the recorded command is the one its law gave.
-  if (replaying && !(obs.u_applied_kg_s == last_active_u_kg_s_)) {
+  // Live, the applied command is the active law's except after a held
+  // command (ControlLoop): the same test then, so that the release step is
+  // treated alike live and in replay (before the first step there is no
+  // active command to compare, live: NaN).
+  if ((replaying || std::isfinite(last_active_u_kg_s_)) && !(obs.u_applied_kg_s == last_active_u_kg_s_)) {
     osc_.Reset();
     return;
   }

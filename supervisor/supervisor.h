@@ -239,8 +239,9 @@ class Supervisor {
   void Initialize(const tuners::Observation& obs, double u0_kg_s);
 
   /// One control step. Appends any events to `events`. With `recorded_u_kg_s`
-  /// (replay: nothing is actuated) the returned u is the policy's would-be
-  /// command and every law, the active one included, tracks the recorded one.
+  /// (replay, where nothing is actuated; or a live loop holding its command,
+  /// ControlLoop) the returned u is the policy's would-be command and every
+  /// law, the active one included, tracks the recorded one.
   StepOutput Step(const tuners::Observation& obs, const estimators::LeakEstimate& leak, std::vector<Event>& events,
                   std::optional<double> recorded_u_kg_s = std::nullopt);
 
@@ -249,7 +250,11 @@ class Supervisor {
   /// the inputs themselves (e.g. input quality in ControlLoop). Tuners keep
   /// proposing in shadow; latches and the Simplex state are unaffected.
   void ForceBaseline(bool on) { force_baseline_ = on; }
-  bool baseline_forced() const { return force_baseline_; }
+  bool baseline_forced() const { return force_baseline_ || force_for_inputs_; }
+  /// The same force, held apart for the control loop's input fallback (the
+  /// substitute for y): PI drives while either is set, so neither caller can
+  /// release the other's.
+  void ForceBaselineForInputs(bool on) { force_for_inputs_ = on; }
 
   const std::vector<std::string>& tuner_ids() const { return ids_; }
   const ArbitrationPolicy& policy() const { return *policy_; }
@@ -274,6 +279,7 @@ class Supervisor {
   int simplex_clear_count_{0};
   bool accommodating_{false};
   bool force_baseline_{false};
+  bool force_for_inputs_{false};
   double last_u_kg_s_{0.0};
   double last_r_c_{std::numeric_limits<double>::quiet_NaN()};
   // Disturbance detector: fast and slow filters of exhaust temperature and

@@ -439,6 +439,14 @@ TEST_F(RunFolders, CliReplaySubstituteOptionsAreCheckedAndRecorded) {
   EXPECT_EQ(mf.at("t_hold_s"), 30.0);
   EXPECT_EQ(mf.at("substitute"), true);
   EXPECT_EQ(mf.at("substitute_max_s"), 100.0);
+  // --substitute-max over a file that switches the substitute on itself.
+  std::ofstream(ff) << "[fallback]\nsubstitute = true\nsubstitute_max_s = 100\n";
+  const fs::path over = root_ / "over_replay";
+  const Cli o = RunCli("replay " + data + " --fallback-file \"" + ff.string() + "\" --substitute-max 200 --no-report --out \"" +
+                           over.string() + "\"",
+                       root_);
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  EXPECT_EQ(nlohmann::json::parse(Read(over / "manifest.json")).at("config").at("fallback").at("substitute_max_s"), 200.0);
   // A bad fallback file is refused naming its file, line and key.
   std::ofstream(ff) << "[fallback]\nt_hold = 30\n";
   const Cli b = RunCli("replay " + data + " --fallback-file \"" + ff.string() + "\" --no-report --out \"" +

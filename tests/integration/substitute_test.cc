@@ -314,5 +314,53 @@ TEST(SubstituteForY, LeavingTheModelsEnvelopeGoesToTheOperatorSayingWhy) {
   EXPECT_LE(r.max_sub_err_c, 0.3) << "inside the envelope";
 }
 
+TEST(SubstituteForY, AReplayThroughTheOperatorLevelUnderALearningPolicyReproducesTheLiveRun) {
+  // The operator level with y usable again (the laws tracking the held
+  // command on a finite error), under a policy whose tuner drives at the
+  // release and is watched by the Simplex look-ahead and the oscillation
+  // monitor: the replay must give the live run's shadow commands, levels,
+  // switches and latches, step for step. (The monitor's one-sample
+  // difference at the release that supervisor.cc now avoids changes a
+  // decision only when a latch is marginal, which this run's is not.)
+  scenarios::Scenario sc = Shipped();
+  scenarios::FaultSpec x2;
+  x2.kind = scenarios::FaultKind::kSensorNaN;
+  x2.channel = scenarios::SensorChannel::kX2;
+  x2.start_s = 1500.0;
+  x2.end_s = 1510.0;
+  sc.faults.push_back(x2);
+  const YLossRun live = RunYLoss(sc, "simplex:pinn", "replay_operator_source");
+  ReplayOptions ro;
+  ro.policy = "simplex:pinn";
+  ro.seed = sc.seed;
+  ro.fallback.substitute = true;
+  ro.out_dir = (Root() / "replay_operator").string();
+  const RunResult rep = ReplayRecording(live.dir + "/timeseries.csv", ro);
+  const auto a = plant::CsvTable::Read(live.dir + "/timeseries.csv");
+  const auto b = plant::CsvTable::Read(ro.out_dir + "/timeseries.csv");
+  ASSERT_EQ(a.rows(), b.rows());
+  for (const char* col : {"pi_u_kg_s", "pinn_u_kg_s", "pinn_kp", "lstm_u_kg_s", "e_c", "quality", "active"}) {
+    const size_t ca = a.Column(col), cb = b.Column(col);
+    ASSERT_NE(ca, plant::CsvTable::npos) << col;
+    int differ = 0;
+    for (size_t r = 0; r < a.rows(); ++r) differ += a.Cell(r, ca) != b.Cell(r, cb);
+    EXPECT_EQ(differ, 0) << col;
+  }
+  // The supervisor's decisions: the same events (the replay adds its own
+  // data_invalid records for the NaN cells, and nothing else).
+  auto decisions = [](const std::vector<Event>& ev) {
+    std::vector<std::string> out;
+    for (const auto& e : ev)
+      if (e.kind == "switch" || e.kind == "fallback" || e.kind == "tuner_latch" || e.kind == "tuner_clear" ||
+          e.kind == "input_fallback" || e.kind == "simplex_reject")
+        out.push_back(std::to_string(e.t_s) + " " + e.kind + " " + e.from + " " + e.to + " " + e.reason);
+    return out;
+  };
+  EXPECT_EQ(decisions(live.run.events), decisions(rep.events));
+  bool operator_seen = false;
+  for (const auto& e : live.run.events) operator_seen = operator_seen || (e.kind == "input_fallback" && e.to == "operator");
+  EXPECT_TRUE(operator_seen);
+}
+
 }  // namespace
 }  // namespace hrsg::supervisor
