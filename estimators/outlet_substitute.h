@@ -57,8 +57,9 @@ struct OutletSubstituteConfig {
   /// meaningless. Defaults: the shipped calibration's experiment
   /// (plant/calibration.cc) spans 58-72 kg/s and 530-575 degC; with a margin
   /// of 6 kg/s and 10-15 degC, the substitute's error over a 30 min loss
-  /// through a ramp to each edge stayed within 0.19 degC
-  /// (tests/integration/substitute_test.cc), against 0.29 degC at 45 kg/s.
+  /// through a ramp to just inside each edge stayed within 0.18 degC
+  /// (tests/integration/substitute_test.cc), against 0.29 degC at 45 kg/s
+  /// and 2.14 degC at 15 kg/s.
   double min_steam_flow_kg_s{52.0};
   double max_steam_flow_kg_s{78.0};
   double min_exhaust_c{520.0};

@@ -36,6 +36,6 @@ hrsg_add_test(supervisor_targets_test SOURCES supervisor_targets_test.cc LIBS hr
 hrsg_add_test(windup_test SOURCES windup_test.cc
   LIBS hrsg::supervisor hrsg::scenarios hrsg::plant nlohmann_json::nlohmann_json LABELS integration)
 
-# R3's substitute for y in closed loop: y lost through the ramp and leak (12 runs of 3000-5000 steps, 3 replays).
+# R3's substitute for y in closed loop: y lost through the ramp and leak (18 runs of 3000-5000 steps, 3 replays).
 hrsg_add_test(substitute_test SOURCES substitute_test.cc
   LIBS hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)

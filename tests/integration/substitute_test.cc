@@ -148,7 +148,7 @@ TEST(SubstituteForY, KeepsTheLoopClosedThroughTheRampAndTheLeakWhereTheHoldDoesN
   EXPECT_LE(sub.max_dev_loss_c, hold.max_dev_loss_c / 3.0);
   // Back on y, the loop is settled 300 s later with the substitute (measured
   // 0.01 degC); the held run is still working off the ramp it did not
-  // follow (0.55 degC).
+  // follow (0.70 degC).
   EXPECT_LE(sub.max_dev_after_c, 0.1);
   EXPECT_GT(hold.max_dev_after_c, 0.3);
   // No false leak alarm either way, and the leak is still found (its inputs
@@ -360,6 +360,55 @@ TEST(SubstituteForY, AReplayThroughTheOperatorLevelUnderALearningPolicyReproduce
   bool operator_seen = false;
   for (const auto& e : live.run.events) operator_seen = operator_seen || (e.kind == "input_fallback" && e.to == "operator");
   EXPECT_TRUE(operator_seen);
+}
+
+TEST(SubstituteForY, AtTheEdgesOfItsEnvelopeItHoldsAndBeyondThemItWouldNot) {
+  // The envelope's defaults (52-78 kg/s, 520-590 degC) against the shipped
+  // calibration's 58-72 kg/s and 530-575 degC: a ramp from the nominal point
+  // to each edge while y is lost for the substitute's longest use, then two
+  // ramps beyond it with the envelope widened, to show what the gate keeps
+  // out. The figures are docs/reliability.md's ("Envelope").
+  struct Case {
+    const char* what;
+    double exhaust_from_c, exhaust_to_c, flow_to_kg_s;
+    bool widened;
+  };
+  const estimators::FallbackConfig fb;
+  const double loss_end_s = 900.0 + fb.t_hold_s + fb.t_substitute_max_s;
+  double edge_max = 0.0;
+  std::vector<double> beyond;
+  std::cout << "FIGURE\nFIGURE | ramp from 1000 s while y is lost | max abs(substitute - y) [C] |\nFIGURE |---|---:|\n";
+  // To 1 kg/s and 1 degC inside each edge: the measured flow's 0.1 kg/s and
+  // the exhaust's 0.2 degC of noise must not cross it.
+  for (const Case& c : {Case{"flow 65 -> 53 kg/s", 530.0, 530.0, 53.0, false},
+                        Case{"flow 65 -> 77 kg/s", 530.0, 530.0, 77.0, false},
+                        Case{"exhaust 530 -> 589 C", 530.0, 589.0, 65.0, false},
+                        Case{"exhaust 545 -> 521 C", 545.0, 521.0, 65.0, false},
+                        Case{"flow 65 -> 45 kg/s (envelope widened)", 530.0, 530.0, 45.0, true},
+                        Case{"flow 65 -> 15 kg/s (envelope widened)", 530.0, 530.0, 15.0, true}}) {
+    scenarios::Scenario sc = Shipped();
+    sc.faults.clear();
+    scenarios::FaultSpec y;
+    y.kind = scenarios::FaultKind::kSensorNaN;
+    y.channel = scenarios::SensorChannel::kY;
+    y.start_s = 900.0;
+    y.end_s = loss_end_s;
+    sc.faults.push_back(y);
+    sc.duration_s = 3000.0;
+    sc.exhaust_temp_c = scenarios::Schedule({{0.0, c.exhaust_from_c}, {1000.0, c.exhaust_from_c}, {1600.0, c.exhaust_to_c}});
+    sc.steam_flow_kg_s = scenarios::Schedule({{0.0, 65.0}, {1000.0, 65.0}, {1300.0, c.flow_to_kg_s}});
+    if (c.widened) sc.fallback.substitute_min_flow_kg_s = 10.0;
+    const YLossRun r = RunYLoss(sc, "fixed:pi", "edge", loss_end_s);
+    EXPECT_EQ(r.bad_commands, 0) << c.what;
+    EXPECT_EQ(r.substitute_steps, static_cast<int>(fb.t_substitute_max_s)) << c.what << ": on it all along";
+    if (c.widened) beyond.push_back(r.max_sub_err_c);
+    else edge_max = std::max(edge_max, r.max_sub_err_c);
+    std::cout << std::fixed << std::setprecision(2) << "FIGURE | " << c.what << " | " << r.max_sub_err_c << " |\n";
+  }
+  EXPECT_LE(edge_max, 0.22) << "inside the envelope: the shipped scenarios' bound";
+  ASSERT_EQ(beyond.size(), 2u);
+  EXPECT_GT(beyond[0], edge_max);
+  EXPECT_GT(beyond[1], 4.0 * edge_max) << "far outside, the estimate is not worth closing on";
 }
 
 }  // namespace
