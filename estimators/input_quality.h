@@ -242,6 +242,7 @@ class FallbackLogic {
                        bool substitute_available = false, std::string_view substitute_note = {});
   FallbackLevel level() const { return level_; }
   double hold_time_s() const { return hold_s_; }
+  const FallbackConfig& config() const { return config_; }
 
  private:
   FallbackConfig config_;

@@ -68,10 +68,10 @@ StepOutput ControlLoop::Step(double t, double dt, double r, const plant::Measure
   const bool y_ok = quality_.usable(Channel::kY), tgt_ok = quality_.usable(Channel::kTgt);
   const bool x2_ok = quality_.usable(Channel::kX2), tin_ok = quality_.usable(Channel::kTin),
              flow_ok = quality_.usable(Channel::kSteamFlow), u_ok = quality_.usable(Channel::kU);
-  // The substitute for y follows the usable measurements every step, so that
-  // it is warm (its bias learnt) when y is lost. Spray: the command applied
-  // over the step plus the last sized leak.
-  {
+  // The substitute for y, when switched on, follows the usable measurements
+  // every step, so that it is warm (its bias learnt) when y is lost. Spray:
+  // the command applied over the step plus the last sized leak.
+  if (fallback_.config().substitute) {
     estimators::OutletSubstituteInputs si;
     si.dt_s = dt;
     si.y_meas_c = y_ok ? m.y_c : kNaN;

@@ -77,7 +77,8 @@ class ControlLoop {
   /// Input quality and fallback of the last step; the estimator's last output.
   const estimators::InputQualityStep& quality() const { return quality_; }
   estimators::FallbackLevel fallback_level() const { return fallback_.level(); }
-  /// The substitute for y, updated every step whether or not it is used.
+  /// The substitute for y, updated every step while it is switched on
+  /// (FallbackConfig::substitute), whether or not the loop is closed on it.
   const estimators::OutletSubstitute& substitute() const { return substitute_; }
   const estimators::LeakEstimatorOutput& estimator_output() const { return est_; }
   const estimators::LeakEstimator& estimator() const { return estimator_; }

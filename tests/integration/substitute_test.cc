@@ -97,6 +97,19 @@ YLossRun RunYLoss(const scenarios::Scenario& sc, const std::string& policy, cons
   return r;
 }
 
+/// The shipped scenario with x2 also lost (NaN) for 10 s at 1500 s, while
+/// the loop is on the substitute: its input gone, the operator level follows.
+scenarios::Scenario ShippedWithX2LostOnTheSubstitute() {
+  scenarios::Scenario sc = Shipped();
+  scenarios::FaultSpec x2;
+  x2.kind = scenarios::FaultKind::kSensorNaN;
+  x2.channel = scenarios::SensorChannel::kX2;
+  x2.start_s = 1500.0;
+  x2.end_s = 1510.0;
+  sc.faults.push_back(x2);
+  return sc;
+}
+
 std::vector<const Event*> Fallbacks(const RunResult& run) {
   std::vector<const Event*> out;
   for (const auto& e : run.events)
@@ -188,13 +201,7 @@ TEST(SubstituteForY, ALearningTunerIsForcedOffInTheSameStepAndGetsTheValveBack) 
 }
 
 TEST(SubstituteForY, LosingX2OnTheSubstituteGoesToTheOperatorAndHolds) {
-  scenarios::Scenario sc = Shipped();
-  scenarios::FaultSpec x2;
-  x2.kind = scenarios::FaultKind::kSensorNaN;
-  x2.channel = scenarios::SensorChannel::kX2;
-  x2.start_s = 1500.0;
-  x2.end_s = 1510.0;
-  sc.faults.push_back(x2);
+  const scenarios::Scenario sc = ShippedWithX2LostOnTheSubstitute();
   const YLossRun r = RunYLoss(sc, "fixed:pi", "x2_lost");
   EXPECT_EQ(r.bad_commands, 0);
   const auto fb = Fallbacks(r.run);
@@ -322,13 +329,7 @@ TEST(SubstituteForY, AReplayThroughTheOperatorLevelUnderALearningPolicyReproduce
   // switches and latches, step for step. (The monitor's one-sample
   // difference at the release that supervisor.cc now avoids changes a
   // decision only when a latch is marginal, which this run's is not.)
-  scenarios::Scenario sc = Shipped();
-  scenarios::FaultSpec x2;
-  x2.kind = scenarios::FaultKind::kSensorNaN;
-  x2.channel = scenarios::SensorChannel::kX2;
-  x2.start_s = 1500.0;
-  x2.end_s = 1510.0;
-  sc.faults.push_back(x2);
+  const scenarios::Scenario sc = ShippedWithX2LostOnTheSubstitute();
   const YLossRun live = RunYLoss(sc, "simplex:pinn", "replay_operator_source");
   ReplayOptions ro;
   ro.policy = "simplex:pinn";
