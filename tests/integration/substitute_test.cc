@@ -97,16 +97,21 @@ YLossRun RunYLoss(const scenarios::Scenario& sc, const std::string& policy, cons
   return r;
 }
 
+/// Adds a NaN episode on `channel` over [start_s, end_s) to `sc`.
+void AddNaN(scenarios::Scenario& sc, scenarios::SensorChannel channel, double start_s, double end_s) {
+  scenarios::FaultSpec f;
+  f.kind = scenarios::FaultKind::kSensorNaN;
+  f.channel = channel;
+  f.start_s = start_s;
+  f.end_s = end_s;
+  sc.faults.push_back(f);
+}
+
 /// The shipped scenario with x2 also lost (NaN) for 10 s at 1500 s, while
 /// the loop is on the substitute: its input gone, the operator level follows.
 scenarios::Scenario ShippedWithX2LostOnTheSubstitute() {
   scenarios::Scenario sc = Shipped();
-  scenarios::FaultSpec x2;
-  x2.kind = scenarios::FaultKind::kSensorNaN;
-  x2.channel = scenarios::SensorChannel::kX2;
-  x2.start_s = 1500.0;
-  x2.end_s = 1510.0;
-  sc.faults.push_back(x2);
+  AddNaN(sc, scenarios::SensorChannel::kX2, 1500.0, 1510.0);
   return sc;
 }
 
@@ -242,12 +247,7 @@ TEST(SubstituteForY, ItsErrorOverItsLongestUseOnTheShippedScenarios) {
     scenarios::Scenario sc =
         scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/" + file + ".toml");
     sc.fallback.substitute = true;
-    scenarios::FaultSpec y;
-    y.kind = scenarios::FaultKind::kSensorNaN;
-    y.channel = scenarios::SensorChannel::kY;
-    y.start_s = 900.0;
-    y.end_s = loss_end_s;
-    sc.faults.push_back(y);
+    AddNaN(sc, scenarios::SensorChannel::kY, 900.0, loss_end_s);
     const YLossRun r = RunYLoss(sc, "fixed:pi", std::string("longest_") + file, loss_end_s);
     EXPECT_EQ(r.bad_commands, 0) << file;
     // On the substitute from the end of the hold to the end of the loss.
@@ -389,12 +389,7 @@ TEST(SubstituteForY, AtTheEdgesOfItsEnvelopeItHoldsAndBeyondThemItWouldNot) {
                         Case{"flow 65 -> 15 kg/s (envelope widened)", 530.0, 530.0, 15.0, true}}) {
     scenarios::Scenario sc = Shipped();
     sc.faults.clear();
-    scenarios::FaultSpec y;
-    y.kind = scenarios::FaultKind::kSensorNaN;
-    y.channel = scenarios::SensorChannel::kY;
-    y.start_s = 900.0;
-    y.end_s = loss_end_s;
-    sc.faults.push_back(y);
+    AddNaN(sc, scenarios::SensorChannel::kY, 900.0, loss_end_s);
     sc.duration_s = 3000.0;
     sc.exhaust_temp_c = scenarios::Schedule({{0.0, c.exhaust_from_c}, {1000.0, c.exhaust_from_c}, {1600.0, c.exhaust_to_c}});
     sc.steam_flow_kg_s = scenarios::Schedule({{0.0, 65.0}, {1000.0, 65.0}, {1300.0, c.flow_to_kg_s}});
