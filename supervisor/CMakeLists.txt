@@ -7,6 +7,7 @@ hrsg_add_library(supervisor
   policy.cc
   predictor.cc
   report.cc
+  report_common.cc
   replay.cc
   run_log.cc
   runner.cc

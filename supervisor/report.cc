@@ -1,23 +1,11 @@
 #include "supervisor/report.h"
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
-#include <cstring>
-#include <fstream>
 #include <functional>
-#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
-#include <set>
 #include <sstream>
 #include <stdexcept>
 #include <string_view>
@@ -25,9 +13,8 @@
 
 #include "supervisor/compare.h"
 #include "supervisor/json_rule.h"
+#include "supervisor/report_common.h"
 #include "supervisor/run_log.h"
-
-extern char** environ;
 
 namespace hrsg::supervisor {
 
@@ -43,119 +30,7 @@ std::string ReportOptions::Validate() const {
 
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-// ---------------------------------------------------------------- text helpers
-
-std::string HtmlEscape(std::string_view s) {
-  std::string o;
-  o.reserve(s.size());
-  for (char c : s) {
-    switch (c) {
-      case '&': o += "&amp;"; break;
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '"': o += "&quot;"; break;
-      case '\'': o += "&#39;"; break;
-      default: o += c;
-    }
-  }
-  return o;
-}
-
-/// A gnuplot single-quoted string literal (the only escape is '' for ').
-std::string Gp(std::string_view s) {
-  std::string o = "'";
-  for (char c : s) {
-    if (c == '\'') o += '\'';
-    if (c == '\n' || c == '\r') c = ' ';
-    o += c;
-  }
-  return o + "'";
-}
-
-std::string Num(double v, int digits = 7) {
-  if (!std::isfinite(v)) return "NaN";
-  char buf[48];
-  std::snprintf(buf, sizeof buf, "%.*g", digits, v);
-  return buf;
-}
-
-std::string Fixed(double v, int decimals) {
-  if (!std::isfinite(v)) return "—";
-  char buf[48];
-  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
-  return buf;
-}
-
-/// A folder- and id-safe slug.
-std::string Slug(std::string_view s) {
-  std::string o;
-  for (char c : s) o += (std::isalnum(static_cast<unsigned char>(c)) || c == '-') ? c : '_';
-  return o;
-}
-
-std::string ReadText(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  if (!in) throw std::runtime_error("report: cannot read " + p.string());
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
-
-void ReplaceAll(std::string& s, std::string_view from, std::string_view to) {
-  for (size_t pos = s.find(from); pos != std::string::npos; pos = s.find(from, pos + to.size()))
-    s.replace(pos, from.size(), to);
-}
-
-// ---------------------------------------------------------------- CSV
-
-/// RFC 4180 reader: calls `row` with the cells of every record.
-void ParseCsv(const std::string& data, const std::function<void(const std::vector<std::string>&)>& row) {
-  std::vector<std::string> cells;
-  std::string cell;
-  size_t i = 0;
-  const size_t n = data.size();
-  while (i < n) {
-    cells.clear();
-    while (true) {
-      cell.clear();
-      if (i < n && data[i] == '"') {
-        ++i;
-        while (i < n) {
-          if (data[i] == '"') {
-            if (i + 1 < n && data[i + 1] == '"') {
-              cell += '"';
-              i += 2;
-            } else {
-              ++i;
-              break;
-            }
-          } else {
-            cell += data[i++];
-          }
-        }
-      }
-      while (i < n && data[i] != ',' && data[i] != '\n' && data[i] != '\r') cell += data[i++];
-      cells.push_back(cell);
-      if (i < n && data[i] == ',') {
-        ++i;
-        continue;
-      }
-      if (i < n && data[i] == '\r') ++i;
-      if (i < n && data[i] == '\n') ++i;
-      break;
-    }
-    if (!(cells.size() == 1 && cells[0].empty())) row(cells);
-  }
-}
-
-double ParseNumber(const std::string& s) {
-  if (s.empty()) return kNaN;
-  char* end = nullptr;
-  const double v = std::strtod(s.c_str(), &end);
-  return (end && *end == '\0') ? v : kNaN;
-}
+using namespace report_detail;  // the helpers shared with the sweep report
 
 /// timeseries.csv: numeric columns, plus the text of the "active" column.
 struct Table {
@@ -221,14 +96,6 @@ std::vector<EventRow> ReadEvents(const fs::path& p) {
     out.push_back({ParseNumber(get("t_s")), get("kind"), get("from"), get("to"), get("reason"), get("evidence")});
   });
   return out;
-}
-
-ordered_json ReadJson(const fs::path& p) {
-  try {
-    return ordered_json::parse(ReadText(p));
-  } catch (const ordered_json::exception& e) {
-    throw std::runtime_error("report: " + p.string() + " is not valid JSON: " + e.what());
-  }
 }
 
 // ---------------------------------------------------------------- runs
@@ -315,150 +182,9 @@ Run LoadRun(const fs::path& dir, const std::string& why) {
   return r;
 }
 
-// ---------------------------------------------------------------- decimation
-
-/// Indices of the samples to draw, -1 where a line must break. Each series
-/// keeps its constant-run ends and, if still too long, its min and max per
-/// time bucket; the union is drawn. A row where x or any series is not finite
-/// breaks the line.
-std::vector<long> Decimate(const std::vector<double>& x, const std::vector<const std::vector<double>*>& ys,
-                           size_t max_points) {
-  const size_t n = x.size();
-  std::vector<char> bad(n, 0);
-  for (size_t i = 0; i < n; ++i) {
-    bad[i] = !std::isfinite(x[i]);
-    for (const auto* y : ys) bad[i] = bad[i] || !std::isfinite((*y)[i]);
-  }
-  std::vector<char> keep(n, 0);
-  double x0 = std::numeric_limits<double>::infinity(), x1 = -x0;
-  for (size_t i = 0; i < n; ++i)
-    if (!bad[i]) x0 = std::min(x0, x[i]), x1 = std::max(x1, x[i]);
-  if (!(x1 > x0)) {
-    for (size_t i = 0; i < n; ++i) keep[i] = !bad[i];
-  }
-  for (const auto* yp : ys) {
-    if (!(x1 > x0)) break;
-    const auto& y = *yp;
-    // Constant runs collapse to their ends; segment ends always stay.
-    std::vector<size_t> pts;
-    for (size_t i = 0; i < n; ++i) {
-      if (bad[i]) continue;
-      const bool first = i == 0 || bad[i - 1];
-      const bool last = i + 1 == n || bad[i + 1];
-      if (first || last || !(y[i] == y[i - 1] && y[i] == y[i + 1])) pts.push_back(i);
-    }
-    if (pts.size() <= max_points) {
-      for (size_t i : pts) keep[i] = 1;
-      continue;
-    }
-    const double buckets = static_cast<double>(std::max<size_t>(max_points / 2, 1));
-    long cur = -1;
-    size_t lo = 0, hi = 0;
-    auto flush = [&] {
-      if (cur >= 0) keep[lo] = keep[hi] = 1;
-    };
-    for (size_t k = 0; k < pts.size(); ++k) {
-      const size_t i = pts[k];
-      const bool end = k == 0 || k + 1 == pts.size() || bad[i - 1] || (i + 1 < n && bad[i + 1]);
-      if (end) keep[i] = 1;
-      const long b = static_cast<long>(std::min(buckets - 1, std::floor((x[i] - x0) / (x1 - x0) * buckets)));
-      if (b != cur) {
-        flush();
-        cur = b;
-        lo = hi = i;
-      } else {
-        if (y[i] < y[lo]) lo = i;
-        if (y[i] > y[hi]) hi = i;
-      }
-    }
-    flush();
-  }
-  std::vector<long> out;
-  long prev = -1;
-  for (size_t i = 0; i < n; ++i) {
-    if (!keep[i] || bad[i]) continue;
-    if (prev >= 0) {
-      bool gap = false;
-      for (long j = prev + 1; j < static_cast<long>(i) && !gap; ++j) gap = bad[static_cast<size_t>(j)];
-      if (gap) out.push_back(-1);
-    }
-    out.push_back(static_cast<long>(i));
-    prev = static_cast<long>(i);
-  }
-  return out;
-}
-
 // ---------------------------------------------------------------- gnuplot script
 
-const char* const kPolicyColors[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
-                                     "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"};
 const char* const kTunerColors[] = {"#0072b2", "#e69f00", "#009e73", "#cc79a7", "#d55e00", "#56b4e9", "#000000"};
-
-std::string PolicyColor(size_t i) { return kPolicyColors[i % std::size(kPolicyColors)]; }
-
-struct Figure {
-  std::string kind;     ///< temperature, valve, gains, leak, timeline, kpi_table
-  std::string id;       ///< HTML id and file stem
-  std::string title;
-  std::string caption;  ///< HTML
-  std::string svg;      ///< filled after rendering
-  std::string extra_html;  ///< shown under the figure (e.g. the events table)
-};
-
-class Script {
- public:
-  explicit Script(size_t max_points) : max_points_(max_points) {}
-
-  /// A datablock of the given columns at the decimated rows of `x` (breaks as blank lines).
-  std::string Block(const std::vector<double>& x, const std::vector<std::vector<double>>& cols) {
-    std::vector<const std::vector<double>*> ys;
-    for (const auto& c : cols) ys.push_back(&c);
-    const std::vector<long> idx = Decimate(x, ys, max_points_);
-    const std::string name = "$d" + std::to_string(blocks_++);
-    text_ += name + " << EOD\n";
-    for (long i : idx) {
-      if (i < 0) {
-        text_ += "\n";
-        continue;
-      }
-      text_ += Num(x[static_cast<size_t>(i)]);
-      for (const auto& c : cols) text_ += ' ' + Num(c[static_cast<size_t>(i)]);
-      text_ += '\n';
-    }
-    text_ += "EOD\n";
-    return name;
-  }
-  /// A datablock of raw rows.
-  std::string Rows(const std::vector<std::vector<std::string>>& rows) {
-    const std::string name = "$d" + std::to_string(blocks_++);
-    text_ += name + " << EOD\n";
-    for (const auto& r : rows) {
-      for (size_t i = 0; i < r.size(); ++i) text_ += (i ? " " : "") + r[i];
-      text_ += '\n';
-    }
-    text_ += "EOD\n";
-    return name;
-  }
-  void Begin(const fs::path& file, int width, int height) {
-    text_ += "reset\nset terminal svg size " + std::to_string(width) + "," + std::to_string(height) +
-             " dynamic noenhanced font 'sans-serif,13' linewidth 1 background rgb 'white'\n";
-    text_ += "set output " + Gp(file.string()) + "\n";
-    text_ += "set encoding utf8\nset grid back lc rgb '#dddddd' lw 1 dt 1\nset border 3 lc rgb '#444444'\n";
-    text_ += "set tics nomirror out\nset key outside right top vertical Left reverse noautotitle\n";
-    text_ += "set lmargin 12\nset rmargin 30\nset style fill solid 1.0 noborder\n";
-  }
-  void End() { text_ += "unset multiplot\nset output\n"; }
-  Script& operator<<(const std::string& s) {
-    text_ += s;
-    return *this;
-  }
-  const std::string& text() const { return text_; }
-
- private:
-  size_t max_points_;
-  int blocks_{0};
-  std::string text_;
-};
 
 std::vector<double> Masked(const std::vector<double>& y, const std::vector<char>& on) {
   std::vector<double> o(y.size(), kNaN);
@@ -1024,91 +750,6 @@ std::string KpiTableSvg(const std::vector<Run>& runs, const std::vector<KpiColum
   os << "<line x1=\"4\" y1=\"" << Num(4 + row_h) << "\" x2=\"" << Num(4 + total_w) << "\" y2=\"" << Num(4 + row_h)
      << "\" stroke=\"#444444\"/>\n</svg>\n";
   return os.str();
-}
-
-// ---------------------------------------------------------------- gnuplot process
-
-std::optional<fs::path> FindProgram(const std::string& name) {
-  if (name.find('/') != std::string::npos) {
-    if (::access(name.c_str(), X_OK) == 0) return fs::path(name);
-    return std::nullopt;
-  }
-  const char* path = std::getenv("PATH");
-  std::string p = path ? path : "/usr/local/bin:/usr/bin:/bin";
-  std::istringstream is(p);
-  std::string d;
-  while (std::getline(is, d, ':')) {
-    if (d.empty()) d = ".";
-    const fs::path c = fs::path(d) / name;
-    if (::access(c.c_str(), X_OK) == 0 && fs::is_regular_file(c)) return c;
-  }
-  return std::nullopt;
-}
-
-void RunGnuplot(const fs::path& program, const fs::path& script, const fs::path& log) {
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
-  posix_spawn_file_actions_addopen(&fa, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&fa, STDOUT_FILENO, STDERR_FILENO);
-  const std::string prog = program.string(), scr = script.string();
-  std::vector<char*> argv{const_cast<char*>(prog.c_str()), const_cast<char*>("-d"), const_cast<char*>(scr.c_str()),
-                          nullptr};
-  pid_t pid = 0;
-  const int rc = posix_spawn(&pid, prog.c_str(), &fa, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  if (rc != 0) throw std::runtime_error("report: cannot start " + prog + ": " + std::strerror(rc));
-  int status = 0;
-  while (waitpid(pid, &status, 0) < 0)
-    if (errno != EINTR) throw std::runtime_error("report: waiting for gnuplot failed");
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    std::string msg = fs::exists(log) ? ReadText(log) : "";
-    if (msg.size() > 2000) msg = "..." + msg.substr(msg.size() - 2000);
-    throw std::runtime_error("report: gnuplot failed (" + prog + " " + scr + "):\n" + msg);
-  }
-}
-
-/// gnuplot's SVG made fit for inlining: no prolog, ids prefixed (several
-/// figures share one page), the figure's own title.
-std::string InlineSvg(std::string svg, const std::string& prefix, const std::string& title) {
-  const size_t start = svg.find("<svg");
-  if (start == std::string::npos) throw std::runtime_error("report: gnuplot wrote no <svg> element");
-  svg.erase(0, start);
-  ReplaceAll(svg, "id='", "id='" + prefix + "-");
-  ReplaceAll(svg, "id=\"", "id=\"" + prefix + "-");
-  ReplaceAll(svg, "href='#", "href='#" + prefix + "-");
-  ReplaceAll(svg, "href=\"#", "href=\"#" + prefix + "-");
-  ReplaceAll(svg, "url(#", "url(#" + prefix + "-");
-  ReplaceAll(svg, "<title>Gnuplot</title>", "<title>" + HtmlEscape(title) + "</title>");
-  svg.replace(0, 4, "<svg class=\"plot\" role=\"img\"");
-  return svg;
-}
-
-// ---------------------------------------------------------------- page
-
-const char* kCss = R"(
-body{font-family:system-ui,-apple-system,"Segoe UI",Helvetica,Arial,sans-serif;margin:0;color:#222;background:#fafafa}
-main{max-width:1220px;margin:0 auto;padding:18px 24px 60px}
-h1{font-size:1.6em;margin:0.4em 0 0.2em}h2{margin-top:1.8em;border-bottom:2px solid #d0d7e2;padding-bottom:4px}
-h3{margin-top:1.4em;color:#334}
-.meta{color:#555;margin:0 0 0.8em}.meta code{background:#eef;padding:0 4px;border-radius:3px}
-nav{background:#fff;border:1px solid #ddd;border-radius:6px;padding:8px 16px;margin:12px 0;font-size:0.92em}
-nav ul{margin:4px 0;padding-left:20px;columns:2}
-.notes{background:#fff8e1;border:1px solid #f0d58c;border-radius:6px;padding:8px 16px;margin:12px 0}
-figure.report-figure{background:#fff;border:1px solid #ddd;border-radius:6px;margin:16px 0;padding:10px}
-figure.report-figure svg.plot{width:100%;height:auto;display:block}
-figcaption{font-size:0.92em;color:#444;margin-top:6px}figcaption a{color:#1f5fa8}
-table{border-collapse:collapse;font-size:0.9em;background:#fff}
-th,td{border:1px solid #d9d9d9;padding:4px 8px;text-align:right;white-space:nowrap}
-th{background:#e8eef6}td:nth-child(-n+2),th:nth-child(-n+2){text-align:left}
-td.best{font-weight:bold;background:#e5f5e0}
-.scroll{overflow-x:auto}
-table.events td{text-align:left;white-space:normal}table.events td.num{text-align:right}
-table.events code{font-size:0.85em;word-break:break-all}
-)";
-
-void AddNote(std::vector<std::string>& notes, const std::string& n) {
-  if (std::find(notes.begin(), notes.end(), n) == notes.end()) notes.push_back(n);
 }
 
 }  // namespace
