@@ -30,11 +30,12 @@ void RegisterCompare(CLI::App& app) {
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_flag("--accommodate", args->accommodate,
                 "Fault accommodation in every run: once the leak is sized, reduce the valve command by f_hat");
-  cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
+  cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report draws them later)");
   auto* seeds_opt = cmd->add_option(
       "--seeds", args->seeds,
       "Seed sweep: repeat the comparison with each seed in place of the scenarios' own (e.g. 1-20 or 3,7,40-42); "
-      "writes OUT/seed_K/ per seed and the paired statistics OUT/sweep.{md,csv,json} (docs/supervisor.md)");
+      "writes OUT/seed_K/ per seed, the paired statistics OUT/sweep.{md,csv,json} (docs/supervisor.md) and "
+      "OUT/report.html (docs/report.md)");
   cmd->add_option("--baseline", args->baseline,
                   "Seed sweep: the policy every other is paired against (default: per scenario, the fixed:* "
                   "policy with the lowest median IAE)")
@@ -58,8 +59,7 @@ void RegisterCompare(CLI::App& app) {
       std::cout << supervisor::SweepTable(sweep);
       std::cout << "wrote " << args->out << "/{sweep.json,sweep.csv,sweep.md} and " << args->out << "/seed_K/ for K in "
                 << supervisor::FormatSeedList(sweep.seeds) << "\n";
-      if (!args->no_report)
-        std::cout << "no report for a sweep: hrsg report " << args->out << "/seed_K draws one seed's comparison\n";
+      if (!args->no_report) std::cout << "wrote " << supervisor::WriteReport(args->out).html.string() << "\n";
       return;
     }
     const auto results = supervisor::ComparePolicies(scs, opt);

@@ -1,4 +1,4 @@
-// hrsg report DIR: DIR/report.html and DIR/figures/*.svg of a run or a comparison.
+// hrsg report DIR: DIR/report.html and DIR/figures/*.svg of a run, a comparison or a seed sweep.
 #include <iostream>
 
 #include "apps/commands.h"
@@ -9,8 +9,8 @@ namespace hrsg::apps {
 void RegisterReport(CLI::App& app) {
   auto dir = std::make_shared<std::string>();
   auto opt = std::make_shared<supervisor::ReportOptions>();
-  auto* cmd = app.add_subcommand("report", "Write DIR/report.html (figures, KPI table) of a run or comparison folder");
-  cmd->add_option("dir", *dir, "A run folder (kpis.json) or a comparison folder (summary.json)")->required();
+  auto* cmd = app.add_subcommand("report", "Write DIR/report.html (figures, KPI table) of a run, comparison or seed-sweep folder");
+  cmd->add_option("dir", *dir, "A run folder (kpis.json), a comparison folder (summary.json) or a seed sweep's folder (sweep.json)")->required();
   cmd->add_option("--max-points", opt->max_points_per_trace, "Points drawn per trace at most (>= 100)")
       ->capture_default_str();
   cmd->add_option("--gnuplot", opt->gnuplot, "gnuplot program (name on PATH or path)")->capture_default_str();

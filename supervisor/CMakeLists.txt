@@ -13,6 +13,7 @@ hrsg_add_library(supervisor
   runner.cc
   supervisor.cc
   sweep.cc
+  sweep_report.cc
   tuner_registry.cc
 )
 target_link_libraries(hrsg_supervisor

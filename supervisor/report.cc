@@ -764,9 +764,7 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
   std::vector<Run> runs;
   bool comparison = false;
   if (fs::is_regular_file(dir / "sweep.json")) {
-    throw std::runtime_error("report: " + dir.string() +
-                             " is a seed sweep (sweep.json; its statistics are in sweep.md); a report draws one "
-                             "seed's comparison: hrsg report " + (dir / "seed_K").string());
+    return WriteSweepReport(dir, options);
   } else if (fs::is_regular_file(dir / "summary.json")) {
     comparison = true;
     const ordered_json list = ReadJson(dir / "summary.json");

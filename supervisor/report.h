@@ -6,10 +6,12 @@
 /// package gnuplot-nox) from the run files; docs/report.md lists them.
 ///
 /// DIR is either
-///   - a run folder: kpis.json, timeseries.csv, events.csv (`hrsg run`), or
+///   - a run folder: kpis.json, timeseries.csv, events.csv (`hrsg run`),
 ///   - a comparison folder: summary.json at the top and, for every entry,
 ///     DIR/<scenario>/<PolicyFolder(policy)>/ holding a run's files
-///     (`hrsg compare`).
+///     (`hrsg compare`), or
+///   - a seed sweep's folder: sweep.json and sweep.csv (`hrsg compare
+///     --seeds`), drawn by WriteSweepReport.
 ///
 /// What the report draws is discovered from the files, so it grows with the
 /// project: tuners from the `<id>_kp` columns of timeseries.csv, the leak
@@ -51,5 +53,17 @@ struct ReportResult {
 /// Debian package if gnuplot cannot be found, and with gnuplot's messages if
 /// it fails.
 ReportResult WriteReport(const std::filesystem::path& dir, const ReportOptions& options = {});
+
+/// The report of a seed sweep (WriteReport calls it for a folder holding
+/// sweep.json): DIR/report.html with, per scenario, the statistics table
+/// (sweep.md's, paired cells shaded where the sign test gives p < 0.05) and,
+/// for the IAE and the max overshoot, every seed's value per policy beside
+/// its difference from the baseline on the same seed; the figures also in
+/// DIR/figures/ (sweep_iae_<scenario>.svg, sweep_mo_<scenario>.svg). Drawn
+/// from ReadSweep (sweep.h), so the points and the table come from the same
+/// runs. ReportResult::runs counts the sweep's runs. @throws as ReadSweep
+/// does for a bad sweep.json or sweep.csv, and as WriteReport for options
+/// and gnuplot; a failed report leaves no report.html.
+ReportResult WriteSweepReport(const std::filesystem::path& dir, const ReportOptions& options = {});
 
 }  // namespace hrsg::supervisor

@@ -289,6 +289,8 @@ table{border-collapse:collapse;font-size:0.9em;background:#fff}
 th,td{border:1px solid #d9d9d9;padding:4px 8px;text-align:right;white-space:nowrap}
 th{background:#e8eef6}td:nth-child(-n+2),th:nth-child(-n+2){text-align:left}
 td.best{font-weight:bold;background:#e5f5e0}
+table.sweep td:nth-child(2){text-align:right}table.sweep tr.baseline td{font-style:italic}
+td.better{background:#e5f5e0}td.worse{background:#fde0dd}
 .scroll{overflow-x:auto}
 table.events td{text-align:left;white-space:normal}table.events td.num{text-align:right}
 table.events code{font-size:0.85em;word-break:break-all}

@@ -13,6 +13,7 @@
 #include <tuple>
 
 #include "supervisor/json_rule.h"
+#include "supervisor/report_common.h"
 #include "supervisor/run_log.h"
 
 namespace hrsg::supervisor {
@@ -257,29 +258,49 @@ SweepResult SweepStatistics(std::vector<RunResult> runs, const std::vector<std::
   return out;
 }
 
+std::vector<std::string> SweepTableHeader() {
+  return {"policy",        "IAE median [C s]", "IAE mean ± sd",        "MO median [C]", "MO mean ± sd",
+          "switches median", "dIAE mean ± sd", "IAE lower/tie/higher", "p",             "dMO mean ± sd",
+          "MO lower/tie/higher", "p"};
+}
+
+std::vector<std::string> SweepTableCells(const SweepRow& r) {
+  std::vector<std::string> c{r.policy,
+                             Fixed(r.iae_c_s.median, 1),
+                             MeanSd(r.iae_c_s.mean, r.iae_c_s.sd, 1),
+                             Fixed(r.max_overshoot_c.median, 4),
+                             MeanSd(r.max_overshoot_c.mean, r.max_overshoot_c.sd, 4),
+                             Fixed(r.switch_count.median, 1)};
+  if (r.is_baseline) {
+    c.push_back("baseline");
+    c.resize(SweepTableHeader().size());
+    return c;
+  }
+  for (const auto& [paired, digits] : {std::pair<const Paired*, int>{&r.iae_vs_baseline, 1},
+                                       std::pair<const Paired*, int>{&r.overshoot_vs_baseline, 4}}) {
+    c.push_back(SignedMeanSd(paired->mean_diff, paired->sd_diff, digits));
+    c.push_back(std::to_string(paired->lower) + "/" + std::to_string(paired->ties) + "/" +
+                std::to_string(paired->higher));
+    c.push_back(PValue(paired->sign_test_p));
+  }
+  return c;
+}
+
 std::string SweepTable(const SweepResult& sw) {
   std::ostringstream os;
+  const std::vector<std::string> header = SweepTableHeader();
   for (size_t s = 0; s < sw.scenarios.size(); ++s) {
     os << "### " << sw.scenarios[s] << ": seeds " << FormatSeedList(sw.seeds) << " (n = " << sw.seeds.size()
-       << "), paired against " << sw.baselines[s] << "\n\n";
-    os << "| policy | IAE median [C s] | IAE mean ± sd | MO median [C] | MO mean ± sd | switches median "
-          "| dIAE mean ± sd | IAE lower/tie/higher | p | dMO mean ± sd | MO lower/tie/higher | p |\n";
-    os << "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+       << "), paired against " << sw.baselines[s] << "\n\n|";
+    for (const auto& h : header) os << ' ' << h << " |";
+    os << "\n|---|";
+    for (size_t i = 1; i < header.size(); ++i) os << "---:|";
+    os << "\n";
     for (const auto& r : sw.rows) {
       if (r.scenario != sw.scenarios[s]) continue;
-      os << "| " << r.policy << " | " << Fixed(r.iae_c_s.median, 1) << " | " << MeanSd(r.iae_c_s.mean, r.iae_c_s.sd, 1)
-         << " | " << Fixed(r.max_overshoot_c.median, 4) << " | "
-         << MeanSd(r.max_overshoot_c.mean, r.max_overshoot_c.sd, 4) << " | " << Fixed(r.switch_count.median, 1)
-         << " | ";
-      if (r.is_baseline) {
-        os << "baseline | | | | | |\n";
-        continue;
-      }
-      const Paired& a = r.iae_vs_baseline;
-      const Paired& b = r.overshoot_vs_baseline;
-      os << SignedMeanSd(a.mean_diff, a.sd_diff, 1) << " | " << a.lower << "/" << a.ties << "/" << a.higher << " | "
-         << PValue(a.sign_test_p) << " | " << SignedMeanSd(b.mean_diff, b.sd_diff, 4) << " | " << b.lower << "/"
-         << b.ties << "/" << b.higher << " | " << PValue(b.sign_test_p) << " |\n";
+      os << '|';
+      for (const auto& cell : SweepTableCells(r)) os << (cell.empty() ? " |" : " " + cell + " |");
+      os << "\n";
     }
     for (const auto& r : sw.rows) {
       if (r.scenario != sw.scenarios[s]) continue;
@@ -344,6 +365,8 @@ SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scs, const SweepOp
   std::vector<std::string> names;
   for (const auto& sc : scs) names.push_back(sc.name);
   SweepResult result = SweepStatistics(std::move(runs), opt.seeds, names, policies, opt.baseline);
+  result.plant = opt.compare.plant;
+  result.accommodate = opt.compare.accommodate;
 
   nlohmann::ordered_json j;
   j["seeds"] = result.seeds;
@@ -378,6 +401,135 @@ SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scs, const SweepOp
   WriteFileAtomically(out / "sweep.md", SweepTable(result));
   WriteFileAtomically(out / "sweep.json", j.dump(2) + "\n");  // last: the completion marker
   return result;
+}
+
+SweepResult ReadSweep(const std::filesystem::path& dir) {
+  namespace fs = std::filesystem;
+  const fs::path jpath = dir / "sweep.json", cpath = dir / "sweep.csv";
+  for (const fs::path& p : {jpath, cpath})
+    if (!fs::is_regular_file(p))
+      throw std::runtime_error("sweep: " + p.string() + " is missing (a seed sweep's folder holds sweep.json and "
+                               "sweep.csv: hrsg compare ... --seeds LIST)");
+  const nlohmann::ordered_json j = report_detail::ReadJson(jpath);
+  auto bad = [&](const std::string& key, const std::string& expected) {
+    return std::runtime_error("sweep: " + jpath.string() + ": key '" + key + "' " + expected);
+  };
+  auto strings = [&](const nlohmann::ordered_json& a, const std::string& key) {
+    if (!a.is_array() || a.empty()) throw bad(key, "is not a non-empty list");
+    std::vector<std::string> v;
+    for (const auto& e : a) {
+      if (!e.is_string()) throw bad(key, "holds a value that is not a string");
+      v.push_back(e.get<std::string>());
+    }
+    return v;
+  };
+  if (!j.is_object()) throw std::runtime_error("sweep: " + jpath.string() + " is not an object");
+  std::vector<std::uint64_t> seeds;
+  if (!j.contains("seeds") || !j["seeds"].is_array() || j["seeds"].empty()) throw bad("seeds", "is not a non-empty list");
+  for (const auto& e : j["seeds"]) {
+    if (!e.is_number_unsigned()) throw bad("seeds", "holds a value that is not a seed");
+    seeds.push_back(e.get<std::uint64_t>());
+  }
+  const std::vector<std::string> policies = strings(j.value("policies", nlohmann::ordered_json()), "policies");
+  if (!j.contains("scenarios") || !j["scenarios"].is_array() || j["scenarios"].empty())
+    throw bad("scenarios", "is not a non-empty list");
+  std::vector<std::string> scenarios, baselines;
+  for (const auto& e : j["scenarios"]) {
+    if (!e.is_object() || !e.contains("scenario") || !e["scenario"].is_string() || !e.contains("baseline") ||
+        !e["baseline"].is_string())
+      throw bad("scenarios", "holds an entry without a 'scenario' and a 'baseline' string");
+    scenarios.push_back(e["scenario"].get<std::string>());
+    baselines.push_back(e["baseline"].get<std::string>());
+  }
+
+  // sweep.csv: the runs.
+  std::vector<RunResult> runs;
+  std::vector<std::string> header;
+  size_t line = 0;
+  report_detail::ParseCsv(report_detail::ReadText(cpath), [&](const std::vector<std::string>& cells) {
+    ++line;
+    if (header.empty()) {
+      header = cells;
+      for (const char* need : {"seed", "scenario", "policy", "iae_c_s", "max_overshoot_c", "switch_count"})
+        if (std::find(header.begin(), header.end(), need) == header.end())
+          throw std::runtime_error("sweep: " + cpath.string() + " line 1: no column '" + need + "'");
+      return;
+    }
+    const std::string where = cpath.string() + " line " + std::to_string(line);
+    if (cells.size() != header.size())
+      throw std::runtime_error("sweep: " + where + " has " + std::to_string(cells.size()) + " cells (header has " +
+                               std::to_string(header.size()) + ")");
+    RunResult r;
+    for (size_t c = 0; c < cells.size(); ++c) {
+      const std::string& col = header[c];
+      const std::string& v = cells[c];
+      auto number = [&]() {
+        if (v == "NaN") return std::numeric_limits<double>::quiet_NaN();
+        if (v == "Infinity") return std::numeric_limits<double>::infinity();
+        if (v == "-Infinity") return -std::numeric_limits<double>::infinity();
+        double x = 0.0;
+        const auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), x);
+        if (v.empty() || ec != std::errc() || ptr != v.data() + v.size())
+          throw std::runtime_error("sweep: " + where + ", column " + col + ": '" + v + "' is not a number");
+        return x;
+      };
+      if (col == "seed") {
+        const auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), r.seed);
+        if (v.empty() || ec != std::errc() || ptr != v.data() + v.size())
+          throw std::runtime_error("sweep: " + where + ", column seed: '" + v + "' is not a seed");
+      } else if (col == "scenario") {
+        r.scenario = v;
+      } else if (col == "policy") {
+        r.policy = v;
+      } else if (col == "plant") {
+        r.plant = v;
+      } else if (col == "iae_c_s") {
+        r.kpis.iae_c_s = number();
+      } else if (col == "max_overshoot_c") {
+        r.kpis.max_overshoot_c = number();
+      } else if (col == "settling_time_s") {
+        if (!v.empty()) r.kpis.settling_time_s = number();  // empty: never settled
+      } else if (col == "control_effort_variance") {
+        r.kpis.control_effort_variance = number();
+      } else if (col == "max_undershoot_c") {
+        r.kpis.max_undershoot_c = number();
+      } else if (col == "time_outside_5c_s") {
+        r.kpis.time_outside_5c_s = number();
+      } else if (col == "switch_count") {
+        const auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), r.switch_count);
+        if (v.empty() || ec != std::errc() || ptr != v.data() + v.size() || r.switch_count < 0)
+          throw std::runtime_error("sweep: " + where + ", column switch_count: '" + v + "' is not a count");
+      }
+    }
+    runs.push_back(std::move(r));
+  });
+  if (header.empty()) throw std::runtime_error("sweep: " + cpath.string() + " is empty (expected a header row)");
+
+  const bool one_baseline = std::all_of(baselines.begin(), baselines.end(),
+                                        [&](const std::string& b) { return b == baselines.front(); });
+  SweepResult out;
+  try {
+    out = SweepStatistics(std::move(runs), seeds, scenarios, policies, one_baseline ? baselines.front() : "");
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(std::string(e.what()) + " (" + jpath.string() + " against " + cpath.string() + ")");
+  }
+  if (out.runs.size() != seeds.size() * scenarios.size() * policies.size())
+    throw std::runtime_error("sweep: " + cpath.string() + " has " + std::to_string(out.runs.size()) +
+                             " runs; " + jpath.string() + " lists " +
+                             std::to_string(seeds.size() * scenarios.size() * policies.size()));
+  for (size_t s = 0; s < scenarios.size(); ++s)
+    if (out.baselines[s] != baselines[s])
+      throw std::runtime_error("sweep: " + jpath.string() + " records baseline " + baselines[s] + " for " +
+                               scenarios[s] + "; the runs of " + cpath.string() + " give " + out.baselines[s]);
+  if (j.contains("plant")) {
+    if (!j["plant"].is_string()) throw bad("plant", "is not a string");
+    out.plant = j["plant"].get<std::string>();
+  }
+  if (j.contains("accommodate")) {
+    if (!j["accommodate"].is_boolean()) throw bad("accommodate", "is not true or false");
+    out.accommodate = j["accommodate"].get<bool>();
+  }
+  return out;
 }
 
 }  // namespace hrsg::supervisor

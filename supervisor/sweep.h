@@ -31,6 +31,7 @@
 /// "worse"; name one with --baseline for an unbiased test of them.
 
 #include <cstdint>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -89,6 +90,8 @@ struct SweepRow {
 
 struct SweepResult {
   std::vector<std::uint64_t> seeds;
+  std::string plant{"truth"};           ///< CompareOptions::plant of the runs
+  bool accommodate{false};              ///< CompareOptions::accommodate of the runs
   std::vector<std::string> scenarios;   ///< in the order given
   std::vector<std::string> policies;    ///< in the order compared
   std::vector<std::string> baselines;   ///< per scenario
@@ -120,5 +123,25 @@ SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scenarios, const S
 
 /// The Markdown of sweep.md.
 std::string SweepTable(const SweepResult& sweep);
+
+/// The statistics table's column headers and one row's cells, as sweep.md
+/// and the sweep report (docs/report.md) show them: policy; IAE median,
+/// mean ± sd; MO median, mean ± sd; switches median; then against the
+/// baseline dIAE mean ± sd, lower/tie/higher, p, and the same for MO (the
+/// baseline's row says "baseline" there and leaves the rest empty).
+std::vector<std::string> SweepTableHeader();
+std::vector<std::string> SweepTableCells(const SweepRow& row);
+
+/// Reads a sweep back from its folder: sweep.json for the seeds, scenarios,
+/// policies, baselines, plant and accommodation, sweep.csv for the runs'
+/// KPIs (exact: the CSV holds shortest round-trip numbers), and recomputes
+/// the statistics from those runs with SweepStatistics, so that what is
+/// drawn per seed and what is tabulated cannot disagree. The result's runs
+/// carry only what sweep.csv holds (seed, scenario, policy, plant, the KPIs,
+/// switch_count). @throws std::runtime_error naming the file and the key, or
+/// the row (file line) and column of a bad cell; naming a run sweep.json
+/// lists that sweep.csv lacks or repeats; or if a recorded baseline is not
+/// the one the runs give.
+SweepResult ReadSweep(const std::filesystem::path& dir);
 
 }  // namespace hrsg::supervisor

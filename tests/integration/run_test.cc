@@ -378,14 +378,17 @@ TEST_F(RunFolders, CliSeedReplacesTheScenariosAndASweepWritesItsStatistics) {
                        root_);
   ASSERT_EQ(c.exit_code, 0) << c.err;
   EXPECT_NE(c.out.find("### short: seeds 2,3 (n = 2), paired against"), std::string::npos) << c.out;
-  EXPECT_NE(c.out.find("no report for a sweep"), std::string::npos) << c.out;
   EXPECT_TRUE(fs::exists(sw / "sweep.json"));
-  EXPECT_FALSE(fs::exists(sw / "report.html"));
+  // The sweep's report, unless --no-report.
+  EXPECT_NE(c.out.find("wrote " + (sw / "report.html").string()), std::string::npos) << c.out;
+  EXPECT_TRUE(fs::exists(sw / "report.html"));
+  EXPECT_TRUE(fs::exists(sw / "figures" / "sweep_iae_short.svg"));
   const Cli named = RunCli("compare \"" + sc.string() + "\" --policies fixed:pi,fixed:lstm --seeds 2 --baseline fixed:lstm "
-                           "--out \"" + (root_ / "named").string() + "\"",
+                           "--no-report --out \"" + (root_ / "named").string() + "\"",
                            root_);
   ASSERT_EQ(named.exit_code, 0) << named.err;
   EXPECT_NE(named.out.find("paired against fixed:lstm"), std::string::npos) << named.out;
+  EXPECT_FALSE(fs::exists(root_ / "named" / "report.html"));
   // The sweep's seed-2 run of fixed:pi is `run --seed 2`.
   EXPECT_EQ(Read(sw / "seed_2" / "short" / "fixed_pi" / "timeseries.csv"), Read(root_ / "s2" / "timeseries.csv"));
 

@@ -23,3 +23,4 @@ hrsg_add_test(campaign_test SOURCES campaign_test.cc LIBS hrsg::supervisor hrsg:
 hrsg_add_test(json_rule_test SOURCES json_rule_test.cc
   LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(sweep_test SOURCES sweep_test.cc LIBS hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
+hrsg_add_test(sweep_report_test SOURCES sweep_report_test.cc LIBS hrsg::supervisor LABELS unit)

@@ -2,7 +2,7 @@
 // statistics against closed forms (exact binomial sums, a hand-computed
 // sample sd) and with non-finite KPIs, the baseline choice, a sweep equal to
 // separate runs with the seed set (byte for byte, per-seed summaries
-// included), no stale summary after a failed run, refusals before any run,
+// included) and read back from its folder bit for bit, no stale summary after a failed run, refusals before any run,
 // and a run with a seed in place of its scenario's reproduced by rerun.
 #include "supervisor/sweep.h"
 
@@ -22,7 +22,6 @@
 #include "scenarios/scenario.h"
 #include "supervisor/compare.h"
 #include "supervisor/manifest.h"
-#include "supervisor/report.h"
 #include "supervisor/runner.h"
 #include "tests/supervisor/test_files.h"
 
@@ -357,14 +356,31 @@ TEST(SeedSweep, EqualsSeparateRunsWithTheSeedSetAndWritesEverySummary) {
   EXPECT_NE(md.find("### sw-leak: seeds 4,9 (n = 2), paired against fixed:pi"), std::string::npos) << md;
   EXPECT_NE(md.find("| transient:pinn |"), std::string::npos) << md;
 
-  // A report is drawn per seed; the sweep folder itself is named as a sweep.
-  try {
-    WriteReport(out);
-    ADD_FAILURE() << "drew a report of a sweep folder";
-  } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("seed sweep"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("seed_K"), std::string::npos) << e.what();
+  // Read back from the folder: the same runs' KPIs, bit for bit, and so the
+  // same statistics and the same sweep.md.
+  const SweepResult back = ReadSweep(out);
+  EXPECT_EQ(back.seeds, sw.seeds);
+  EXPECT_EQ(back.scenarios, sw.scenarios);
+  EXPECT_EQ(back.policies, sw.policies);
+  EXPECT_EQ(back.baselines, sw.baselines);
+  EXPECT_EQ(back.plant, "truth");
+  EXPECT_FALSE(back.accommodate);
+  ASSERT_EQ(back.runs.size(), sw.runs.size());
+  for (size_t k = 0; k < sw.runs.size(); ++k) {
+    EXPECT_EQ(back.runs[k].seed, sw.runs[k].seed);
+    EXPECT_EQ(back.runs[k].kpis.iae_c_s, sw.runs[k].kpis.iae_c_s) << k;
+    EXPECT_EQ(back.runs[k].kpis.max_overshoot_c, sw.runs[k].kpis.max_overshoot_c) << k;
+    EXPECT_EQ(back.runs[k].kpis.settling_time_s, sw.runs[k].kpis.settling_time_s) << k;
+    EXPECT_EQ(back.runs[k].kpis.control_effort_variance, sw.runs[k].kpis.control_effort_variance) << k;
+    EXPECT_EQ(back.runs[k].switch_count, sw.runs[k].switch_count) << k;
   }
+  ASSERT_EQ(back.rows.size(), sw.rows.size());
+  for (size_t k = 0; k < sw.rows.size(); ++k) {
+    EXPECT_EQ(back.rows[k].iae_c_s.mean, sw.rows[k].iae_c_s.mean) << k;
+    EXPECT_EQ(back.rows[k].iae_vs_baseline.mean_diff, sw.rows[k].iae_vs_baseline.mean_diff) << k;
+    EXPECT_EQ(SweepTableCells(back.rows[k]), SweepTableCells(sw.rows[k])) << k;
+  }
+  EXPECT_EQ(SweepTable(back), md);
 }
 
 TEST(SeedSweep, AFailedRunLeavesNoSummaryOfThisOrAnEarlierSweepOrComparison) {
