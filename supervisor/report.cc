@@ -789,11 +789,7 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
     throw std::runtime_error("report: " + (dir / "summary.json").string() + " and " + (dir / "kpis.json").string() +
                              " are both missing (expected a comparison or a run folder)");
   }
-  const std::optional<fs::path> gnuplot = FindProgram(options.gnuplot);
-  if (!gnuplot)
-    throw std::runtime_error("report: gnuplot ('" + options.gnuplot +
-                             "') not found on PATH; install the Debian package gnuplot-nox "
-                             "(scripts/install-deps.sh), or pass --no-report");
+  const fs::path gnuplot = RequireGnuplot(options.gnuplot);
 
   ReportResult result;
   result.html = html_path;
@@ -919,21 +915,7 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
       }
     }
   }
-  const fs::path script_path = partial / "report.gp";
-  WriteFileAtomically(script_path, script.text());
-  const fs::path log_path = partial / "gnuplot.log";
-  RunGnuplot(*gnuplot, script_path, log_path);
-  fs::remove(script_path, ec);
-  fs::remove(log_path, ec);
-  for (auto& f : figures) {
-    const fs::path p = partial / (f.id + ".svg");
-    if (!fs::is_regular_file(p) || fs::file_size(p) == 0)
-      throw std::runtime_error("report: gnuplot did not write " + p.string());
-    std::string svg = ReadText(p);
-    ReplaceAll(svg, "<title>Gnuplot</title>", "<title>" + HtmlEscape(f.title) + "</title>");
-    WriteFileAtomically(p, svg);
-    f.svg = InlineSvg(std::move(svg), "f-" + f.id, f.title);
-  }
+  RenderFigures(gnuplot, script, partial, figures);
   // ---- The KPI table (HTML in the page, SVG beside the figures).
   const std::vector<KpiColumn> cols = KpiColumns(runs);
   bool any_fault = false, any_switch = false;
@@ -949,9 +931,7 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
   std::ostringstream h;
   const std::string title = comparison ? "hrsg comparison report" : "hrsg run report — " + runs.front().scenario +
                                                                            " / " + runs.front().policy;
-  h << "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-    << "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<title>" << HtmlEscape(title)
-    << "</title>\n<style>" << kCss << "</style>\n</head>\n<body>\n<main>\n<h1>" << HtmlEscape(title) << "</h1>\n";
+  h << PageStart(title);
   h << "<p class=\"meta\">Folder <code>" << HtmlEscape(fs::absolute(dir).lexically_normal().string())
     << "</code> · " << runs.size() << (runs.size() == 1 ? " run" : " runs") << " · scenarios: ";
   for (size_t i = 0; i < scenarios.size(); ++i) h << (i ? ", " : "") << HtmlEscape(scenarios[i]);
@@ -974,12 +954,7 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
        "control-effort variance CEV), computed from the KPI start time of each scenario, plus the columns the "
        "runs provide (undershoot, switches, time active per tuner, fault detection). Bold: best of the scenario. "
        "<a href=\"figures/kpi_table.svg\">SVG</a></figcaption>\n</figure>\n";
-  auto emit = [&](const Figure& f) {
-    h << "<figure class=\"report-figure\" id=\"fig-" << f.id << "\" data-figure=\"" << f.kind << "\">\n"
-      << f.svg << "\n<figcaption>" << f.caption << " <a href=\"figures/" << f.id << ".svg\">SVG</a></figcaption>\n";
-    if (!f.extra_html.empty()) h << f.extra_html << "\n";
-    h << "</figure>\n";
-  };
+  auto emit = [&](const Figure& f) { h << FigureHtml(f); };
   for (const auto& sc : scenarios) {
     h << "<h2>Scenario " << HtmlEscape(sc) << "</h2>\n";
     for (size_t i : scenario_figs[sc]) emit(figures[i]);
@@ -994,11 +969,8 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
        "events.csv; figures rendered by gnuplot.</p>\n</main>\n</body>\n</html>\n";
 
   // ---- Commit: figures first, the page last (its presence marks a complete report).
-  const fs::path fig_dir = dir / "figures";
-  fs::remove_all(fig_dir, ec);
-  fs::rename(partial, fig_dir);
-  for (const auto& f : figures) result.figures.push_back(fig_dir / (f.id + ".svg"));
-  result.figures.push_back(fig_dir / "kpi_table.svg");
+  result.figures = CommitFigures(dir, partial, figures);
+  result.figures.push_back(dir / "figures" / "kpi_table.svg");
   WriteFileAtomically(html_path, h.str());
   return result;
 }

@@ -15,6 +15,9 @@
 #include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <system_error>
+
+#include "supervisor/run_log.h"
 
 extern char** environ;
 
@@ -271,6 +274,35 @@ std::string InlineSvg(std::string svg, const std::string& prefix, const std::str
   return svg;
 }
 
+fs::path RequireGnuplot(const std::string& name) {
+  const std::optional<fs::path> gnuplot = FindProgram(name);
+  if (!gnuplot)
+    throw std::runtime_error("report: gnuplot ('" + name +
+                             "') not found on PATH; install the Debian package gnuplot-nox "
+                             "(scripts/install-deps.sh), or pass --no-report");
+  return *gnuplot;
+}
+
+void RenderFigures(const fs::path& gnuplot, const Script& script, const fs::path& partial,
+                   std::vector<Figure>& figures) {
+  if (figures.empty()) return;
+  std::error_code ec;
+  const fs::path script_path = partial / "report.gp", log_path = partial / "gnuplot.log";
+  WriteFileAtomically(script_path, script.text());
+  RunGnuplot(gnuplot, script_path, log_path);
+  fs::remove(script_path, ec);
+  fs::remove(log_path, ec);
+  for (auto& f : figures) {
+    const fs::path p = partial / (f.id + ".svg");
+    if (!fs::is_regular_file(p) || fs::file_size(p) == 0)
+      throw std::runtime_error("report: gnuplot did not write " + p.string());
+    std::string svg = ReadText(p);
+    ReplaceAll(svg, "<title>Gnuplot</title>", "<title>" + HtmlEscape(f.title) + "</title>");
+    WriteFileAtomically(p, svg);
+    f.svg = InlineSvg(std::move(svg), "f-" + f.id, f.title);
+  }
+}
+
 // ---------------------------------------------------------------- page
 
 const char* const kCss = R"(
@@ -295,6 +327,30 @@ td.better{background:#e5f5e0}td.worse{background:#fde0dd}
 table.events td{text-align:left;white-space:normal}table.events td.num{text-align:right}
 table.events code{font-size:0.85em;word-break:break-all}
 )";
+
+std::string PageStart(const std::string& title) {
+  return "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
+         "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<title>" +
+         HtmlEscape(title) + "</title>\n<style>" + kCss + "</style>\n</head>\n<body>\n<main>\n<h1>" +
+         HtmlEscape(title) + "</h1>\n";
+}
+
+std::string FigureHtml(const Figure& f) {
+  std::string h = "<figure class=\"report-figure\" id=\"fig-" + f.id + "\" data-figure=\"" + f.kind + "\">\n" +
+                  f.svg + "\n<figcaption>" + f.caption + " <a href=\"figures/" + f.id + ".svg\">SVG</a></figcaption>\n";
+  if (!f.extra_html.empty()) h += f.extra_html + "\n";
+  return h + "</figure>\n";
+}
+
+std::vector<fs::path> CommitFigures(const fs::path& dir, const fs::path& partial, const std::vector<Figure>& figures) {
+  std::error_code ec;
+  const fs::path fig_dir = dir / "figures";
+  fs::remove_all(fig_dir, ec);
+  fs::rename(partial, fig_dir);
+  std::vector<fs::path> out;
+  for (const auto& f : figures) out.push_back(fig_dir / (f.id + ".svg"));
+  return out;
+}
 
 void AddNote(std::vector<std::string>& notes, const std::string& n) {
   if (std::find(notes.begin(), notes.end(), n) == notes.end()) notes.push_back(n);

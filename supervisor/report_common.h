@@ -131,10 +131,28 @@ void RunGnuplot(const fs::path& program, const fs::path& script, const fs::path&
 /// figures share one page), the figure's own title.
 std::string InlineSvg(std::string svg, const std::string& prefix, const std::string& title);
 
+/// The gnuplot to run: FindProgram(name). @throws std::runtime_error naming
+/// the program and its Debian package if it is not found.
+fs::path RequireGnuplot(const std::string& name);
+/// Runs `script` (its figures' files are in `partial`) with `gnuplot`, then
+/// reads every figure's SVG back: titled, rewritten in place, and inlined
+/// into Figure::svg. @throws std::runtime_error if gnuplot fails or leaves a
+/// figure unwritten.
+void RenderFigures(const fs::path& gnuplot, const Script& script, const fs::path& partial,
+                   std::vector<Figure>& figures);
+
 // ---------------------------------------------------------------- page
 
 /// The pages' style sheet.
 extern const char* const kCss;
+/// The page up to and including its <h1>: head, inline style, title.
+std::string PageStart(const std::string& title);
+/// One figure element: the inline SVG, its caption with a link to the file,
+/// and its extra HTML.
+std::string FigureHtml(const Figure& f);
+/// Moves `partial` to DIR/figures (replacing an older one) and returns the
+/// paths of `figures` there. The page is to be written after this, last.
+std::vector<fs::path> CommitFigures(const fs::path& dir, const fs::path& partial, const std::vector<Figure>& figures);
 /// Appends `n` to `notes` unless it is already there.
 void AddNote(std::vector<std::string>& notes, const std::string& n);
 

@@ -197,11 +197,7 @@ ReportResult WriteSweepReport(const fs::path& dir, const ReportOptions& options)
   std::error_code ec;
   fs::remove(html_path, ec);  // a failed report leaves none
   const SweepResult sw = ReadSweep(dir);
-  const std::optional<fs::path> gnuplot = FindProgram(options.gnuplot);
-  if (!gnuplot)
-    throw std::runtime_error("report: gnuplot ('" + options.gnuplot +
-                             "') not found on PATH; install the Debian package gnuplot-nox "
-                             "(scripts/install-deps.sh), or pass --no-report");
+  const fs::path gnuplot = RequireGnuplot(options.gnuplot);
   ReportResult result;
   result.html = html_path;
   result.runs = static_cast<int>(sw.runs.size());
@@ -235,30 +231,13 @@ ReportResult WriteSweepReport(const fs::path& dir, const ReportOptions& options)
       figures.push_back(f);
     }
   }
-  if (!figures.empty()) {
-    const fs::path script_path = partial / "report.gp", log_path = partial / "gnuplot.log";
-    WriteFileAtomically(script_path, script.text());
-    RunGnuplot(*gnuplot, script_path, log_path);
-    fs::remove(script_path, ec);
-    fs::remove(log_path, ec);
-  }
-  for (auto& f : figures) {
-    const fs::path p = partial / (f.id + ".svg");
-    if (!fs::is_regular_file(p) || fs::file_size(p) == 0)
-      throw std::runtime_error("report: gnuplot did not write " + p.string());
-    std::string svg = ReadText(p);
-    ReplaceAll(svg, "<title>Gnuplot</title>", "<title>" + HtmlEscape(f.title) + "</title>");
-    WriteFileAtomically(p, svg);
-    f.svg = InlineSvg(std::move(svg), "f-" + f.id, f.title);
-  }
+  RenderFigures(gnuplot, script, partial, figures);
 
   // ---- The page.
   std::ostringstream h;
   const std::string title = "hrsg seed-sweep report";
   const std::string seeds = FormatSeedList(sw.seeds);
-  h << "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-    << "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<title>" << title
-    << "</title>\n<style>" << kCss << "</style>\n</head>\n<body>\n<main>\n<h1>" << title << "</h1>\n";
+  h << PageStart(title);
   h << "<p class=\"meta\">Folder <code>" << HtmlEscape(fs::absolute(dir).lexically_normal().string()) << "</code> · "
     << sw.runs.size() << " runs · seeds " << HtmlEscape(seeds) << " (n = " << sw.seeds.size() << ") · plant "
     << HtmlEscape(sw.plant) << (sw.accommodate ? " · fault accommodation on" : "") << " · scenarios: ";
@@ -291,12 +270,7 @@ ReportResult WriteSweepReport(const fs::path& dir, const ReportOptions& options)
       << "<div class=\"scroll\">" << TableHtml(sw, name) << "</div>\n<figcaption>Over seeds " << HtmlEscape(seeds)
       << ": median and mean ± sample sd of each KPI, and the paired comparison with the baseline (sweep.md's "
          "table).</figcaption>\n</figure>\n";
-    for (size_t i : scenario_figs[sc]) {
-      const Figure& f = figures[i];
-      h << "<figure class=\"report-figure\" id=\"fig-" << f.id << "\" data-figure=\"" << f.kind << "\">\n"
-        << f.svg << "\n<figcaption>" << f.caption << " <a href=\"figures/" << f.id << ".svg\">SVG</a></figcaption>\n"
-        << "</figure>\n";
-    }
+    for (size_t i : scenario_figs[sc]) h << FigureHtml(figures[i]);
   }
   h << "<h2 id=\"seeds\">The seeds' comparisons</h2>\n<p>Each seed's runs are a complete comparison in "
        "<code>seed_K/</code>; <code>hrsg report "
@@ -313,10 +287,7 @@ ReportResult WriteSweepReport(const fs::path& dir, const ReportOptions& options)
        "figures rendered by gnuplot.</p>\n</main>\n</body>\n</html>\n";
 
   // ---- Commit: figures first, the page last (its presence marks a complete report).
-  const fs::path fig_dir = dir / "figures";
-  fs::remove_all(fig_dir, ec);
-  fs::rename(partial, fig_dir);
-  for (const auto& f : figures) result.figures.push_back(fig_dir / (f.id + ".svg"));
+  result.figures = CommitFigures(dir, partial, figures);
   WriteFileAtomically(html_path, h.str());
   return result;
 }
