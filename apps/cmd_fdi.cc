@@ -1,4 +1,6 @@
-// hrsg fdi-eval --out DIR [--policy P] [--plant truth|reduced] [--fault-free-days D] [--keep-runs]
+// hrsg fdi-eval --out DIR [--policy P] [--plant truth|reduced] [--fault-free-days D] [--sizes LIST]
+//               [--onsets LIST] [--profiles LIST] [--seeds-per-cell N] [--onset-s T] [--noise-free-reference]
+//               [--keep-runs] [--no-figure]
 #include <iostream>
 #include <memory>
 
@@ -10,6 +12,9 @@ namespace hrsg::apps {
 void RegisterFdi(CLI::App& app) {
   auto opt = std::make_shared<supervisor::FdiEvalOptions>();
   auto out = std::make_shared<std::string>();
+  auto no_figure = std::make_shared<bool>(false);
+  auto onsets = std::make_shared<std::vector<std::string>>(std::vector<std::string>{"steady", "load_ramp", "flow_change"});
+  auto profiles = std::make_shared<std::vector<std::string>>(std::vector<std::string>{"step", "incipient"});
   auto* cmd = app.add_subcommand(
       "fdi-eval", "Leak-detection tests: leak size x onset x profile grid plus a long fault-free run, in parallel");
   cmd->add_option("--out", *out, "Output folder (fdi.csv, fdi.json, fdi.md)")->required();
@@ -19,12 +24,36 @@ void RegisterFdi(CLI::App& app) {
   cmd->add_option("--sizes", opt->sizes_kg_s, "Leak sizes [kg/s] (comma-separated)")->delimiter(',')->capture_default_str();
   cmd->add_option("--seed", opt->seed, "Base seed")->capture_default_str();
   cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--onsets", *onsets, "Onset conditions: steady, load_ramp, flow_change (comma-separated)")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"steady", "load_ramp", "flow_change"}))
+      ->capture_default_str();
+  cmd->add_option("--profiles", *profiles, "Leak profiles: step, incipient (600 s growth) (comma-separated)")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"step", "incipient"}))
+      ->capture_default_str();
+  cmd->add_option("--seeds-per-cell", opt->seeds_per_cell,
+                  "Runs per cell, each with its own seed; the delays are then reported as their spread "
+                  "(RELIABILITY.md T26: 200)")
+      ->capture_default_str();
+  cmd->add_option("--onset-s", opt->onset_s, "Leak onset of every cell [s] (T26: 1500)")->capture_default_str();
+  cmd->add_flag("--noise-free-reference", opt->noise_free_reference,
+                "Also run every cell once without sensor noise: the delay of the residual's mean response");
   cmd->add_flag("--keep-runs", opt->keep_runs, "Also write every run's files under DIR/runs/<scenario>");
-  cmd->callback([opt, out] {
+  cmd->add_flag("--no-figure", *no_figure, "Do not draw DIR/delay_vs_size.svg (needs gnuplot)");
+  cmd->callback([opt, out, no_figure, onsets, profiles] {
     opt->out_dir = *out;
+    opt->onsets.clear();
+    for (const auto& o : *onsets)
+      opt->onsets.push_back(o == "steady"      ? supervisor::FdiOnset::kSteady
+                            : o == "load_ramp" ? supervisor::FdiOnset::kLoadRamp
+                                               : supervisor::FdiOnset::kFlowChange);
+    opt->ramps_s.clear();
+    for (const auto& p : *profiles) opt->ramps_s.push_back(p == "step" ? 0.0 : 600.0);
     const supervisor::FdiReport rep = supervisor::RunFdiEval(*opt);
     std::cout << supervisor::FdiMarkdown(rep);
     std::cout << "wrote " << *out << "/{fdi.csv,fdi.json,fdi.md} (" << rep.wall_time_s << " s)\n";
+    if (!*no_figure) std::cout << "wrote " << supervisor::WriteFdiFigure(rep, *out).string() << "\n";
   });
 }
 

@@ -7,21 +7,22 @@
 #include <cmath>
 #include <filesystem>
 #include <iomanip>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
 #include <stdexcept>
 
+#include "estimators/cusum.h"
 #include "estimators/leak_estimator.h"
 #include "supervisor/policy.h"
+#include "supervisor/report_common.h"
 #include "supervisor/json_rule.h"
 #include "supervisor/run_log.h"
 #include "supervisor/tuner_registry.h"
 
 namespace hrsg::supervisor {
 namespace {
-
-constexpr double kOnsetS = 1000.0;
 
 bool Bad(double v, double lo, double hi) { return !std::isfinite(v) || v < lo || v > hi; }
 
@@ -72,14 +73,18 @@ std::string FdiEvalOptions::Validate() const {
   else if (Bad(temperature_noise_sd_c, 0.0, 5.0))
     os << "temperature_noise_sd_c: " << temperature_noise_sd_c << " (expected 0..5 degC)";
   else if (threads < 0) os << "threads: " << threads << " (expected >= 0)";
+  else if (seeds_per_cell < 1 || seeds_per_cell > 10000)
+    os << "seeds_per_cell: " << seeds_per_cell << " (expected 1..10000)";
+  else if (Bad(onset_s, 300.0, 1e5)) os << "onset_s: " << onset_s << " (expected 300..1e5 s)";
   return os.str();
 }
 
-scenarios::Scenario FdiCellScenario(double size, FdiOnset onset, double ramp, std::uint64_t seed, double noise_sd) {
+scenarios::Scenario FdiCellScenario(double size, FdiOnset onset, double ramp, std::uint64_t seed, double noise_sd,
+                                    double onset_s) {
   scenarios::Scenario sc;
   sc.name = CellName(size, onset, ramp);
   sc.description = "fdi-eval grid cell";
-  sc.duration_s = kOnsetS + ramp + FaultKpis::kSizingDelayS + 600.0;
+  sc.duration_s = onset_s + ramp + FaultKpis::kSizingDelayS + 600.0;
   sc.dt_s = 1.0;
   sc.seed = seed;
   sc.setpoint_c = Sched({{0.0, 515.0}});
@@ -89,22 +94,22 @@ scenarios::Scenario FdiCellScenario(double size, FdiOnset onset, double ramp, st
       sc.steam_flow_kg_s = Sched({{0.0, 65.0}});
       break;
     case FdiOnset::kLoadRamp:
-      sc.exhaust_temp_c = Sched({{0.0, 530.0}, {kOnsetS - 100.0, 530.0}, {kOnsetS + 200.0, 560.0}});
+      sc.exhaust_temp_c = Sched({{0.0, 530.0}, {onset_s - 100.0, 530.0}, {onset_s + 200.0, 560.0}});
       sc.steam_flow_kg_s = Sched({{0.0, 65.0}});
       break;
     case FdiOnset::kFlowChange:
       sc.exhaust_temp_c = Sched({{0.0, 545.0}});
-      sc.steam_flow_kg_s = Sched({{0.0, 65.0}, {kOnsetS - 60.0, 65.0}, {kOnsetS + 60.0, 58.0}});
+      sc.steam_flow_kg_s = Sched({{0.0, 65.0}, {onset_s - 60.0, 65.0}, {onset_s + 60.0, 58.0}});
       break;
   }
   scenarios::FaultSpec f;
   f.kind = scenarios::FaultKind::kValveLeak;
-  f.start_s = kOnsetS;
+  f.start_s = onset_s;
   f.size = size;
   f.ramp_s = ramp;
   sc.faults.push_back(f);
   sc.sensors.temperature_noise_sd_c = noise_sd;
-  sc.kpi.from_s = kOnsetS;
+  sc.kpi.from_s = onset_s;
   return sc;
 }
 
@@ -157,6 +162,36 @@ scenarios::Scenario FdiFaultFreeScenario(std::uint64_t seed, double duration_s, 
   return sc;
 }
 
+FdiDelaySpread DelaySpreadOf(std::vector<double> v) {
+  FdiDelaySpread d;
+  d.n = static_cast<int>(v.size());
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  if (v.empty()) {
+    d.mean = d.sd = d.q05 = d.q25 = d.median = d.q75 = d.q95 = d.max = nan;
+    return d;
+  }
+  std::sort(v.begin(), v.end());
+  auto q = [&](double p) {  // type 7: h = (n - 1) p, between order statistics floor(h) and floor(h) + 1
+    const double h = (static_cast<double>(v.size()) - 1.0) * p;
+    const size_t lo = static_cast<size_t>(std::floor(h));
+    const size_t hi = std::min(lo + 1, v.size() - 1);
+    return v[lo] + (h - static_cast<double>(lo)) * (v[hi] - v[lo]);
+  };
+  double sum = 0.0;
+  for (double x : v) sum += x;
+  d.mean = sum / static_cast<double>(v.size());
+  double ss = 0.0;
+  for (double x : v) ss += (x - d.mean) * (x - d.mean);
+  d.sd = v.size() > 1 ? std::sqrt(ss / static_cast<double>(v.size() - 1)) : nan;
+  d.q05 = q(0.05);
+  d.q25 = q(0.25);
+  d.median = q(0.5);
+  d.q75 = q(0.75);
+  d.q95 = q(0.95);
+  d.max = v.back();
+  return d;
+}
+
 FdiReport RunFdiEval(const FdiEvalOptions& opt) {
   if (auto err = opt.Validate(); !err.empty()) throw std::invalid_argument("fdi-eval: " + err);
   MakePolicy(opt.policy, TunerIds());  // refuse an unknown policy before any run
@@ -165,12 +200,22 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
     MakePlant(opt.plant, probe);  // and an unknown plant
   }
   const auto wall0 = std::chrono::steady_clock::now();
+  const estimators::LeakEstimator design(estimators::LeakEstimatorConfigFor(opt.plant));
+  const double f_design = design.config().design_shift_kg_s;
 
-  // Work items: grid cells, then fault-free days (the last one possibly partial).
-  std::vector<scenarios::Scenario> work;
+  // Work items: every run of every cell, then each cell's noise-free run if
+  // asked, then the fault-free days (the last one possibly partial).
+  struct Item {
+    scenarios::Scenario scenario;
+    size_t cell;   ///< index into rep.cells; npos for a fault-free day
+    bool noise_free;
+  };
+  constexpr size_t kNoCell = static_cast<size_t>(-1);
+  std::vector<Item> work;
   FdiReport rep;
   rep.policy = opt.policy;
   rep.plant = opt.plant;
+  const auto per_cell = static_cast<std::uint64_t>(opt.seeds_per_cell);
   for (double size : opt.sizes_kg_s)
     for (FdiOnset onset : opt.onsets)
       for (double ramp : opt.ramps_s) {
@@ -178,23 +223,40 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
         c.size_kg_s = size;
         c.onset = onset;
         c.ramp_s = ramp;
-        c.onset_s = kOnsetS;
-        const std::uint64_t seed = opt.seed + rep.cells.size();
-        work.push_back(FdiCellScenario(size, onset, ramp, seed, opt.temperature_noise_sd_c));
-        c.scenario = work.back().name;
+        c.onset_s = opt.onset_s;
+        c.iid_arl1_s = estimators::ExactArl(design.design_shift_sigma() * size / f_design, design.design().kappa,
+                                            design.design().h);
+        const size_t i = rep.cells.size();
+        for (std::uint64_t k = 0; k < per_cell; ++k) {
+          const std::uint64_t seed = opt.seed + i * per_cell + k;
+          scenarios::Scenario sc = FdiCellScenario(size, onset, ramp, seed, opt.temperature_noise_sd_c, opt.onset_s);
+          if (k == 0) c.scenario = sc.name;
+          if (per_cell > 1) sc.name += "-s" + std::to_string(seed);
+          c.runs.push_back({});
+          c.runs.back().seed = seed;
+          work.push_back({std::move(sc), i, false});
+        }
         rep.cells.push_back(c);
       }
-  const size_t n_cells = work.size();
+  if (opt.noise_free_reference)
+    for (size_t i = 0; i < rep.cells.size(); ++i) {
+      const FdiCell& c = rep.cells[i];
+      scenarios::Scenario sc = FdiCellScenario(c.size_kg_s, c.onset, c.ramp_s, c.runs.front().seed, 0.0, opt.onset_s);
+      sc.name += "-noise-free";
+      work.push_back({std::move(sc), i, true});
+    }
+  const std::uint64_t day_base = opt.seed + std::max<std::uint64_t>(1000, rep.cells.size() * per_cell);
   for (long d = 0; static_cast<double>(d) < opt.fault_free_days; ++d) {
     const double len = std::min(1.0, opt.fault_free_days - static_cast<double>(d)) * 86400.0;
     if (len < 1.0) break;
-    work.push_back(FdiFaultFreeScenario(opt.seed + 1000 + static_cast<std::uint64_t>(d), len, opt.temperature_noise_sd_c));
+    work.push_back({FdiFaultFreeScenario(day_base + static_cast<std::uint64_t>(d), len, opt.temperature_noise_sd_c),
+                    kNoCell, false});
   }
 
   const std::filesystem::path out(opt.out_dir);
   if (!opt.out_dir.empty()) {
     std::filesystem::create_directories(out);
-    for (const char* f : {"fdi.csv", "fdi.json", "fdi.md"}) std::filesystem::remove(out / f);
+    for (const char* f : {"fdi.csv", "fdi.json", "fdi.md", "delay_vs_size.svg"}) std::filesystem::remove(out / f);
   }
   const int n = static_cast<int>(work.size());
   std::vector<RunResult> results(n);
@@ -205,11 +267,11 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
     RunOptions ro;
     ro.policy = opt.policy;
     ro.plant = opt.plant;
-    if (opt.keep_runs && !opt.out_dir.empty()) ro.out_dir = (out / "runs" / work[i].name).string();
+    if (opt.keep_runs && !opt.out_dir.empty()) ro.out_dir = (out / "runs" / work[i].scenario.name).string();
     try {
-      results[i] = RunScenario(work[i], ro);
+      results[i] = RunScenario(work[i].scenario, ro);
     } catch (const std::exception& ex) {
-      errors[i] = work[i].name + ": " + ex.what();
+      errors[i] = work[i].scenario.name + ": " + ex.what();
     }
   }
   std::string all_errors;
@@ -220,46 +282,68 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
     }
   if (!all_errors.empty()) throw std::runtime_error("fdi-eval: " + all_errors);
 
-  for (size_t i = 0; i < n_cells; ++i) {
-    FdiCell& c = rep.cells[i];
+  std::vector<size_t> next_run(rep.cells.size(), 0);
+  FdiFaultFree& ff = rep.fault_free;
+  for (size_t i = 0; i < work.size(); ++i) {
     const FaultKpis& f = results[i].fault;
-    c.detected = f.detected;
-    c.delay_s = f.detection_delay_s;
-    c.missed = !(c.delay_s && *c.delay_s <= c.ramp_s + opt.missed_window_s);
-    c.false_alarms = f.false_alarms;
-    c.f_hat_sizing_kg_s = f.f_hat_sizing_kg_s;
+    if (work[i].cell == kNoCell) {
+      ff.days += work[i].scenario.duration_s / 86400.0;
+      ++ff.runs;
+      ff.false_alarms += f.false_alarms;
+      continue;
+    }
+    FdiCell& c = rep.cells[work[i].cell];
+    if (work[i].noise_free) {
+      c.noise_free_delay_s = f.detection_delay_s;
+      continue;
+    }
+    FdiCellRun& r = c.runs[next_run[work[i].cell]++];
+    r.detected = f.detected;
+    r.delay_s = f.detection_delay_s;
+    r.missed = !(r.delay_s && *r.delay_s <= c.ramp_s + opt.missed_window_s);
+    r.false_alarms = f.false_alarms;
+    r.f_hat_sizing_kg_s = f.f_hat_sizing_kg_s;
     if (f.f_hat_sizing_kg_s && f.f_true_sizing_kg_s) {
-      c.sizing_error_kg_s = *f.f_hat_sizing_kg_s - *f.f_true_sizing_kg_s;
-      c.sizing_ok = std::abs(*c.sizing_error_kg_s) <= std::max(0.1 * *f.f_true_sizing_kg_s, 0.02);
+      r.sizing_error_kg_s = *f.f_hat_sizing_kg_s - *f.f_true_sizing_kg_s;
+      r.sizing_ok = std::abs(*r.sizing_error_kg_s) <= std::max(0.1 * *f.f_true_sizing_kg_s, 0.02);
     }
   }
-  FdiFaultFree& ff = rep.fault_free;
-  for (size_t i = n_cells; i < work.size(); ++i) {
-    ff.days += work[i].duration_s / 86400.0;
-    ++ff.runs;
-    ff.false_alarms += results[i].fault.false_alarms;
+  for (FdiCell& c : rep.cells) {
+    std::vector<double> delays;
+    for (const FdiCellRun& r : c.runs) {
+      c.detected_runs += r.detected;
+      c.missed_runs += r.missed;
+      c.sizing_ok_runs += r.sizing_ok;
+      c.false_alarms += r.false_alarms;
+      if (r.delay_s) delays.push_back(*r.delay_s);
+      if (r.sizing_error_kg_s)
+        c.max_abs_sizing_error_kg_s = std::max(c.max_abs_sizing_error_kg_s.value_or(0.0), std::abs(*r.sizing_error_kg_s));
+    }
+    c.delay = DelaySpreadOf(std::move(delays));
   }
   ff.alarms_per_day = ff.days > 0.0 ? ff.false_alarms / ff.days : 0.0;
-  ff.design_alarms_per_day = 86400.0 / estimators::LeakEstimatorConfigFor(opt.plant).target_arl0_samples;
+  ff.design_alarms_per_day = 86400.0 / design.config().target_arl0_samples;
   rep.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
 
   if (!opt.out_dir.empty()) {
     std::ostringstream csv;
     csv << "kind,size_kg_s,onset,profile,ramp_s,detected,missed,delay_s,f_hat_sizing_kg_s,sizing_error_kg_s,sizing_ok,"
-           "false_alarms,days,alarms_per_day\n";
-    for (const auto& c : rep.cells) {
-      csv << "cell," << c.size_kg_s << "," << ToString(c.onset) << "," << (c.ramp_s > 0.0 ? "incipient" : "step") << ","
-          << c.ramp_s << "," << c.detected << "," << c.missed << "," << (c.delay_s ? std::to_string(*c.delay_s) : "")
-          << "," << (c.f_hat_sizing_kg_s ? std::to_string(*c.f_hat_sizing_kg_s) : "") << ","
-          << (c.sizing_error_kg_s ? std::to_string(*c.sizing_error_kg_s) : "") << "," << c.sizing_ok << ","
-          << c.false_alarms << ",,\n";
-    }
-    csv << "fault_free,,,,,,,,,,," << ff.false_alarms << "," << ff.days << "," << ff.alarms_per_day << "\n";
+           "false_alarms,days,alarms_per_day,seed\n";
+    for (const auto& c : rep.cells)
+      for (const auto& r : c.runs)
+        csv << "cell," << c.size_kg_s << "," << ToString(c.onset) << "," << (c.ramp_s > 0.0 ? "incipient" : "step")
+            << "," << c.ramp_s << "," << r.detected << "," << r.missed << ","
+            << (r.delay_s ? std::to_string(*r.delay_s) : "") << ","
+            << (r.f_hat_sizing_kg_s ? std::to_string(*r.f_hat_sizing_kg_s) : "") << ","
+            << (r.sizing_error_kg_s ? std::to_string(*r.sizing_error_kg_s) : "") << "," << r.sizing_ok << ","
+            << r.false_alarms << ",,," << r.seed << "\n";
+    csv << "fault_free,,,,,,,,,,," << ff.false_alarms << "," << ff.days << "," << ff.alarms_per_day << ",\n";
     WriteFileAtomically(out / "fdi.csv", csv.str());
 
     nlohmann::ordered_json j;
     j["policy"] = rep.policy;
     j["plant"] = rep.plant;
+    j["seeds_per_cell"] = opt.seeds_per_cell;
     nlohmann::ordered_json cells = nlohmann::ordered_json::array();
     for (const auto& c : rep.cells) {
       nlohmann::ordered_json o;
@@ -268,13 +352,28 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
       o["onset"] = ToString(c.onset);
       o["ramp_s"] = c.ramp_s;
       o["onset_s"] = c.onset_s;
-      o["detected"] = c.detected;
-      o["missed"] = c.missed;
-      o["delay_s"] = Opt(c.delay_s);
-      o["f_hat_sizing_kg_s"] = Opt(c.f_hat_sizing_kg_s);
-      o["sizing_error_kg_s"] = Opt(c.sizing_error_kg_s);
-      o["sizing_ok"] = c.sizing_ok;
+      o["runs"] = c.runs.size();
+      o["detected_runs"] = c.detected_runs;
+      o["missed_runs"] = c.missed_runs;
+      o["sizing_ok_runs"] = c.sizing_ok_runs;
       o["false_alarms"] = c.false_alarms;
+      o["delay_s"] = {{"n", c.delay.n},         {"mean", c.delay.mean}, {"sd", c.delay.sd},
+                      {"q05", c.delay.q05},     {"q25", c.delay.q25},   {"median", c.delay.median},
+                      {"q75", c.delay.q75},     {"q95", c.delay.q95},   {"max", c.delay.max}};
+      o["max_abs_sizing_error_kg_s"] = Opt(c.max_abs_sizing_error_kg_s);
+      o["noise_free_delay_s"] = Opt(c.noise_free_delay_s);
+      o["iid_arl1_s"] = c.iid_arl1_s;
+      nlohmann::ordered_json runs = nlohmann::ordered_json::array();
+      for (const auto& r : c.runs)
+        runs.push_back({{"seed", r.seed},
+                        {"detected", r.detected},
+                        {"missed", r.missed},
+                        {"delay_s", Opt(r.delay_s)},
+                        {"f_hat_sizing_kg_s", Opt(r.f_hat_sizing_kg_s)},
+                        {"sizing_error_kg_s", Opt(r.sizing_error_kg_s)},
+                        {"sizing_ok", r.sizing_ok},
+                        {"false_alarms", r.false_alarms}});
+      o["run_results"] = runs;
       cells.push_back(o);
     }
     j["cells"] = cells;
@@ -294,20 +393,121 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
 
 std::string FdiMarkdown(const FdiReport& rep) {
   std::ostringstream os;
+  const bool one = std::all_of(rep.cells.begin(), rep.cells.end(), [](const FdiCell& c) { return c.runs.size() == 1; });
   os << "Policy " << rep.policy << ", plant " << rep.plant << ". Delay: first alarm after onset [s]; sizing: f_hat - f "
      << "300 s after the leak reached its size [kg/s]; missed: no alarm within the growth time + 600 s.\n\n";
-  os << "| size [kg/s] | onset | profile | delay [s] | missed | f_hat [kg/s] | sizing error [kg/s] | within tol. | "
-        "false alarms |\n";
-  os << "|---:|---|---|---:|---|---:|---:|---|---:|\n";
-  for (const auto& c : rep.cells) {
-    os << "| " << c.size_kg_s << " | " << ToString(c.onset) << " | " << (c.ramp_s > 0.0 ? "incipient" : "step") << " | "
-       << Fixed(c.delay_s, 0) << " | " << (c.missed ? "yes" : "no") << " | " << Fixed(c.f_hat_sizing_kg_s, 4) << " | "
-       << Fixed(c.sizing_error_kg_s, 4) << " | " << (c.sizing_ok ? "yes" : "no") << " | " << c.false_alarms << " |\n";
+  if (one) {
+    os << "| size [kg/s] | onset | profile | delay [s] | missed | f_hat [kg/s] | sizing error [kg/s] | within tol. | "
+          "false alarms |\n";
+    os << "|---:|---|---|---:|---|---:|---:|---|---:|\n";
+    for (const auto& c : rep.cells) {
+      const FdiCellRun& r = c.runs.front();
+      os << "| " << c.size_kg_s << " | " << ToString(c.onset) << " | " << (c.ramp_s > 0.0 ? "incipient" : "step")
+         << " | " << Fixed(r.delay_s, 0) << " | " << (r.missed ? "yes" : "no") << " | " << Fixed(r.f_hat_sizing_kg_s, 4)
+         << " | " << Fixed(r.sizing_error_kg_s, 4) << " | " << (r.sizing_ok ? "yes" : "no") << " | " << r.false_alarms
+         << " |\n";
+    }
+  } else {
+    auto num = [](double v, int digits) { return Fixed(std::isfinite(v) ? std::optional<double>(v) : std::nullopt, digits); };
+    os << "Delays over the runs that raised an alarm: mean ± sd and the 5, 25, 50, 75, 95 % quantiles (type 7). "
+          "Noise-free: the same cell without sensor noise (if run); i.i.d.: Page's zero-state ARL1 of the design for an "
+          "i.i.d. shift of size / sigma_eps.\n\n";
+    os << "| size [kg/s] | onset | profile | runs | missed | delay mean ± sd [s] | q05 | q25 | median | q75 | q95 | max "
+          "| noise-free [s] | i.i.d. ARL1 [s] | sized within tol. | max abs sizing error [kg/s] | false alarms |\n";
+    os << "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    for (const auto& c : rep.cells) {
+      const auto& d = c.delay;
+      os << "| " << c.size_kg_s << " | " << ToString(c.onset) << " | " << (c.ramp_s > 0.0 ? "incipient" : "step")
+         << " | " << c.runs.size() << " | " << c.missed_runs << " | " << num(d.mean, 1) << " ± " << num(d.sd, 1)
+         << " | " << num(d.q05, 1) << " | " << num(d.q25, 1) << " | " << num(d.median, 1) << " | " << num(d.q75, 1)
+         << " | " << num(d.q95, 1) << " | " << num(d.max, 0) << " | " << Fixed(c.noise_free_delay_s, 0) << " | "
+         << num(c.iid_arl1_s, 1) << " | " << c.sizing_ok_runs << "/" << c.runs.size() << " | "
+         << Fixed(c.max_abs_sizing_error_kg_s, 4) << " | " << c.false_alarms << " |\n";
+    }
   }
   const auto& ff = rep.fault_free;
   os << "\nFault-free: " << ff.false_alarms << " false alarms in " << std::setprecision(4) << ff.days << " days ("
      << ff.runs << " runs): " << ff.alarms_per_day << " per day (design " << ff.design_alarms_per_day << " per day).\n";
   return os.str();
+}
+
+std::filesystem::path WriteFdiFigure(const FdiReport& rep, const std::filesystem::path& dir, const std::string& gnuplot) {
+  using namespace report_detail;
+  const fs::path program = RequireGnuplot(gnuplot);
+  const double f_design = estimators::LeakEstimatorConfigFor(rep.plant).design_shift_kg_s;
+  // One series per (onset, profile), in grid order.
+  std::vector<std::pair<FdiOnset, bool>> series;
+  for (const auto& c : rep.cells) {
+    const std::pair<FdiOnset, bool> key{c.onset, c.ramp_s > 0.0};
+    if (std::find(series.begin(), series.end(), key) == series.end()) series.push_back(key);
+  }
+  double x_lo = std::numeric_limits<double>::infinity(), x_hi = 0.0, y_lo = x_lo, y_hi = 0.0;
+  Script s(2000);
+  std::vector<std::string> blocks;
+  for (size_t k = 0; k < series.size(); ++k) {
+    std::vector<std::vector<std::string>> rows;
+    // Series side by side: a small multiplicative offset on the log axis.
+    const double shift = std::pow(1.06, static_cast<double>(k) - 0.5 * static_cast<double>(series.size() - 1));
+    for (const auto& c : rep.cells) {
+      if (c.onset != series[k].first || (c.ramp_s > 0.0) != series[k].second || c.delay.n == 0) continue;
+      const auto& d = c.delay;
+      const double ref = c.noise_free_delay_s.value_or(std::numeric_limits<double>::quiet_NaN());
+      rows.push_back({Num(c.size_kg_s * shift), Num(d.median), Num(d.q25), Num(d.q75), Num(d.q05), Num(d.q95),
+                      Num(d.mean), Num(ref)});
+      x_lo = std::min(x_lo, c.size_kg_s);
+      x_hi = std::max(x_hi, c.size_kg_s);
+      for (double v : {d.q05, d.q95, ref})
+        if (std::isfinite(v) && v > 0.0) y_lo = std::min(y_lo, v), y_hi = std::max(y_hi, v);
+    }
+    blocks.push_back(rows.empty() ? "" : s.Rows(rows));
+  }
+  if (!(x_hi > 0.0)) throw std::runtime_error("fdi-eval figure: no cell has a detection delay");
+  if (!(y_hi > 0.0)) y_lo = 0.5, y_hi = 2.0;
+  const fs::path partial = dir / "fdi_figure.partial";
+  std::error_code ec;
+  fs::remove_all(partial, ec);
+  fs::create_directories(partial);
+  const fs::path file = partial / "delay_vs_size.svg";
+  s.Begin(file, 1000, 560);
+  s << "set logscale xy\nset xrange [" << Num(x_lo / 1.35) << ":" << Num(x_hi * 1.35) << "]\nset yrange ["
+    << Num(std::max(0.5, y_lo / 1.5)) << ":" << Num(y_hi * 1.5) << "]\n";
+  std::vector<double> sizes;
+  for (const auto& c : rep.cells)
+    if (std::find(sizes.begin(), sizes.end(), c.size_kg_s) == sizes.end()) sizes.push_back(c.size_kg_s);
+  std::string xtics = "set xtics (";
+  for (size_t i = 0; i < sizes.size(); ++i) xtics += (i ? ", " : "") + Gp(Num(sizes[i], 4)) + " " + Num(sizes[i]);
+  s << xtics << ")\nset ytics (1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000)\n";
+  s << "set arrow 1 from " << Num(f_design) << ", graph 0 to " << Num(f_design)
+    << ", graph 1 nohead dt 2 lc rgb '#777777'\nset label 1 " << Gp("f_design") << " at " << Num(f_design * 1.02)
+    << ", graph 0.95 left textcolor rgb '#555555'\n";
+  s << "set xlabel 'leak size f [kg/s]'\nset ylabel 'detection delay [s]'\nset key outside right top vertical Left "
+       "reverse\nset title "
+    << Gp("Detection delay against leak size: median (line), 25-75 % (thick), 5-95 % (thin), mean (ring)") << "\n";
+  std::string plot = "plot ";
+  bool any = false;
+  for (size_t k = 0; k < series.size(); ++k) {
+    if (blocks[k].empty()) continue;
+    const std::string colour = Gp(PolicyColor(k));
+    const std::string name = std::string(ToString(series[k].first)) + (series[k].second ? ", incipient" : ", step");
+    plot += std::string(any ? ", " : "") + blocks[k] + " using 1:2:5:6 with yerrorbars lw 1 pt 7 ps 0.7 lc rgb " +
+            colour + " title " + Gp(name) + ", " + blocks[k] + " using 1:2:3:4 with yerrorbars lw 4 pt 7 ps 0.7 lc rgb " +
+            colour + " notitle, " + blocks[k] + " using 1:2 with lines lw 1.5 lc rgb " + colour + " notitle, " +
+            blocks[k] + " using 1:7 with points pt 6 ps 1.3 lc rgb " + colour + " notitle, " + blocks[k] +
+            " using 1:8 with points pt 2 ps 1.0 lc rgb " + colour + " notitle";
+    any = true;
+  }
+  const bool any_reference =
+      std::any_of(rep.cells.begin(), rep.cells.end(), [](const FdiCell& c) { return c.noise_free_delay_s.has_value(); });
+  if (any_reference) plot += ", NaN with points pt 2 lc rgb '#444444' title 'noise-free run (x)'";
+  s << plot << "\n";
+  s.End();
+  Figure fig{"fdi_delay", "delay_vs_size", "Detection delay against leak size", "", "", ""};
+  std::vector<Figure> figs{fig};
+  RenderFigures(program, s, partial, figs);
+  const fs::path dest = dir / "delay_vs_size.svg";
+  fs::rename(file, dest);
+  fs::remove_all(partial, ec);
+  return dest;
 }
 
 }  // namespace hrsg::supervisor

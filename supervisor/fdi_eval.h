@@ -22,6 +22,7 @@
 /// not depend on the thread count.
 
 #include <cstdint>
+#include <filesystem>
 #include <optional>
 #include <string>
 #include <vector>
@@ -48,18 +49,21 @@ struct FdiEvalOptions {
   std::string out_dir;        ///< where fdi.{csv,json,md} go; empty: nothing written
   bool keep_runs{false};      ///< also write every run under out_dir/runs/<name>
   int threads{0};             ///< 0: OpenMP's default
-  std::uint64_t seed{1};      ///< base seed: cell i uses seed + i, day d seed + 1000 + d
+  /// Base seed: run k of cell i uses seed + i * seeds_per_cell + k; fault-free
+  /// day d uses seed + max(1000, cells * seeds_per_cell) + d.
+  std::uint64_t seed{1};
+  int seeds_per_cell{1};      ///< runs per cell, 1..10000 (RELIABILITY.md T26: 200)
+  double onset_s{1000.0};     ///< leak onset of every cell [s], 300..1e5 (T26: 1500)
+  /// Also run every cell once without sensor noise (FdiCell::noise_free_delay_s).
+  bool noise_free_reference{false};
   double missed_window_s{600.0};  ///< missed: no raise within ramp + this after onset [s], > 0
   double temperature_noise_sd_c{0.05};  ///< sensor noise of every run [degC]
   std::string Validate() const;  ///< empty if valid, else "field: value (expected ...)"
 };
 
-/// One grid cell.
-struct FdiCell {
-  double size_kg_s{0.0};
-  FdiOnset onset{FdiOnset::kSteady};
-  double ramp_s{0.0};
-  double onset_s{1000.0};
+/// One run of a grid cell (one seed).
+struct FdiCellRun {
+  std::uint64_t seed{0};
   bool detected{false};
   bool missed{true};
   std::optional<double> delay_s;           ///< first raise at or after onset, minus onset
@@ -67,9 +71,38 @@ struct FdiCell {
   std::optional<double> sizing_error_kg_s; ///< f_hat - f at that time
   bool sizing_ok{false};                   ///< |error| <= max(10 % f, 0.02 kg/s)
   int false_alarms{0};                     ///< raises before the onset
-  std::string scenario;                    ///< generated scenario name
 };
 
+/// Spread of the detection delays of a cell's runs that have one. Quantiles
+/// by linear interpolation between order statistics (Hyndman-Fan type 7,
+/// R's and NumPy's default). All fields NaN when n == 0.
+struct FdiDelaySpread {
+  int n{0};
+  double mean{0.0}, sd{0.0}, q05{0.0}, q25{0.0}, median{0.0}, q75{0.0}, q95{0.0}, max{0.0};
+};
+/// The spread of `delays_s` (sd over n - 1, NaN for n < 2).
+FdiDelaySpread DelaySpreadOf(std::vector<double> delays_s);
+
+/// One grid cell: its runs, one per seed, and what they add up to.
+struct FdiCell {
+  double size_kg_s{0.0};
+  FdiOnset onset{FdiOnset::kSteady};
+  double ramp_s{0.0};
+  double onset_s{1000.0};
+  std::string scenario;          ///< generated scenario name (of the first seed)
+  std::vector<FdiCellRun> runs;  ///< in seed order
+  int detected_runs{0}, missed_runs{0}, sizing_ok_runs{0};
+  int false_alarms{0};           ///< over all runs
+  FdiDelaySpread delay;          ///< over the runs with a delay
+  std::optional<double> max_abs_sizing_error_kg_s;
+  /// Reference delays: the same cell without sensor noise (the delay of the
+  /// residual's mean response, its dynamics included; NaN if not detected),
+  /// and Page's exact zero-state ARL1 [samples] of the design (kappa, h) for
+  /// an i.i.d. shift of size / sigma_eps, which ignores the residual's
+  /// dynamics and the clip (supervisor/fdi_eval.cc, docs/estimator.md).
+  std::optional<double> noise_free_delay_s;
+  double iid_arl1_s{0.0};
+};
 struct FdiFaultFree {
   double days{0.0};
   long runs{0};
@@ -85,20 +118,33 @@ struct FdiReport {
   double wall_time_s{0.0};
 };
 
-/// The scenario of one grid cell (public for tests and --keep-runs).
+/// The scenario of one grid cell (public for tests and --keep-runs): the
+/// load moves of `onset` placed around `onset_s` as the file comment says
+/// for 1000 s.
 scenarios::Scenario FdiCellScenario(double size_kg_s, FdiOnset onset, double ramp_s, std::uint64_t seed,
-                                    double noise_sd_c);
+                                    double noise_sd_c, double onset_s = 1000.0);
 /// One fault-free day with random load, flow and setpoint moves, from `seed`;
 /// `duration_s` <= 86400.
 scenarios::Scenario FdiFaultFreeScenario(std::uint64_t seed, double duration_s, double noise_sd_c);
 
 /// Runs the grid and the fault-free days and, if out_dir is set, writes
-/// fdi.csv (one row per cell, then one fault_free row), fdi.json and fdi.md.
+/// fdi.csv (one row per run of a cell, then one fault_free row), fdi.json
+/// (per cell its summary and its runs) and fdi.md.
 /// @throws std::invalid_argument for invalid options (before any run),
 /// std::runtime_error naming the run that failed (after all runs ended).
 FdiReport RunFdiEval(const FdiEvalOptions& options);
 
-/// The Markdown table of a report.
+/// The Markdown table of a report: one run per cell as it is, several per
+/// cell as their spread.
 std::string FdiMarkdown(const FdiReport& report);
+
+/// RELIABILITY.md T26's figure, DIR/delay_vs_size.svg: per onset and
+/// profile, the detection delay against the leak size, median with the
+/// 25-75 % and 5-95 % ranges of the runs, the mean, and the noise-free
+/// reference if computed. Rendered by gnuplot (`gnuplot` as in
+/// ReportOptions). @throws std::runtime_error if gnuplot is missing or fails,
+/// or no cell has a delay. Returns the file's path.
+std::filesystem::path WriteFdiFigure(const FdiReport& report, const std::filesystem::path& dir,
+                                     const std::string& gnuplot = "gnuplot");
 
 }  // namespace hrsg::supervisor

@@ -2,7 +2,9 @@
 // the targets as assertions: steady-load steps of 0.1 and 0.2 kg/s
 // detected within 60 s and 30 s, sizing within max(10 %, 0.02 kg/s) 300 s
 // after the leak reached its size (steps and an incipient leak), no alarm
-// before any onset, and a fault-free stretch with load moves that stays quiet.
+// before any onset, and a fault-free stretch with load moves that stays quiet;
+// the delay spread's quantiles by hand, several seeds per cell as separate
+// runs summed up per cell, and T26's figure.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -11,9 +13,13 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+#include <string>
 #include <utility>
+#include <vector>
 
 #include "supervisor/fdi_eval.h"
+#include "supervisor/runner.h"
+#include "tests/supervisor/test_files.h"
 
 namespace hrsg::supervisor {
 namespace {
@@ -33,7 +39,7 @@ TEST(FdiEval, SteadyStepsMeetTheDelayAndSizingTargets) {
   const FdiReport rep = RunFdiEval(opt);
   ASSERT_EQ(rep.cells.size(), 2u);
   for (auto [size, limit] : {std::pair{0.1, 60.0}, std::pair{0.2, 30.0}}) {
-    const FdiCell& c = Find(rep, size, FdiOnset::kSteady, 0.0);
+    const FdiCellRun& c = Find(rep, size, FdiOnset::kSteady, 0.0).runs.at(0);
     ASSERT_TRUE(c.delay_s) << size;
     EXPECT_GE(*c.delay_s, 0.0) << size;
     EXPECT_LE(*c.delay_s, limit) << size;
@@ -52,10 +58,12 @@ TEST(FdiEval, TransientOnsetsAndIncipientLeaksAreDetectedAndSized) {
   opt.fault_free_days = 0.0;
   const FdiReport rep = RunFdiEval(opt);
   ASSERT_EQ(rep.cells.size(), 4u);
-  for (const auto& c : rep.cells) {
-    EXPECT_FALSE(c.missed) << c.scenario;
-    EXPECT_TRUE(c.sizing_ok) << c.scenario << ": error " << (c.sizing_error_kg_s ? *c.sizing_error_kg_s : NAN);
-    EXPECT_EQ(c.false_alarms, 0) << c.scenario;
+  for (const auto& cell : rep.cells) {
+    ASSERT_EQ(cell.runs.size(), 1u);
+    const FdiCellRun& c = cell.runs[0];
+    EXPECT_FALSE(c.missed) << cell.scenario;
+    EXPECT_TRUE(c.sizing_ok) << cell.scenario << ": error " << (c.sizing_error_kg_s ? *c.sizing_error_kg_s : NAN);
+    EXPECT_EQ(c.false_alarms, 0) << cell.scenario;
   }
 }
 
@@ -116,8 +124,8 @@ TEST(FdiEval, ResultsDoNotDependOnTheThreadCount) {
   const FdiReport b = RunFdiEval(opt);
   ASSERT_EQ(a.cells.size(), b.cells.size());
   for (size_t i = 0; i < a.cells.size(); ++i) {
-    EXPECT_EQ(a.cells[i].delay_s, b.cells[i].delay_s);
-    EXPECT_EQ(a.cells[i].f_hat_sizing_kg_s, b.cells[i].f_hat_sizing_kg_s);
+    EXPECT_EQ(a.cells[i].runs.at(0).delay_s, b.cells[i].runs.at(0).delay_s);
+    EXPECT_EQ(a.cells[i].runs.at(0).f_hat_sizing_kg_s, b.cells[i].runs.at(0).f_hat_sizing_kg_s);
   }
 }
 
@@ -131,6 +139,104 @@ TEST(FdiEval, RefusesBadOptions) {
   opt = {};
   opt.plant = "no-such-plant";
   EXPECT_THROW(RunFdiEval(opt), std::invalid_argument);
+  opt = {};
+  opt.seeds_per_cell = 0;
+  EXPECT_NE(opt.Validate().find("seeds_per_cell: 0"), std::string::npos) << opt.Validate();
+  opt = {};
+  opt.onset_s = 100.0;
+  EXPECT_NE(opt.Validate().find("onset_s: 100"), std::string::npos) << opt.Validate();
+}
+
+// Type-7 quantiles by hand: for 1..10, h = 9 p, so q05 = 1.45, q25 = 3.25,
+// median 5.5, q75 = 7.75, q95 = 9.55; sd sqrt(82.5 / 9).
+TEST(FdiEval, DelaySpreadIsTheType7QuantilesAndTheSampleSd) {
+  const FdiDelaySpread d = DelaySpreadOf({7, 3, 10, 1, 5, 2, 9, 4, 8, 6});
+  EXPECT_EQ(d.n, 10);
+  EXPECT_DOUBLE_EQ(d.mean, 5.5);
+  EXPECT_NEAR(d.sd, std::sqrt(82.5 / 9.0), 1e-12);
+  EXPECT_NEAR(d.q05, 1.45, 1e-12);
+  EXPECT_NEAR(d.q25, 3.25, 1e-12);
+  EXPECT_NEAR(d.median, 5.5, 1e-12);
+  EXPECT_NEAR(d.q75, 7.75, 1e-12);
+  EXPECT_NEAR(d.q95, 9.55, 1e-12);
+  EXPECT_EQ(d.max, 10.0);
+  const FdiDelaySpread one = DelaySpreadOf({4.0});
+  EXPECT_EQ(one.q05, 4.0);
+  EXPECT_EQ(one.q95, 4.0);
+  EXPECT_TRUE(std::isnan(one.sd));
+  const FdiDelaySpread none = DelaySpreadOf({});
+  EXPECT_EQ(none.n, 0);
+  EXPECT_TRUE(std::isnan(none.median));
+}
+
+// Several seeds per cell: run k of cell i has seed base + i N + k and is the
+// plain run of that cell's scenario with that seed; the cell's figures are
+// its runs' (counts, spread); the files hold every run.
+TEST(FdiEval, SeedsPerCellAreSeparateRunsSummedUpPerCell) {
+  const auto dir = std::filesystem::temp_directory_path() / ("hrsg_fdi_eval_seeds_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  FdiEvalOptions opt;
+  opt.sizes_kg_s = {0.05, 0.2};
+  opt.onsets = {FdiOnset::kSteady};
+  opt.ramps_s = {0.0};
+  opt.fault_free_days = 0.0;
+  opt.seeds_per_cell = 3;
+  opt.onset_s = 1500.0;
+  opt.seed = 40;
+  opt.out_dir = dir.string();
+  const FdiReport rep = RunFdiEval(opt);
+  ASSERT_EQ(rep.cells.size(), 2u);
+  for (size_t i = 0; i < 2; ++i) {
+    const FdiCell& c = rep.cells[i];
+    ASSERT_EQ(c.runs.size(), 3u);
+    EXPECT_EQ(c.onset_s, 1500.0);
+    std::vector<double> delays;
+    for (size_t k = 0; k < 3; ++k) {
+      EXPECT_EQ(c.runs[k].seed, 40 + 3 * i + k);
+      ASSERT_TRUE(c.runs[k].delay_s);
+      delays.push_back(*c.runs[k].delay_s);
+    }
+    EXPECT_EQ(c.detected_runs, 3);
+    EXPECT_EQ(c.missed_runs, 0);
+    const FdiDelaySpread d = DelaySpreadOf(delays);
+    EXPECT_EQ(c.delay.mean, d.mean);
+    EXPECT_EQ(c.delay.median, d.median);
+    EXPECT_GT(c.iid_arl1_s, 0.0);
+    EXPECT_FALSE(c.noise_free_delay_s);  // not asked for
+  }
+  // The larger leak is found sooner; the i.i.d. ARL1 is shorter too.
+  EXPECT_LT(rep.cells[1].delay.mean, rep.cells[0].delay.mean);
+  EXPECT_LT(rep.cells[1].iid_arl1_s, rep.cells[0].iid_arl1_s);
+  // Run 2 of cell 1 is the plain run of its scenario and seed.
+  RunOptions ro;
+  const RunResult alone = RunScenario(FdiCellScenario(0.2, FdiOnset::kSteady, 0.0, 45, 0.05, 1500.0), ro);
+  EXPECT_EQ(alone.fault.detection_delay_s, rep.cells[1].runs[2].delay_s);
+  EXPECT_EQ(alone.fault.f_hat_sizing_kg_s, rep.cells[1].runs[2].f_hat_sizing_kg_s);
+  // fdi.json: per cell its summary and every run; fdi.csv: a row per run.
+  std::ifstream in(dir / "fdi.json");
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["seeds_per_cell"], 3);
+  EXPECT_EQ(j["cells"][1]["run_results"].size(), 3u);
+  EXPECT_EQ(j["cells"][1]["run_results"][2]["seed"], 45);
+  EXPECT_EQ(j["cells"][1]["delay_s"]["mean"].get<double>(), rep.cells[1].delay.mean);
+  std::ifstream csv(dir / "fdi.csv");
+  std::string line;
+  int rows = 0;
+  while (std::getline(csv, line)) rows += line.rfind("cell,", 0) == 0;
+  EXPECT_EQ(rows, 6);
+  // The markdown is the spread table.
+  EXPECT_NE(FdiMarkdown(rep).find("| 0.2 | steady | step | 3 | 0 |"), std::string::npos) << FdiMarkdown(rep);
+
+  // T26's figure: every series named; refused when no cell has a delay.
+  const auto svg = WriteFdiFigure(rep, dir);
+  EXPECT_EQ(svg, dir / "delay_vs_size.svg");
+  const std::string text = test_files::Slurp(svg);
+  EXPECT_NE(text.find("steady, step"), std::string::npos);
+  EXPECT_NE(text.find("f_design"), std::string::npos);
+  FdiReport none = rep;
+  for (auto& c : none.cells) c.delay = DelaySpreadOf({});
+  EXPECT_THROW(WriteFdiFigure(none, dir), std::runtime_error);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace
