@@ -1,5 +1,6 @@
 // hrsg fdi-eval --out DIR [--policy P] [--plant truth|reduced] [--fault-free-days D] [--sizes LIST]
-//               [--onsets LIST] [--profiles LIST] [--seeds-per-cell N] [--onset-s T] [--noise-free-reference]
+//               [--onsets LIST] [--profiles LIST] [--incipient-s T] [--seeds-per-cell N] [--onset-s T]
+//               [--noise-free-reference]
 //               [--keep-runs] [--no-figure]
 #include <iostream>
 #include <memory>
@@ -37,11 +38,16 @@ void RegisterFdi(CLI::App& app) {
                   "(RELIABILITY.md T26: 200)")
       ->capture_default_str();
   cmd->add_option("--onset-s", opt->onset_s, "Leak onset of every cell [s] (T26: 1500)")->capture_default_str();
+  auto incipient_s = std::make_shared<double>(600.0);
+  cmd->add_option("--incipient-s", *incipient_s, "Growth time of an incipient leak [s] (T28: 3600)")
+      ->check(CLI::Range(1.0, 1e5))
+      ->capture_default_str();
   cmd->add_flag("--noise-free-reference", opt->noise_free_reference,
                 "Also run every cell once without sensor noise: the delay of the residual's mean response");
   cmd->add_flag("--keep-runs", opt->keep_runs, "Also write every run's files under DIR/runs/<scenario>");
-  cmd->add_flag("--no-figure", *no_figure, "Do not draw DIR/delay_vs_size.svg (needs gnuplot)");
-  cmd->callback([opt, out, no_figure, onsets, profiles] {
+  cmd->add_flag("--no-figure", *no_figure,
+                "Do not draw DIR/delay_vs_size.svg and DIR/sizing_since_alarm.svg (they need gnuplot)");
+  cmd->callback([opt, out, no_figure, onsets, profiles, incipient_s] {
     opt->out_dir = *out;
     opt->onsets.clear();
     for (const auto& o : *onsets)
@@ -49,11 +55,12 @@ void RegisterFdi(CLI::App& app) {
                             : o == "load_ramp" ? supervisor::FdiOnset::kLoadRamp
                                                : supervisor::FdiOnset::kFlowChange);
     opt->ramps_s.clear();
-    for (const auto& p : *profiles) opt->ramps_s.push_back(p == "step" ? 0.0 : 600.0);
+    for (const auto& p : *profiles) opt->ramps_s.push_back(p == "step" ? 0.0 : *incipient_s);
     const supervisor::FdiReport rep = supervisor::RunFdiEval(*opt);
     std::cout << supervisor::FdiMarkdown(rep);
     std::cout << "wrote " << *out << "/{fdi.csv,fdi.json,fdi.md} (" << rep.wall_time_s << " s)\n";
-    if (!*no_figure) std::cout << "wrote " << supervisor::WriteFdiFigure(rep, *out).string() << "\n";
+    if (!*no_figure)
+      for (const auto& f : supervisor::WriteFdiFigures(rep, *out)) std::cout << "wrote " << f.string() << "\n";
   });
 }
 

@@ -38,6 +38,11 @@ nlohmann::ordered_json Opt(const std::optional<double>& v) {
   return v ? NumberJson(*v) : nlohmann::ordered_json(nullptr);
 }
 
+nlohmann::ordered_json SpreadJson(const FdiSpread& d) {
+  return {{"n", d.n},     {"mean", d.mean},     {"sd", d.sd},   {"q05", d.q05}, {"q25", d.q25},
+          {"median", d.median}, {"q75", d.q75}, {"q95", d.q95}, {"max", d.max}};
+}
+
 std::string Fixed(const std::optional<double>& v, int digits) {
   if (!v) return "-";
   std::ostringstream os;
@@ -162,8 +167,8 @@ scenarios::Scenario FdiFaultFreeScenario(std::uint64_t seed, double duration_s, 
   return sc;
 }
 
-FdiDelaySpread DelaySpreadOf(std::vector<double> v) {
-  FdiDelaySpread d;
+FdiSpread FdiSpreadOf(std::vector<double> v) {
+  FdiSpread d;
   d.n = static_cast<int>(v.size());
   const double nan = std::numeric_limits<double>::quiet_NaN();
   if (v.empty()) {
@@ -256,7 +261,8 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
   const std::filesystem::path out(opt.out_dir);
   if (!opt.out_dir.empty()) {
     std::filesystem::create_directories(out);
-    for (const char* f : {"fdi.csv", "fdi.json", "fdi.md", "delay_vs_size.svg"}) std::filesystem::remove(out / f);
+    for (const char* f : {"fdi.csv", "fdi.json", "fdi.md", "delay_vs_size.svg", "sizing_since_alarm.svg"})
+      std::filesystem::remove(out / f);
   }
   const int n = static_cast<int>(work.size());
   std::vector<RunResult> results(n);
@@ -302,6 +308,16 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
     r.delay_s = f.detection_delay_s;
     r.missed = !(r.delay_s && *r.delay_s <= c.ramp_s + opt.missed_window_s);
     r.false_alarms = f.false_alarms;
+    r.f_at_alarm_kg_s = f.f_true_at_alarm_kg_s;
+    r.sizing_error_since_alarm_kg_s = f.sizing_error_since_alarm_kg_s;
+    {
+      // T_settle: from the end of the trace back, the last sample outside the tolerance.
+      const auto& e = r.sizing_error_since_alarm_kg_s;
+      const double tol = std::max(0.1 * f.f_true_kg_s, 0.02);
+      size_t k = e.size();
+      while (k > 0 && std::abs(e[k - 1]) <= tol) --k;
+      if (k < e.size()) r.sizing_settle_s = static_cast<double>(k) * FaultKpis::kSizingTraceStepS;
+    }
     r.f_hat_sizing_kg_s = f.f_hat_sizing_kg_s;
     if (f.f_hat_sizing_kg_s && f.f_true_sizing_kg_s) {
       r.sizing_error_kg_s = *f.f_hat_sizing_kg_s - *f.f_true_sizing_kg_s;
@@ -309,8 +325,15 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
     }
   }
   for (FdiCell& c : rep.cells) {
-    std::vector<double> delays;
+    std::vector<double> delays, f_at_alarm, settle;
+    std::vector<std::vector<double>> since_alarm;
     for (const FdiCellRun& r : c.runs) {
+      if (r.f_at_alarm_kg_s) f_at_alarm.push_back(*r.f_at_alarm_kg_s);
+      if (r.sizing_settle_s) settle.push_back(*r.sizing_settle_s);
+      if (since_alarm.size() < r.sizing_error_since_alarm_kg_s.size())
+        since_alarm.resize(r.sizing_error_since_alarm_kg_s.size());
+      for (size_t k = 0; k < r.sizing_error_since_alarm_kg_s.size(); ++k)
+        since_alarm[k].push_back(r.sizing_error_since_alarm_kg_s[k]);
       c.detected_runs += r.detected;
       c.missed_runs += r.missed;
       c.sizing_ok_runs += r.sizing_ok;
@@ -319,7 +342,10 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
       if (r.sizing_error_kg_s)
         c.max_abs_sizing_error_kg_s = std::max(c.max_abs_sizing_error_kg_s.value_or(0.0), std::abs(*r.sizing_error_kg_s));
     }
-    c.delay = DelaySpreadOf(std::move(delays));
+    c.delay = FdiSpreadOf(std::move(delays));
+    c.f_at_alarm = FdiSpreadOf(std::move(f_at_alarm));
+    c.sizing_settle = FdiSpreadOf(std::move(settle));
+    for (auto& v : since_alarm) c.sizing_error_since_alarm.push_back(FdiSpreadOf(std::move(v)));
   }
   ff.alarms_per_day = ff.days > 0.0 ? ff.false_alarms / ff.days : 0.0;
   ff.design_alarms_per_day = 86400.0 / design.config().target_arl0_samples;
@@ -357,9 +383,16 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
       o["missed_runs"] = c.missed_runs;
       o["sizing_ok_runs"] = c.sizing_ok_runs;
       o["false_alarms"] = c.false_alarms;
-      o["delay_s"] = {{"n", c.delay.n},         {"mean", c.delay.mean}, {"sd", c.delay.sd},
-                      {"q05", c.delay.q05},     {"q25", c.delay.q25},   {"median", c.delay.median},
-                      {"q75", c.delay.q75},     {"q95", c.delay.q95},   {"max", c.delay.max}};
+      o["delay_s"] = SpreadJson(c.delay);
+      o["f_at_alarm_kg_s"] = SpreadJson(c.f_at_alarm);
+      o["sizing_settle_s"] = SpreadJson(c.sizing_settle);
+      nlohmann::ordered_json trace = nlohmann::ordered_json::array();
+      for (size_t k = 0; k < c.sizing_error_since_alarm.size(); ++k) {
+        nlohmann::ordered_json e = SpreadJson(c.sizing_error_since_alarm[k]);
+        e["t_since_alarm_s"] = static_cast<double>(k) * FaultKpis::kSizingTraceStepS;
+        trace.push_back(e);
+      }
+      o["sizing_error_since_alarm_kg_s"] = trace;
       o["max_abs_sizing_error_kg_s"] = Opt(c.max_abs_sizing_error_kg_s);
       o["noise_free_delay_s"] = Opt(c.noise_free_delay_s);
       o["iid_arl1_s"] = c.iid_arl1_s;
@@ -372,7 +405,9 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
                         {"f_hat_sizing_kg_s", Opt(r.f_hat_sizing_kg_s)},
                         {"sizing_error_kg_s", Opt(r.sizing_error_kg_s)},
                         {"sizing_ok", r.sizing_ok},
-                        {"false_alarms", r.false_alarms}});
+                        {"false_alarms", r.false_alarms},
+                        {"f_at_alarm_kg_s", Opt(r.f_at_alarm_kg_s)},
+                        {"sizing_settle_s", Opt(r.sizing_settle_s)}});
       o["run_results"] = runs;
       cells.push_back(o);
     }
@@ -413,16 +448,19 @@ std::string FdiMarkdown(const FdiReport& rep) {
           "Noise-free: the same cell without sensor noise (if run); i.i.d.: Page's zero-state ARL1 of the design for an "
           "i.i.d. shift of size / sigma_eps.\n\n";
     os << "| size [kg/s] | onset | profile | runs | missed | delay mean ± sd [s] | q05 | q25 | median | q75 | q95 | max "
-          "| noise-free [s] | i.i.d. ARL1 [s] | sized within tol. | max abs sizing error [kg/s] | false alarms |\n";
-    os << "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+          "| noise-free [s] | i.i.d. ARL1 [s] | f at alarm, median [kg/s] | sized within tol. "
+          "| max abs sizing error [kg/s] | T_settle median / q95 / max [s] | false alarms |\n";
+    os << "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     for (const auto& c : rep.cells) {
       const auto& d = c.delay;
       os << "| " << c.size_kg_s << " | " << ToString(c.onset) << " | " << (c.ramp_s > 0.0 ? "incipient" : "step")
          << " | " << c.runs.size() << " | " << c.missed_runs << " | " << num(d.mean, 1) << " ± " << num(d.sd, 1)
          << " | " << num(d.q05, 1) << " | " << num(d.q25, 1) << " | " << num(d.median, 1) << " | " << num(d.q75, 1)
          << " | " << num(d.q95, 1) << " | " << num(d.max, 0) << " | " << Fixed(c.noise_free_delay_s, 0) << " | "
-         << num(c.iid_arl1_s, 1) << " | " << c.sizing_ok_runs << "/" << c.runs.size() << " | "
-         << Fixed(c.max_abs_sizing_error_kg_s, 4) << " | " << c.false_alarms << " |\n";
+         << num(c.iid_arl1_s, 1) << " | " << num(c.f_at_alarm.median, 4) << " | " << c.sizing_ok_runs << "/"
+         << c.runs.size() << " | "
+         << Fixed(c.max_abs_sizing_error_kg_s, 4) << " | " << num(c.sizing_settle.median, 0) << " / "
+         << num(c.sizing_settle.q95, 0) << " / " << num(c.sizing_settle.max, 0) << " | " << c.false_alarms << " |\n";
     }
   }
   const auto& ff = rep.fault_free;
@@ -431,7 +469,8 @@ std::string FdiMarkdown(const FdiReport& rep) {
   return os.str();
 }
 
-std::filesystem::path WriteFdiFigure(const FdiReport& rep, const std::filesystem::path& dir, const std::string& gnuplot) {
+std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const std::filesystem::path& dir,
+                                                   const std::string& gnuplot) {
   using namespace report_detail;
   const fs::path program = RequireGnuplot(gnuplot);
   const double f_design = estimators::LeakEstimatorConfigFor(rep.plant).design_shift_kg_s;
@@ -501,13 +540,55 @@ std::filesystem::path WriteFdiFigure(const FdiReport& rep, const std::filesystem
   if (any_reference) plot += ", NaN with points pt 2 lc rgb '#444444' title 'noise-free run (x)'";
   s << plot << "\n";
   s.End();
-  Figure fig{"fdi_delay", "delay_vs_size", "Detection delay against leak size", "", "", ""};
-  std::vector<Figure> figs{fig};
+
+  // T27: the sizing error against the time since the alarm, one series per cell.
+  const fs::path file2 = partial / "sizing_since_alarm.svg";
+  double e_lo = -0.02, e_hi = 0.02;
+  std::vector<std::pair<std::string, std::string>> traces;  // block, title
+  for (const auto& c : rep.cells) {
+    std::vector<std::vector<std::string>> rows;
+    for (size_t k = 0; k < c.sizing_error_since_alarm.size(); ++k) {
+      const FdiSpread& e = c.sizing_error_since_alarm[k];
+      if (e.n == 0) continue;
+      rows.push_back({Num(static_cast<double>(k) * FaultKpis::kSizingTraceStepS), Num(e.median), Num(e.q05),
+                      Num(e.q95)});
+      for (double v : {e.q05, e.q95})
+        if (std::isfinite(v)) e_lo = std::min(e_lo, v), e_hi = std::max(e_hi, v);
+    }
+    if (rows.empty()) continue;
+    std::ostringstream title;
+    title << c.size_kg_s << " kg/s, " << ToString(c.onset) << (c.ramp_s > 0.0 ? ", incipient" : ", step");
+    traces.push_back({s.Rows(rows), title.str()});
+  }
+  e_lo = std::max(e_lo, -0.3), e_hi = std::min(e_hi, 0.3);  // the first seconds' errors would flatten the rest
+  s.Begin(file2, 1000, 560);
+  s << "set xrange [0:" << Num(FaultKpis::kSizingTraceS) << "]\nset yrange [" << Num(e_lo * 1.1) << ":"
+    << Num(e_hi * 1.1) << "]\n";
+  s << "set xlabel 'time since the alarm [s]'\nset ylabel 'sizing error f_hat - f [kg/s]'\nset key outside right "
+       "top vertical Left reverse\nset title "
+    << Gp("Sizing error after the alarm: median (line), 5-95 % of the runs (band); dashed: +-0.02 kg/s") << "\n";
+  s << "set arrow 1 from graph 0, first 0.02 to graph 1, first 0.02 nohead dt 2 lc rgb '#777777'\n"
+       "set arrow 2 from graph 0, first -0.02 to graph 1, first -0.02 nohead dt 2 lc rgb '#777777'\n"
+       "set style fill transparent solid 0.18 noborder\n";
+  std::string plot2 = "plot 0 with lines lc rgb '#bbbbbb' notitle";
+  for (size_t k = 0; k < traces.size(); ++k) {
+    const std::string colour = Gp(PolicyColor(k));
+    plot2 += ", " + traces[k].first + " using 1:3:4 with filledcurves lc rgb " + colour + " notitle, " +
+             traces[k].first + " using 1:2 with lines lw 1.8 lc rgb " + colour + " title " + Gp(traces[k].second);
+  }
+  s << plot2 << "\n";
+  s.End();
+
+  std::vector<Figure> figs{{"fdi_delay", "delay_vs_size", "Detection delay against leak size", "", "", ""},
+                           {"fdi_sizing", "sizing_since_alarm", "Sizing error after the alarm", "", "", ""}};
   RenderFigures(program, s, partial, figs);
-  const fs::path dest = dir / "delay_vs_size.svg";
-  fs::rename(file, dest);
+  std::vector<fs::path> written;
+  for (const auto& f : figs) {
+    written.push_back(dir / (f.id + ".svg"));
+    fs::rename(partial / (f.id + ".svg"), written.back());
+  }
   fs::remove_all(partial, ec);
-  return dest;
+  return written;
 }
 
 }  // namespace hrsg::supervisor

@@ -4,7 +4,8 @@
 /// RunScenario on the chosen plant under the chosen policy.
 ///
 /// Grid: leak size x onset condition x profile. Every cell starts at steady
-/// state, the leak begins at t0 = 1000 s; the onset conditions are
+/// state, the leak begins at t0 = onset_s (1000 s by default); the onset
+/// conditions are (times for t0 = 1000 s, shifted with it)
 ///   steady      T_gt 530 degC, steam flow 65 kg/s, constant;
 ///   load_ramp   T_gt 530 -> 560 degC over 900..1200 s (the paper's 6 MW/min ramp);
 ///   flow_change steam flow 65 -> 58 kg/s over 940..1060 s at T_gt 545 degC;
@@ -13,6 +14,9 @@
 /// missed (no raise within ramp + missed_window_s of the onset), the sizing
 /// error f_hat - f 300 s after the leak reached its size (FaultKpis sizing
 /// sample), and whether it meets |error| <= max(10 % f, 0.02 kg/s).
+///
+/// Seeds: every cell runs `seeds_per_cell` times (T26-T28 ask 200), each run
+/// with its own seed, and reports its runs and their spread (FdiCell).
 ///
 /// Fault-free: `fault_free_days` independent days (seed per day), each with
 /// random load ramps (T_gt 530..575 degC at <= 0.1 degC/s, steam flow
@@ -71,17 +75,26 @@ struct FdiCellRun {
   std::optional<double> sizing_error_kg_s; ///< f_hat - f at that time
   bool sizing_ok{false};                   ///< |error| <= max(10 % f, 0.02 kg/s)
   int false_alarms{0};                     ///< raises before the onset
+  std::optional<double> f_at_alarm_kg_s;   ///< true leak at the first alarm (T28)
+  /// f_hat - f at the alarm and every FaultKpis::kSizingTraceStepS after it (T27).
+  std::vector<double> sizing_error_since_alarm_kg_s;
+  /// T27's T_settle: the first time since the alarm, on the trace's 10 s
+  /// grid, from which every later sample of that trace is within
+  /// max(10 % f, 0.02 kg/s), f the leak at the end of the run; empty if the
+  /// last sample is not.
+  std::optional<double> sizing_settle_s;
 };
 
-/// Spread of the detection delays of a cell's runs that have one. Quantiles
-/// by linear interpolation between order statistics (Hyndman-Fan type 7,
-/// R's and NumPy's default). All fields NaN when n == 0.
-struct FdiDelaySpread {
+/// Spread of one figure over a cell's runs (those that have it): detection
+/// delays, the leak at the alarm, a sizing error. Quantiles by linear
+/// interpolation between order statistics (Hyndman-Fan type 7, R's and
+/// NumPy's default). All fields NaN when n == 0.
+struct FdiSpread {
   int n{0};
   double mean{0.0}, sd{0.0}, q05{0.0}, q25{0.0}, median{0.0}, q75{0.0}, q95{0.0}, max{0.0};
 };
-/// The spread of `delays_s` (sd over n - 1, NaN for n < 2).
-FdiDelaySpread DelaySpreadOf(std::vector<double> delays_s);
+/// The spread of `values` (sd over n - 1, NaN for n < 2).
+FdiSpread FdiSpreadOf(std::vector<double> values);
 
 /// One grid cell: its runs, one per seed, and what they add up to.
 struct FdiCell {
@@ -93,7 +106,12 @@ struct FdiCell {
   std::vector<FdiCellRun> runs;  ///< in seed order
   int detected_runs{0}, missed_runs{0}, sizing_ok_runs{0};
   int false_alarms{0};           ///< over all runs
-  FdiDelaySpread delay;          ///< over the runs with a delay
+  FdiSpread delay;               ///< over the runs with a delay
+  FdiSpread f_at_alarm;          ///< the true leak at the first alarm [kg/s] (T28)
+  FdiSpread sizing_settle;       ///< FdiCellRun::sizing_settle_s over the runs that settled [s]
+  /// Sizing error f_hat - f [kg/s] k * FaultKpis::kSizingTraceStepS after the
+  /// alarm, over the runs that lasted that long (T27).
+  std::vector<FdiSpread> sizing_error_since_alarm;
   std::optional<double> max_abs_sizing_error_kg_s;
   /// Reference delays: the same cell without sensor noise (the delay of the
   /// residual's mean response, its dynamics included; NaN if not detected),
@@ -138,13 +156,18 @@ FdiReport RunFdiEval(const FdiEvalOptions& options);
 /// cell as their spread.
 std::string FdiMarkdown(const FdiReport& report);
 
-/// RELIABILITY.md T26's figure, DIR/delay_vs_size.svg: per onset and
-/// profile, the detection delay against the leak size, median with the
-/// 25-75 % and 5-95 % ranges of the runs, the mean, and the noise-free
-/// reference if computed. Rendered by gnuplot (`gnuplot` as in
-/// ReportOptions). @throws std::runtime_error if gnuplot is missing or fails,
-/// or no cell has a delay. Returns the file's path.
-std::filesystem::path WriteFdiFigure(const FdiReport& report, const std::filesystem::path& dir,
-                                     const std::string& gnuplot = "gnuplot");
+/// The figures of RELIABILITY.md T26 and T27, rendered by gnuplot
+/// (`gnuplot` as in ReportOptions):
+///   DIR/delay_vs_size.svg       per onset and profile, the detection delay
+///                               against the leak size: median with the 25-75 %
+///                               and 5-95 % ranges of the runs, the mean, and
+///                               the noise-free reference if computed;
+///   DIR/sizing_since_alarm.svg  per cell, the sizing error f_hat - f against
+///                               the time since the alarm: median and 5-95 %,
+///                               with the +-0.02 kg/s tolerance floor.
+/// @throws std::runtime_error if gnuplot is missing or fails, or no cell has
+/// a delay. Returns the files' paths.
+std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& report, const std::filesystem::path& dir,
+                                                   const std::string& gnuplot = "gnuplot");
 
 }  // namespace hrsg::supervisor

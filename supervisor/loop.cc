@@ -149,8 +149,15 @@ StepOutput ControlLoop::Step(double t, double dt, double r, const plant::Measure
         fault_.detected = true;
         fault_.alarm_time_s = t;
         fault_.detection_delay_s = t - leak_onset_s_;
+        if (std::isfinite(truth.leak_kg_s)) fault_.f_true_at_alarm_kg_s = truth.leak_kg_s;
       }
     }
+  }
+  if (fault_.alarm_time_s && std::isfinite(truth.leak_kg_s)) {
+    auto& trace = fault_.sizing_error_since_alarm_kg_s;
+    const double next = static_cast<double>(trace.size()) * FaultKpis::kSizingTraceStepS;
+    if (next <= FaultKpis::kSizingTraceS && t - *fault_.alarm_time_s >= next - 1e-9)
+      trace.push_back(leak.f_kg_s - truth.leak_kg_s);
   }
   if (std::isfinite(truth.leak_kg_s) && !fault_.sizing_time_s) {
     if (truth.leak_kg_s != fault_.f_true_kg_s) fault_.leak_steady_from_s = t;

@@ -8,7 +8,8 @@
 // i.i.d. zero-state ARL1 of the CUSUM design (about 2 s here) leaves out the
 // residual's own dynamics (state-variable filter 10 s, thermocouple 5 s, the
 // valve), which take most of the delay. Also: median delays fall as the
-// leak grows, no false alarm before any onset.
+// leak grows, no false alarm before any onset, and (T27) every run sized
+// within max(10 % f, 0.02 kg/s) 300 s after the onset.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -45,6 +46,8 @@ TEST(DetectionDelay, T26StepLeaksAreFoundWithinTheReferenceDelayAndNeverMissedFr
 
   for (const FdiCell& c : rep.cells) {
     EXPECT_EQ(c.false_alarms, 0) << c.size_kg_s;
+    // T27 on the same runs: every one sized within max(10 %, 0.02 kg/s) 300 s after the onset.
+    EXPECT_EQ(c.sizing_ok_runs, static_cast<int>(c.runs.size())) << c.size_kg_s;
     if (c.size_kg_s >= f_design - 1e-12) {
       EXPECT_EQ(c.missed_runs, 0) << c.size_kg_s;
       ASSERT_TRUE(c.noise_free_delay_s) << c.size_kg_s;

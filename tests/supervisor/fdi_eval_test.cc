@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -150,7 +151,7 @@ TEST(FdiEval, RefusesBadOptions) {
 // Type-7 quantiles by hand: for 1..10, h = 9 p, so q05 = 1.45, q25 = 3.25,
 // median 5.5, q75 = 7.75, q95 = 9.55; sd sqrt(82.5 / 9).
 TEST(FdiEval, DelaySpreadIsTheType7QuantilesAndTheSampleSd) {
-  const FdiDelaySpread d = DelaySpreadOf({7, 3, 10, 1, 5, 2, 9, 4, 8, 6});
+  const FdiSpread d = FdiSpreadOf({7, 3, 10, 1, 5, 2, 9, 4, 8, 6});
   EXPECT_EQ(d.n, 10);
   EXPECT_DOUBLE_EQ(d.mean, 5.5);
   EXPECT_NEAR(d.sd, std::sqrt(82.5 / 9.0), 1e-12);
@@ -160,11 +161,11 @@ TEST(FdiEval, DelaySpreadIsTheType7QuantilesAndTheSampleSd) {
   EXPECT_NEAR(d.q75, 7.75, 1e-12);
   EXPECT_NEAR(d.q95, 9.55, 1e-12);
   EXPECT_EQ(d.max, 10.0);
-  const FdiDelaySpread one = DelaySpreadOf({4.0});
+  const FdiSpread one = FdiSpreadOf({4.0});
   EXPECT_EQ(one.q05, 4.0);
   EXPECT_EQ(one.q95, 4.0);
   EXPECT_TRUE(std::isnan(one.sd));
-  const FdiDelaySpread none = DelaySpreadOf({});
+  const FdiSpread none = FdiSpreadOf({});
   EXPECT_EQ(none.n, 0);
   EXPECT_TRUE(std::isnan(none.median));
 }
@@ -198,7 +199,7 @@ TEST(FdiEval, SeedsPerCellAreSeparateRunsSummedUpPerCell) {
     }
     EXPECT_EQ(c.detected_runs, 3);
     EXPECT_EQ(c.missed_runs, 0);
-    const FdiDelaySpread d = DelaySpreadOf(delays);
+    const FdiSpread d = FdiSpreadOf(delays);
     EXPECT_EQ(c.delay.mean, d.mean);
     EXPECT_EQ(c.delay.median, d.median);
     EXPECT_GT(c.iid_arl1_s, 0.0);
@@ -227,15 +228,44 @@ TEST(FdiEval, SeedsPerCellAreSeparateRunsSummedUpPerCell) {
   // The markdown is the spread table.
   EXPECT_NE(FdiMarkdown(rep).find("| 0.2 | steady | step | 3 | 0 |"), std::string::npos) << FdiMarkdown(rep);
 
-  // T26's figure: every series named; refused when no cell has a delay.
-  const auto svg = WriteFdiFigure(rep, dir);
-  EXPECT_EQ(svg, dir / "delay_vs_size.svg");
-  const std::string text = test_files::Slurp(svg);
+  // T27's trace: the error at the alarm and every 10 s after it for 900 s
+  // (the runs last 900 s after the onset), its spread over the runs.
+  for (const FdiCell& c : rep.cells) {
+    for (const FdiCellRun& r : c.runs) {
+      ASSERT_TRUE(r.f_at_alarm_kg_s);
+      EXPECT_EQ(*r.f_at_alarm_kg_s, c.size_kg_s);  // a step: the full leak at the alarm
+      EXPECT_GE(r.sizing_error_since_alarm_kg_s.size(), 88u);
+    }
+    // T_settle: every sample from it on within the tolerance, the one before it not.
+    const double tol = std::max(0.1 * c.size_kg_s, 0.02);
+    for (const FdiCellRun& r : c.runs) {
+      ASSERT_TRUE(r.sizing_settle_s);
+      const auto& e = r.sizing_error_since_alarm_kg_s;
+      const size_t k0 = static_cast<size_t>(*r.sizing_settle_s / 10.0);
+      for (size_t k = k0; k < e.size(); ++k) EXPECT_LE(std::abs(e[k]), tol) << k;
+      if (k0 > 0) {
+        EXPECT_GT(std::abs(e[k0 - 1]), tol);
+      }
+    }
+    EXPECT_EQ(c.sizing_settle.n, 3);
+    ASSERT_FALSE(c.sizing_error_since_alarm.empty());
+    EXPECT_EQ(c.sizing_error_since_alarm.front().n, 3);
+    // 300 s after the alarm every run is sized within the tolerance floor.
+    EXPECT_LE(std::abs(c.sizing_error_since_alarm.at(30).q95), 0.02) << c.size_kg_s;
+    EXPECT_LE(std::abs(c.sizing_error_since_alarm.at(30).q05), 0.02) << c.size_kg_s;
+  }
+  // T26's and T27's figures: every series named; refused when no cell has a delay.
+  const auto svgs = WriteFdiFigures(rep, dir);
+  ASSERT_EQ(svgs.size(), 2u);
+  EXPECT_EQ(svgs[0], dir / "delay_vs_size.svg");
+  EXPECT_EQ(svgs[1], dir / "sizing_since_alarm.svg");
+  const std::string text = test_files::Slurp(svgs[0]);
   EXPECT_NE(text.find("steady, step"), std::string::npos);
   EXPECT_NE(text.find("f_design"), std::string::npos);
+  EXPECT_NE(test_files::Slurp(svgs[1]).find("0.2 kg/s, steady, step"), std::string::npos);
   FdiReport none = rep;
-  for (auto& c : none.cells) c.delay = DelaySpreadOf({});
-  EXPECT_THROW(WriteFdiFigure(none, dir), std::runtime_error);
+  for (auto& c : none.cells) c.delay = FdiSpreadOf({});
+  EXPECT_THROW(WriteFdiFigures(none, dir), std::runtime_error);
   std::filesystem::remove_all(dir);
 }
 
