@@ -7,5 +7,6 @@ hrsg_add_library(estimators
   leak_estimator.cc
   input_quality.cc
   outlet_substitute.cc
+  variance_monitor.cc
 )
 target_link_libraries(hrsg_estimators PUBLIC hrsg::plant Eigen3::Eigen)

@@ -33,6 +33,9 @@ std::string LeakEstimatorConfig::Validate() const {
   else if (Bad(min_alarm_duration_s, 0.0, 1e6)) os << "min_alarm_duration_s: " << min_alarm_duration_s << " (expected 0..1e6 s)";
   else if (Bad(clear_level_kg_s, 1e-4, 2.0)) os << "clear_level_kg_s: " << clear_level_kg_s << " (expected 1e-4..2 kg/s)";
   else if (Bad(clear_delay_s, 0.0, 1e6)) os << "clear_delay_s: " << clear_delay_s << " (expected 0..1e6 s)";
+  else if (auto v = variance.Validate(); !v.empty()) os << "variance." << v;
+  else if (Bad(variance_rest_gate, 1.0, 2.0))
+    os << "variance_rest_gate: " << variance_rest_gate << " (expected 1..2)";
   return os.str();
 }
 
@@ -41,7 +44,8 @@ LeakEstimator::LeakEstimator(LeakEstimatorConfig config)
       residual_(config_.residual),
       delta_(DeltaSigma(config_)),
       cusum_(CusumDesign::FromTarget(config_.target_arl0_samples, delta_, config_.threshold_method)),
-      sizer_(config_.sizer) {
+      sizer_(config_.sizer),
+      variance_(config_.variance, residual_.noise_model().dc_sd_kg_s, config_.residual.dt_s) {
   clip_ = cusum_.design().kappa + config_.clip_fraction_of_h * cusum_.design().h;
   Reset();
 }
@@ -50,6 +54,7 @@ void LeakEstimator::Reset() {
   residual_.Reset();
   cusum_.Reset();
   sizer_.Reset();
+  variance_.Reset();
   alarm_ = false;
   acknowledged_ = false;
   alarm_on_s_ = 0.0;
@@ -70,17 +75,23 @@ LeakEstimatorOutput LeakEstimator::Update(const LeakEstimatorInput& in) noexcept
         {in.dt_s, in.x2_c, in.t_in_c, in.steam_flow_kg_s, in.u_applied_kg_s, in.valid});
     out.residual = rs.raw;
     out.whitened = rs.whitened;
-    if (!rs.accepted) {
-      out.status = EstimatorStatus::kInputInvalid;
-      last_ = out;
-      return out;
-    }
-    if (!rs.whitened.valid) {
-      out.status = EstimatorStatus::kWarmingUp;
+    if (!rs.accepted || !rs.whitened.valid) {
+      variance_.Break();
+      out.variance = variance_.status();
+      out.variance.event = VarianceEvent::kNone;
+      out.status = rs.accepted ? EstimatorStatus::kWarmingUp : EstimatorStatus::kInputInvalid;
       last_ = out;
       return out;
     }
     out.status = EstimatorStatus::kOk;
+    // The noise monitor, at rest only (where eps is white at sigma_dc).
+    if (rs.whitened.sigma <= config_.variance_rest_gate * residual_.noise_model().whitened_sd_kg_s) {
+      out.variance = variance_.Update(rs.whitened.value);
+    } else {
+      variance_.Break();
+      out.variance = variance_.status();
+      out.variance.event = VarianceEvent::kNone;
+    }
     const double dt = in.dt_s;
 
     out.z = std::clamp(rs.whitened.normalized(), -clip_, clip_);
@@ -126,6 +137,7 @@ LeakEstimatorOutput LeakEstimator::Update(const LeakEstimatorInput& in) noexcept
     out.t_s = in.t_s;
     out.status = EstimatorStatus::kInputInvalid;
     out.event = AlarmEvent::kNone;
+    out.variance.event = VarianceEvent::kNone;
     return out;
   }
 }

@@ -26,6 +26,7 @@
 #include "estimators/leak_estimate.h"
 #include "estimators/leak_sizer.h"
 #include "estimators/residual.h"
+#include "estimators/variance_monitor.h"
 
 namespace hrsg::estimators {
 
@@ -49,6 +50,10 @@ struct LeakEstimatorConfig {
   double clear_delay_s{300.0};         ///< ... continuously for this long [s], >= 0
   /// Latched alarm (ISA-18.2): clearing also needs an operator Acknowledge().
   bool require_acknowledge{false};
+  /// Online monitor of eps's noise level (T29, estimators/variance_monitor.h),
+  /// fed at rest: sigma_eps,k within rest_gate of its rest value.
+  VarianceMonitorConfig variance;
+  double variance_rest_gate{1.05};  ///< [-], 1..2: the storage budget adds at most 5 % to sigma_eps
 
   std::string Validate() const;  ///< empty if valid, else "field: value (expected ...)"
 };
@@ -84,6 +89,8 @@ struct LeakEstimatorOutput {
   long crossings{0};
   /// At a raise: the CUSUM's change-time estimate (last time S was 0) [s]; NaN otherwise.
   double change_time_s{0.0};
+  /// The noise-level monitor (T29): sigma_hat / sigma_dc and its alarm.
+  VarianceStatus variance;
 };
 
 class LeakEstimator {
@@ -110,6 +117,7 @@ class LeakEstimator {
   double delta_{1.0};
   Cusum cusum_;
   LeakSizer sizer_;
+  VarianceMonitor variance_;
   double clip_{1.0};
   bool alarm_{false};
   bool acknowledged_{false};

@@ -69,6 +69,8 @@ bool IsAnnunciated(const Event& e) {
   if (e.kind == "alarm_raise" || e.kind == "fallback" || e.kind == "simplex_reject" || e.kind == "tuner_latch" ||
       e.kind == "log_error")
     return true;
+  // The residual's noise above the detector's design (T29): its raise, not its clear.
+  if (e.kind == "noise_alarm") return e.to == "high";
   // The operator is alarmed when the command is held too long, and told when
   // the loop closes on the model substitute for y (up to 30 min of it).
   if (e.kind == "input_fallback") return e.to == "operator" || e.to == "substitute";

@@ -1,5 +1,6 @@
 #include "supervisor/loop.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -158,6 +159,25 @@ StepOutput ControlLoop::Step(double t, double dt, double r, const plant::Measure
     const double next = static_cast<double>(trace.size()) * FaultKpis::kSizingTraceStepS;
     if (next <= FaultKpis::kSizingTraceS && t - *fault_.alarm_time_s >= next - 1e-9)
       trace.push_back(leak.f_kg_s - truth.leak_kg_s);
+  }
+  // T29: the residual's noise level against the design's.
+  if (est.variance.event != estimators::VarianceEvent::kNone) {
+    const bool raise = est.variance.event == estimators::VarianceEvent::kRaised;
+    std::string ev = "{\"sigma_hat_kg_s\":";
+    AppendNumber(ev, est.variance.sigma_hat);
+    ev += ",\"sigma_dc_kg_s\":";
+    AppendNumber(ev, estimator_.noise_model().dc_sd_kg_s);
+    ev += ",\"ratio\":";
+    AppendNumber(ev, est.variance.ratio);
+    ev += ",\"threshold\":";
+    AppendNumber(ev, raise ? estimator_.config().variance.raise_ratio : estimator_.config().variance.clear_ratio);
+    ev += "}";
+    events_.push_back({t, "noise_alarm", raise ? "normal" : "high", raise ? "high" : "normal", "residual_noise", ev});
+    if (raise) ++fault_.noise_alarms;
+  }
+  if (est.variance.ready) {
+    fault_.noise_ratio_min = std::min(fault_.noise_ratio_min.value_or(est.variance.ratio), est.variance.ratio);
+    fault_.noise_ratio_max = std::max(fault_.noise_ratio_max.value_or(est.variance.ratio), est.variance.ratio);
   }
   if (std::isfinite(truth.leak_kg_s) && !fault_.sizing_time_s) {
     if (truth.leak_kg_s != fault_.f_true_kg_s) fault_.leak_steady_from_s = t;

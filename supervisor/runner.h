@@ -80,6 +80,11 @@ struct FaultKpis {
   static constexpr double kSizingTraceStepS = 10.0;
   static constexpr double kSizingTraceS = 900.0;
   std::vector<double> sizing_error_since_alarm_kg_s;
+  /// The residual-noise monitor (T29, estimators/variance_monitor.h): raises
+  /// (each a `noise_alarm` event), and the range of sigma_hat / sigma_dc
+  /// once it was warmed up. Not written to kpis.json.
+  int noise_alarms{0};
+  std::optional<double> noise_ratio_min, noise_ratio_max;
 };
 
 /// Data-quality counts of a replay (absent for simulated runs).

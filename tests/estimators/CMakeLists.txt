@@ -10,3 +10,4 @@ hrsg_add_test(truth_plant_estimator_test SOURCES truth_plant_test.cc closed_loop
   LIBS hrsg::estimators hrsg::tuners hrsg::scenarios)
 hrsg_add_test(input_quality_test SOURCES input_quality_test.cc LIBS hrsg::estimators LABELS unit)
 hrsg_add_test(outlet_substitute_test SOURCES outlet_substitute_test.cc LIBS hrsg::estimators LABELS unit)
+hrsg_add_test(variance_monitor_test SOURCES variance_monitor_test.cc LIBS hrsg::estimators LABELS unit)

@@ -35,6 +35,10 @@ hrsg_add_test(supervisor_targets_test SOURCES supervisor_targets_test.cc LIBS hr
 # T26: detection delay against leak size, 4 sizes x 30 seeds + 4 noise-free runs of 2400 steps (~20 s; slow).
 hrsg_add_test(detection_delay_test SOURCES detection_delay_test.cc LIBS hrsg::supervisor hrsg::estimators LABELS slow)
 
+# T29: the residual-noise monitor in closed loop (the 24 h fault-free day and 3 paper runs, ~15 s; slow).
+hrsg_add_test(noise_monitor_test SOURCES noise_monitor_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
+target_compile_definitions(noise_monitor_test PRIVATE HRSG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 # T20, T21: back-calculation against the naive-PI baseline in closed loop (6 runs of 3600 steps).
 hrsg_add_test(windup_test SOURCES windup_test.cc
   LIBS hrsg::supervisor hrsg::scenarios hrsg::plant nlohmann_json::nlohmann_json LABELS integration)
