@@ -21,6 +21,8 @@ std::string OutletSubstituteConfig::Validate() const {
   range("min_steam_flow_kg_s", min_steam_flow_kg_s, "max_steam_flow_kg_s", max_steam_flow_kg_s, "kg/s");
   range("min_exhaust_c", min_exhaust_c, "max_exhaust_c", max_exhaust_c, "degC");
   range("min_value_c", min_value_c, "max_value_c", max_value_c, "degC");
+  if (os.str().empty() && !(max_coast_s >= 0.0 && max_coast_s <= 60.0))
+    os << "max_coast_s: " << max_coast_s << " (expected 0..60 s)";
   return os.str();
 }
 
@@ -48,6 +50,10 @@ void OutletSubstitute::Update(const OutletSubstituteInputs& in) {
     gate = Gate::kTgtRange;
   const bool inputs_ok = gate == Gate::kOk;
   const bool y_ok = dt_ok && std::isfinite(in.y_meas_c);
+  // A missing input (not an out-of-envelope one) is coasted over on the held
+  // ones while the state is known, for at most max_coast_s in a row.
+  const bool missing = gate == Gate::kX2 || gate == Gate::kTgt || gate == Gate::kFlow;
+  const bool coast = missing && started_ && held_ok_ && coast_s_ + in.dt_s <= config_.max_coast_s + 1e-9;
 
   // 1. The previous step's inputs, held over dt, move x1 exactly; without
   //    them the state is lost until y can restart it.
@@ -80,12 +86,18 @@ void OutletSubstitute::Update(const OutletSubstituteInputs& in) {
   // 3. The bias follows y - x1 while y is usable, and is frozen otherwise.
   if (started_ && y_ok)
     bias_c_ += (1.0 - std::exp(-in.dt_s / config_.bias_filter_s)) * ((in.y_meas_c - x1_c_) - bias_c_);
-  // 4. This step's inputs are held over the next.
-  held_ok_ = inputs_ok;
-  held_x1_ss_c_ = x1_ss;
-  held_rate_per_s_ = inputs_ok ? model_.k2_per_kg * w : 0.0;
+  // 4. This step's inputs are held over the next (when coasting, the last
+  //    usable ones stay held).
+  if (coast) {
+    coast_s_ += in.dt_s;
+  } else {
+    coast_s_ = 0.0;
+    held_ok_ = inputs_ok;
+    held_x1_ss_c_ = x1_ss;
+    held_rate_per_s_ = inputs_ok ? model_.k2_per_kg * w : 0.0;
+  }
   const double value = x1_c_ + bias_c_;
-  if (!inputs_ok) {
+  if (!inputs_ok && !coast) {
     std::ostringstream why;
     why.precision(6);
     switch (gate) {

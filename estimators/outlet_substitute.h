@@ -24,9 +24,12 @@
 /// towards x2, which the spray has already lowered).
 ///
 /// Availability: the model needs x2, T_gt and the steam flow every step,
-/// inside the envelope it was calibrated in (OutletSubstituteConfig); a
-/// step without one of them leaves the state unknown, and the substitute is
-/// unavailable until y is usable again to restart it (x1 = y_meas - b). The
+/// inside the envelope it was calibrated in (OutletSubstituteConfig). A
+/// sample of one of them that is not usable (a rejected spike, a dropout) is
+/// coasted over: the last usable inputs stay held, for at most max_coast_s in
+/// a row. Beyond that, or outside the envelope, the state is unknown, and the
+/// substitute is unavailable until y is usable again to restart it
+/// (x1 = y_meas - b). The
 /// first start is at the model's steady state with the bias taking up the
 /// difference to y, so that no start transient is mistaken for plant motion.
 /// A non-finite state or bias (which finite inputs inside the envelope cannot
@@ -68,6 +71,12 @@ struct OutletSubstituteConfig {
   /// validator's, estimators/input_quality.cc); a value outside it is not used.
   double min_value_c{250.0};
   double max_value_c{650.0};
+  /// Longest run of steps [s] over which a missing input (x2, T_gt or the
+  /// steam flow not usable) is replaced by its last usable value: 5 s, 0..60
+  /// (0: none). x1 follows x2 with the final superheater's ~90 s lag, so an
+  /// x2 held 5 s off by d moves x1 by about d 5 / 90 (0.06 degC per degC);
+  /// one rejected spike then does not end the substitute, a lost channel does.
+  double max_coast_s{5.0};
   std::string Validate() const;  ///< empty if valid, else "field: value (expected ...)"
 };
 
@@ -96,6 +105,8 @@ class OutletSubstitute {
   /// inputs were usable on this step and the previous one and inside the
   /// envelope, and the value is finite and inside its range.
   bool available() const { return available_; }
+  /// Available, on inputs held over a missing sample (see max_coast_s).
+  bool coasting() const { return coast_s_ > 0.0; }
   /// Why not, when not available ("" when it is): e.g. "x2 not usable",
   /// "steam flow 45 kg/s outside [52, 78]", "not started".
   const std::string& unavailable_reason() const { return why_; }
@@ -118,6 +129,7 @@ class OutletSubstitute {
   bool held_ok_{false};
   double held_x1_ss_c_{0.0};
   double held_rate_per_s_{0.0};
+  double coast_s_{0.0};  // time the held inputs have stood in for missing ones [s]
 };
 
 }  // namespace hrsg::estimators

@@ -99,6 +99,7 @@ struct FallbackSpec {
   std::optional<bool> substitute;                  ///< close the loop on the model substitute for y after the hold
   std::optional<double> substitute_max_s;          ///< longest time on the substitute [s]
   std::optional<double> substitute_bias_filter_s;  ///< the substitute's bias filter time constant [s]
+  std::optional<double> substitute_max_coast_s;    ///< longest coast over a missing input of the substitute [s]
   /// The envelope the substitute is trusted in: steam flow [kg/s], exhaust [degC].
   std::optional<double> substitute_min_flow_kg_s, substitute_max_flow_kg_s;
   std::optional<double> substitute_min_exhaust_c, substitute_max_exhaust_c;

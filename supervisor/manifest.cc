@@ -183,7 +183,7 @@ scenarios::SupervisorSpec SupervisorSpecFrom(const ordered_json& j) {
 bool FallbackSpecEmpty(const scenarios::FallbackSpec& f) {
   return !f.t_hold_s && !f.operator_clear_steps && !f.substitute && !f.substitute_max_s &&
          !f.substitute_bias_filter_s && !f.substitute_min_flow_kg_s && !f.substitute_max_flow_kg_s &&
-         !f.substitute_min_exhaust_c && !f.substitute_max_exhaust_c;
+         !f.substitute_min_exhaust_c && !f.substitute_max_exhaust_c && !f.substitute_max_coast_s;
 }
 
 /// A [fallback] spec: the keys it sets (a key left out is absent).
@@ -198,6 +198,7 @@ ordered_json FallbackSpecJson(const scenarios::FallbackSpec& f) {
   if (f.substitute_max_flow_kg_s) j["substitute_max_flow_kg_s"] = Num(*f.substitute_max_flow_kg_s);
   if (f.substitute_min_exhaust_c) j["substitute_min_exhaust_c"] = Num(*f.substitute_min_exhaust_c);
   if (f.substitute_max_exhaust_c) j["substitute_max_exhaust_c"] = Num(*f.substitute_max_exhaust_c);
+  if (f.substitute_max_coast_s) j["substitute_max_coast_s"] = Num(*f.substitute_max_coast_s);
   return j;
 }
 
@@ -212,6 +213,7 @@ scenarios::FallbackSpec FallbackSpecFrom(const ordered_json& j) {
   if (j.contains("substitute_max_flow_kg_s")) f.substitute_max_flow_kg_s = NumFrom(j.at("substitute_max_flow_kg_s"));
   if (j.contains("substitute_min_exhaust_c")) f.substitute_min_exhaust_c = NumFrom(j.at("substitute_min_exhaust_c"));
   if (j.contains("substitute_max_exhaust_c")) f.substitute_max_exhaust_c = NumFrom(j.at("substitute_max_exhaust_c"));
+  if (j.contains("substitute_max_coast_s")) f.substitute_max_coast_s = NumFrom(j.at("substitute_max_coast_s"));
   return f;
 }
 

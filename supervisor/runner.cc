@@ -158,6 +158,7 @@ void ApplyFallbackSpec(const scenarios::FallbackSpec& spec, estimators::Fallback
   if (spec.substitute) fallback.substitute = *spec.substitute;
   if (spec.substitute_max_s) fallback.t_substitute_max_s = *spec.substitute_max_s;
   if (spec.substitute_bias_filter_s) substitute.bias_filter_s = *spec.substitute_bias_filter_s;
+  if (spec.substitute_max_coast_s) substitute.max_coast_s = *spec.substitute_max_coast_s;
   if (spec.substitute_min_flow_kg_s) substitute.min_steam_flow_kg_s = *spec.substitute_min_flow_kg_s;
   if (spec.substitute_max_flow_kg_s) substitute.max_steam_flow_kg_s = *spec.substitute_max_flow_kg_s;
   if (spec.substitute_min_exhaust_c) substitute.min_exhaust_c = *spec.substitute_min_exhaust_c;

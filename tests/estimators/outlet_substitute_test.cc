@@ -2,7 +2,8 @@
 // exact solution of the reduced model's x1 equation with the inputs held,
 // checked against the model's own steady state and derivative
 // (plant/reduced_model.h); the bias filter's time constant; availability and
-// restart when its inputs are lost; the config's checks.
+// restart when its inputs are lost, the coast over a missing sample; the
+// config's checks.
 #include "estimators/outlet_substitute.h"
 
 #include <gtest/gtest.h>
@@ -134,8 +135,14 @@ TEST(OutletSubstitute, BiasFollowsTheMismatchWithItsTimeConstantAndFreezesWithou
   EXPECT_NEAR(sub.value_c(), x1 + frozen, 1e-9);
 }
 
+OutletSubstituteConfig NoCoast() {
+  OutletSubstituteConfig c;
+  c.max_coast_s = 0.0;
+  return c;
+}
+
 TEST(OutletSubstitute, LosingAnInputMakesItUnavailableUntilYRestartsIt) {
-  OutletSubstitute sub(Model());
+  OutletSubstitute sub(Model(), NoCoast());
   EXPECT_FALSE(sub.available());
   EXPECT_TRUE(std::isnan(sub.value_c()));
   const OutletSubstituteInputs base = In(kNaN, 480.0);
@@ -161,7 +168,7 @@ TEST(OutletSubstitute, LosingAnInputMakesItUnavailableUntilYRestartsIt) {
   for (int which = 0; which < 2; ++which) {
     OutletSubstituteInputs lost = base;
     (which == 0 ? lost.t_gt_c : lost.steam_flow_kg_s) = kNaN;
-    OutletSubstitute s(Model());
+    OutletSubstitute s(Model(), NoCoast());
     s.Update(In(x1, 480.0));
     ASSERT_TRUE(s.available());
     s.Update(lost);
@@ -173,6 +180,59 @@ TEST(OutletSubstitute, LosingAnInputMakesItUnavailableUntilYRestartsIt) {
   ASSERT_TRUE(sub.available());
   EXPECT_EQ(sub.bias_c(), bias);
   EXPECT_NEAR(sub.value_c(), x1 + 0.7, 1e-9);
+}
+
+// A missing input is coasted over on the last usable ones for up to
+// max_coast_s (5 s): the value is the one a substitute fed those held
+// inputs gives, bit for bit; the sixth missing step in a row ends it; the
+// budget starts again after a usable step; an input outside the envelope is
+// not coasted over.
+TEST(OutletSubstitute, AMissingInputIsCoastedOverForAtMostMaxCoast) {
+  const OutletSubstituteInputs start = In(515.0, 480.0);
+  OutletSubstitute sub(Model()), ref(Model());
+  sub.Update(start);
+  ref.Update(start);
+  OutletSubstituteInputs moving = In(kNaN, 482.0);  // y lost, x2 moving: the state moves too
+  sub.Update(moving);
+  ref.Update(moving);
+  for (int k = 1; k <= 5; ++k) {
+    OutletSubstituteInputs gap = moving;
+    gap.x2_c = k % 2 ? kNaN : gap.x2_c;  // x2 missing on odd steps ...
+    gap.t_gt_c = k % 2 ? gap.t_gt_c : kNaN;  // ... T_gt on even ones: five missing steps in a row
+    sub.Update(gap);
+    ref.Update(moving);  // the held inputs
+    ASSERT_TRUE(sub.available()) << k << ": " << sub.unavailable_reason();
+    EXPECT_TRUE(sub.coasting());
+    EXPECT_EQ(sub.value_c(), ref.value_c()) << k;
+  }
+  OutletSubstituteInputs sixth = moving;
+  sixth.steam_flow_kg_s = kNaN;
+  sub.Update(sixth);
+  EXPECT_FALSE(sub.available());
+  EXPECT_EQ(sub.unavailable_reason(), "steam_flow not usable");
+
+  // The budget is per run of missing steps.
+  OutletSubstitute again(Model());
+  again.Update(start);
+  for (int round = 0; round < 3; ++round) {
+    for (int k = 0; k < 5; ++k) {
+      OutletSubstituteInputs gap = moving;
+      gap.x2_c = kNaN;
+      again.Update(gap);
+      ASSERT_TRUE(again.available()) << round << "/" << k;
+    }
+    again.Update(moving);
+    EXPECT_TRUE(again.available());
+    EXPECT_FALSE(again.coasting());
+  }
+  // Outside the envelope: no coast.
+  OutletSubstitute edge(Model());
+  edge.Update(start);
+  OutletSubstituteInputs low = moving;
+  low.steam_flow_kg_s = 45.0;
+  edge.Update(low);
+  EXPECT_FALSE(edge.available());
+  EXPECT_FALSE(edge.coasting());
 }
 
 TEST(OutletSubstitute, RefusesABadConfigOrModel) {
@@ -191,6 +251,11 @@ TEST(OutletSubstitute, RefusesABadConfigOrModel) {
   OutletSubstituteConfig nan_value;
   nan_value.max_value_c = kNaN;
   EXPECT_NE(nan_value.Validate().find("max_value_c"), std::string::npos);
+  for (double coast : {-1.0, 61.0, kNaN}) {
+    OutletSubstituteConfig c;
+    c.max_coast_s = coast;
+    EXPECT_NE(c.Validate().find("max_coast_s"), std::string::npos) << coast;
+  }
   EXPECT_THROW(OutletSubstitute(Model(), order), std::invalid_argument);
   plant::ReducedModelParams bad = Model();
   bad.k2_per_kg = -1.0;

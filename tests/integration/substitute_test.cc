@@ -212,20 +212,23 @@ TEST(SubstituteForY, LosingX2OnTheSubstituteGoesToTheOperatorAndHolds) {
   const auto fb = Fallbacks(r.run);
   ASSERT_GE(fb.size(), 3u);
   EXPECT_EQ(fb[1]->to, "substitute");
-  EXPECT_EQ(fb[2]->t_s, 1500.0);
+  // x2 lost at 1500 s: the substitute coasts over it on the last x2 for
+  // max_coast_s (5 s), then gives up.
+  const double lost_s = 1500.0 + estimators::OutletSubstituteConfig{}.max_coast_s;
+  EXPECT_EQ(fb[2]->t_s, lost_s);
   EXPECT_EQ(fb[2]->from, "substitute");
   EXPECT_EQ(fb[2]->to, "operator");
   EXPECT_EQ(fb[2]->reason, "SUBSTITUTE_UNAVAILABLE");
   // Never back to the substitute while y is lost, though x2 returns at 1510.
   for (size_t i = 3; i < fb.size(); ++i) EXPECT_NE(fb[i]->to, "substitute") << fb[i]->t_s;
-  EXPECT_EQ(r.substitute_steps, 1500 - static_cast<int>(fb[1]->t_s));
+  EXPECT_EQ(r.substitute_steps, static_cast<int>(lost_s) - static_cast<int>(fb[1]->t_s));
   // The operator level holds the last command computed on the substitute
   // until it clears (y usable for operator_clear_steps after 2400 s).
   ASSERT_EQ(fb.size(), 4u);
   EXPECT_EQ(fb[3]->from, "operator");
   EXPECT_EQ(fb[3]->to, "normal");
   EXPECT_GT(fb[3]->t_s, kBackS);
-  ExpectHeld(r, 1500.0, fb[3]->t_s);
+  ExpectHeld(r, lost_s, fb[3]->t_s);
   // And the release is bumpless: every law tracked the held command.
   const auto k = static_cast<size_t>(fb[3]->t_s);
   EXPECT_LE(std::abs(r.u[k] - r.u[k - 1]), 0.05);

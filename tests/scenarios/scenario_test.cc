@@ -311,6 +311,8 @@ std::vector<BadCase> BadCases() {
        14, "fallback.substitute_min_flow_kg_s", "outside"},
       {"[fallback] exhaust envelope as a string", Insert(Base(), 13, "[fallback]\nsubstitute_max_exhaust_c = \"hot\""),
        14, "fallback.substitute_max_exhaust_c", "expected a number"},
+      {"[fallback] coast beyond a minute", Insert(Base(), 13, "[fallback]\nsubstitute_max_coast_s = 61"), 14,
+       "fallback.substitute_max_coast_s", "outside"},
   };
 }
 
@@ -453,7 +455,8 @@ TEST(ParseScenario, FallbackTableSetsOnlyTheKeysItNames) {
       Text(Insert(Base(), 13,
                   "[fallback]\nsubstitute = true\nt_hold_s = 30\noperator_clear_steps = 20\n"
                   "substitute_max_s = 900.0\nsubstitute_bias_filter_s = 300.0\nsubstitute_min_flow_kg_s = 40\n"
-                  "substitute_max_flow_kg_s = 90\nsubstitute_min_exhaust_c = 500\nsubstitute_max_exhaust_c = 600")),
+                  "substitute_max_flow_kg_s = 90\nsubstitute_min_exhaust_c = 500\nsubstitute_max_exhaust_c = 600\n"
+                  "substitute_max_coast_s = 3")),
       "good.toml");
   EXPECT_EQ(sc.fallback.substitute, std::optional<bool>(true));
   EXPECT_EQ(sc.fallback.t_hold_s, std::optional<double>(30.0));
@@ -464,6 +467,7 @@ TEST(ParseScenario, FallbackTableSetsOnlyTheKeysItNames) {
   EXPECT_EQ(sc.fallback.substitute_max_flow_kg_s, std::optional<double>(90.0));
   EXPECT_EQ(sc.fallback.substitute_min_exhaust_c, std::optional<double>(500.0));
   EXPECT_EQ(sc.fallback.substitute_max_exhaust_c, std::optional<double>(600.0));
+  EXPECT_EQ(sc.fallback.substitute_max_coast_s, std::optional<double>(3.0));
   EXPECT_EQ(sc.fallback.where.rfind("good.toml:13:", 0), 0u) << sc.fallback.where;
   const Scenario partial = ParseScenario(Text(Insert(Base(), 13, "[fallback]\nsubstitute = false")), "good.toml");
   EXPECT_EQ(partial.fallback.substitute, std::optional<bool>(false));

@@ -247,6 +247,9 @@ TEST_F(Manifest, ReplayConfigHashMovesWithEveryOption) {
   EXPECT_NE(h0, h_sub);
   o.fallback.substitute_max_s = 900.0;
   EXPECT_NE(h_sub, hash(o));
+  const std::string h_max = hash(o);
+  o.fallback.substitute_max_coast_s = 0.0;
+  EXPECT_NE(h_max, hash(o));
   std::ofstream(data, std::ios::app) << "\n";  // the data file's bytes are configuration too
   EXPECT_NE(h0, hash(Replay(root_ / "x")));
 }
