@@ -56,11 +56,15 @@ void RegisterFdi(CLI::App& app) {
                                                : supervisor::FdiOnset::kFlowChange);
     opt->ramps_s.clear();
     for (const auto& p : *profiles) opt->ramps_s.push_back(p == "step" ? 0.0 : *incipient_s);
+    if (!*no_figure) supervisor::RequireFdiFigureTools();  // before a run that may take hours
     const supervisor::FdiReport rep = supervisor::RunFdiEval(*opt);
     std::cout << supervisor::FdiMarkdown(rep);
     std::cout << "wrote " << *out << "/{fdi.csv,fdi.json,fdi.md} (" << rep.wall_time_s << " s)\n";
-    if (!*no_figure)
-      for (const auto& f : supervisor::WriteFdiFigures(rep, *out)) std::cout << "wrote " << f.string() << "\n";
+    if (!*no_figure) {
+      std::vector<std::string> notes;
+      for (const auto& f : supervisor::WriteFdiFigures(rep, *out, notes)) std::cout << "wrote " << f.string() << "\n";
+      for (const auto& n : notes) std::cout << "  not drawn: " << n << "\n";
+    }
   });
 }
 

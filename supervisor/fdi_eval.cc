@@ -168,6 +168,7 @@ scenarios::Scenario FdiFaultFreeScenario(std::uint64_t seed, double duration_s, 
 }
 
 FdiSpread FdiSpreadOf(std::vector<double> v) {
+  std::erase_if(v, [](double x) { return !std::isfinite(x); });
   FdiSpread d;
   d.n = static_cast<int>(v.size());
   const double nan = std::numeric_limits<double>::quiet_NaN();
@@ -469,10 +470,12 @@ std::string FdiMarkdown(const FdiReport& rep) {
   return os.str();
 }
 
+void RequireFdiFigureTools(const std::string& gnuplot) { report_detail::RequireGnuplot(gnuplot, "--no-figure"); }
+
 std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const std::filesystem::path& dir,
-                                                   const std::string& gnuplot) {
+                                                   std::vector<std::string>& notes, const std::string& gnuplot) {
   using namespace report_detail;
-  const fs::path program = RequireGnuplot(gnuplot);
+  const fs::path program = RequireGnuplot(gnuplot, "--no-figure");
   const double f_design = estimators::LeakEstimatorConfigFor(rep.plant).design_shift_kg_s;
   // One series per (onset, profile), in grid order.
   std::vector<std::pair<FdiOnset, bool>> series;
@@ -500,13 +503,17 @@ std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const s
     }
     blocks.push_back(rows.empty() ? "" : s.Rows(rows));
   }
-  if (!(x_hi > 0.0)) throw std::runtime_error("fdi-eval figure: no cell has a detection delay");
+  const bool any_delay = x_hi > 0.0;
+  if (!any_delay) AddNote(notes, "delay_vs_size.svg not drawn: no cell raised an alarm");
   if (!(y_hi > 0.0)) y_lo = 0.5, y_hi = 2.0;
   const fs::path partial = dir / "fdi_figure.partial";
   std::error_code ec;
   fs::remove_all(partial, ec);
   fs::create_directories(partial);
   const fs::path file = partial / "delay_vs_size.svg";
+  std::vector<Figure> figs;
+  if (any_delay) {
+  figs.push_back({"fdi_delay", "delay_vs_size", "Detection delay against leak size", "", "", ""});
   s.Begin(file, 1000, 560);
   s << "set logscale xy\nset xrange [" << Num(x_lo / 1.35) << ":" << Num(x_hi * 1.35) << "]\nset yrange ["
     << Num(std::max(0.5, y_lo / 1.5)) << ":" << Num(y_hi * 1.5) << "]\n";
@@ -540,6 +547,7 @@ std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const s
   if (any_reference) plot += ", NaN with points pt 2 lc rgb '#444444' title 'noise-free run (x)'";
   s << plot << "\n";
   s.End();
+  }
 
   // T27: the sizing error against the time since the alarm, one series per cell.
   const fs::path file2 = partial / "sizing_since_alarm.svg";
@@ -561,6 +569,9 @@ std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const s
     traces.push_back({s.Rows(rows), title.str()});
   }
   e_lo = std::max(e_lo, -0.3), e_hi = std::min(e_hi, 0.3);  // the first seconds' errors would flatten the rest
+  if (traces.empty()) AddNote(notes, "sizing_since_alarm.svg not drawn: no run has a sizing trace");
+  if (!traces.empty()) {
+  figs.push_back({"fdi_sizing", "sizing_since_alarm", "Sizing error after the alarm", "", "", ""});
   s.Begin(file2, 1000, 560);
   s << "set xrange [0:" << Num(FaultKpis::kSizingTraceS) << "]\nset yrange [" << Num(e_lo * 1.1) << ":"
     << Num(e_hi * 1.1) << "]\n";
@@ -578,9 +589,7 @@ std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const s
   }
   s << plot2 << "\n";
   s.End();
-
-  std::vector<Figure> figs{{"fdi_delay", "delay_vs_size", "Detection delay against leak size", "", "", ""},
-                           {"fdi_sizing", "sizing_since_alarm", "Sizing error after the alarm", "", "", ""}};
+  }
   RenderFigures(program, s, partial, figs);
   std::vector<fs::path> written;
   for (const auto& f : figs) {

@@ -93,7 +93,7 @@ struct FdiSpread {
   int n{0};
   double mean{0.0}, sd{0.0}, q05{0.0}, q25{0.0}, median{0.0}, q75{0.0}, q95{0.0}, max{0.0};
 };
-/// The spread of `values` (sd over n - 1, NaN for n < 2).
+/// The spread of the finite `values` (sd over n - 1, NaN for n < 2).
 FdiSpread FdiSpreadOf(std::vector<double> values);
 
 /// One grid cell: its runs, one per seed, and what they add up to.
@@ -165,9 +165,14 @@ std::string FdiMarkdown(const FdiReport& report);
 ///   DIR/sizing_since_alarm.svg  per cell, the sizing error f_hat - f against
 ///                               the time since the alarm: median and 5-95 %,
 ///                               with the +-0.02 kg/s tolerance floor.
-/// @throws std::runtime_error if gnuplot is missing or fails, or no cell has
-/// a delay. Returns the files' paths.
+/// A figure with nothing to draw (no cell alarmed) is not written and is
+/// named in `notes`. @throws std::runtime_error if gnuplot is missing or
+/// fails. Returns the paths of the files written.
 std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& report, const std::filesystem::path& dir,
+                                                   std::vector<std::string>& notes,
                                                    const std::string& gnuplot = "gnuplot");
+/// Checks before a long run that WriteFdiFigures will find gnuplot.
+/// @throws std::runtime_error naming gnuplot, its package and --no-figure.
+void RequireFdiFigureTools(const std::string& gnuplot = "gnuplot");
 
 }  // namespace hrsg::supervisor

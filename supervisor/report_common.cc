@@ -274,12 +274,12 @@ std::string InlineSvg(std::string svg, const std::string& prefix, const std::str
   return svg;
 }
 
-fs::path RequireGnuplot(const std::string& name) {
+fs::path RequireGnuplot(const std::string& name, const std::string& skip_flag) {
   const std::optional<fs::path> gnuplot = FindProgram(name);
   if (!gnuplot)
     throw std::runtime_error("report: gnuplot ('" + name +
                              "') not found on PATH; install the Debian package gnuplot-nox "
-                             "(scripts/install-deps.sh), or pass --no-report");
+                             "(scripts/install-deps.sh), or pass " + skip_flag);
   return *gnuplot;
 }
 

@@ -132,8 +132,8 @@ void RunGnuplot(const fs::path& program, const fs::path& script, const fs::path&
 std::string InlineSvg(std::string svg, const std::string& prefix, const std::string& title);
 
 /// The gnuplot to run: FindProgram(name). @throws std::runtime_error naming
-/// the program and its Debian package if it is not found.
-fs::path RequireGnuplot(const std::string& name);
+/// the program, its Debian package and the command's flag that does without.
+fs::path RequireGnuplot(const std::string& name, const std::string& skip_flag = "--no-report");
 /// Runs `script` (its figures' files are in `partial`) with `gnuplot`, then
 /// reads every figure's SVG back: titled, rewritten in place, and inlined
 /// into Figure::svg. @throws std::runtime_error if gnuplot fails or leaves a

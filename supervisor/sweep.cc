@@ -374,6 +374,7 @@ SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scs, const SweepOp
   j["plant"] = opt.compare.plant;
   j["accommodate"] = opt.compare.accommodate;
   j["policies"] = result.policies;
+  j["baseline_option"] = opt.baseline;  // "" : chosen per scenario from the runs (ReadSweep re-derives it)
   nlohmann::ordered_json per_scenario = nlohmann::ordered_json::array();
   for (size_t s = 0; s < result.scenarios.size(); ++s) {
     nlohmann::ordered_json sj;
@@ -505,11 +506,26 @@ SweepResult ReadSweep(const std::filesystem::path& dir) {
   });
   if (header.empty()) throw std::runtime_error("sweep: " + cpath.string() + " is empty (expected a header row)");
 
-  const bool one_baseline = std::all_of(baselines.begin(), baselines.end(),
-                                        [&](const std::string& b) { return b == baselines.front(); });
+  // The baseline as it was asked for: named (every scenario pairs against
+  // it), or chosen per scenario from the runs, which must then give the
+  // recorded ones again. A sweep.json without the key (older) is read by
+  // what it records.
+  std::string baseline_option;
+  if (j.contains("baseline_option")) {
+    if (!j["baseline_option"].is_string()) throw bad("baseline_option", "is not a string");
+    baseline_option = j["baseline_option"].get<std::string>();
+  } else if (std::all_of(baselines.begin(), baselines.end(),
+                         [&](const std::string& b) { return b == baselines.front(); })) {
+    baseline_option = baselines.front();
+  }
+  {
+    std::set<std::uint64_t> seen;
+    for (const auto seed : seeds)
+      if (!seen.insert(seed).second) throw bad("seeds", "lists seed " + std::to_string(seed) + " twice");
+  }
   SweepResult out;
   try {
-    out = SweepStatistics(std::move(runs), seeds, scenarios, policies, one_baseline ? baselines.front() : "");
+    out = SweepStatistics(std::move(runs), seeds, scenarios, policies, baseline_option);
   } catch (const std::invalid_argument& e) {
     throw std::runtime_error(std::string(e.what()) + " (" + jpath.string() + " against " + cpath.string() + ")");
   }

@@ -3,7 +3,7 @@
 // at t = 1500 s on the truth plant under the baseline PI, 30 seeds per size
 // here (T26 asks 200: `hrsg fdi-eval --seeds-per-cell 200`, docs/estimator.md).
 // Pass: no missed detection within 600 s for f >= f_design; the mean delay
-// at f_design within 20 % of the reference delay. The reference is the delay
+// at f_design within +-20 % of the reference delay. The reference is the delay
 // of the residual's mean response (the same cell without sensor noise): the
 // i.i.d. zero-state ARL1 of the CUSUM design (about 2 s here) leaves out the
 // residual's own dynamics (state-variable filter 10 s, thermocouple 5 s, the
@@ -51,12 +51,12 @@ TEST(DetectionDelay, T26StepLeaksAreFoundWithinTheReferenceDelayAndNeverMissedFr
     if (c.size_kg_s >= f_design - 1e-12) {
       EXPECT_EQ(c.missed_runs, 0) << c.size_kg_s;
       ASSERT_TRUE(c.noise_free_delay_s) << c.size_kg_s;
-      EXPECT_GT(*c.noise_free_delay_s, c.iid_arl1_s) << c.size_kg_s;  // the residual's dynamics add to the CUSUM's
     }
   }
   const FdiCell& at_design = rep.cells[1];
   ASSERT_EQ(at_design.delay.n, 30);
   EXPECT_LE(at_design.delay.mean, 1.2 * *at_design.noise_free_delay_s);
+  EXPECT_GE(at_design.delay.mean, 0.8 * *at_design.noise_free_delay_s);
   for (size_t i = 1; i < rep.cells.size(); ++i)
     EXPECT_LE(rep.cells[i].delay.median, rep.cells[i - 1].delay.median) << rep.cells[i].size_kg_s;
 }

@@ -168,6 +168,9 @@ TEST(FdiEval, DelaySpreadIsTheType7QuantilesAndTheSampleSd) {
   const FdiSpread none = FdiSpreadOf({});
   EXPECT_EQ(none.n, 0);
   EXPECT_TRUE(std::isnan(none.median));
+  const FdiSpread with_nan = FdiSpreadOf({2.0, std::nan(""), 4.0});  // non-finite values left out
+  EXPECT_EQ(with_nan.n, 2);
+  EXPECT_EQ(with_nan.median, 3.0);
 }
 
 // Several seeds per cell: run k of cell i has seed base + i N + k and is the
@@ -254,8 +257,10 @@ TEST(FdiEval, SeedsPerCellAreSeparateRunsSummedUpPerCell) {
     EXPECT_LE(std::abs(c.sizing_error_since_alarm.at(30).q95), 0.02) << c.size_kg_s;
     EXPECT_LE(std::abs(c.sizing_error_since_alarm.at(30).q05), 0.02) << c.size_kg_s;
   }
-  // T26's and T27's figures: every series named; refused when no cell has a delay.
-  const auto svgs = WriteFdiFigures(rep, dir);
+  // T26's and T27's figures: every series named; one with nothing to draw is skipped with a note.
+  std::vector<std::string> notes;
+  const auto svgs = WriteFdiFigures(rep, dir, notes);
+  EXPECT_TRUE(notes.empty());
   ASSERT_EQ(svgs.size(), 2u);
   EXPECT_EQ(svgs[0], dir / "delay_vs_size.svg");
   EXPECT_EQ(svgs[1], dir / "sizing_since_alarm.svg");
@@ -265,7 +270,19 @@ TEST(FdiEval, SeedsPerCellAreSeparateRunsSummedUpPerCell) {
   EXPECT_NE(test_files::Slurp(svgs[1]).find("0.2 kg/s, steady, step"), std::string::npos);
   FdiReport none = rep;
   for (auto& c : none.cells) c.delay = FdiSpreadOf({});
-  EXPECT_THROW(WriteFdiFigures(none, dir), std::runtime_error);
+  std::filesystem::remove(dir / "delay_vs_size.svg");
+  const auto only_sizing = WriteFdiFigures(none, dir, notes);
+  ASSERT_EQ(only_sizing.size(), 1u);
+  EXPECT_EQ(only_sizing[0], dir / "sizing_since_alarm.svg");
+  EXPECT_FALSE(std::filesystem::exists(dir / "delay_vs_size.svg"));
+  ASSERT_EQ(notes.size(), 1u);
+  EXPECT_NE(notes[0].find("no cell raised an alarm"), std::string::npos) << notes[0];
+  try {
+    WriteFdiFigures(rep, dir, notes, "/nonexistent/gnuplot");
+    ADD_FAILURE() << "no error without gnuplot";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("--no-figure"), std::string::npos) << e.what();
+  }
   std::filesystem::remove_all(dir);
 }
 

@@ -68,6 +68,7 @@ fs::path WriteSweep(const std::string& leaf, const std::string& baseline = "fixe
 }
 
 std::string ErrorOf(const fs::path& dir) {
+  Write(dir / "report.html", "an older report");  // must not survive the failed one
   try {
     WriteReport(dir);
   } catch (const std::runtime_error& e) {
@@ -146,8 +147,6 @@ TEST(SweepReport, NonFiniteValuesAreLeftOutWithANote) {
 TEST(SweepReport, BadFilesAreRefusedNamingFileLineAndColumn) {
   {
     const fs::path dir = WriteSweep("no_csv");
-    WriteReport(dir);
-    ASSERT_TRUE(fs::exists(dir / "report.html"));
     fs::remove(dir / "sweep.csv");
     EXPECT_NE(ErrorOf(dir).find((dir / "sweep.csv").string() + " is missing"), std::string::npos);
   }
@@ -185,6 +184,25 @@ TEST(SweepReport, BadFilesAreRefusedNamingFileLineAndColumn) {
     Write(dir / "sweep.json", j);
     const std::string e = ErrorOf(dir);
     EXPECT_NE(e.find("records baseline fixed:pi for alpha; the runs of"), std::string::npos) << e;
+  }
+  {
+    // Written by SeedSweep without --baseline ("baseline_option": ""): the
+    // runs choose, here fixed:pinn on both, so a recorded fixed:pi is refused
+    // even when every scenario records the same one.
+    const fs::path dir = WriteSweep("auto_baseline", "fixed:pi");
+    std::string j = Slurp(dir / "sweep.json");
+    j.replace(j.find("\"seeds\""), 7, "\"baseline_option\": \"\", \"seeds\"");
+    Write(dir / "sweep.json", j);
+    const std::string e = ErrorOf(dir);
+    EXPECT_NE(e.find("records baseline fixed:pi for alpha"), std::string::npos) << e;
+  }
+  {
+    const fs::path dir = WriteSweep("twice");
+    std::string j = Slurp(dir / "sweep.json");
+    j.replace(j.find("[1, 2, 3, 4, 5, 6]"), 18, "[1, 2, 3, 4, 5, 5]");
+    Write(dir / "sweep.json", j);
+    const std::string e = ErrorOf(dir);
+    EXPECT_NE(e.find("key 'seeds' lists seed 5 twice"), std::string::npos) << e;
   }
   {
     const fs::path dir = WriteSweep("bad_key");

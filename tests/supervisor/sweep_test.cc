@@ -342,6 +342,7 @@ TEST(SeedSweep, EqualsSeparateRunsWithTheSeedSetAndWritesEverySummary) {
   const auto j = nlohmann::json::parse(Slurp(out / "sweep.json"));
   EXPECT_EQ(j.at("seed_list"), "4,9");
   EXPECT_EQ(j.at("seeds"), nlohmann::json::array({4, 9}));
+  EXPECT_EQ(j.at("baseline_option"), "");  // chosen from the runs
   const auto& rows = j.at("scenarios").at(0).at("policies");
   ASSERT_EQ(rows.size(), 2u);
   EXPECT_TRUE(rows[0].at("baseline").get<bool>());
