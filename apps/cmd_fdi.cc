@@ -63,7 +63,7 @@ void RegisterFdi(CLI::App& app) {
     if (!*no_figure) {
       std::vector<std::string> notes;
       for (const auto& f : supervisor::WriteFdiFigures(rep, *out, notes)) std::cout << "wrote " << f.string() << "\n";
-      for (const auto& n : notes) std::cout << "  not drawn: " << n << "\n";
+      for (const auto& n : notes) std::cout << "  " << n << "\n";
     }
   });
 }

@@ -470,21 +470,24 @@ std::string FdiMarkdown(const FdiReport& rep) {
   return os.str();
 }
 
-void RequireFdiFigureTools(const std::string& gnuplot) { report_detail::RequireGnuplot(gnuplot, "--no-figure"); }
+namespace {
 
-std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const std::filesystem::path& dir,
-                                                   std::vector<std::string>& notes, const std::string& gnuplot) {
-  using namespace report_detail;
-  const fs::path program = RequireGnuplot(gnuplot, "--no-figure");
+namespace fs = std::filesystem;
+using report_detail::Gp;
+using report_detail::Num;
+using report_detail::PolicyColor;
+using report_detail::Script;
+
+/// T26's figure into `file`: per (onset, profile), the delay against the
+/// size. False (nothing added to `s`) if no cell alarmed.
+bool DelayFigure(Script& s, const FdiReport& rep, const fs::path& file) {
   const double f_design = estimators::LeakEstimatorConfigFor(rep.plant).design_shift_kg_s;
-  // One series per (onset, profile), in grid order.
-  std::vector<std::pair<FdiOnset, bool>> series;
+  std::vector<std::pair<FdiOnset, bool>> series;  // in grid order
   for (const auto& c : rep.cells) {
     const std::pair<FdiOnset, bool> key{c.onset, c.ramp_s > 0.0};
     if (std::find(series.begin(), series.end(), key) == series.end()) series.push_back(key);
   }
   double x_lo = std::numeric_limits<double>::infinity(), x_hi = 0.0, y_lo = x_lo, y_hi = 0.0;
-  Script s(2000);
   std::vector<std::string> blocks;
   for (size_t k = 0; k < series.size(); ++k) {
     std::vector<std::vector<std::string>> rows;
@@ -503,17 +506,8 @@ std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const s
     }
     blocks.push_back(rows.empty() ? "" : s.Rows(rows));
   }
-  const bool any_delay = x_hi > 0.0;
-  if (!any_delay) AddNote(notes, "delay_vs_size.svg not drawn: no cell raised an alarm");
+  if (!(x_hi > 0.0)) return false;
   if (!(y_hi > 0.0)) y_lo = 0.5, y_hi = 2.0;
-  const fs::path partial = dir / "fdi_figure.partial";
-  std::error_code ec;
-  fs::remove_all(partial, ec);
-  fs::create_directories(partial);
-  const fs::path file = partial / "delay_vs_size.svg";
-  std::vector<Figure> figs;
-  if (any_delay) {
-  figs.push_back({"fdi_delay", "delay_vs_size", "Detection delay against leak size", "", "", ""});
   s.Begin(file, 1000, 560);
   s << "set logscale xy\nset xrange [" << Num(x_lo / 1.35) << ":" << Num(x_hi * 1.35) << "]\nset yrange ["
     << Num(std::max(0.5, y_lo / 1.5)) << ":" << Num(y_hi * 1.5) << "]\n";
@@ -547,10 +541,12 @@ std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const s
   if (any_reference) plot += ", NaN with points pt 2 lc rgb '#444444' title 'noise-free run (x)'";
   s << plot << "\n";
   s.End();
-  }
+  return true;
+}
 
-  // T27: the sizing error against the time since the alarm, one series per cell.
-  const fs::path file2 = partial / "sizing_since_alarm.svg";
+/// T27's figure into `file`: per cell, the sizing error against the time
+/// since the alarm. False (nothing added to `s`) if no run has a trace.
+bool SizingFigure(Script& s, const FdiReport& rep, const fs::path& file) {
   double e_lo = -0.02, e_hi = 0.02;
   std::vector<std::pair<std::string, std::string>> traces;  // block, title
   for (const auto& c : rep.cells) {
@@ -568,11 +564,9 @@ std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const s
     title << c.size_kg_s << " kg/s, " << ToString(c.onset) << (c.ramp_s > 0.0 ? ", incipient" : ", step");
     traces.push_back({s.Rows(rows), title.str()});
   }
+  if (traces.empty()) return false;
   e_lo = std::max(e_lo, -0.3), e_hi = std::min(e_hi, 0.3);  // the first seconds' errors would flatten the rest
-  if (traces.empty()) AddNote(notes, "sizing_since_alarm.svg not drawn: no run has a sizing trace");
-  if (!traces.empty()) {
-  figs.push_back({"fdi_sizing", "sizing_since_alarm", "Sizing error after the alarm", "", "", ""});
-  s.Begin(file2, 1000, 560);
+  s.Begin(file, 1000, 560);
   s << "set xrange [0:" << Num(FaultKpis::kSizingTraceS) << "]\nset yrange [" << Num(e_lo * 1.1) << ":"
     << Num(e_hi * 1.1) << "]\n";
   s << "set xlabel 'time since the alarm [s]'\nset ylabel 'sizing error f_hat - f [kg/s]'\nset key outside right "
@@ -581,16 +575,39 @@ std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const s
   s << "set arrow 1 from graph 0, first 0.02 to graph 1, first 0.02 nohead dt 2 lc rgb '#777777'\n"
        "set arrow 2 from graph 0, first -0.02 to graph 1, first -0.02 nohead dt 2 lc rgb '#777777'\n"
        "set style fill transparent solid 0.18 noborder\n";
-  std::string plot2 = "plot 0 with lines lc rgb '#bbbbbb' notitle";
+  std::string plot = "plot 0 with lines lc rgb '#bbbbbb' notitle";
   for (size_t k = 0; k < traces.size(); ++k) {
     const std::string colour = Gp(PolicyColor(k));
-    plot2 += ", " + traces[k].first + " using 1:3:4 with filledcurves lc rgb " + colour + " notitle, " +
-             traces[k].first + " using 1:2 with lines lw 1.8 lc rgb " + colour + " title " + Gp(traces[k].second);
+    plot += ", " + traces[k].first + " using 1:3:4 with filledcurves lc rgb " + colour + " notitle, " +
+            traces[k].first + " using 1:2 with lines lw 1.8 lc rgb " + colour + " title " + Gp(traces[k].second);
   }
-  s << plot2 << "\n";
+  s << plot << "\n";
   s.End();
-  }
-  RenderFigures(program, s, partial, figs);
+  return true;
+}
+
+}  // namespace
+
+void RequireFdiFigureTools(const std::string& gnuplot) { report_detail::RequireGnuplot(gnuplot, "--no-figure"); }
+
+std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const std::filesystem::path& dir,
+                                                   std::vector<std::string>& notes, const std::string& gnuplot) {
+  const fs::path program = report_detail::RequireGnuplot(gnuplot, "--no-figure");
+  const fs::path partial = dir / "fdi_figure.partial";
+  std::error_code ec;
+  fs::remove_all(partial, ec);
+  fs::create_directories(partial);
+  Script s(2000);
+  std::vector<report_detail::Figure> figs;
+  if (DelayFigure(s, rep, partial / "delay_vs_size.svg"))
+    figs.push_back({"fdi_delay", "delay_vs_size", "Detection delay against leak size", "", "", ""});
+  else
+    report_detail::AddNote(notes, "delay_vs_size.svg not drawn: no cell raised an alarm");
+  if (SizingFigure(s, rep, partial / "sizing_since_alarm.svg"))
+    figs.push_back({"fdi_sizing", "sizing_since_alarm", "Sizing error after the alarm", "", "", ""});
+  else
+    report_detail::AddNote(notes, "sizing_since_alarm.svg not drawn: no run has a sizing trace");
+  report_detail::RenderFigures(program, s, partial, figs);
   std::vector<fs::path> written;
   for (const auto& f : figs) {
     written.push_back(dir / (f.id + ".svg"));
