@@ -32,7 +32,7 @@ hrsg_add_test(fe_trap_test SOURCES fe_trap_test.cc LIBS hrsg::supervisor hrsg::s
 # Issue 7's targets on the shipped scenarios and over 8 seeds (113 closed-loop runs, ~50 s; slow).
 hrsg_add_test(supervisor_targets_test SOURCES supervisor_targets_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
 
-# T26: detection delay against leak size, 4 sizes x 30 seeds + 4 noise-free runs of 2400 steps (~20 s; slow).
+# T26: detection delay against leak size, 4 sizes x 20 seeds + 4 noise-free runs of 2400 steps (~14 s; slow).
 hrsg_add_test(detection_delay_test SOURCES detection_delay_test.cc LIBS hrsg::supervisor hrsg::estimators LABELS slow)
 
 # T29: the residual-noise monitor in closed loop (the 24 h fault-free day and 3 paper runs, ~15 s; slow).

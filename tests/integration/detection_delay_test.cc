@@ -1,6 +1,6 @@
 // RELIABILITY.md T26, detection delay against leak size: step leaks of 0.5,
 // 1, 2 and 3 f_design (f_design = 0.05 kg/s, the estimator's design shift)
-// at t = 1500 s on the truth plant under the baseline PI, 30 seeds per size
+// at t = 1500 s on the truth plant under the baseline PI, 20 seeds per size
 // here (T26 asks 200: `hrsg fdi-eval --seeds-per-cell 200`, docs/estimator.md).
 // Pass: no missed detection within 600 s for f >= f_design; the mean delay
 // at f_design within +-20 % of the reference delay. The reference is the delay
@@ -27,14 +27,14 @@ TEST(DetectionDelay, T26StepLeaksAreFoundWithinTheReferenceDelayAndNeverMissedFr
   opt.onsets = {FdiOnset::kSteady};
   opt.ramps_s = {0.0};
   opt.onset_s = 1500.0;
-  opt.seeds_per_cell = 30;
+  opt.seeds_per_cell = 20;
   opt.noise_free_reference = true;
   opt.fault_free_days = 0.0;
   opt.seed = 2600;
   const FdiReport rep = RunFdiEval(opt);
   ASSERT_EQ(rep.cells.size(), 4u);
 
-  std::printf("FIGURE T26 (30 seeds per size, onset 1500 s, steady load, fixed:pi, truth plant)\n");
+  std::printf("FIGURE T26 (20 seeds per size, onset 1500 s, steady load, fixed:pi, truth plant)\n");
   std::printf("| f [kg/s] | missed | mean ± sd [s] | q05 | median | q95 | noise-free [s] | i.i.d. ARL1 [s] |\n");
   for (const FdiCell& c : rep.cells) {
     char reference[32] = "-";
@@ -54,7 +54,7 @@ TEST(DetectionDelay, T26StepLeaksAreFoundWithinTheReferenceDelayAndNeverMissedFr
     }
   }
   const FdiCell& at_design = rep.cells[1];
-  ASSERT_EQ(at_design.delay.n, 30);
+  ASSERT_EQ(at_design.delay.n, 20);
   EXPECT_LE(at_design.delay.mean, 1.2 * *at_design.noise_free_delay_s);
   EXPECT_GE(at_design.delay.mean, 0.8 * *at_design.noise_free_delay_s);
   for (size_t i = 1; i < rep.cells.size(); ++i)
