@@ -185,7 +185,7 @@ TEST(FdiEval, SeedsPerCellAreSeparateRunsSummedUpPerCell) {
   opt.ramps_s = {0.0};
   opt.fault_free_days = 0.0;
   opt.seeds_per_cell = 3;
-  opt.onset_s = 1500.0;
+  opt.onset_s = 600.0;
   opt.seed = 40;
   opt.out_dir = dir.string();
   const FdiReport rep = RunFdiEval(opt);
@@ -193,7 +193,7 @@ TEST(FdiEval, SeedsPerCellAreSeparateRunsSummedUpPerCell) {
   for (size_t i = 0; i < 2; ++i) {
     const FdiCell& c = rep.cells[i];
     ASSERT_EQ(c.runs.size(), 3u);
-    EXPECT_EQ(c.onset_s, 1500.0);
+    EXPECT_EQ(c.onset_s, 600.0);
     std::vector<double> delays;
     for (size_t k = 0; k < 3; ++k) {
       EXPECT_EQ(c.runs[k].seed, 40 + 3 * i + k);
@@ -213,7 +213,7 @@ TEST(FdiEval, SeedsPerCellAreSeparateRunsSummedUpPerCell) {
   EXPECT_LT(rep.cells[1].iid_arl1_s, rep.cells[0].iid_arl1_s);
   // Run 2 of cell 1 is the plain run of its scenario and seed.
   RunOptions ro;
-  const RunResult alone = RunScenario(FdiCellScenario(0.2, FdiOnset::kSteady, 0.0, 45, 0.05, 1500.0), ro);
+  const RunResult alone = RunScenario(FdiCellScenario(0.2, FdiOnset::kSteady, 0.0, 45, 0.05, 600.0), ro);
   EXPECT_EQ(alone.fault.detection_delay_s, rep.cells[1].runs[2].delay_s);
   EXPECT_EQ(alone.fault.f_hat_sizing_kg_s, rep.cells[1].runs[2].f_hat_sizing_kg_s);
   // fdi.json: per cell its summary and every run; fdi.csv: a row per run.

@@ -109,8 +109,12 @@ TEST_F(ReportTest, ComparisonOfThePaperScenarioHasEveryFigureDrawn) {
   const auto sc = scenarios::LoadScenario(fs::path(HRSG_SOURCE_DIR) / "scenarios" / "paper_load_ramp_leak.toml");
   CompareOptions opt;
   opt.out_dir = (root_ / "cmp").string();
+  // Four policies of the eleven: a fixed one of each tuner and two that
+  // switch (this test runs under the sanitizers too, where a run of the
+  // paper scenario costs about 5 s).
+  opt.policies = {"fixed:pi", "fixed:lstm", "transient:pinn", "simplex:pinn"};
   const std::vector<RunResult> results = ComparePolicies({sc}, opt);
-  ASSERT_GE(results.size(), 2u);
+  ASSERT_EQ(results.size(), 4u);
 
   const ReportResult rep = WriteReport(root_ / "cmp");
   ASSERT_TRUE(fs::exists(root_ / "cmp" / "report.html"));
