@@ -131,6 +131,9 @@ std::string SweepTable(const SweepResult& sweep);
 /// baseline's row says "baseline" there and leaves the rest empty).
 std::vector<std::string> SweepTableHeader();
 std::vector<std::string> SweepTableCells(const SweepRow& row);
+/// Where the two paired blocks (d mean ± sd, lower/tie/higher, p) start in
+/// those cells.
+inline constexpr std::size_t kSweepIaePairedCell = 6, kSweepMoPairedCell = 9;
 
 /// Reads a sweep back from its folder: sweep.json for the seeds, scenarios,
 /// policies, baselines, plant and accommodation, sweep.csv for the runs'

@@ -32,11 +32,25 @@ struct KpiOf {
   const char* label;   ///< axis text
   const char* name;    ///< in captions
   double (*value)(const RunResult&);
+  Spread SweepRow::*spread;  ///< its statistics in a row
+  Paired SweepRow::*paired;  ///< its paired comparison in a row
+  std::size_t paired_cell;   ///< where that block starts in SweepTableCells
 };
 const KpiOf kSweepKpis[] = {
-    {"iae", "IAE [°C s]", "IAE", [](const RunResult& r) { return r.kpis.iae_c_s; }},
-    {"mo", "max overshoot [°C]", "maximum overshoot", [](const RunResult& r) { return r.kpis.max_overshoot_c; }},
+    {"iae", "IAE [°C s]", "IAE", [](const RunResult& r) { return r.kpis.iae_c_s; }, &SweepRow::iae_c_s,
+     &SweepRow::iae_vs_baseline, kSweepIaePairedCell},
+    {"mo", "max overshoot [°C]", "maximum overshoot", [](const RunResult& r) { return r.kpis.max_overshoot_c; },
+     &SweepRow::max_overshoot_c, &SweepRow::overshoot_vs_baseline, kSweepMoPairedCell},
 };
+
+/// The rows of one scenario, in policy order (one per policy: SweepStatistics).
+std::vector<const SweepRow*> RowsOf(const SweepResult& sw, const std::string& scenario) {
+  std::vector<const SweepRow*> rows(sw.policies.size(), nullptr);
+  for (const auto& r : sw.rows)
+    if (r.scenario == scenario)
+      rows[static_cast<size_t>(std::find(sw.policies.begin(), sw.policies.end(), r.policy) - sw.policies.begin())] = &r;
+  return rows;
+}
 
 /// The value of every (policy, seed) of one scenario, policies in sweep order.
 std::vector<std::vector<double>> ValuesOf(const SweepResult& sw, const std::string& scenario, const KpiOf& kpi) {
@@ -78,6 +92,7 @@ bool SweepKpiFigure(Script& s, const SweepResult& sw, size_t sc, const KpiOf& kp
   const std::string& scenario = sw.scenarios[sc];
   const std::string& base = sw.baselines[sc];
   const auto v = ValuesOf(sw, scenario, kpi);
+  const std::vector<const SweepRow*> rows = RowsOf(sw, scenario);
   const size_t np = sw.policies.size();
   const size_t b = static_cast<size_t>(std::find(sw.policies.begin(), sw.policies.end(), base) - sw.policies.begin());
   std::vector<std::vector<double>> d(np);
@@ -103,13 +118,10 @@ bool SweepKpiFigure(Script& s, const SweepResult& sw, size_t sc, const KpiOf& kp
       if (p != b && std::isfinite(d[p][k]))
         diffs.push_back({Num(d[p][k], 10), Num(row_y(p) + Jitter(k, sw.seeds.size()), 4), colour});
     }
-    const SweepRow* row = nullptr;
-    for (const auto& r : sw.rows)
-      if (r.scenario == scenario && r.policy == sw.policies[p]) row = &r;
-    const Spread& spread = kpi.id == std::string("iae") ? row->iae_c_s : row->max_overshoot_c;
+    const Spread& spread = rows[p]->*kpi.spread;
     if (std::isfinite(spread.median)) medians.push_back({Num(spread.median, 10), Num(row_y(p) - 0.34, 4), "0", "0.68"});
     if (p != b) {
-      const Paired& pr = kpi.id == std::string("iae") ? row->iae_vs_baseline : row->overshoot_vs_baseline;
+      const Paired& pr = rows[p]->*kpi.paired;
       if (std::isfinite(pr.mean_diff))
         means.push_back({Num(pr.mean_diff, 10), Num(row_y(p), 4), std::isfinite(pr.sd_diff) ? Num(pr.sd_diff, 10) : "0"});
     }
@@ -142,12 +154,9 @@ bool SweepKpiFigure(Script& s, const SweepResult& sw, size_t sc, const KpiOf& kp
     s << "set arrow 1 from 0, graph 0 to 0, graph 1 nohead dt 2 lw 1.2 lc rgb '#555555'\n";
     for (size_t p = 0; p < np; ++p) {
       if (p == b) continue;
-      const SweepRow* row = nullptr;
-      for (const auto& r : sw.rows)
-        if (r.scenario == scenario && r.policy == sw.policies[p]) row = &r;
-      const Paired& pr = kpi.id == std::string("iae") ? row->iae_vs_baseline : row->overshoot_vs_baseline;
-      const std::vector<std::string> cells = SweepTableCells(*row);
-      const size_t at = kpi.id == std::string("iae") ? 7 : 10;  // lower/tie/higher, then p
+      const Paired& pr = rows[p]->*kpi.paired;
+      const std::vector<std::string> cells = SweepTableCells(*rows[p]);
+      const size_t at = kpi.paired_cell + 1;  // lower/tie/higher, then p
       s << "set label " << std::to_string(p + 2) << " " << Gp(cells[at] + ", p " + (pr.sign_test_p < 0.001 ? "" : "= ") +
                                                     cells[at + 1])
         << " at graph 1.02, first " << Num(row_y(p)) << " left font ',11'\n";
@@ -176,8 +185,8 @@ std::string TableHtml(const SweepResult& sw, const std::string& scenario) {
     const std::vector<std::string> cells = SweepTableCells(r);
     // Marks a paired block when the sign test rejects "no difference".
     auto mark = [&](size_t i) -> const char* {
-      if (r.is_baseline || i < 6) return "";
-      const Paired& p = i < 9 ? r.iae_vs_baseline : r.overshoot_vs_baseline;
+      if (r.is_baseline || i < kSweepIaePairedCell) return "";
+      const Paired& p = i < kSweepMoPairedCell ? r.iae_vs_baseline : r.overshoot_vs_baseline;
       if (!(p.sign_test_p < kMarkedP)) return "";
       return p.lower > p.higher ? " class=\"better\"" : " class=\"worse\"";
     };
