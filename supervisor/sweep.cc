@@ -523,6 +523,9 @@ SweepResult ReadSweep(const std::filesystem::path& dir) {
     for (const auto seed : seeds)
       if (!seen.insert(seed).second) throw bad("seeds", "lists seed " + std::to_string(seed) + " twice");
   }
+  if (!baseline_option.empty() && std::find(policies.begin(), policies.end(), baseline_option) == policies.end())
+    throw bad(j.contains("baseline_option") ? "baseline_option" : "scenarios",
+              "names baseline '" + baseline_option + "', which is not one of its policies");
   SweepResult out;
   try {
     out = SweepStatistics(std::move(runs), seeds, scenarios, policies, baseline_option);

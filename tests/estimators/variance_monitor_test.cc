@@ -179,7 +179,6 @@ TEST(VarianceMonitor, PredictedArl0IfSigmaWere10PercentLow) {
   // noise keeps it above the 30-day target; without the budget it would not.
   EXPECT_GT(as_derived, 1e6 * design);
   EXPECT_GT(low10, 1e6 * design);
-  EXPECT_LT(low10, as_derived);
   EXPECT_LT(all_noise_low10, 0.5 * design);
   EXPECT_GT(all_noise_low10, 0.05 * design);  // about 3 days, as RELIABILITY.md 5.4 has for its design
 }

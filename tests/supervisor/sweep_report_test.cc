@@ -197,6 +197,15 @@ TEST(SweepReport, BadFilesAreRefusedNamingFileLineAndColumn) {
     EXPECT_NE(e.find("records baseline fixed:pi for alpha"), std::string::npos) << e;
   }
   {
+    const fs::path dir = WriteSweep("unknown_baseline");
+    std::string j = Slurp(dir / "sweep.json");
+    j.replace(j.find("\"seeds\""), 7, "\"baseline_option\": \"fixed:nope\", \"seeds\"");
+    Write(dir / "sweep.json", j);
+    const std::string e = ErrorOf(dir);
+    EXPECT_NE(e.find("key 'baseline_option' names baseline 'fixed:nope', which is not one of its policies"),
+              std::string::npos) << e;
+  }
+  {
     const fs::path dir = WriteSweep("twice");
     std::string j = Slurp(dir / "sweep.json");
     j.replace(j.find("[1, 2, 3, 4, 5, 6]"), 18, "[1, 2, 3, 4, 5, 5]");
