@@ -24,6 +24,10 @@ std::vector<std::string> PolicyNames(const std::vector<std::string>& tuner_ids) 
     if (id != "pi" && Arbitrable(id)) names.push_back("simplex:" + id);
   for (const auto& id : tuner_ids)
     if (id != "pi" && Arbitrable(id)) names.push_back("transient:" + id);
+  for (const auto& id : tuner_ids)
+    for (const auto& cover : tuner_ids)
+      if (id != "pi" && Arbitrable(id) && cover != "pi" && Arbitrable(cover) && cover != id)
+        names.push_back("transient:" + id + "+" + cover);
   return names;
 }
 
@@ -63,7 +67,7 @@ Decision PredictedCostPolicy::Decide(const Scoreboard& board, const estimators::
   return {active, "hysteresis", why.str()};
 }
 
-Decision TransientPolicy::Decide(const Scoreboard&, const estimators::LeakEstimate&,
+Decision TransientPolicy::Decide(const Scoreboard& board, const estimators::LeakEstimate&,
                                  const SupervisorState& state) const {
   const double t = state.t_now_s;
   if (servo_hold_s_ > 0.0 && t - state.last_setpoint_move_s < servo_hold_s_)
@@ -79,15 +83,46 @@ Decision TransientPolicy::Decide(const Scoreboard&, const estimators::LeakEstima
                                   ? state.last_error_excursion_s
                                   : -1e300;
     const double rest_since_s = std::max(last_error, state.last_load_disturbance_s) + rest_s_;
-    if (state.active == index_ && std::abs(state.command_deviation_kg_s) > handback_tolerance_kg_s_ &&
+    const bool driving = state.active == index_ || (cover_index_ >= 0 && state.active == cover_index_);
+    if (driving && std::abs(state.command_deviation_kg_s) > handback_tolerance_kg_s_ &&
         t - rest_since_s < handback_max_wait_s_)
-      return {index_, "handback_wait", "command off its filtered value by " + std::to_string(state.command_deviation_kg_s) + " kg/s"};
+      return {state.active, "handback_wait", "command off its filtered value by " + std::to_string(state.command_deviation_kg_s) + " kg/s"};
     return {0, "at_rest", "no disturbance for " + std::to_string(rest_s_) + " s"};
   }
   std::string why = std::string(state.disturbance) + " " + std::to_string(state.disturbance_value) + " at t=" +
                     std::to_string(std::max(error_recent ? state.last_error_excursion_s : -1e300,
                                             load_recent ? state.last_load_disturbance_s : -1e300)) + " s";
-  return {index_, "disturbance", std::move(why)};
+  return DecideTransient(board, state, std::move(why));
+}
+
+Decision TransientPolicy::DecideTransient(const Scoreboard& board, const SupervisorState& state,
+                                          std::string why) const {
+  const int n = static_cast<int>(board.proposals.size());
+  if (cover_index_ < 0) return {index_, "disturbance", std::move(why)};
+  if (cover_index_ >= n || index_ < 0 || index_ >= n) return {index_, "disturbance", std::move(why)};
+  const Proposal& cover = board.proposals[cover_index_];
+  if (!cover.valid) return {index_, "disturbance", why + "; cover " + cover_ + " unusable: " + cover.rejection};
+  const double motion = board.proposals[index_].gain_motion;
+  std::ostringstream os;
+  os.precision(3);
+  os << why << "; " << tuner_ << " gain motion " << motion << " over " << cover_params_.window_s << " s";
+  // NaN motion (window not yet full, or a rejected proposal in it) is not
+  // settled: neither comparison below holds for it.
+  if (state.active == index_) {
+    if (motion <= cover_params_.enter) return {index_, "disturbance", os.str()};
+    os << " > " << cover_params_.enter;
+    return {cover_index_, "learner_adapting", os.str()};
+  }
+  if (state.active == cover_index_) {
+    const double covered_s = state.t_now_s - state.active_since_s;
+    if (motion < cover_params_.exit && covered_s >= cover_params_.window_s) {
+      os << " < " << cover_params_.exit << " after " << covered_s << " s of " << cover_;
+      return {index_, "learner_settled", os.str()};
+    }
+    return {cover_index_, "learner_adapting", os.str()};
+  }
+  // From rest (or a fallback): the learner has not answered the disturbance yet.
+  return {cover_index_, "transient_onset", os.str()};
 }
 
 std::unique_ptr<ArbitrationPolicy> MakePolicy(const std::string& name, const std::vector<std::string>& tuner_ids,
@@ -104,9 +139,17 @@ std::unique_ptr<ArbitrationPolicy> MakePolicy(const std::string& name, const std
     return std::make_unique<FaultTriggeredPolicy>(name.substr(6), index_of(name.substr(6)), pp.fault_hold_s);
   if (is_known && name.rfind("simplex:", 0) == 0)
     return std::make_unique<SimplexPolicy>(name.substr(8), index_of(name.substr(8)), pp.servo_hold_s);
-  if (is_known && name.rfind("transient:", 0) == 0)
-    return std::make_unique<TransientPolicy>(name.substr(10), index_of(name.substr(10)), pp.rest_s, pp.servo_hold_s,
-                                             pp.handback_tolerance_kg_s, pp.handback_max_wait_s);
+  if (is_known && name.rfind("transient:", 0) == 0) {
+    const std::string rest = name.substr(10);
+    const size_t plus = rest.find('+');
+    if (plus == std::string::npos)
+      return std::make_unique<TransientPolicy>(rest, index_of(rest), pp.rest_s, pp.servo_hold_s,
+                                               pp.handback_tolerance_kg_s, pp.handback_max_wait_s);
+    const std::string tuner = rest.substr(0, plus), cover = rest.substr(plus + 1);
+    return std::make_unique<TransientPolicy>(tuner, index_of(tuner), pp.rest_s, pp.servo_hold_s,
+                                             pp.handback_tolerance_kg_s, pp.handback_max_wait_s, cover,
+                                             index_of(cover), pp.cover);
+  }
   if (is_known && name == "predicted-cost") {
     std::vector<int> candidates;
     for (size_t i = 0; i < tuner_ids.size(); ++i)

@@ -3,6 +3,7 @@
 /// a pure function of the scoreboard (every tuner's proposal this step), the
 /// leak estimate and the supervisor's state; a decision is data.
 
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -26,6 +27,13 @@ struct Proposal {
   double predicted_cost{0.0};
   double predicted_y_min_c{0.0};
   double predicted_y_max_c{0.0};
+  /// How far the tuner's proposal moved over the policy's
+  /// gain_motion_window_s() (computed by the supervisor only for a policy
+  /// that asks for it): the larger of kp's and ki's range over the window,
+  /// each relative to its mean magnitude, (max - min) / mean|.| [-]. NaN
+  /// until the window holds gain_motion_window_s of consecutive proposals
+  /// that passed validation (a rejected proposal restarts it).
+  double gain_motion{std::numeric_limits<double>::quiet_NaN()};
 };
 
 struct Scoreboard {
@@ -80,6 +88,9 @@ class ArbitrationPolicy {
   /// tuner out (docs/supervisor.md, "Oscillation monitor"): every policy
   /// that arbitrates; a fixed policy is the tuner as it is.
   virtual bool monitors_oscillation() const { return true; }
+  /// Window of Proposal::gain_motion [s]; 0: the policy does not use it (and
+  /// the supervisor does not compute it).
+  virtual double gain_motion_window_s() const { return 0.0; }
 };
 
 /// `fixed:<tuner>`: that tuner always drives (unless its proposal is invalid,
@@ -169,6 +180,32 @@ class SimplexPolicy final : public ArbitrationPolicy {
   double servo_hold_s_;
 };
 
+/// Cover of `transient:<learner>+<cover>` while the learner adapts
+/// (docs/supervisor.md, "Cover while the learner adapts"). The online
+/// learner's gains are its answer to what it has seen; right after a
+/// disturbance they are moving (the PINN's kp goes 0.14 -> 0.43 -> 0.23 within
+/// 150 s of the paper's leak), and a law driven by gains in mid-adaptation
+/// winds its integrator on gains it is about to drop: the overshoot after the
+/// dip. So another tuner, one whose map is fixed (the offline-trained LSTM),
+/// drives from the onset until the learner has settled.
+struct CoverParams {
+  /// Window of the gain motion, and the least time the cover drives before
+  /// the learner may take the valve back [s]: 30 s, a third of the final
+  /// superheater's ~90 s dominant lag, so the learner can take back within a
+  /// transient (a leak's dip lasts ~100 s); 30 of its updates at 1 s, so a
+  /// single update does not read as settled. Since the cover drives at least
+  /// that long, the motion the learner is judged on is all from the transient.
+  double window_s{30.0};
+  /// Thresholds on Proposal::gain_motion [-]: the learner is adapting above
+  /// `enter` and settled below `exit` (hysteresis between). Measured on the
+  /// paper scenario at rest (2500-4000 s): the PINN's kp moves at most 2.5 %
+  /// and its ki 0.3 % over 30 s; the leak moves its kp 110 % within 30 s.
+  /// Exit 0.05, twice the rest value, reads a settled learner as settled;
+  /// enter 0.10, four times it, is a motion no noise gives.
+  double enter{0.10};
+  double exit{0.05};
+};
+
 /// `transient:<tuner>`: <tuner> drives disturbance transients, the PI
 /// baseline regulates at rest. A transient starts when the measured error
 /// leaves the disturbance band or a measured load input moves or the leak
@@ -180,26 +217,41 @@ class SimplexPolicy final : public ArbitrationPolicy {
 /// Simplex look-ahead like `simplex:<tuner>`; PI for servo_hold_s after a
 /// setpoint move, and error excursions inside that hold are the servo
 /// response, not a disturbance.
+///
+/// `transient:<tuner>+<cover>`: the same, but inside a transient <cover>
+/// drives while <tuner>'s gains are moving (CoverParams): from the onset
+/// (the learner has not answered the disturbance yet) until <tuner>'s gain
+/// motion is below `exit` and <cover> has driven for `window_s`; and again
+/// whenever <tuner>'s motion rises above `enter`. An unusable cover leaves
+/// the transient to <tuner>.
 class TransientPolicy final : public ArbitrationPolicy {
  public:
   /// The shipped values: PolicyParams (kRestS, kServoHoldS,
-  /// kHandbackToleranceKgS, kHandbackMaxWaitS).
+  /// kHandbackToleranceKgS, kHandbackMaxWaitS). cover_index < 0: no cover.
   TransientPolicy(std::string tuner, int index, double rest_s, double servo_hold_s, double handback_tolerance_kg_s,
-                  double handback_max_wait_s)
+                  double handback_max_wait_s, std::string cover = {}, int cover_index = -1,
+                  CoverParams cover_params = {})
       : tuner_(std::move(tuner)), index_(index), rest_s_(rest_s), servo_hold_s_(servo_hold_s),
-        handback_tolerance_kg_s_(handback_tolerance_kg_s), handback_max_wait_s_(handback_max_wait_s) {}
-  std::string name() const override { return "transient:" + tuner_; }
+        handback_tolerance_kg_s_(handback_tolerance_kg_s), handback_max_wait_s_(handback_max_wait_s),
+        cover_(std::move(cover)), cover_index_(cover_index), cover_params_(cover_params) {}
+  std::string name() const override { return "transient:" + tuner_ + (cover_index_ >= 0 ? "+" + cover_ : ""); }
   bool safety_lookahead() const override { return true; }
+  double gain_motion_window_s() const override { return cover_index_ >= 0 ? cover_params_.window_s : 0.0; }
   Decision Decide(const Scoreboard& board, const estimators::LeakEstimate& leak,
                   const SupervisorState& state) const override;
 
  private:
+  /// Inside a transient: <tuner>, or <cover> while <tuner> adapts.
+  Decision DecideTransient(const Scoreboard& board, const SupervisorState& state, std::string why) const;
   std::string tuner_;
   int index_;
   double rest_s_;
   double servo_hold_s_;
   double handback_tolerance_kg_s_;
   double handback_max_wait_s_;
+  std::string cover_;
+  int cover_index_;
+  CoverParams cover_params_;
 };
 
 /// Hand-back tolerance of `transient:<tuner>` [kg/s]: at rest, the valve goes
@@ -252,6 +304,7 @@ struct PolicyParams {
   double rest_s{kRestS};             ///< transient:: rest before the hand-back
   double handback_tolerance_kg_s{kHandbackToleranceKgS};
   double handback_max_wait_s{kHandbackMaxWaitS};
+  CoverParams cover{};               ///< transient:<tuner>+<cover>: gain motion window and thresholds
 };
 
 /// Builds a policy by name against the tuner ids in `tuner_ids` (index order).

@@ -76,6 +76,9 @@ void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig
     else if (key == "rest_s") p.rest_s = v;
     else if (key == "handback_tolerance_kg_s") p.handback_tolerance_kg_s = v;
     else if (key == "handback_max_wait_s") p.handback_max_wait_s = v;
+    else if (key == "cover_window_s") p.cover.window_s = v;
+    else if (key == "cover_enter") p.cover.enter = v;
+    else if (key == "cover_exit") p.cover.exit = v;
     else if (key == "simplex_band_c") c.simplex_band_c = v;
     else if (key == "simplex_clear_steps") c.simplex_clear_steps = n;
     else if (key == "t_max_c") c.t_max_c = v;
@@ -99,6 +102,8 @@ void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig
     else throw std::invalid_argument(at + "table 'supervisor': key '" + key + "' is not applied (internal)");
   }
   if (auto err = c.Validate(); !err.empty()) throw std::invalid_argument(at + "table 'supervisor': " + err);
+  if (p.cover.exit > p.cover.enter)
+    throw std::invalid_argument(at + "table 'supervisor': cover_exit must not exceed cover_enter");
 }
 
 scenarios::SupervisorSpec EffectiveSupervisorSpec(const scenarios::SupervisorSpec& scenario,

@@ -1,10 +1,12 @@
 #include "supervisor/supervisor.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <ctime>
+#include <deque>
 #include <exception>
 #include <limits>
 #include <mutex>
@@ -18,6 +20,7 @@ namespace hrsg::supervisor {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
 /// A JSON number, or "NaN" / "Infinity" / "-Infinity" (the one rule of
 /// supervisor/json_rule.h, T37: events.csv's evidence is strict JSON and null
@@ -189,6 +192,9 @@ struct Supervisor::Slot {
   double osc_last_clear_s{-1e300};  ///< when its last oscillation latch cleared
   bool fallback_logged{false};   ///< this fallback episode's event is out
   bool rate_episode{false};      ///< a GAIN_RATE episode is going on (logged once)
+  /// Proposals of the gain-motion window (time, kp, ki), oldest first; only
+  /// kept for a policy with ArbitrationPolicy::gain_motion_window_s() > 0.
+  std::deque<std::array<double, 3>> motion;
   // Asynchronous mode.
   std::unique_ptr<Async> async;
   bool busy{false};              ///< a late call is still outstanding
@@ -323,6 +329,13 @@ void Supervisor::UpdateDisturbance(const tuners::Observation& obs, const estimat
     mark(state_.last_load_disturbance_s, "steam_flow", flow_fast_kg_s_ - flow_slow_kg_s_);
 }
 
+namespace {
+/// Proposal::gain_motion of one tuner: the window takes this step's proposal
+/// (a rejected one empties it) and drops what is older than window_s; NaN
+/// until it spans window_s.
+double GainMotion(Supervisor::Slot& s, double t_s, bool passed, const tuners::Gains& g, double window_s);
+}  // namespace
+
 StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::LeakEstimate& leak,
                             std::vector<Event>& events, std::optional<double> recorded_u_kg_s) {
   const size_t n = slots_.size();
@@ -428,6 +441,10 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
     out.slots[i].cause = cause_code;
     board.proposals.push_back(std::move(p));
   }
+  // Gain motion over the policy's window, for a policy that weighs whether a
+  // learner is still adapting (transient:<tuner>+<cover>).
+  if (const double window_s = policy_->gain_motion_window_s(); window_s > 0.0)
+    for (size_t i = 0; i < n; ++i) board.proposals[i].gain_motion = GainMotion(slots_[i], obs.t_s, passed[i], board.proposals[i].gains, window_s);
   // Fault accommodation: once the leak is sized, every law (and so every
   // look-ahead copy) takes f_hat off its spray demand. Latched from the first
   // step with the alarm up and the estimate converged until the alarm clears.
@@ -792,5 +809,26 @@ void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::v
   events.push_back({obs.t_s, "tuner_latch", ids_[i], "", cause::kOscillation, ev.str()});
   osc_.Reset();
 }
+
+namespace {
+double GainMotion(Supervisor::Slot& s, double t_s, bool passed, const tuners::Gains& g, double window_s) {
+  if (!passed || !std::isfinite(t_s)) {
+    s.motion.clear();
+    return kNaN;
+  }
+  s.motion.push_back({t_s, g.kp, g.ki});
+  while (t_s - s.motion.front()[0] > window_s) s.motion.pop_front();
+  if (t_s - s.motion.front()[0] < window_s) return kNaN;
+  double motion = 0.0;
+  for (int k : {1, 2}) {
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo, sum_abs = 0.0;
+    for (const auto& m : s.motion) lo = std::min(lo, m[k]), hi = std::max(hi, m[k]), sum_abs += std::abs(m[k]);
+    const double mean_abs = sum_abs / static_cast<double>(s.motion.size());
+    const double range = hi - lo;
+    motion = std::max(motion, range == 0.0 ? 0.0 : (mean_abs > 0.0 ? range / mean_abs : kInf));
+  }
+  return motion;
+}
+}  // namespace
 
 }  // namespace hrsg::supervisor

@@ -6,13 +6,16 @@
 //     fault-triggered policies never switch (the 24 h scenario is left to
 //     `hrsg compare`: 86 400 steps per policy);
 //   - leak scenarios (paper, leak-step): the best arbitrating policy's IAE is
-//     below every fixed policy's;
+//     below every fixed policy's, and transient:pinn+lstm meets both targets
+//     (IAE below every fixed policy's, overshoot no larger than the best
+//     fixed policy's; on the paper scenario below every fixed policy's);
 //   - the oscillation monitor is what keeps simplex:pinn within 5 % on
 //     setpoint-steps (its OSCILLATION latch is in the run's events);
 //   - over other noise draws (a seed sweep, 8 seeds, every fixed policy):
 //     the best fixed policy by median IAE is fixed:pinn, and transient:pinn's
 //     IAE is below its on at least 7 of 8 seeds of each leak scenario (sign
-//     test p = 0.07 at 7 of 8), its mean overshoot within 0.005 degC of it.
+//     test p = 0.07 at 7 of 8), its mean overshoot within 0.005 degC of it;
+//     transient:pinn+lstm's overshoot below fixed:pinn's on all 8 seeds.
 // Labelled slow (113 closed-loop runs, ~50 s in Release: 14.5 + 13.9 + 1.8 + 21.7 s in CI).
 #include <gtest/gtest.h>
 
@@ -67,19 +70,26 @@ TEST(SupervisorTargets, FaultFreeEveryArbitratingPolicyWithinFivePercentOfPi) {
 TEST(SupervisorTargets, LeakScenariosBestArbitratingPolicyBeatsEveryFixedOne) {
   for (const char* file : {"paper_load_ramp_leak.toml", "leak_step.toml"}) {
     const auto sc = Load(file);
-    double best_fixed = std::numeric_limits<double>::infinity();
-    double best_arbitrating = std::numeric_limits<double>::infinity();
-    std::string best_name;
-    for (const std::string& p : PolicyNames(TunerIds())) {
-      const double iae = RunPolicy(sc, p).kpis.iae_c_s;
-      if (IsFixed(p)) {
-        best_fixed = std::min(best_fixed, iae);
-      } else if (iae < best_arbitrating) {
-        best_arbitrating = iae;
-        best_name = p;
-      }
+    std::map<std::string, ControlKpis> k;
+    for (const std::string& p : PolicyNames(TunerIds())) k[p] = RunPolicy(sc, p).kpis;
+    std::string best_fixed, best_arbitrating;
+    double min_fixed_mo = std::numeric_limits<double>::infinity();
+    for (const auto& [p, kp] : k) {
+      std::string& best = IsFixed(p) ? best_fixed : best_arbitrating;
+      if (best.empty() || kp.iae_c_s < k[best].iae_c_s) best = p;
+      if (IsFixed(p)) min_fixed_mo = std::min(min_fixed_mo, kp.max_overshoot_c);
     }
-    EXPECT_LT(best_arbitrating, best_fixed) << file << ": best arbitrating " << best_name;
+    EXPECT_LT(k[best_arbitrating].iae_c_s, k[best_fixed].iae_c_s) << file << ": best arbitrating " << best_arbitrating;
+    // Both targets with one policy: transient:pinn+lstm has a lower IAE than
+    // every fixed policy and an overshoot no larger than the best fixed
+    // policy's (the one with the lowest IAE, fixed:pinn); on the paper
+    // scenario also below every fixed policy's (measured 0.140 against PI's
+    // 0.186 degC; on leak-step 0.012735 against PI's 0.012757, a tie).
+    const ControlKpis& cover = k.at("transient:pinn+lstm");
+    EXPECT_EQ(best_fixed, "fixed:pinn") << file;
+    EXPECT_LT(cover.iae_c_s, k[best_fixed].iae_c_s) << file;
+    EXPECT_LE(cover.max_overshoot_c, k[best_fixed].max_overshoot_c) << file;
+    if (std::string(file) == "paper_load_ramp_leak.toml") EXPECT_LT(cover.max_overshoot_c, min_fixed_mo) << file;
   }
 }
 
@@ -95,7 +105,7 @@ TEST(SupervisorTargets, OscillationMonitorLatchesThePinnOutAtRestOnSetpointSteps
 
 TEST(SupervisorTargets, OverEightSeedsTransientPinnBeatsTheBestFixedPolicyInIae) {
   SweepOptions so;
-  so.compare.policies = {"fixed:pi", "fixed:lstm", "fixed:pinn", "transient:pinn"};
+  so.compare.policies = {"fixed:pi", "fixed:lstm", "fixed:pinn", "transient:pinn", "transient:pinn+lstm"};
   so.compare.out_dir = (std::filesystem::temp_directory_path() /
                         ("hrsg_targets_sweep_" + std::to_string(::getpid())))
                            .string();
@@ -104,10 +114,20 @@ TEST(SupervisorTargets, OverEightSeedsTransientPinnBeatsTheBestFixedPolicyInIae)
   std::filesystem::remove_all(so.compare.out_dir);
   ASSERT_EQ(sw.baselines, (std::vector<std::string>{"fixed:pinn", "fixed:pinn"}));
   for (const SweepRow& r : sw.rows) {
-    if (r.policy != "transient:pinn") continue;
-    EXPECT_GE(r.iae_vs_baseline.lower, 7) << r.scenario;
-    EXPECT_LT(r.iae_vs_baseline.mean_diff, -5.0) << r.scenario << " [degC s]";
-    EXPECT_LT(std::abs(r.overshoot_vs_baseline.mean_diff), 0.005) << r.scenario << " [degC]";
+    if (r.policy == "transient:pinn") {
+      EXPECT_GE(r.iae_vs_baseline.lower, 7) << r.scenario;
+      EXPECT_LT(r.iae_vs_baseline.mean_diff, -5.0) << r.scenario << " [degC s]";
+      EXPECT_LT(std::abs(r.overshoot_vs_baseline.mean_diff), 0.005) << r.scenario << " [degC]";
+    }
+    // The cover takes the PINN's overshoot away on every seed and keeps
+    // most of the IAE gain (20 seeds: 20 and 18 of 20 lower, -16.2 and -5.4
+    // degC s; overshoot -0.19 and -0.29 degC).
+    if (r.policy == "transient:pinn+lstm") {
+      EXPECT_GE(r.iae_vs_baseline.lower, 6) << r.scenario;
+      EXPECT_LT(r.iae_vs_baseline.mean_diff, -2.0) << r.scenario << " [degC s]";
+      EXPECT_EQ(r.overshoot_vs_baseline.lower, 8) << r.scenario;
+      EXPECT_LT(r.overshoot_vs_baseline.mean_diff, -0.1) << r.scenario << " [degC]";
+    }
   }
 }
 

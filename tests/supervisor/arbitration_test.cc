@@ -16,7 +16,12 @@
 //     laws' proportional and integral action (back-calculation), far below a
 //     switch without tracking;
 //   - fault accommodation: smaller leak transient, u in [0, 2], no windup at
-//     the valve's lower bound.
+//     the valve's lower bound;
+//   - transient:<learner>+<cover>: the cover drives from each onset and
+//     while the learner's gains move; the learner never drives with a gain
+//     motion above `enter`, takes back only below `exit` after the cover's
+//     30 s; under gain noise the hysteresis keeps it from chattering (without
+//     it, the same learner does chatter).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -24,6 +29,7 @@
 #include <limits>
 #include <memory>
 #include <optional>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -613,5 +619,99 @@ from_s = 0.0
   for (const auto& s : tr.steps) ASSERT_EQ(s.so.active, 0) << "t " << s.t_s;
 }
 
+/// A learner: kGood with seeded relative noise of sd `noise` on kp, whose kp
+/// rises by half and comes back (40 s up, 40 s down) from each of `episodes_s`,
+/// as an online learner re-fits after a disturbance.
+class AdaptingTuner final : public tuners::GainTuner {
+ public:
+  AdaptingTuner(std::vector<double> episodes_s, double noise) : episodes_s_(std::move(episodes_s)), noise_(noise) {}
+  std::string_view name() const override { return "nn"; }
+  tuners::TunerHealth health() const override { return tuners::TunerHealth::kOk; }
+
+ protected:
+  tuners::Gains DoPropose(const tuners::Observation& obs) override {
+    double f = 1.0;
+    for (double s : episodes_s_) {
+      const double x = obs.t_s - s;
+      if (x >= 0.0 && x < 80.0) f += 0.5 * (x < 40.0 ? x / 40.0 : (80.0 - x) / 40.0);
+    }
+    return {kGood.kp * f * (1.0 + noise_ * gauss_(rng_)), kGood.ki, kGood.kff};
+  }
+
+ private:
+  std::vector<double> episodes_s_;
+  double noise_;
+  std::mt19937_64 rng_{2024};
+  std::normal_distribution<double> gauss_{0.0, 1.0};
+};
+
+/// The gain motion of tuner `i` at step k, recomputed from the trace's
+/// proposals as the supervisor defines it (NaN if the window is not full).
+double MotionAt(const Trace& tr, size_t k, int i, double window_s) {
+  const size_t w = static_cast<size_t>(window_s);
+  if (k < w) return kNaN;
+  double lo = 1e300, hi = -1e300, sum = 0.0;
+  for (size_t j = k - w; j <= k; ++j) {
+    const double kp = tr.steps[j].so.slots[i].proposed.kp;
+    lo = std::min(lo, kp), hi = std::max(hi, kp), sum += std::abs(kp);
+  }
+  return (hi - lo) / (sum / static_cast<double>(w + 1));
+}
+
+Trace CoverRun(CoverParams cp) {
+  return Simulate(RampThenLeakScenario(),
+                  WithPi(Tuners(std::make_unique<AdaptingTuner>(std::vector<double>{520.0, 700.0, 2520.0}, 0.01),
+                                std::make_unique<tuners::FixedGainTuner>("cover", kGood))),
+                  std::make_unique<TransientPolicy>("nn", 1, kRestS, kServoHoldS, kHandbackToleranceKgS,
+                                                    kHandbackMaxWaitS, "cover", 2, cp));
+}
+
+TEST(Arbitration, TransientCoverDrivesWhileTheLearnerAdaptsWithoutChattering) {
+  const CoverParams cp;
+  const Trace tr = CoverRun(cp);
+  ExpectValidCommands(tr);
+  int settled = 0, adapting = 0, onsets = 0;
+  double into_cover_s = 0.0;
+  for (const auto& e : tr.result.events) {
+    if (e.kind != "switch") continue;
+    if (e.to == "cover") into_cover_s = e.t_s;
+    onsets += e.reason == "transient_onset";
+    adapting += e.reason == "learner_adapting";
+    if (e.reason == "learner_settled") {
+      ++settled;
+      EXPECT_EQ(e.to, "nn");
+      EXPECT_GE(e.t_s - into_cover_s, cp.window_s) << "at " << e.t_s;
+      EXPECT_LT(MotionAt(tr, static_cast<size_t>(e.t_s), 1, cp.window_s), cp.exit) << "at " << e.t_s;
+    }
+  }
+  // Both disturbances start on the cover and end on the learner; the
+  // learner's re-fit at 700 s, while it drives, hands the cover the valve.
+  EXPECT_EQ(onsets, 2);
+  EXPECT_GE(settled, 3);
+  EXPECT_GE(adapting, 1);
+  for (size_t k = 0; k < tr.steps.size(); ++k)
+    if (tr.steps[k].so.active == 1)
+      ASSERT_LE(MotionAt(tr, k, 1, cp.window_s), cp.enter) << "the learner drove mid-adaptation at " << tr.steps[k].t_s;
+  EXPECT_LT(MaxSwitchesIn60s(SwitchTimes(tr)), 3);
+  EXPECT_LE(ExpectBumpless(tr), MaxMoveWithoutSwitch(tr));
+
+  // Without the hysteresis (enter = exit at the noise's typical motion) the
+  // same learner chatters: the bound above is the policy's doing.
+  const Trace raw = CoverRun({cp.window_s, 0.045, 0.045});
+  ExpectValidCommands(raw);
+  EXPECT_GE(MaxSwitchesIn60s(SwitchTimes(raw)), 3);
+  EXPECT_GT(SwitchTimes(raw).size(), 2 * SwitchTimes(tr).size());
+  // And transient:nn alone hands the valve to the learner mid-adaptation.
+  const Trace plain = Simulate(RampThenLeakScenario(),
+                               WithPi(Tuners(std::make_unique<AdaptingTuner>(std::vector<double>{520.0, 700.0, 2520.0}, 0.01),
+                                             std::make_unique<tuners::FixedGainTuner>("cover", kGood))),
+                               Transient());
+  int mid = 0;
+  for (size_t k = 0; k < plain.steps.size(); ++k)
+    mid += plain.steps[k].so.active == 1 && MotionAt(plain, k, 1, cp.window_s) > cp.enter;
+  EXPECT_GT(mid, 30);
+}
+
 }  // namespace
 }  // namespace hrsg::supervisor
+

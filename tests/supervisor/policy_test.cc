@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <set>
@@ -358,12 +359,110 @@ TEST(TransientPolicy, DecisionTable) {
   }
 }
 
+// transient:<tuner>+<cover> inside a transient: (active, learner's gain
+// motion, time the active tuner has driven, cover valid) -> (tuner, reason).
+TEST(TransientPolicy, CoverDrivesWhileTheLearnerAdapts) {
+  const std::vector<std::string> ids{"pi", "pi_paper", "pinn", "lstm"};
+  const CoverParams cp;  // 30 s, enter 0.10, exit 0.05
+  const TransientPolicy p("pinn", 2, 300.0, 300.0, 0.005, 60.0, "lstm", 3, cp);
+  EXPECT_EQ(p.name(), "transient:pinn+lstm");
+  EXPECT_DOUBLE_EQ(p.gain_motion_window_s(), 30.0);
+  EXPECT_DOUBLE_EQ(TransientPolicy("pinn", 2, 300.0, 300.0, 0.005, 60.0).gain_motion_window_s(), 0.0);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  struct Row {
+    const char* what;
+    int active;
+    double motion, driven_s;
+    bool cover_valid;
+    int expected;
+    const char* reason;
+  };
+  const Row rows[] = {
+      {"onset from PI, learner still: the cover first", 0, 0.0, 1000, true, 3, "transient_onset"},
+      {"onset from PI, learner moving", 0, 0.5, 1000, true, 3, "transient_onset"},
+      {"cover 29 s, learner settled: not yet", 3, 0.01, 29, true, 3, "learner_adapting"},
+      {"cover 30 s, learner settled: the learner", 3, 0.01, 30, true, 2, "learner_settled"},
+      {"cover, motion between exit and enter: cover (hysteresis)", 3, 0.07, 500, true, 3, "learner_adapting"},
+      {"cover, motion exactly exit: cover", 3, 0.05, 500, true, 3, "learner_adapting"},
+      {"cover, motion unknown: cover", 3, nan, 500, true, 3, "learner_adapting"},
+      {"learner, motion between exit and enter: learner (hysteresis)", 2, 0.07, 1, true, 2, "disturbance"},
+      {"learner, motion exactly enter: learner", 2, 0.10, 1, true, 2, "disturbance"},
+      {"learner, motion above enter: the cover", 2, 0.11, 500, true, 3, "learner_adapting"},
+      {"learner, motion unknown: the cover", 2, nan, 500, true, 3, "learner_adapting"},
+      {"cover unusable: the learner, adapting or not", 3, 0.5, 500, false, 2, "disturbance"},
+      {"cover unusable at the onset", 0, 0.5, 500, false, 2, "disturbance"},
+  };
+  for (const Row& r : rows) {
+    Scoreboard b = Board({1, 1, 1, 1});
+    for (size_t i = 0; i < ids.size(); ++i) b.proposals[i].tuner = ids[i];
+    b.proposals[2].gain_motion = r.motion;
+    b.proposals[3].valid = r.cover_valid;
+    if (!r.cover_valid) b.proposals[3].rejection = "kp=nan is not finite";
+    SupervisorState s = State(r.active, 5000.0 - r.driven_s, 5000.0);
+    s.last_load_disturbance_s = 4990.0;
+    s.disturbance = "leak_alarm";
+    const Decision d = p.Decide(b, {}, s);
+    EXPECT_EQ(d.active, r.expected) << r.what;
+    EXPECT_EQ(d.reason, r.reason) << r.what;
+    // The evidence: the disturbance, and the learner's motion or why the cover is out.
+    EXPECT_NE(d.detail.find("leak_alarm"), std::string::npos) << r.what << ": " << d.detail;
+    EXPECT_NE(d.detail.find(r.cover_valid ? "pinn gain motion" : "cover lstm unusable: kp=nan"), std::string::npos)
+        << r.what << ": " << d.detail;
+  }
+  // At rest the cover hands back like the learner: it waits for a quiet step.
+  Scoreboard b = Board({1, 1, 1, 1});
+  SupervisorState rest = State(3, 4000.0, 5000.0);
+  rest.last_load_disturbance_s = 4680.0;
+  rest.command_deviation_kg_s = 0.02;
+  EXPECT_EQ(p.Decide(b, {}, rest).active, 3);
+  EXPECT_EQ(p.Decide(b, {}, rest).reason, "handback_wait");
+  rest.command_deviation_kg_s = 0.001;
+  EXPECT_EQ(p.Decide(b, {}, rest).active, 0);
+  EXPECT_EQ(p.Decide(b, {}, rest).reason, "at_rest");
+}
+
+TEST(TransientPolicy, CoverNamesAndTheirParameters) {
+  const std::vector<std::string> ids{"pi", "pi_paper", "pinn", "lstm"};
+  const auto names = PolicyNames(ids);
+  for (const char* n : {"transient:pinn+lstm", "transient:lstm+pinn"})
+    EXPECT_NE(std::find(names.begin(), names.end(), n), names.end()) << n;
+  for (const char* bad : {"transient:pinn+pinn", "transient:pinn+pi", "transient:pi+lstm", "transient:pinn+pi_paper",
+                          "transient:pinn+", "transient:+lstm", "transient:pinn+lstm+lstm"})
+    EXPECT_THROW(MakePolicy(bad, ids), std::invalid_argument) << bad;
+  // The window and thresholds reach the policy.
+  PolicyParams pp;
+  pp.cover = {60.0, 0.2, 0.1};
+  const auto policy = MakePolicy("transient:pinn+lstm", ids, pp);
+  EXPECT_DOUBLE_EQ(policy->gain_motion_window_s(), 60.0);
+  Scoreboard b = Board({1, 1, 1, 1});
+  SupervisorState s = State(2, 4000.0, 5000.0);
+  s.last_load_disturbance_s = 4990.0;
+  b.proposals[2].gain_motion = 0.15;  // above the shipped 0.10, below 0.2
+  EXPECT_EQ(policy->Decide(b, {}, s).active, 2);
+  EXPECT_EQ(MakePolicy("transient:pinn+lstm", ids)->Decide(b, {}, s).active, 3);
+  // The rule between the thresholds is checked where a table sets them.
+  scenarios::SupervisorSpec spec;
+  spec.where = "unit.toml:1:1";
+  spec.values["cover_exit"] = 0.2;
+  SupervisorConfig c;
+  PolicyParams p;
+  try {
+    ApplySupervisorSpec(spec, c, p);
+    ADD_FAILURE() << "accepted cover_exit above cover_enter";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("unit.toml:1:1: table 'supervisor': cover_exit must not exceed cover_enter"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 // ---------------------------------------------------------------- [supervisor] parameters
 
 /// Every field a [supervisor] key can reach, flattened.
 std::vector<double> Fields(const SupervisorConfig& c, const PolicyParams& p) {
   return {p.hysteresis, p.min_dwell_s, p.cost_floor, p.servo_hold_s, p.fault_hold_s, p.rest_s,
-          p.handback_tolerance_kg_s, p.handback_max_wait_s, c.simplex_band_c, double(c.simplex_clear_steps),
+          p.handback_tolerance_kg_s, p.handback_max_wait_s, p.cover.window_s, p.cover.enter, p.cover.exit,
+          c.simplex_band_c, double(c.simplex_clear_steps),
           c.t_max_c, c.t_sat_c, c.saturation_margin_c, c.setpoint_move_c, c.disturbance_error_c,
           c.disturbance_fast_s, c.disturbance_slow_s, c.disturbance_exhaust_c, c.disturbance_flow_kg_s,
           c.handback_filter_s, c.oscillation.filter_s, c.oscillation.amplitude_c, c.oscillation.period_s,

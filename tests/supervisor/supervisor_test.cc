@@ -1,7 +1,9 @@
 // Tests of supervisor/supervisor: an invalid proposal (NaN gains, a throwing
 // tuner) falls back to the PI baseline in the same step with one logged
 // event and a finite, bounded command; a switch between two valid tuners is
-// bumpless.
+// bumpless; the gain motion a policy asks for is the closed-form relative
+// range of a ramping proposal over the window, NaN until the window is full
+// and again after a rejected proposal.
 #include "supervisor/supervisor.h"
 
 #include <gtest/gtest.h>
@@ -211,6 +213,87 @@ TEST(Supervisor, SwitchBetweenValidTunersIsBumpless) {
       EXPECT_EQ(e.from, "pi");
       EXPECT_EQ(e.to, "alt");
     }
+}
+
+/// Proposes kp = kp0 + slope t (ki, kff fixed), NaN gains at t = nan_at_s.
+class RampTuner final : public tuners::GainTuner {
+ public:
+  RampTuner(double kp0, double slope_per_s, double nan_at_s) : kp0_(kp0), slope_(slope_per_s), nan_at_s_(nan_at_s) {}
+  std::string_view name() const override { return "ramp"; }
+  tuners::TunerHealth health() const override { return tuners::TunerHealth::kOk; }
+
+ protected:
+  tuners::Gains DoPropose(const tuners::Observation& obs) override {
+    if (obs.t_s == nan_at_s_) return {kNaN, kNaN, kNaN};
+    return {kp0_ + slope_ * obs.t_s, kAltGains.ki, kAltGains.kff};
+  }
+
+ private:
+  double kp0_, slope_, nan_at_s_;
+};
+
+/// PI always; records every proposal's gain motion over a window of window_s.
+class MotionRecorder final : public ArbitrationPolicy {
+ public:
+  MotionRecorder(double window_s, std::vector<std::vector<double>>* seen) : window_s_(window_s), seen_(seen) {}
+  std::string name() const override { return "test:motion"; }
+  double gain_motion_window_s() const override { return window_s_; }
+  Decision Decide(const Scoreboard& board, const estimators::LeakEstimate&, const SupervisorState&) const override {
+    if (board.proposals.empty()) return {0, "policy", "pi"};  // Initialize's call
+    std::vector<double> m;
+    for (const auto& p : board.proposals) m.push_back(p.gain_motion);
+    seen_->push_back(std::move(m));
+    return {0, "policy", "pi"};
+  }
+
+ private:
+  double window_s_;
+  std::vector<std::vector<double>>* seen_;
+};
+
+TEST(Supervisor, GainMotionIsTheRelativeRangeOverTheWindow) {
+  const double kp0 = 0.2, slope = 1.0e-3, window = 30.0, nan_at = 100.0;
+  std::vector<std::vector<double>> seen;
+  Supervisor sup(Entries(std::make_unique<RampTuner>(kp0, slope, nan_at)),
+                 std::make_unique<MotionRecorder>(window, &seen), {});
+  sup.Initialize(Obs(0), 0.5);
+  std::vector<Event> events;
+  for (int k = 0; k < 200; ++k) sup.Step(Obs(k), {}, events);
+  ASSERT_EQ(seen.size(), 200u);
+  for (int k = 0; k < 200; ++k) {
+    // PI's gains never move: 0 once its window is full.
+    const bool full = k >= window;
+    if (full) EXPECT_EQ(seen[k][0], 0.0) << k;
+    else EXPECT_TRUE(std::isnan(seen[k][0])) << k;
+    // The ramp: the window [k - 30, k] holds 31 proposals whose kp range is
+    // slope x 30 and whose mean is kp at k - 15; ki does not move. A
+    // rejected proposal (t = 100) empties the window: NaN again until 130.
+    const bool ramp_full = full && (k < nan_at || k >= nan_at + 1 + window);
+    if (ramp_full) {
+      const double expected = slope * window / (kp0 + slope * (k - window / 2.0));
+      EXPECT_NEAR(seen[k][1], expected, 1e-12) << k;
+    } else {
+      EXPECT_TRUE(std::isnan(seen[k][1])) << k << ": " << seen[k][1];
+    }
+  }
+  // A policy that does not ask gets no motion computed.
+  std::vector<std::vector<double>> none;
+  class NoWindow final : public ArbitrationPolicy {
+   public:
+    explicit NoWindow(std::vector<std::vector<double>>* seen) : seen_(seen) {}
+    std::string name() const override { return "test:none"; }
+    Decision Decide(const Scoreboard& board, const estimators::LeakEstimate&, const SupervisorState&) const override {
+      if (!board.proposals.empty()) seen_->push_back({board.proposals[1].gain_motion});
+      return {0, "policy", "pi"};
+    }
+
+   private:
+    std::vector<std::vector<double>>* seen_;
+  };
+  Supervisor plain(Entries(std::make_unique<RampTuner>(kp0, slope, nan_at)), std::make_unique<NoWindow>(&none), {});
+  plain.Initialize(Obs(0), 0.5);
+  for (int k = 0; k < 60; ++k) plain.Step(Obs(k), {}, events);
+  for (const auto& m : none) EXPECT_TRUE(std::isnan(m[0]));
 }
 
 TEST(Supervisor, RefusesAnEmptyTunerSetOrNoPolicy) {
