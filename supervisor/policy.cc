@@ -102,10 +102,18 @@ Decision TransientPolicy::DecideTransient(const Scoreboard& board, const Supervi
   if (cover_index_ >= n || index_ < 0 || index_ >= n) return {index_, "disturbance", std::move(why)};
   const Proposal& cover = board.proposals[cover_index_];
   if (!cover.valid) return {index_, "disturbance", why + "; cover " + cover_ + " unusable: " + cover.rejection};
-  const double motion = board.proposals[index_].gain_motion;
+  const Proposal& learner = board.proposals[index_];
+  const double motion = learner.gain_motion;
   std::ostringstream os;
   os.precision(3);
   os << why << "; " << tuner_ << " gain motion " << motion << " over " << cover_params_.window_s << " s";
+  // An unusable learner (invalid, or latched out) is covered too: picking it
+  // would only hand PI the valve through the fallback, and the next step
+  // would start the cover's dwell again.
+  if (!learner.valid) {
+    os << "; " << tuner_ << " unusable: " << learner.rejection;
+    return {cover_index_, "learner_unusable", os.str()};
+  }
   // NaN motion (window not yet full, or a rejected proposal in it) is not
   // settled: neither comparison below holds for it.
   if (state.active == index_) {

@@ -222,8 +222,9 @@ struct CoverParams {
 /// drives while <tuner>'s gains are moving (CoverParams): from the onset
 /// (the learner has not answered the disturbance yet) until <tuner>'s gain
 /// motion is below `exit` and <cover> has driven for `window_s`; and again
-/// whenever <tuner>'s motion rises above `enter`. An unusable cover leaves
-/// the transient to <tuner>.
+/// whenever <tuner>'s motion rises above `enter`, or while <tuner> is
+/// unusable (invalid or latched out). An unusable cover leaves the transient
+/// to <tuner>.
 class TransientPolicy final : public ArbitrationPolicy {
  public:
   /// The shipped values: PolicyParams (kRestS, kServoHoldS,

@@ -3,7 +3,8 @@
 // issue's targets, honestly"):
 //   - fault-free (setpoint-steps, load-ramp, steam-flow-change): every
 //     arbitrating policy within 5 % of fixed:pi in IAE, and the
-//     fault-triggered policies never switch (the 24 h scenario is left to
+//     fault-triggered policies never switch; no policy switches 3 times in
+//     any 60 s here or on the leak scenarios (the 24 h scenario is left to
 //     `hrsg compare`: 86 400 steps per policy);
 //   - leak scenarios (paper, leak-step): the best arbitrating policy's IAE is
 //     below every fixed policy's, and transient:pinn+lstm meets both targets
@@ -16,7 +17,7 @@
 //     IAE is below its on at least 7 of 8 seeds of each leak scenario (sign
 //     test p = 0.07 at 7 of 8), its mean overshoot within 0.005 degC of it;
 //     transient:pinn+lstm's overshoot below fixed:pinn's on all 8 seeds.
-// Labelled slow (113 closed-loop runs, ~50 s in Release: 14.5 + 13.9 + 1.8 + 21.7 s in CI).
+// Labelled slow (145 closed-loop runs, ~50 s in Release: 15.0 + 12.0 + 1.7 + 21.3 s here).
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -51,6 +52,17 @@ RunResult RunPolicy(const scenarios::Scenario& sc, const std::string& policy) {
 
 bool IsFixed(const std::string& p) { return p.rfind("fixed:", 0) == 0; }
 
+/// Most switch events inside any 60 s (ISA-18.2's chattering window).
+int MaxSwitchesIn60s(const RunResult& r) {
+  std::vector<double> t;
+  for (const Event& e : r.events)
+    if (e.kind == "switch") t.push_back(e.t_s);
+  int worst = 0;
+  for (size_t i = 0; i < t.size(); ++i)
+    worst = std::max(worst, static_cast<int>(std::upper_bound(t.begin() + i, t.end(), t[i] + 60.0 - 1e-9) - (t.begin() + i)));
+  return worst;
+}
+
 TEST(SupervisorTargets, FaultFreeEveryArbitratingPolicyWithinFivePercentOfPi) {
   for (const char* file : {"setpoint_steps.toml", "load_ramp.toml", "steam_flow_change.toml"}) {
     const auto sc = Load(file);
@@ -59,6 +71,7 @@ TEST(SupervisorTargets, FaultFreeEveryArbitratingPolicyWithinFivePercentOfPi) {
       if (IsFixed(p)) continue;
       const RunResult r = RunPolicy(sc, p);
       EXPECT_LE(r.kpis.iae_c_s, 1.05 * pi) << file << " " << p << ": " << r.kpis.iae_c_s << " vs PI " << pi;
+      EXPECT_LT(MaxSwitchesIn60s(r), 3) << file << " " << p;
       if (p.rfind("fault:", 0) == 0) {
         EXPECT_EQ(r.switch_count, 0) << file << " " << p;
       }
@@ -71,7 +84,11 @@ TEST(SupervisorTargets, LeakScenariosBestArbitratingPolicyBeatsEveryFixedOne) {
   for (const char* file : {"paper_load_ramp_leak.toml", "leak_step.toml"}) {
     const auto sc = Load(file);
     std::map<std::string, ControlKpis> k;
-    for (const std::string& p : PolicyNames(TunerIds())) k[p] = RunPolicy(sc, p).kpis;
+    for (const std::string& p : PolicyNames(TunerIds())) {
+      const RunResult r = RunPolicy(sc, p);
+      k[p] = r.kpis;
+      EXPECT_LT(MaxSwitchesIn60s(r), 3) << file << " " << p;
+    }
     std::string best_fixed, best_arbitrating;
     double min_fixed_mo = std::numeric_limits<double>::infinity();
     for (const auto& [p, kp] : k) {
@@ -89,7 +106,9 @@ TEST(SupervisorTargets, LeakScenariosBestArbitratingPolicyBeatsEveryFixedOne) {
     EXPECT_EQ(best_fixed, "fixed:pinn") << file;
     EXPECT_LT(cover.iae_c_s, k[best_fixed].iae_c_s) << file;
     EXPECT_LE(cover.max_overshoot_c, k[best_fixed].max_overshoot_c) << file;
-    if (std::string(file) == "paper_load_ramp_leak.toml") EXPECT_LT(cover.max_overshoot_c, min_fixed_mo) << file;
+    if (std::string(file) == "paper_load_ramp_leak.toml") {
+      EXPECT_LT(cover.max_overshoot_c, min_fixed_mo) << file;
+    }
   }
 }
 

@@ -621,10 +621,12 @@ from_s = 0.0
 
 /// A learner: kGood with seeded relative noise of sd `noise` on kp, whose kp
 /// rises by half and comes back (40 s up, 40 s down) from each of `episodes_s`,
-/// as an online learner re-fits after a disturbance.
+/// as an online learner re-fits after a disturbance; NaN gains over
+/// [nan_from_s, nan_to_s).
 class AdaptingTuner final : public tuners::GainTuner {
  public:
-  AdaptingTuner(std::vector<double> episodes_s, double noise) : episodes_s_(std::move(episodes_s)), noise_(noise) {}
+  AdaptingTuner(std::vector<double> episodes_s, double noise, double nan_from_s = -1.0, double nan_to_s = -1.0)
+      : episodes_s_(std::move(episodes_s)), noise_(noise), nan_from_s_(nan_from_s), nan_to_s_(nan_to_s) {}
   std::string_view name() const override { return "nn"; }
   tuners::TunerHealth health() const override { return tuners::TunerHealth::kOk; }
 
@@ -635,12 +637,15 @@ class AdaptingTuner final : public tuners::GainTuner {
       const double x = obs.t_s - s;
       if (x >= 0.0 && x < 80.0) f += 0.5 * (x < 40.0 ? x / 40.0 : (80.0 - x) / 40.0);
     }
-    return {kGood.kp * f * (1.0 + noise_ * gauss_(rng_)), kGood.ki, kGood.kff};
+    const double noise = gauss_(rng_);
+    if (obs.t_s >= nan_from_s_ && obs.t_s < nan_to_s_) return {kNaN, kNaN, kNaN};
+    return {kGood.kp * f * (1.0 + noise_ * noise), kGood.ki, kGood.kff};
   }
 
  private:
   std::vector<double> episodes_s_;
   double noise_;
+  double nan_from_s_, nan_to_s_;
   std::mt19937_64 rng_{2024};
   std::normal_distribution<double> gauss_{0.0, 1.0};
 };
@@ -690,8 +695,9 @@ TEST(Arbitration, TransientCoverDrivesWhileTheLearnerAdaptsWithoutChattering) {
   EXPECT_GE(settled, 3);
   EXPECT_GE(adapting, 1);
   for (size_t k = 0; k < tr.steps.size(); ++k)
-    if (tr.steps[k].so.active == 1)
+    if (tr.steps[k].so.active == 1) {
       ASSERT_LE(MotionAt(tr, k, 1, cp.window_s), cp.enter) << "the learner drove mid-adaptation at " << tr.steps[k].t_s;
+    }
   EXPECT_LT(MaxSwitchesIn60s(SwitchTimes(tr)), 3);
   EXPECT_LE(ExpectBumpless(tr), MaxMoveWithoutSwitch(tr));
 
@@ -712,6 +718,38 @@ TEST(Arbitration, TransientCoverDrivesWhileTheLearnerAdaptsWithoutChattering) {
   EXPECT_GT(mid, 30);
 }
 
+TEST(Arbitration, TransientCoverKeepsTheValveWhileTheLearnerIsLatchedOut) {
+  // NaN gains at 660-670 s, while the learner drives the ramp's transient:
+  // latched for 60 clean steps (to 729 s). Its motion is finite again from
+  // 700 s; a latched learner picked then would hand PI the valve through the
+  // fallback, and the next step would start the cover's dwell again (measured
+  // before the rule: cover and PI every 31 s through a 30 min oscillation
+  // latch of the 24 h scenario).
+  const Trace tr = Simulate(RampThenLeakScenario(),
+                            WithPi(Tuners(std::make_unique<AdaptingTuner>(std::vector<double>{520.0, 2520.0}, 0.01,
+                                                                          660.0, 670.0),
+                                          std::make_unique<tuners::FixedGainTuner>("cover", kGood))),
+                            std::make_unique<TransientPolicy>("nn", 1, kRestS, kServoHoldS, kHandbackToleranceKgS,
+                                                              kHandbackMaxWaitS, "cover", 2, CoverParams{}));
+  ExpectValidCommands(tr);
+  int unusable = 0, clears = 0;
+  for (const auto& e : tr.result.events) {
+    clears += e.kind == "tuner_clear" && e.from == "nn";
+    if (e.kind != "switch") continue;
+    unusable += e.reason == "learner_unusable";
+    if (e.to == "pi") {
+      EXPECT_EQ(e.reason, "at_rest") << "at " << e.t_s;
+    }
+  }
+  EXPECT_EQ(clears, 1);
+  EXPECT_EQ(unusable, 1);
+  for (const auto& st : tr.steps)
+    if (st.t_s >= 660.0 && st.t_s < 729.0) {
+      EXPECT_EQ(st.so.active, 2) << "t " << st.t_s;
+    }
+  EXPECT_LT(MaxSwitchesIn60s(SwitchTimes(tr)), 3);
+  EXPECT_LE(ExpectBumpless(tr), MaxMoveWithoutSwitch(tr));
+}
+
 }  // namespace
 }  // namespace hrsg::supervisor
-

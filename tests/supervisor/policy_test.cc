@@ -376,6 +376,7 @@ TEST(TransientPolicy, CoverDrivesWhileTheLearnerAdapts) {
     bool cover_valid;
     int expected;
     const char* reason;
+    bool learner_valid = true;
   };
   const Row rows[] = {
       {"onset from PI, learner still: the cover first", 0, 0.0, 1000, true, 3, "transient_onset"},
@@ -391,6 +392,9 @@ TEST(TransientPolicy, CoverDrivesWhileTheLearnerAdapts) {
       {"learner, motion unknown: the cover", 2, nan, 500, true, 3, "learner_adapting"},
       {"cover unusable: the learner, adapting or not", 3, 0.5, 500, false, 2, "disturbance"},
       {"cover unusable at the onset", 0, 0.5, 500, false, 2, "disturbance"},
+      {"cover 500 s, learner settled but latched: cover", 3, 0.01, 500, true, 3, "learner_unusable", false},
+      {"learner driving, then latched: the cover", 2, 0.01, 500, true, 3, "learner_unusable", false},
+      {"onset, learner latched: the cover", 0, 0.01, 500, true, 3, "learner_unusable", false},
   };
   for (const Row& r : rows) {
     Scoreboard b = Board({1, 1, 1, 1});
@@ -398,6 +402,8 @@ TEST(TransientPolicy, CoverDrivesWhileTheLearnerAdapts) {
     b.proposals[2].gain_motion = r.motion;
     b.proposals[3].valid = r.cover_valid;
     if (!r.cover_valid) b.proposals[3].rejection = "kp=nan is not finite";
+    b.proposals[2].valid = r.learner_valid;
+    if (!r.learner_valid) b.proposals[2].rejection = "latched (OSCILLATION): 0/1800 clean steps";
     SupervisorState s = State(r.active, 5000.0 - r.driven_s, 5000.0);
     s.last_load_disturbance_s = 4990.0;
     s.disturbance = "leak_alarm";
@@ -408,6 +414,9 @@ TEST(TransientPolicy, CoverDrivesWhileTheLearnerAdapts) {
     EXPECT_NE(d.detail.find("leak_alarm"), std::string::npos) << r.what << ": " << d.detail;
     EXPECT_NE(d.detail.find(r.cover_valid ? "pinn gain motion" : "cover lstm unusable: kp=nan"), std::string::npos)
         << r.what << ": " << d.detail;
+    if (!r.learner_valid) {
+      EXPECT_NE(d.detail.find("pinn unusable: latched"), std::string::npos) << d.detail;
+    }
   }
   // At rest the cover hands back like the learner: it waits for a quiet step.
   Scoreboard b = Board({1, 1, 1, 1});

@@ -263,8 +263,11 @@ TEST(Supervisor, GainMotionIsTheRelativeRangeOverTheWindow) {
   for (int k = 0; k < 200; ++k) {
     // PI's gains never move: 0 once its window is full.
     const bool full = k >= window;
-    if (full) EXPECT_EQ(seen[k][0], 0.0) << k;
-    else EXPECT_TRUE(std::isnan(seen[k][0])) << k;
+    if (full) {
+      EXPECT_EQ(seen[k][0], 0.0) << k;
+    } else {
+      EXPECT_TRUE(std::isnan(seen[k][0])) << k;
+    }
     // The ramp: the window [k - 30, k] holds 31 proposals whose kp range is
     // slope x 30 and whose mean is kp at k - 15; ki does not move. A
     // rejected proposal (t = 100) empties the window: NaN again until 130.
