@@ -198,10 +198,12 @@ struct CoverParams {
   double window_s{30.0};
   /// Thresholds on Proposal::gain_motion [-]: the learner is adapting above
   /// `enter` and settled below `exit` (hysteresis between). Measured on the
-  /// paper scenario at rest (2500-4000 s): the PINN's kp moves at most 2.5 %
-  /// and its ki 0.3 % over 30 s; the leak moves its kp 110 % within 30 s.
-  /// Exit 0.05, twice the rest value, reads a settled learner as settled;
-  /// enter 0.10, four times it, is a motion no noise gives.
+  /// shipped scenarios while PI regulates at rest (the PINN in shadow): the
+  /// PINN's motion over 30 s is 0.000-0.007 at the median, at most 0.014 at
+  /// the 90th percentile, above 0.10 in at most 0.43 % of the steps; after a
+  /// 0.25 kg/s leak it peaks at 1.04-1.09. Exit 0.05, 3.5 times the 90th
+  /// percentile at rest, reads a settled learner as settled; enter 0.10 is a
+  /// tenth of a leak's motion.
   double enter{0.10};
   double exit{0.05};
 };

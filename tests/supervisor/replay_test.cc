@@ -162,6 +162,43 @@ TEST(Replay, ReproducesEveryShadowProposalOfTheLiveRunExactly) {
   EXPECT_TRUE(r.fault.detected);
 }
 
+TEST(Replay, ACoverPolicysChoicesAreReproducedExactly) {
+  // transient:pinn+lstm decides on each tuner's gain motion over 30 s, a
+  // history the supervisor keeps: the replay must rebuild it from the same
+  // proposals and choose the same tuner on every row.
+  const fs::path live_dir = TestDir("cover_live"), out = TestDir("cover_replay");
+  RunOptions ro;
+  ro.policy = "transient:pinn+lstm";
+  ro.plant = "reduced";
+  ro.out_dir = live_dir.string();
+  const RunResult live_run = RunScenario(ShortLeak(), ro);
+  ReplayOptions o = Options(out.string());
+  o.policy = "transient:pinn+lstm";
+  ReplayRecording((live_dir / "timeseries.csv").string(), o);
+  const auto live = plant::CsvTable::Read((live_dir / "timeseries.csv").string());
+  const auto again = plant::CsvTable::Read((out / "timeseries.csv").string());
+  ASSERT_EQ(live.rows(), again.rows());
+  std::vector<std::string> cols = ShadowColumns();
+  cols.push_back("active");
+  for (const auto& col : cols) {
+    const size_t a = live.Column(col), b = again.Column(col);
+    ASSERT_NE(a, plant::CsvTable::npos) << col;
+    ASSERT_NE(b, plant::CsvTable::npos) << col;
+    for (size_t row = 0; row < live.rows(); ++row)
+      ASSERT_EQ(live.Cell(row, a), again.Cell(row, b)) << col << " at data row " << row;
+  }
+  // The run used the cover: the LSTM and the PINN both drove.
+  int lstm = 0, pinn = 0;
+  const size_t act = live.Column("active");
+  for (size_t row = 0; row < live.rows(); ++row) {
+    lstm += live.Cell(row, act) == "lstm";
+    pinn += live.Cell(row, act) == "pinn";
+  }
+  EXPECT_GT(lstm, 30);
+  EXPECT_GT(pinn, 0);
+  EXPECT_GE(live_run.switch_count, 2);
+}
+
 TEST(Replay, GapsAreCountedHeldInvalidAndRefusedWithTheLine) {
   auto lines = ReadLines(LiveRun() / "timeseries.csv");
   // Delete data rows 300..359 (a 60-row gap) and row 450 (a 1-row gap).
