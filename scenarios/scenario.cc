@@ -99,8 +99,8 @@ const std::vector<SupervisorKey>& SupervisorKeys() {
       {"handback_tolerance_kg_s", 0.0, 2.0, false, "transient: quiet-step tolerance [kg/s]"},
       {"handback_max_wait_s", 0.0, 86400.0, false, "transient: longest wait for a quiet step [s]"},
       {"cover_window_s", 1.0, 3600.0, false, "transient:+cover: gain-motion window and least cover time [s]"},
-      {"cover_enter", 0.0, 100.0, false, "transient:+cover: gain motion above which the learner is adapting [-]"},
-      {"cover_exit", 0.0, 100.0, false, "transient:+cover: gain motion below which the learner has settled [-]"},
+      {"cover_enter", 1.0e-6, 100.0, false, "transient:+cover: gain motion above which the learner is adapting [-]"},
+      {"cover_exit", 1.0e-6, 100.0, false, "transient:+cover: gain motion below which the learner has settled [-]"},
       // supervisor (supervisor/supervisor.h SupervisorConfig)
       {"simplex_band_c", 0.1, 100.0, false, "Simplex band around the setpoint [degC]"},
       {"simplex_clear_steps", 1.0, 86400.0, true, "Simplex clear condition [steps]"},

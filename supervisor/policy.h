@@ -32,7 +32,9 @@ struct Proposal {
   /// that asks for it): the larger of kp's and ki's range over the window,
   /// each relative to its mean magnitude, (max - min) / mean|.| [-]. NaN
   /// until the window holds gain_motion_window_s of consecutive proposals
-  /// that passed validation (a rejected proposal restarts it).
+  /// that passed validation (a rejected proposal restarts it). The window
+  /// runs from the newest proposal at least that old, so it spans the time
+  /// whatever the control period.
   double gain_motion{std::numeric_limits<double>::quiet_NaN()};
 };
 
@@ -184,7 +186,7 @@ class SimplexPolicy final : public ArbitrationPolicy {
 /// (docs/supervisor.md, "Cover while the learner adapts"). The online
 /// learner's gains are its answer to what it has seen; right after a
 /// disturbance they are moving (the PINN's kp goes 0.14 -> 0.43 -> 0.23 within
-/// 150 s of the paper's leak), and a law driven by gains in mid-adaptation
+/// 200 s of the paper's leak), and a law driven by gains in mid-adaptation
 /// winds its integrator on gains it is about to drop: the overshoot after the
 /// dip. So another tuner, one whose map is fixed (the offline-trained LSTM),
 /// drives from the onset until the learner has settled.

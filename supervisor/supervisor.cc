@@ -284,6 +284,7 @@ void Supervisor::Initialize(const tuners::Observation& obs, double u0_kg_s) {
   start_u_kg_s_ = u0_kg_s;
   last_u_kg_s_ = u0_kg_s;
   pending_start_ = true;
+  for (auto& slot : slots_) slot.motion.clear();
   Scoreboard board;
   const Decision d = policy_->Decide(board, {}, state_);
   state_.active = (d.active >= 0 && d.active < static_cast<int>(slots_.size())) ? d.active : 0;
@@ -817,8 +818,13 @@ double GainMotion(Supervisor::Slot& s, double t_s, bool passed, const tuners::Ga
     return kNaN;
   }
   s.motion.push_back({t_s, g.kp, g.ki});
-  while (t_s - s.motion.front()[0] > window_s) s.motion.pop_front();
-  if (t_s - s.motion.front()[0] < window_s) return kNaN;
+  // Keep the newest proposal at least window_s old as the front, so the
+  // window spans window_s whatever the step (a period that does not divide
+  // it, a time summed step by step, a replay's irregular rows); the
+  // tolerance absorbs the rounding of a summed time.
+  const double edge = window_s * (1.0 - 1e-9);
+  while (s.motion.size() > 1 && t_s - s.motion[1][0] >= edge) s.motion.pop_front();
+  if (t_s - s.motion.front()[0] < edge) return kNaN;
   double motion = 0.0;
   for (int k : {1, 2}) {
     double lo = std::numeric_limits<double>::infinity(), hi = -lo, sum_abs = 0.0;

@@ -29,7 +29,7 @@ add_dependencies(crash_test hrsg)
 # covers part of it there.
 hrsg_add_test(fe_trap_test SOURCES fe_trap_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
 
-# Issue 7's targets on the shipped scenarios and over 8 seeds (145 closed-loop runs, ~50 s; slow).
+# Issue 7's targets on the shipped scenarios and over 8 seeds (139 closed-loop runs, ~50 s; slow).
 hrsg_add_test(supervisor_targets_test SOURCES supervisor_targets_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
 
 # T26: detection delay against leak size, 4 sizes x 20 seeds + 4 noise-free runs of 2400 steps (~14 s; slow).

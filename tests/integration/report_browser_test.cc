@@ -139,8 +139,8 @@ TEST(ReportBrowser, ChromiumRendersEveryFigureOfThePaperComparison) {
   const fs::path out = tmp / "cmp";
   const fs::path paper = fs::path(HRSG_SOURCE_DIR) / "scenarios" / "paper_load_ramp_leak.toml";
 
-  // `hrsg compare` writes the report at its end. Seven policies, one of each
-  // family: with all 13 the page is taller than the 32000 px chromium
+  // `hrsg compare` writes the report at its end. Seven policies, every family
+  // (fixed twice): with all 13 the page is taller than the 32000 px chromium
   // screenshots at most.
   ASSERT_EQ(Shell(Quote(HRSG_CLI_PATH) + " compare " + Quote(paper.string()) +
                   " --policies fixed:pi,fixed:pinn,fault:pinn,predicted-cost,simplex:pinn,transient:pinn,"

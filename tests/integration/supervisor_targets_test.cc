@@ -17,7 +17,7 @@
 //     IAE is below its on at least 7 of 8 seeds of each leak scenario (sign
 //     test p = 0.07 at 7 of 8), its mean overshoot within 0.005 degC of it;
 //     transient:pinn+lstm's overshoot below fixed:pinn's on all 8 seeds.
-// Labelled slow (145 closed-loop runs, ~50 s in Release: 15.0 + 12.0 + 1.7 + 21.3 s here).
+// Labelled slow (139 closed-loop runs, ~50 s in Release: 15.0 + 12.0 + 1.7 + 21.3 s here).
 #include <gtest/gtest.h>
 
 #include <unistd.h>

@@ -449,6 +449,12 @@ TEST(TransientPolicy, CoverNamesAndTheirParameters) {
   b.proposals[2].gain_motion = 0.15;  // above the shipped 0.10, below 0.2
   EXPECT_EQ(policy->Decide(b, {}, s).active, 2);
   EXPECT_EQ(MakePolicy("transient:pinn+lstm", ids)->Decide(b, {}, s).active, 3);
+  // ... and the exit: 0.07 settles the learner under 0.1, not under the shipped 0.05.
+  SupervisorState covered = State(3, 4000.0, 5000.0);
+  covered.last_load_disturbance_s = 4990.0;
+  b.proposals[2].gain_motion = 0.07;
+  EXPECT_EQ(policy->Decide(b, {}, covered).active, 2);
+  EXPECT_EQ(MakePolicy("transient:pinn+lstm", ids)->Decide(b, {}, covered).active, 3);
   // The rule between the thresholds is checked where a table sets them.
   scenarios::SupervisorSpec spec;
   spec.where = "unit.toml:1:1";
@@ -489,7 +495,7 @@ TEST(ApplySupervisorSpec, EveryKeyReachesExactlyOneFieldWithItsValue) {
   for (const auto& k : scenarios::SupervisorKeys()) {
     // A value inside the key's range that passes the cross-field rules.
     bool applied = false;
-    for (double frac : {0.001, 0.999, 0.5, 0.01}) {
+    for (double frac : {0.001, 0.999, 0.5, 0.01, 0.0001}) {  // the last: cover_exit, at most cover_enter
       double v = k.lo + frac * (k.hi - k.lo);
       if (k.integer) v = std::round(v);
       scenarios::SupervisorSpec spec;

@@ -270,7 +270,7 @@ TEST(Supervisor, GainMotionIsTheRelativeRangeOverTheWindow) {
     }
     // The ramp: the window [k - 30, k] holds 31 proposals whose kp range is
     // slope x 30 and whose mean is kp at k - 15; ki does not move. A
-    // rejected proposal (t = 100) empties the window: NaN again until 130.
+    // rejected proposal (t = 100) empties the window: NaN again through 130.
     const bool ramp_full = full && (k < nan_at || k >= nan_at + 1 + window);
     if (ramp_full) {
       const double expected = slope * window / (kp0 + slope * (k - window / 2.0));
@@ -296,7 +296,58 @@ TEST(Supervisor, GainMotionIsTheRelativeRangeOverTheWindow) {
   Supervisor plain(Entries(std::make_unique<RampTuner>(kp0, slope, nan_at)), std::make_unique<NoWindow>(&none), {});
   plain.Initialize(Obs(0), 0.5);
   for (int k = 0; k < 60; ++k) plain.Step(Obs(k), {}, events);
+  ASSERT_EQ(none.size(), 60u);
   for (const auto& m : none) EXPECT_TRUE(std::isnan(m[0]));
+}
+
+TEST(Supervisor, GainMotionSpansTheWindowWhateverTheControlPeriod) {
+  const double kp0 = 0.2, slope = 1.0e-3, window = 30.0;
+  // A 7 s period does not divide the 30 s window: the window runs from the
+  // newest proposal at least 30 s old, t - 35, over 6 proposals whose mean
+  // kp is kp at t - 17.5. Defined from t = 35 on.
+  {
+    std::vector<std::vector<double>> seen;
+    Supervisor sup(Entries(std::make_unique<RampTuner>(kp0, slope, -1.0)),
+                   std::make_unique<MotionRecorder>(window, &seen), {});
+    sup.Initialize(Obs(0), 0.5);
+    std::vector<Event> events;
+    for (int k = 0; k < 40; ++k) {
+      tuners::Observation o = Obs(7 * k);
+      o.dt_s = 7.0;
+      sup.Step(o, {}, events);
+    }
+    ASSERT_EQ(seen.size(), 40u);
+    for (int k = 0; k < 40; ++k) {
+      const double t = 7.0 * k;
+      if (t < 35.0) {
+        EXPECT_TRUE(std::isnan(seen[k][1])) << t;
+      } else {
+        EXPECT_NEAR(seen[k][1], slope * 35.0 / (kp0 + slope * (t - 17.5)), 1e-12) << t;
+      }
+    }
+  }
+  // 0.1 s steps with the time summed step by step, as the plants keep it
+  // (0.1 is not exact in binary): the window still fills, 301 proposals.
+  {
+    std::vector<std::vector<double>> seen;
+    Supervisor sup(Entries(std::make_unique<RampTuner>(kp0, slope, -1.0)),
+                   std::make_unique<MotionRecorder>(window, &seen), {});
+    sup.Initialize(Obs(0), 0.5);
+    std::vector<Event> events;
+    double t = 0.0;
+    for (int k = 0; k < 2000; ++k, t += 0.1) {
+      tuners::Observation o = Obs(0);
+      o.t_s = t;
+      o.dt_s = 0.1;
+      sup.Step(o, {}, events);
+    }
+    ASSERT_EQ(seen.size(), 2000u);
+    for (int k = 301; k < 2000; ++k) {
+      const double tk = 0.1 * k;
+      ASSERT_TRUE(std::isfinite(seen[k][1])) << "step " << k;
+      EXPECT_NEAR(seen[k][1], slope * window / (kp0 + slope * (tk - window / 2.0)), 1e-6) << "step " << k;
+    }
+  }
 }
 
 TEST(Supervisor, RefusesAnEmptyTunerSetOrNoPolicy) {
