@@ -98,8 +98,9 @@ Decision TransientPolicy::Decide(const Scoreboard& board, const estimators::Leak
 Decision TransientPolicy::DecideTransient(const Scoreboard& board, const SupervisorState& state,
                                           std::string why) const {
   const int n = static_cast<int>(board.proposals.size());
-  if (cover_index_ < 0) return {index_, "disturbance", std::move(why)};
-  if (cover_index_ >= n || index_ < 0 || index_ >= n) return {index_, "disturbance", std::move(why)};
+  // No cover, or an empty board (Initialize's call).
+  if (cover_index_ < 0 || cover_index_ >= n || index_ < 0 || index_ >= n)
+    return {index_, "disturbance", std::move(why)};
   const Proposal& cover = board.proposals[cover_index_];
   if (!cover.valid) return {index_, "disturbance", why + "; cover " + cover_ + " unusable: " + cover.rejection};
   const Proposal& learner = board.proposals[index_];

@@ -20,7 +20,6 @@ namespace hrsg::supervisor {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 /// A JSON number, or "NaN" / "Infinity" / "-Infinity" (the one rule of
 /// supervisor/json_rule.h, T37: events.csv's evidence is strict JSON and null
@@ -831,7 +830,8 @@ double GainMotion(Supervisor::Slot& s, double t_s, bool passed, const tuners::Ga
     for (const auto& m : s.motion) lo = std::min(lo, m[k]), hi = std::max(hi, m[k]), sum_abs += std::abs(m[k]);
     const double mean_abs = sum_abs / static_cast<double>(s.motion.size());
     const double range = hi - lo;
-    motion = std::max(motion, range == 0.0 ? 0.0 : (mean_abs > 0.0 ? range / mean_abs : kInf));
+    // range > 0 means some value is non-zero, so mean_abs > 0.
+    if (range > 0.0) motion = std::max(motion, range / mean_abs);
   }
   return motion;
 }
