@@ -7,6 +7,7 @@ hrsg_add_library(tuners
   lstm_model.cc
   lstm_network.cc
   lstm_trainer.cc
+  loop_stability.cc
   lstm_tuner.cc
   mlp.cc
   pinn_tuner.cc

@@ -6,3 +6,4 @@ hrsg_add_test(mlp_test SOURCES mlp_test.cc LIBS hrsg::tuners nlohmann_json::nloh
 hrsg_add_test(pinn_tuner_test SOURCES pinn_tuner_test.cc LIBS hrsg::tuners hrsg::plant LABELS unit)
 hrsg_add_test(lstm_tuner_test SOURCES lstm_tuner_test.cc LIBS hrsg::tuners)
 hrsg_add_test(tuner_test SOURCES tuner_test.cc LIBS hrsg::tuners LABELS unit)
+hrsg_add_test(loop_stability_test SOURCES loop_stability_test.cc LIBS hrsg::tuners hrsg::plant LABELS unit)

@@ -1,0 +1,200 @@
+// The loop stability analysis (tuners/loop_stability.h): the sampled plant
+// against a fine integration of the same linear system, the structure of the
+// gain margin (an interval, scale-invariant), and the margin against a
+// closed-loop simulation of the nonlinear reduced plant with its valve and
+// thermocouple lags.
+
+#include "tuners/loop_stability.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "plant/reduced_plant.h"
+#include "plant/sensors.h"
+#include "tuners/baseline_pi.h"
+#include "tuners/control_law.h"
+
+namespace hrsg::tuners {
+namespace {
+
+// The plant's steady point at steam flow ms, exhaust t_gt, outlet 515 degC.
+struct Point {
+  LoopOperatingPoint op;
+  plant::ExogenousInputs in;
+};
+Point SteadyPoint(double ms_kg_s, double t_gt_c = 545.0) {
+  plant::ReducedPlant p;
+  Point pt;
+  pt.in.t_gt_c = t_gt_c;
+  pt.in.steam_flow_kg_s = ms_kg_s;
+  p.InitializeSteady(0.0, pt.in, 515.0);
+  const plant::PlantOutputs o = p.Outputs();
+  pt.op = {o.y_c, o.x2_c, o.t_in_c, o.t_gt_c, o.steam_flow_kg_s, o.valve_flow_kg_s + o.leak_kg_s};
+  return pt;
+}
+
+LoopAnalyzer At(const LoopOperatingPoint& op, double dt_s = 1.0) {
+  LoopAnalyzer a(plant::ReducedModelParams{}, LoopLags{});
+  EXPECT_TRUE(a.SetOperatingPoint(op, dt_s));
+  return a;
+}
+
+TEST(LoopStabilityTest, SampledPlantMatchesFineIntegrationOfTheLinearisation) {
+  // One control period of the open loop (x1, x2, v) from a deviation, with a
+  // held command, against RK4 with 1000 substeps of the same Jacobian.
+  const Point pt = SteadyPoint(40.0);
+  LoopAnalyzer a = At(pt.op, 1.0);
+  const plant::ReducedModel m(plant::ReducedModelParams{});
+  plant::ReducedInputs in;
+  in.spray_kg_s = pt.op.spray_kg_s;
+  in.steam_flow_kg_s = pt.op.steam_flow_kg_s;
+  in.t_gt_c = pt.op.t_gt_c;
+  in.t_in_c = pt.op.t_in_c;
+  const plant::ReducedJacobian j = m.Jacobian({pt.op.y_c, pt.op.x2_c}, in);
+  const double tau_v = 3.0, du = 0.1;
+  auto f = [&](const Eigen::Vector3d& x) {
+    return Eigen::Vector3d(j.df1_dx1 * x(0) + j.df1_dx2 * x(1) + j.df1_ds * x(2),
+                           j.df2_dx1 * x(0) + j.df2_dx2 * x(1) + j.df2_ds * x(2), (du - x(2)) / tau_v);
+  };
+  Eigen::Vector3d x(0.5, -1.0, 0.02);
+  const Eigen::Vector3d x0 = x;
+  const int n = 1000;
+  const double h = 1.0 / n;
+  for (int k = 0; k < n; ++k) {
+    const Eigen::Vector3d k1 = f(x), k2 = f(x + 0.5 * h * k1), k3 = f(x + 0.5 * h * k2), k4 = f(x + h * k3);
+    x += h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4);
+  }
+  // The closed-loop matrix with zero gains is the open loop with du = 0; the
+  // command's column is read back from the gains' row: du = (kp + ki dt) dm.
+  const Eigen::Matrix<double, 5, 5> open = a.ClosedLoopMatrix({0.0, 0.0, 0.0});
+  Eigen::Matrix<double, 5, 1> z;
+  z << x0(0), x0(1), x0(2), 0.0, 0.0;
+  const Eigen::Matrix<double, 5, 5> with_u = a.ClosedLoopMatrix({1.0, 0.0, 0.0});  // du = 1 x dm
+  Eigen::Matrix<double, 5, 1> zu = z;
+  zu(3) = du;  // dm = du, so du_k = du
+  const Eigen::Matrix<double, 5, 1> next = open * z + (with_u - open) * zu;
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(next(i), x(i), 1e-9 * (1.0 + std::abs(x(i)))) << i;
+  // The thermocouple: m_{k+1} = (1 - a) m_k + a x1_{k+1}, a = 1 - exp(-1/5).
+  const double a_tc = 1.0 - std::exp(-1.0 / 5.0);
+  EXPECT_NEAR(open(3, 3), 1.0 - a_tc, 1e-15);
+  EXPECT_NEAR((open * z)(3), a_tc * (open * z)(0), 1e-12);
+}
+
+TEST(LoopStabilityTest, StableSetIsAnIntervalAndTheMarginScales) {
+  const Gains simc = BaselinePiGains();
+  const Gains hot{0.5, 3.0e-3, 0.0};  // the PINN's envelope corner
+  for (double ms : {30.0, 45.0, 65.0})
+    for (const Gains& g : {simc, hot}) {
+      const LoopAnalyzer a = At(SteadyPoint(ms).op);
+      const double gm = a.GainMargin(g, 1e-6);
+      ASSERT_GT(gm, 1.0) << ms;
+      // Scan k over (0, 2 GM]: stable exactly below GM.
+      for (int i = 1; i <= 400; ++i) {
+        const double k = 2.0 * gm * i / 400.0;
+        if (std::abs(k - gm) < 1e-4 * gm) continue;
+        EXPECT_EQ(a.StableAt(g, k), k < gm) << "ms " << ms << " k " << k << " gm " << gm;
+      }
+      // GM(c g) = GM(g) / c.
+      const Gains half{0.5 * g.kp, 0.5 * g.ki, g.kff};
+      EXPECT_NEAR(a.GainMargin(half, 1e-6), 2.0 * gm, 1e-4 * gm);
+      // The feedforward does not enter the loop.
+      const Gains ff{g.kp, g.ki, 0.05};
+      EXPECT_EQ(a.SpectralRadius(ff), a.SpectralRadius(g));
+      EXPECT_EQ(a.MeetsMargin(g, 0.99 * gm), true);
+      EXPECT_EQ(a.MeetsMargin(g, 1.01 * gm), false);
+    }
+}
+
+TEST(LoopStabilityTest, UnusableInputsAreNeverStable) {
+  LoopAnalyzer a(plant::ReducedModelParams{}, LoopLags{});
+  EXPECT_FALSE(a.StableAt(BaselinePiGains()));  // no operating point yet
+  LoopOperatingPoint op = SteadyPoint(50.0).op;
+  op.steam_flow_kg_s = std::nan("");
+  EXPECT_FALSE(a.SetOperatingPoint(op, 1.0));
+  EXPECT_FALSE(a.StableAt(BaselinePiGains()));
+  EXPECT_FALSE(a.Assess(BaselinePiGains()).ok);
+  ASSERT_TRUE(a.SetOperatingPoint(SteadyPoint(50.0).op, 1.0));
+  EXPECT_FALSE(a.StableAt({std::nan(""), 1e-3, 0.0}));
+  EXPECT_EQ(a.GainMargin({0.1, -1e-3, 0.0}), 0.0);
+  EXPECT_FALSE(a.SetOperatingPoint(SteadyPoint(50.0).op, 0.0));
+  EXPECT_THROW(LoopAnalyzer(plant::ReducedModelParams{}, LoopLags{0.0, 5.0}), std::invalid_argument);
+}
+
+TEST(LoopStabilityTest, LagsCostMargin) {
+  // The valve and thermocouple lags add phase: without them (1 ms) the same
+  // gains have a larger margin, with longer ones a smaller.
+  const LoopOperatingPoint op = SteadyPoint(30.0).op;
+  const Gains g{0.5, 3.0e-3, 0.0};
+  auto gm = [&](double tv, double ttc) {
+    LoopAnalyzer a(plant::ReducedModelParams{}, LoopLags{tv, ttc});
+    a.SetOperatingPoint(op, 1.0);
+    return a.GainMargin(g);
+  };
+  EXPECT_GT(gm(1e-3, 1e-3), gm(3.0, 5.0));
+  EXPECT_GT(gm(3.0, 5.0), gm(6.0, 10.0));
+}
+
+// Closed loop of the nonlinear reduced plant (valve lag and stroke limit,
+// CVODE) with a noise-free thermocouple, under the control law with the gains
+// scaled by k, after a 0.5 degC setpoint step at steady state. Returns the
+// error's peak-to-peak over the last 1000 s of 6000 s relative to the step:
+// near 0 when the loop decays, of the order of the step or more (the valve's
+// limits bound a growing oscillation) when it does not.
+double GrowthRatio(double ms_kg_s, const Gains& g, double k) {
+  plant::ReducedPlant p;
+  plant::ExogenousInputs in;
+  in.t_gt_c = 520.0;
+  in.steam_flow_kg_s = ms_kg_s;
+  const double u0 = p.InitializeSteady(0.0, in, 515.0);
+  plant::SensorParams sp;
+  sp.temperature_noise_sd_c = 0.0;
+  sp.exhaust_noise_sd_c = 0.0;
+  sp.flow_noise_sd_kg_s = 0.0;
+  plant::SensorSuite sensors(sp, 1);
+  sensors.Initialize(p.Outputs());
+  ControlLaw law;
+  const Gains gk{k * g.kp, k * g.ki, g.kff};
+  const double r = 515.5;
+  law.Track(u0, 0.0, in.t_gt_c, gk);
+  double lo = 1e9, hi = -1e9;
+  const int n = 6000;
+  for (int t = 0; t < n; ++t) {
+    const plant::Measurements m = sensors.Sample(p.Outputs(), 1.0);
+    const double e = r - m.y_c;
+    const double u = law.Step(e, m.t_gt_c, gk, 1.0).u_kg_s;
+    if (t >= n - 1000) lo = std::min(lo, e), hi = std::max(hi, e);
+    EXPECT_TRUE(p.Advance(u, in, 1.0).ok());
+  }
+  return (hi - lo) / 0.5;
+}
+
+TEST(LoopStabilityTest, MarginAgreesWithAClosedLoopSimulation) {
+  // At 45 and 65 kg/s (exhaust 520 degC, where this plant's steady spray is
+  // 1.5 and 0.66 kg/s, off the valve's limits): the nonlinear loop (CVODE,
+  // valve stroke limit, the thermocouple as sensors.h discretises it) decays
+  // at 0.85 GM and grows at 1.15 GM. The setpoint step is small (0.5 degC),
+  // so the valve stays off its limits while the oscillation is small: the
+  // comparison is of the linear margins.
+  const Gains hot{0.5, 3.0e-3, 0.0};
+  for (double ms : {45.0, 65.0}) {
+    const double gm = At(SteadyPoint(ms, 520.0).op).GainMargin(hot, 1e-4);
+    EXPECT_LT(GrowthRatio(ms, hot, 0.85 * gm), 0.5) << ms << " kg/s, GM " << gm;
+    EXPECT_GT(GrowthRatio(ms, hot, 1.15 * gm), 1.0) << ms << " kg/s, GM " << gm;
+  }
+}
+
+TEST(LoopStabilityTest, SimcMeetsTheMarginAcrossTheEnvelope) {
+  // The SIMC baseline has a gain margin of at least 4 at every operating
+  // point from 30 to 70 kg/s and exhaust 520-560 degC: the supervisor's
+  // required margin (below 4) never rejects the fallback's own gains.
+  for (double ms = 30.0; ms <= 70.0; ms += 5.0)
+    for (double tgt : {520.0, 545.0, 560.0}) {
+      const LoopAnalyzer a = At(SteadyPoint(ms, tgt).op);
+      EXPECT_GT(a.GainMargin(BaselinePiGains()), 4.0) << ms << " kg/s, " << tgt << " degC";
+    }
+}
+
+}  // namespace
+}  // namespace hrsg::tuners
