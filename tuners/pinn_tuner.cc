@@ -89,6 +89,13 @@ std::string PinnConfig::Validate() const {
   else if (!in(horizon_step_s, 1e-3, 60.0)) bad("horizon_step_s", horizon_step_s, "0 < h <= 60 s");
   else if (!in(derivative_filter_s, 0.0, 600.0)) bad("derivative_filter_s", derivative_filter_s, "0..600 s");
   else if (!in(rollout_bias_filter_s, 0.0, 36000.0)) bad("rollout_bias_filter_s", rollout_bias_filter_s, "0..36000 s");
+  else if (!in(rollout_valve_tau_s, 0.0, 600.0)) bad("rollout_valve_tau_s", rollout_valve_tau_s, "0..600 s (0: off)");
+  else if (!in(rollout_sensor_tau_s, 0.0, 600.0))
+    bad("rollout_sensor_tau_s", rollout_sensor_tau_s, "0..600 s (0: off)");
+  else if (!(stability_margin == 0.0 || in(stability_margin, 1.0, 100.0)))
+    bad("stability_margin", stability_margin, "0 (off) or 1..100");
+  else if (!in(stability_headroom, 1.0, 2.0)) bad("stability_headroom", stability_headroom, "1..2");
+  else if (auto lerr = stability_lags.Validate(); !lerr.empty()) os << "stability_lags." << lerr;
   else if (!in(rate_filter_s, 0.0, 3600.0)) bad("rate_filter_s", rate_filter_s, "0..3600 s");
   else if (!in(leak_rate, 0.0, 1.0)) bad("leak_rate", leak_rate, "0..1");
   else if (!in(leak_max_kg_s, 1e-6, 10.0)) bad("leak_max_kg_s", leak_max_kg_s, "0 < f_max <= 10 kg/s");
@@ -105,6 +112,8 @@ PinnObjective::PinnObjective(const PinnConfig& config) : config_(config), model_
   x1_.assign(n, 0.0);
   x2_.assign(n, 0.0);
   u_.assign(n, 0.0);
+  v_.assign(n, 0.0);
+  m_.assign(n, 0.0);
   unsat_.assign(n, 0);
   jac_.assign(n, plant::ReducedJacobian{});
 }
@@ -122,22 +131,34 @@ PinnLossResult PinnObjective::Evaluate(const PinnStepData& d, const Gains& g, do
   const double umin = c.law.u_min_kg_s, umax = c.law.u_max_kg_s;
   const double r = d.r_c;
   const double inv_n_s2 = 1.0 / (n * c.data_scale_c * c.data_scale_c);
+  // Lags of the loop (off: tau = 0, v := u and m := x1, which is exactly the
+  // lag-free rollout): exact discretisation of a first-order lag for an input
+  // held over the step, a = 1 - exp(-h / tau).
+  const bool valve_lag = c.rollout_valve_tau_s > 0.0;
+  const bool sensor_lag = c.rollout_sensor_tau_s > 0.0;
+  const double a_v = FilterGain(h, c.rollout_valve_tau_s);
+  const double a_m = FilterGain(h, c.rollout_sensor_tau_s);
   PinnLossResult res;
 
   // ---- forward: the law's would-be command now (velocity form of the
   // bumpless law with these gains), then N Euler steps of (f1, f2) under the
-  // law with the gains held, T_gt and T_in extrapolated at their rates.
+  // law with the gains held, T_gt and T_in extrapolated at their rates; the
+  // spray is the valve's delivered flow v, the law reads the thermocouple m.
   const double u0 = d.u_applied_kg_s + g.kff * d.dt_gt_c - g.kp * d.de_c - g.ki * d.e_c * d.dt_s;
   unsat_[0] = u0 >= umin && u0 <= umax;
   u_[0] = std::clamp(u0, umin, umax);
   x1_[0] = d.y_c;
   x2_[0] = d.x2_c;
+  v_[0] = valve_lag ? d.u_applied_kg_s : u_[0];  // the valve has been following the applied command
+  m_[0] = d.y_c;                                 // the measurement is the thermocouple's
   res.u0_kg_s = u_[0];
+  int saturated = unsat_[0] ? 0 : 1;
   double data = 0.0;
   for (int j = 0; j < n; ++j) {
     const auto k = static_cast<std::size_t>(j);
+    if (!valve_lag) v_[k] = u_[k];
     plant::ReducedInputs in;
-    in.spray_kg_s = u_[k] + f;
+    in.spray_kg_s = v_[k] + f;
     in.steam_flow_kg_s = d.steam_flow_kg_s;
     in.t_gt_c = d.t_gt_c + j * h * d.t_gt_rate_c_s;
     in.t_in_c = d.t_in_c + j * h * d.t_in_rate_c_s;
@@ -147,41 +168,64 @@ PinnLossResult PinnObjective::Evaluate(const PinnStepData& d, const Gains& g, do
     jac_[k] = model_.Jacobian(x, in);
     x1_[k + 1] = x1_[k] + h * (dx.x1_c + d.bias1_c_s);
     x2_[k + 1] = x2_[k] + h * (dx.x2_c + d.bias2_c_s);
+    if (valve_lag) v_[k + 1] = v_[k] + a_v * (u_[k] - v_[k]);
+    m_[k + 1] = sensor_lag ? m_[k] + a_m * (x1_[k + 1] - m_[k]) : x1_[k + 1];
     const double e_next = r - x1_[k + 1];
     data += 0.5 * e_next * e_next * inv_n_s2;
     if (j + 1 < n) {
-      const double ut = u_[k] + g.kff * h * d.t_gt_rate_c_s + g.kp * (x1_[k + 1] - x1_[k]) - g.ki * h * e_next;
+      const double em_next = r - m_[k + 1];  // the error the law sees (= e_next without the sensor lag)
+      const double ut = u_[k] + g.kff * h * d.t_gt_rate_c_s + g.kp * (m_[k + 1] - m_[k]) - g.ki * h * em_next;
       unsat_[k + 1] = ut >= umin && ut <= umax;
       u_[k + 1] = std::clamp(ut, umin, umax);
+      if (!unsat_[k + 1]) ++saturated;
     }
   }
   res.data = data;
   res.x1_end_c = x1_[static_cast<std::size_t>(n)];
+  res.saturated_steps = saturated;
 
-  // ---- reverse: adjoints (a1, a2, au) of (x1_{j+1}, x2_{j+1}, u_{j+1}).
-  double a1 = 0.0, a2 = 0.0, au = 0.0;
+  // ---- reverse: adjoints (a1, a2, au, av, am) of (x1_{j+1}, x2_{j+1},
+  // u_{j+1}, v_{j+1}, m_{j+1}). Without a lag, its state is an alias (v = u,
+  // m = x1) and its adjoint is folded into au or a1 as it arises, so the
+  // lag-free sweep is the same arithmetic as before the lags existed.
+  double a1 = 0.0, a2 = 0.0, au = 0.0, av = 0.0, am = 0.0;
   double gkp = 0.0, gki = 0.0, gkff = 0.0, gf = 0.0;
   for (int j = n - 1; j >= 0; --j) {
     const auto k = static_cast<std::size_t>(j);
     a1 += -(r - x1_[k + 1]) * inv_n_s2;  // direct loss on x1_{j+1}
-    double au_from_law = 0.0, a1_from_law = 0.0;
+    double au_from_law = 0.0, a1_from_law = 0.0, am_from_law = 0.0;
     if (j + 1 < n) {
+      // u_{j+1} = clamp(u_j + Kff h rate + Kp (m_{j+1} - m_j) - Ki h (r - m_{j+1}))
       const double aut = unsat_[k + 1] ? au : 0.0;  // through the clamp
-      a1 += aut * (g.kp + g.ki * h);
+      if (sensor_lag) {
+        am += aut * (g.kp + g.ki * h);
+        am_from_law = -g.kp * aut;
+      } else {
+        a1 += aut * (g.kp + g.ki * h);
+        a1_from_law = -g.kp * aut;
+      }
       au_from_law = aut;
-      a1_from_law = -g.kp * aut;
       gkff += aut * h * d.t_gt_rate_c_s;
-      gkp += aut * (x1_[k + 1] - x1_[k]);
-      gki += aut * (-h * (r - x1_[k + 1]));
+      gkp += aut * (m_[k + 1] - m_[k]);
+      gki += aut * (-h * (r - m_[k + 1]));
+    }
+    if (sensor_lag) {  // m_{j+1} = (1 - a_m) m_j + a_m x1_{j+1}
+      a1 += a_m * am;
+      am = (1.0 - a_m) * am + am_from_law;
     }
     const plant::ReducedJacobian& jc = jac_[k];
-    const double as = a1 * h * jc.df1_ds + a2 * h * jc.df2_ds;
+    const double as = a1 * h * jc.df1_ds + a2 * h * jc.df2_ds;  // adjoint of the spray s_j = v_j + f
     const double na1 = a1 * (1.0 + h * jc.df1_dx1) + a2 * h * jc.df2_dx1 + a1_from_law;
     const double na2 = a1 * h * jc.df1_dx2 + a2 * (1.0 + h * jc.df2_dx2);
     gf += as;
     a1 = na1;
     a2 = na2;
-    au = au_from_law + as;
+    if (valve_lag) {  // v_{j+1} = (1 - a_v) v_j + a_v u_j
+      au = au_from_law + a_v * av;
+      av = (1.0 - a_v) * av + as;
+    } else {
+      au = au_from_law + as;
+    }
   }
   const double au0 = unsat_[0] ? au : 0.0;
   gkff += au0 * d.dt_gt_c;
@@ -246,6 +290,7 @@ PinnTuner::PinnTuner(PinnConfig config)
     : config_(ValidatedConfig(std::move(config))),
       transform_(config_.envelope, config_.center),
       objective_(config_),
+      stability_(config_.model, config_.stability_lags),
       net_(PinnLayerSizes()) {
   net_.InitializeUniform(config_.seed, config_.output_init_scale);
   good_params_ = net_.params();
@@ -343,12 +388,18 @@ Gains PinnTuner::DoPropose(const Observation& obs) {
       return last_proposal_;
     }
   }
-  last_proposal_ = g;
   // Parameters that just gave a finite output are the checkpoint candidates.
   if (steps_since_checkpoint_ >= config_.checkpoint_interval_steps) Checkpoint();
 
   const bool finite_obs = obs.valid && std::isfinite(obs.dt_s) && obs.dt_s > 0.0 &&
                           Finite({obs.r_c, obs.x2_c, obs.t_in_c, obs.steam_flow_kg_s, obs.u_applied_kg_s});
+  // The stability projection: the loss and the proposal both see the
+  // projected gains; the network's gradient passes the factor as a constant
+  // (docs/pinn.md, "Stability projection").
+  const double c = finite_obs ? Project(obs, g) : 1.0;
+  dg_dz[0] *= c;
+  dg_dz[1] *= c;
+  last_proposal_ = g;
   if (!finite_obs) {
     if (config_.learning_enabled) ++stats_.skipped_invalid;
     have_prev_ = false;
@@ -369,6 +420,28 @@ Gains PinnTuner::DoPropose(const Observation& obs) {
   prev_t_gt_ = obs.t_gt_c;
   have_prev_ = true;
   return g;
+}
+
+double PinnTuner::Project(const Observation& obs, Gains& g) {
+  stats_.last_projection = 1.0;
+  if (config_.stability_margin <= 0.0) return 1.0;
+  const double f = std::isfinite(obs.leak_estimate_kg_s) ? std::max(0.0, obs.leak_estimate_kg_s) : 0.0;
+  const LoopOperatingPoint op{obs.y_c, obs.x2_c, obs.t_in_c, obs.t_gt_c, obs.steam_flow_kg_s, obs.u_applied_kg_s + f};
+  if (!stability_.SetOperatingPoint(op, obs.dt_s)) return 1.0;
+  const double target = config_.stability_margin * config_.stability_headroom;
+  if (stability_.MeetsMargin(g, target)) return 1.0;
+  const double gm = stability_.GainMargin(g, 1e-3);
+  // Not below the envelope's minima (a proposal outside the envelope would
+  // be rejected outright); the supervisor bars what is still short.
+  const double floor = std::max(config_.envelope.kp_min / g.kp, config_.envelope.ki_min / g.ki);
+  const double c = std::clamp(gm / target, std::min(floor, 1.0), 1.0);
+  if (c >= 1.0) return 1.0;
+  // Clamped against the last ulp so the scaled gains stay inside the box.
+  g.kp = std::clamp(c * g.kp, config_.envelope.kp_min, config_.envelope.kp_max);
+  g.ki = std::clamp(c * g.ki, config_.envelope.ki_min, config_.envelope.ki_max);
+  ++stats_.projected;
+  stats_.last_projection = c;
+  return c;
 }
 
 void PinnTuner::Learn(const Observation& obs, const Filtered& fn, double rate_gt, double rate_in,

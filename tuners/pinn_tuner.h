@@ -11,7 +11,8 @@
 ///   - L_data: predicted tracking error over a short horizon, from a
 ///     differentiable explicit-Euler rollout of the reduced model (f1, f2)
 ///     under the control law with the network's gains and the leak f_learn
-///     (plus the filtered physics residual as a constant: offset-free);
+///     (plus the filtered physics residual as a constant: offset-free), with
+///     the spray valve's and the outlet thermocouple's first-order lags;
 ///   - L_physics: residual between the measured (filtered) state derivatives
 ///     and f1, f2 at the applied spray plus f_learn;
 ///   - L_leak: agreement of f_learn with the estimator's f_hat, weighted by
@@ -30,6 +31,7 @@
 #include "tuners/baseline_pi.h"
 #include "tuners/control_law.h"
 #include "tuners/gains.h"
+#include "tuners/loop_stability.h"
 #include "tuners/mlp.h"
 #include "tuners/tuner.h"
 
@@ -117,6 +119,18 @@ struct PinnConfig {
   /// the rollout as a constant, so that model mismatch does not appear to
   /// L_data as a predicted drift. 0: off.
   double rollout_bias_filter_s{60.0};
+  /// Spray-valve lag in the rollout [s]: the delivered flow v follows the
+  /// law's command u through a first-order lag, as the real valve does
+  /// (plant/valve.h: pneumatic positioner, tau 3 s). Without it the rollout
+  /// sees the spray act at once and underrates the loop's phase lag, which
+  /// sets its stability margin at part load. 0: off (the spray of a rollout
+  /// step is the command itself).
+  double rollout_valve_tau_s{3.0};
+  /// Outlet-thermocouple lag in the rollout [s]: the law inside the rollout
+  /// acts on a lagged reading m of the predicted outlet x1, as the real loop
+  /// does (plant/sensors.h: sheathed thermocouple in a thermowell, tau 5 s);
+  /// L_data stays on x1 itself. 0: off (the law sees x1).
+  double rollout_sensor_tau_s{5.0};
   /// Learning of f_learn: a Gauss-Newton-scaled projected step
   ///   f <- clamp(f - leak_rate g_f / H_f, 0, leak_max),  H_f = d2(mu L_phys + lambda L_leak)/df2,
   /// so leak_rate is the fraction of the way to the physics optimum per step.
@@ -125,6 +139,26 @@ struct PinnConfig {
   /// Whether L_data's gradient also trains f_learn. Off by default: tracking
   /// must not bias fault identification (docs/pinn.md).
   bool data_loss_trains_leak{false};
+
+  // --- stability projection (docs/pinn.md, "Stability projection")
+  /// Gain margin the proposal must keep at the current operating point [-]
+  /// (tuners/loop_stability.h, on `model` with stability_lags): when the
+  /// network's (Kp, Ki) have less than stability_margin x
+  /// stability_headroom, both are scaled by GM / (stability_margin x
+  /// stability_headroom) (exact: GM(c g) = GM(g) / c), not below the
+  /// envelope's minima; Kff is left alone (it does not enter the loop).
+  /// 1.3: the supervisor's required margin (SupervisorConfig), so the
+  /// learner does not learn its way into proposals the supervisor bars.
+  /// 0: off (the network's gains as they are).
+  double stability_margin{1.3};
+  /// 1.05: the projection aims 5 % above the margin, so that the
+  /// supervisor's check, one slew and one operating point later (it
+  /// linearises at the spray with f_hat, the tuner with max(f_hat, 0) too),
+  /// does not bar a projected proposal on rounding.
+  double stability_headroom{1.05};
+  /// The loop's lags for the projection: SupervisorConfig's defaults
+  /// (valve 3 s, thermocouple 5 s, 2 transport lags of 5.6 s at 65 kg/s).
+  LoopLags stability_lags{3.0, 5.0, 2, 5.6, 65.0};
 
   plant::ReducedModelParams model{};   ///< reduced model used by both losses
   ControlLawParams law{};              ///< valve range and T_ff of the law
@@ -164,6 +198,7 @@ struct PinnLossResult {
   double phys_curvature_f{0.0};            ///< d2(mu L_physics + lambda L_leak)/df2 (Gauss-Newton)
   double u0_kg_s{0.0};                     ///< would-be command at this step
   double x1_end_c{0.0};                    ///< predicted x1 at the end of the horizon
+  int saturated_steps{0};                  ///< rollout commands u_0..u_{N-1} clamped to a valve limit
 };
 
 /// The online objective (pure: no state). docs/pinn.md derives it.
@@ -182,8 +217,10 @@ class PinnObjective {
  private:
   PinnConfig config_;
   plant::ReducedModel model_;
-  // rollout tape, sized horizon_steps + 1 once
-  mutable std::vector<double> x1_, x2_, u_;
+  // rollout tape, sized horizon_steps + 1 once: states x1, x2, command u,
+  // delivered valve flow v and thermocouple reading m (copies of u and x1
+  // when their lag is off)
+  mutable std::vector<double> x1_, x2_, u_, v_, m_;
   mutable std::vector<char> unsat_;
   mutable std::vector<plant::ReducedJacobian> jac_;
 };
@@ -195,6 +232,8 @@ struct PinnStats {
   long skipped_invalid{0};   ///< learning skipped: observation invalid or non-finite
   long skipped_faults{0};    ///< updates skipped for a NaN/Inf or exploding gradient
   long restores{0};          ///< checkpoint restores after a non-finite network output
+  long projected{0};         ///< proposals scaled by the stability projection
+  double last_projection{1.0};  ///< factor of the last proposal's (Kp, Ki) (1: untouched)
   double last_grad_norm{0.0};
   double max_grad_norm_seen{0.0};  ///< largest network-gradient norm of an applied update
   PinnLossResult last_loss{};
@@ -244,9 +283,14 @@ class PinnTuner final : public GainTuner {
   void Learn(const Observation& obs, const Filtered& fn, double rate_gt, double rate_in, const double* dg_dz,
              const Gains& g);
 
+  /// Scales (Kp, Ki) onto the admissible set at the observation's operating
+  /// point (PinnConfig::stability_margin); returns the factor (1: untouched).
+  double Project(const Observation& obs, Gains& g);
+
   PinnConfig config_;
   GainTransform transform_;
   PinnObjective objective_;
+  LoopAnalyzer stability_;
   Mlp net_;
   double f_learn_{0.0};
   // checkpoint of the last good parameters

@@ -2,11 +2,14 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
+#include <string>
 #include <vector>
 
+#include "plant/reduced_model.h"
 #include "plant/reduced_plant.h"
 #include "plant/sensors.h"
 #include "tuners/baseline_pi.h"
@@ -108,9 +111,15 @@ TEST(PinnTuner, OnlineLearningRejectsLeakBetterThanFrozenNetwork) {
   ASSERT_TRUE(off.ok);
   RecordProperty("iae_learning_c_s", std::to_string(on.iae_after_c_s));
   RecordProperty("iae_frozen_c_s", std::to_string(off.iae_after_c_s));
+  RecordProperty("max_abs_e_learning_c", std::to_string(on.max_abs_e_after_c));
+  RecordProperty("max_abs_e_frozen_c", std::to_string(off.max_abs_e_after_c));
+  RecordProperty("max_abs_e_final_learning_c", std::to_string(on.max_abs_e_final_c));
+  RecordProperty("max_abs_e_final_frozen_c", std::to_string(off.max_abs_e_final_c));
+  RecordProperty("leak_learned_kg_s", std::to_string(learning.leak_learned_kg_s()));
   // Steady-state error back within +-0.5 degC with learning on.
   EXPECT_LT(on.max_abs_e_final_c, 0.5);
-  // Measured: IAE 101.6 vs 252.8 degC s, peak |e| 0.77 vs 1.15 degC (seed 42).
+  // Measured: IAE 97.0 vs 252.8 degC s, peak |e| 0.76 vs 1.15 degC (seed 42;
+  // 101.6 and 0.77 with the lag-free rollout, rollout_*_tau_s = 0).
   EXPECT_LT(on.iae_after_c_s, 0.6 * off.iae_after_c_s)
       << "learning " << on.iae_after_c_s << " frozen " << off.iae_after_c_s;
   EXPECT_LT(on.max_abs_e_after_c, 0.85 * off.max_abs_e_after_c);
@@ -202,6 +211,27 @@ TEST(PinnConfig, ValidateNamesTheBadField) {
   c = PinnConfig{};
   c.center.kp = 10.0;
   EXPECT_NE(c.Validate().find("center"), std::string::npos);
+}
+
+TEST(PinnConfig, RolloutLagsDefaultOnAndRangeChecked) {
+  const PinnConfig d;
+  EXPECT_EQ(d.rollout_valve_tau_s, 3.0);
+  EXPECT_EQ(d.rollout_sensor_tau_s, 5.0);
+  for (double tau : {0.0, 0.5, 600.0}) {
+    PinnConfig c;
+    c.rollout_valve_tau_s = tau;
+    c.rollout_sensor_tau_s = tau;
+    EXPECT_EQ(c.Validate(), "") << tau;
+  }
+  for (double tau : {-1e-9, 600.1, kNaN, std::numeric_limits<double>::infinity()}) {
+    PinnConfig c;
+    c.rollout_valve_tau_s = tau;
+    EXPECT_NE(c.Validate().find("rollout_valve_tau_s"), std::string::npos) << tau;
+    EXPECT_THROW(PinnTuner{c}, std::invalid_argument);
+    c = PinnConfig{};
+    c.rollout_sensor_tau_s = tau;
+    EXPECT_NE(c.Validate().find("rollout_sensor_tau_s"), std::string::npos) << tau;
+  }
 }
 
 // ---------------------------------------------------------------- proposals
@@ -401,7 +431,9 @@ PinnStepData SampleStep() {
 }
 
 TEST(PinnObjective, GradientsMatchFiniteDifferences) {
-  const PinnConfig c;
+  const PinnConfig c;  // default: both rollout lags on
+  ASSERT_GT(c.rollout_valve_tau_s, 0.0);
+  ASSERT_GT(c.rollout_sensor_tau_s, 0.0);
   const PinnObjective obj(c);
   const PinnStepData d = SampleStep();
   const Gains g{0.2, 2.0e-3, 0.025};
@@ -431,6 +463,292 @@ TEST(PinnObjective, GradientsMatchFiniteDifferences) {
   EXPECT_EQ(r2.physics, r.physics);
   EXPECT_EQ(r2.leak, r.leak);
   EXPECT_NE(r2.data, r.data);
+}
+
+// ---------------------------------------------------------------- rollout lags
+
+PinnConfig WithLags(double valve_tau_s, double sensor_tau_s) {
+  PinnConfig c;
+  c.rollout_valve_tau_s = valve_tau_s;
+  c.rollout_sensor_tau_s = sensor_tau_s;
+  return c;
+}
+
+// A cold outlet (6.4 degC under the setpoint) with the valve well open: the
+// law closes it and the rollout's command sits at u_min for a few steps, then
+// comes off the limit (asserted through saturated_steps below).
+PinnStepData SaturatingStep() {
+  PinnStepData d = SampleStep();
+  d.y_c = 508.6;
+  d.e_c = d.r_c - d.y_c;
+  d.u_applied_kg_s = 1.6;
+  d.bias1_c_s = 2.0e-3;  // the offset-free terms enter too
+  d.bias2_c_s = -1.0e-2;
+  return d;
+}
+
+// Part load: steam flow 30 kg/s in the steady state of the reduced model at
+// x1 = r = 515 degC (T_gt 530, T_in 495 degC), with the applied spray
+// `spray_offset_kg_s` above its steady value, no trends; the physics residual
+// is taken at that steady state.
+PinnStepData PartLoadStep(double spray_offset_kg_s) {
+  const plant::ReducedModel model(plant::ReducedModelParams{});
+  plant::ReducedInputs in;
+  in.steam_flow_kg_s = 30.0;
+  in.t_gt_c = 530.0;
+  in.t_in_c = 495.0;
+  in.spray_kg_s = model.SteadySprayFor(515.0, in);
+  const plant::ReducedState x = model.SteadyState(in);
+  PinnStepData d;
+  d.r_c = 515.0;
+  d.y_c = x.x1_c;
+  d.x2_c = x.x2_c;
+  d.t_in_c = in.t_in_c;
+  d.t_gt_c = in.t_gt_c;
+  d.steam_flow_kg_s = in.steam_flow_kg_s;
+  d.e_c = d.r_c - d.y_c;
+  d.dt_s = 1.0;
+  d.u_applied_kg_s = in.spray_kg_s + spray_offset_kg_s;
+  d.x1_mid_c = x.x1_c;
+  d.x2_mid_c = x.x2_c;
+  d.t_in_mid_c = in.t_in_c;
+  d.t_gt_mid_c = in.t_gt_c;
+  d.flow_mid_kg_s = in.steam_flow_kg_s;
+  d.u_mid_kg_s = in.spray_kg_s;
+  return d;
+}
+
+// Central differences of L_total in each gain and in f, and of L_data in f,
+// against the adjoint. Steps as in GradientsMatchFiniteDifferences.
+void ExpectGradientsMatchFd(const PinnObjective& obj, const PinnStepData& d, const Gains& g, double f,
+                            const std::string& what) {
+  const PinnLossResult r = obj.Evaluate(d, g, f);
+  auto eval = [&](Gains gg, double ff) { return obj.Evaluate(d, gg, ff); };
+  const double steps[3] = {1e-6, 1e-8, 1e-7};
+  for (int j = 0; j < 3; ++j) {
+    Gains gp = g, gm = g;
+    double* pp = j == 0 ? &gp.kp : j == 1 ? &gp.ki : &gp.kff;
+    double* pm = j == 0 ? &gm.kp : j == 1 ? &gm.ki : &gm.kff;
+    *pp += steps[j];
+    *pm -= steps[j];
+    const double fd = (eval(gp, f).total - eval(gm, f).total) / (2 * steps[j]);
+    EXPECT_NEAR(r.dtotal_dgains[j], fd, 1e-6 * std::abs(fd) + 1e-9) << what << ", gain " << j;
+  }
+  const double hf = 1e-7;
+  const PinnLossResult rp = eval(g, f + hf), rm = eval(g, f - hf);
+  const double fd_total = (rp.total - rm.total) / (2 * hf);
+  const double fd_data = (rp.data - rm.data) / (2 * hf);
+  EXPECT_NEAR(r.ddata_df + r.dphys_df, fd_total, 1e-6 * std::abs(fd_total) + 1e-9) << what << ", f (total)";
+  EXPECT_NEAR(r.ddata_df, fd_data, 1e-6 * std::abs(fd_data) + 1e-9) << what << ", f (data)";
+}
+
+// Every lag combination (both on at the defaults, each alone, none, and both
+// slower than the defaults), in three situations: mid load with trends (the
+// sample step), a rollout that saturates for some of its steps, and part load;
+// f_learn nonzero in all of them.
+TEST(PinnObjective, LaggedRolloutGradientsMatchFiniteDifferences) {
+  struct Lags {
+    double valve_tau_s, sensor_tau_s;
+  };
+  const Lags lags[] = {{3.0, 5.0}, {3.0, 0.0}, {0.0, 5.0}, {0.0, 0.0}, {12.0, 10.0}};
+  for (const Lags& l : lags) {
+    const PinnObjective obj(WithLags(l.valve_tau_s, l.sensor_tau_s));
+    const std::string tag = "valve tau " + std::to_string(l.valve_tau_s) + " s, sensor tau " +
+                            std::to_string(l.sensor_tau_s) + " s";
+    ExpectGradientsMatchFd(obj, SampleStep(), Gains{0.2, 2.0e-3, 0.025}, 0.15, tag + ", sample step");
+
+    const PinnStepData sat = SaturatingStep();
+    const Gains gs{0.4, 2.0e-3, 0.025};
+    const PinnLossResult rs = obj.Evaluate(sat, gs, 0.15);
+    EXPECT_GT(rs.u0_kg_s, 0.0) << tag << ": u_0 is free, so the clamped commands are rollout steps";
+    EXPECT_GT(rs.saturated_steps, 0) << tag;
+    EXPECT_LT(rs.saturated_steps, 12) << tag << ": the command must come off the limit";
+    ExpectGradientsMatchFd(obj, sat, gs, 0.15, tag + ", saturating step");
+
+    PinnStepData part_load = PartLoadStep(0.1);
+    part_load.t_gt_rate_c_s = -0.05;  // a falling exhaust, so that Kff's gradient is not zero
+    part_load.dt_gt_c = -0.05;
+    ExpectGradientsMatchFd(obj, part_load, Gains{0.5, 3.0e-3, 0.02}, 0.3, tag + ", part load");
+  }
+}
+
+// The rollout as it was before the lags existed (valve flow = command, the
+// law on x1), written out here with the same operations in the same order:
+// L_data, its gradients and the diagnostics. It is the reference that
+// tau_v = tau_m = 0 must reproduce bit for bit.
+struct LagFreeReference {
+  double data{0.0}, dgains[3]{0.0, 0.0, 0.0}, ddata_df{0.0}, u0_kg_s{0.0}, x1_end_c{0.0};
+};
+
+LagFreeReference LagFreeRollout(const PinnConfig& c, const PinnStepData& d, const Gains& g, double f) {
+  const plant::ReducedModel model(c.model);
+  const int n = c.horizon_steps;
+  const double h = c.horizon_step_s, r = d.r_c;
+  const double umin = c.law.u_min_kg_s, umax = c.law.u_max_kg_s;
+  const double inv_n_s2 = 1.0 / (n * c.data_scale_c * c.data_scale_c);
+  std::vector<double> x1(n + 1), x2(n + 1), u(n + 1);
+  std::vector<bool> unclamped(n + 1);
+  std::vector<plant::ReducedJacobian> jac(n + 1);
+  LagFreeReference out;
+  const double u0 = d.u_applied_kg_s + g.kff * d.dt_gt_c - g.kp * d.de_c - g.ki * d.e_c * d.dt_s;
+  unclamped[0] = u0 >= umin && u0 <= umax;
+  u[0] = std::clamp(u0, umin, umax);
+  x1[0] = d.y_c;
+  x2[0] = d.x2_c;
+  out.u0_kg_s = u[0];
+  for (int j = 0; j < n; ++j) {
+    plant::ReducedInputs in;
+    in.spray_kg_s = u[j] + f;
+    in.steam_flow_kg_s = d.steam_flow_kg_s;
+    in.t_gt_c = d.t_gt_c + j * h * d.t_gt_rate_c_s;
+    in.t_in_c = d.t_in_c + j * h * d.t_in_rate_c_s;
+    in.dt_in_dt_c_s = d.t_in_rate_c_s;
+    const plant::ReducedState dx = model.Derivatives({x1[j], x2[j]}, in);
+    jac[j] = model.Jacobian({x1[j], x2[j]}, in);
+    x1[j + 1] = x1[j] + h * (dx.x1_c + d.bias1_c_s);
+    x2[j + 1] = x2[j] + h * (dx.x2_c + d.bias2_c_s);
+    const double e = r - x1[j + 1];
+    out.data += 0.5 * e * e * inv_n_s2;
+    if (j + 1 < n) {
+      const double ut = u[j] + g.kff * h * d.t_gt_rate_c_s + g.kp * (x1[j + 1] - x1[j]) - g.ki * h * e;
+      unclamped[j + 1] = ut >= umin && ut <= umax;
+      u[j + 1] = std::clamp(ut, umin, umax);
+    }
+  }
+  out.x1_end_c = x1[n];
+  double a1 = 0.0, a2 = 0.0, au = 0.0, gkp = 0.0, gki = 0.0, gkff = 0.0, gf = 0.0;
+  for (int j = n - 1; j >= 0; --j) {
+    a1 += -(r - x1[j + 1]) * inv_n_s2;
+    double au_law = 0.0, a1_law = 0.0;
+    if (j + 1 < n) {
+      const double at = unclamped[j + 1] ? au : 0.0;
+      a1 += at * (g.kp + g.ki * h);
+      au_law = at;
+      a1_law = -g.kp * at;
+      gkff += at * h * d.t_gt_rate_c_s;
+      gkp += at * (x1[j + 1] - x1[j]);
+      gki += at * (-h * (r - x1[j + 1]));
+    }
+    const plant::ReducedJacobian& jc = jac[j];
+    const double as = a1 * h * jc.df1_ds + a2 * h * jc.df2_ds;
+    const double na1 = a1 * (1.0 + h * jc.df1_dx1) + a2 * h * jc.df2_dx1 + a1_law;
+    const double na2 = a1 * h * jc.df1_dx2 + a2 * (1.0 + h * jc.df2_dx2);
+    gf += as;
+    a1 = na1;
+    a2 = na2;
+    au = au_law + as;
+  }
+  const double at0 = unclamped[0] ? au : 0.0;
+  out.dgains[0] = gkp + at0 * (-d.de_c);
+  out.dgains[1] = gki + at0 * (-d.e_c * d.dt_s);
+  out.dgains[2] = gkff + at0 * d.dt_gt_c;
+  out.ddata_df = gf;
+  return out;
+}
+
+TEST(PinnObjective, ZeroLagsReproduceTheLagFreeRolloutBitForBit) {
+  const PinnConfig c = WithLags(0.0, 0.0);
+  const PinnObjective obj(c);
+  PinnStepData trending = SampleStep();
+  trending.bias1_c_s = 1.5e-3;
+  trending.bias2_c_s = -4.0e-3;
+  const PinnStepData steps[] = {SampleStep(), trending, SaturatingStep(), PartLoadStep(0.1)};
+  const Gains gains[] = {{0.2, 2.0e-3, 0.025}, {0.5, 3.0e-3, 0.01}, {0.124, 1.26e-3, 0.02}, {0.4, 2.0e-3, 0.025}};
+  int saturating = 0;
+  for (const PinnStepData& d : steps) {
+    for (const Gains& g : gains) {
+      for (double f : {0.0, 0.15, 0.6}) {
+        const PinnLossResult r = obj.Evaluate(d, g, f);
+        const LagFreeReference ref = LagFreeRollout(c, d, g, f);
+        EXPECT_EQ(r.data, ref.data);
+        EXPECT_EQ(r.total, ref.data + c.mu * r.physics + c.leak_prior_weight * r.leak);
+        for (int j = 0; j < 3; ++j) EXPECT_EQ(r.dtotal_dgains[j], ref.dgains[j]) << "gain " << j;
+        EXPECT_EQ(r.ddata_df, ref.ddata_df);
+        EXPECT_EQ(r.u0_kg_s, ref.u0_kg_s);
+        EXPECT_EQ(r.x1_end_c, ref.x1_end_c);
+        if (r.saturated_steps > 0) ++saturating;
+      }
+    }
+  }
+  EXPECT_GT(saturating, 0);  // the clamp's branch is compared too
+}
+
+// x1_1 .. x1_n predicted by the rollout: the rollout over k steps is the first
+// k steps of any longer one, so x1_k is x1_end_c of a k-step rollout.
+std::vector<double> PredictedOutlet(PinnConfig c, const PinnStepData& d, const Gains& g, double f, int n) {
+  std::vector<double> x1;
+  for (int k = 1; k <= n; ++k) {
+    c.horizon_steps = k;
+    x1.push_back(PinnObjective(c).Evaluate(d, g, f).x1_end_c);
+  }
+  return x1;
+}
+
+// Why the lags matter. Part load (steam 30 kg/s), steady at r = 515 degC but
+// with the spray 0.1 kg/s above its steady value, gains at the envelope
+// corner the learner drifts to (kp 0.5, ki 3e-3). The steady gain of x1 in
+// the spray is about twice that at full load (~-30 vs ~-15 degC per kg/s),
+// so these gains leave the loop little phase margin, and the valve (3 s) and
+// thermocouple (5 s) lags take most of what is left. Measured:
+//  - over the tuner's own horizon (24 x 5 s) the lag-aware rollout predicts a
+//    deeper dip (min x1 - r = -0.311 vs -0.244 degC) and a larger loss
+//    (L_data 2.166 vs 1.451, x1.49);
+//  - over 300 s it overshoots the setpoint (max x1 - r = +0.107 degC, the
+//    lag-free prediction never reaches r: max -0.006 degC, its first step)
+//    and dL_data/dKi changes sign (+29.2 with the lags, -133.0 without):
+//    with the lags, more integral action makes the prediction worse;
+//  - over 1000 s the lagged loop still rings, with a period of ~150 s (max
+//    |x1 - r| over the last 150 s 0.098 degC), while the lag-free one has
+//    settled (0.0014 degC).
+TEST(PinnObjective, LagsMakeThePartLoadLoopRingAtTheEnvelopeCorner) {
+  const PinnStepData d = PartLoadStep(0.1);
+  const Gains g{0.5, 3.0e-3, 0.02};
+  const PinnConfig lagged = WithLags(3.0, 5.0), lag_free = WithLags(0.0, 0.0);
+  ASSERT_NEAR(d.u_applied_kg_s, 1.647, 1e-3);  // steady spray 1.547 kg/s at 30 kg/s steam, + 0.1
+
+  const PinnLossResult rl = PinnObjective(lagged).Evaluate(d, g, 0.0);
+  const PinnLossResult r0 = PinnObjective(lag_free).Evaluate(d, g, 0.0);
+  RecordProperty("data_lagged", std::to_string(rl.data));
+  RecordProperty("data_lag_free", std::to_string(r0.data));
+  EXPECT_GT(rl.data, 1.3 * r0.data) << rl.data << " vs " << r0.data;
+
+  // x1 - r over 200 steps (1000 s); the first 24 are the default horizon.
+  auto error_trace = [&](const PinnConfig& c) {
+    std::vector<double> x1 = PredictedOutlet(c, d, g, 0.0, 200);
+    for (double& v : x1) v -= d.r_c;
+    return x1;
+  };
+  const std::vector<double> el = error_trace(lagged), en = error_trace(lag_free);
+  auto min_of = [](const std::vector<double>& v, int from, int to) {
+    return *std::min_element(v.begin() + from, v.begin() + to);
+  };
+  auto max_of = [](const std::vector<double>& v, int from, int to) {
+    return *std::max_element(v.begin() + from, v.begin() + to);
+  };
+  auto max_abs_of = [&](const std::vector<double>& v, int from, int to) {
+    return std::max(max_of(v, from, to), -min_of(v, from, to));
+  };
+  RecordProperty("dip_lagged_c", std::to_string(min_of(el, 0, 24)));
+  RecordProperty("dip_lag_free_c", std::to_string(min_of(en, 0, 24)));
+  EXPECT_LT(min_of(el, 0, 24), min_of(en, 0, 24) - 0.05);
+
+  RecordProperty("overshoot_lagged_c", std::to_string(max_of(el, 0, 60)));
+  RecordProperty("overshoot_lag_free_c", std::to_string(max_of(en, 0, 60)));
+  EXPECT_GT(max_of(el, 0, 60), 0.05);
+  EXPECT_LT(max_of(en, 0, 60), 0.0);
+  PinnConfig long_lagged = lagged, long_lag_free = lag_free;
+  long_lagged.horizon_steps = long_lag_free.horizon_steps = 60;  // 300 s
+  const double dki_lagged = PinnObjective(long_lagged).Evaluate(d, g, 0.0).dtotal_dgains[1];
+  const double dki_lag_free = PinnObjective(long_lag_free).Evaluate(d, g, 0.0).dtotal_dgains[1];
+  RecordProperty("dki_lagged_300s", std::to_string(dki_lagged));
+  RecordProperty("dki_lag_free_300s", std::to_string(dki_lag_free));
+  EXPECT_GT(dki_lagged, 0.0);
+  EXPECT_LT(dki_lag_free, 0.0);
+
+  RecordProperty("ringing_lagged_c", std::to_string(max_abs_of(el, 170, 200)));
+  RecordProperty("ringing_lag_free_c", std::to_string(max_abs_of(en, 170, 200)));
+  EXPECT_GT(max_abs_of(el, 170, 200), 0.05);
+  EXPECT_LT(max_abs_of(en, 170, 200), 0.01);
 }
 
 // The full online gradient, network and physics terms together: L_total as a
