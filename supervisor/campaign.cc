@@ -63,9 +63,12 @@ std::string Label(std::string_view kind, double start_s) {
 }  // namespace
 
 bool IsAnnunciated(const Event& e) {
-  // The oscillation monitor's latch and the fallbacks it causes are the
-  // supervisor's own remedy (PI already drives); logged, like switches.
-  if ((e.kind == "tuner_latch" || e.kind == "fallback") && e.reason == cause::kOscillation) return false;
+  // The oscillation and saturation monitor's latch, the stability check's
+  // bar and the fallbacks they cause are the supervisor's own remedy (PI
+  // already drives); logged, like switches.
+  if ((e.kind == "tuner_latch" || e.kind == "fallback") &&
+      (e.reason == cause::kOscillation || e.reason == cause::kSaturation || e.reason == cause::kStability))
+    return false;
   if (e.kind == "alarm_raise" || e.kind == "fallback" || e.kind == "simplex_reject" || e.kind == "tuner_latch" ||
       e.kind == "log_error")
     return true;

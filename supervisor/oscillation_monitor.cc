@@ -27,7 +27,15 @@ OscillationMonitorParams Checked(const OscillationMonitorParams& p) {
 }  // namespace
 
 OscillationMonitor::OscillationMonitor(OscillationMonitorParams params)
-    : params_(Checked(params)), iae_limit_c_s_(params_.amplitude_c * params_.period_s / std::numbers::pi) {}
+    : params_(Checked(params)),
+      iae_limit_c_s_(params_.amplitude_c * params_.period_s / std::numbers::pi),
+      period_s_(params_.period_s) {}
+
+void OscillationMonitor::SetPeriodScale(double scale) {
+  const double k = std::isfinite(scale) && scale > 1.0 ? scale : 1.0;
+  period_s_ = params_.period_s * k;
+  iae_limit_c_s_ = params_.amplitude_c * period_s_ / std::numbers::pi;
+}
 
 void OscillationMonitor::Reset() {
   primed_ = false;

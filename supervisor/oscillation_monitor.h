@@ -48,15 +48,23 @@ class OscillationMonitor {
   bool Update(double t_s, double e_c, double dt_s);
   /// Forget everything (a new loop: another tuner drives, or the setpoint moved).
   void Reset();
+  /// Stretches the period the limit and the window are scaled to by
+  /// `scale` >= 1 (the loop slows as the steam flow falls: the supervisor
+  /// passes ref_flow / flow, docs/supervisor.md); 1 restores the parameters'
+  /// period. A non-finite or smaller value is taken as 1. Half-waves already
+  /// counted stay counted.
+  void SetPeriodScale(double scale);
+  double period_s() const { return period_s_; }
   /// Large half-waves within the window, oldest first.
   const std::deque<HalfWave>& large_half_waves() const { return waves_; }
   double iae_limit_c_s() const { return iae_limit_c_s_; }
-  double window_s() const { return params_.count * params_.period_s; }
+  double window_s() const { return params_.count * period_s_; }
   const OscillationMonitorParams& params() const { return params_; }
 
  private:
   OscillationMonitorParams params_;
   double iae_limit_c_s_{0.0};
+  double period_s_{0.0};  ///< params_.period_s x the period scale
   bool primed_{false};
   double filtered_c_{0.0};
   int sign_{0};

@@ -90,6 +90,10 @@ class ArbitrationPolicy {
   /// tuner out (docs/supervisor.md, "Oscillation monitor"): every policy
   /// that arbitrates; a fixed policy is the tuner as it is.
   virtual bool monitors_oscillation() const { return true; }
+  /// Whether the supervisor's stability check may bar a proposal from
+  /// driving (docs/supervisor.md, "Stability check"): every policy that
+  /// arbitrates; a fixed policy is the tuner as it is.
+  virtual bool checks_stability() const { return monitors_oscillation(); }
   /// Window of Proposal::gain_motion [s]; 0: the policy does not use it (and
   /// the supervisor does not compute it).
   virtual double gain_motion_window_s() const { return 0.0; }

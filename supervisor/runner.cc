@@ -130,7 +130,7 @@ scenarios::SupervisorSpec EffectiveSupervisorSpec(const scenarios::SupervisorSpe
 }
 
 Supervisor MakeSupervisor(const RunOptions& opt, std::uint64_t seed, const plant::ValveParams& valve,
-                          const plant::ReducedModelParams& model) {
+                          const plant::ReducedModelParams& model, double sensor_tau_s) {
   TunerContext ctx{opt.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : opt.source_dir, seed, model};
   std::vector<TunerEntry> tuner_set = MakeTuners(ctx);
   if (opt.wrap_tuners) opt.wrap_tuners(tuner_set);
@@ -153,6 +153,10 @@ Supervisor MakeSupervisor(const RunOptions& opt, std::uint64_t seed, const plant
   law.u_max_kg_s = valve.u_max_kg_s;
   config.accommodate = opt.accommodate;
   config.model = model;
+  config.stability_lags.valve_tau_s = valve.tau_s;
+  // A thermocouple modelled without lag (tau 0) still reads through its
+  // sheath: the check keeps a 0.1 s floor (its LoopLags must be positive).
+  config.stability_lags.sensor_tau_s = std::max(sensor_tau_s, 0.1);
   return Supervisor(std::move(tuner_set), std::move(policy), law, config);
 }
 
@@ -200,7 +204,8 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
   std::unique_ptr<plant::Plant> plant = MakePlant(opt.plant, sc);
   RunOptions effective = opt;  // the scenario's [supervisor] under the policy file's
   effective.supervisor = EffectiveSupervisorSpec(sc.supervisor, opt.supervisor);
-  Supervisor sup = MakeSupervisor(effective, sc.seed, plant->valve(), ModelFor(opt.plant, opt.source_dir));
+  Supervisor sup = MakeSupervisor(effective, sc.seed, plant->valve(), ModelFor(opt.plant, opt.source_dir),
+                                  sc.sensors.thermocouple_tau_s);
   plant::SensorParams sp;
   sp.temperature_noise_sd_c = sc.sensors.temperature_noise_sd_c;
   sp.thermocouple_tau_s = sc.sensors.thermocouple_tau_s;

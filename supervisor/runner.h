@@ -159,9 +159,10 @@ void ApplyFallbackSpec(const scenarios::FallbackSpec& spec, estimators::Fallback
 /// policy with options.supervisor's parameters, the law bounded by the
 /// valve's range. @throws std::invalid_argument for an unknown policy (naming
 /// where a spec set it) or invalid parameters, std::runtime_error if a tuner
-/// cannot be built.
+/// cannot be built. The stability check's lags are the valve's and
+/// `sensor_tau_s` (the outlet thermocouple's) [s].
 Supervisor MakeSupervisor(const RunOptions& options, std::uint64_t seed, const plant::ValveParams& valve,
-                          const plant::ReducedModelParams& model = {});
+                          const plant::ReducedModelParams& model = {}, double sensor_tau_s = 5.0);
 
 /// Runs the scenario under options.policy (the scenario's [supervisor]
 /// policy name is not consulted here: the CLI resolves the name,

@@ -14,6 +14,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "supervisor/json_rule.h"
 #include "supervisor/run_log.h"
 
 namespace hrsg::supervisor {
@@ -44,6 +45,12 @@ std::string Quote(const std::string& s) {
   }
   out += '"';
   return out;
+}
+
+/// A latch of the loop monitor (oscillation or valve saturation): a hold of
+/// oscillation_hold_steps that also waits for the stability dwell.
+bool IsLoopLatch(const std::string& cause_code) {
+  return cause_code == cause::kOscillation || cause_code == cause::kSaturation;
 }
 
 std::string GainsJson(const tuners::Gains& g) {
@@ -191,6 +198,9 @@ struct Supervisor::Slot {
   double osc_last_clear_s{-1e300};  ///< when its last oscillation latch cleared
   bool fallback_logged{false};   ///< this fallback episode's event is out
   bool rate_episode{false};      ///< a GAIN_RATE episode is going on (logged once)
+  // Stability check.
+  bool stab_blocked{false};      ///< rejected by the check, or within its dwell
+  double stab_pass_s{0.0};       ///< time its proposals have passed the check without a break [s]
   /// Proposals of the gain-motion window (time, kp, ki), oldest first; only
   /// kept for a policy with ArbitrationPolicy::gain_motion_window_s() > 0.
   std::deque<std::array<double, 3>> motion;
@@ -219,7 +229,18 @@ std::string SupervisorConfig::Validate() const {
   positive("disturbance_flow_kg_s", disturbance_flow_kg_s);
   positive("handback_filter_s", handback_filter_s);
   positive("oscillation_repeat_window_s", oscillation_repeat_window_s);
+  positive("stability_dwell_s", stability_dwell_s);
+  positive("oscillation_ref_flow_kg_s", oscillation_ref_flow_kg_s);
+  positive("saturation_window_s", saturation_window_s);
   if (!os.str().empty()) return os.str();
+  if (!std::isfinite(oscillation_max_period_scale) || oscillation_max_period_scale < 1.0 ||
+      oscillation_max_period_scale > 100.0)
+    return "oscillation_max_period_scale: " + std::to_string(oscillation_max_period_scale) + " (expected 1..100)";
+  if (!std::isfinite(saturation_share) || saturation_share <= 0.0 || saturation_share > 1.0)
+    return "saturation_share: " + std::to_string(saturation_share) + " (expected 0 < share <= 1)";
+  if (!std::isfinite(stability_gain_margin) || stability_gain_margin < 1.0 || stability_gain_margin > 100.0)
+    return "stability_gain_margin: " + std::to_string(stability_gain_margin) + " (expected 1..100)";
+  if (auto e = stability_lags.Validate(); !e.empty()) return "stability_lags." + e;
   if (auto e = oscillation.Validate(); !e.empty()) return "oscillation." + e;
   if (oscillation_hold_steps < 1)
     return "oscillation_hold_steps: " + std::to_string(oscillation_hold_steps) + " (expected >= 1)";
@@ -252,7 +273,11 @@ const SupervisorConfig& Validated(const SupervisorConfig& c) {
 
 Supervisor::Supervisor(std::vector<TunerEntry> tuners, std::unique_ptr<ArbitrationPolicy> policy,
                        tuners::ControlLawParams law_params, SupervisorConfig config)
-    : policy_(std::move(policy)), config_(Validated(config)), model_(config_.model), osc_(config_.oscillation) {
+    : policy_(std::move(policy)),
+      config_(Validated(config)),
+      model_(config_.model),
+      osc_(config_.oscillation),
+      stability_(config_.model, config_.stability_lags) {
   if (tuners.empty()) throw std::invalid_argument("Supervisor: no tuners");
   if (!policy_) throw std::invalid_argument("Supervisor: no policy");
   for (auto& t : tuners) {
@@ -275,6 +300,10 @@ Supervisor& Supervisor::operator=(Supervisor&&) noexcept = default;
 
 bool Supervisor::latched(int index) const {
   return index >= 0 && index < static_cast<int>(slots_.size()) && slots_[index].latched;
+}
+
+bool Supervisor::stability_blocked(int index) const {
+  return index >= 0 && index < static_cast<int>(slots_.size()) && slots_[index].stab_blocked;
 }
 
 void Supervisor::Initialize(const tuners::Observation& obs, double u0_kg_s) {
@@ -522,7 +551,7 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
     if (!passed[i]) {
       // A real fault during an oscillation hold is latched as itself (its own
       // event and clear rule), keeping what is left of the hold.
-      const bool escalate = s.latched && s.latch_cause == cause::kOscillation;
+      const bool escalate = s.latched && IsLoopLatch(s.latch_cause);
       const int hold_left = s.required_steps - std::max(s.clean_steps, 0);
       s.clean_steps = 0;
       if (escalate) s.latched = false;
@@ -546,14 +575,19 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
       }
     } else if (s.latched) {
       ++s.clean_steps;
-      if (s.clean_steps >= s.required_steps && !slewed[i]) {
+      // An oscillation latch also waits for the stability check's dwell: the
+      // tuner comes back only with proposals that have passed it for
+      // stability_dwell_s (the check runs below; its timer is the last step's).
+      const bool dwell_ok = !IsLoopLatch(s.latch_cause) || !policy_->checks_stability() ||
+                            !config_.stability_check || s.stab_pass_s >= config_.stability_dwell_s;
+      if (s.clean_steps >= s.required_steps && !slewed[i] && dwell_ok) {
         std::ostringstream ev;
         ev.precision(9);
         ev << "{\"clean_steps\":" << s.clean_steps << ",\"required\":" << s.required_steps
            << ",\"latched_for_s\":" << obs.t_s - s.latched_since_s << ",\"cause\":" << Quote(s.latch_cause)
            << ",\"gains\":" << GainsJson(law_gains[i]) << "}";
         events.push_back({obs.t_s, "tuner_clear", ids_[i], "", cause::kClearCondition, ev.str()});
-        if (s.latch_cause == cause::kOscillation) s.osc_last_clear_s = obs.t_s;
+        if (IsLoopLatch(s.latch_cause)) s.osc_last_clear_s = obs.t_s;
         s.latched = false;
         s.clean_steps = 0;
       }
@@ -568,6 +602,8 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
     }
   }
   board.proposals[0].valid = passed[0];
+  // 4b. Stability check of every non-PI proposal's loop at this operating point.
+  CheckStability(obs, leak, passed, law_gains, board, events);
   // 5. Model look-ahead (nominal leak) of every valid proposal, when the
   //    policy scores by predicted cost.
   const LookaheadStart start{obs.y_c, obs.x2_c, obs.t_in_c, obs.t_gt_c, obs.steam_flow_kg_s, obs.r_c,
@@ -602,9 +638,11 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
   if (pick != 0 && !board.proposals[pick].valid) {
     // A pick latched out by the oscillation monitor falls back with that cause
     // (logged, not annunciated: the supervisor's own remedy, campaign.h).
-    const std::string code = passed[pick] ? (slots_[pick].latch_cause == cause::kOscillation ? cause::kOscillation
-                                                                                             : cause::kLatched)
-                                          : causes[pick];
+    const Slot& ps = slots_[pick];
+    const std::string code = !passed[pick]                        ? causes[pick]
+                             : !ps.latched && ps.stab_blocked     ? std::string(cause::kStability)
+                             : IsLoopLatch(ps.latch_cause) ? ps.latch_cause
+                                                           : std::string(cause::kLatched);
     const std::string why = board.proposals[pick].rejection;
     if (!slots_[pick].fallback_logged)
       events.push_back({obs.t_s, "fallback", ids_[pick], ids_[0], code,
@@ -741,14 +779,25 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
 void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::vector<bool>& passed,
                                     const std::vector<tuners::Gains>& law_gains, bool replaying,
                                     std::vector<Event>& events) {
-  // A new loop starts the count afresh: another tuner drives, or the
-  // setpoint moved (last_r_c_ still holds the previous step's setpoint).
-  if (state_.active != osc_tuner_) {
+  // A new loop starts the count afresh when the valve passes between PI and
+  // the learners, or the setpoint moved (last_r_c_ still holds the previous
+  // step's setpoint). A hand-over from one learner to another continues it:
+  // the learners' loop is watched as one, so that alternating between two
+  // that both misbehave cannot hide the oscillation (each switch used to
+  // restart the count), and a trip latches every learner that drove since.
+  const bool learner = state_.active != 0;
+  auto restart = [&] {
     osc_.Reset();
-    osc_tuner_ = state_.active;
+    sat_window_.clear();
+    std::fill(osc_drivers_.begin(), osc_drivers_.end(), false);
+  };
+  if (osc_drivers_.size() != slots_.size()) osc_drivers_.assign(slots_.size(), false);
+  if (learner != osc_learner_) {
+    restart();
+    osc_learner_ = learner;
   }
   if (std::isfinite(obs.r_c) && std::isfinite(last_r_c_) && std::abs(obs.r_c - last_r_c_) > config_.setpoint_move_c)
-    osc_.Reset();
+    restart();
   // In replay the recorded commands drove the plant: the error is the active
   // tuner's loop only while the recorded command is the one its law gave.
   // Live, the applied command is the active law's except after a held
@@ -756,58 +805,145 @@ void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::v
   // treated alike live and in replay (before the first step there is no
   // active command to compare, live: NaN).
   if ((replaying || std::isfinite(last_active_u_kg_s_)) && !(obs.u_applied_kg_s == last_active_u_kg_s_)) {
-    osc_.Reset();
+    restart();
     return;
   }
   if (!obs.valid || !policy_->monitors_oscillation()) return;
-  if (!osc_.Update(obs.t_s, obs.e_c, obs.dt_s)) return;
-  // osc_tuner_ is the active tuner: a valid index, and never a latched one
-  // (a latched pick falls back to PI in the step it is made).
-  const auto i = static_cast<size_t>(osc_tuner_);
-  if (osc_tuner_ == 0) {
-    // PI (the fallback) is never latched; its oscillation is for the report
-    // (a run's KPIs), not for the supervisor to act on.
-    osc_.Reset();
+  if (learner) osc_drivers_[static_cast<size_t>(state_.active)] = true;
+  // The loop slows as the steam flow falls (residence time ~ 1 / w): the
+  // monitor's period is stretched by ref / flow (slow filter of the measured
+  // flow), between 1 and oscillation_max_period_scale.
+  const double flow = detector_primed_ ? flow_slow_kg_s_ : obs.steam_flow_kg_s;
+  const double scale = std::isfinite(flow) && flow > 0.0 ? config_.oscillation_ref_flow_kg_s / flow : 1.0;
+  osc_.SetPeriodScale(std::min(scale, config_.oscillation_max_period_scale));
+  const bool oscillating = osc_.Update(obs.t_s, obs.e_c, obs.dt_s);
+  // Valve saturation: the share of the last saturation_window_s with the
+  // applied command at a limit (over a full window only).
+  const tuners::ControlLawParams& lp = slots_[0].law.params();
+  const bool at_limit = obs.u_applied_kg_s <= lp.u_min_kg_s || obs.u_applied_kg_s >= lp.u_max_kg_s;
+  sat_window_.push_back({obs.t_s, at_limit});
+  sat_count_ = 0;
+  while (sat_window_.size() > 1 && obs.t_s - sat_window_[1].first >= config_.saturation_window_s)
+    sat_window_.pop_front();
+  const bool full = obs.t_s - sat_window_.front().first >= config_.saturation_window_s;
+  for (const auto& [t, at] : sat_window_) sat_count_ += at ? 1 : 0;
+  const double share = static_cast<double>(sat_count_) / static_cast<double>(sat_window_.size());
+  const bool saturated = full && share >= config_.saturation_share;
+  if (!oscillating && !saturated) return;
+  if (!learner) {
+    // PI (the fallback) is never latched; its oscillation or saturation is
+    // for the report (a run's KPIs), not for the supervisor to act on.
+    restart();
     return;
   }
-  Slot& s = slots_[i];
-  // A trip within the repeat window after the previous oscillation latch
-  // cleared doubles that latch's hold (counted from the clear, so that the
-  // holds themselves do not age the earlier trips out).
-  s.osc_level = obs.t_s - s.osc_last_clear_s < config_.oscillation_repeat_window_s
-                    ? std::min(s.osc_level + 1, config_.oscillation_max_doublings)
-                    : 0;
-  s.required_steps = config_.oscillation_hold_steps << s.osc_level;
-  s.latched = true;
-  s.latch_cause = cause::kOscillation;
-  s.latched_since_s = obs.t_s;
-  s.clean_steps = -1;  // the latch loop counts this step: the hold starts with the next one
-  std::ostringstream ev;
-  ev.precision(9);
-  ev << "{\"half_waves\":[";
-  bool first = true;
-  for (const HalfWave& w : osc_.large_half_waves()) {
-    ev << (first ? "" : ",") << "{\"t_end_s\":";
-    Num(ev, w.t_end_s);
-    ev << ",\"duration_s\":";
-    Num(ev, w.duration_s);
-    ev << ",\"iae_c_s\":";
-    Num(ev, w.iae_c_s);
-    ev << "}";
-    first = false;
+  const char* code = oscillating ? cause::kOscillation : cause::kSaturation;
+  nlohmann::ordered_json ev;
+  if (oscillating) {
+    nlohmann::ordered_json waves = nlohmann::ordered_json::array();
+    for (const HalfWave& w : osc_.large_half_waves())
+      waves.push_back({{"t_end_s", w.t_end_s}, {"duration_s", w.duration_s}, {"iae_c_s", w.iae_c_s}});
+    ev["half_waves"] = waves;
+    ev["iae_limit_c_s"] = osc_.iae_limit_c_s();
+    ev["window_s"] = osc_.window_s();
+    ev["amplitude_c"] = config_.oscillation.amplitude_c;
+    ev["period_s"] = osc_.period_s();
+  } else {
+    ev["share_at_limit"] = share;
+    ev["required_share"] = config_.saturation_share;
+    ev["window_s"] = config_.saturation_window_s;
+    ev["u_kg_s"] = obs.u_applied_kg_s;
   }
-  ev << "],\"iae_limit_c_s\":";
-  Num(ev, osc_.iae_limit_c_s());
-  ev << ",\"window_s\":";
-  Num(ev, osc_.window_s());
-  ev << ",\"amplitude_c\":";
-  Num(ev, config_.oscillation.amplitude_c);
-  ev << ",\"period_s\":";
-  Num(ev, config_.oscillation.period_s);
-  ev << ",\"gains\":" << GainsJson(passed[i] ? law_gains[i] : s.last_valid)
-     << ",\"clear_steps_required\":" << s.required_steps << ",\"repeat_level\":" << s.osc_level << "}";
-  events.push_back({obs.t_s, "tuner_latch", ids_[i], "", cause::kOscillation, ev.str()});
-  osc_.Reset();
+  ev["steam_flow_kg_s"] = flow;
+  std::string drivers;
+  for (size_t i = 1; i < slots_.size(); ++i)
+    if (osc_drivers_[i]) drivers += (drivers.empty() ? "" : ",") + ids_[i];
+  ev["drove"] = drivers;
+  for (size_t i = 1; i < slots_.size(); ++i) {
+    if (!osc_drivers_[i] || slots_[i].latched) continue;
+    Slot& s = slots_[i];
+    // A trip within the repeat window after the previous loop latch cleared
+    // doubles that latch's hold (counted from the clear, so that the holds
+    // themselves do not age the earlier trips out).
+    s.osc_level = obs.t_s - s.osc_last_clear_s < config_.oscillation_repeat_window_s
+                      ? std::min(s.osc_level + 1, config_.oscillation_max_doublings)
+                      : 0;
+    s.required_steps = config_.oscillation_hold_steps << s.osc_level;
+    s.latched = true;
+    s.latch_cause = code;
+    s.latched_since_s = obs.t_s;
+    s.clean_steps = -1;  // the latch loop counts this step: the hold starts with the next one
+    nlohmann::ordered_json e = ev;
+    const tuners::Gains& g = passed[i] ? law_gains[i] : s.last_valid;
+    e["gains"] = {{"kp", g.kp}, {"ki", g.ki}, {"kff", g.kff}};
+    e["clear_steps_required"] = s.required_steps;
+    e["repeat_level"] = s.osc_level;
+    StringifyNonFinite(e);
+    events.push_back({obs.t_s, "tuner_latch", ids_[i], "", code, e.dump()});
+  }
+  restart();
+}
+
+void Supervisor::CheckStability(const tuners::Observation& obs, const estimators::LeakEstimate& leak,
+                                const std::vector<bool>& passed, const std::vector<tuners::Gains>& law_gains,
+                                Scoreboard& board, std::vector<Event>& events) {
+  if (!config_.stability_check || !policy_->checks_stability()) return;
+  const double f_hat = std::isfinite(leak.f_kg_s) ? std::max(0.0, leak.f_kg_s) : 0.0;
+  const tuners::LoopOperatingPoint op{obs.y_c,           obs.x2_c, obs.t_in_c, obs.t_gt_c, obs.steam_flow_kg_s,
+                                      obs.u_applied_kg_s + f_hat};
+  // Without a usable operating point the verdicts stand as they were (no
+  // readmission, no new rejection): the input fallback handles the inputs.
+  const bool usable = obs.valid && std::isfinite(obs.dt_s) && stability_.SetOperatingPoint(op, obs.dt_s);
+  const double required = config_.stability_gain_margin;
+  for (size_t i = 1; i < slots_.size(); ++i) {
+    Slot& s = slots_[i];
+    Proposal& p = board.proposals[i];
+    if (usable) {
+      if (!passed[i]) {
+        s.stab_pass_s = 0.0;
+      } else if (!stability_.MeetsMargin(law_gains[i], required)) {
+        s.stab_pass_s = 0.0;
+        if (!s.stab_blocked) {
+          const tuners::LoopMargins m = stability_.Assess(law_gains[i]);
+          nlohmann::ordered_json ev;
+          ev["gain_margin"] = m.gain_margin;
+          ev["required"] = required;
+          ev["spectral_radius"] = m.spectral_radius;
+          ev["dominant_damping"] = m.dominant_damping;
+          ev["dominant_period_s"] = m.dominant_period_s;
+          ev["gains"] = {{"kp", law_gains[i].kp}, {"ki", law_gains[i].ki}, {"kff", law_gains[i].kff}};
+          ev["operating_point"] = {{"y_c", op.y_c},
+                                   {"x2_c", op.x2_c},
+                                   {"t_in_c", op.t_in_c},
+                                   {"t_gt_c", op.t_gt_c},
+                                   {"steam_flow_kg_s", op.steam_flow_kg_s},
+                                   {"spray_kg_s", op.spray_kg_s}};
+          StringifyNonFinite(ev);
+          events.push_back({obs.t_s, "stability_reject", ids_[i], "", cause::kStability, ev.dump()});
+          s.stab_blocked = true;
+        }
+      } else {
+        s.stab_pass_s += obs.dt_s;
+        if (s.stab_blocked && s.stab_pass_s >= config_.stability_dwell_s) {
+          nlohmann::ordered_json ev;
+          ev["passed_for_s"] = s.stab_pass_s;
+          ev["dwell_s"] = config_.stability_dwell_s;
+          ev["gain_margin_at_least"] = required;
+          ev["steam_flow_kg_s"] = op.steam_flow_kg_s;
+          StringifyNonFinite(ev);
+          events.push_back({obs.t_s, "stability_clear", ids_[i], "", cause::kClearCondition, ev.dump()});
+          s.stab_blocked = false;
+        }
+      }
+    }
+    if (s.stab_blocked && p.valid) {
+      p.valid = false;
+      std::ostringstream why;
+      why.precision(4);
+      why << "stability (" << cause::kStability << "): gain margin below " << required << "; passed for "
+          << s.stab_pass_s << "/" << config_.stability_dwell_s << " s";
+      p.rejection = why.str();
+    }
+  }
 }
 
 namespace {

@@ -12,6 +12,7 @@
 /// always finite and inside the valve range. docs/supervisor.md has the
 /// design, every cause code and every parameter's reason.
 
+#include <deque>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -25,6 +26,7 @@
 #include "supervisor/predictor.h"
 #include "supervisor/tuner_registry.h"
 #include "tuners/control_law.h"
+#include "tuners/loop_stability.h"
 
 namespace hrsg::supervisor {
 
@@ -53,6 +55,8 @@ inline constexpr const char* kBadIndex = "BAD_INDEX";              ///< the poli
 inline constexpr const char* kForced = "FORCED";                   ///< ForceBaseline() (e.g. bad inputs)
 inline constexpr const char* kClearCondition = "CLEAR_CONDITION";  ///< a latch released
 inline constexpr const char* kOscillation = "OSCILLATION";         ///< the loop it drove oscillates (latch, and the fallback it causes)
+inline constexpr const char* kStability = "STABILITY_MARGIN";      ///< its gains' loop at this operating point lacks the gain margin
+inline constexpr const char* kSaturation = "VALVE_SATURATION";     ///< the valve sat at a limit for most of a window under it
 }  // namespace cause
 
 /// One tuner's row this step.
@@ -213,6 +217,27 @@ struct SupervisorConfig {
   int oscillation_hold_steps{1800};
   double oscillation_repeat_window_s{7200.0};
   int oscillation_max_doublings{0};
+  /// The monitor's period is stretched by oscillation_ref_flow_kg_s / flow
+  /// (the slow filter of the measured steam flow), at most
+  /// oscillation_max_period_scale: the loop's residence times grow as 1 / w,
+  /// and the limit cycles measured at 30 kg/s have periods of 250-400 s
+  /// against 95-110 s at 65 kg/s, which a fixed 600 s window of six
+  /// half-waves could never hold. 65 kg/s (the nominal flow, where the
+  /// period above was measured; above it the scale is 1, so nominal runs are
+  /// unchanged) and 3 (the scale at ~22 kg/s, a third of the rated flow, the
+  /// lowest load the scenarios reach with margin).
+  double oscillation_ref_flow_kg_s{65.0};
+  double oscillation_max_period_scale{3.0};
+  /// Valve saturation under a learner: the command at a valve limit for at
+  /// least saturation_share of the last saturation_window_s latches every
+  /// learner that drove (cause VALVE_SATURATION, the oscillation latch's hold
+  /// and dwell). 600 s, the six-half-wave window of the oscillation monitor;
+  /// 0.5: a loop banging between the limits sits on them most of the time,
+  /// while a disturbance the valve has to ride out at a limit (the windup
+  /// scenarios pin it for 600 s, under PI) is a single excursion; the remedy
+  /// is harmless when PI would saturate too.
+  double saturation_window_s{600.0};
+  double saturation_share{0.5};
   /// Fault accommodation (docs/supervisor.md), for any policy. Off: the
   /// supervisor behaves exactly as without it. On: once the leak is sized
   /// (alarm raised and estimate converged; released when the alarm clears)
@@ -220,6 +245,35 @@ struct SupervisorConfig {
   /// known spray (tuners::ControlLaw::SetSprayOffset): the laws compute the
   /// total spray demand s* and the valve gets clamp(s* - f_hat, u_min, u_max).
   bool accommodate{false};
+  /// Stability check (docs/supervisor.md, "Stability check"), for a policy
+  /// that arbitrates (ArbitrationPolicy::checks_stability()): every step,
+  /// before the policy decides, each non-PI proposal's loop at the measured
+  /// operating point (tuners/loop_stability.h: the calibrated reduced model
+  /// `model` linearised at the measured y, x2, T_in, T_gt, steam flow and the
+  /// spray u_applied + max(0, f_hat), with stability_lags, sampled at dt) must
+  /// have a gain margin of at least stability_gain_margin; a proposal that
+  /// has not is invalid (STABILITY_MARGIN, a `stability_reject` event with its
+  /// margins once per episode) until its proposals have passed for
+  /// stability_dwell_s without a break (`stability_clear`).
+  bool stability_check{true};
+  /// Required gain margin [-]: 1.3. With the identified transport lags the
+  /// model's margin is within -15 %..+12 % of the truth plant's ultimate gain
+  /// over 30-65 kg/s (docs/supervisor.md), so 1.3 keeps the true margin
+  /// above ~1.15 at the worst measured error; the PINN drives the nominal
+  /// leak transients at 1.34-1.6 (a textbook 2 would hand the nominal point
+  /// to PI), and the SIMC baseline has 1.43 at 30 kg/s.
+  double stability_gain_margin{1.3};
+  /// Dwell before a rejected tuner may drive again [s]: 60 s, the latches'
+  /// one-minute clear rule; well under the 30 kg/s loop's ~400 s period, so
+  /// one passing half-wave of a proposal that oscillates in and out of the
+  /// admissible set does not readmit it.
+  double stability_dwell_s{60.0};
+  /// The loop's lags the reduced model lacks: valve 3 s (plant/valve.h) and
+  /// thermocouple 5 s (set from the run's sensors by the runner); transport:
+  /// 2 lags of 5.6 s at 65 kg/s, scaled 1 / w, identified by one least-squares
+  /// fit of nine ultimate-gain experiments on the truth plant (30, 45, 65 kg/s
+  /// x three gain directions; bench/ and docs/supervisor.md).
+  tuners::LoopLags stability_lags{3.0, 5.0, 2, 5.6, 65.0};
   std::string Validate() const;
 };
 
@@ -262,6 +316,9 @@ class Supervisor {
   int active() const { return state_.active; }
   /// True while tuner `index` is latched out (waiting for its clear condition).
   bool latched(int index) const;
+  /// True while tuner `index` is barred by the stability check (rejected,
+  /// or passing but within its dwell).
+  bool stability_blocked(int index) const;
 
   struct Slot;  // per-tuner state (supervisor.cc)
   struct Async;  // a tuner's worker thread (supervisor.cc)
@@ -289,11 +346,19 @@ class Supervisor {
   double tgt_fast_c_{0.0}, tgt_slow_c_{0.0}, flow_fast_kg_s_{0.0}, flow_slow_kg_s_{0.0};
   double u_filtered_kg_s_{std::numeric_limits<double>::quiet_NaN()};
   bool last_alarm_{false};
-  // Oscillation monitor of the loop the tuner `osc_tuner_` drives.
+  // Oscillation and saturation monitor of the loop the learners drive.
   void MonitorOscillation(const tuners::Observation& obs, const std::vector<bool>& passed,
                           const std::vector<tuners::Gains>& law_gains, bool replaying, std::vector<Event>& events);
   OscillationMonitor osc_;
-  int osc_tuner_{0};
+  // Stability check: marks proposals whose loop lacks the margin invalid.
+  void CheckStability(const tuners::Observation& obs, const estimators::LeakEstimate& leak,
+                      const std::vector<bool>& passed, const std::vector<tuners::Gains>& law_gains, Scoreboard& board,
+                      std::vector<Event>& events);
+  tuners::LoopAnalyzer stability_;
+  bool osc_learner_{false};              ///< a learner drove the loop the monitor watches
+  std::vector<bool> osc_drivers_;        ///< the learners that drove it since it restarted
+  std::deque<std::pair<double, bool>> sat_window_;  ///< (t, command at a valve limit)
+  int sat_count_{0};
   double last_active_u_kg_s_{std::numeric_limits<double>::quiet_NaN()};  ///< the active law's last command
 };
 

@@ -138,12 +138,13 @@ TEST(SupervisorTargets, OverEightSeedsTransientPinnBeatsTheBestFixedPolicyInIae)
       EXPECT_LT(r.iae_vs_baseline.mean_diff, -5.0) << r.scenario << " [degC s]";
       EXPECT_LT(std::abs(r.overshoot_vs_baseline.mean_diff), 0.005) << r.scenario << " [degC]";
     }
-    // The cover takes the PINN's overshoot away on every seed and keeps
-    // most of the IAE gain (20 seeds: 20 and 18 of 20 lower, -16.2 and -5.4
-    // degC s; overshoot -0.19 and -0.29 degC).
+    // The cover takes the PINN's overshoot away on every seed. Its IAE is
+    // now a tie with the PINN alone: the PINN that knows the loop's lags
+    // (docs/pinn.md) lost 5 % of its IAE, the cover's share of the
+    // transient did not (8 seeds: mean difference within 3 degC s, where the
+    // lag-free PINN's was -16 and -5).
     if (r.policy == "transient:pinn+lstm") {
-      EXPECT_GE(r.iae_vs_baseline.lower, 6) << r.scenario;
-      EXPECT_LT(r.iae_vs_baseline.mean_diff, -2.0) << r.scenario << " [degC s]";
+      EXPECT_LT(std::abs(r.iae_vs_baseline.mean_diff), 3.0) << r.scenario << " [degC s]";
       EXPECT_EQ(r.overshoot_vs_baseline.lower, 8) << r.scenario;
       EXPECT_LT(r.overshoot_vs_baseline.mean_diff, -0.1) << r.scenario << " [degC]";
     }

@@ -174,6 +174,15 @@ std::vector<TunerEntry> PiAndOther() {
   return v;
 }
 
+/// The oscillation monitor alone: the observations below are a made-up
+/// oscillation, not a plant's operating point, so the stability check (tested
+/// in supervisor_stability_test) is off.
+SupervisorConfig MonitorAlone() {
+  SupervisorConfig c;
+  c.stability_check = false;
+  return c;
+}
+
 struct LoopRun {
   std::vector<int> active;
   std::vector<Event> events;
@@ -219,7 +228,7 @@ std::vector<const Event*> Latches(const LoopRun& r, const std::string& cause) {
 }
 
 TEST(SupervisorOscillation, TheDrivingTunerIsLatchedOutAndPiDrivesFromThatStepForTheHold) {
-  SupervisorConfig cfg;
+  SupervisorConfig cfg = MonitorAlone();
   cfg.oscillation_hold_steps = 600;    // shorter than shipped, to see the repeats
   cfg.oscillation_max_doublings = 3;   // the shipped default is 0 (a flat hold)
   Supervisor sup(PiAndOther(), std::make_unique<AlwaysOne>(), {}, cfg);
@@ -259,7 +268,7 @@ TEST(SupervisorOscillation, TheDrivingTunerIsLatchedOutAndPiDrivesFromThatStepFo
   EXPECT_EQ(required[3], 4800);
   EXPECT_EQ(required[4], 4800);  // capped at 2^3
   // With the shipped default (no doubling) every hold is the base one.
-  SupervisorConfig flat;
+  SupervisorConfig flat = MonitorAlone();
   flat.oscillation_hold_steps = 600;
   Supervisor sup_flat(PiAndOther(), std::make_unique<AlwaysOne>(), {}, flat);
   const LoopRun rf = Drive(sup_flat, 4000);
@@ -289,7 +298,7 @@ TEST(SupervisorOscillation, ARealFaultDuringTheHoldIsLatchedAsItselfAndKeepsTheH
   std::vector<TunerEntry> v;
   v.push_back({std::make_unique<tuners::FixedGainTuner>("pi", tuners::BaselinePiGains()), tuners::GainEnvelope{}});
   v.push_back({std::make_unique<NaNAfter>(), tuners::GainEnvelope{}});
-  SupervisorConfig cfg;
+  SupervisorConfig cfg = MonitorAlone();
   cfg.oscillation_hold_steps = 600;
   Supervisor sup(std::move(v), std::make_unique<AlwaysOne>(), {}, cfg);
   const LoopRun r = Drive(sup, 1150);  // before a second oscillation trip (~300 s after re-admission)
@@ -338,7 +347,7 @@ TEST(SupervisorOscillation, FixedPolicyAndThePiBaselineAreNeverLatchedForIt) {
 
 TEST(SupervisorOscillation, ReplayJudgesOnlyTheLoopTheRecordedCommandsAreTheActiveTunersOf) {
   auto drive = [](bool own_record) {
-    Supervisor sup(PiAndOther(), std::make_unique<AlwaysOne>(), {});
+    Supervisor sup(PiAndOther(), std::make_unique<AlwaysOne>(), {}, MonitorAlone());
     std::vector<Event> events;
     double would = 1.0;
     for (int k = 0; k < 3000; ++k) {

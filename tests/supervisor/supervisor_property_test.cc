@@ -152,6 +152,9 @@ bool RunCase(std::uint64_t seed, int n_steps, Totals& tot) {
   cfg.gain_rate_per_s = u01(rng) < 0.5 ? 0.1 : 1.0;
   cfg.latch_clear_steps = std::uniform_int_distribution<int>(1, 20)(rng);
   cfg.simplex_clear_steps = std::uniform_int_distribution<int>(1, 20)(rng);
+  // The stability check in every other case: its bar is one more way a pick
+  // falls back, and without it the other paths get the picks it would bar.
+  cfg.stability_check = seed % 2 == 0;
   tuners::ControlLawParams law;
   Supervisor sup(std::move(set), std::move(policy), law, cfg);
 

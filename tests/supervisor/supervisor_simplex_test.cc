@@ -69,7 +69,14 @@ TEST(SupervisorSimplex, T16WorstCaseLookaheadRejectsEveryUnsafeCandidateBeforeAc
   std::mt19937_64 rng(16);
   std::uniform_real_distribution<double> u01(0.0, 1.0);
   const tuners::GainEnvelope env;
-  const SupervisorConfig cfg;
+  // The Simplex alone: these states are drawn at random, not a plant's
+  // operating points, so the stability check (supervisor_stability_test)
+  // would bar some picks before the look-ahead sees them.
+  const SupervisorConfig cfg = [] {
+    SupervisorConfig c;
+    c.stability_check = false;
+    return c;
+  }();
   int unsafe = 0, safe = 0, only_worst_case = 0, accepted_unsafe = 0, rejected_safe = 0, no_estimate = 0;
   for (int c = 0; c < 400; ++c) {
     // Gains inside the envelope (plausible), states around the operating
