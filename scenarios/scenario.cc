@@ -122,6 +122,13 @@ const std::vector<SupervisorKey>& SupervisorKeys() {
       {"oscillation_max_doublings", 0.0, 10.0, true, "oscillation latch: doublings on repeats [-]"},
       {"oscillation_repeat_window_s", 1.0, 1.0e7, false, "oscillation latch: repeat window after a clear [s]"},
       {"latch_clear_steps", 1.0, 1.0e6, true, "tuner latch clear condition [steps]"},
+      {"oscillation_ref_flow_kg_s", 1.0e-3, 1.0e3, false, "oscillation monitor: flow its period is set at [kg/s]"},
+      {"oscillation_max_period_scale", 1.0, 100.0, false, "oscillation monitor: largest period stretch [-]"},
+      {"saturation_window_s", 1.0, 86400.0, false, "saturation monitor: window [s]"},
+      {"saturation_share", 1.0e-3, 1.0, false, "saturation monitor: share of the window at a valve limit [-]"},
+      {"stability_check", 0.0, 1.0, true, "stability check: 1 on, 0 off"},
+      {"stability_gain_margin", 1.0, 100.0, false, "stability check: required gain margin [-]"},
+      {"stability_dwell_s", 1.0e-3, 86400.0, false, "stability check: passing time before readmission [s]"},
   };
   return keys;
 }

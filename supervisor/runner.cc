@@ -99,6 +99,13 @@ void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig
     else if (key == "oscillation_max_doublings") c.oscillation_max_doublings = n;
     else if (key == "oscillation_repeat_window_s") c.oscillation_repeat_window_s = v;
     else if (key == "latch_clear_steps") c.latch_clear_steps = n;
+    else if (key == "oscillation_ref_flow_kg_s") c.oscillation_ref_flow_kg_s = v;
+    else if (key == "oscillation_max_period_scale") c.oscillation_max_period_scale = v;
+    else if (key == "saturation_window_s") c.saturation_window_s = v;
+    else if (key == "saturation_share") c.saturation_share = v;
+    else if (key == "stability_check") c.stability_check = n != 0;
+    else if (key == "stability_gain_margin") c.stability_gain_margin = v;
+    else if (key == "stability_dwell_s") c.stability_dwell_s = v;
     else throw std::invalid_argument(at + "table 'supervisor': key '" + key + "' is not applied (internal)");
   }
   if (auto err = c.Validate(); !err.empty()) throw std::invalid_argument(at + "table 'supervisor': " + err);

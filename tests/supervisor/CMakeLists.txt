@@ -24,3 +24,7 @@ hrsg_add_test(json_rule_test SOURCES json_rule_test.cc
   LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(sweep_test SOURCES sweep_test.cc LIBS hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(sweep_report_test SOURCES sweep_report_test.cc LIBS hrsg::supervisor LABELS unit)
+# Issue 20: the stability check and the loop monitor across the envelope; the
+# truth-plant closed loops make the margin agreement test slow.
+hrsg_add_test(supervisor_stability_test SOURCES supervisor_stability_test.cc
+  LIBS hrsg::supervisor hrsg::tuners hrsg::plant nlohmann_json::nlohmann_json LABELS unit)

@@ -482,7 +482,9 @@ std::vector<double> Fields(const SupervisorConfig& c, const PolicyParams& p) {
           c.disturbance_fast_s, c.disturbance_slow_s, c.disturbance_exhaust_c, c.disturbance_flow_kg_s,
           c.handback_filter_s, c.oscillation.filter_s, c.oscillation.amplitude_c, c.oscillation.period_s,
           double(c.oscillation.count), double(c.oscillation_hold_steps), double(c.oscillation_max_doublings),
-          c.oscillation_repeat_window_s, double(c.latch_clear_steps)};
+          c.oscillation_repeat_window_s, double(c.latch_clear_steps), c.oscillation_ref_flow_kg_s,
+          c.oscillation_max_period_scale, c.saturation_window_s, c.saturation_share, double(c.stability_check),
+          c.stability_gain_margin, c.stability_dwell_s};
 }
 
 TEST(ApplySupervisorSpec, EveryKeyReachesExactlyOneFieldWithItsValue) {
