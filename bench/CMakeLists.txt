@@ -21,3 +21,6 @@ target_link_libraries(pinn_bench PRIVATE hrsg::tuners)
 
 hrsg_add_bench(run_log_bench run_log_bench.cc)
 target_link_libraries(run_log_bench PRIVATE hrsg::supervisor)
+
+hrsg_add_bench(stability_bench stability_bench.cc)
+target_link_libraries(stability_bench PRIVATE hrsg::supervisor hrsg::tuners hrsg::plant)

@@ -129,6 +129,13 @@ const std::vector<SupervisorKey>& SupervisorKeys() {
       {"stability_check", 0.0, 1.0, true, "stability check: 1 on, 0 off"},
       {"stability_gain_margin", 1.0, 100.0, false, "stability check: required gain margin [-]"},
       {"stability_dwell_s", 1.0e-3, 86400.0, false, "stability check: passing time before readmission [s]"},
+      // the PINN tuner (tuners/pinn_tuner.h PinnConfig), for ablations
+      {"pinn_learning", 0.0, 1.0, true, "PINN: online learning, 1 on, 0 frozen"},
+      {"pinn_mu", 0.0, 1.0e6, false, "PINN: weight of L_physics [-]"},
+      {"pinn_leak_prior_weight", 0.0, 1.0e6, false, "PINN: weight of L_leak [-]"},
+      {"pinn_rollout_valve_tau_s", 0.0, 600.0, false, "PINN: valve lag in the rollout, 0 off [s]"},
+      {"pinn_rollout_sensor_tau_s", 0.0, 600.0, false, "PINN: thermocouple lag in the rollout, 0 off [s]"},
+      {"pinn_stability_margin", 0.0, 100.0, false, "PINN: gain margin its proposals keep, 0 off, else >= 1 [-]"},
   };
   return keys;
 }

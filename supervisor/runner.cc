@@ -52,7 +52,10 @@ std::string ResolvePolicyName(const std::string& explicit_name, const scenarios:
   return spec.policy ? *spec.policy : std::string("fixed:pi");
 }
 
-void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig& c, PolicyParams& p) {
+void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig& c, PolicyParams& p,
+                         tuners::PinnConfig* pinn) {
+  tuners::PinnConfig pinn_scratch;  // the pinn_* keys are checked even when nobody takes them
+  tuners::PinnConfig& pc = pinn ? *pinn : pinn_scratch;
   const std::string at = spec.where.empty() ? std::string() : spec.where + ": ";
   for (const auto& [key, v] : spec.values) {
     // The loader checked these; a spec built in code or read back from a
@@ -106,9 +109,16 @@ void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig
     else if (key == "stability_check") c.stability_check = n != 0;
     else if (key == "stability_gain_margin") c.stability_gain_margin = v;
     else if (key == "stability_dwell_s") c.stability_dwell_s = v;
+    else if (key == "pinn_learning") pc.learning_enabled = n != 0;
+    else if (key == "pinn_mu") pc.mu = v;
+    else if (key == "pinn_leak_prior_weight") pc.leak_prior_weight = v;
+    else if (key == "pinn_rollout_valve_tau_s") pc.rollout_valve_tau_s = v;
+    else if (key == "pinn_rollout_sensor_tau_s") pc.rollout_sensor_tau_s = v;
+    else if (key == "pinn_stability_margin") pc.stability_margin = v;
     else throw std::invalid_argument(at + "table 'supervisor': key '" + key + "' is not applied (internal)");
   }
   if (auto err = c.Validate(); !err.empty()) throw std::invalid_argument(at + "table 'supervisor': " + err);
+  if (auto err = pc.Validate(); !err.empty()) throw std::invalid_argument(at + "table 'supervisor': pinn_" + err);
   if (p.cover.exit > p.cover.enter)
     throw std::invalid_argument(at + "table 'supervisor': cover_exit must not exceed cover_enter");
 }
@@ -138,14 +148,14 @@ scenarios::SupervisorSpec EffectiveSupervisorSpec(const scenarios::SupervisorSpe
 
 Supervisor MakeSupervisor(const RunOptions& opt, std::uint64_t seed, const plant::ValveParams& valve,
                           const plant::ReducedModelParams& model, double sensor_tau_s) {
+  SupervisorConfig config;
+  PolicyParams params;
   TunerContext ctx{opt.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : opt.source_dir, seed, model};
+  ApplySupervisorSpec(opt.supervisor, config, params, &ctx.pinn);
   std::vector<TunerEntry> tuner_set = MakeTuners(ctx);
   if (opt.wrap_tuners) opt.wrap_tuners(tuner_set);
   std::vector<std::string> ids;
   for (const auto& t : tuner_set) ids.emplace_back(t.tuner->name());
-  SupervisorConfig config;
-  PolicyParams params;
-  ApplySupervisorSpec(opt.supervisor, config, params);
   std::unique_ptr<ArbitrationPolicy> policy;
   try {
     policy = MakePolicy(opt.policy, ids, params);

@@ -145,7 +145,8 @@ std::string ResolvePolicyName(const std::string& explicit_name, const scenarios:
 /// scenarios::SupervisorKeys(); tested key by key). @throws
 /// std::invalid_argument naming the spec's table (FILE:LINE:COL) if the
 /// result breaks a cross-field rule of SupervisorConfig::Validate.
-void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig& config, PolicyParams& params);
+void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig& config, PolicyParams& params,
+                         tuners::PinnConfig* pinn = nullptr);
 
 /// Sets the input-fallback settings the scenario's [fallback] table names
 /// (the loader has checked their ranges); the others keep their defaults.

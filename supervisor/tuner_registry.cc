@@ -19,7 +19,7 @@ std::vector<TunerEntry> MakeTuners(const TunerContext& context) {
   // fixed choice they are checked only for sign and finiteness.
   tuners::GainEnvelope paper_env{0.0, 10.0, 0.0, 1000.0, 0.0, 1.0};
   out.push_back({std::make_unique<tuners::FixedGainTuner>("pi_paper", tuners::PaperPiGains()), paper_env});
-  tuners::PinnConfig pinn;  // online-learning PINN (docs/pinn.md), seeded by the scenario
+  tuners::PinnConfig pinn = context.pinn;  // online-learning PINN (docs/pinn.md), seeded by the scenario
   pinn.seed = context.seed;
   pinn.model = context.model;
   out.push_back({std::make_unique<tuners::PinnTuner>(pinn), pinn.envelope});

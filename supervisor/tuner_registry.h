@@ -7,6 +7,7 @@
 
 #include "plant/reduced_model.h"
 #include "tuners/gains.h"
+#include "tuners/pinn_tuner.h"
 #include "tuners/tuner.h"
 
 namespace hrsg::supervisor {
@@ -18,6 +19,10 @@ struct TunerContext {
   /// The reduced model the physics-based tuners use: the calibration that
   /// goes with the plant (supervisor/runner.h: ModelFor).
   plant::ReducedModelParams model{};
+  /// The PINN's configuration (docs/pinn.md); MakeTuners sets its seed and
+  /// model from the two fields above. The [supervisor] table's pinn_* keys
+  /// set some of it (docs/scenarios.md), e.g. for an ablation.
+  tuners::PinnConfig pinn{};
 };
 
 /// One tuner and the envelope its proposals are validated against.

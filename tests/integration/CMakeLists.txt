@@ -46,3 +46,5 @@ hrsg_add_test(windup_test SOURCES windup_test.cc
 # R3's substitute for y in closed loop: y lost through the ramp and leak (18 runs of 3000-5000 steps, 3 replays).
 hrsg_add_test(substitute_test SOURCES substitute_test.cc
   LIBS hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)
+# Issue 20's targets across the operating envelope over seeds 1-3 (138 closed-loop runs, ~90 s; slow).
+hrsg_add_test(envelope_targets_test SOURCES envelope_targets_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)

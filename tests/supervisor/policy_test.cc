@@ -474,7 +474,7 @@ TEST(TransientPolicy, CoverNamesAndTheirParameters) {
 // ---------------------------------------------------------------- [supervisor] parameters
 
 /// Every field a [supervisor] key can reach, flattened.
-std::vector<double> Fields(const SupervisorConfig& c, const PolicyParams& p) {
+std::vector<double> Fields(const SupervisorConfig& c, const PolicyParams& p, const tuners::PinnConfig& n) {
   return {p.hysteresis, p.min_dwell_s, p.cost_floor, p.servo_hold_s, p.fault_hold_s, p.rest_s,
           p.handback_tolerance_kg_s, p.handback_max_wait_s, p.cover.window_s, p.cover.enter, p.cover.exit,
           c.simplex_band_c, double(c.simplex_clear_steps),
@@ -484,13 +484,15 @@ std::vector<double> Fields(const SupervisorConfig& c, const PolicyParams& p) {
           double(c.oscillation.count), double(c.oscillation_hold_steps), double(c.oscillation_max_doublings),
           c.oscillation_repeat_window_s, double(c.latch_clear_steps), c.oscillation_ref_flow_kg_s,
           c.oscillation_max_period_scale, c.saturation_window_s, c.saturation_share, double(c.stability_check),
-          c.stability_gain_margin, c.stability_dwell_s};
+          c.stability_gain_margin, c.stability_dwell_s, double(n.learning_enabled), n.mu, n.leak_prior_weight,
+          n.rollout_valve_tau_s, n.rollout_sensor_tau_s, n.stability_margin};
 }
 
 TEST(ApplySupervisorSpec, EveryKeyReachesExactlyOneFieldWithItsValue) {
   const SupervisorConfig c0;
   const PolicyParams p0;
-  const std::vector<double> f0 = Fields(c0, p0);
+  const tuners::PinnConfig n0;
+  const std::vector<double> f0 = Fields(c0, p0, n0);
   EXPECT_EQ(f0.size(), scenarios::SupervisorKeys().size());
   std::set<size_t> reached;
   size_t key_index = 0;
@@ -504,12 +506,13 @@ TEST(ApplySupervisorSpec, EveryKeyReachesExactlyOneFieldWithItsValue) {
       spec.values[k.name] = v;
       SupervisorConfig c;
       PolicyParams p;
+      tuners::PinnConfig n;
       try {
-        ApplySupervisorSpec(spec, c, p);
+        ApplySupervisorSpec(spec, c, p, &n);
       } catch (const std::invalid_argument&) {
         continue;
       }
-      const std::vector<double> f = Fields(c, p);
+      const std::vector<double> f = Fields(c, p, n);
       int changed = 0;
       for (size_t i = 0; i < f.size(); ++i)
         if (f[i] != f0[i]) {
