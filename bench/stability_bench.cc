@@ -55,7 +55,7 @@ void BM_GainMargin(benchmark::State& state) {
 BENCHMARK(BM_GainMargin);
 
 // One supervisor step (4 tuners in shadow, transient:pinn) on a reduced plant
-// at 30 kg/s; the plant's own integration is outside the timed region.
+// at 45 kg/s, exhaust 520 degC, a 0.1 kg/s leak; the plant's own integration is outside the timed region.
 void BM_SupervisorStep(benchmark::State& state) {
   plant::ReducedPlant p;
   plant::SensorSuite sensors({}, 1);

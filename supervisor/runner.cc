@@ -152,6 +152,18 @@ Supervisor MakeSupervisor(const RunOptions& opt, std::uint64_t seed, const plant
   PolicyParams params;
   TunerContext ctx{opt.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : opt.source_dir, seed, model};
   ApplySupervisorSpec(opt.supervisor, config, params, &ctx.pinn);
+  config.model = model;
+  config.stability_lags.valve_tau_s = valve.tau_s;
+  // A thermocouple modelled without lag (tau 0) still reads through its
+  // sheath: the check keeps a 0.1 s floor (its LoopLags must be positive).
+  config.stability_lags.sensor_tau_s = std::max(sensor_tau_s, 0.1);
+  // The PINN knows the loop the supervisor checks: the same lags, and the
+  // same required margin to project onto, unless a pinn_ key set its own.
+  auto set = [&](const char* key) { return opt.supervisor.values.count(key) > 0; };
+  ctx.pinn.stability_lags = config.stability_lags;
+  if (!set("pinn_stability_margin")) ctx.pinn.stability_margin = config.stability_gain_margin;
+  if (!set("pinn_rollout_valve_tau_s")) ctx.pinn.rollout_valve_tau_s = valve.tau_s;
+  if (!set("pinn_rollout_sensor_tau_s")) ctx.pinn.rollout_sensor_tau_s = sensor_tau_s;
   std::vector<TunerEntry> tuner_set = MakeTuners(ctx);
   if (opt.wrap_tuners) opt.wrap_tuners(tuner_set);
   std::vector<std::string> ids;
@@ -169,11 +181,6 @@ Supervisor MakeSupervisor(const RunOptions& opt, std::uint64_t seed, const plant
   law.u_min_kg_s = valve.u_min_kg_s;
   law.u_max_kg_s = valve.u_max_kg_s;
   config.accommodate = opt.accommodate;
-  config.model = model;
-  config.stability_lags.valve_tau_s = valve.tau_s;
-  // A thermocouple modelled without lag (tau 0) still reads through its
-  // sheath: the check keeps a 0.1 s floor (its LoopLags must be positive).
-  config.stability_lags.sensor_tau_s = std::max(sensor_tau_s, 0.1);
   return Supervisor(std::move(tuner_set), std::move(policy), law, config);
 }
 

@@ -312,7 +312,15 @@ void Supervisor::Initialize(const tuners::Observation& obs, double u0_kg_s) {
   start_u_kg_s_ = u0_kg_s;
   last_u_kg_s_ = u0_kg_s;
   pending_start_ = true;
-  for (auto& slot : slots_) slot.motion.clear();
+  for (auto& slot : slots_) {
+    slot.motion.clear();
+    slot.stab_blocked = false;
+    slot.stab_pass_s = 0.0;
+  }
+  sat_window_.clear();
+  std::fill(osc_drivers_.begin(), osc_drivers_.end(), false);
+  osc_.Reset();
+  osc_learner_ = false;
   Scoreboard board;
   const Decision d = policy_->Decide(board, {}, state_);
   state_.active = (d.active >= 0 && d.active < static_cast<int>(slots_.size())) ? d.active : 0;
@@ -890,9 +898,12 @@ void Supervisor::CheckStability(const tuners::Observation& obs, const estimators
   const double f_hat = std::isfinite(leak.f_kg_s) ? std::max(0.0, leak.f_kg_s) : 0.0;
   const tuners::LoopOperatingPoint op{obs.y_c,           obs.x2_c, obs.t_in_c, obs.t_gt_c, obs.steam_flow_kg_s,
                                       obs.u_applied_kg_s + f_hat};
-  // Without a usable operating point the verdicts stand as they were (no
-  // readmission, no new rejection): the input fallback handles the inputs.
-  const bool usable = obs.valid && std::isfinite(obs.dt_s) && stability_.SetOperatingPoint(op, obs.dt_s);
+  // Linearised at this step's operating point when its measurements are
+  // usable; otherwise the last usable linearisation judges the proposals
+  // (a learner's gains may change while a channel is out), and with none
+  // yet the verdicts stand as they were.
+  if (obs.valid && op.finite() && std::isfinite(obs.dt_s) && obs.dt_s > 0.0) stability_.SetOperatingPoint(op, obs.dt_s);
+  const bool usable = stability_.ready();
   const double required = config_.stability_gain_margin;
   for (size_t i = 1; i < slots_.size(); ++i) {
     Slot& s = slots_[i];

@@ -227,7 +227,7 @@ struct SupervisorConfig {
   /// unchanged) and 3 (the scale at ~22 kg/s, a third of the rated flow, the
   /// lowest load the scenarios reach with margin).
   double oscillation_ref_flow_kg_s{65.0};
-  double oscillation_max_period_scale{3.0};
+  double oscillation_max_period_scale{3.0};  ///< [-]
   /// Valve saturation under a learner: the command at a valve limit for at
   /// least saturation_share of the last saturation_window_s latches every
   /// learner that drove (cause VALVE_SATURATION, the oscillation latch's hold
@@ -237,7 +237,7 @@ struct SupervisorConfig {
   /// scenarios pin it for 600 s, under PI) is a single excursion; the remedy
   /// is harmless when PI would saturate too.
   double saturation_window_s{600.0};
-  double saturation_share{0.5};
+  double saturation_share{0.5};  ///< [-]
   /// Fault accommodation (docs/supervisor.md), for any policy. Off: the
   /// supervisor behaves exactly as without it. On: once the leak is sized
   /// (alarm raised and estimate converged; released when the alarm clears)
@@ -256,7 +256,7 @@ struct SupervisorConfig {
   /// margins once per episode) until its proposals have passed for
   /// stability_dwell_s without a break (`stability_clear`).
   bool stability_check{true};
-  /// Required gain margin [-]: 1.3. With the identified transport lags the
+  /// Required gain margin: 1.3 [-]. With the identified transport lags the
   /// model's margin is within -15 %..+12 % of the truth plant's ultimate gain
   /// over 30-65 kg/s (docs/supervisor.md), so 1.3 keeps the true margin
   /// above ~1.15 at the worst measured error; the PINN drives the nominal
@@ -273,6 +273,7 @@ struct SupervisorConfig {
   /// 2 lags of 5.6 s at 65 kg/s, scaled 1 / w, identified by one least-squares
   /// fit of nine ultimate-gain experiments on the truth plant (30, 45, 65 kg/s
   /// x three gain directions; bench/ and docs/supervisor.md).
+  /// (The transport lags' tau is at a total flow w = m_s + s of 65 kg/s.)
   tuners::LoopLags stability_lags{3.0, 5.0, 2, 5.6, 65.0};
   std::string Validate() const;
 };

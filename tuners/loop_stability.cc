@@ -4,6 +4,7 @@
 #include <cmath>
 #include <complex>
 #include <limits>
+#include <numbers>
 #include <sstream>
 #include <stdexcept>
 
@@ -78,12 +79,12 @@ bool LoopAnalyzer::SetOperatingPoint(const LoopOperatingPoint& op, double dt_s) 
   return true;
 }
 
-Eigen::MatrixXd LoopAnalyzer::ClosedLoopMatrix(const Gains& g, double scale) const {
+LoopAnalyzer::LoopMatrix LoopAnalyzer::ClosedLoopMatrix(const Gains& g, double scale) const {
   const double kp = scale * g.kp, ki = scale * g.ki, dt = dt_s_;
   const int n = states(), im = n - 2, iq = n - 1;
   // du_k = cm dm_k + cq dq_{k-1}
   const double cm = kp + ki * dt, cq = -ki;
-  Eigen::MatrixXd phi = Eigen::MatrixXd::Zero(n, n);
+  LoopMatrix phi = LoopMatrix::Zero(n, n);
   // (x1, x2, v)_{k+1} = Ad (x1, x2, v)_k + Bd du_k
   phi.topLeftCorner<3, 3>() = ad_;
   phi.block(0, im, 3, 1) = bd_ * cm;
@@ -106,8 +107,8 @@ Eigen::MatrixXd LoopAnalyzer::ClosedLoopMatrix(const Gains& g, double scale) con
 double LoopAnalyzer::SpectralRadius(const Gains& g, double scale) const {
   if (!ready_ || !std::isfinite(g.kp) || !std::isfinite(g.ki) || !std::isfinite(scale))
     return std::numeric_limits<double>::infinity();
-  const Eigen::MatrixXd phi = ClosedLoopMatrix(g, scale);
-  Eigen::EigenSolver<Eigen::MatrixXd> es(phi, /*computeEigenvectors=*/false);
+  const LoopMatrix phi = ClosedLoopMatrix(g, scale);
+  Eigen::EigenSolver<LoopMatrix> es(phi, /*computeEigenvectors=*/false);
   if (es.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
   return es.eigenvalues().cwiseAbs().maxCoeff();
 }
@@ -125,7 +126,11 @@ double LoopAnalyzer::GainMargin(const Gains& g, double rel_tol, double k_cap) co
     while (StableAt(g, hi)) {
       lo = hi;
       hi *= 2.0;
-      if (hi > k_cap) return StableAt(g, k_cap) ? k_cap : lo;
+      if (hi > k_cap) {
+        if (StableAt(g, k_cap)) return k_cap;
+        hi = k_cap;
+        break;
+      }
     }
   } else {
     lo = 0.5;
@@ -145,8 +150,8 @@ double LoopAnalyzer::GainMargin(const Gains& g, double rel_tol, double k_cap) co
 LoopMargins LoopAnalyzer::Assess(const Gains& g) const {
   LoopMargins r;
   if (!ready_ || !g.finite()) return r;
-  const Eigen::MatrixXd phi = ClosedLoopMatrix(g, 1.0);
-  Eigen::EigenSolver<Eigen::MatrixXd> es(phi, false);
+  const LoopMatrix phi = ClosedLoopMatrix(g, 1.0);
+  Eigen::EigenSolver<LoopMatrix> es(phi, false);
   if (es.info() != Eigen::Success) return r;
   const auto ev = es.eigenvalues();
   Eigen::Index dom = 0;
@@ -157,7 +162,7 @@ LoopMargins LoopAnalyzer::Assess(const Gains& g) const {
   const std::complex<double> s = std::log(ev(dom)) / dt_s_;
   const double mag = std::abs(s);
   r.dominant_damping = mag > 0.0 ? -s.real() / mag : 1.0;
-  r.dominant_period_s = std::abs(s.imag()) > 0.0 ? 2.0 * M_PI / std::abs(s.imag())
+  r.dominant_period_s = std::abs(s.imag()) > 0.0 ? 2.0 * std::numbers::pi / std::abs(s.imag())
                                                   : std::numeric_limits<double>::infinity();
   return r;
 }

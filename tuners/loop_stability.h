@@ -55,8 +55,9 @@ struct LoopLags {
   double sensor_tau_s{5.0};
   /// Transport lag the two-state model lacks: the thermal front's travel
   /// through the distributed final superheater and its piping, as a cascade
-  /// of `transport_lags` equal first-order lags of transport_tau_s each at
-  /// transport_ref_flow_kg_s, scaled as 1 / w (residence time). In series
+  /// of `transport_lags` equal first-order lags of transport_tau_s each at a
+  /// total flow w = m_s + s of transport_ref_flow_kg_s, scaled as 1 / w
+  /// (residence time). In series
   /// with the plant, so it adds phase and no steady gain. 0 lags: the paper's
   /// model as it is. The values that SupervisorConfig ships are identified
   /// from the truth plant's ultimate gain (docs/supervisor.md).
@@ -91,7 +92,9 @@ struct LoopMargins {
 };
 
 /// Linearises and samples the plant once per operating point; then tests any
-/// number of gains against it. Not thread-safe (scratch state); cheap to copy.
+/// number of gains against it. SetOperatingPoint changes it; the const tests
+/// may run concurrently. Cheap to copy. A failed SetOperatingPoint leaves it
+/// not ready.
 class LoopAnalyzer {
  public:
   /// @throws std::invalid_argument if the model parameters or lags are invalid.
@@ -117,8 +120,12 @@ class LoopAnalyzer {
   /// Everything above for the report and the evidence.
   LoopMargins Assess(const Gains& g) const;
 
+  /// At most 8 transport lags: the closed loop has at most 13 states, so its
+  /// matrix lives on the stack (no allocation per test).
+  static constexpr int kMaxStates = 13;
+  using LoopMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxStates, kMaxStates>;
   /// The sampled closed loop (for tests): z_{k+1} = Phi(g) z_k.
-  Eigen::MatrixXd ClosedLoopMatrix(const Gains& g, double scale = 1.0) const;
+  LoopMatrix ClosedLoopMatrix(const Gains& g, double scale = 1.0) const;
   int states() const { return 5 + lags_.transport_lags; }
   double dt_s() const { return dt_s_; }
   const LoopLags& lags() const { return lags_; }

@@ -396,7 +396,7 @@ Gains PinnTuner::DoPropose(const Observation& obs) {
   // The stability projection: the loss and the proposal both see the
   // projected gains; the network's gradient passes the factor as a constant
   // (docs/pinn.md, "Stability projection").
-  const double c = finite_obs ? Project(obs, g) : 1.0;
+  const double c = Project(obs, finite_obs, g);
   dg_dz[0] *= c;
   dg_dz[1] *= c;
   last_proposal_ = g;
@@ -422,19 +422,33 @@ Gains PinnTuner::DoPropose(const Observation& obs) {
   return g;
 }
 
-double PinnTuner::Project(const Observation& obs, Gains& g) {
+double PinnTuner::Project(const Observation& obs, bool usable, Gains& g) {
   stats_.last_projection = 1.0;
   if (config_.stability_margin <= 0.0) return 1.0;
-  const double f = std::isfinite(obs.leak_estimate_kg_s) ? std::max(0.0, obs.leak_estimate_kg_s) : 0.0;
-  const LoopOperatingPoint op{obs.y_c, obs.x2_c, obs.t_in_c, obs.t_gt_c, obs.steam_flow_kg_s, obs.u_applied_kg_s + f};
-  if (!stability_.SetOperatingPoint(op, obs.dt_s)) return 1.0;
+  // Linearised at this step's operating point when its measurements are
+  // usable, else at the last usable one: a proposal is never left
+  // unprojected because a channel dropped out.
+  if (usable) {
+    const double f = std::isfinite(obs.leak_estimate_kg_s) ? std::max(0.0, obs.leak_estimate_kg_s) : 0.0;
+    const LoopOperatingPoint op{obs.y_c, obs.x2_c, obs.t_in_c, obs.t_gt_c, obs.steam_flow_kg_s, obs.u_applied_kg_s + f};
+    if (op.finite()) {
+      last_op_ = op;
+      last_op_dt_s_ = obs.dt_s;
+      have_op_ = true;
+    }
+  }
+  if (!have_op_ || !stability_.SetOperatingPoint(last_op_, last_op_dt_s_)) return 1.0;
   const double target = config_.stability_margin * config_.stability_headroom;
-  if (stability_.MeetsMargin(g, target)) return 1.0;
+  // One eigenvalue problem: the stable set in the gains' scaling is an
+  // interval (0, GM) for this plant (tuners/loop_stability.h), so stable at
+  // target >= 1 means a margin of at least target; the supervisor's check,
+  // which is the guard, tests k = 1 as well.
+  if (stability_.StableAt(g, target)) return 1.0;
   const double gm = stability_.GainMargin(g, 1e-3);
   // Not below the envelope's minima (a proposal outside the envelope would
   // be rejected outright); the supervisor bars what is still short.
-  const double floor = std::max(config_.envelope.kp_min / g.kp, config_.envelope.ki_min / g.ki);
-  const double c = std::clamp(gm / target, std::min(floor, 1.0), 1.0);
+  const double c_min = std::max(config_.envelope.kp_min / g.kp, config_.envelope.ki_min / g.ki);
+  const double c = std::clamp(gm / target, std::min(c_min, 1.0), 1.0);
   if (c >= 1.0) return 1.0;
   // Clamped against the last ulp so the scaled gains stay inside the box.
   g.kp = std::clamp(c * g.kp, config_.envelope.kp_min, config_.envelope.kp_max);

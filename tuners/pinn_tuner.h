@@ -147,17 +147,19 @@ struct PinnConfig {
   /// stability_headroom, both are scaled by GM / (stability_margin x
   /// stability_headroom) (exact: GM(c g) = GM(g) / c), not below the
   /// envelope's minima; Kff is left alone (it does not enter the loop).
-  /// 1.3: the supervisor's required margin (SupervisorConfig), so the
-  /// learner does not learn its way into proposals the supervisor bars.
-  /// 0: off (the network's gains as they are).
+  /// 1.3: the supervisor's required margin (SupervisorConfig; MakeSupervisor
+  /// sets it to the run's stability_gain_margin unless a pinn_ key sets it),
+  /// so the learner does not learn its way into proposals the supervisor
+  /// bars. 0: off (the network's gains as they are). [-]
   double stability_margin{1.3};
   /// 1.05: the projection aims 5 % above the margin, so that the
   /// supervisor's check, one slew and one operating point later (it
   /// linearises at the spray with f_hat, the tuner with max(f_hat, 0) too),
-  /// does not bar a projected proposal on rounding.
+  /// does not bar a projected proposal on rounding. [-]
   double stability_headroom{1.05};
   /// The loop's lags for the projection: SupervisorConfig's defaults
-  /// (valve 3 s, thermocouple 5 s, 2 transport lags of 5.6 s at 65 kg/s).
+  /// (valve 3 s, thermocouple 5 s, 2 transport lags of 5.6 s at a total
+  /// flow of 65 kg/s); MakeSupervisor sets the run's.
   LoopLags stability_lags{3.0, 5.0, 2, 5.6, 65.0};
 
   plant::ReducedModelParams model{};   ///< reduced model used by both losses
@@ -284,13 +286,17 @@ class PinnTuner final : public GainTuner {
              const Gains& g);
 
   /// Scales (Kp, Ki) onto the admissible set at the observation's operating
-  /// point (PinnConfig::stability_margin); returns the factor (1: untouched).
-  double Project(const Observation& obs, Gains& g);
+  /// point (PinnConfig::stability_margin), or at the last usable one when
+  /// `usable` is false; returns the factor (1: untouched).
+  double Project(const Observation& obs, bool usable, Gains& g);
 
   PinnConfig config_;
   GainTransform transform_;
   PinnObjective objective_;
   LoopAnalyzer stability_;
+  LoopOperatingPoint last_op_{};  ///< the last usable operating point (projection)
+  double last_op_dt_s_{1.0};
+  bool have_op_{false};
   Mlp net_;
   double f_learn_{0.0};
   // checkpoint of the last good parameters

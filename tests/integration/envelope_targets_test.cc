@@ -99,10 +99,12 @@ TEST(EnvelopeTargets, NominalResultsOfThePreviousReleaseNotWorseByMoreThanFivePe
   const std::map<std::string, std::map<std::string, double>> before = {
       {"paper_load_ramp_leak.toml",
        {{"fixed:pinn", 127.1}, {"fault:pinn", 127.6}, {"simplex:pinn", 127.1}, {"transient:pinn", 114.4},
-        {"transient:pinn+lstm", 117.1}, {"predicted-cost", 154.2}, {"transient:lstm", 140.3}}},
+        {"transient:pinn+lstm", 117.1}, {"predicted-cost", 154.2}, {"transient:lstm", 140.3},
+        {"fault:lstm", 144.4}, {"simplex:lstm", 142.7}}},
       {"leak_step.toml",
        {{"fixed:pinn", 113.6}, {"fault:pinn", 112.2}, {"simplex:pinn", 111.6}, {"transient:pinn", 98.3},
-        {"transient:pinn+lstm", 106.3}, {"predicted-cost", 138.0}, {"transient:lstm", 111.5}}},
+        {"transient:pinn+lstm", 106.3}, {"predicted-cost", 138.0}, {"transient:lstm", 111.5},
+        {"fault:lstm", 119.8}, {"simplex:lstm", 124.5}}},
   };
   for (const auto& [file, rows] : before) {
     const scenarios::Scenario sc = Load(file);
@@ -112,6 +114,8 @@ TEST(EnvelopeTargets, NominalResultsOfThePreviousReleaseNotWorseByMoreThanFivePe
       o.source_dir = HRSG_SOURCE_DIR;
       const RunResult r = RunScenario(sc, o);
       EXPECT_LE(r.kpis.iae_c_s, 1.05 * iae) << file << " / " << policy;
+      // A policy that falls back more often would show here too.
+      EXPECT_LE(r.switch_count, 8) << file << " / " << policy;
       EXPECT_EQ(r.fault.false_alarms, 0) << file << " / " << policy;
     }
   }

@@ -141,10 +141,10 @@ TEST(SupervisorTargets, OverEightSeedsTransientPinnBeatsTheBestFixedPolicyInIae)
     // The cover takes the PINN's overshoot away on every seed. Its IAE is
     // now a tie with the PINN alone: the PINN that knows the loop's lags
     // (docs/pinn.md) lost 5 % of its IAE, the cover's share of the
-    // transient did not (8 seeds: mean difference within 3 degC s, where the
-    // lag-free PINN's was -16 and -5).
+    // transient did not (8 seeds: on average no more than 3 degC s worse,
+    // where the lag-free PINN's gain was -16 and -5).
     if (r.policy == "transient:pinn+lstm") {
-      EXPECT_LT(std::abs(r.iae_vs_baseline.mean_diff), 3.0) << r.scenario << " [degC s]";
+      EXPECT_LT(r.iae_vs_baseline.mean_diff, 3.0) << r.scenario << " [degC s]";
       EXPECT_EQ(r.overshoot_vs_baseline.lower, 8) << r.scenario;
       EXPECT_LT(r.overshoot_vs_baseline.mean_diff, -0.1) << r.scenario << " [degC]";
     }

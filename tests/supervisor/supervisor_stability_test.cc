@@ -55,6 +55,21 @@ tuners::LoopOperatingPoint PointOf(const Steady& s) {
   return {s.out.y_c, s.out.x2_c, s.out.t_in_c, s.out.t_gt_c, s.out.steam_flow_kg_s, s.u_kg_s + s.out.leak_kg_s};
 }
 
+/// The measurements of a steady point, noise-free, on the setpoint.
+tuners::Observation ObservationAt(const Steady& s) {
+  tuners::Observation o;
+  o.dt_s = 1.0;
+  o.r_c = 515.0;
+  o.y_c = s.out.y_c;
+  o.e_c = o.r_c - o.y_c;
+  o.x2_c = s.out.x2_c;
+  o.t_in_c = s.out.t_in_c;
+  o.t_gt_c = s.out.t_gt_c;
+  o.steam_flow_kg_s = s.out.steam_flow_kg_s;
+  o.u_applied_kg_s = s.u_kg_s;
+  return o;
+}
+
 /// The analyzer exactly as the supervisor builds it (shipped config).
 tuners::LoopAnalyzer ShippedAnalyzer() {
   const SupervisorConfig c;
@@ -189,16 +204,7 @@ TEST(StabilityCheck, ABarredProposalFallsBackWithItsMarginsAndReturnsAfterTheDwe
   SupervisorConfig cfg;
   cfg.model = Calibrated();
   Supervisor sup(PiPlus(std::move(others)), std::make_unique<PickPolicy>([](double) { return 1; }), {}, cfg);
-  tuners::Observation o;
-  o.dt_s = 1.0;
-  o.r_c = 515.0;
-  o.y_c = s->out.y_c;
-  o.e_c = o.r_c - o.y_c;
-  o.x2_c = s->out.x2_c;
-  o.t_in_c = s->out.t_in_c;
-  o.t_gt_c = s->out.t_gt_c;
-  o.steam_flow_kg_s = s->out.steam_flow_kg_s;
-  o.u_applied_kg_s = s->u_kg_s;
+  tuners::Observation o = ObservationAt(*s);
   sup.Initialize(o, s->u_kg_s);
   std::vector<Event> events;
   std::vector<int> active;
@@ -247,13 +253,7 @@ TEST(StabilityCheck, AFixedPolicyIsTheTunerAsItIsAndTheCheckCanBeSwitchedOff) {
     cfg.model = Calibrated();
     cfg.stability_check = check;
     Supervisor sup(PiPlus(std::move(others)), std::move(policy), {}, cfg);
-    tuners::Observation o;
-    o.y_c = s->out.y_c;
-    o.x2_c = s->out.x2_c;
-    o.t_in_c = s->out.t_in_c;
-    o.t_gt_c = s->out.t_gt_c;
-    o.steam_flow_kg_s = s->out.steam_flow_kg_s;
-    o.u_applied_kg_s = s->u_kg_s;
+    const tuners::Observation o = ObservationAt(*s);
     sup.Initialize(o, s->u_kg_s);
     std::vector<Event> events;
     const int a = sup.Step(o, {}, events).active;

@@ -186,9 +186,11 @@ TEST(LoopStabilityTest, MarginAgreesWithAClosedLoopSimulation) {
 }
 
 TEST(LoopStabilityTest, SimcMeetsTheMarginAcrossTheEnvelope) {
-  // The SIMC baseline has a gain margin of at least 4 at every operating
-  // point from 30 to 70 kg/s and exhaust 520-560 degC: the supervisor's
-  // required margin (below 4) never rejects the fallback's own gains.
+  // On the paper's two-state model (no transport lags; the uncalibrated
+  // nominal parameters) the SIMC baseline has a gain margin above 4 at every
+  // operating point from 30 to 70 kg/s and exhaust 520-560 degC. The
+  // supervisor's shipped check (calibrated model, transport lags) gives it
+  // 1.43-1.56 at 30 kg/s: tests/supervisor/supervisor_stability_test.cc.
   for (double ms = 30.0; ms <= 70.0; ms += 5.0)
     for (double tgt : {520.0, 545.0, 560.0}) {
       const LoopAnalyzer a = At(SteadyPoint(ms, tgt).op);

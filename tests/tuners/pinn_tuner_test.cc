@@ -812,3 +812,111 @@ TEST(PinnTuner, FullOnlineGradientMatchesFiniteDifferences) {
 
 }  // namespace
 }  // namespace hrsg::tuners
+
+// ---------------------------------------------------------------- stability projection
+
+namespace hrsg::tuners {
+namespace {
+
+/// The reduced plant's steady point at `ms_kg_s` steam, exhaust 520 degC, as
+/// the tuner observes it.
+Observation SteadyObservation(double ms_kg_s) {
+  plant::ReducedPlant p;
+  plant::ExogenousInputs in;
+  in.t_gt_c = 520.0;
+  in.steam_flow_kg_s = ms_kg_s;
+  const double u = p.InitializeSteady(0.0, in, 515.0);
+  const plant::PlantOutputs out = p.Outputs();
+  Observation o;
+  o.t_s = 1.0;
+  o.dt_s = 1.0;
+  o.r_c = 515.0;
+  o.y_c = out.y_c;
+  o.e_c = o.r_c - o.y_c;
+  o.x2_c = out.x2_c;
+  o.t_in_c = out.t_in_c;
+  o.t_gt_c = out.t_gt_c;
+  o.steam_flow_kg_s = out.steam_flow_kg_s;
+  o.u_applied_kg_s = u;
+  return o;
+}
+
+/// A frozen PINN whose every proposal, before the projection, is `center`.
+PinnConfig FrozenAt(const Gains& center) {
+  PinnConfig c;
+  c.learning_enabled = false;
+  c.center = center;
+  return c;
+}
+
+double MarginAt(const PinnConfig& c, const Observation& o, const Gains& g) {
+  LoopAnalyzer a(c.model, c.stability_lags);
+  EXPECT_TRUE(a.SetOperatingPoint({o.y_c, o.x2_c, o.t_in_c, o.t_gt_c, o.steam_flow_kg_s, o.u_applied_kg_s}, o.dt_s));
+  return a.GainMargin(g, 1e-6);
+}
+
+TEST(PinnStabilityProjection, ScalesKpAndKiOntoTheTargetMarginAndLeavesKffAlone) {
+  const Gains hot{0.45, 2.8e-3, 0.02};
+  const PinnConfig c = FrozenAt(hot);
+  const Observation o = SteadyObservation(45.0);
+  const double target = c.stability_margin * c.stability_headroom;
+  ASSERT_LT(MarginAt(c, o, hot), target);  // the precondition: these gains lack it here
+  PinnTuner t(c);
+  const Gains g = t.Propose(o);
+  EXPECT_NEAR(MarginAt(c, o, g), target, 2e-3 * target);  // GM(c g) = GM(g) / c, to the bisection's 1e-3
+  EXPECT_NEAR(g.kp / g.ki, hot.kp / hot.ki, 1e-9 * hot.kp / hot.ki);
+  EXPECT_EQ(g.kff, hot.kff);
+  EXPECT_LT(g.kp, hot.kp);
+  EXPECT_EQ(t.stats().projected, 1);
+  EXPECT_NEAR(t.stats().last_projection, g.kp / hot.kp, 1e-12);
+  // Off: the network's gains as they are.
+  PinnConfig off = c;
+  off.stability_margin = 0.0;
+  PinnTuner t_off(off);
+  EXPECT_EQ(t_off.Propose(o), hot);
+  EXPECT_EQ(t_off.stats().projected, 0);
+  // Where the gains have the margin (nominal flow), nothing is touched.
+  PinnTuner t_nom(FrozenAt(BaselinePiGains()));
+  EXPECT_EQ(t_nom.Propose(SteadyObservation(65.0)), BaselinePiGains());
+  EXPECT_EQ(t_nom.stats().projected, 0);
+}
+
+TEST(PinnStabilityProjection, StopsAtTheEnvelopeMinimaAndKeepsProjectingWhenAChannelDropsOut) {
+  const Gains hot{0.45, 2.8e-3, 0.02};
+  PinnConfig c = FrozenAt(hot);
+  c.envelope.kp_min = 0.44;  // the scaling would take kp below it
+  const Observation o = SteadyObservation(45.0);
+  PinnTuner t(c);
+  const Gains g = t.Propose(o);
+  EXPECT_EQ(g.kp, 0.44);
+  EXPECT_TRUE(c.envelope.Contains(g));
+  EXPECT_LT(MarginAt(c, o, g), c.stability_margin * c.stability_headroom);  // the supervisor bars the rest
+  // A channel drops out (x2 not usable): the proposal is projected at the
+  // last usable operating point, not returned raw.
+  PinnTuner t2(FrozenAt(hot));
+  const Gains first = t2.Propose(o);
+  Observation lost = o;
+  lost.t_s = 2.0;
+  lost.x2_c = kNaN;
+  lost.valid = false;
+  EXPECT_EQ(t2.Propose(lost), first);
+  EXPECT_EQ(t2.stats().projected, 2);
+  // Before any usable operating point there is nothing to project at.
+  PinnTuner t3(FrozenAt(hot));
+  EXPECT_EQ(t3.Propose(lost), hot);
+}
+
+TEST(PinnStabilityProjection, KeysAreRangeChecked) {
+  PinnConfig c;
+  c.stability_margin = 0.5;
+  EXPECT_NE(c.Validate().find("stability_margin"), std::string::npos);
+  c = {};
+  c.stability_headroom = 0.9;
+  EXPECT_NE(c.Validate().find("stability_headroom"), std::string::npos);
+  c = {};
+  c.stability_lags.valve_tau_s = -1.0;
+  EXPECT_NE(c.Validate().find("stability_lags.valve_tau_s"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace hrsg::tuners
