@@ -220,9 +220,10 @@ struct SupervisorConfig {
   /// The monitor's period is stretched by oscillation_ref_flow_kg_s / flow
   /// (the slow filter of the measured steam flow), at most
   /// oscillation_max_period_scale: the loop's residence times grow as 1 / w,
-  /// and the limit cycles measured at 30 kg/s have periods of 250-400 s
-  /// against 95-110 s at 65 kg/s, which a fixed 600 s window of six
-  /// half-waves could never hold. 65 kg/s (the nominal flow, where the
+  /// and the limit cycles measured at 30 kg/s have periods of 170-250 s
+  /// (medians 182-208 s: zero crossings of the filtered error of fixed:pinn
+  /// and fixed:lstm on the part-load ramp) against 95-110 s at 65 kg/s,
+  /// which a fixed 600 s window of six half-waves could not hold. 65 kg/s (the nominal flow, where the
   /// period above was measured; above it the scale is 1, so nominal runs are
   /// unchanged) and 3 (the scale at ~22 kg/s, a third of the rated flow, the
   /// lowest load the scenarios reach with margin).
@@ -264,9 +265,9 @@ struct SupervisorConfig {
   /// to PI), and the SIMC baseline has 1.43 at 30 kg/s.
   double stability_gain_margin{1.3};
   /// Dwell before a rejected tuner may drive again [s]: 60 s, the latches'
-  /// one-minute clear rule; well under the 30 kg/s loop's ~400 s period, so
-  /// one passing half-wave of a proposal that oscillates in and out of the
-  /// admissible set does not readmit it.
+  /// one-minute clear rule (ISA-18.2's chattering window): a minute of
+  /// passing proposals without a break, so a proposal at the edge of the
+  /// admissible set does not flip in and out of control step by step.
   double stability_dwell_s{60.0};
   /// The loop's lags the reduced model lacks: valve 3 s (plant/valve.h) and
   /// thermocouple 5 s (set from the run's sensors by the runner); transport:
