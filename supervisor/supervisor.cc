@@ -318,6 +318,7 @@ void Supervisor::Initialize(const tuners::Observation& obs, double u0_kg_s) {
     slot.stab_pass_s = 0.0;
   }
   sat_window_.clear();
+  sat_count_ = 0;
   std::fill(osc_drivers_.begin(), osc_drivers_.end(), false);
   osc_.Reset();
   osc_learner_ = false;
@@ -797,6 +798,7 @@ void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::v
   auto restart = [&] {
     osc_.Reset();
     sat_window_.clear();
+    sat_count_ = 0;
     std::fill(osc_drivers_.begin(), osc_drivers_.end(), false);
   };
   if (osc_drivers_.size() != slots_.size()) osc_drivers_.assign(slots_.size(), false);
@@ -829,12 +831,14 @@ void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::v
   // applied command at a limit (over a full window only).
   const tuners::ControlLawParams& lp = slots_[0].law.params();
   const bool at_limit = obs.u_applied_kg_s <= lp.u_min_kg_s || obs.u_applied_kg_s >= lp.u_max_kg_s;
+  // A running count of the window's steps at a limit (O(1) a step).
   sat_window_.push_back({obs.t_s, at_limit});
-  sat_count_ = 0;
-  while (sat_window_.size() > 1 && obs.t_s - sat_window_[1].first >= config_.saturation_window_s)
+  sat_count_ += at_limit ? 1 : 0;
+  while (sat_window_.size() > 1 && obs.t_s - sat_window_[1].first >= config_.saturation_window_s) {
+    sat_count_ -= sat_window_.front().second ? 1 : 0;
     sat_window_.pop_front();
+  }
   const bool full = obs.t_s - sat_window_.front().first >= config_.saturation_window_s;
-  for (const auto& [t, at] : sat_window_) sat_count_ += at ? 1 : 0;
   const double share = static_cast<double>(sat_count_) / static_cast<double>(sat_window_.size());
   const bool saturated = full && share >= config_.saturation_share;
   if (!oscillating && !saturated) return;

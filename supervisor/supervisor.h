@@ -360,7 +360,7 @@ class Supervisor {
   bool osc_learner_{false};              ///< a learner drove the loop the monitor watches
   std::vector<bool> osc_drivers_;        ///< the learners that drove it since it restarted
   std::deque<std::pair<double, bool>> sat_window_;  ///< (t, command at a valve limit)
-  int sat_count_{0};
+  int sat_count_{0};  ///< entries of sat_window_ at a limit
   double last_active_u_kg_s_{std::numeric_limits<double>::quiet_NaN()};  ///< the active law's last command
 };
 
