@@ -2,7 +2,11 @@
 // workflow (tuners/lstm_dataset.h, tuners/lstm_trainer.h, tuners/lstm_model.h).
 // The shipped data/models/lstm_default.json is `hrsg lstm pipeline` with its
 // defaults (docs/lstm.md).
+#include <algorithm>
 #include <chrono>
+#include <filesystem>
+#include <limits>
+#include <map>
 #include <cstdio>
 #include <fstream>
 #include <memory>
@@ -14,6 +18,8 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/commands.h"
+#include "plant/model_file.h"
+#include "supervisor/runner.h"
 #include "tuners/lstm_dataset.h"
 #include "tuners/lstm_model.h"
 #include "tuners/lstm_trainer.h"
@@ -21,11 +27,11 @@
 namespace hrsg::apps {
 namespace {
 
-// The shipped model's training budget: 15 epochs at most, patience 3.
+// The shipped model's training budget: 40 epochs at most, patience 6.
 tuners::LstmTrainerConfig TrainerDefaults() {
   tuners::LstmTrainerConfig c;
-  c.max_epochs = 15;
-  c.patience = 3;
+  c.max_epochs = 40;
+  c.patience = 6;
   return c;
 }
 
@@ -34,24 +40,60 @@ struct TrainArgs {
   std::string out;
   int window{30};
   int stride{2};
+  int inputs{5};
   tuners::LstmTrainerConfig trainer{TrainerDefaults()};
   double dropout{0.2};
 };
 
 void PrintEpoch(const tuners::LstmEpochReport& e) {
-  std::printf("epoch %3d  train %.5f  val %.5f  %7.0f samples/s  %6.1f s%s\n", e.epoch, e.train_loss, e.val_loss,
-              e.samples_per_s, e.elapsed_s, e.improved ? "  *" : "");
-  std::fflush(stdout);
+  std::fprintf(stderr, "epoch %3d  train %.5f  val %.5f  %7.0f samples/s  %6.1f s%s\n", e.epoch, e.train_loss,
+               e.val_loss, e.samples_per_s, e.elapsed_s, e.improved ? "  *" : "");
 }
 
-// Trains on a dataset, evaluates every split, writes the model with its report.
+double Median(std::vector<double> v) {
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// How well the dataset's targets converged (docs/lstm.md, "Targets").
+nlohmann::json TargetConvergence(const tuners::LstmDataset& ds) {
+  std::map<int, int> codes;
+  std::vector<double> spread, evals, margin, improvement;
+  int converged = 0;
+  for (const tuners::LstmSegment& s : ds.segments) {
+    ++codes[s.nlopt_result];
+    spread.push_back(s.restart_spread);
+    evals.push_back(s.evaluations);
+    margin.push_back(s.gain_margin);
+    improvement.push_back(1.0 - s.cost / s.cost_baseline);
+    if (s.converged()) ++converged;
+  }
+  nlohmann::json c;
+  nlohmann::json code_counts = nlohmann::json::object();
+  for (const auto& [code, n] : codes) code_counts[std::to_string(code)] = n;
+  c["segments"] = ds.segments.size();
+  c["converged"] = converged;
+  c["nlopt_results"] = code_counts;
+  c["restart_spread_median"] = Median(spread);
+  c["restart_spread_max"] = spread.empty() ? 0.0 : *std::max_element(spread.begin(), spread.end());
+  c["evaluations_median"] = Median(evals);
+  c["gain_margin_min"] = margin.empty() ? 0.0 : *std::min_element(margin.begin(), margin.end());
+  c["cost_reduction_vs_simc_median"] = Median(improvement);
+  return c;
+}
+
+// Trains on a dataset, evaluates every split, refuses a model that has not
+// learned, else writes the model with its report.
 void Train(const tuners::LstmDataset& ds, const TrainArgs& a, const std::string& command,
            double dataset_wall_s) {
-  const tuners::LstmSplits sp = tuners::MakeLstmSplits(ds, a.window, a.stride);
-  std::printf("dataset: %zu segments of %d steps (%.1f h); windows train %ld, val %ld, test %ld (stride %d)\n",
-              ds.segments.size(), ds.steps_per_segment,
-              static_cast<double>(ds.features.cols()) * ds.dt_s / 3600.0, static_cast<long>(sp.train.size()),
-              static_cast<long>(sp.val.size()), static_cast<long>(sp.test.size()), a.stride);
+  const tuners::LstmSplits sp = tuners::MakeLstmSplits(ds, a.window, a.stride, a.inputs);
+  std::fprintf(stderr,
+               "dataset: %zu segments of %d steps (%.1f h); windows train %ld, val %ld, test %ld (stride %d, %d inputs)\n",
+               ds.segments.size(), ds.steps_per_segment, static_cast<double>(ds.features.cols()) * ds.dt_s / 3600.0,
+               static_cast<long>(sp.train.size()), static_cast<long>(sp.val.size()), static_cast<long>(sp.test.size()),
+               a.stride, a.inputs);
   tuners::LstmNetworkConfig net;
   net.dropout = a.dropout;
   tuners::LstmTrainingResult result;
@@ -61,27 +103,24 @@ void Train(const tuners::LstmDataset& ds, const TrainArgs& a, const std::string&
     return tuners::EvaluateLstm(model.network(), tuners::NormalizeWindows(set, norm));
   };
   const double train_mse = mse(sp.train), val_mse = mse(sp.val), test_mse = mse(sp.test);
-  // Test MSE per gain in physical units: normalised MSE of gain j times std_j^2.
-  nlohmann::json test_per_gain = nlohmann::json::object();
-  {
-    const tuners::LstmWindowSet test_n = tuners::NormalizeWindows(sp.test, norm);
-    Eigen::MatrixXd x, y;
-    Eigen::Vector3d sq = Eigen::Vector3d::Zero();
-    const std::vector<Eigen::Index> in_order;
-    for (Eigen::Index first = 0; first < test_n.size(); first += 256) {
-      const Eigen::Index count = std::min<Eigen::Index>(256, test_n.size() - first);
-      tuners::GatherBatch(test_n, in_order, first, count, &x, &y);
-      const Eigen::MatrixXd& out = model.network().Forward(x, static_cast<int>(count), tuners::LstmMode::kInference);
-      sq += (out - y).cwiseAbs2().rowwise().sum();
-    }
-    const char* names[3] = {"kp", "ki", "kff"};
-    for (int j = 0; j < 3; ++j) {
-      test_per_gain[names[j]] = sq[j] / static_cast<double>(test_n.size()) * norm.target_std[j] * norm.target_std[j];
-    }
+  Eigen::Vector3d test_r2_gain;
+  const double train_r2 = tuners::LstmR2(model, sp.train);
+  const double val_r2 = tuners::LstmR2(model, sp.val);
+  const double test_r2 = tuners::LstmR2(model, sp.test, &test_r2_gain);
+  std::printf("R^2 against the train-mean predictor: train %.4f  val %.4f  test %.4f (kp %.4f, ki %.4f, kff %.4f)\n",
+              train_r2, val_r2, test_r2, test_r2_gain[0], test_r2_gain[1], test_r2_gain[2]);
+  std::printf("best epoch %d of %zu, training %.1f s\n", result.best_epoch, result.history.size(), result.wall_s);
+  if (const std::string why = tuners::LstmRefusal(result, val_r2, test_r2); !why.empty()) {
+    throw std::runtime_error("lstm: refusing to write " + a.out + ": " + why);
   }
   nlohmann::json report;
   report["command"] = command;
   report["seed"] = a.trainer.seed;
+  report["best_epoch"] = result.best_epoch;
+  report["test_r2"] = test_r2;
+  report["r2"] = {{"train", train_r2}, {"val", val_r2}, {"test", test_r2}};
+  report["test_r2_per_gain"] = {{"kp", test_r2_gain[0]}, {"ki", test_r2_gain[1]}, {"kff", test_r2_gain[2]}};
+  report["inputs"] = a.inputs;
   report["dataset"] = {{"seed", ds.seed},
                        {"hours", static_cast<double>(ds.features.cols()) * ds.dt_s / 3600.0},
                        {"segments", ds.segments.size()},
@@ -89,16 +128,15 @@ void Train(const tuners::LstmDataset& ds, const TrainArgs& a, const std::string&
                        {"split_segments", {sp.train_segments, sp.val_segments, sp.test_segments}},
                        {"windows", {sp.train.size(), sp.val.size(), sp.test.size()}},
                        {"window_stride", a.stride},
-                       {"generation_wall_s", dataset_wall_s}};
+                       {"generation_wall_s", dataset_wall_s},
+                       {"targets", TargetConvergence(ds)}};
   report["trainer"] = {{"batch_size", a.trainer.batch_size}, {"max_epochs", a.trainer.max_epochs},
                        {"patience", a.trainer.patience},     {"learning_rate", a.trainer.learning_rate},
                        {"dropout", a.dropout}};
   report["epochs_run"] = result.history.size();
-  report["best_epoch"] = result.best_epoch;
   report["stopped_early"] = result.stopped_early;
   report["training_wall_s"] = result.wall_s;
   report["mse_normalised"] = {{"train", train_mse}, {"val", val_mse}, {"test", test_mse}};
-  report["test_mse_gain_units"] = test_per_gain;
   nlohmann::json hist = nlohmann::json::array();
   for (const auto& e : result.history) {
     hist.push_back({{"epoch", e.epoch}, {"train", e.train_loss}, {"val", e.val_loss},
@@ -106,26 +144,54 @@ void Train(const tuners::LstmDataset& ds, const TrainArgs& a, const std::string&
   }
   report["history"] = hist;
   model.set_training_report_json(report.dump());
-  tuners::SaveLstmModel(model, a.out);
-  std::printf("MSE (normalised targets): train %.5f  val %.5f  test %.5f\n", train_mse, val_mse, test_mse);
-  std::printf("test MSE per gain: kp %.3g  ki %.3g  kff %.3g\n", test_per_gain["kp"].get<double>(),
-              test_per_gain["ki"].get<double>(), test_per_gain["kff"].get<double>());
-  std::printf("best epoch %d of %zu, training %.1f s; wrote %s\n", result.best_epoch, result.history.size(),
-              result.wall_s, a.out.c_str());
+  // Written beside the target and renamed: a refused or failed write leaves
+  // no file that looks like a model.
+  const std::string tmp = a.out + ".tmp";
+  tuners::SaveLstmModel(model, tmp);
+  std::filesystem::rename(tmp, a.out);
+  std::printf("MSE (normalised targets): train %.5f  val %.5f  test %.5f; wrote %s\n", train_mse, val_mse, test_mse,
+              a.out.c_str());
 }
 
-void AddDatasetOptions(CLI::App* cmd, tuners::LstmDatasetConfig& c) {
+struct DatasetArgs {
+  tuners::LstmDatasetConfig config;
+  std::string model_file;  ///< reduced-model calibration (empty: the shipped one)
+};
+
+void AddDatasetOptions(CLI::App* cmd, DatasetArgs& d) {
+  tuners::LstmDatasetConfig& c = d.config;
   cmd->add_option("--hours", c.duration_h, "simulated fault-free operation [h]")->capture_default_str();
-  cmd->add_option("--segment-s", c.segment_s, "optimisation segment [s]")->capture_default_str();
+  cmd->add_option("--segment-s", c.segment_s, "segment with one target [s]")->capture_default_str();
+  cmd->add_option("--flow-min", c.flow_min_kg_s, "lowest steam flow [kg/s]")->capture_default_str();
+  cmd->add_option("--flow-max", c.flow_max_kg_s, "highest steam flow [kg/s]")->capture_default_str();
   cmd->add_option("--seed", c.seed, "signals and sensor-noise seed")->capture_default_str();
-  cmd->add_option("--max-evals", c.max_evaluations, "NLopt LN_BOBYQA evaluations per segment")->capture_default_str();
-  cmd->add_option("--chain", c.chain_segments, "segments per warm-start chain")->capture_default_str();
+  cmd->add_option("--max-evals", c.target.max_evaluations, "NLopt LN_BOBYQA evaluations per start and segment")
+      ->capture_default_str();
+  cmd->add_option("--setpoint-weight", c.target.setpoint_weight, "weight of the set-point probe's IAE in the target cost")
+      ->capture_default_str();
+  cmd->add_option("--travel-weight", c.target.travel_weight, "weight of valve travel in the target cost")
+      ->capture_default_str();
+  cmd->add_option("--margin", c.target.gain_margin, "model gain margin every target keeps")->capture_default_str();
   cmd->add_option("--threads", c.threads, "OpenMP threads (0: default)")->capture_default_str();
+  cmd->add_option("--model", d.model_file,
+                  "reduced-model calibration TOML the dataset runs on (default: data/reduced_model_calibrated.toml)");
 }
+
+// The calibrated model (docs/truth-plant.md) unless another file is named.
+tuners::LstmDatasetConfig ResolveDataset(const DatasetArgs& d) {
+  tuners::LstmDatasetConfig c = d.config;
+  c.plant.model = d.model_file.empty() ? supervisor::ModelFor("truth", {}) : plant::LoadReducedModelParams(d.model_file);
+  return c;
+}
+
+void PrintSegments(int done, int total) { std::fprintf(stderr, "segments %d / %d\n", done, total); }
 
 void AddTrainOptions(CLI::App* cmd, TrainArgs& a) {
   cmd->add_option("--window", a.window, "window length N [steps]")->capture_default_str();
   cmd->add_option("--stride", a.stride, "steps between consecutive windows")->capture_default_str();
+  cmd->add_option("--inputs", a.inputs, "features per step: 4 (the paper's e, y, T_gt, u) or 5 (and the steam flow)")
+      ->check(CLI::IsMember({4, 5}))
+      ->capture_default_str();
   cmd->add_option("--epochs", a.trainer.max_epochs, "maximum epochs")->capture_default_str();
   cmd->add_option("--patience", a.trainer.patience, "early-stopping patience [epochs]")->capture_default_str();
   cmd->add_option("--batch", a.trainer.batch_size, "mini-batch size")->capture_default_str();
@@ -161,14 +227,15 @@ void Predict(const std::string& model_path, const std::string& input, const std:
       names.push_back(cell);
     }
   }
-  const char* wanted[4] = {"e_c", "y_c", "tgt_c", "u_kg_s"};
-  int col[4];
-  for (int f = 0; f < 4; ++f) {
+  const int nf = model.inputs();
+  int col[tuners::LstmModel::kMaxFeatures];
+  for (int f = 0; f < nf; ++f) {
+    const char* wanted_f = tuners::LstmModel::kFeatureNames[f];
     col[f] = -1;
     for (std::size_t k = 0; k < names.size(); ++k) {
-      if (names[k] == wanted[f]) col[f] = static_cast<int>(k);
+      if (names[k] == wanted_f) col[f] = static_cast<int>(k);
     }
-    if (col[f] < 0) throw std::runtime_error(input + ": missing column '" + wanted[f] + "'");
+    if (col[f] < 0) throw std::runtime_error(input + ": missing column '" + wanted_f + "'");
   }
   std::vector<double> rows;
   long line_no = 1;
@@ -190,10 +257,10 @@ void Predict(const std::string& model_path, const std::string& input, const std:
       throw std::runtime_error(input + ":" + std::to_string(line_no) + ": expected " + std::to_string(names.size()) +
                                " values");
     }
-    for (int f = 0; f < 4; ++f) rows.push_back(v[static_cast<std::size_t>(col[f])]);
+    for (int f = 0; f < nf; ++f) rows.push_back(v[static_cast<std::size_t>(col[f])]);
   }
-  const Eigen::Index steps = static_cast<Eigen::Index>(rows.size() / 4);
-  const Eigen::Map<const Eigen::MatrixXd> series(rows.data(), 4, steps);
+  const Eigen::Index steps = static_cast<Eigen::Index>(rows.size() / static_cast<std::size_t>(nf));
+  const Eigen::Map<const Eigen::MatrixXd> series(rows.data(), nf, steps);
   const int n = model.window();
   std::ofstream out(output);
   if (!out) throw std::runtime_error("cannot write " + output);
@@ -214,18 +281,17 @@ void RegisterLstm(CLI::App& app) {
   auto* lstm = app.add_subcommand("lstm", "LSTM gain scheduler: dataset, training, prediction");
   lstm->require_subcommand(1);
 
-  auto ds_cfg = std::make_shared<tuners::LstmDatasetConfig>();
+  auto ds_args = std::make_shared<DatasetArgs>();
   auto ds_out = std::make_shared<std::string>();
-  auto* dataset = lstm->add_subcommand("dataset", "Simulate fault-free operation and NLopt-optimal gains per segment");
+  auto* dataset = lstm->add_subcommand(
+      "dataset", "Simulate fault-free operation across the envelope and the optimal gains of every segment's operating point");
   dataset->add_option("--out", *ds_out, "output folder (features.csv, segments.csv)")->required();
-  AddDatasetOptions(dataset, *ds_cfg);
-  dataset->callback([ds_cfg, ds_out] {
-    const tuners::LstmDataset ds = tuners::GenerateLstmDataset(*ds_cfg, [](int done, int total) {
-      std::printf("segments %d / %d\r", done, total);
-      std::fflush(stdout);
-    });
+  AddDatasetOptions(dataset, *ds_args);
+  dataset->callback([ds_args, ds_out] {
+    const tuners::LstmDataset ds = tuners::GenerateLstmDataset(ResolveDataset(*ds_args), PrintSegments);
     tuners::SaveLstmDataset(ds, *ds_out);
-    std::printf("\n%zu segments in %.1f s; wrote %s\n", ds.segments.size(), ds.generation_wall_s, ds_out->c_str());
+    std::printf("%zu segments in %.1f s; targets: %s; wrote %s\n", ds.segments.size(), ds.generation_wall_s,
+                TargetConvergence(ds).dump().c_str(), ds_out->c_str());
   });
 
   auto tr = std::make_shared<TrainArgs>();
@@ -238,20 +304,17 @@ void RegisterLstm(CLI::App& app) {
     Train(ds, *tr, CommandLine(train), 0.0);
   });
 
-  auto pl_cfg = std::make_shared<tuners::LstmDatasetConfig>();
+  auto pl_args = std::make_shared<DatasetArgs>();
   auto pl = std::make_shared<TrainArgs>();
   auto pl_work = std::make_shared<std::string>();
   auto* pipeline = lstm->add_subcommand("pipeline", "dataset then train (produces the shipped default model)");
   pipeline->add_option("--out", pl->out, "model file to write")->capture_default_str()->required();
   pipeline->add_option("--work", *pl_work, "also save the dataset in this folder");
-  AddDatasetOptions(pipeline, *pl_cfg);
+  AddDatasetOptions(pipeline, *pl_args);
   AddTrainOptions(pipeline, *pl);
-  pipeline->callback([pl_cfg, pl, pl_work, pipeline] {
-    const tuners::LstmDataset ds = tuners::GenerateLstmDataset(*pl_cfg, [](int done, int total) {
-      std::printf("segments %d / %d\r", done, total);
-      std::fflush(stdout);
-    });
-    std::printf("\ndataset: %.1f s\n", ds.generation_wall_s);
+  pipeline->callback([pl_args, pl, pl_work, pipeline] {
+    const tuners::LstmDataset ds = tuners::GenerateLstmDataset(ResolveDataset(*pl_args), PrintSegments);
+    std::printf("dataset: %.1f s; targets: %s\n", ds.generation_wall_s, TargetConvergence(ds).dump().c_str());
     if (!pl_work->empty()) tuners::SaveLstmDataset(ds, *pl_work);
     Train(ds, *pl, CommandLine(pipeline), ds.generation_wall_s);
   });
@@ -261,7 +324,7 @@ void RegisterLstm(CLI::App& app) {
   auto pr_out = std::make_shared<std::string>();
   auto* predict = lstm->add_subcommand("predict", "Gains for every full window of a series (raw network output)");
   predict->add_option("--model", *pr_model, "model file (JSON)")->required();
-  predict->add_option("--input", *pr_in, "CSV with columns e_c,y_c,tgt_c,u_kg_s, oldest first")->required();
+  predict->add_option("--input", *pr_in, "CSV with columns e_c,y_c,tgt_c,u_kg_s (and flow_kg_s for a 5-input model), oldest first")->required();
   predict->add_option("--out", *pr_out, "CSV to write: kp,ki,kff (L - N + 1 rows)")->required();
   predict->callback([pr_model, pr_in, pr_out] { Predict(*pr_model, *pr_in, *pr_out); });
 }

@@ -37,6 +37,11 @@ bool LoopOperatingPoint::finite() const {
          std::isfinite(steam_flow_kg_s) && std::isfinite(spray_kg_s);
 }
 
+bool LoopResponses::finite() const {
+  return std::isfinite(iae_disturbance_c_s) && std::isfinite(iae_setpoint_c_s) &&
+         std::isfinite(travel_disturbance_kg_s) && std::isfinite(travel_setpoint_kg_s);
+}
+
 LoopAnalyzer::LoopAnalyzer(plant::ReducedModelParams model, LoopLags lags) : model_(model), lags_(lags) {
   if (auto err = lags_.Validate(); !err.empty()) throw std::invalid_argument("LoopLags: " + err);
   ad_.setZero();
@@ -164,6 +169,42 @@ LoopMargins LoopAnalyzer::Assess(const Gains& g) const {
   r.dominant_damping = mag > 0.0 ? -s.real() / mag : 1.0;
   r.dominant_period_s = std::abs(s.imag()) > 0.0 ? 2.0 * std::numbers::pi / std::abs(s.imag())
                                                   : std::numeric_limits<double>::infinity();
+  return r;
+}
+
+LoopResponses LoopAnalyzer::StepResponses(const Gains& g, int steps, double disturbance_kg_s,
+                                          double setpoint_step_c) const {
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  if (!ready_ || !std::isfinite(g.kp) || !std::isfinite(g.ki) || steps < 1) return {kNaN, kNaN, kNaN, kNaN};
+  const int n_tr = lags_.transport_lags;
+  // One probe: the law's order of tuners/control_law.h (integrate e = r - m,
+  // then output u = -(Kp e + Ki q), reverse acting), the ZOH step of (x1, x2,
+  // v), the transport cascade and the thermocouple filter on the new sample.
+  auto run = [&](double d, double dr, double* iae, double* travel) {
+    Eigen::Vector3d xv = Eigen::Vector3d::Zero();
+    double lag[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+    double m = 0.0, q = 0.0, u_prev = 0.0, sum_abs = 0.0, tv = 0.0;
+    for (int k = 0; k < steps; ++k) {
+      const double e = dr - m;
+      q += dt_s_ * e;
+      const double u = -(g.kp * e + g.ki * q);
+      tv += std::abs(u - u_prev);
+      u_prev = u;
+      xv = ad_ * xv + bd_ * (u + d);
+      double prev = xv(0);
+      for (int i = 0; i < n_tr; ++i) {
+        lag[i] = (1.0 - b_tr_) * lag[i] + b_tr_ * prev;
+        prev = lag[i];
+      }
+      m = (1.0 - a_tc_) * m + a_tc_ * prev;
+      sum_abs += std::abs(dr - xv(0));
+    }
+    *iae = sum_abs * dt_s_;
+    *travel = tv;
+  };
+  LoopResponses r;
+  run(disturbance_kg_s, 0.0, &r.iae_disturbance_c_s, &r.travel_disturbance_kg_s);
+  run(0.0, setpoint_step_c, &r.iae_setpoint_c_s, &r.travel_setpoint_kg_s);
   return r;
 }
 

@@ -91,6 +91,19 @@ struct LoopMargins {
   double dominant_period_s{0.0};
 };
 
+/// Responses of the sampled loop (deviations from the operating point) to
+/// two probes, each from rest over the same number of samples: an
+/// unmeasured spray step delivered at the valve (a leak or a valve bias) and
+/// a set-point step. IAE of the true outlet x1, and the total variation of
+/// the law's command sum |du_k - du_{k-1}| (valve travel).
+struct LoopResponses {
+  double iae_disturbance_c_s{0.0};  ///< sum |x1| dt after the spray step [degC s]
+  double iae_setpoint_c_s{0.0};     ///< sum |r - x1| dt after the set-point step [degC s]
+  double travel_disturbance_kg_s{0.0};  ///< total variation of the command, spray step [kg/s]
+  double travel_setpoint_kg_s{0.0};     ///< total variation of the command, set-point step [kg/s]
+  bool finite() const;
+};
+
 /// Linearises and samples the plant once per operating point; then tests any
 /// number of gains against it. SetOperatingPoint changes it; the const tests
 /// may run concurrently. Cheap to copy. A failed SetOperatingPoint leaves it
@@ -119,6 +132,12 @@ class LoopAnalyzer {
   double GainMargin(const Gains& g, double rel_tol = 1e-3, double k_cap = 1e3) const;
   /// Everything above for the report and the evidence.
   LoopMargins Assess(const Gains& g) const;
+  /// The two probe responses over `steps` samples (>= 1): a spray step of
+  /// `disturbance_kg_s` added to the delivered command (through the valve
+  /// lag) and a set-point step of `setpoint_step_c`, each alone, from rest,
+  /// under the discrete law of the file comment with (Kp, Ki) (Kff does not
+  /// enter). Non-finite fields if not ready or the gains are not finite.
+  LoopResponses StepResponses(const Gains& g, int steps, double disturbance_kg_s, double setpoint_step_c) const;
 
   /// At most 8 transport lags: the closed loop has at most 13 states, so its
   /// matrix lives on the stack (no allocation per test).

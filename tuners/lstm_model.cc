@@ -145,20 +145,20 @@ std::string LstmNormalization::Validate(int inputs, int outputs) const {
 LstmModel::LstmModel(LstmNetwork network, LstmNormalization normalization, int window)
     : network_(std::move(network)), normalization_(std::move(normalization)), window_(window) {
   const LstmNetworkConfig& c = network_.config();
-  if (c.inputs != kFeatures || c.outputs != kGains) {
+  if ((c.inputs != kPaperFeatures && c.inputs != kMaxFeatures) || c.outputs != kGains) {
     throw std::invalid_argument("LstmModel: network is " + std::to_string(c.inputs) + " -> " +
-                                std::to_string(c.outputs) + " (expected 4 features -> 3 gains)");
+                                std::to_string(c.outputs) + " (expected 4 or 5 features -> 3 gains)");
   }
-  if (const std::string err = normalization_.Validate(kFeatures, kGains); !err.empty()) {
+  if (const std::string err = normalization_.Validate(c.inputs, kGains); !err.empty()) {
     throw std::invalid_argument("LstmModel: normalization: " + err);
   }
   if (window_ < 1) throw std::invalid_argument("LstmModel: window: " + std::to_string(window_) + " (expected >= 1)");
-  scaled_.resize(kFeatures, window_);
+  scaled_.resize(c.inputs, window_);
   network_.Reserve(window_, 1);
 }
 
 Gains LstmModel::Predict(const Eigen::Ref<const Eigen::MatrixXd>& raw_window) {
-  eigen_assert(raw_window.rows() == kFeatures && raw_window.cols() == window_);
+  eigen_assert(raw_window.rows() == inputs() && raw_window.cols() == window_);
   scaled_ = (raw_window.colwise() - normalization_.input_mean).array().colwise() / normalization_.input_std.array();
   const Eigen::MatrixXd& y = network_.Infer(scaled_);
   const Eigen::VectorXd& m = normalization_.target_mean;
@@ -195,19 +195,32 @@ LstmModel ParseLstmModel(const std::string& json_text, const std::string& source
   for (const auto& item : params.items()) {
     if (!known.count(item.key())) FailTensor(source, item.key(), "unexpected tensor (not part of the LSTM network)");
   }
-  // The hidden sizes come from the input weights [4 H1, 4] and [4 H2, H1];
-  // every tensor is then checked against the shapes they imply.
+  // The feature count and hidden sizes come from the input weights
+  // [4 H1, n] and [4 H2, H1]; every tensor is then checked against the
+  // shapes they imply, and "features" (if present) against n.
   const std::vector<long long> ih1 = TensorShape(params, "lstm1.weight_ih_l0", source);
   const std::vector<long long> ih2 = TensorShape(params, "lstm2.weight_ih_l0", source);
-  if (ih1.size() != 2 || ih1[0] % 4 != 0 || ih1[1] != LstmModel::kFeatures) {
-    FailTensor(source, "lstm1.weight_ih_l0", "shape " + ShapeString(ih1) + ", expected [4 H1, 4]");
+  if (ih1.size() != 2 || ih1[0] % 4 != 0 ||
+      (ih1[1] != LstmModel::kPaperFeatures && ih1[1] != LstmModel::kMaxFeatures)) {
+    FailTensor(source, "lstm1.weight_ih_l0", "shape " + ShapeString(ih1) + ", expected [4 H1, 4 or 5]");
+  }
+  const int inputs = static_cast<int>(ih1[1]);
+  if (root.contains("features")) {
+    const json& f = root.at("features");
+    bool ok = f.is_array() && static_cast<int>(f.size()) == inputs;
+    for (int k = 0; ok && k < inputs; ++k) ok = f[k].is_string() && f[k].get<std::string>() == LstmModel::kFeatureNames[k];
+    if (!ok) {
+      std::string want;
+      for (int k = 0; k < inputs; ++k) want += std::string(k ? ", " : "") + "\"" + LstmModel::kFeatureNames[k] + "\"";
+      Fail(source, "\"features\" must be [" + want + "] for a network of " + std::to_string(inputs) + " inputs");
+    }
   }
   if (ih2.size() != 2 || ih2[0] % 4 != 0) {
     FailTensor(source, "lstm2.weight_ih_l0", "shape " + ShapeString(ih2) + ", expected [4 H2, H1]");
   }
 
   LstmNetworkConfig config;
-  config.inputs = LstmModel::kFeatures;
+  config.inputs = inputs;
   config.hidden1 = static_cast<int>(ih1[0] / 4);
   config.hidden2 = static_cast<int>(ih2[0] / 4);
   config.outputs = LstmModel::kGains;
@@ -221,15 +234,15 @@ LstmModel ParseLstmModel(const std::string& json_text, const std::string& source
     ReadTensor(params, info, source, network.params().data() + info.offset);
   }
 
-  LstmNormalization norm = LstmNormalization::Identity(LstmModel::kFeatures, LstmModel::kGains);
+  LstmNormalization norm = LstmNormalization::Identity(inputs, LstmModel::kGains);
   if (root.contains("normalization")) {
     const json& n = root.at("normalization");
     if (!n.is_object()) Fail(source, "\"normalization\" must be an object");
-    norm.input_mean = ReadVector(n, "input_mean", LstmModel::kFeatures, source);
-    norm.input_std = ReadVector(n, "input_std", LstmModel::kFeatures, source);
+    norm.input_mean = ReadVector(n, "input_mean", inputs, source);
+    norm.input_std = ReadVector(n, "input_std", inputs, source);
     norm.target_mean = ReadVector(n, "target_mean", LstmModel::kGains, source);
     norm.target_std = ReadVector(n, "target_std", LstmModel::kGains, source);
-    if (const std::string err = norm.Validate(LstmModel::kFeatures, LstmModel::kGains); !err.empty()) {
+    if (const std::string err = norm.Validate(inputs, LstmModel::kGains); !err.empty()) {
       Fail(source, "normalization: " + err);
     }
   }
@@ -259,8 +272,11 @@ std::string SerializeLstmModel(const LstmModel& model) {
   json root;
   root["format"] = "hrsg-lstm-gain-scheduler/1";
   root["about"] =
-      "LSTM(4->H1) -> dropout -> LSTM(H1->H2) -> dropout -> Dense(H2->3) on the last step; PyTorch state_dict "
-      "names, gate order i,f,g,o, row-major. Inputs (e_c, y_c, tgt_c, u_kg_s) oldest first; outputs (kp, ki, kff).";
+      "LSTM(n->H1) -> dropout -> LSTM(H1->H2) -> dropout -> Dense(H2->3) on the last step; PyTorch state_dict "
+      "names, gate order i,f,g,o, row-major. Inputs \"features\" oldest first; outputs (kp, ki, kff).";
+  json features = json::array();
+  for (int k = 0; k < model.inputs(); ++k) features.push_back(LstmModel::kFeatureNames[k]);
+  root["features"] = features;
   root["window"] = model.window();
   root["dropout"] = net.config().dropout;
   const LstmNormalization& n = model.normalization();

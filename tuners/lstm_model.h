@@ -2,13 +2,14 @@
 /// @file A trained LSTM gain scheduler: the network, the normalisation it was
 /// trained with and its window length, and the JSON model file that holds them.
 ///
-///   x_n[j, t] = (x[j, t] - input_mean[j]) / input_std[j]      (features e, y, T_gt, u)
+///   x_n[j, t] = (x[j, t] - input_mean[j]) / input_std[j]      (features e, y, T_gt, u[, m_s])
 ///   K         = target_mean + target_std * net(x_n)           (gains Kp, Ki, Kff)
 ///
 /// Model file (JSON, PyTorch-compatible):
 ///   {
-///     "params": { "lstm1.weight_ih_l0": {"shape": [200, 4], "data": [...]}, ... },
-///     "normalization": { "input_mean": [4], "input_std": [4],
+///     "params": { "lstm1.weight_ih_l0": {"shape": [200, 4 or 5], "data": [...]}, ... },
+///     "features": ["e_c", "y_c", "tgt_c", "u_kg_s"(, "flow_kg_s")],   // optional: the first four
+///     "normalization": { "input_mean": [n], "input_std": [n],
 ///                        "target_mean": [3], "target_std": [3] },   // optional: identity
 ///     "window": 30,                                                  // optional: 30
 ///     "dropout": 0.2,                                                // optional, training only
@@ -41,14 +42,22 @@ struct LstmNormalization {
 
 class LstmModel {
  public:
-  static constexpr int kFeatures = 4;  ///< e [degC], y [degC], T_gt [degC], u [kg/s]
+  /// The paper's inputs: e [degC], y [degC], T_gt [degC], u [kg/s].
+  static constexpr int kPaperFeatures = 4;
+  /// With the scheduling variable: the paper's four and the measured steam flow [kg/s].
+  static constexpr int kMaxFeatures = 5;
   static constexpr int kGains = 3;     ///< Kp, Ki, Kff
+  /// Names of the features in order (the first inputs() are used).
+  static constexpr const char* kFeatureNames[kMaxFeatures] = {"e_c", "y_c", "tgt_c", "u_kg_s", "flow_kg_s"};
 
-  /// @throws std::invalid_argument if the network is not 4 -> ... -> 3, the
-  /// normalisation does not fit it, or window < 1.
+  /// @throws std::invalid_argument if the network is not 4 or 5 -> ... -> 3,
+  /// the normalisation does not fit it, or window < 1.
   LstmModel(LstmNetwork network, LstmNormalization normalization, int window = 30);
 
-  /// Gains for one raw window [4, window] (column t = step t, oldest first),
+  /// Features per step: 4 (the paper's) or 5 (with the steam flow).
+  int inputs() const { return network_.config().inputs; }
+
+  /// Gains for one raw window [inputs(), window] (column t = step t, oldest first),
   /// see the file comment. Allocation-free and non-throwing; NaN inputs or
   /// weights give NaN gains (the caller decides what to do with them).
   Gains Predict(const Eigen::Ref<const Eigen::MatrixXd>& raw_window);
@@ -66,7 +75,7 @@ class LstmModel {
   LstmNormalization normalization_;
   int window_;
   std::string training_report_json_;
-  Eigen::MatrixXd scaled_;  // [4, window]
+  Eigen::MatrixXd scaled_;  // [inputs, window]
 };
 
 /// Parses a model from JSON text; `source` names it in messages.

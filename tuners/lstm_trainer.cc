@@ -248,12 +248,47 @@ LstmModel TrainLstmModel(const LstmNetworkConfig& net_config, const LstmWindowSe
                          const LstmTrainerConfig& config, LstmTrainingResult* result, const LstmProgress& progress) {
   if (train.window != val.window) throw std::invalid_argument("TrainLstmModel: train and val windows differ");
   const LstmNormalization norm = FitNormalization(train);
-  LstmNetwork net(net_config);
+  LstmNetworkConfig config_in = net_config;
+  config_in.inputs = static_cast<int>(train.features.rows());  // 4 (the paper's) or 5 (with the steam flow)
+  LstmNetwork net(config_in);
   net.InitializePyTorch(config.seed);
   LstmTrainingResult r =
       TrainLstmNetwork(net, NormalizeWindows(train, norm), NormalizeWindows(val, norm), config, progress);
   if (result != nullptr) *result = r;
   return LstmModel(std::move(net), norm, train.window);
+}
+
+double LstmR2(LstmModel& model, const LstmWindowSet& raw_set, Eigen::Vector3d* per_gain) {
+  RequireValid(raw_set, "LstmR2", &model.network());
+  if (raw_set.size() == 0) throw std::invalid_argument("LstmR2: empty set");
+  const LstmWindowSet set = NormalizeWindows(raw_set, model.normalization());
+  Eigen::MatrixXd x, y;
+  Eigen::Vector3d sse = Eigen::Vector3d::Zero(), sst = Eigen::Vector3d::Zero();
+  const std::vector<Index> in_order;
+  constexpr Index kBatch = 256;
+  for (Index first = 0; first < set.size(); first += kBatch) {
+    const Index count = std::min<Index>(kBatch, set.size() - first);
+    GatherBatch(set, in_order, first, count, &x, &y);
+    const Eigen::MatrixXd& out = model.network().Forward(x, static_cast<int>(count), LstmMode::kInference);
+    sse += (out - y).cwiseAbs2().rowwise().sum();
+    sst += y.cwiseAbs2().rowwise().sum();
+  }
+  if (per_gain != nullptr) {
+    for (int j = 0; j < 3; ++j) (*per_gain)[j] = sst[j] > 0.0 ? 1.0 - sse[j] / sst[j] : 0.0;
+  }
+  return sst.sum() > 0.0 ? 1.0 - sse.sum() / sst.sum() : 0.0;
+}
+
+std::string LstmRefusal(const LstmTrainingResult& result, double val_r2, double test_r2) {
+  std::ostringstream why;
+  if (result.best_epoch < 1) {
+    why << "no epoch improved the validation loss of the initial weights (best_epoch 0)";
+  } else if (!(val_r2 > 0.0)) {
+    why << "validation R^2 " << val_r2 << " <= 0: no better than the train-mean predictor";
+  } else if (!(test_r2 > 0.0)) {
+    why << "test R^2 " << test_r2 << " <= 0: no better than the train-mean predictor";
+  }
+  return why.str();
 }
 
 }  // namespace hrsg::tuners

@@ -107,6 +107,20 @@ double EvaluateLstm(LstmNetwork& net, const LstmWindowSet& set, int batch_size =
 LstmTrainingResult TrainLstmNetwork(LstmNetwork& net, const LstmWindowSet& train, const LstmWindowSet& val,
                                     const LstmTrainerConfig& config, const LstmProgress& progress = {});
 
+/// R^2 of the model's gains on a raw set against the train-mean predictor,
+/// over the three gains normalised by the training split's statistics
+/// (model.normalization(): the train mean maps to 0):
+///   R^2 = 1 - sum_i ||K_n^(i) - net_n^(i)||^2 / sum_i ||K_n^(i)||^2.
+/// 0: no better than predicting the training mean gains; 1: exact. Per gain
+/// in `per_gain` (may be null). @throws std::invalid_argument if the set is
+/// empty or does not fit the model.
+double LstmR2(LstmModel& model, const LstmWindowSet& raw_set, Eigen::Vector3d* per_gain = nullptr);
+
+/// Why a trained model must not be shipped (empty if it may): the restored
+/// weights are the initial ones (best_epoch 0), or the model does not beat
+/// the train-mean predictor (R^2 <= 0) on the validation or the test split.
+std::string LstmRefusal(const LstmTrainingResult& result, double val_r2, double test_r2);
+
 /// The whole recipe on raw sets: normalisation fitted on `train`, network
 /// initialised as PyTorch does from config.seed, trained, wrapped as a model.
 /// @throws std::invalid_argument if a config or set is invalid or empty.

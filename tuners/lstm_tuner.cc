@@ -15,8 +15,8 @@ std::string LstmTunerConfig::Validate() const {
 
 LstmTuner::LstmTuner(LstmModel model, LstmTunerConfig config) : model_(std::move(model)), config_(std::move(config)) {
   if (const std::string e = config_.Validate(); !e.empty()) throw std::invalid_argument("LstmTunerConfig: " + e);
-  ring_.setZero(LstmModel::kFeatures, model_.window());
-  window_.setZero(LstmModel::kFeatures, model_.window());
+  ring_.setZero(model_.inputs(), model_.window());
+  window_.setZero(model_.inputs(), model_.window());
   last_ = config_.fallback;
 }
 
@@ -37,13 +37,14 @@ void LstmTuner::Reset() {
 }
 
 Gains LstmTuner::DoPropose(const Observation& obs) {
-  const double s[LstmModel::kFeatures] = {obs.e_c, obs.y_c, obs.t_gt_c, obs.u_applied_kg_s};
-  if (!obs.valid || !std::all_of(std::begin(s), std::end(s), [](double v) { return std::isfinite(v); })) {
+  const double s[LstmModel::kMaxFeatures] = {obs.e_c, obs.y_c, obs.t_gt_c, obs.u_applied_kg_s, obs.steam_flow_kg_s};
+  const int inputs = model_.inputs();
+  if (!obs.valid || !std::all_of(s, s + inputs, [](double v) { return std::isfinite(v); })) {
     detail_ = "invalid observation skipped (window unchanged)";
     return last_;
   }
   const int n = model_.window();
-  for (int f = 0; f < LstmModel::kFeatures; ++f) ring_(f, head_) = s[f];
+  for (int f = 0; f < inputs; ++f) ring_(f, head_) = s[f];
   head_ = (head_ + 1) % n;
   if (count_ < n) ++count_;
   if (count_ < n) {

@@ -1,7 +1,8 @@
 #pragma once
 /// @file The LSTM gain scheduler as a tuner (paper Section 3.1, Fig. 4):
 ///
-///   s_k = (e_k, y_k, T_gt,k, u_{k-1})   from each Observation (u applied over the last step),
+///   s_k = (e_k, y_k, T_gt,k, u_{k-1}[, m_s,k])   from each Observation (u applied over
+///         the last step; the measured steam flow m_s when the model has 5 inputs),
 ///   K_k = clamp_envelope( model([s_{k-N+1}, ..., s_k]) )   once N samples are held,
 ///
 /// and the fallback gains before that (kWarmingUp). A non-finite network
@@ -57,8 +58,8 @@ class LstmTuner final : public GainTuner {
  private:
   LstmModel model_;
   LstmTunerConfig config_;
-  Eigen::MatrixXd ring_;    // [4, N] circular
-  Eigen::MatrixXd window_;  // [4, N] oldest first
+  Eigen::MatrixXd ring_;    // [inputs, N] circular
+  Eigen::MatrixXd window_;  // [inputs, N] oldest first
   int head_{0};             // next column to write
   int count_{0};
   TunerHealth health_{TunerHealth::kWarmingUp};

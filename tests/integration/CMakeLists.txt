@@ -48,3 +48,5 @@ hrsg_add_test(substitute_test SOURCES substitute_test.cc
   LIBS hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)
 # Issue 20's targets across the operating envelope over seeds 1-3 (138 closed-loop runs, ~90 s; slow).
 hrsg_add_test(envelope_targets_test SOURCES envelope_targets_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
+# Issue 19: the shipped LSTM has learned and schedules its gains with the operating point (3 closed-loop runs, ~5 s).
+hrsg_add_test(lstm_schedule_test SOURCES lstm_schedule_test.cc LIBS hrsg::supervisor hrsg::scenarios hrsg::tuners nlohmann_json::nlohmann_json)

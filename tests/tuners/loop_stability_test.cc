@@ -198,5 +198,65 @@ TEST(LoopStabilityTest, SimcMeetsTheMarginAcrossTheEnvelope) {
     }
 }
 
+// The probe responses against the matrix the stability test uses: a
+// constant spray offset d enters z_{k+1} = Phi z_k + w with w the offset's
+// new sample propagated down the cascade, and r enters through the law.
+TEST(LoopStabilityTest, StepResponsesAgreeWithTheClosedLoopMatrix) {
+  LoopAnalyzer a(plant::ReducedModelParams{}, LoopLags{3.0, 5.0, 2, 5.6, 65.0});
+  ASSERT_TRUE(a.SetOperatingPoint(SteadyPoint(40.0).op, 1.0));
+  const Gains g{0.15, 1.0e-3, 0.02};
+  const int steps = 600;
+  const double d = 0.1;
+  const LoopAnalyzer::LoopMatrix phi = a.ClosedLoopMatrix(g);
+  const int n = a.states();
+  // w: the offset's effect in one sample. At (x1, x2, v) it is Bd d, and
+  // Bd is Phi's column on dm divided by (Kp + Ki dt); each filter of the
+  // cascade then takes its gain (b per transport lag at the total flow, a
+  // for the thermocouple) times the new sample of the state before it.
+  const LoopOperatingPoint op = SteadyPoint(40.0).op;
+  const int im = n - 2;
+  const double cm = g.kp + g.ki * 1.0;
+  const double b = 1.0 - std::exp(-1.0 / (5.6 * 65.0 / (op.steam_flow_kg_s + op.spray_kg_s)));
+  const double a_tc = 1.0 - std::exp(-1.0 / 5.0);
+  Eigen::VectorXd bd = Eigen::VectorXd::Zero(n);
+  for (int i = 0; i < 3; ++i) bd(i) = phi(i, im) / cm * d;
+  bd(3) = b * bd(0);
+  bd(4) = b * bd(3);
+  bd(im) = a_tc * bd(4);
+  ASSERT_EQ(im, 5);
+  double iae_d = 0.0;
+  Eigen::VectorXd z = Eigen::VectorXd::Zero(n);
+  for (int k = 0; k < steps; ++k) {
+    z = phi * z + bd;
+    iae_d += std::abs(z(0));
+  }
+  const LoopResponses r = a.StepResponses(g, steps, d, 1.0);
+  ASSERT_TRUE(r.finite());
+  EXPECT_NEAR(r.iae_disturbance_c_s, iae_d, 1e-9 * iae_d);
+  // Linear: twice the probe, twice the IAE and travel; the integral removes
+  // the offset (the last 100 samples add < 0.1 % to the IAE).
+  const LoopResponses r2 = a.StepResponses(g, steps, 2.0 * d, 2.0);
+  EXPECT_NEAR(r2.iae_disturbance_c_s, 2.0 * r.iae_disturbance_c_s, 1e-9 * r.iae_disturbance_c_s);
+  EXPECT_NEAR(r2.iae_setpoint_c_s, 2.0 * r.iae_setpoint_c_s, 1e-9 * r.iae_setpoint_c_s);
+  EXPECT_NEAR(r2.travel_setpoint_kg_s, 2.0 * r.travel_setpoint_kg_s, 1e-9 * r.travel_setpoint_kg_s);
+  const LoopResponses settled = a.StepResponses(g, 2000, d, 1.0);
+  const LoopResponses shorter = a.StepResponses(g, 1900, d, 1.0);
+  EXPECT_LT(settled.iae_disturbance_c_s - shorter.iae_disturbance_c_s, 1e-3 * settled.iae_disturbance_c_s);
+  EXPECT_LT(settled.iae_setpoint_c_s - shorter.iae_setpoint_c_s, 1e-3 * settled.iae_setpoint_c_s);
+  // The spray step's command ends at -d (the law cancels the offset): its
+  // travel is at least d.
+  EXPECT_GE(settled.travel_disturbance_kg_s, d * (1.0 - 1e-3));
+  // Beyond the margin the loop diverges: the IAE over 2N is far more than twice that over N.
+  const double gm = a.GainMargin(g, 1e-6);
+  const Gains hot{g.kp * gm * 2.0, g.ki * gm * 2.0, g.kff};
+  const double iae_n = a.StepResponses(hot, 600, d, 1.0).iae_disturbance_c_s;
+  const double iae_2n = a.StepResponses(hot, 1200, d, 1.0).iae_disturbance_c_s;
+  EXPECT_GT(iae_2n, 4.0 * iae_n);
+  // Not ready or non-finite gains: non-finite responses.
+  EXPECT_FALSE(a.StepResponses({NAN, 1e-3, 0.0}, 10, d, 1.0).finite());
+  LoopAnalyzer idle(plant::ReducedModelParams{}, LoopLags{});
+  EXPECT_FALSE(idle.StepResponses(g, 10, d, 1.0).finite());
+}
+
 }  // namespace
 }  // namespace hrsg::tuners

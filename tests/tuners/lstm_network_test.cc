@@ -454,5 +454,94 @@ TEST(LstmTrainer, RejectsInvalidConfigAndSets) {
   EXPECT_THROW(LstmNetwork{nc}, std::invalid_argument);
 }
 
+// A set whose targets depend on a fifth feature (a scheduling variable)
+// that the first four do not carry.
+LstmWindowSet ScheduledSet(std::uint64_t seed, Index length, int window) {
+  LstmWindowSet four = SyntheticSet(seed, length, window);
+  LstmWindowSet set = four;
+  set.features.conservativeResize(5, length);
+  std::mt19937_64 rng(seed + 100);
+  std::uniform_real_distribution<double> flow(30.0, 65.0);
+  double m = 50.0;
+  for (Index c = 0; c < length; ++c) {
+    if (c % 40 == 0) m = flow(rng);
+    set.features(4, c) = m;
+  }
+  for (Index k = 0; k < set.size(); ++k) set.targets(1, k) = 2e-5 * set.features(4, set.ends[static_cast<std::size_t>(k)]);
+  return set;
+}
+
+TEST(LstmModel, FiveInputModelRoundTripsAndItsFeaturesAreChecked) {
+  LstmNetworkConfig nc;
+  nc.inputs = 5;
+  nc.hidden1 = 6;
+  nc.hidden2 = 4;
+  LstmNetwork net(nc);
+  net.InitializePyTorch(3);
+  LstmNormalization norm = LstmNormalization::Identity(5, 3);
+  LstmModel model(std::move(net), norm, 10);
+  EXPECT_EQ(model.inputs(), 5);
+  const std::string text = SerializeLstmModel(model);
+  const json j = json::parse(text);
+  EXPECT_EQ(j["features"], json({"e_c", "y_c", "tgt_c", "u_kg_s", "flow_kg_s"}));
+  LstmModel back = ParseLstmModel(text, "memory");
+  EXPECT_EQ(back.inputs(), 5);
+  MatrixXd window(5, 10);
+  for (int t = 0; t < 10; ++t) window.col(t) << 0.1 * t, 515.0, 545.0, 0.8, 40.0 + t;
+  EXPECT_EQ(back.Predict(window), model.Predict(window));
+  // A features list that does not match the network is refused.
+  json bad = j;
+  bad["features"] = json({"e_c", "y_c", "tgt_c", "u_kg_s"});
+  ExpectRefused(bad.dump(), {"features", "5 inputs"});
+  bad["features"] = json({"e_c", "y_c", "tgt_c", "u_kg_s", "load_mw"});
+  ExpectRefused(bad.dump(), {"flow_kg_s"});
+  // Neither 4 nor 5 inputs: refused at the tensor.
+  LstmNetworkConfig six = nc;
+  six.inputs = 6;
+  LstmNetwork n6(six);
+  EXPECT_THROW(LstmModel(std::move(n6), LstmNormalization::Identity(6, 3), 10), std::invalid_argument);
+}
+
+TEST(LstmTrainer, R2MeasuresAgainstTheTrainMeanAndRefusalNamesTheReason) {
+  const LstmWindowSet train = ScheduledSet(11, 3000, 10);
+  const LstmWindowSet val = ScheduledSet(12, 800, 10);
+  // A network whose output is exactly 0 (dense layer zeroed) predicts the
+  // train mean: R^2 is 1 - sum y^2 / sum y^2 = 0 on any set.
+  LstmNetworkConfig nc;
+  nc.inputs = 5;
+  nc.hidden1 = 12;
+  nc.hidden2 = 6;
+  LstmNetwork zero(nc);
+  zero.InitializePyTorch(1);
+  for (const LstmTensorInfo& t : zero.tensors()) {
+    if (t.name.rfind("dense.", 0) == 0) zero.params().segment(t.offset, t.rows * t.cols).setZero();
+  }
+  LstmModel mean_model(std::move(zero), FitNormalization(train), 10);
+  Eigen::Vector3d per_gain;
+  EXPECT_NEAR(LstmR2(mean_model, val, &per_gain), 0.0, 1e-15);
+  EXPECT_NEAR(per_gain.maxCoeff(), 0.0, 1e-15);
+
+  // Trained on the five inputs it learns the scheduled gain; the refusal is empty.
+  LstmTrainerConfig config;
+  config.max_epochs = 6;
+  config.patience = 3;
+  config.batch_size = 32;
+  config.learning_rate = 5e-3;
+  LstmTrainingResult r;
+  LstmModel m = TrainLstmModel(nc, train, val, config, &r);
+  EXPECT_EQ(m.inputs(), 5);
+  const double val_r2 = LstmR2(m, val, &per_gain);
+  EXPECT_GE(r.best_epoch, 1);
+  EXPECT_GT(per_gain[1], 0.8) << "the ki target is a function of the fifth input";
+  EXPECT_EQ(LstmRefusal(r, val_r2, val_r2), "");
+
+  // The refusals: initial weights restored, or no better than the mean.
+  LstmTrainingResult none = r;
+  none.best_epoch = 0;
+  EXPECT_NE(LstmRefusal(none, 0.9, 0.9).find("best_epoch 0"), std::string::npos);
+  EXPECT_NE(LstmRefusal(r, -0.1, 0.9).find("validation R^2"), std::string::npos);
+  EXPECT_NE(LstmRefusal(r, 0.9, 0.0).find("test R^2"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace hrsg::tuners

@@ -10,6 +10,8 @@
 #include "tuners/lstm_dataset.h"
 #include "tuners/lstm_model.h"
 #include "tuners/lstm_tuner.h"
+#include "plant/model_file.h"
+#include "plant/reduced_plant.h"
 
 namespace hrsg::tuners {
 namespace {
@@ -88,59 +90,111 @@ TEST(LstmTuner, RejectsFallbackOutsideEnvelopeAndBadFiles) {
   EXPECT_THROW(LstmTuner::FromFile("/nonexistent/model.json", Config()), std::runtime_error);
 }
 
-LstmDatasetConfig SmallDataset(int threads) {
+// The calibrated model the shipped dataset runs on (apps/cmd_lstm.cc).
+LstmDatasetConfig Calibrated() {
   LstmDatasetConfig c;
-  c.duration_h = 0.5;
-  c.segment_s = 300.0;
-  c.chain_segments = 2;
-  c.max_evaluations = 12;
+  c.plant.model = plant::LoadReducedModelParams(std::string(HRSG_SOURCE_DIR) + "/data/reduced_model_calibrated.toml");
+  return c;
+}
+
+LstmDatasetConfig SmallDataset(int threads) {
+  LstmDatasetConfig c = Calibrated();
+  c.duration_h = 0.25;  // 15 segments of 60 s
   c.threads = threads;
   c.seed = 5;
   return c;
 }
 
-TEST(LstmDataset, OptimalGainsBeatBaselineAndDoNotDependOnThreads) {
+// An operating point of the reduced plant at steady state.
+LoopOperatingPoint SteadyOp(const LstmDatasetConfig& c, double t_gt_c, double flow_kg_s) {
+  plant::ReducedPlant p(c.plant);
+  p.InitializeSteady(0.0, {t_gt_c, flow_kg_s, 0.0}, 515.0);
+  const plant::PlantOutputs o = p.Outputs();
+  return {o.y_c, o.x2_c, o.t_in_c, o.t_gt_c, o.steam_flow_kg_s, o.spray_kg_s};
+}
+
+TEST(LstmDataset, TargetsAreMarginKeepingOptimaAndDoNotDependOnThreads) {
   const LstmDataset one = GenerateLstmDataset(SmallDataset(1));
   const LstmDataset two = GenerateLstmDataset(SmallDataset(2));
-  ASSERT_EQ(one.segments.size(), 6u);
-  EXPECT_EQ(one.features.cols(), 6 * 300);
+  ASSERT_EQ(one.segments.size(), 15u);
+  EXPECT_EQ(one.features.rows(), 5);
+  EXPECT_EQ(one.features.cols(), 15 * 60);
   EXPECT_EQ(one.features, two.features);  // bit for bit
   const GainEnvelope envelope;
+  const LstmDatasetConfig c = SmallDataset(1);
+  int converged = 0;
   for (std::size_t s = 0; s < one.segments.size(); ++s) {
     const LstmSegment& g = one.segments[s];
     EXPECT_EQ(g.gains, two.segments[s].gains);
     EXPECT_TRUE(envelope.Contains(g.gains)) << s;
-    EXPECT_GT(g.evaluations, 3);
-    EXPECT_LE(g.evaluations, 12);
-    EXPECT_TRUE(std::isfinite(g.ise_c2_s));
-    // A chain's first segment starts at the baseline, which BOBYQA evaluates first.
-    if (s % 2 == 0) {
-      EXPECT_LE(g.ise_c2_s, g.ise_baseline_c2_s) << s;
-    }
+    // The margin holds (the projection scales onto it; bisection to 1e-3).
+    EXPECT_GE(g.gain_margin, c.target.gain_margin * (1.0 - 2e-3)) << s;
+    // The first start is the projected baseline, evaluated first: never worse.
+    EXPECT_LE(g.cost, g.cost_baseline + 1e-12) << s;
+    EXPECT_NEAR(g.cost_baseline, 1.0 + c.target.setpoint_weight + c.target.travel_weight, 1e-12) << s;
+    EXPECT_GT(g.evaluations, 10);
+    converged += g.converged() ? 1 : 0;
   }
+  // Both starts agree to 1e-3 of the envelope in (kp, ki) on most segments
+  // (the full dataset's figure is in docs/lstm.md).
+  EXPECT_GE(converged, 12);
   EXPECT_TRUE(one.features.allFinite());
-  // Features are (e, y, T_gt, u) with e = r - y and the setpoint in [510, 520].
+  // Features (e, y, T_gt, u, m_s): e = r - y with r in [510, 520], u in the
+  // valve's range, the measured flow in the envelope (noise sd 0.3 kg/s).
   for (Eigen::Index k = 0; k < one.features.cols(); ++k) {
     const double r = one.features(0, k) + one.features(1, k);
     ASSERT_GE(r, 510.0 - 1e-9) << k;
     ASSERT_LE(r, 520.0 + 1e-9) << k;
     ASSERT_GE(one.features(3, k), 0.0) << k;
     ASSERT_LE(one.features(3, k), 2.0) << k;
+    ASSERT_GE(one.features(4, k), c.flow_min_kg_s - 3.0) << k;
+    ASSERT_LE(one.features(4, k), c.flow_max_kg_s + 3.0) << k;
   }
+}
+
+TEST(LstmDataset, TargetIsALocalOptimumWithTheStaticFeedforward) {
+  const LstmDatasetConfig c = Calibrated();
+  for (const double flow : {32.0, 65.0}) {
+    const LoopOperatingPoint op = SteadyOp(c, 535.0, flow);
+    const LstmSegment t = ComputeLstmTarget(c, op, 515.0);
+    ASSERT_GT(t.nlopt_result, 0) << flow;
+    const double j = LstmTargetCost(c, op, t.gains);
+    EXPECT_NEAR(j, t.cost, 1e-12) << flow;
+    // No better point 1 % away in any of the eight directions of (kp, ki).
+    for (int dk = -1; dk <= 1; ++dk) {
+      for (int di = -1; di <= 1; ++di) {
+        if (dk == 0 && di == 0) continue;
+        const Gains g{t.gains.kp * (1.0 + 0.01 * dk), t.gains.ki * (1.0 + 0.01 * di), t.gains.kff};
+        EXPECT_GE(LstmTargetCost(c, op, g), j - 1e-9) << flow << " " << dk << " " << di;
+      }
+    }
+    // Kff is the steady spray per degree of exhaust (central difference of 2 degC each way).
+    plant::ReducedPlant p(c.plant);
+    const double up = p.InitializeSteady(0.0, {537.0, flow, 0.0}, 515.0);
+    const double dn = p.InitializeSteady(0.0, {533.0, flow, 0.0}, 515.0);
+    EXPECT_NEAR(t.gains.kff, (up - dn) / 4.0, 1e-12) << flow;
+  }
+  // Scheduling: at part load the process gain doubles and the loop slows,
+  // so the optimal integral gain is lower than at full load.
+  const LstmSegment low = ComputeLstmTarget(c, SteadyOp(c, 535.0, 32.0), 515.0);
+  const LstmSegment full = ComputeLstmTarget(c, SteadyOp(c, 535.0, 65.0), 515.0);
+  EXPECT_LT(low.gains.ki, 0.8 * full.gains.ki);
+  EXPECT_LT(low.gains.kff, full.gains.kff);
 }
 
 TEST(LstmDataset, SplitsByTimeWithoutCrossingAndRoundTrips) {
   LstmDataset ds = GenerateLstmDataset(SmallDataset(0));
-  // 20 segments of 90 steps from the same features (re-cut for the split test).
+  // 10 segments of 90 steps from the same features (re-cut for the split test).
   ds.steps_per_segment = 90;
-  std::vector<LstmSegment> segs(20);
-  for (int s = 0; s < 20; ++s) segs[s].gains = {0.1 + 0.001 * s, 1e-3, 0.02};
+  std::vector<LstmSegment> segs(10);
+  for (int s = 0; s < 10; ++s) segs[s].gains = {0.1 + 0.001 * s, 1e-3, 0.02};
   ds.segments = segs;
   const LstmSplits sp = MakeLstmSplits(ds, 30, 7);
-  EXPECT_EQ(sp.train_segments, 14);
-  EXPECT_EQ(sp.val_segments, 3);
-  EXPECT_EQ(sp.test_segments, 3);
-  EXPECT_EQ(sp.train.features.cols(), 14 * 90);
+  EXPECT_EQ(sp.train_segments, 7);
+  EXPECT_EQ(sp.val_segments, 2);
+  EXPECT_EQ(sp.test_segments, 1);
+  EXPECT_EQ(sp.train.features.cols(), 7 * 90);
+  EXPECT_EQ(sp.train.features.rows(), 5);
   EXPECT_TRUE(sp.train.Validate().empty());
   for (const LstmWindowSet* set : {&sp.train, &sp.val, &sp.test}) {
     for (std::size_t k = 0; k < set->ends.size(); ++k) {
@@ -148,8 +202,13 @@ TEST(LstmDataset, SplitsByTimeWithoutCrossingAndRoundTrips) {
       EXPECT_EQ((e - 29) / 90, e / 90) << "window crosses a segment";
     }
   }
-  EXPECT_DOUBLE_EQ(sp.val.targets(0, 0), 0.1 + 0.001 * 14);
-  EXPECT_DOUBLE_EQ(sp.test.targets(0, sp.test.size() - 1), 0.1 + 0.001 * 19);
+  EXPECT_DOUBLE_EQ(sp.val.targets(0, 0), 0.1 + 0.001 * 7);
+  EXPECT_DOUBLE_EQ(sp.test.targets(0, sp.test.size() - 1), 0.1 + 0.001 * 9);
+  // The paper's four inputs: the first four rows.
+  const LstmSplits four = MakeLstmSplits(ds, 30, 7, 4);
+  EXPECT_EQ(four.train.features.rows(), 4);
+  EXPECT_EQ(four.train.features, sp.train.features.topRows(4));
+  EXPECT_THROW(MakeLstmSplits(ds, 30, 7, 6), std::invalid_argument);
 
   const std::string dir = ::testing::TempDir() + "lstm_dataset_round_trip";
   SaveLstmDataset(ds, dir);
