@@ -60,11 +60,12 @@ double Median(std::vector<double> v) {
 // How well the dataset's targets converged (docs/lstm.md, "Targets").
 nlohmann::json TargetConvergence(const tuners::LstmDataset& ds) {
   std::map<int, int> codes;
-  std::vector<double> spread, evals, margin, improvement;
+  std::vector<double> spread, gap, evals, margin, improvement;
   int converged = 0;
   for (const tuners::LstmSegment& s : ds.segments) {
     ++codes[s.nlopt_result];
     spread.push_back(s.restart_spread);
+    gap.push_back(s.restart_cost_gap);
     evals.push_back(s.evaluations);
     margin.push_back(s.gain_margin);
     improvement.push_back(1.0 - s.cost / s.cost_baseline);
@@ -78,6 +79,9 @@ nlohmann::json TargetConvergence(const tuners::LstmDataset& ds) {
   c["nlopt_results"] = code_counts;
   c["restart_spread_median"] = Median(spread);
   c["restart_spread_max"] = spread.empty() ? 0.0 : *std::max_element(spread.begin(), spread.end());
+  c["restart_cost_gap_median"] = Median(gap);
+  c["restart_cost_gap_max"] = gap.empty() ? 0.0 : *std::max_element(gap.begin(), gap.end());
+  c["restart_spread_below_1e-3"] = std::count_if(spread.begin(), spread.end(), [](double v) { return v < 1e-3; });
   c["evaluations_median"] = Median(evals);
   c["gain_margin_min"] = margin.empty() ? 0.0 : *std::min_element(margin.begin(), margin.end());
   c["cost_reduction_vs_simc_median"] = Median(improvement);

@@ -224,6 +224,7 @@ void ComputeTarget(const LstmDatasetConfig& c, const LoopOperatingPoint& op, dou
   double best_j = std::numeric_limits<double>::infinity();
   Gains best_g = base;
   Gains optima[2];
+  double costs[2] = {0.0, 0.0};
   const Gains starts[2] = {base, centre};
   for (int k = 0; k < 2; ++k) {
     nlopt::opt opt(nlopt::LN_BOBYQA, 2);
@@ -246,6 +247,7 @@ void ComputeTarget(const LstmDatasetConfig& c, const LoopOperatingPoint& op, dou
       f = obj.CostAt(obj.FromScaled(z.data()));
     }
     optima[k] = obj.Project(obj.FromScaled(z.data()));
+    costs[k] = f;
     if (f < best_j) {
       best_j = f;
       best_g = optima[k];
@@ -254,6 +256,7 @@ void ComputeTarget(const LstmDatasetConfig& c, const LoopOperatingPoint& op, dou
   }
   const std::vector<double> z0 = ToScaled(env, optima[0]), z1 = ToScaled(env, optima[1]);
   seg->restart_spread = std::max(std::abs(z0[0] - z1[0]), std::abs(z0[1] - z1[1]));
+  seg->restart_cost_gap = std::abs(costs[0] - costs[1]) / std::min(costs[0], costs[1]);
   seg->gains = best_g;
   seg->cost = best_j;
   seg->evaluations = obj.evaluations;
@@ -424,7 +427,7 @@ LstmDataset GenerateLstmDataset(const LstmDatasetConfig& c, const LstmDatasetPro
 namespace {
 constexpr const char* kSegmentColumns =
     "segment,start_s,kp,ki,kff,op_y_c,op_x2_c,op_t_in_c,op_t_gt_c,op_flow_kg_s,op_spray_kg_s,cost,cost_baseline,"
-    "gain_margin,restart_spread,evaluations,nlopt_result";
+    "gain_margin,restart_spread,restart_cost_gap,evaluations,nlopt_result";
 constexpr const char* kFeatureColumns = "segment,e_c,y_c,tgt_c,u_kg_s,flow_kg_s";
 }  // namespace
 
@@ -451,7 +454,7 @@ void SaveLstmDataset(const LstmDataset& ds, const std::filesystem::path& dir) {
     out << s << ',' << g.start_s << ',' << g.gains.kp << ',' << g.gains.ki << ',' << g.gains.kff << ',' << g.op.y_c
         << ',' << g.op.x2_c << ',' << g.op.t_in_c << ',' << g.op.t_gt_c << ',' << g.op.steam_flow_kg_s << ','
         << g.op.spray_kg_s << ',' << g.cost << ',' << g.cost_baseline << ',' << g.gain_margin << ','
-        << g.restart_spread << ',' << g.evaluations << ',' << g.nlopt_result << '\n';
+        << g.restart_spread << ',' << g.restart_cost_gap << ',' << g.evaluations << ',' << g.nlopt_result << '\n';
   }
   if (!out) throw std::runtime_error("lstm dataset: write failed: " + p.string());
 }
@@ -472,10 +475,10 @@ LstmDataset LoadLstmDataset(const std::filesystem::path& dir) {
     LstmSegment g;
     long idx = 0;
     LoopOperatingPoint& o = g.op;
-    if (std::sscanf(line.c_str(), "%ld,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%d,%d", &idx, &g.start_s,
+    if (std::sscanf(line.c_str(), "%ld,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%d,%d", &idx, &g.start_s,
                     &g.gains.kp, &g.gains.ki, &g.gains.kff, &o.y_c, &o.x2_c, &o.t_in_c, &o.t_gt_c, &o.steam_flow_kg_s,
-                    &o.spray_kg_s, &g.cost, &g.cost_baseline, &g.gain_margin, &g.restart_spread, &g.evaluations,
-                    &g.nlopt_result) != 17 ||
+                    &o.spray_kg_s, &g.cost, &g.cost_baseline, &g.gain_margin, &g.restart_spread, &g.restart_cost_gap,
+                    &g.evaluations, &g.nlopt_result) != 18 ||
         idx != static_cast<long>(ds.segments.size()) || !g.gains.finite()) {
       throw std::runtime_error("lstm dataset: " + sp.string() + ":" + std::to_string(line_no) + ": malformed row");
     }

@@ -63,8 +63,8 @@ struct LstmTargetConfig {
   double horizon_s{900.0};         ///< probe length [s]: ~5 closed-loop settling times at 30 kg/s
   double disturbance_kg_s{0.1};    ///< spray step [kg/s]: a small leak, the fault the loop must reject
   double setpoint_step_c{1.0};     ///< set-point step [degC]: the servo duty
-  double setpoint_weight{0.5};     ///< weight of the servo IAE [-]: disturbance rejection first
-  double travel_weight{0.25};      ///< weight of valve travel [-]: against ringing and wear
+  double setpoint_weight{0.1};     ///< weight of the servo IAE [-]: disturbance rejection first (chosen on scenarios/training/)
+  double travel_weight{0.02};      ///< weight of valve travel [-]: against ringing and wear (chosen on scenarios/training/)
   double gain_margin{1.5};         ///< required model gain margin [-]: the model's error is -15..+12 %
   double xtol_rel{1e-6};           ///< BOBYQA step tolerance in [0, 1]-scaled (kp, ki) [-]
   int max_evaluations{400};        ///< BOBYQA evaluations per start, >= 10
@@ -114,9 +114,15 @@ struct LstmSegment {
   double cost_baseline{0.0};    ///< J at the projected SIMC baseline [-] (1 + weights)
   double gain_margin{0.0};      ///< model gain margin of the target [-]
   double restart_spread{0.0};   ///< max |difference| of the two starts' optima, scaled (kp, ki) [-]
+  double restart_cost_gap{0.0}; ///< |J_1 - J_2| / min(J_1, J_2) of the two starts' optima [-]
   int evaluations{0};           ///< BOBYQA evaluations, both starts
   int nlopt_result{0};          ///< nlopt::result of the better start (> 0 success)
-  bool converged() const { return nlopt_result > 0 && nlopt_result != 5 && restart_spread < 1e-3; }
+  /// A tolerance stopped the better start (not the evaluation cap) and the
+  /// two starts found the same cost to 1e-5 (the optimum's valley is flat:
+  /// the gains themselves agree to restart_spread, docs/lstm.md).
+  bool converged() const {
+    return nlopt_result > 0 && nlopt_result != 5 && restart_cost_gap < 1e-5;
+  }
 };
 
 /// Features of every step in time order and the segments; segment s covers
@@ -153,7 +159,7 @@ LstmDataset GenerateLstmDataset(const LstmDatasetConfig& config, const LstmDatas
 
 /// Writes features.csv (segment,e_c,y_c,tgt_c,u_kg_s,flow_kg_s) and
 /// segments.csv (segment,start_s,kp,ki,kff, the operating point, cost,
-/// cost_baseline, gain_margin, restart_spread, evaluations, nlopt_result)
+/// cost_baseline, gain_margin, restart_spread, restart_cost_gap, evaluations, nlopt_result)
 /// into `dir` (created). @throws std::runtime_error on I/O failure.
 void SaveLstmDataset(const LstmDataset& dataset, const std::filesystem::path& dir);
 

@@ -135,9 +135,11 @@ TEST(LstmDataset, TargetsAreMarginKeepingOptimaAndDoNotDependOnThreads) {
     EXPECT_GT(g.evaluations, 10);
     converged += g.converged() ? 1 : 0;
   }
-  // Both starts agree to 1e-3 of the envelope in (kp, ki) on most segments
-  // (the full dataset's figure is in docs/lstm.md).
-  EXPECT_GE(converged, 12);
+  // A tolerance stopped BOBYQA and both starts reached the same cost to
+  // 1e-5 on every segment (the full dataset's figures are in docs/lstm.md),
+  // their gains within 1 % of the envelope.
+  EXPECT_EQ(converged, 15);
+  for (const LstmSegment& g : one.segments) EXPECT_LT(g.restart_spread, 1e-2);
   EXPECT_TRUE(one.features.allFinite());
   // Features (e, y, T_gt, u, m_s): e = r - y with r in [510, 520], u in the
   // valve's range, the measured flow in the envelope (noise sd 0.3 kg/s).
