@@ -225,6 +225,20 @@ Cli RunCli(const std::string& args, const fs::path& tmp) {
   return c;
 }
 
+// `hrsg lstm pipeline` refuses to write a model that has not beaten the
+// train-mean predictor: one epoch at a vanishing learning rate leaves the
+// seeded initial network, whose outputs are not the mean gains.
+TEST_F(RunFolders, LstmPipelineRefusesAModelThatHasNotLearned) {
+  const fs::path model = root_ / "unlearned.json";
+  const Cli c = RunCli("lstm pipeline --hours 0.5 --threads 1 --epochs 1 --lr 1e-15 --out \"" + model.string() + "\"",
+                       root_);
+  EXPECT_NE(c.exit_code, 0) << c.out << c.err;
+  EXPECT_NE(c.err.find("refusing to write"), std::string::npos) << c.err;
+  EXPECT_NE(c.err.find("train-mean predictor"), std::string::npos) << c.err;
+  EXPECT_FALSE(fs::exists(model));
+  EXPECT_FALSE(fs::exists(model.string() + ".tmp"));
+}
+
 TEST_F(RunFolders, CliHelpExitsZero) {
   const Cli top = RunCli("--help", root_);
   EXPECT_EQ(top.exit_code, 0) << top.err;
