@@ -12,5 +12,6 @@ add_executable(hrsg
   cmd_rerun.cc
   cmd_log_check.cc
   cmd_campaign.cc
+  cmd_tune_pi.cc
 )
 target_link_libraries(hrsg PRIVATE hrsg::supervisor CLI11::CLI11 hrsg_warnings)

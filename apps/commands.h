@@ -19,5 +19,6 @@ void RegisterFdi(CLI::App& app);
 void RegisterRerun(CLI::App& app);
 void RegisterLogCheck(CLI::App& app);
 void RegisterCampaign(CLI::App& app);
+void RegisterTunePi(CLI::App& app);
 
 }  // namespace hrsg::apps

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   hrsg::apps::RegisterRerun(app);
   hrsg::apps::RegisterLogCheck(app);
   hrsg::apps::RegisterCampaign(app);
+  hrsg::apps::RegisterTunePi(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -25,5 +25,8 @@ target_sources(hrsg_supervisor PRIVATE log_reader.cc manifest.cc)
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _hrsg_bt)
 set_source_files_properties(manifest.cc PROPERTIES COMPILE_DEFINITIONS
   "HRSG_BUILD_TYPE=\"${CMAKE_BUILD_TYPE}\";HRSG_CXX_COMPILER_ID=\"${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}\";HRSG_CXX_FLAGS=\"${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_hrsg_bt}} sanitize=${HRSG_SANITIZE} fuzz=${HRSG_FUZZ}\"")
+# Closed-loop tuning of the fixed PI+FF (hrsg tune-pi, issue 19).
+target_sources(hrsg_supervisor PRIVATE pi_tuning.cc)
+target_link_libraries(hrsg_supervisor PRIVATE NLopt::nlopt tomlplusplus::tomlplusplus)
 # Fault campaign, nominal soak and tuner fault injection (RELIABILITY.md T30, T38).
 target_sources(hrsg_supervisor PRIVATE campaign.cc fault_injection.cc)

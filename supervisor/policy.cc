@@ -10,8 +10,9 @@ namespace hrsg::supervisor {
 
 namespace {
 /// Tuners that arbitrating policies may hand the valve to: every tuner but the
-/// paper's reference gains (kept only to show what they do).
-bool Arbitrable(const std::string& id) { return id != "pi_paper"; }
+/// paper's reference gains in either reading of their units (kept only to
+/// show what they do).
+bool Arbitrable(const std::string& id) { return id != "pi_paper" && id != "pi_paper_pct"; }
 }  // namespace
 
 std::vector<std::string> PolicyNames(const std::vector<std::string>& tuner_ids) {

@@ -212,8 +212,12 @@ std::vector<long> Decimate(const std::vector<double>& x, const std::vector<const
 // ---------------------------------------------------------------- colours
 
 namespace {
-const char* const kPolicyColors[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
-                                     "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"};
+// Tableau 10, then its light tints and two dark ones: 22 colours, one per
+// policy of `--policies all` (six tuners since issue 19).
+const char* const kPolicyColors[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
+                                     "#e377c2", "#7f7f7f", "#bcbd22", "#17becf", "#aec7e8", "#ffbb78",
+                                     "#98df8a", "#ff9896", "#c5b0d5", "#c49c94", "#f7b6d2", "#c7c7c7",
+                                     "#dbdb8d", "#9edae5", "#393b79", "#637939"};
 }  // namespace
 
 std::string PolicyColor(size_t i) { return kPolicyColors[i % std::size(kPolicyColors)]; }

@@ -54,7 +54,7 @@ ordered_json ReadJson(const fs::path& p);
 std::vector<long> Decimate(const std::vector<double>& x, const std::vector<const std::vector<double>*>& ys,
                            size_t max_points);
 
-/// The i-th policy's colour (a 10-colour cycle).
+/// The i-th policy's colour (a 22-colour cycle: one per policy of `--policies all`).
 std::string PolicyColor(size_t i);
 
 struct Figure {

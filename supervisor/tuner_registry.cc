@@ -1,5 +1,7 @@
 #include "supervisor/tuner_registry.h"
 
+#include "plant/valve.h"
+#include "supervisor/pi_tuning.h"
 #include "tuners/baseline_pi.h"
 #include "tuners/lstm_tuner.h"
 #include "tuners/pinn_tuner.h"
@@ -10,7 +12,11 @@
 
 namespace hrsg::supervisor {
 
-std::vector<std::string> TunerIds() { return {"pi", "pi_paper", "pinn", "lstm"}; }
+std::vector<std::string> TunerIds() { return {"pi", "pi_paper", "pinn", "lstm", "pi_tuned", "pi_paper_pct"}; }
+
+std::string PiTunedPath(const std::string& source_dir) {
+  return (source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : source_dir) + "/data/models/pi_tuned.toml";
+}
 
 std::vector<TunerEntry> MakeTuners(const TunerContext& context) {
   std::vector<TunerEntry> out;
@@ -31,6 +37,18 @@ std::vector<TunerEntry> MakeTuners(const TunerContext& context) {
   const std::string root = context.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : context.source_dir;
   out.push_back({tuners::LstmTuner::FromFile(root + "/data/models/lstm_default.json", lstm),
                  lstm.envelope});
+  // The fixed PI+FF tuned on the closed loop by `hrsg tune-pi` on
+  // scenarios/training/ (docs/control.md, "The tuned fixed PI"): arbitrable,
+  // held to the default envelope like every learner.
+  out.push_back({std::make_unique<tuners::FixedGainTuner>("pi_tuned", LoadPiTunedGains(PiTunedPath(root))),
+                 tuners::GainEnvelope{}});
+  // The paper's PI read as % of the valve range per degC and an integral
+  // time (tuners/baseline_pi.h); like pi_paper, a reference only, checked
+  // for sign and finiteness.
+  out.push_back({std::make_unique<tuners::FixedGainTuner>(
+                     "pi_paper_pct", tuners::PaperPiPercentGains(plant::ValveParams{}.u_max_kg_s -
+                                                                 plant::ValveParams{}.u_min_kg_s)),
+                 paper_env});
   return out;
 }
 

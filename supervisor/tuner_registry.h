@@ -31,12 +31,18 @@ struct TunerEntry {
   tuners::GainEnvelope envelope;
 };
 
-/// The tuners of every run, in a fixed order; index 0 is the PI baseline
-/// ("pi"), the safety fallback. @throws std::runtime_error if a tuner cannot
-/// be built (e.g. a model file is missing or malformed).
+/// The tuners of every run, in a fixed order: "pi" (SIMC, index 0: the
+/// safety fallback), "pi_paper", "pinn", "lstm", "pi_tuned" (the gains of
+/// data/models/pi_tuned.toml under the root), "pi_paper_pct". @throws
+/// std::runtime_error if a tuner cannot be built (e.g. a model file is
+/// missing or malformed: the message names the file and the key).
 std::vector<TunerEntry> MakeTuners(const TunerContext& context);
 
 /// Tuner ids in the order MakeTuners builds them (no construction).
 std::vector<std::string> TunerIds();
+
+/// Where "pi_tuned" reads its gains: SOURCE_DIR/data/models/pi_tuned.toml
+/// (empty source_dir: the build's source tree).
+std::string PiTunedPath(const std::string& source_dir);
 
 }  // namespace hrsg::supervisor

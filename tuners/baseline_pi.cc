@@ -13,6 +13,13 @@ Gains BaselinePiGains() { return {0.1242, 1.261e-3, 0.02034}; }
 
 Gains PaperPiGains() { return {1.2, 105.0, 0.0}; }
 
+Gains PaperPiPercentGains(double valve_range_kg_s) {
+  constexpr double kKpPercentPerC = 1.2;  // the paper's Kp read as % of the valve's range per degC
+  constexpr double kTiS = 105.0;          // the paper's Ki read as the integral time [s]
+  const double kp = kKpPercentPerC / 100.0 * valve_range_kg_s;
+  return {kp, kp / kTiS, 0.0};
+}
+
 namespace {
 
 struct StepData {

@@ -23,10 +23,22 @@ namespace hrsg::tuners {
 Gains BaselinePiGains();
 
 /// The paper's PI gains (Kp = 1.2, Ki = 105, no feedforward), published
-/// without units. Read as kg/s per degC and kg/s per degC s they are two orders
-/// of magnitude hotter than SIMC on this plant and drive the valve from limit
-/// to limit (docs/control.md); kept as the `fixed:pi-paper` policy.
+/// without units, in the first reading: Kp in kg/s per degC and Ki in kg/s
+/// per (degC s). They are two orders of magnitude hotter than SIMC on this
+/// plant and drive the valve from limit to limit (docs/control.md); kept as
+/// the `fixed:pi_paper` policy.
 Gains PaperPiGains();
+
+/// The paper's PI in the second reading of its units, the one of an
+/// industrial controller's faceplate: Kp = 1.2 % of the valve's range per
+/// degC and Ki given as the integral time Ti = 105 s. On a valve of range
+/// `valve_range_kg_s` (plant/valve.h: 0..2 kg/s) that is
+///   Kp = 1.2 / 100 * valve_range_kg_s = 0.024 kg/s per degC (at 2 kg/s),
+///   Ki = Kp / Ti = 0.024 / 105 = 2.286e-4 kg/s per (degC s),
+/// and Kff = 0 (the paper gives none). About a fifth of SIMC's Kp with about
+/// its integral time (98 s): a sluggish but stable loop (docs/control.md);
+/// kept as the `fixed:pi_paper_pct` policy.
+Gains PaperPiPercentGains(double valve_range_kg_s = 2.0);
 
 struct FopdtFit {
   double gain_c_per_kg_s{0.0};  ///< k [degC per kg/s] (negative: spray cools)

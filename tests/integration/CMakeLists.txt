@@ -29,7 +29,8 @@ add_dependencies(crash_test hrsg)
 # covers part of it there.
 hrsg_add_test(fe_trap_test SOURCES fe_trap_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
 
-# Issue 7's targets on the shipped scenarios and over 8 seeds (139 closed-loop runs, ~50 s; slow).
+# Issue 7's targets on the shipped scenarios and over 8 seeds (178 closed-loop runs with the 22 policies of
+# issue 19, ~4 min on the shared machine; slow).
 hrsg_add_test(supervisor_targets_test SOURCES supervisor_targets_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
 
 # T26: detection delay against leak size, 4 sizes x 20 seeds + 4 noise-free runs of 2400 steps (~14 s; slow).
@@ -46,7 +47,8 @@ hrsg_add_test(windup_test SOURCES windup_test.cc
 # R3's substitute for y in closed loop: y lost through the ramp and leak (18 runs of 3000-5000 steps, 3 replays).
 hrsg_add_test(substitute_test SOURCES substitute_test.cc
   LIBS hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)
-# Issue 20's targets across the operating envelope over seeds 1-3 (138 closed-loop runs, ~90 s; slow).
+# Issue 20's targets across the operating envelope over seeds 1-3 (222 closed-loop runs with the 17
+# arbitrating policies and fixed:pi of issue 19, ~8 min on the shared machine; slow).
 hrsg_add_test(envelope_targets_test SOURCES envelope_targets_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
 # Issue 19: the shipped LSTM has learned and schedules its gains with the operating point (3 closed-loop runs, ~5 s).
 hrsg_add_test(lstm_schedule_test SOURCES lstm_schedule_test.cc LIBS hrsg::supervisor hrsg::scenarios hrsg::tuners nlohmann_json::nlohmann_json)

@@ -11,8 +11,9 @@
 // fault-free runs raise no alarm. On the nominal scenarios the shipped seeds'
 // results of the previous release (before the stability check; recorded
 // below) are not made worse by more than 5 %.
-// Labelled slow (10 policies x 4 scenarios x 3 seeds = 120 runs plus 18, about
-// 90 s in Release on 2 threads).
+// Labelled slow (17 policies x 4 scenarios x 3 seeds = 204 runs plus 18 since
+// issue 19 added pi_tuned; 475 s in Release on 2 threads of the loaded shared
+// machine, about 90 s with the 10 policies before).
 #include <gtest/gtest.h>
 
 #include <unistd.h>

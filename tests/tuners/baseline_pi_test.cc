@@ -72,6 +72,24 @@ TEST(BaselinePi, BaselineGainsLieInsideTheDefaultEnvelope) {
   EXPECT_EQ(PaperPiGains(), (Gains{1.2, 105.0, 0.0}));
 }
 
+TEST(BaselinePi, PaperGainsReadAsPercentOfTheValveRangeAndAnIntegralTime) {
+  // Kp = 1.2 % of the 2 kg/s valve range per degC; Ti = 105 s; no feedforward.
+  const Gains g = PaperPiPercentGains();
+  EXPECT_DOUBLE_EQ(g.kp, 0.024);
+  EXPECT_DOUBLE_EQ(g.ki, 0.024 / 105.0);
+  EXPECT_EQ(g.kff, 0.0);
+  EXPECT_DOUBLE_EQ(g.kp / g.ki, 105.0);  // the integral time
+  // Scales with the valve's range; the integral time does not.
+  const Gains big = PaperPiPercentGains(4.0);
+  EXPECT_DOUBLE_EQ(big.kp, 0.048);
+  EXPECT_DOUBLE_EQ(big.kp / big.ki, 105.0);
+  // The two readings of the paper's numbers differ by 50x in Kp and ~4.6e5x in Ki.
+  EXPECT_NEAR(PaperPiGains().kp / g.kp, 50.0, 1e-12);
+  EXPECT_NEAR(PaperPiGains().ki / g.ki, 105.0 * 105.0 / 0.024, 1e-6);
+  // Below the default envelope's kp_min (0.05): a reference, not a candidate.
+  EXPECT_FALSE(GainEnvelope{}.Contains(g));
+}
+
 /// Closed loop at nominal: plant, noise-free thermocouple, baseline law;
 /// setpoint 515 -> 516 C at t = 0. Returns y per step.
 std::vector<double> SetpointStepResponse(const Gains& g, int steps) {

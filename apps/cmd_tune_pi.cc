@@ -1,0 +1,138 @@
+// hrsg tune-pi: tune the fixed PI+feedforward on the closed loop over
+// training scenarios (supervisor/pi_tuning.h) and write DIR/pi_tuned.toml and
+// DIR/evaluations.csv.
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <system_error>
+#include <vector>
+
+#include "apps/commands.h"
+#include "scenarios/scenario.h"
+#include "supervisor/pi_tuning.h"
+#include "supervisor/runner.h"
+
+namespace hrsg::apps {
+
+namespace {
+
+tuners::Gains ParseStart(const std::string& text) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  for (std::string item; std::getline(ss, item, ',');) {
+    size_t used = 0;
+    double d = 0.0;
+    try {
+      d = std::stod(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != item.size()) throw std::invalid_argument("--start '" + text + "': not a number: '" + item + "'");
+    v.push_back(d);
+  }
+  if (v.size() != 3) throw std::invalid_argument("--start '" + text + "': expected KP,KI,KFF");
+  return {v[0], v[1], v[2]};
+}
+
+}  // namespace
+
+void RegisterTunePi(CLI::App& app) {
+  auto* cmd = app.add_subcommand(
+      "tune-pi",
+      "Tune the fixed PI+feedforward gains (Kp, Ki, Kff) on the closed loop over training scenarios (NLopt "
+      "LN_BOBYQA, multi-start); write DIR/pi_tuned.toml and DIR/evaluations.csv");
+  struct Opts {
+    std::vector<std::string> files;
+    std::string out;
+    std::vector<std::string> starts;
+    supervisor::PiTuningConfig config;
+    bool quiet{false};
+  };
+  auto o = std::make_shared<Opts>();
+  auto& c = o->config;
+  cmd->add_option("scenarios", o->files, "Training scenario files (TOML)")->required();
+  cmd->add_option("--out", o->out, "Output folder for pi_tuned.toml and evaluations.csv")->required();
+  cmd->add_option("--plant", c.plant, "Plant: truth or reduced")->capture_default_str();
+  cmd->add_option("--effort-weight", c.objective.effort_weight,
+                  "w_u: weight of sum_s T_s CEV_s [degC per (kg/s)^2]")
+      ->capture_default_str();
+  cmd->add_option("--overshoot-weight", c.objective.overshoot_weight,
+                  "w_mo: weight of sum_s max(0, MO_s - free)^2 [degC s per degC^2]")
+      ->capture_default_str();
+  cmd->add_option("--overshoot-free", c.objective.overshoot_free_c, "Overshoot that costs nothing [degC]")
+      ->capture_default_str();
+  cmd->add_option("--margin-weight", c.objective.margin_weight,
+                  "w_gm: weight of sum_p max(0, GM_req - GM_p)^2 [degC s]")
+      ->capture_default_str();
+  cmd->add_option("--margin-required", c.objective.margin_required, "GM_req: the gain margin that costs nothing")
+      ->capture_default_str();
+  cmd->add_option("--start", o->starts,
+                  "A start KP,KI,KFF (repeatable; default: the SIMC gains and the centre of the bounds)");
+  cmd->add_option("--xtol-rel", c.xtol_rel, "BOBYQA stops at a trust radius of xtol-rel x initial-step (scaled coordinates)")->capture_default_str();
+  cmd->add_option("--xtol-abs", c.xtol_abs, "Lower bound of that final trust radius (scaled coordinates)")->capture_default_str();
+  cmd->add_option("--initial-step", c.initial_step, "Initial trust-region radius in scaled coordinates")
+      ->capture_default_str();
+  cmd->add_option("--max-evaluations", c.max_evaluations, "Evaluation cap per start")->capture_default_str();
+  cmd->add_option("--threads", c.threads, "Threads over the scenarios of one evaluation (same result for any)")
+      ->capture_default_str();
+  cmd->add_flag("--quiet", o->quiet, "No progress lines on stderr");
+  cmd->callback([o] {
+    auto& cfg = o->config;
+    for (const auto& s : o->starts) cfg.starts.push_back(ParseStart(s));
+    // Bad input is refused before anything is created: every scenario file
+    // (TunePi loads them again), the settings; then the output folder must
+    // be usable before minutes of runs.
+    for (const auto& f : o->files) scenarios::LoadScenario(f);
+    if (cfg.starts.empty()) cfg.starts = supervisor::DefaultPiTuningStarts(cfg.bounds);
+    if (auto e = cfg.Validate(); !e.empty()) throw std::invalid_argument("tune-pi: " + e);
+    supervisor::MakePlant(cfg.plant, {});  // an unknown plant name throws
+    std::error_code ec;
+    std::filesystem::create_directories(o->out, ec);
+    if (ec || !std::filesystem::is_directory(o->out))
+      throw std::runtime_error(o->out + ": cannot create the output folder");
+    // The command line, canonical: every setting explicit.
+    std::ostringstream cl;
+    cl << "hrsg tune-pi";
+    for (const auto& f : o->files) cl << " " << f;
+    cl << " --out " << o->out << " --plant " << cfg.plant << " --effort-weight " << cfg.objective.effort_weight
+       << " --overshoot-weight " << cfg.objective.overshoot_weight << " --overshoot-free "
+       << cfg.objective.overshoot_free_c << " --margin-weight " << cfg.objective.margin_weight
+       << " --margin-required " << cfg.objective.margin_required;
+    for (const auto& s : o->starts) cl << " --start " << s;
+    cl << " --xtol-rel " << cfg.xtol_rel << " --xtol-abs " << cfg.xtol_abs << " --initial-step " << cfg.initial_step
+       << " --max-evaluations " << cfg.max_evaluations;
+    if (!o->quiet)
+      cfg.on_evaluation = [](const supervisor::PiEvaluation& e) {
+        std::fprintf(stderr, "tune-pi: eval %3d start %d: kp %.6g ki %.6g kff %.6g  J %.4f (IAE %.4f + effort %.4f",
+                     e.number, e.start, e.gains.kp, e.gains.ki, e.gains.kff, e.objective, e.iae_sum_c_s,
+                     e.effort_sum_c_s);
+        if (e.overshoot_sum_c_s > 0.0) std::fprintf(stderr, " + overshoot %.4f", e.overshoot_sum_c_s);
+        std::fprintf(stderr, " + margin %.4f)", e.margin_sum_c_s);
+        double gm = 0.0;
+        for (size_t i = 0; i < e.margins.size(); ++i) gm = i ? std::min(gm, e.margins[i].gain_margin) : e.margins[i].gain_margin;
+        if (!e.margins.empty()) std::fprintf(stderr, " min GM %.3f", gm);
+        std::fprintf(stderr, "\n");
+      };
+    const supervisor::PiTuningResult r = supervisor::TunePi(o->files, cfg);
+    supervisor::WritePiTuning(o->out, r, cfg, cl.str());
+    std::printf("tune-pi: %zu scenarios, %zu evaluations, %.1f s\n", r.scenario_files.size(), r.evaluations.size(),
+                r.wall_time_s);
+    for (size_t s = 0; s < r.starts.size(); ++s) {
+      const auto& st = r.starts[s];
+      std::printf("  start %zu (kp %.6g ki %.6g kff %.6g): %s after %d evaluations: kp %.6g ki %.6g kff %.6g J %.4f\n",
+                  s, st.start.kp, st.start.ki, st.start.kff, st.result.c_str(), st.evaluations, st.optimum.kp,
+                  st.optimum.ki, st.optimum.kff, st.objective);
+    }
+    std::printf("  best: start %d, kp %.6g ki %.6g kff %.6g, J %.4f; restarts %s (spread %.3g of the range, "
+                "tolerance %.3g)\n",
+                r.best_start, r.best.kp, r.best.ki, r.best.kff, r.best_objective,
+                r.restarts_agree() ? "agree" : "DISAGREE", r.restart_spread, r.restart_tolerance);
+    std::printf("  wrote %s/pi_tuned.toml and %s/evaluations.csv\n", o->out.c_str(), o->out.c_str());
+  });
+}
+
+}  // namespace hrsg::apps
