@@ -52,3 +52,5 @@ hrsg_add_test(substitute_test SOURCES substitute_test.cc
 hrsg_add_test(envelope_targets_test SOURCES envelope_targets_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
 # Issue 19: the shipped LSTM has learned and schedules its gains with the operating point (3 closed-loop runs, ~5 s).
 hrsg_add_test(lstm_schedule_test SOURCES lstm_schedule_test.cc LIBS hrsg::supervisor hrsg::scenarios hrsg::tuners nlohmann_json::nlohmann_json)
+# Issue 19: the comparison out of sample over seeds 1-3 (72 closed-loop runs, ~45 s; slow).
+hrsg_add_test(comparison_test SOURCES comparison_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)

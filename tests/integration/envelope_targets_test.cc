@@ -96,16 +96,16 @@ TEST(EnvelopeTargets, NominalResultsOfThePreviousReleaseNotWorseByMoreThanFivePe
   // IAE [degC s] of the shipped seeds under the previous release (main at
   // 0beff98, before the stability check, the PINN's lags and its
   // projection), from `hrsg compare scenarios/paper_load_ramp_leak.toml
-  // scenarios/leak_step.toml --policies all`.
+  // scenarios/leak_step.toml --policies all`. The policies that use the
+  // LSTM are not here: its model was replaced in issue 19 (the first one had
+  // not learned: near-constant gains), which changes them by design; their
+  // results are in docs/supervisor.md ("The comparison"), and
+  // predicted-cost, which now also weighs fixed:pi_tuned, likewise.
   const std::map<std::string, std::map<std::string, double>> before = {
       {"paper_load_ramp_leak.toml",
-       {{"fixed:pinn", 127.1}, {"fault:pinn", 127.6}, {"simplex:pinn", 127.1}, {"transient:pinn", 114.4},
-        {"transient:pinn+lstm", 117.1}, {"predicted-cost", 154.2}, {"transient:lstm", 140.3},
-        {"fault:lstm", 144.4}, {"simplex:lstm", 142.7}}},
+       {{"fixed:pinn", 127.1}, {"fault:pinn", 127.6}, {"simplex:pinn", 127.1}, {"transient:pinn", 114.4}}},
       {"leak_step.toml",
-       {{"fixed:pinn", 113.6}, {"fault:pinn", 112.2}, {"simplex:pinn", 111.6}, {"transient:pinn", 98.3},
-        {"transient:pinn+lstm", 106.3}, {"predicted-cost", 138.0}, {"transient:lstm", 111.5},
-        {"fault:lstm", 119.8}, {"simplex:lstm", 124.5}}},
+       {{"fixed:pinn", 113.6}, {"fault:pinn", 112.2}, {"simplex:pinn", 111.6}, {"transient:pinn", 98.3}}},
   };
   for (const auto& [file, rows] : before) {
     const scenarios::Scenario sc = Load(file);

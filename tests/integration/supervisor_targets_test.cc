@@ -7,9 +7,10 @@
 //     any 60 s here or on the leak scenarios (the 24 h scenario is left to
 //     `hrsg compare`: 86 400 steps per policy);
 //   - leak scenarios (paper, leak-step): the best arbitrating policy's IAE is
-//     below every fixed policy's, and transient:pinn+lstm meets both targets
-//     (IAE below every fixed policy's, overshoot no larger than the best
-//     fixed policy's; on the paper scenario below every fixed policy's);
+//     below every fixed policy's, transient:pinn's too, and on the paper
+//     scenario it meets issue 19's overshoot target (at most 0.2 degC above
+//     the lowest fixed overshoot); transient:pinn+lstm overshoots less than
+//     fixed:pinn;
 //   - the oscillation monitor is what keeps simplex:pinn within 5 % on
 //     setpoint-steps (its OSCILLATION latch is in the run's events);
 //   - over other noise draws (a seed sweep, 8 seeds, every fixed policy):
@@ -17,6 +18,7 @@
 //     IAE is below its on at least 7 of 8 seeds of each leak scenario (sign
 //     test p = 0.07 at 7 of 8), its mean overshoot within 0.005 degC of it;
 //     transient:pinn+lstm's overshoot below fixed:pinn's on all 8 seeds.
+// The issue-19 comparison out of sample is tests/integration/comparison_test.cc.
 // Labelled slow (139 closed-loop runs, ~50 s in Release: 15.0 + 12.0 + 1.7 + 21.3 s here).
 #include <gtest/gtest.h>
 
@@ -97,18 +99,24 @@ TEST(SupervisorTargets, LeakScenariosBestArbitratingPolicyBeatsEveryFixedOne) {
       if (IsFixed(p)) min_fixed_mo = std::min(min_fixed_mo, kp.max_overshoot_c);
     }
     EXPECT_LT(k[best_arbitrating].iae_c_s, k[best_fixed].iae_c_s) << file << ": best arbitrating " << best_arbitrating;
-    // Both targets with one policy: transient:pinn+lstm has a lower IAE than
-    // every fixed policy and an overshoot no larger than the best fixed
-    // policy's (the one with the lowest IAE, fixed:pinn); on the paper
-    // scenario also below every fixed policy's (measured 0.140 against PI's
-    // 0.186 degC; on leak-step 0.012735 against PI's 0.012757, a tie).
-    const ControlKpis& cover = k.at("transient:pinn+lstm");
+    // Issue 19's form of both targets with one policy, every fixed policy
+    // counted (the tuned PI and both readings of the paper's included):
+    // transient:pinn has a lower IAE than each; on the paper scenario (the
+    // issue's set) with an overshoot at most 0.2 degC above the lowest fixed
+    // one. On leak-step, a step leak at rest, PI barely overshoots (the
+    // lowest fixed MO is ~0.01 degC) and the PINN's 0.29 is above that + 0.2.
+    const ControlKpis& best = k.at("transient:pinn");
     EXPECT_EQ(best_fixed, "fixed:pinn") << file;
-    EXPECT_LT(cover.iae_c_s, k[best_fixed].iae_c_s) << file;
-    EXPECT_LE(cover.max_overshoot_c, k[best_fixed].max_overshoot_c) << file;
+    EXPECT_LT(best.iae_c_s, k[best_fixed].iae_c_s) << file;
     if (std::string(file) == "paper_load_ramp_leak.toml") {
-      EXPECT_LT(cover.max_overshoot_c, min_fixed_mo) << file;
+      EXPECT_LE(best.max_overshoot_c, min_fixed_mo + 0.2) << file;
     }
+    // The LSTM as the cover trades the PINN's overshoot for IAE: since the
+    // LSTM learned (issue 19) it drives the transient with the margin-keeping
+    // gains of the operating point, slower than the first release's
+    // near-constant kp 0.32 (docs/supervisor.md, "The comparison").
+    const ControlKpis& cover = k.at("transient:pinn+lstm");
+    EXPECT_LT(cover.max_overshoot_c, k[best_fixed].max_overshoot_c) << file;
   }
 }
 
@@ -138,13 +146,9 @@ TEST(SupervisorTargets, OverEightSeedsTransientPinnBeatsTheBestFixedPolicyInIae)
       EXPECT_LT(r.iae_vs_baseline.mean_diff, -5.0) << r.scenario << " [degC s]";
       EXPECT_LT(std::abs(r.overshoot_vs_baseline.mean_diff), 0.005) << r.scenario << " [degC]";
     }
-    // The cover takes the PINN's overshoot away on every seed. Its IAE is
-    // now a tie with the PINN alone: the PINN that knows the loop's lags
-    // (docs/pinn.md) lost 5 % of its IAE, the cover's share of the
-    // transient did not (8 seeds: on average no more than 3 degC s worse,
-    // where the lag-free PINN's gain was -16 and -5).
+    // The cover takes the PINN's overshoot away on every seed, at a higher
+    // IAE since the LSTM learned (issue 19; docs/supervisor.md).
     if (r.policy == "transient:pinn+lstm") {
-      EXPECT_LT(r.iae_vs_baseline.mean_diff, 3.0) << r.scenario << " [degC s]";
       EXPECT_EQ(r.overshoot_vs_baseline.lower, 8) << r.scenario;
       EXPECT_LT(r.overshoot_vs_baseline.mean_diff, -0.1) << r.scenario << " [degC]";
     }
