@@ -1,4 +1,4 @@
-// hrsg compare SCENARIO... --policies LIST|all --out DIR [--seeds LIST [--baseline POLICY]]
+// hrsg compare SCENARIO... --policies LIST|all --out DIR [--policy-file FILE]... [--seeds LIST [--baseline POLICY]]
 #include <iomanip>
 #include <iostream>
 
@@ -13,7 +13,8 @@ void RegisterCompare(CLI::App& app) {
   struct Args {
     std::vector<std::string> scenarios;
     std::vector<std::string> policies{"all"};
-    std::string out, plant{"truth"}, policy_file, seeds, baseline;
+    std::string out, plant{"truth"}, seeds, baseline;
+    std::vector<std::string> policy_files;
     int threads{0};
     bool accommodate{false};
     bool no_report{false};
@@ -23,9 +24,12 @@ void RegisterCompare(CLI::App& app) {
   cmd->add_option("scenarios", args->scenarios, "Scenario files (TOML)")->required();
   cmd->add_option("--policies", args->policies, "Policies (comma-separated) or 'all'")->delimiter(',')->capture_default_str();
   cmd->add_option("--plant", args->plant, "Simulated plant: truth or reduced")->capture_default_str();
-  cmd->add_option("--policy-file", args->policy_file,
+  cmd->add_option("--policy-file", args->policy_files,
                   "TOML file with a [supervisor] table whose parameters every run uses over its scenario's "
-                  "(its policy name is not used: --policies names them)");
+                  "(its policy name is not used: --policies names them). Given more than once, each file is a "
+                  "variant labelled by its stem: every policy runs under each, as the row POLICY@LABEL")
+      ->expected(1)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")->capture_default_str();
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_flag("--accommodate", args->accommodate,
@@ -49,7 +53,12 @@ void RegisterCompare(CLI::App& app) {
     opt.out_dir = args->out;
     opt.threads = args->threads;
     opt.accommodate = args->accommodate;
-    if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
+    if (args->policy_files.size() == 1) {
+      opt.supervisor = scenarios::LoadPolicyFile(args->policy_files.front());
+    } else {
+      for (const auto& path : args->policy_files)
+        opt.variants.push_back({supervisor::VariantLabelOf(path), scenarios::LoadPolicyFile(path)});
+    }
     if (seeds_opt->count() > 0) {
       supervisor::SweepOptions so;
       so.seeds = supervisor::ParseSeedList(args->seeds);

@@ -136,8 +136,23 @@ const std::vector<SupervisorKey>& SupervisorKeys() {
       {"pinn_rollout_valve_tau_s", 0.0, 600.0, false, "PINN: valve lag in the rollout, 0 off [s]"},
       {"pinn_rollout_sensor_tau_s", 0.0, 600.0, false, "PINN: thermocouple lag in the rollout, 0 off [s]"},
       {"pinn_stability_margin", 0.0, 100.0, false, "PINN: gain margin its proposals keep, 0 off, else >= 1 [-]"},
+      {"pinn_physics_residual", 0.0, 1.0, true, "PINN: spray of L_physics, \"applied\" or \"command\"",
+       "applied,command"},
   };
   return keys;
+}
+
+std::vector<std::string> SupervisorKeyChoices(const SupervisorKey& key) {
+  std::vector<std::string> names;
+  if (!key.choices) return names;
+  std::string_view rest(key.choices);
+  while (true) {
+    const auto comma = rest.find(',');
+    names.emplace_back(rest.substr(0, comma));
+    if (comma == std::string_view::npos) break;
+    rest.remove_prefix(comma + 1);
+  }
+  return names;
 }
 
 SupervisorSpec SupervisorSpec::Overlay(const SupervisorSpec& over) const {
@@ -289,6 +304,17 @@ class Reader {
       const toml::node* v = t.get(k.name);
       if (!v) continue;
       const std::string key = std::string("supervisor.") + k.name;
+      if (k.choices) {  // one of the names, held as its index
+        const std::vector<std::string> names = SupervisorKeyChoices(k);
+        std::string expected;
+        for (const auto& n : names) expected += (expected.empty() ? "\"" : ", \"") + n + "\"";
+        if (!v->as_string()) Fail(v, key, "expected one of " + expected + ", got " + TypeName(*v));
+        const std::string name = v->as_string()->get();
+        const auto it = std::find(names.begin(), names.end(), name);
+        if (it == names.end()) Fail(v, key, "'" + name + "' is not one of " + expected);
+        spec.values[k.name] = static_cast<double>(it - names.begin());
+        continue;
+      }
       if (k.integer && !v->as_integer()) Fail(v, key, std::string("expected an integer, got ") + TypeName(*v));
       spec.values[k.name] = Number(*v, key, {k.lo, k.hi, k.what});
     }

@@ -109,14 +109,22 @@ struct FallbackSpec {
 /// One numeric parameter a [supervisor] table may set: its range and unit
 /// (the supervisor applies it: supervisor/runner.h ApplySupervisorSpec;
 /// docs/scenarios.md lists them with their defaults and reasons).
+///
+/// A key with `choices` (comma-separated names, e.g. "applied,command") is
+/// written as one of those strings in TOML and held in SupervisorSpec::values
+/// as the name's index (an integer in [lo, hi] = [0, number of names - 1]),
+/// so that specs, overlays and manifests stay numeric.
 struct SupervisorKey {
   const char* name;
   double lo, hi;
   bool integer;
   const char* what;
+  const char* choices{nullptr};
 };
 /// Every key [supervisor] accepts besides `policy`.
 const std::vector<SupervisorKey>& SupervisorKeys();
+/// The names of a key with choices, in index order (empty for a numeric key).
+std::vector<std::string> SupervisorKeyChoices(const SupervisorKey& key);
 
 /// A [supervisor] table, in a scenario or alone in a policy file: the policy
 /// by name and the parameters it sets; every parameter not set keeps its

@@ -2,6 +2,8 @@
 
 #include <omp.h>
 
+#include <algorithm>
+#include <cctype>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -20,7 +22,22 @@ std::string PolicyFolder(const std::string& policy) {
   return s;
 }
 
-std::vector<std::string> CheckedPolicies(const std::vector<scenarios::Scenario>& scs, const CompareOptions& opt) {
+void CheckVariantLabel(const std::string& label) {
+  auto ok = [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'; };
+  if (label.empty() || label.size() > 64 || !std::isalnum(static_cast<unsigned char>(label.front())) ||
+      !std::all_of(label.begin(), label.end(), ok))
+    throw std::invalid_argument("compare: variant label '" + label +
+                                "' is not 1..64 characters of A-Z, a-z, 0-9, _ and - starting with a letter or "
+                                "digit (it names the runs' folders; rename the policy file)");
+}
+
+std::string VariantLabelOf(const std::string& policy_file) {
+  const std::string label = std::filesystem::path(policy_file).stem().string();
+  CheckVariantLabel(label);
+  return label;
+}
+
+std::vector<CompareRow> CheckedRows(const std::vector<scenarios::Scenario>& scs, const CompareOptions& opt) {
   if (scs.empty()) throw std::invalid_argument("compare: no scenarios");
   std::vector<std::string> policies = opt.policies;
   const auto known = PolicyNames(TunerIds());
@@ -29,8 +46,35 @@ std::vector<std::string> CheckedPolicies(const std::vector<scenarios::Scenario>&
   for (size_t i = 0; i < policies.size(); ++i)
     for (size_t j = 0; j < i; ++j)
       if (policies[i] == policies[j]) throw std::invalid_argument("compare: policy '" + policies[i] + "' is listed twice");
+  if (!opt.variants.empty() && !opt.supervisor.empty())
+    throw std::invalid_argument("compare: a policy file and variants at once (each variant carries its parameters)");
+  for (size_t i = 0; i < opt.variants.size(); ++i) {
+    CheckVariantLabel(opt.variants[i].label);
+    for (size_t j = 0; j < i; ++j)
+      if (opt.variants[i].label == opt.variants[j].label)
+        throw std::invalid_argument("compare: two variants are labelled '" + opt.variants[i].label + "' (" +
+                                    opt.variants[j].supervisor.where + ", " + opt.variants[i].supervisor.where +
+                                    "): each label names its runs' folder");
+  }
+  std::vector<CompareRow> rows;
+  for (const auto& p : policies) {
+    if (opt.variants.empty()) {
+      rows.push_back({p, p, "", PolicyFolder(p), opt.supervisor});
+      continue;
+    }
+    for (const auto& v : opt.variants) {
+      const std::string name = RunRowName(p, v.label);
+      rows.push_back({name, p, v.label, PolicyFolder(name), v.supervisor});
+    }
+  }
+  for (size_t i = 0; i < rows.size(); ++i)
+    for (size_t j = 0; j < i; ++j)
+      if (rows[i].folder == rows[j].folder)
+        throw std::invalid_argument("compare: '" + rows[j].name + "' and '" + rows[i].name +
+                                    "' would share the folder '" + rows[i].folder + "'");
   for (const auto& sc : scs) {
-    EffectiveSupervisorSpec(sc.supervisor, opt.supervisor);  // and bad parameters
+    if (opt.variants.empty()) EffectiveSupervisorSpec(sc.supervisor, opt.supervisor);  // and bad parameters
+    for (const auto& v : opt.variants) EffectiveSupervisorSpec(sc.supervisor, v.supervisor);
     estimators::FallbackConfig fallback;
     estimators::OutletSubstituteConfig substitute;
     ApplyFallbackSpec(sc.fallback, fallback, substitute);
@@ -39,7 +83,22 @@ std::vector<std::string> CheckedPolicies(const std::vector<scenarios::Scenario>&
     for (size_t j = 0; j < i; ++j)
       if (scs[i].name == scs[j].name)
         throw std::invalid_argument("compare: two scenarios are named '" + scs[i].name + "'");
-  return policies;
+  return rows;
+}
+
+std::vector<std::string> CheckedPolicies(const std::vector<scenarios::Scenario>& scs, const CompareOptions& opt) {
+  std::vector<std::string> names;
+  for (const auto& row : CheckedRows(scs, opt)) names.push_back(row.name);
+  return names;
+}
+
+GridRun GridRunOf(const scenarios::Scenario& sc, const CompareRow& row, const std::filesystem::path& dir) {
+  GridRun g{sc, row.policy, dir.string()};
+  if (!row.label.empty()) {
+    g.label = row.label;
+    g.supervisor = row.supervisor;
+  }
+  return g;
 }
 
 std::vector<RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOptions& opt) {
@@ -54,7 +113,8 @@ std::vector<RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOp
     ro.policy = run.policy;
     ro.plant = opt.plant;
     ro.accommodate = opt.accommodate;
-    ro.supervisor = opt.supervisor;
+    ro.supervisor = run.supervisor ? *run.supervisor : opt.supervisor;
+    ro.label = run.label;
     ro.supervisor.policy.reset();  // the names come from the grid
     ro.supervisor.policy_where.clear();
     ro.out_dir = run.out_dir;
@@ -124,7 +184,7 @@ void WriteCompareSummary(const std::filesystem::path& out, const std::vector<Run
 
 std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& scs, const CompareOptions& opt) {
   if (opt.out_dir.empty()) throw std::invalid_argument("compare: an output folder is required");
-  const std::vector<std::string> policies = CheckedPolicies(scs, opt);
+  const std::vector<CompareRow> rows = CheckedRows(scs, opt);
 
   const std::filesystem::path out(opt.out_dir);
   std::filesystem::create_directories(out);
@@ -133,7 +193,7 @@ std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& s
 
   std::vector<GridRun> runs;
   for (const auto& sc : scs)
-    for (const auto& policy : policies) runs.push_back({sc, policy, (out / sc.name / PolicyFolder(policy)).string()});
+    for (const auto& row : rows) runs.push_back(GridRunOf(sc, row, out / sc.name / row.folder));
   const std::vector<RunResult> results = RunGrid(runs, opt);
   WriteCompareSummary(out, results);
   return results;

@@ -3,6 +3,14 @@
 /// cores (OpenMP), each run exactly as `hrsg run` would do it alone (runs
 /// share nothing, so the results are identical to separate runs).
 ///
+/// Variants (`hrsg compare --policy-file A.toml --policy-file B.toml ...`):
+/// with two or more policy files each is a labelled variant, its label the
+/// file's stem; every policy runs under every variant's parameters, and each
+/// (policy, variant) is one row named "<policy>@<label>" (RunResult::policy,
+/// so the summaries, the KPI table, a seed sweep's statistics and the report
+/// show one row per variant), in OUT/<scenario>/<PolicyFolder of the row>/.
+/// With one policy file (or none) nothing changes: rows are policies.
+///
 /// Writes OUT/<scenario>/<policy>/{timeseries.csv,events.csv,kpis.json} and
 /// OUT/summary.json (the list of kpis.json objects), OUT/summary.csv and
 /// OUT/summary.md (a Table-3-style table), all atomically. An older
@@ -10,6 +18,7 @@
 /// removed before the runs.
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -18,6 +27,13 @@
 
 namespace hrsg::supervisor {
 
+/// A labelled set of [supervisor] parameters: one policy file of several
+/// given to `hrsg compare`.
+struct PolicyVariant {
+  std::string label;  ///< the row suffix and folder part (CheckVariantLabel)
+  scenarios::SupervisorSpec supervisor;  ///< its policy name is not used: CompareOptions::policies names them
+};
+
 struct CompareOptions {
   std::vector<std::string> policies;  ///< empty or {"all"}: every policy
   std::string plant{"truth"};
@@ -25,26 +41,58 @@ struct CompareOptions {
   int threads{0};                     ///< 0: OpenMP's default
   bool accommodate{false};            ///< RunOptions::accommodate for every run
   /// RunOptions::supervisor for every run (a policy file's parameters; its
-  /// policy name is not used).
+  /// policy name is not used). Must be empty when `variants` is not.
   scenarios::SupervisorSpec supervisor;
+  /// Empty: one row per policy (above). Else every policy runs under each
+  /// variant's parameters, one row "<policy>@<label>" per pair, policy-major.
+  std::vector<PolicyVariant> variants;
 };
 
 /// Folder-safe form of a policy name ("fixed:pi" -> "fixed_pi").
 std::string PolicyFolder(const std::string& policy);
 
-/// The policies `options` names ({"all"} or empty: every registered policy),
-/// each checked, and every scenario's [supervisor] table with the policy
-/// file's, before any run. @throws std::invalid_argument for an unknown
-/// policy, bad parameters or two scenarios of the same name.
+/// A variant's label: the stem of its policy file ("a/b/no_leak.toml" ->
+/// "no_leak"). @throws std::invalid_argument if it is not a valid label.
+std::string VariantLabelOf(const std::string& policy_file);
+/// Refuses a label that is not 1..64 characters of [A-Za-z0-9_-] starting
+/// with a letter or digit, so that "<policy>@<label>" is safe as a folder
+/// name, a CSV cell and a figure-file suffix. @throws std::invalid_argument.
+void CheckVariantLabel(const std::string& label);
+
+/// One row of a comparison: `policy` run with `supervisor` (the policy
+/// file's or a variant's parameters), named `name` (the policy, or
+/// "<policy>@<label>", RunRowName), in OUT/<scenario>/`folder`.
+struct CompareRow {
+  std::string name, policy, label, folder;
+  scenarios::SupervisorSpec supervisor;
+};
+
+/// The rows `options` names: its policies ({"all"} or empty: every
+/// registered policy), each checked, times its variants if any; every
+/// scenario's [supervisor] table checked with each policy file's or
+/// variant's, before any run. @throws std::invalid_argument for an unknown
+/// or repeated policy, bad parameters, two scenarios of the same name, a bad
+/// or repeated label, two rows in one folder, or both a policy file and
+/// variants.
+std::vector<CompareRow> CheckedRows(const std::vector<scenarios::Scenario>& scenarios, const CompareOptions& options);
+
+/// The rows' names (CheckedRows): the policies when there are no variants.
 std::vector<std::string> CheckedPolicies(const std::vector<scenarios::Scenario>& scenarios,
                                          const CompareOptions& options);
 
-/// One run of a comparison grid: `scenario` under `policy`, written to `out_dir`.
+/// One run of a comparison grid: `scenario` under `policy`, written to
+/// `out_dir`; with a label, under `supervisor` (in place of the options'),
+/// named "<policy>@<label>".
 struct GridRun {
   scenarios::Scenario scenario;
   std::string policy;
   std::string out_dir;
+  std::string label{};
+  std::optional<scenarios::SupervisorSpec> supervisor{};
 };
+
+/// The grid entry of `row` on `sc`, written to `dir`.
+GridRun GridRunOf(const scenarios::Scenario& sc, const CompareRow& row, const std::filesystem::path& dir);
 
 /// Runs every entry in parallel (OpenMP, options.threads), each exactly as
 /// `hrsg run` would alone; results in the order of `runs`. @throws

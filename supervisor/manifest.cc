@@ -318,6 +318,7 @@ ordered_json ConfigJson(const scenarios::Scenario& sc, const RunOptions& opt, co
   // Only when off (the T20/T21 baseline), so that every other manifest keeps its hash.
   if (!opt.law.anti_windup) c["law"]["anti_windup"] = false;
   if (!opt.supervisor.empty()) c["supervisor"] = SupervisorSpecJson(opt.supervisor);  // the policy file's
+  if (!opt.label.empty()) c["label"] = opt.label;  // a comparison variant's; only then, so other hashes stay
   c["data_files"] = DataFiles(SourceDir(opt));
   return c;
 }
@@ -613,6 +614,7 @@ RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
       opt.law.feedforward_ref_c = NumFrom(c.at("law").at("feedforward_ref_c"));
       opt.law.anti_windup = c.at("law").value("anti_windup", true);
       if (c.contains("supervisor")) opt.supervisor = SupervisorSpecFrom(c.at("supervisor"));
+      if (c.contains("label")) opt.label = c.at("label").get<std::string>();
       opt.out_dir = out.string();
       r.config_sha256_now = Sha256Hex(ConfigJson(sc, opt, s.at("text").is_string()
                                                               ? std::optional<std::string>(s.at("text").get<std::string>())

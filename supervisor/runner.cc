@@ -47,6 +47,10 @@ plant::ReducedModelParams ModelFor(const std::string& plant, const std::string& 
   return {};
 }
 
+std::string RunRowName(const std::string& policy, const std::string& label) {
+  return label.empty() ? policy : policy + "@" + label;
+}
+
 std::string ResolvePolicyName(const std::string& explicit_name, const scenarios::SupervisorSpec& spec) {
   if (!explicit_name.empty()) return explicit_name;
   return spec.policy ? *spec.policy : std::string("fixed:pi");
@@ -115,6 +119,8 @@ void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig
     else if (key == "pinn_rollout_valve_tau_s") pc.rollout_valve_tau_s = v;
     else if (key == "pinn_rollout_sensor_tau_s") pc.rollout_sensor_tau_s = v;
     else if (key == "pinn_stability_margin") pc.stability_margin = v;
+    else if (key == "pinn_physics_residual")  // "applied" (0) or "command" (1), SupervisorKey::choices
+      pc.physics_residual = n == 1 ? tuners::PinnPhysicsResidual::kCommand : tuners::PinnPhysicsResidual::kApplied;
     else throw std::invalid_argument(at + "table 'supervisor': key '" + key + "' is not applied (internal)");
   }
   if (auto err = c.Validate(); !err.empty()) throw std::invalid_argument(at + "table 'supervisor': " + err);
@@ -247,7 +253,7 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
 
   RunResult res;
   res.scenario = sc.name;
-  res.policy = opt.policy;
+  res.policy = RunRowName(opt.policy, opt.label);
   res.plant = opt.plant;
   res.accommodate = opt.accommodate;
   res.anti_windup = opt.law.anti_windup;

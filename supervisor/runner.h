@@ -46,6 +46,10 @@ struct RunOptions {
   /// policy name itself is `policy` above (the CLI resolves it: --policy,
   /// else the policy file's, else the scenario's, else fixed:pi).
   scenarios::SupervisorSpec supervisor;
+  /// A comparison variant's label (supervisor/compare.h): the result's
+  /// policy, in kpis.json and every summary, is then RunRowName(policy,
+  /// label). Empty (default): the policy. Recorded in the manifest when set.
+  std::string label;
   /// Fault-campaign and test hooks, not part of a run's configuration (not in
   /// the manifest): `wrap_tuners` may replace tuners (supervisor/
   /// fault_injection.h) after they are built; `on_step` sees every step.
@@ -136,6 +140,10 @@ plant::ReducedModelParams ModelFor(const std::string& plant, const std::string& 
 /// std::invalid_argument naming FILE:LINE:COL.
 scenarios::SupervisorSpec EffectiveSupervisorSpec(const scenarios::SupervisorSpec& scenario,
                                                   const scenarios::SupervisorSpec& file);
+
+/// The name a run's result goes by: `policy`, or "<policy>@<label>" for a
+/// comparison variant (RunOptions::label not empty).
+std::string RunRowName(const std::string& policy, const std::string& label);
 
 /// The policy a run uses: `explicit_name` if not empty, else the spec's
 /// policy, else "fixed:pi".

@@ -330,7 +330,9 @@ SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scs, const SweepOp
         throw std::invalid_argument("--seeds: seed " + std::to_string(seed) + " is listed twice");
     }
   }
-  const std::vector<std::string> policies = CheckedPolicies(scs, opt.compare);
+  const std::vector<CompareRow> grid_rows = CheckedRows(scs, opt.compare);
+  std::vector<std::string> policies;  // the rows' names: policies, or policy@variant
+  for (const auto& row : grid_rows) policies.push_back(row.name);
   CheckBaseline(opt.baseline, policies);
 
   namespace fs = std::filesystem;
@@ -346,8 +348,8 @@ SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scs, const SweepOp
   std::vector<GridRun> grid;
   for (const auto seed : opt.seeds)
     for (const auto& sc : scs)
-      for (const auto& policy : policies) {
-        GridRun g{sc, policy, (seed_dir(seed) / sc.name / PolicyFolder(policy)).string()};
+      for (const auto& row : grid_rows) {
+        GridRun g = GridRunOf(sc, row, seed_dir(seed) / sc.name / row.folder);
         g.scenario.seed = seed;
         grid.push_back(std::move(g));
       }

@@ -29,6 +29,10 @@
 /// The default baseline is chosen from the same runs it is then compared
 /// with, so the other fixed policies' p-values against it lean towards
 /// "worse"; name one with --baseline for an unbiased test of them.
+///
+/// With variants (supervisor/compare.h, two or more --policy-file) the rows
+/// are "<policy>@<label>", everywhere a policy name stands above (folders,
+/// sweep.csv, the statistics, --baseline).
 
 #include <cstdint>
 #include <filesystem>

@@ -82,6 +82,8 @@ std::string PinnConfig::Validate() const {
   else if (degraded_hold_steps < 0) bad("degraded_hold_steps", degraded_hold_steps, ">= 0");
   else if (!in(mu, 0.0, 1e6)) bad("mu", mu, "0..1e6");
   else if (!in(leak_prior_weight, 0.0, 1e6)) bad("leak_prior_weight", leak_prior_weight, "0..1e6");
+  else if (physics_residual != PinnPhysicsResidual::kApplied && physics_residual != PinnPhysicsResidual::kCommand)
+    bad("physics_residual", static_cast<double>(physics_residual), "kApplied (0) or kCommand (1)");
   else if (!in(data_scale_c, 1e-6, 1e6)) bad("data_scale_c", data_scale_c, "> 0 degC");
   else if (!in(physics_scale_x1_c_s, 1e-9, 1e6)) bad("physics_scale_x1_c_s", physics_scale_x1_c_s, "> 0 degC/s");
   else if (!in(physics_scale_x2_c_s, 1e-9, 1e6)) bad("physics_scale_x2_c_s", physics_scale_x2_c_s, "> 0 degC/s");
@@ -236,9 +238,13 @@ PinnLossResult PinnObjective::Evaluate(const PinnStepData& d, const Gains& g, do
   res.dtotal_dgains[2] = gkff;
   res.ddata_df = gf;
 
-  // ---- physics residual at the midpoint of the last step, applied spray + f.
+  // ---- physics residual at the midpoint of the last step: the applied spray
+  // + f (kApplied), or the network's command + f (kCommand), the command
+  // entering as its increment over the applied one on top of the filtered
+  // applied spray, so that both sides of x' = f(x, u) keep the same filter.
+  const bool command_residual = c.physics_residual == PinnPhysicsResidual::kCommand;
   plant::ReducedInputs pin;
-  pin.spray_kg_s = d.u_mid_kg_s + f;
+  pin.spray_kg_s = command_residual ? d.u_mid_kg_s + (u_[0] - d.u_applied_kg_s) + f : d.u_mid_kg_s + f;
   pin.steam_flow_kg_s = d.flow_mid_kg_s;
   pin.t_gt_c = d.t_gt_mid_c;
   pin.t_in_c = d.t_in_mid_c;
@@ -260,6 +266,16 @@ PinnLossResult PinnObjective::Evaluate(const PinnStepData& d, const Gains& g, do
     curv_leak = 1.0 / (sf * sf);
   }
   res.total = res.data + c.mu * res.physics + c.leak_prior_weight * res.leak;
+  if (command_residual && unsat_[0]) {
+    // dL_phys/dg = dL_phys/ds du_0/dg, du_0/d(kp, ki, kff) = (-de, -e dt,
+    // dT_gt) off the valve's limits; dL_phys/ds = dL_phys/df = dphys. A
+    // clamped u_0 has du_0/dg = 0: the physics then says nothing to the gains.
+    const double du0_dg[3] = {-d.de_c, -d.e_c * d.dt_s, d.dt_gt_c};
+    for (int j = 0; j < 3; ++j) {
+      res.dphys_dgains[j] = c.mu * dphys * du0_dg[j];
+      res.dtotal_dgains[j] += res.dphys_dgains[j];
+    }
+  }
   res.dphys_df = c.mu * dphys + c.leak_prior_weight * dleak;
   res.phys_curvature_f = c.mu * curv + c.leak_prior_weight * curv_leak;
   return res;

@@ -14,9 +14,21 @@
 ///     (plus the filtered physics residual as a constant: offset-free), with
 ///     the spray valve's and the outlet thermocouple's first-order lags;
 ///   - L_physics: residual between the measured (filtered) state derivatives
-///     and f1, f2 at the applied spray plus f_learn;
+///     and f1, f2 at the applied spray plus f_learn (default,
+///     PinnPhysicsResidual::kApplied), or at the command the network's gains
+///     give at this step plus f_learn (kCommand);
 ///   - L_leak: agreement of f_learn with the estimator's f_hat, weighted by
 ///     its sigma (only when the estimator reports one).
+/// What trains the network's weights in the default (kApplied): L_data alone.
+/// L_physics and L_leak there depend on f_learn only, so the physics reaches
+/// the gains indirectly, through the leak f_learn that the rollout of L_data
+/// carries. With kCommand the residual depends on the gains through the
+/// would-be command, and its gradient reaches the weights as well (zero while
+/// that command sits at a valve limit). docs/pinn.md measures both
+/// ("Ablation: what trains the weights"): kCommand is worse on the paper
+/// scenario and out of sample (the thermocouple noise, on both sides of its
+/// gain gradient, drives Kp to the envelope's minimum), so kApplied stays
+/// the default.
 /// Reverse-mode gradients are hand-written; tests check them against finite
 /// differences (tests/tuners/pinn_tuner_test.cc).
 
@@ -67,6 +79,22 @@ enum class PinnOptimizer {
   kAdam,  ///< Adam (Kingma & Ba) with bias correction; keeps g, m, v buffers
 };
 
+/// Which spray the physics residual L_physics is taken at (docs/pinn.md,
+/// "L_physics: model residual").
+enum class PinnPhysicsResidual {
+  /// The applied command (filtered like the measured derivatives) plus
+  /// f_learn: the measured derivatives were produced by it, so L_physics
+  /// depends on f_learn only and gives the network's weights no gradient.
+  kApplied,
+  /// The command the network's gains give at this step, u_theta = u_0(g)
+  /// (the law's output, clamped to the valve range), entered as its
+  /// increment over the applied command on top of the filtered applied
+  /// command: u_mid + (u_theta - u_applied) + f_learn. L_physics then
+  /// depends on the gains through u_theta and its gradient reaches the
+  /// weights (none while u_theta is clamped at a valve limit).
+  kCommand,
+};
+
 /// Configuration of PinnTuner. Units in brackets; Validate() states the ranges.
 struct PinnConfig {
   // --- network and transform
@@ -106,6 +134,11 @@ struct PinnConfig {
 
   // --- losses (see docs/pinn.md)
   double mu{1.0};                    ///< weight of L_physics
+  /// The spray L_physics is taken at: kApplied (default; the weights learn
+  /// from L_data only) or kCommand (the weights learn from L_physics too).
+  /// kCommand measured worse (docs/pinn.md, "Ablation: what trains the
+  /// weights"); key pinn_physics_residual = "applied" | "command".
+  PinnPhysicsResidual physics_residual{PinnPhysicsResidual::kApplied};
   double leak_prior_weight{1.0};     ///< lambda, weight of L_leak (used when leak_sigma > 0)
   double data_scale_c{0.1};          ///< sigma_e [degC] normalising the predicted error
   double physics_scale_x1_c_s{0.01}; ///< sigma_1 [degC/s] normalising the x1 residual
@@ -194,7 +227,12 @@ struct PinnStepData {
 /// Loss values and gradients of one step.
 struct PinnLossResult {
   double data{0.0}, physics{0.0}, leak{0.0}, total{0.0};
-  double dtotal_dgains[3]{0.0, 0.0, 0.0};  ///< dL_total/d(kp, ki, kff) (only L_data depends on them)
+  /// dL_total/d(kp, ki, kff): L_data's part, plus mu L_physics's part with
+  /// PinnPhysicsResidual::kCommand (L_leak never depends on the gains).
+  double dtotal_dgains[3]{0.0, 0.0, 0.0};
+  /// mu dL_physics/d(kp, ki, kff), the physics part of dtotal_dgains:
+  /// exactly 0 with kApplied, and with kCommand while u_0 is clamped.
+  double dphys_dgains[3]{0.0, 0.0, 0.0};
   double ddata_df{0.0};                    ///< dL_data/df_learn
   double dphys_df{0.0};                    ///< d(mu L_physics + lambda L_leak)/df_learn
   double phys_curvature_f{0.0};            ///< d2(mu L_physics + lambda L_leak)/df2 (Gauss-Newton)
@@ -211,7 +249,10 @@ class PinnObjective {
   /// Losses at gains g and leak f for the step data d, with reverse-mode
   /// gradients. Uses scratch buffers allocated once: not thread-safe.
   PinnLossResult Evaluate(const PinnStepData& d, const Gains& g, double f_learn_kg_s) const;
-  /// Physics residuals rho = measured derivative - f(x_mid, u_mid + f) [degC/s].
+  /// Physics residuals at the applied spray, rho = measured derivative -
+  /// f(x_mid, u_mid + f) [degC/s], whatever physics_residual says: the
+  /// offset-free rollout bias estimates the model's mismatch, which does not
+  /// depend on the gains.
   void Residual(const PinnStepData& d, double f_learn_kg_s, double* rho1, double* rho2) const;
   /// Network input for (e, y, T_gt) (normalisation in PinnConfig).
   Eigen::Vector3d NetworkInput(double e_c, double y_c, double t_gt_c) const;

@@ -372,6 +372,39 @@ TEST_F(RunFolders, CliBadPolicyFileNamesFileLineAndKeyAndLeavesNoOutput) {
   EXPECT_EQ(Files(out), 0);
 }
 
+TEST_F(RunFolders, CliCompareTakesSeveralPolicyFilesAsLabelledVariants) {
+  const fs::path sc = root_ / "short.toml";
+  std::ofstream(sc) << "name = \"short\"\nduration_s = 200.0\ndt_s = 1.0\nseed = 3\n"
+                       "[signals]\nsetpoint_c = [[0, 515.0]]\nexhaust_temp_c = [[0, 530.0], [50, 530.0], [150, 545.0]]\n"
+                       "steam_flow_kg_s = [[0, 65.0]]\n";
+  fs::create_directories(root_ / "v1");
+  fs::create_directories(root_ / "v2");
+  const fs::path frozen = root_ / "v1" / "frozen.toml", learning = root_ / "v1" / "learning.toml";
+  std::ofstream(frozen) << "[supervisor]\npolicy = \"fixed:pinn\"\npinn_learning = 0\n";
+  std::ofstream(learning) << "[supervisor]\npolicy = \"fixed:pinn\"\npinn_physics_residual = \"command\"\n";
+  const fs::path out = root_ / "cmp";
+  const Cli c = RunCli("compare \"" + sc.string() + "\" --policies fixed:pinn --policy-file \"" + frozen.string() +
+                           "\" --policy-file \"" + learning.string() + "\" --threads 1 --out \"" + out.string() + "\"",
+                       root_);
+  ASSERT_EQ(c.exit_code, 0) << c.err;
+  EXPECT_NE(c.out.find("| short | fixed:pinn@frozen |"), std::string::npos) << c.out;
+  EXPECT_NE(c.out.find("| short | fixed:pinn@learning |"), std::string::npos) << c.out;
+  for (const char* folder : {"fixed_pinn@frozen", "fixed_pinn@learning"})
+    EXPECT_TRUE(fs::exists(out / "short" / folder / "kpis.json")) << folder;
+  EXPECT_FALSE(fs::exists(out / "short" / "fixed_pinn"));
+  EXPECT_NE(Read(out / "report.html").find("fixed:pinn@learning"), std::string::npos);
+  // Two files with one stem would share a folder: refused before any run.
+  const fs::path twin = root_ / "v2" / "frozen.toml";
+  std::ofstream(twin) << "[supervisor]\npinn_mu = 0\n";
+  const fs::path out2 = root_ / "cmp2";
+  const Cli d = RunCli("compare \"" + sc.string() + "\" --policies fixed:pinn --policy-file \"" + frozen.string() +
+                           "\" --policy-file \"" + twin.string() + "\" --no-report --out \"" + out2.string() + "\"",
+                       root_);
+  EXPECT_NE(d.exit_code, 0);
+  EXPECT_NE(d.err.find("two variants are labelled 'frozen'"), std::string::npos) << d.err;
+  EXPECT_EQ(Files(out2), 0);
+}
+
 TEST_F(RunFolders, CliSeedReplacesTheScenariosAndASweepWritesItsStatistics) {
   const fs::path sc = root_ / "short.toml";
   std::ofstream(sc) << "name = \"short\"\nduration_s = 200.0\ndt_s = 1.0\nseed = 3\n"

@@ -522,6 +522,32 @@ TEST(ParsePolicyFile, OneSupervisorTableAndNothingElse) {
   }
 }
 
+TEST(ParsePolicyFile, AKeyWithChoicesTakesOneOfItsNamesAndHoldsItsIndex) {
+  EXPECT_EQ(ParsePolicyFile("[supervisor]\npinn_physics_residual = \"applied\"\n", "p.toml").values.at(
+                "pinn_physics_residual"),
+            0.0);
+  EXPECT_EQ(ParsePolicyFile("[supervisor]\npinn_physics_residual = \"command\"\n", "p.toml").values.at(
+                "pinn_physics_residual"),
+            1.0);
+  for (const char* bad : {"1", "\"Command\"", "\"cmd\"", "true"}) {
+    try {
+      ParsePolicyFile(std::string("[supervisor]\npinn_physics_residual = ") + bad + "\n", "p.toml");
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const ScenarioError& e) {
+      EXPECT_EQ(e.line(), 2) << e.what();
+      EXPECT_EQ(e.key(), "supervisor.pinn_physics_residual") << e.what();
+      EXPECT_NE(e.message().find("\"applied\", \"command\""), std::string::npos) << e.what();
+    }
+  }
+  for (const auto& k : SupervisorKeys()) {
+    const auto names = SupervisorKeyChoices(k);
+    if (names.empty()) continue;
+    EXPECT_TRUE(k.integer) << k.name;
+    EXPECT_EQ(k.lo, 0.0) << k.name;
+    EXPECT_EQ(k.hi, static_cast<double>(names.size() - 1)) << k.name;
+  }
+}
+
 TEST(SupervisorKeys, NamesAreUniqueAndRangesAreOrdered) {
   std::set<std::string> names;
   for (const auto& k : SupervisorKeys()) {

@@ -28,6 +28,10 @@ hrsg_add_test(sweep_report_test SOURCES sweep_report_test.cc LIBS hrsg::supervis
 # truth-plant closed loops make the margin agreement test slow.
 hrsg_add_test(supervisor_stability_test SOURCES supervisor_stability_test.cc
   LIBS hrsg::supervisor hrsg::tuners hrsg::plant nlohmann_json::nlohmann_json LABELS unit)
+# Issue 19: the PINN ablation's shipped policy files and how each variant
+# differs from the default (docs/pinn.md, "Ablation: what trains the weights").
+hrsg_add_test(pinn_ablation_test SOURCES pinn_ablation_test.cc
+  LIBS hrsg::supervisor hrsg::tuners hrsg::plant hrsg::scenarios LABELS unit)
 # Issue 19: hrsg tune-pi, the tuned fixed PI and its registry entry; the slow
 # one re-runs the shipped tuning on scenarios/training/ (~1 min).
 hrsg_add_test(pi_tuning_test SOURCES pi_tuning_test.cc LIBS hrsg::supervisor hrsg::tuners hrsg::scenarios LABELS unit)

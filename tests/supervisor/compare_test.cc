@@ -1,6 +1,8 @@
 // Tests of supervisor/compare: a comparison equals separate runs byte for
 // byte, summary.json is the list of the per-run kpis.json objects, unknown
-// policies are refused before any run, and two comparisons give the same bytes.
+// policies are refused before any run, two comparisons give the same bytes,
+// and policy-file variants are one row each, equal to separate runs with
+// their parameters, with safe and unique folders.
 #include "supervisor/compare.h"
 
 #include <gtest/gtest.h>
@@ -16,7 +18,9 @@
 #include <vector>
 
 #include "scenarios/scenario.h"
+#include "supervisor/manifest.h"
 #include "supervisor/runner.h"
+#include "supervisor/sweep.h"
 #include "tests/supervisor/test_files.h"
 
 namespace hrsg::supervisor {
@@ -155,6 +159,153 @@ TEST(ComparePolicies, TwoComparisonsGiveTheSameBytes) {
     ASSERT_TRUE(b.count(path)) << path;
     EXPECT_EQ(bytes, b.at(path)) << path;
   }
+}
+
+// ---------------------------------------------------------------- variants
+
+std::vector<PolicyVariant> TwoVariants() {
+  return {{"frozen", scenarios::ParsePolicyFile("[supervisor]\npolicy = \"fixed:pinn\"\npinn_learning = 0\n",
+                                                "pinn_ablation/frozen.toml")},
+          {"no_physics", scenarios::ParsePolicyFile("[supervisor]\npinn_mu = 0\n", "pinn_ablation/no_physics.toml")}};
+}
+
+TEST(ComparePolicies, VariantsAreOneRowEachAndEqualSeparateRunsWithTheirParameters) {
+  const fs::path out = TestDir("variants");
+  CompareOptions co;
+  co.policies = {"fixed:pi", "fixed:pinn"};
+  co.variants = TwoVariants();
+  co.out_dir = out.string();
+  co.threads = 2;
+  const std::vector<scenarios::Scenario> scs{TwoScenarios()[0]};
+  const auto results = ComparePolicies(scs, co);
+  const std::vector<std::string> rows{"fixed:pi@frozen", "fixed:pi@no_physics", "fixed:pinn@frozen",
+                                      "fixed:pinn@no_physics"};
+  ASSERT_EQ(results.size(), rows.size());
+  const auto summary = nlohmann::json::parse(Slurp(out / "summary.json"));
+  ASSERT_EQ(summary.size(), rows.size());
+  const std::string csv = Slurp(out / "summary.csv"), md = Slurp(out / "summary.md");
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const PolicyVariant& v = co.variants[i % 2];
+    const std::string policy = co.policies[i / 2];
+    EXPECT_EQ(results[i].policy, rows[i]);
+    EXPECT_EQ(summary[i].at("policy"), rows[i]);
+    EXPECT_NE(csv.find("cmp-leak," + rows[i] + ",truth,"), std::string::npos) << csv;
+    EXPECT_NE(md.find("| cmp-leak | " + rows[i] + " |"), std::string::npos) << md;
+    // The folder is the row's, and its run is the one `hrsg run` gives with
+    // the variant's parameters (its policy name is not used).
+    const fs::path in_cmp = out / "cmp-leak" / PolicyFolder(rows[i]);
+    EXPECT_EQ(in_cmp.filename().string(), PolicyFolder(policy) + "@" + v.label);
+    RunOptions ro;
+    ro.policy = policy;
+    ro.supervisor = v.supervisor;
+    ro.supervisor.policy.reset();
+    ro.supervisor.policy_where.clear();
+    ro.label = v.label;
+    ro.out_dir = TestDir("alone_" + std::to_string(i)).string();
+    const RunResult alone = RunScenario(scs[0], ro);
+    EXPECT_EQ(alone.policy, rows[i]);
+    for (const char* f : {"timeseries.csv", "events.csv", "kpis.json", "manifest.json"})
+      EXPECT_EQ(Slurp(in_cmp / f), Slurp(fs::path(ro.out_dir) / f)) << rows[i] << " / " << f;
+    EXPECT_EQ(nlohmann::json::parse(Slurp(in_cmp / "manifest.json")).at("config").at("label"), v.label);
+  }
+  // The variants' parameters took effect: the frozen PINN drives exactly the
+  // centre gains, the learning one does not.
+  EXPECT_NE(Slurp(out / "cmp-leak" / "fixed_pinn@frozen" / "timeseries.csv"),
+            Slurp(out / "cmp-leak" / "fixed_pinn@no_physics" / "timeseries.csv"));
+  EXPECT_NE(results[2].kpis.iae_c_s, results[3].kpis.iae_c_s);
+  // A variant run's manifest reruns it, label and all.
+  const fs::path rerun = TestDir("rerun");
+  const RerunReport rr = Rerun(out / "cmp-leak" / "fixed_pinn@no_physics", rerun, false);
+  EXPECT_TRUE(rr.Match()) << FormatRerun(rr);
+  EXPECT_EQ(nlohmann::json::parse(Slurp(rerun / "kpis.json")).at("policy"), "fixed:pinn@no_physics");
+}
+
+TEST(ComparePolicies, WithoutVariantsRowsArePoliciesAndCarryNoLabel) {
+  const fs::path out = TestDir("one_file");
+  CompareOptions co;
+  co.policies = {"fixed:pinn"};
+  co.supervisor = TwoVariants()[0].supervisor;  // one policy file: parameters, not a variant
+  co.out_dir = out.string();
+  const auto results = ComparePolicies({TwoScenarios()[0]}, co);
+  ASSERT_EQ(results.size(), 1u);
+  EXPECT_EQ(results[0].policy, "fixed:pinn");
+  EXPECT_TRUE(fs::exists(out / "cmp-leak" / "fixed_pinn" / "kpis.json"));
+  EXPECT_FALSE(nlohmann::json::parse(Slurp(out / "cmp-leak" / "fixed_pinn" / "manifest.json")).at("config").contains("label"));
+}
+
+TEST(ComparePolicies, BadOrRepeatedVariantLabelsAreRefusedBeforeAnyRun) {
+  EXPECT_EQ(VariantLabelOf("scenarios/policies/pinn_ablation/no_physics_no_leak.toml"), "no_physics_no_leak");
+  EXPECT_EQ(VariantLabelOf("A-1.toml"), "A-1");
+  for (const std::string& bad : std::vector<std::string>{"", "a b", "..", "-x", "_x", ".hidden", "a@b", "a:b", "a,b",
+                                                          "\xc3\xa9", std::string(65, 'a')}) {
+    EXPECT_THROW(CheckVariantLabel(bad), std::invalid_argument) << bad;
+  }
+  EXPECT_NO_THROW(CheckVariantLabel(std::string(64, 'a')));
+  EXPECT_THROW(VariantLabelOf("dir/a b.toml"), std::invalid_argument);
+  EXPECT_THROW(VariantLabelOf("dir/.toml"), std::invalid_argument);
+
+  auto refused = [](CompareOptions co, const std::string& needle) {
+    const fs::path out = TestDir("refused");
+    fs::remove_all(out);
+    co.out_dir = out.string();
+    try {
+      ComparePolicies({TwoScenarios()[0]}, co);
+      ADD_FAILURE() << "accepted (" << needle << ")";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(fs::exists(out)) << "nothing may be written before the refusal";
+  };
+  CompareOptions co;
+  co.policies = {"fixed:pinn"};
+  co.variants = TwoVariants();
+  co.variants[1].label = "frozen";
+  refused(co, "two variants are labelled 'frozen' (pinn_ablation/frozen.toml:1:1, pinn_ablation/no_physics.toml:1:1)");
+  co.variants = TwoVariants();
+  co.variants[0].label = "../up";
+  refused(co, "variant label '../up'");
+  co.variants = TwoVariants();
+  co.supervisor = co.variants[0].supervisor;
+  refused(co, "a policy file and variants at once");
+  co.supervisor = {};
+  co.variants[1].supervisor = scenarios::ParsePolicyFile("[supervisor]\ncover_exit = 0.2\n", "bad.toml");
+  refused(co, "bad.toml:1:1: table 'supervisor': cover_exit must not exceed cover_enter");
+}
+
+TEST(SeedSweep, VariantsAreRowsOfTheStatisticsAndOneCanBeTheBaseline) {
+  const fs::path out = TestDir("sweep_variants");
+  SweepOptions so;
+  so.compare.policies = {"fixed:pinn"};
+  so.compare.variants = TwoVariants();
+  so.compare.out_dir = out.string();
+  so.compare.threads = 2;
+  so.seeds = {3, 4};
+  so.baseline = "fixed:pinn@frozen";
+  auto sc = TwoScenarios()[1];
+  const SweepResult sw = SeedSweep({sc}, so);
+  EXPECT_EQ(sw.policies, (std::vector<std::string>{"fixed:pinn@frozen", "fixed:pinn@no_physics"}));
+  EXPECT_EQ(sw.baselines, (std::vector<std::string>{"fixed:pinn@frozen"}));
+  ASSERT_EQ(sw.rows.size(), 2u);
+  EXPECT_TRUE(sw.rows[0].is_baseline);
+  EXPECT_EQ(sw.rows[1].iae_vs_baseline.n, 2);
+  for (const char* seed : {"seed_3", "seed_4"})
+    for (const char* folder : {"fixed_pinn@frozen", "fixed_pinn@no_physics"})
+      EXPECT_TRUE(fs::exists(out / seed / "cmp-ramp" / folder / "kpis.json")) << seed << "/" << folder;
+  // Each seed's folder is the variant comparison of the re-seeded scenario.
+  sc.seed = 4;
+  CompareOptions co = so.compare;
+  co.out_dir = TestDir("sweep_variants_plain").string();
+  ComparePolicies({sc}, co);
+  EXPECT_EQ(Slurp(out / "seed_4" / "summary.json"), Slurp(fs::path(co.out_dir) / "summary.json"));
+  const SweepResult back = ReadSweep(out);
+  EXPECT_EQ(back.policies, sw.policies);
+  EXPECT_EQ(back.baselines, sw.baselines);
+  EXPECT_EQ(back.rows[1].iae_c_s.mean, sw.rows[1].iae_c_s.mean);
+  so.baseline = "fixed:pinn";  // not a row when there are variants
+  so.compare.out_dir = TestDir("sweep_variants_bad").string();
+  fs::remove_all(so.compare.out_dir);
+  EXPECT_THROW(SeedSweep({sc}, so), std::invalid_argument);
+  EXPECT_FALSE(fs::exists(so.compare.out_dir));
 }
 
 }  // namespace

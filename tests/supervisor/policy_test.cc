@@ -485,7 +485,7 @@ std::vector<double> Fields(const SupervisorConfig& c, const PolicyParams& p, con
           c.oscillation_repeat_window_s, double(c.latch_clear_steps), c.oscillation_ref_flow_kg_s,
           c.oscillation_max_period_scale, c.saturation_window_s, c.saturation_share, double(c.stability_check),
           c.stability_gain_margin, c.stability_dwell_s, double(n.learning_enabled), n.mu, n.leak_prior_weight,
-          n.rollout_valve_tau_s, n.rollout_sensor_tau_s, n.stability_margin};
+          n.rollout_valve_tau_s, n.rollout_sensor_tau_s, n.stability_margin, double(n.physics_residual)};
 }
 
 TEST(ApplySupervisorSpec, EveryKeyReachesExactlyOneFieldWithItsValue) {

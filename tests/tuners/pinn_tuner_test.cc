@@ -757,6 +757,192 @@ TEST(PinnObjective, LagsMakeThePartLoadLoopRingAtTheEnvelopeCorner) {
 // layer starts at 0.1 x PyTorch's scale so that every layer's gradient stands
 // well above the loss's round-off (~1e-11: x1 ~ 515 degC through 24 steps);
 // h = 1e-3 keeps the difference quotient above it, truncation ~1e-5 relative.
+// ---------------------------------------------------------------- physics residual at the command
+
+PinnConfig CommandResidual(PinnConfig c = {}) {
+  c.physics_residual = PinnPhysicsResidual::kCommand;
+  return c;
+}
+
+// Central differences of L_data and of mu L_physics in each gain, each
+// against its part of the adjoint (dtotal_dgains - dphys_dgains, and
+// dphys_dgains), and of L_total against dtotal_dgains with the tolerance on
+// the two parts' sizes (they can nearly cancel: the total is then a small
+// difference of two well-checked numbers, whose differences carry the parts'
+// round-off); f as in ExpectGradientsMatchFd. Steps as in
+// GradientsMatchFiniteDifferences.
+void ExpectCommandGradientsMatchFd(const PinnObjective& obj, const PinnConfig& c, const PinnStepData& d,
+                                   const Gains& g, double f, const std::string& what) {
+  const PinnLossResult r = obj.Evaluate(d, g, f);
+  const double steps[3] = {1e-6, 1e-8, 1e-7};
+  for (int j = 0; j < 3; ++j) {
+    Gains gp = g, gm = g;
+    double* pp = j == 0 ? &gp.kp : j == 1 ? &gp.ki : &gp.kff;
+    double* pm = j == 0 ? &gm.kp : j == 1 ? &gm.ki : &gm.kff;
+    *pp += steps[j];
+    *pm -= steps[j];
+    const PinnLossResult lp = obj.Evaluate(d, gp, f), lm = obj.Evaluate(d, gm, f);
+    const double fd_data = (lp.data - lm.data) / (2 * steps[j]);
+    const double fd_phys = c.mu * (lp.physics - lm.physics) / (2 * steps[j]);
+    const double fd_total = (lp.total - lm.total) / (2 * steps[j]);
+    EXPECT_NEAR(r.dtotal_dgains[j] - r.dphys_dgains[j], fd_data, 1e-6 * std::abs(fd_data) + 1e-9)
+        << what << ", L_data, gain " << j;
+    EXPECT_NEAR(r.dphys_dgains[j], fd_phys, 1e-6 * std::abs(fd_phys) + 1e-9) << what << ", L_physics, gain " << j;
+    EXPECT_NEAR(r.dtotal_dgains[j], fd_total, 1e-6 * (std::abs(fd_data) + std::abs(fd_phys)) + 1e-9)
+        << what << ", L_total, gain " << j;
+  }
+  const double hf = 1e-7;
+  const PinnLossResult rp = obj.Evaluate(d, g, f + hf), rm = obj.Evaluate(d, g, f - hf);
+  const double fd_total = (rp.total - rm.total) / (2 * hf);
+  const double fd_data = (rp.data - rm.data) / (2 * hf);
+  EXPECT_NEAR(r.ddata_df + r.dphys_df, fd_total, 1e-6 * std::abs(fd_total) + 1e-9) << what << ", f (total)";
+  EXPECT_NEAR(r.ddata_df, fd_data, 1e-6 * std::abs(fd_data) + 1e-9) << what << ", f (data)";
+}
+
+// The residual at u_theta = u_0(g): dL_phys/dg = dL_phys/ds du_0/dg with
+// du_0/d(kp, ki, kff) = (-de, -e dt, dT_gt) off the valve's limits, and 0 at
+// them. Checked against central differences in three situations (the sample
+// step with trends, the saturating rollout, part load), every lag setting of
+// the lagged-rollout check, mu = 1 and mu = 3.
+TEST(PinnObjective, CommandResidualGradientsMatchFiniteDifferences) {
+  const PinnStepData sat = SaturatingStep();
+  PinnStepData part = PartLoadStep(0.1);
+  part.e_c = -0.4;  // the law's error and increments, so that u_0 moves with every gain
+  part.y_c = part.r_c - part.e_c;
+  part.de_c = -0.03;
+  part.dt_gt_c = 0.08;
+  part.dx1_c_s = 0.004;
+  part.dx2_c_s = -0.02;
+  for (double mu : {1.0, 3.0})
+    for (const auto& [valve_tau_s, sensor_tau_s] : {std::pair{3.0, 5.0}, std::pair{0.0, 0.0}, std::pair{12.0, 10.0}}) {
+      PinnConfig c = CommandResidual(WithLags(valve_tau_s, sensor_tau_s));
+      c.mu = mu;
+      const PinnObjective obj(c);
+      const std::string tag = "mu " + std::to_string(mu) + ", lags " + std::to_string(valve_tau_s) + "/" +
+                              std::to_string(sensor_tau_s) + " s";
+      const Gains g{0.2, 2.0e-3, 0.025};
+      for (const auto& [d, what] : {std::pair{SampleStep(), "sample step"}, std::pair{sat, "saturating rollout"},
+                                    std::pair{part, "part load"}}) {
+        const PinnLossResult r = obj.Evaluate(d, g, 0.15);
+        ASSERT_GT(r.physics, 0.0) << tag << ", " << what;
+        for (int j = 0; j < 3; ++j) EXPECT_NE(r.dphys_dgains[j], 0.0) << tag << ", " << what << ", gain " << j;
+        ExpectCommandGradientsMatchFd(obj, c, d, g, 0.15, tag + ", " + what);
+      }
+    }
+  // At the applied spray the same losses give the gains nothing from L_physics.
+  const PinnObjective applied{PinnConfig{}};
+  const PinnLossResult ra = applied.Evaluate(SampleStep(), Gains{0.2, 2.0e-3, 0.025}, 0.15);
+  for (int j = 0; j < 3; ++j) EXPECT_EQ(ra.dphys_dgains[j], 0.0) << j;
+}
+
+// A clamped u_0 (valve shut, outlet cold: the law asks for less than
+// nothing) leaves L_physics independent of the gains: du_0/dg = 0 there, so
+// its gradient is exactly 0 and the loss does not move with them.
+TEST(PinnObjective, CommandResidualGivesNoGainGradientWhileTheCommandIsClamped) {
+  const PinnObjective obj(CommandResidual());
+  PinnStepData d = SampleStep();
+  d.u_applied_kg_s = 0.0;
+  d.u_mid_kg_s = 0.01;
+  d.e_c = 3.0;  // cold: the law closes further
+  d.y_c = d.r_c - d.e_c;
+  const Gains g{0.2, 2.0e-3, 0.025};
+  const PinnLossResult r = obj.Evaluate(d, g, 0.1);
+  ASSERT_EQ(r.u0_kg_s, 0.0);
+  ASSERT_GT(r.physics, 0.0);
+  for (int j = 0; j < 3; ++j) EXPECT_EQ(r.dphys_dgains[j], 0.0) << j;
+  Gains g2 = g;
+  g2.ki *= 1.5;
+  g2.kp *= 1.2;
+  EXPECT_EQ(obj.Evaluate(d, g2, 0.1).physics, r.physics);
+  // ... and off the limit the residual is that of the applied spray shifted by
+  // the command's increment: with u_0 = u_applied it equals kApplied's.
+  PinnStepData still = SampleStep();
+  still.de_c = 0.0;
+  still.e_c = 0.0;
+  still.y_c = still.r_c;
+  still.dt_gt_c = 0.0;
+  const PinnObjective applied{PinnConfig{}};
+  EXPECT_EQ(obj.Evaluate(still, g, 0.1).physics, applied.Evaluate(still, g, 0.1).physics);
+  EXPECT_EQ(obj.Evaluate(still, g, 0.1).dphys_df, applied.Evaluate(still, g, 0.1).dphys_df);
+}
+
+// The whole online gradient with the residual at the command, through the
+// network: L_total in 30 parameters over all five layers and in f_learn, at a
+// state reached by online learning with kCommand (central differences, as in
+// FullOnlineGradientMatchesFiniteDifferences below); and the part of the
+// weights' gradient that comes from L_physics alone is nonzero and matches
+// the differences of mu L_physics, where the default's is exactly zero.
+TEST(PinnTuner, CommandResidualOnlineGradientReachesTheWeightsAndMatchesFiniteDifferences) {
+  PinnConfig c = CommandResidual();
+  c.output_init_scale = 0.1;
+  PinnTuner t(c);
+  RunLeakLoop(t, 5, 1150.0);
+  const PinnStepData d = t.last_step_data();
+  const PinnObjective& obj = t.objective();
+  const GainTransform& tf = t.transform();
+  const Eigen::Vector3d n = obj.NetworkInput(d.e_c, d.y_c, d.t_gt_c);
+  const double f0 = t.leak_learned_kg_s();
+  ASSERT_GT(f0, 0.1);
+  auto losses = [&](Mlp& net, double f) {
+    const Mlp::Vector& z = net.Forward(n);
+    return obj.Evaluate(d, tf.Apply(z.data(), nullptr), f);
+  };
+  Mlp net = t.network();
+  const Mlp::Vector& z = net.Forward(n);
+  double dg[3];
+  const Gains g = tf.Apply(z.data(), dg);
+  const PinnLossResult r = obj.Evaluate(d, g, f0);
+  ASSERT_GT(r.physics, 0.0);
+  Mlp::Vector up(3), up_phys(3);
+  for (int j = 0; j < 3; ++j) {
+    up(j) = r.dtotal_dgains[j] * dg[j];
+    up_phys(j) = r.dphys_dgains[j] * dg[j];
+  }
+  net.Backward(up);
+  Mlp::Vector grad = Mlp::Vector::Zero(net.num_params());
+  net.AddGradientTo(grad);
+  Mlp net_phys = t.network();
+  net_phys.Forward(n);
+  net_phys.Backward(up_phys);
+  Mlp::Vector grad_phys = Mlp::Vector::Zero(net.num_params());
+  net_phys.AddGradientTo(grad_phys);
+  ASSERT_GT(grad_phys.norm(), 1e-6 * grad.norm());
+  std::mt19937_64 rng(23);
+  int checked = 0;
+  double worst = 0.0;
+  for (int l = 0; l < net.num_layers(); ++l) {
+    const Eigen::Index begin = net.weight_offset(l);
+    const Eigen::Index end = l + 1 < net.num_layers() ? net.weight_offset(l + 1) : net.num_params();
+    std::uniform_int_distribution<Eigen::Index> pick(begin, end - 1);
+    for (int k = 0; k < 6; ++k) {
+      const Eigen::Index i = pick(rng);
+      Mlp p = t.network();
+      const double h = 1e-3;
+      p.params()(i) += h;
+      const PinnLossResult lp = losses(p, f0);
+      p.params()(i) -= 2 * h;
+      const PinnLossResult lm = losses(p, f0);
+      const double fd = (lp.total - lm.total) / (2 * h);
+      const double fd_phys = c.mu * (lp.physics - lm.physics) / (2 * h);
+      EXPECT_NEAR(grad(i), fd, 1e-4 * std::abs(fd) + 1e-9) << "layer " << l << " param " << i;
+      EXPECT_NEAR(grad_phys(i), fd_phys, 1e-4 * std::abs(fd_phys) + 1e-9) << "layer " << l << " param " << i;
+      if (std::abs(fd) > 1e-6) worst = std::max(worst, std::abs(grad(i) - fd) / std::abs(fd));
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 30);
+  const double hf = 1e-7;
+  Mlp p = t.network();
+  const double fd_f = (losses(p, f0 + hf).total - losses(p, f0 - hf).total) / (2 * hf);
+  EXPECT_NEAR(r.ddata_df + r.dphys_df, fd_f, 1e-5 * std::abs(fd_f) + 1e-8);
+  RecordProperty("worst_relative_error", std::to_string(worst));
+
+  // The default, at the same step data and gains: no L_physics part at all.
+  const PinnObjective applied{PinnConfig{}};
+  const PinnLossResult ra = applied.Evaluate(d, g, f0);
+  for (int j = 0; j < 3; ++j) EXPECT_EQ(ra.dphys_dgains[j], 0.0) << j;
+}
+
 TEST(PinnTuner, FullOnlineGradientMatchesFiniteDifferences) {
   PinnConfig c;
   c.output_init_scale = 0.1;
