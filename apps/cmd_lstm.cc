@@ -151,8 +151,14 @@ void Train(const tuners::LstmDataset& ds, const TrainArgs& a, const std::string&
   // Written beside the target and renamed: a refused or failed write leaves
   // no file that looks like a model.
   const std::string tmp = a.out + ".tmp";
-  tuners::SaveLstmModel(model, tmp);
-  std::filesystem::rename(tmp, a.out);
+  try {
+    tuners::SaveLstmModel(model, tmp);
+    std::filesystem::rename(tmp, a.out);
+  } catch (...) {
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    throw;
+  }
   std::printf("MSE (normalised targets): train %.5f  val %.5f  test %.5f; wrote %s\n", train_mse, val_mse, test_mse,
               a.out.c_str());
 }

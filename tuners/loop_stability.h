@@ -93,9 +93,12 @@ struct LoopMargins {
 
 /// Responses of the sampled loop (deviations from the operating point) to
 /// two probes, each from rest over the same number of samples: an
-/// unmeasured spray step delivered at the valve (a leak or a valve bias) and
-/// a set-point step. IAE of the true outlet x1, and the total variation of
-/// the law's command sum |du_k - du_{k-1}| (valve travel).
+/// unmeasured spray offset entering with the command, through the valve's
+/// lag (a valve bias; a leak bypasses the valve's lag, which at 3 s against
+/// the loop's minutes barely matters), and a set-point step. IAE of the true
+/// outlet x1 over samples 1..N after the step (sample 0, before the loop can
+/// act, is left out), and the total variation of the law's command
+/// sum |du_k - du_{k-1}| (valve travel).
 struct LoopResponses {
   double iae_disturbance_c_s{0.0};  ///< sum |x1| dt after the spray step [degC s]
   double iae_setpoint_c_s{0.0};     ///< sum |r - x1| dt after the set-point step [degC s]

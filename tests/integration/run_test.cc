@@ -234,7 +234,11 @@ TEST_F(RunFolders, LstmPipelineRefusesAModelThatHasNotLearned) {
                        root_);
   EXPECT_NE(c.exit_code, 0) << c.out << c.err;
   EXPECT_NE(c.err.find("refusing to write"), std::string::npos) << c.err;
-  EXPECT_NE(c.err.find("train-mean predictor"), std::string::npos) << c.err;
+  // Either reason: no epoch beat the initial weights, or the best one does
+  // not beat the train-mean predictor.
+  EXPECT_TRUE(c.err.find("train-mean predictor") != std::string::npos ||
+              c.err.find("best_epoch 0") != std::string::npos)
+      << c.err;
   EXPECT_FALSE(fs::exists(model));
   EXPECT_FALSE(fs::exists(model.string() + ".tmp"));
 }
