@@ -35,7 +35,11 @@ if [ "${HRSG_SANITIZE_TESTS:-1}" != 0 ]; then
   export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
   export LSAN_OPTIONS=suppressions=$root/tests/fuzz/lsan.supp:print_suppressions=0
-  ctest --test-dir "$asan" --output-on-failure -j "$jobs" -LE "slow|external"
+  # Lean: not the slow and external labels, nor PiTuning's two-start
+  # convergence test (a unit test of tune-pi's optimiser, 24 s in Release
+  # and minutes under the sanitizers; its code paths run in the other
+  # PiTuning tests here too).
+  ctest --test-dir "$asan" --output-on-failure -j "$jobs" -LE "slow|external" -E "^PiTuning\.TwoStartsReachOneOptimum"
   # T34 on a second build type: the Release and the sanitizer build's hrsg
   # must write the same decision logs, bit for bit (a run and a replay).
   bash "$root/scripts/cross-build-hash.sh" "${HRSG_BUILD_DIR:-$root/build}" "$asan"
