@@ -479,7 +479,8 @@ LstmDataset LoadLstmDataset(const std::filesystem::path& dir) {
                     &g.gains.kp, &g.gains.ki, &g.gains.kff, &o.y_c, &o.x2_c, &o.t_in_c, &o.t_gt_c, &o.steam_flow_kg_s,
                     &o.spray_kg_s, &g.cost, &g.cost_baseline, &g.gain_margin, &g.restart_spread, &g.restart_cost_gap,
                     &g.evaluations, &g.nlopt_result) != 18 ||
-        idx != static_cast<long>(ds.segments.size()) || !g.gains.finite()) {
+        idx != static_cast<long>(ds.segments.size()) || !g.gains.finite() || !g.op.finite() ||
+        std::count(line.begin(), line.end(), ',') != 17) {
       throw std::runtime_error("lstm dataset: " + sp.string() + ":" + std::to_string(line_no) + ": malformed row");
     }
     ds.segments.push_back(g);
@@ -489,7 +490,7 @@ LstmDataset LoadLstmDataset(const std::filesystem::path& dir) {
   if (f == nullptr) throw std::runtime_error("lstm dataset: cannot open " + fp.string());
   unsigned long long seed = 0;
   if (std::fscanf(f, "# dt_s=%lf seed=%llu steps_per_segment=%d\n", &ds.dt_s, &seed, &ds.steps_per_segment) != 3 ||
-      ds.steps_per_segment < 1) {
+      ds.steps_per_segment < 1 || !(ds.dt_s > 0.0) || !std::isfinite(ds.dt_s)) {
     std::fclose(f);
     throw std::runtime_error("lstm dataset: " + fp.string() + ":1: malformed header");
   }
@@ -511,7 +512,13 @@ LstmDataset LoadLstmDataset(const std::filesystem::path& dir) {
     }
     ds.features.col(k) << v[0], v[1], v[2], v[3], v[4];
   }
+  char extra[2];
+  const bool trailing = std::fscanf(f, " %1s", extra) == 1;
   std::fclose(f);
+  if (trailing) {
+    throw std::runtime_error("lstm dataset: " + fp.string() + ":" + std::to_string(cols + 3) +
+                             ": more rows than segments.csv has segments");
+  }
   if (!ds.features.allFinite()) throw std::runtime_error("lstm dataset: " + fp.string() + ": non-finite feature");
   return ds;
 }
