@@ -2,8 +2,10 @@ cmake_minimum_required(VERSION 3.25)
 project(hrsg_ftc VERSION 0.1.0 LANGUAGES CXX)
 
 # hrsg-ftc: fault-tolerant supervisory control of HRSG steam temperature.
-# One library per component folder; dependencies run one way:
-#   scenarios, plant  <-  estimators  <-  tuners  <-  supervisor  <-  apps
+# One library per component folder (docs/architecture.md); dependencies run
+# one way, each target linking only the ones below it:
+#   scenarios  <-  plant  <-  {estimators, tuners}  <-  supervisor  <-  studies  <-  apps
+# (estimators and tuners do not know each other; the supervisor joins them).
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -32,6 +34,7 @@ add_subdirectory(plant)
 add_subdirectory(estimators)
 add_subdirectory(tuners)
 add_subdirectory(supervisor)
+add_subdirectory(studies)
 add_subdirectory(apps)
 
 if(HRSG_BUILD_TESTS)

@@ -14,4 +14,4 @@ add_executable(hrsg
   cmd_campaign.cc
   cmd_tune_pi.cc
 )
-target_link_libraries(hrsg PRIVATE hrsg::supervisor CLI11::CLI11 hrsg_warnings)
+target_link_libraries(hrsg PRIVATE hrsg::studies CLI11::CLI11 hrsg_warnings)

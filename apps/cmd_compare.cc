@@ -3,9 +3,9 @@
 #include <iostream>
 
 #include "apps/commands.h"
-#include "supervisor/compare.h"
-#include "supervisor/report.h"
-#include "supervisor/sweep.h"
+#include "studies/compare.h"
+#include "studies/report.h"
+#include "studies/sweep.h"
 
 namespace hrsg::apps {
 
@@ -47,7 +47,7 @@ void RegisterCompare(CLI::App& app) {
   cmd->callback([args, seeds_opt] {
     std::vector<scenarios::Scenario> scs;
     for (const auto& path : args->scenarios) scs.push_back(scenarios::LoadScenario(path));
-    supervisor::CompareOptions opt;
+    studies::CompareOptions opt;
     opt.policies = args->policies;
     opt.plant = args->plant;
     opt.out_dir = args->out;
@@ -57,24 +57,24 @@ void RegisterCompare(CLI::App& app) {
       opt.supervisor = scenarios::LoadPolicyFile(args->policy_files.front());
     } else {
       for (const auto& path : args->policy_files)
-        opt.variants.push_back({supervisor::VariantLabelOf(path), scenarios::LoadPolicyFile(path)});
+        opt.variants.push_back({studies::VariantLabelOf(path), scenarios::LoadPolicyFile(path)});
     }
     if (seeds_opt->count() > 0) {
-      supervisor::SweepOptions so;
-      so.seeds = supervisor::ParseSeedList(args->seeds);
+      studies::SweepOptions so;
+      so.seeds = studies::ParseSeedList(args->seeds);
       so.baseline = args->baseline;
       so.compare = opt;
-      const auto sweep = supervisor::SeedSweep(scs, so);
-      std::cout << supervisor::SweepTable(sweep);
+      const auto sweep = studies::SeedSweep(scs, so);
+      std::cout << studies::SweepTable(sweep);
       std::cout << "wrote " << args->out << "/{sweep.json,sweep.csv,sweep.md} and " << args->out << "/seed_K/ for K in "
-                << supervisor::FormatSeedList(sweep.seeds) << "\n";
-      if (!args->no_report) std::cout << "wrote " << supervisor::WriteReport(args->out).html.string() << "\n";
+                << studies::FormatSeedList(sweep.seeds) << "\n";
+      if (!args->no_report) std::cout << "wrote " << studies::WriteReport(args->out).html.string() << "\n";
       return;
     }
-    const auto results = supervisor::ComparePolicies(scs, opt);
+    const auto results = studies::ComparePolicies(scs, opt);
     std::cout << supervisor::KpiTable(results);
     std::cout << "wrote " << args->out << "/{summary.json,summary.csv,summary.md} and one folder per run\n";
-    if (!args->no_report) std::cout << "wrote " << supervisor::WriteReport(args->out).html.string() << "\n";
+    if (!args->no_report) std::cout << "wrote " << studies::WriteReport(args->out).html.string() << "\n";
   });
 }
 

@@ -6,12 +6,12 @@
 #include <memory>
 
 #include "apps/commands.h"
-#include "supervisor/fdi_eval.h"
+#include "studies/fdi_eval.h"
 
 namespace hrsg::apps {
 
 void RegisterFdi(CLI::App& app) {
-  auto opt = std::make_shared<supervisor::FdiEvalOptions>();
+  auto opt = std::make_shared<studies::FdiEvalOptions>();
   auto out = std::make_shared<std::string>();
   auto no_figure = std::make_shared<bool>(false);
   auto onsets = std::make_shared<std::vector<std::string>>(std::vector<std::string>{"steady", "load_ramp", "flow_change"});
@@ -51,18 +51,18 @@ void RegisterFdi(CLI::App& app) {
     opt->out_dir = *out;
     opt->onsets.clear();
     for (const auto& o : *onsets)
-      opt->onsets.push_back(o == "steady"      ? supervisor::FdiOnset::kSteady
-                            : o == "load_ramp" ? supervisor::FdiOnset::kLoadRamp
-                                               : supervisor::FdiOnset::kFlowChange);
+      opt->onsets.push_back(o == "steady"      ? studies::FdiOnset::kSteady
+                            : o == "load_ramp" ? studies::FdiOnset::kLoadRamp
+                                               : studies::FdiOnset::kFlowChange);
     opt->ramps_s.clear();
     for (const auto& p : *profiles) opt->ramps_s.push_back(p == "step" ? 0.0 : *incipient_s);
-    if (!*no_figure) supervisor::RequireFdiFigureTools();  // before a run that may take hours
-    const supervisor::FdiReport rep = supervisor::RunFdiEval(*opt);
-    std::cout << supervisor::FdiMarkdown(rep);
+    if (!*no_figure) studies::RequireFdiFigureTools();  // before a run that may take hours
+    const studies::FdiReport rep = studies::RunFdiEval(*opt);
+    std::cout << studies::FdiMarkdown(rep);
     std::cout << "wrote " << *out << "/{fdi.csv,fdi.json,fdi.md} (" << rep.wall_time_s << " s)\n";
     if (!*no_figure) {
       std::vector<std::string> notes;
-      for (const auto& f : supervisor::WriteFdiFigures(rep, *out, notes)) std::cout << "wrote " << f.string() << "\n";
+      for (const auto& f : studies::WriteFdiFigures(rep, *out, notes)) std::cout << "wrote " << f.string() << "\n";
       for (const auto& n : notes) std::cout << "  " << n << "\n";
     }
   });

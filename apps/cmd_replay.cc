@@ -7,7 +7,7 @@
 #include "supervisor/runner.h"
 #include "scenarios/scenario.h"
 #include "supervisor/replay.h"
-#include "supervisor/report.h"
+#include "studies/report.h"
 
 namespace hrsg::apps {
 
@@ -82,7 +82,7 @@ void RegisterReplay(CLI::App& app) {
     std::cout << "replayed " << q.rows << " rows as " << q.steps << " steps: " << q.rejected_rows << " rejected rows, "
               << q.gaps << " gaps (" << q.gap_steps << " steps), " << q.invalid_cells << " invalid cells; wrote "
               << args->out << "\n";
-    if (!args->no_report) std::cout << "wrote " << supervisor::WriteReport(args->out).html.string() << "\n";
+    if (!args->no_report) std::cout << "wrote " << studies::WriteReport(args->out).html.string() << "\n";
   });
 }
 

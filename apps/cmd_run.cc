@@ -8,9 +8,9 @@
 
 #include "apps/commands.h"
 #include "scenarios/scenario.h"
-#include "supervisor/report.h"
+#include "studies/report.h"
 #include "supervisor/runner.h"
-#include "supervisor/sweep.h"
+#include "studies/sweep.h"
 
 namespace hrsg::apps {
 
@@ -36,7 +36,7 @@ void RegisterRun(CLI::App& app) {
   auto* seed_opt = cmd->add_option("--seed", args->seed,
                                    "Seed in place of the scenario's own (it draws the sensor noise and the PINN's "
                                    "initialisation); recorded in the manifest, so hrsg rerun repeats it");
-  seed_opt->check(CLI::Range(std::uint64_t{0}, supervisor::kSeedLimit - 1));
+  seed_opt->check(CLI::Range(std::uint64_t{0}, studies::kSeedLimit - 1));
   cmd->add_flag("--accommodate", args->accommodate,
                 "Fault accommodation: once the leak is sized, reduce the valve command by f_hat");
   cmd->add_flag("--no-anti-windup", args->no_anti_windup,
@@ -61,7 +61,7 @@ void RegisterRun(CLI::App& app) {
     std::cout << supervisor::KpiTable({r});
     std::cout << "wrote " << args->out << "/{timeseries.csv,events.csv,kpis.json}  (" << r.steps << " steps, "
               << std::fixed << std::setprecision(3) << r.wall_time_s << " s wall)\n";
-    if (!args->no_report) std::cout << "wrote " << supervisor::WriteReport(args->out).html.string() << "\n";
+    if (!args->no_report) std::cout << "wrote " << studies::WriteReport(args->out).html.string() << "\n";
   });
 }
 

@@ -1,5 +1,5 @@
 // hrsg tune-pi: tune the fixed PI+feedforward on the closed loop over
-// training scenarios (supervisor/pi_tuning.h) and write DIR/pi_tuned.toml and
+// training scenarios (studies/pi_tuning.h) and write DIR/pi_tuned.toml and
 // DIR/evaluations.csv.
 #include <algorithm>
 #include <cstdio>
@@ -13,7 +13,7 @@
 
 #include "apps/commands.h"
 #include "scenarios/scenario.h"
-#include "supervisor/pi_tuning.h"
+#include "studies/pi_tuning.h"
 #include "supervisor/runner.h"
 
 namespace hrsg::apps {
@@ -49,7 +49,7 @@ void RegisterTunePi(CLI::App& app) {
     std::vector<std::string> files;
     std::string out;
     std::vector<std::string> starts;
-    supervisor::PiTuningConfig config;
+    studies::PiTuningConfig config;
     bool quiet{false};
   };
   auto o = std::make_shared<Opts>();
@@ -87,7 +87,7 @@ void RegisterTunePi(CLI::App& app) {
     // (TunePi loads them again), the settings; then the output folder must
     // be usable before minutes of runs.
     for (const auto& f : o->files) scenarios::LoadScenario(f);
-    if (cfg.starts.empty()) cfg.starts = supervisor::DefaultPiTuningStarts(cfg.bounds);
+    if (cfg.starts.empty()) cfg.starts = studies::DefaultPiTuningStarts(cfg.bounds);
     if (auto e = cfg.Validate(); !e.empty()) throw std::invalid_argument("tune-pi: " + e);
     supervisor::MakePlant(cfg.plant, {});  // an unknown plant name throws
     std::error_code ec;
@@ -106,7 +106,7 @@ void RegisterTunePi(CLI::App& app) {
     cl << " --xtol-rel " << cfg.xtol_rel << " --xtol-abs " << cfg.xtol_abs << " --initial-step " << cfg.initial_step
        << " --max-evaluations " << cfg.max_evaluations;
     if (!o->quiet)
-      cfg.on_evaluation = [](const supervisor::PiEvaluation& e) {
+      cfg.on_evaluation = [](const studies::PiEvaluation& e) {
         std::fprintf(stderr, "tune-pi: eval %3d start %d: kp %.6g ki %.6g kff %.6g  J %.4f (IAE %.4f + effort %.4f",
                      e.number, e.start, e.gains.kp, e.gains.ki, e.gains.kff, e.objective, e.iae_sum_c_s,
                      e.effort_sum_c_s);
@@ -117,8 +117,8 @@ void RegisterTunePi(CLI::App& app) {
         if (!e.margins.empty()) std::fprintf(stderr, " min GM %.3f", gm);
         std::fprintf(stderr, "\n");
       };
-    const supervisor::PiTuningResult r = supervisor::TunePi(o->files, cfg);
-    supervisor::WritePiTuning(o->out, r, cfg, cl.str());
+    const studies::PiTuningResult r = studies::TunePi(o->files, cfg);
+    studies::WritePiTuning(o->out, r, cfg, cl.str());
     std::printf("tune-pi: %zu scenarios, %zu evaluations, %.1f s\n", r.scenario_files.size(), r.evaluations.size(),
                 r.wall_time_s);
     for (size_t s = 0; s < r.starts.size(); ++s) {

@@ -8,7 +8,7 @@ function(hrsg_add_bench name)
 endfunction()
 
 hrsg_add_bench(closed_loop_bench closed_loop_bench.cc)
-target_link_libraries(closed_loop_bench PRIVATE hrsg::supervisor)
+target_link_libraries(closed_loop_bench PRIVATE hrsg::studies)
 
 hrsg_add_bench(lstm_bench lstm_bench.cc)
 target_link_libraries(lstm_bench PRIVATE hrsg::tuners)

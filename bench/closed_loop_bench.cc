@@ -9,7 +9,7 @@
 #include "plant/reduced_plant.h"
 #include "plant/sensors.h"
 #include "scenarios/scenario.h"
-#include "supervisor/compare.h"
+#include "studies/compare.h"
 #include "supervisor/runner.h"
 #include "supervisor/supervisor.h"
 
@@ -82,12 +82,12 @@ void BM_ComparePaperAllPolicies(benchmark::State& state) {
   const auto sc = scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/paper_load_ramp_leak.toml");
   const std::filesystem::path out =
       std::filesystem::temp_directory_path() / ("hrsg_bench_compare_" + std::to_string(::getpid()));
-  supervisor::CompareOptions opt;
+  studies::CompareOptions opt;
   opt.policies = {"all"};
   opt.out_dir = out.string();
   opt.threads = static_cast<int>(state.range(0));
   for (auto _ : state) {
-    auto r = supervisor::ComparePolicies({sc}, opt);
+    auto r = studies::ComparePolicies({sc}, opt);
     benchmark::DoNotOptimize(r.size());
   }
   std::filesystem::remove_all(out);

@@ -14,6 +14,10 @@
 # Every output file but manifest.json (it names the binary and the wall
 # clock) is hashed with SHA-256; the two sets must be identical.
 #
+# Build A's hashes and replay input are cached in BUILD_DIR_A/output-hash-cache/
+# under the SHA-256 of its binary, so comparing many candidates against one
+# baseline runs the baseline once.
+#
 # Exit status: 0 if every file matches, 1 on a mismatch (the differing files
 # are listed), 2 on a usage error or a failed command. HRSG_OUTPUT_KEEP=1 keeps
 # the work folder and prints its path.
@@ -45,7 +49,14 @@ outputs() {  # LABEL BUILD_DIR: every command of one build into $work/LABEL
     { echo "output-hash.sh: $hrsg compare --seeds failed (see $out.log)" >&2; exit 2; }
   (cd "$out" && find . -type f ! -name manifest.json -print0 | sort -z | xargs -0 sha256sum) >"$work/$label.sha256"
 }
-outputs A "$1"
+key=$(sha256sum "$1/apps/hrsg" | cut -c1-16)
+cache=$1/output-hash-cache/$key
+if [ -f "$cache/A.sha256" ] && [ -f "$cache/replay-input.csv" ]; then
+  cp "$cache/A.sha256" "$cache/replay-input.csv" "$work/"
+else
+  outputs A "$1"
+  mkdir -p "$cache" && cp "$work/A.sha256" "$work/replay-input.csv" "$cache/" 2>/dev/null || true
+fi
 outputs B "$2"
 n=$(wc -l <"$work/A.sha256")
 if cmp -s "$work/A.sha256" "$work/B.sha256"; then

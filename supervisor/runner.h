@@ -46,7 +46,7 @@ struct RunOptions {
   /// policy name itself is `policy` above (the CLI resolves it: --policy,
   /// else the policy file's, else the scenario's, else fixed:pi).
   scenarios::SupervisorSpec supervisor;
-  /// A comparison variant's label (supervisor/compare.h): the result's
+  /// A comparison variant's label (studies/compare.h): the result's
   /// policy, in kpis.json and every summary, is then RunRowName(policy,
   /// label). Empty (default): the policy. Recorded in the manifest when set.
   std::string label;

@@ -1,7 +1,7 @@
 #include "supervisor/tuner_registry.h"
 
 #include "plant/valve.h"
-#include "supervisor/pi_tuning.h"
+#include "tuners/gains_file.h"
 #include "tuners/baseline_pi.h"
 #include "tuners/lstm_tuner.h"
 #include "tuners/pinn_tuner.h"
@@ -40,7 +40,7 @@ std::vector<TunerEntry> MakeTuners(const TunerContext& context) {
   // The fixed PI+FF tuned on the closed loop by `hrsg tune-pi` on
   // scenarios/training/ (docs/control.md, "The tuned fixed PI"): arbitrable,
   // held to the default envelope like every learner.
-  out.push_back({std::make_unique<tuners::FixedGainTuner>("pi_tuned", LoadPiTunedGains(PiTunedPath(root))),
+  out.push_back({std::make_unique<tuners::FixedGainTuner>("pi_tuned", tuners::LoadPiTunedGains(PiTunedPath(root))),
                  tuners::GainEnvelope{}});
   // The paper's PI read as % of the valve range per degC and an integral
   // time (tuners/baseline_pi.h); like pi_paper, a reference only, checked

@@ -2,6 +2,7 @@ hrsg_add_library(tuners
   baseline_pi.cc
   control_law.cc
   gains.cc
+  gains_file.cc
   lstm_dataset.cc
   lstm_kernels.cc
   lstm_model.cc
@@ -13,7 +14,7 @@ hrsg_add_library(tuners
   pinn_tuner.cc
   tuner.cc
 )
-target_link_libraries(hrsg_tuners PUBLIC hrsg::plant hrsg::estimators Eigen3::Eigen PRIVATE NLopt::nlopt)
+target_link_libraries(hrsg_tuners PUBLIC hrsg::plant Eigen3::Eigen PRIVATE NLopt::nlopt tomlplusplus::tomlplusplus)
 target_link_libraries(hrsg_tuners PRIVATE nlohmann_json::nlohmann_json)  # lstm_model.cc
 # OpenMP for lstm_dataset.cc only (parallel segment optimisation); the network
 # code stays single-threaded and bit-reproducible.

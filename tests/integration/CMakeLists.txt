@@ -27,17 +27,17 @@ add_dependencies(crash_test hrsg)
 # closed-loop runs, with sensor and tuner faults, and one run with the traps on.
 # Labelled slow (42 runs, ~30 s): the sanitized pass's UBSan float-divide-by-zero
 # covers part of it there.
-hrsg_add_test(fe_trap_test SOURCES fe_trap_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
+hrsg_add_test(fe_trap_test SOURCES fe_trap_test.cc LIBS hrsg::studies hrsg::scenarios LABELS slow)
 
 # Issue 7's targets on the shipped scenarios and over 8 seeds (178 closed-loop runs with the 22 policies of
 # issue 19, ~4 min on the shared machine; slow).
-hrsg_add_test(supervisor_targets_test SOURCES supervisor_targets_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
+hrsg_add_test(supervisor_targets_test SOURCES supervisor_targets_test.cc LIBS hrsg::studies hrsg::scenarios LABELS slow)
 
 # T26: detection delay against leak size, 4 sizes x 20 seeds + 4 noise-free runs of 2400 steps (~14 s; slow).
-hrsg_add_test(detection_delay_test SOURCES detection_delay_test.cc LIBS hrsg::supervisor hrsg::estimators LABELS slow)
+hrsg_add_test(detection_delay_test SOURCES detection_delay_test.cc LIBS hrsg::studies hrsg::estimators LABELS slow)
 
 # T29: the residual-noise monitor in closed loop (the 24 h fault-free day and 3 paper runs, ~15 s; slow).
-hrsg_add_test(noise_monitor_test SOURCES noise_monitor_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
+hrsg_add_test(noise_monitor_test SOURCES noise_monitor_test.cc LIBS hrsg::studies hrsg::scenarios LABELS slow)
 target_compile_definitions(noise_monitor_test PRIVATE HRSG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # T20, T21: back-calculation against the naive-PI baseline in closed loop (6 runs of 3600 steps).
@@ -49,8 +49,8 @@ hrsg_add_test(substitute_test SOURCES substitute_test.cc
   LIBS hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)
 # Issue 20's targets across the operating envelope over seeds 1-3 (222 closed-loop runs with the 17
 # arbitrating policies and fixed:pi of issue 19, ~8 min on the shared machine; slow).
-hrsg_add_test(envelope_targets_test SOURCES envelope_targets_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
+hrsg_add_test(envelope_targets_test SOURCES envelope_targets_test.cc LIBS hrsg::studies hrsg::scenarios LABELS slow)
 # Issue 19: the shipped LSTM has learned and schedules its gains with the operating point (3 closed-loop runs, ~5 s).
 hrsg_add_test(lstm_schedule_test SOURCES lstm_schedule_test.cc LIBS hrsg::supervisor hrsg::scenarios hrsg::tuners nlohmann_json::nlohmann_json)
 # Issue 19: the comparison out of sample over seeds 1-3 (72 closed-loop runs, ~45 s; slow).
-hrsg_add_test(comparison_test SOURCES comparison_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS slow)
+hrsg_add_test(comparison_test SOURCES comparison_test.cc LIBS hrsg::studies hrsg::scenarios LABELS slow)

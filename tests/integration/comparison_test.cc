@@ -26,10 +26,12 @@
 #include <vector>
 
 #include "scenarios/scenario.h"
-#include "supervisor/sweep.h"
+#include "studies/sweep.h"
 
 namespace hrsg::supervisor {
 namespace {
+
+using namespace hrsg::studies;  // the study drivers these targets are measured with
 
 scenarios::Scenario Load(const std::string& file) {
   return scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/" + file);

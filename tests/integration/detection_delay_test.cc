@@ -15,10 +15,12 @@
 #include <cstdio>
 
 #include "estimators/leak_estimator.h"
-#include "supervisor/fdi_eval.h"
+#include "studies/fdi_eval.h"
 
 namespace hrsg::supervisor {
 namespace {
+
+using namespace hrsg::studies;  // the study drivers these targets are measured with
 
 TEST(DetectionDelay, T26StepLeaksAreFoundWithinTheReferenceDelayAndNeverMissedFromTheDesignSize) {
   const double f_design = estimators::LeakEstimatorConfigFor("truth").design_shift_kg_s;

@@ -23,11 +23,13 @@
 #include <vector>
 
 #include "scenarios/scenario.h"
-#include "supervisor/fault_injection.h"
+#include "studies/fault_injection.h"
 #include "supervisor/runner.h"
 
 namespace hrsg::supervisor {
 namespace {
+
+using namespace hrsg::studies;  // the study drivers these targets are measured with
 
 constexpr int kTrapped = FE_INVALID | FE_DIVBYZERO | FE_OVERFLOW;
 

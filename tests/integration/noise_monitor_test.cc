@@ -10,11 +10,13 @@
 #include <string>
 
 #include "scenarios/scenario.h"
-#include "supervisor/campaign.h"
+#include "studies/campaign.h"
 #include "supervisor/runner.h"
 
 namespace hrsg::supervisor {
 namespace {
+
+using namespace hrsg::studies;  // the study drivers these targets are measured with
 
 RunResult RunWithNoise(const std::string& file, double temperature_noise_sd_c) {
   scenarios::Scenario sc = scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/" + file);

@@ -35,11 +35,13 @@
 #include "scenarios/scenario.h"
 #include "supervisor/policy.h"
 #include "supervisor/runner.h"
-#include "supervisor/sweep.h"
+#include "studies/sweep.h"
 #include "supervisor/tuner_registry.h"
 
 namespace hrsg::supervisor {
 namespace {
+
+using namespace hrsg::studies;  // the study drivers these targets are measured with
 
 scenarios::Scenario Load(const std::string& file) {
   return scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/" + file);

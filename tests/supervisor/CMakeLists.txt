@@ -2,13 +2,10 @@
 hrsg_add_test(kpis_test SOURCES kpis_test.cc LIBS hrsg::supervisor LABELS unit)
 hrsg_add_test(run_log_test SOURCES run_log_test.cc LIBS hrsg::supervisor LABELS unit)
 hrsg_add_test(supervisor_test SOURCES supervisor_test.cc LIBS hrsg::supervisor hrsg::tuners LABELS unit)
-hrsg_add_test(report_test SOURCES report_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS unit)
 hrsg_add_test(policy_test SOURCES policy_test.cc LIBS hrsg::supervisor LABELS unit)
 hrsg_add_test(oscillation_monitor_test SOURCES oscillation_monitor_test.cc LIBS hrsg::supervisor hrsg::tuners nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(arbitration_test SOURCES arbitration_test.cc LIBS hrsg::supervisor hrsg::tuners hrsg::plant hrsg::estimators hrsg::scenarios LABELS unit)
 hrsg_add_test(replay_test SOURCES replay_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS unit)
-hrsg_add_test(compare_test SOURCES compare_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS unit)
-hrsg_add_test(fdi_eval_test SOURCES fdi_eval_test.cc LIBS hrsg::supervisor nlohmann_json::nlohmann_json)
 hrsg_add_test(run_log_faults_test SOURCES run_log_faults_test.cc
   LIBS hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(manifest_test SOURCES manifest_test.cc
@@ -18,12 +15,9 @@ hrsg_add_test(supervisor_faults_test SOURCES supervisor_faults_test.cc
 hrsg_add_test(supervisor_property_test SOURCES supervisor_property_test.cc LIBS hrsg::supervisor hrsg::tuners nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(supervisor_simplex_test SOURCES supervisor_simplex_test.cc LIBS hrsg::supervisor hrsg::tuners hrsg::plant LABELS unit)
 hrsg_add_test(replay_quality_test SOURCES replay_quality_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS integration)
-hrsg_add_test(campaign_test SOURCES campaign_test.cc LIBS hrsg::supervisor hrsg::tuners hrsg::scenarios LABELS integration)
 # T37: the non-finite rule of kpis.json, summary.json and the other JSON files.
 hrsg_add_test(json_rule_test SOURCES json_rule_test.cc
   LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS unit)
-hrsg_add_test(sweep_test SOURCES sweep_test.cc LIBS hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
-hrsg_add_test(sweep_report_test SOURCES sweep_report_test.cc LIBS hrsg::supervisor LABELS unit)
 # Issue 20: the stability check and the loop monitor across the envelope; the
 # truth-plant closed loops make the margin agreement test slow.
 hrsg_add_test(supervisor_stability_test SOURCES supervisor_stability_test.cc
@@ -32,7 +26,3 @@ hrsg_add_test(supervisor_stability_test SOURCES supervisor_stability_test.cc
 # differs from the default (docs/pinn.md, "Ablation: what trains the weights").
 hrsg_add_test(pinn_ablation_test SOURCES pinn_ablation_test.cc
   LIBS hrsg::supervisor hrsg::tuners hrsg::plant hrsg::scenarios LABELS unit)
-# Issue 19: hrsg tune-pi, the tuned fixed PI and its registry entry; the slow
-# one re-runs the shipped tuning on scenarios/training/ (~1 min).
-hrsg_add_test(pi_tuning_test SOURCES pi_tuning_test.cc LIBS hrsg::supervisor hrsg::tuners hrsg::scenarios LABELS unit)
-hrsg_add_test(pi_tuning_slow_test SOURCES pi_tuning_slow_test.cc LIBS hrsg::supervisor LABELS slow)

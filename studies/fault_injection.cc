@@ -1,4 +1,4 @@
-#include "supervisor/fault_injection.h"
+#include "studies/fault_injection.h"
 
 #include <chrono>
 #include <cmath>
@@ -7,7 +7,7 @@
 #include <stdexcept>
 #include <thread>
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 
 std::string_view ToString(TunerFaultKind k) {
   switch (k) {
@@ -86,7 +86,7 @@ tuners::Gains FaultyTuner::DoPropose(const tuners::Observation& obs) {
   return g;
 }
 
-void InjectTunerFaults(std::vector<TunerEntry>& tuners, const std::vector<TunerFaultSpec>& faults) {
+void InjectTunerFaults(std::vector<supervisor::TunerEntry>& tuners, const std::vector<TunerFaultSpec>& faults) {
   for (const auto& f : faults) {
     if (auto e = f.Validate(); !e.empty()) throw std::invalid_argument("tuner fault on '" + f.tuner + "': " + e);
     bool found = false;
@@ -105,4 +105,4 @@ void InjectTunerFaults(std::vector<TunerEntry>& tuners, const std::vector<TunerF
   }
 }
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

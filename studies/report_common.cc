@@ -1,4 +1,4 @@
-#include "supervisor/report_common.h"
+#include "studies/report_common.h"
 
 #include <fcntl.h>
 #include <spawn.h>
@@ -21,7 +21,7 @@
 
 extern char** environ;
 
-namespace hrsg::supervisor::report_detail {
+namespace hrsg::studies::report_detail {
 
 // ---------------------------------------------------------------- text helpers
 
@@ -292,7 +292,7 @@ void RenderFigures(const fs::path& gnuplot, const Script& script, const fs::path
   if (figures.empty()) return;
   std::error_code ec;
   const fs::path script_path = partial / "report.gp", log_path = partial / "gnuplot.log";
-  WriteFileAtomically(script_path, script.text());
+  supervisor::WriteFileAtomically(script_path, script.text());
   RunGnuplot(gnuplot, script_path, log_path);
   fs::remove(script_path, ec);
   fs::remove(log_path, ec);
@@ -302,7 +302,7 @@ void RenderFigures(const fs::path& gnuplot, const Script& script, const fs::path
       throw std::runtime_error("report: gnuplot did not write " + p.string());
     std::string svg = ReadText(p);
     ReplaceAll(svg, "<title>Gnuplot</title>", "<title>" + HtmlEscape(f.title) + "</title>");
-    WriteFileAtomically(p, svg);
+    supervisor::WriteFileAtomically(p, svg);
     f.svg = InlineSvg(std::move(svg), "f-" + f.id, f.title);
   }
 }
@@ -360,4 +360,4 @@ void AddNote(std::vector<std::string>& notes, const std::string& n) {
   if (std::find(notes.begin(), notes.end(), n) == notes.end()) notes.push_back(n);
 }
 
-}  // namespace hrsg::supervisor::report_detail
+}  // namespace hrsg::studies::report_detail

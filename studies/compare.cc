@@ -1,4 +1,4 @@
-#include "supervisor/compare.h"
+#include "studies/compare.h"
 
 #include <omp.h>
 
@@ -13,7 +13,7 @@
 #include "supervisor/run_log.h"
 #include "supervisor/tuner_registry.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 
 std::string PolicyFolder(const std::string& policy) {
   std::string s = policy;
@@ -40,9 +40,9 @@ std::string VariantLabelOf(const std::string& policy_file) {
 std::vector<CompareRow> CheckedRows(const std::vector<scenarios::Scenario>& scs, const CompareOptions& opt) {
   if (scs.empty()) throw std::invalid_argument("compare: no scenarios");
   std::vector<std::string> policies = opt.policies;
-  const auto known = PolicyNames(TunerIds());
+  const auto known = supervisor::PolicyNames(supervisor::TunerIds());
   if (policies.empty() || (policies.size() == 1 && policies[0] == "all")) policies = known;
-  for (const auto& p : policies) MakePolicy(p, TunerIds());  // refuse unknown names before any run
+  for (const auto& p : policies) supervisor::MakePolicy(p, supervisor::TunerIds());  // refuse unknown names before any run
   for (size_t i = 0; i < policies.size(); ++i)
     for (size_t j = 0; j < i; ++j)
       if (policies[i] == policies[j]) throw std::invalid_argument("compare: policy '" + policies[i] + "' is listed twice");
@@ -63,7 +63,7 @@ std::vector<CompareRow> CheckedRows(const std::vector<scenarios::Scenario>& scs,
       continue;
     }
     for (const auto& v : opt.variants) {
-      const std::string name = RunRowName(p, v.label);
+      const std::string name = supervisor::RunRowName(p, v.label);
       rows.push_back({name, p, v.label, PolicyFolder(name), v.supervisor});
     }
   }
@@ -73,11 +73,11 @@ std::vector<CompareRow> CheckedRows(const std::vector<scenarios::Scenario>& scs,
         throw std::invalid_argument("compare: '" + rows[j].name + "' and '" + rows[i].name +
                                     "' would share the folder '" + rows[i].folder + "'");
   for (const auto& sc : scs) {
-    if (opt.variants.empty()) EffectiveSupervisorSpec(sc.supervisor, opt.supervisor);  // and bad parameters
-    for (const auto& v : opt.variants) EffectiveSupervisorSpec(sc.supervisor, v.supervisor);
+    if (opt.variants.empty()) supervisor::EffectiveSupervisorSpec(sc.supervisor, opt.supervisor);  // and bad parameters
+    for (const auto& v : opt.variants) supervisor::EffectiveSupervisorSpec(sc.supervisor, v.supervisor);
     estimators::FallbackConfig fallback;
     estimators::OutletSubstituteConfig substitute;
-    ApplyFallbackSpec(sc.fallback, fallback, substitute);
+    supervisor::ApplyFallbackSpec(sc.fallback, fallback, substitute);
   }
   for (size_t i = 0; i < scs.size(); ++i)
     for (size_t j = 0; j < i; ++j)
@@ -101,15 +101,15 @@ GridRun GridRunOf(const scenarios::Scenario& sc, const CompareRow& row, const st
   return g;
 }
 
-std::vector<RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOptions& opt) {
+std::vector<supervisor::RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOptions& opt) {
   const int n = static_cast<int>(runs.size());
-  std::vector<RunResult> results(runs.size());
+  std::vector<supervisor::RunResult> results(runs.size());
   std::vector<std::string> errors(runs.size());
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
 #pragma omp parallel for schedule(dynamic, 1)
   for (int i = 0; i < n; ++i) {
     const GridRun& run = runs[i];
-    RunOptions ro;
+    supervisor::RunOptions ro;
     ro.policy = run.policy;
     ro.plant = opt.plant;
     ro.accommodate = opt.accommodate;
@@ -119,7 +119,7 @@ std::vector<RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOp
     ro.supervisor.policy_where.clear();
     ro.out_dir = run.out_dir;
     try {
-      results[i] = RunScenario(run.scenario, ro);
+      results[i] = supervisor::RunScenario(run.scenario, ro);
     } catch (const std::exception& ex) {
       std::ostringstream os;
       os << run.scenario.name << " (seed " << run.scenario.seed << ") / " << run.policy << ": " << ex.what();
@@ -141,23 +141,23 @@ std::string SummaryCsvHeader() {
          "time_outside_5c_s,switch_count";
 }
 
-std::string SummaryCsvRow(const RunResult& r) {
+std::string SummaryCsvRow(const supervisor::RunResult& r) {
   std::string line;
   for (const std::string* field : {&r.scenario, &r.policy, &r.plant}) {
     line += *field;
     line += ',';
   }
-  AppendNumber(line, r.kpis.iae_c_s);
+  supervisor::AppendNumber(line, r.kpis.iae_c_s);
   line += ",";
-  AppendNumber(line, r.kpis.max_overshoot_c);
+  supervisor::AppendNumber(line, r.kpis.max_overshoot_c);
   line += ",";
-  if (r.kpis.settling_time_s) AppendNumber(line, *r.kpis.settling_time_s);
+  if (r.kpis.settling_time_s) supervisor::AppendNumber(line, *r.kpis.settling_time_s);
   line += ",";
-  AppendNumber(line, r.kpis.control_effort_variance);
+  supervisor::AppendNumber(line, r.kpis.control_effort_variance);
   line += ",";
-  AppendNumber(line, r.kpis.max_undershoot_c);
+  supervisor::AppendNumber(line, r.kpis.max_undershoot_c);
   line += ",";
-  AppendNumber(line, r.kpis.time_outside_5c_s);
+  supervisor::AppendNumber(line, r.kpis.time_outside_5c_s);
   line += ',';
   line += std::to_string(r.switch_count);
   return line;
@@ -168,21 +168,21 @@ void RemoveSummaries(const std::filesystem::path& dir) {
   for (const char* f : kSweepSummaryFiles) std::filesystem::remove(dir / f);
 }
 
-void WriteCompareSummary(const std::filesystem::path& out, const std::vector<RunResult>& results) {
+void WriteCompareSummary(const std::filesystem::path& out, const std::vector<supervisor::RunResult>& results) {
   nlohmann::ordered_json list = nlohmann::ordered_json::array();
   std::string csv = SummaryCsvHeader() + "\n";
   for (const auto& r : results) {
-    list.push_back(nlohmann::ordered_json::parse(KpisJson(r)));
+    list.push_back(nlohmann::ordered_json::parse(supervisor::KpisJson(r)));
     csv += SummaryCsvRow(r);
     csv += '\n';
   }
-  WriteFileAtomically(out / "summary.csv", csv);
-  WriteFileAtomically(out / "summary.md", KpiTable(results));
-  StringifyNonFinite(list);  // T37: the kpis.json rule ("NaN", "Infinity", "-Infinity")
-  WriteFileAtomically(out / "summary.json", list.dump(2) + "\n");  // last: the completion marker
+  supervisor::WriteFileAtomically(out / "summary.csv", csv);
+  supervisor::WriteFileAtomically(out / "summary.md", supervisor::KpiTable(results));
+  supervisor::StringifyNonFinite(list);  // T37: the kpis.json rule ("NaN", "Infinity", "-Infinity")
+  supervisor::WriteFileAtomically(out / "summary.json", list.dump(2) + "\n");  // last: the completion marker
 }
 
-std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& scs, const CompareOptions& opt) {
+std::vector<supervisor::RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& scs, const CompareOptions& opt) {
   if (opt.out_dir.empty()) throw std::invalid_argument("compare: an output folder is required");
   const std::vector<CompareRow> rows = CheckedRows(scs, opt);
 
@@ -194,9 +194,9 @@ std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& s
   std::vector<GridRun> runs;
   for (const auto& sc : scs)
     for (const auto& row : rows) runs.push_back(GridRunOf(sc, row, out / sc.name / row.folder));
-  const std::vector<RunResult> results = RunGrid(runs, opt);
+  const std::vector<supervisor::RunResult> results = RunGrid(runs, opt);
   WriteCompareSummary(out, results);
   return results;
 }
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

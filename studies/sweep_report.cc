@@ -13,12 +13,12 @@
 #include <system_error>
 #include <tuple>
 
-#include "supervisor/report.h"
-#include "supervisor/report_common.h"
+#include "studies/report.h"
+#include "studies/report_common.h"
 #include "supervisor/run_log.h"
-#include "supervisor/sweep.h"
+#include "studies/sweep.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 
 namespace {
 
@@ -31,15 +31,15 @@ struct KpiOf {
   const char* id;      ///< file stem part: iae, mo
   const char* label;   ///< axis text
   const char* name;    ///< in captions
-  double (*value)(const RunResult&);
+  double (*value)(const supervisor::RunResult&);
   Spread SweepRow::*spread;  ///< its statistics in a row
   Paired SweepRow::*paired;  ///< its paired comparison in a row
   std::size_t paired_cell;   ///< where that block starts in SweepTableCells
 };
 const KpiOf kSweepKpis[] = {
-    {"iae", "IAE [°C s]", "IAE", [](const RunResult& r) { return r.kpis.iae_c_s; }, &SweepRow::iae_c_s,
+    {"iae", "IAE [°C s]", "IAE", [](const supervisor::RunResult& r) { return r.kpis.iae_c_s; }, &SweepRow::iae_c_s,
      &SweepRow::iae_vs_baseline, kSweepIaePairedCell},
-    {"mo", "max overshoot [°C]", "maximum overshoot", [](const RunResult& r) { return r.kpis.max_overshoot_c; },
+    {"mo", "max overshoot [°C]", "maximum overshoot", [](const supervisor::RunResult& r) { return r.kpis.max_overshoot_c; },
      &SweepRow::max_overshoot_c, &SweepRow::overshoot_vs_baseline, kSweepMoPairedCell},
 };
 
@@ -297,8 +297,8 @@ ReportResult WriteSweepReport(const fs::path& dir, const ReportOptions& options)
 
   // ---- Commit: figures first, the page last (its presence marks a complete report).
   result.figures = CommitFigures(dir, partial, figures);
-  WriteFileAtomically(html_path, h.str());
+  supervisor::WriteFileAtomically(html_path, h.str());
   return result;
 }
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

@@ -20,7 +20,7 @@
 #include "supervisor/tuner_registry.h"
 #include "tuners/tuner.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 
 enum class TunerFaultKind { kNaN, kAbsurd, kThrow, kStall };
 std::string_view ToString(TunerFaultKind k);
@@ -56,6 +56,6 @@ class FaultyTuner final : public tuners::GainTuner {
 /// Wraps every tuner named in `faults` in a FaultyTuner carrying its specs.
 /// @throws std::invalid_argument for an invalid spec, an unknown tuner id, or
 /// the PI baseline (index 0: the safety fallback is trusted by design).
-void InjectTunerFaults(std::vector<TunerEntry>& tuners, const std::vector<TunerFaultSpec>& faults);
+void InjectTunerFaults(std::vector<supervisor::TunerEntry>& tuners, const std::vector<TunerFaultSpec>& faults);
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

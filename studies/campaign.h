@@ -24,10 +24,10 @@
 #include <string>
 #include <vector>
 
-#include "supervisor/fault_injection.h"
+#include "studies/fault_injection.h"
 #include "supervisor/runner.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 
 /// Which logged events are annunciated to the operator as alarms: the leak
 /// alarm (alarm_raise), the start of an input fault (input_quality to a flag
@@ -36,7 +36,7 @@ namespace hrsg::supervisor {
 /// rejection, a tuner latched out for a fault (tuner_latch), and a log file
 /// that failed or dropped records (log_error, T32). Switches
 /// are counted apart; clears and health changes are logged, not annunciated.
-bool IsAnnunciated(const Event& e);
+bool IsAnnunciated(const supervisor::Event& e);
 
 /// ISA-18.2 / EEMUA 191 rates of a list of events over `duration_s`.
 struct AlarmRates {
@@ -52,7 +52,7 @@ struct AlarmRates {
   std::map<std::string, long> by_kind;  ///< annunciations per event kind
 };
 /// Events must be in time order (as a run logs them).
-AlarmRates ComputeAlarmRates(const std::vector<Event>& events, double duration_s);
+AlarmRates ComputeAlarmRates(const std::vector<supervisor::Event>& events, double duration_s);
 /// Merges the rates of consecutive, independent periods.
 void Accumulate(AlarmRates& total, const AlarmRates& part);
 
@@ -152,4 +152,4 @@ std::string SoakMarkdown(const SoakReport& report);
 /// Resident set size of this process [MiB] (Linux /proc/self/status), or NaN.
 double ResidentMiB();
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

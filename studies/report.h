@@ -23,7 +23,7 @@
 #include <string>
 #include <vector>
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 
 struct ReportOptions {
   /// gnuplot program: a name looked up on PATH, or a path.
@@ -66,4 +66,4 @@ ReportResult WriteReport(const std::filesystem::path& dir, const ReportOptions& 
 /// and gnuplot; a failed report leaves no report.html.
 ReportResult WriteSweepReport(const std::filesystem::path& dir, const ReportOptions& options = {});
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

@@ -1,4 +1,4 @@
-#include "supervisor/report.h"
+#include "studies/report.h"
 
 #include <algorithm>
 #include <cmath>
@@ -11,12 +11,12 @@
 #include <string_view>
 #include <system_error>
 
-#include "supervisor/compare.h"
+#include "studies/compare.h"
 #include "supervisor/json_rule.h"
-#include "supervisor/report_common.h"
+#include "studies/report_common.h"
 #include "supervisor/run_log.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 
 namespace fs = std::filesystem;
 using nlohmann::ordered_json;
@@ -519,7 +519,7 @@ std::vector<Segment> ActiveSegments(const Run& r) {
   return out;
 }
 
-/// Event markers of the timeline: kind -> (point type, colour, legend).
+/// supervisor::Event markers of the timeline: kind -> (point type, colour, legend).
 struct MarkerStyle {
   const char* pt;
   const char* color;
@@ -604,7 +604,7 @@ struct KpiColumn {
 /// A KPI: a JSON number, or "NaN"/"Infinity"/"-Infinity" (json_rule.h, T37).
 std::optional<double> JsonNumber(const ordered_json& j, const std::string& key) {
   if (!j.is_object() || !j.contains(key)) return std::nullopt;
-  return DoubleFromJson(j[key]);
+  return supervisor::DoubleFromJson(j[key]);
 }
 
 std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
@@ -615,7 +615,7 @@ std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
   cols.push_back({"Ts [s]", k("settling_time_s"), 0, true,
                   [](const Run& r) {
                     const auto v = JsonNumber(r.kpis, "settling_time_s");
-                    if (v && NonFiniteName(*v)) return std::string(NonFiniteName(*v));
+                    if (v && supervisor::NonFiniteName(*v)) return std::string(supervisor::NonFiniteName(*v));
                     return v ? Fixed(*v, 0) : std::string("never");
                   }});
   cols.push_back({"CEV [(kg/s)²]", k("control_effort_variance"), 5, true});
@@ -658,7 +658,7 @@ std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
                       if (f[key].is_boolean()) return f[key].get<bool>() ? "yes" : "no";
                       if (f[key].is_number()) {
                         const double v = f[key].get<double>();
-                        return NonFiniteName(v) ? std::string(NonFiniteName(v)) : Fixed(v, dec);
+                        return supervisor::NonFiniteName(v) ? std::string(supervisor::NonFiniteName(v)) : Fixed(v, dec);
                       }
                       return f[key].is_string() ? f[key].get<std::string>() : f[key].dump();
                     }});
@@ -669,7 +669,7 @@ std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
 std::string CellText(const KpiColumn& c, const Run& r) {
   if (c.text) return c.text(r);
   const auto v = c.value(r);
-  if (v && NonFiniteName(*v)) return NonFiniteName(*v);  // shown as such, never as a missing value
+  if (v && supervisor::NonFiniteName(*v)) return supervisor::NonFiniteName(*v);  // shown as such, never as a missing value
   return v ? Fixed(*v, c.decimals) : "—";
 }
 
@@ -925,7 +925,7 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
   }
   if (!any_fault) AddNote(notes, "KPI table: no 'fault' object in kpis.json, so no fault-detection columns");
   if (!any_switch) AddNote(notes, "KPI table: no switch_count in kpis.json");
-  WriteFileAtomically(partial / "kpi_table.svg", KpiTableSvg(runs, cols));
+  supervisor::WriteFileAtomically(partial / "kpi_table.svg", KpiTableSvg(runs, cols));
 
   // ---- The page.
   std::ostringstream h;
@@ -971,8 +971,8 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
   // ---- Commit: figures first, the page last (its presence marks a complete report).
   result.figures = CommitFigures(dir, partial, figures);
   result.figures.push_back(dir / "figures" / "kpi_table.svg");
-  WriteFileAtomically(html_path, h.str());
+  supervisor::WriteFileAtomically(html_path, h.str());
   return result;
 }
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

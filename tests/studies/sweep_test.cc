@@ -4,7 +4,7 @@
 // separate runs with the seed set (byte for byte, per-seed summaries
 // included) and read back from its folder bit for bit, no stale summary after a failed run, refusals before any run,
 // and a run with a seed in place of its scenario's reproduced by rerun.
-#include "supervisor/sweep.h"
+#include "studies/sweep.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -20,13 +20,15 @@
 #include <vector>
 
 #include "scenarios/scenario.h"
-#include "supervisor/compare.h"
+#include "studies/compare.h"
 #include "supervisor/manifest.h"
 #include "supervisor/runner.h"
-#include "tests/supervisor/test_files.h"
+#include "tests/support/test_files.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 namespace {
+
+using namespace hrsg::supervisor;  // the runs a study is made of
 
 namespace fs = std::filesystem;
 
@@ -486,4 +488,4 @@ TEST(SeedSweep, ARunWithASeedInPlaceOfItsScenariosIsReproducedByRerun) {
 }
 
 }  // namespace
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

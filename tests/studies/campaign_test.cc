@@ -1,6 +1,6 @@
 // Fault injection decorator, ISA-18.2 alarm-rate figures, and a small fault
 // campaign whose every step must satisfy the supervisor's invariants.
-#include "supervisor/campaign.h"
+#include "studies/campaign.h"
 
 #include <gtest/gtest.h>
 
@@ -11,12 +11,14 @@
 #include <filesystem>
 #include <string>
 
-#include "supervisor/fault_injection.h"
-#include "supervisor/fdi_eval.h"
+#include "studies/fault_injection.h"
+#include "studies/fdi_eval.h"
 #include "supervisor/runner.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 namespace {
+
+using namespace hrsg::supervisor;  // the runs a study is made of
 
 std::unique_ptr<tuners::GainTuner> Fixed(const char* name) {
   return std::make_unique<tuners::FixedGainTuner>(name, tuners::Gains{0.2, 1e-3, 0.02});
@@ -214,4 +216,4 @@ TEST(Soak, ADaysFiguresAreThoseOfItsOwnRunAndTheReportIsWritten) {
 }
 
 }  // namespace
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

@@ -10,11 +10,14 @@
 #include <string>
 #include <vector>
 
-#include "supervisor/pi_tuning.h"
+#include "studies/pi_tuning.h"
+#include "tuners/gains_file.h"
 #include "supervisor/tuner_registry.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 namespace {
+
+using namespace hrsg::supervisor;  // the runs a study is made of
 
 namespace fs = std::filesystem;
 
@@ -29,7 +32,7 @@ TEST(PiTuningSlow, ReproducesTheShippedGainsBitForBitFromTheTrainingSet) {
   c.source_dir = root.string();
   c.threads = 2;  // the result does not depend on it (pi_tuning_test)
   const PiTuningResult r = TunePi(files, c);
-  const tuners::Gains shipped = LoadPiTunedGains(PiTunedPath(root.string()));
+  const tuners::Gains shipped = tuners::LoadPiTunedGains(PiTunedPath(root.string()));
   EXPECT_EQ(r.best.kp, shipped.kp);
   EXPECT_EQ(r.best.ki, shipped.ki);
   EXPECT_EQ(r.best.kff, shipped.kff);
@@ -40,4 +43,4 @@ TEST(PiTuningSlow, ReproducesTheShippedGainsBitForBitFromTheTrainingSet) {
 }
 
 }  // namespace
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

@@ -18,12 +18,14 @@
 #include <utility>
 #include <vector>
 
-#include "supervisor/fdi_eval.h"
+#include "studies/fdi_eval.h"
 #include "supervisor/runner.h"
-#include "tests/supervisor/test_files.h"
+#include "tests/support/test_files.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 namespace {
+
+using namespace hrsg::supervisor;  // the runs a study is made of
 
 const FdiCell& Find(const FdiReport& rep, double size, FdiOnset onset, double ramp) {
   for (const auto& c : rep.cells)
@@ -287,4 +289,4 @@ TEST(FdiEval, SeedsPerCellAreSeparateRunsSummedUpPerCell) {
 }
 
 }  // namespace
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

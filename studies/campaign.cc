@@ -1,4 +1,4 @@
-#include "supervisor/campaign.h"
+#include "studies/campaign.h"
 
 #include <omp.h>
 
@@ -17,12 +17,12 @@
 #include <nlohmann/json.hpp>
 
 #include "estimators/leak_estimator.h"
-#include "supervisor/fdi_eval.h"
+#include "studies/fdi_eval.h"
 #include "supervisor/policy.h"
 #include "supervisor/json_rule.h"
 #include "supervisor/run_log.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 namespace {
 
 constexpr double kWindowS = 600.0;     // ISA-18.2 flood window: 10 min
@@ -51,7 +51,7 @@ double Uniform(std::mt19937_64& rng, double lo, double hi) {
 
 std::vector<std::string> PoliciesOr(const std::vector<std::string>& given) {
   if (!given.empty()) return given;
-  return PolicyNames(TunerIds());
+  return supervisor::PolicyNames(supervisor::TunerIds());
 }
 
 std::string Label(std::string_view kind, double start_s) {
@@ -62,12 +62,12 @@ std::string Label(std::string_view kind, double start_s) {
 
 }  // namespace
 
-bool IsAnnunciated(const Event& e) {
+bool IsAnnunciated(const supervisor::Event& e) {
   // The oscillation and saturation monitor's latch, the stability check's
   // bar and the fallbacks they cause are the supervisor's own remedy (PI
   // already drives); logged, like switches.
   if ((e.kind == "tuner_latch" || e.kind == "fallback") &&
-      (e.reason == cause::kOscillation || e.reason == cause::kSaturation || e.reason == cause::kStability))
+      (e.reason == supervisor::cause::kOscillation || e.reason == supervisor::cause::kSaturation || e.reason == supervisor::cause::kStability))
     return false;
   if (e.kind == "alarm_raise" || e.kind == "fallback" || e.kind == "simplex_reject" || e.kind == "tuner_latch" ||
       e.kind == "log_error")
@@ -82,7 +82,7 @@ bool IsAnnunciated(const Event& e) {
   return false;
 }
 
-AlarmRates ComputeAlarmRates(const std::vector<Event>& events, double duration_s) {
+AlarmRates ComputeAlarmRates(const std::vector<supervisor::Event>& events, double duration_s) {
   AlarmRates r;
   r.days = duration_s / 86400.0;
   std::vector<double> alarm_t, switch_t;
@@ -280,17 +280,17 @@ CampaignScript MakeCampaignScript(const CampaignOptions& opt, long index, const 
 namespace {
 
 struct Checked {
-  RunResult result;
+  supervisor::RunResult result;
   InvariantCounts inv;
 };
 
 // One run with the per-step invariant checks.
-Checked CheckedRun(const scenarios::Scenario& sc, RunOptions ro, const std::vector<TunerFaultSpec>& tuner_faults) {
+Checked CheckedRun(const scenarios::Scenario& sc, supervisor::RunOptions ro, const std::vector<TunerFaultSpec>& tuner_faults) {
   Checked c;
   std::vector<double> switch_t;
   int prev_active = -1;
-  ro.wrap_tuners = [&tuner_faults](std::vector<TunerEntry>& t) { InjectTunerFaults(t, tuner_faults); };
-  ro.on_step = [&](const StepTrace& s) {
+  ro.wrap_tuners = [&tuner_faults](std::vector<supervisor::TunerEntry>& t) { InjectTunerFaults(t, tuner_faults); };
+  ro.on_step = [&](const supervisor::StepTrace& s) {
     ++c.inv.steps;
     const double u = s.out->u_kg_s;
     if (!std::isfinite(u) || u < s.u_min_kg_s || u > s.u_max_kg_s) ++c.inv.invalid_u;
@@ -299,10 +299,10 @@ Checked CheckedRun(const scenarios::Scenario& sc, RunOptions ro, const std::vect
     if (prev_active >= 0 && s.out->active != prev_active) switch_t.push_back(s.t_s);
     prev_active = s.out->active;
   };
-  c.result = RunScenario(sc, ro);
+  c.result = supervisor::RunScenario(sc, ro);
   // Every change of the active tuner must have a switch event with a cause.
   for (double t : switch_t) {
-    const bool logged = std::any_of(c.result.events.begin(), c.result.events.end(), [t](const Event& e) {
+    const bool logged = std::any_of(c.result.events.begin(), c.result.events.end(), [t](const supervisor::Event& e) {
       return e.kind == "switch" && e.t_s == t && !e.reason.empty();
     });
     if (!logged) ++c.inv.unlogged_switches;
@@ -315,7 +315,7 @@ Checked CheckedRun(const scenarios::Scenario& sc, RunOptions ro, const std::vect
 CampaignReport RunCampaign(const CampaignOptions& opt) {
   if (auto e = opt.Validate(); !e.empty()) throw std::invalid_argument("campaign: " + e);
   const std::vector<std::string> policies = PoliciesOr(opt.policies);
-  for (const auto& p : policies) MakePolicy(p, TunerIds());  // refuse an unknown policy before any run
+  for (const auto& p : policies) supervisor::MakePolicy(p, supervisor::TunerIds());  // refuse an unknown policy before any run
   const auto wall0 = std::chrono::steady_clock::now();
   CampaignReport rep;
   rep.options = opt;
@@ -336,7 +336,7 @@ CampaignReport RunCampaign(const CampaignOptions& opt) {
     r.index = i;
     r.policy = s.policy;
     r.labels = s.labels;
-    RunOptions ro;
+    supervisor::RunOptions ro;
     ro.policy = s.policy;
     ro.plant = opt.plant;
     try {
@@ -377,12 +377,12 @@ CampaignReport RunCampaign(const CampaignOptions& opt) {
           << ',' << r.invariants.bad_active << ',' << r.invariants.unlogged_switches << ','
           << r.invariants.nonfinite_statistic << ',' << r.alarms.annunciated << ',' << r.alarms.switches << ',';
       std::string num;
-      AppendNumber(num, r.iae_c_s);
+      supervisor::AppendNumber(num, r.iae_c_s);
       csv << num << ',' << std::fixed << std::setprecision(1) << r.rss_mib_after << std::defaultfloat << ",\"";
       for (char ch : r.error) csv << (ch == '"' ? std::string("\"\"") : std::string(1, ch));
       csv << "\"\n";
     }
-    WriteFileAtomically(out / "campaign.csv", csv.str());
+    supervisor::WriteFileAtomically(out / "campaign.csv", csv.str());
     nlohmann::ordered_json j;
     j["scripts"] = n;
     j["script_s"] = opt.script_s;
@@ -400,9 +400,9 @@ CampaignReport RunCampaign(const CampaignOptions& opt) {
     j["switches"] = rep.alarms.switches;
     j["rss_mib_warm"] = rep.rss_mib_warm;
     j["rss_mib_final"] = rep.rss_mib_final;
-    StringifyNonFinite(j);  // T37 (json_rule.h)
-    WriteFileAtomically(out / "campaign.json", j.dump(2) + "\n");
-    WriteFileAtomically(out / "campaign.md", CampaignMarkdown(rep));
+    supervisor::StringifyNonFinite(j);  // T37 (json_rule.h)
+    supervisor::WriteFileAtomically(out / "campaign.json", j.dump(2) + "\n");
+    supervisor::WriteFileAtomically(out / "campaign.md", CampaignMarkdown(rep));
   }
   return rep;
 }
@@ -430,7 +430,7 @@ std::string CampaignMarkdown(const CampaignReport& rep) {
 
 SoakReport RunSoak(const SoakOptions& opt) {
   if (auto e = opt.Validate(); !e.empty()) throw std::invalid_argument("soak: " + e);
-  MakePolicy(opt.policy, TunerIds());
+  supervisor::MakePolicy(opt.policy, supervisor::TunerIds());
   const auto wall0 = std::chrono::steady_clock::now();
   SoakReport rep;
   rep.options = opt;
@@ -454,7 +454,7 @@ SoakReport RunSoak(const SoakOptions& opt) {
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
 #pragma omp parallel for schedule(dynamic, 1)
   for (long d = 0; d < n; ++d) {
-    RunOptions ro;
+    supervisor::RunOptions ro;
     ro.policy = opt.policy;
     ro.plant = opt.plant;
     try {
@@ -501,9 +501,9 @@ SoakReport RunSoak(const SoakOptions& opt) {
     j["invariant_violations"] = rep.invariants.violations();
     j["steps"] = rep.invariants.steps;
     j["rss_mib"] = rep.rss_mib;
-    StringifyNonFinite(j);  // T37 (json_rule.h)
-    WriteFileAtomically(out / "soak.json", j.dump(2) + "\n");
-    WriteFileAtomically(out / "soak.md", SoakMarkdown(rep));
+    supervisor::StringifyNonFinite(j);  // T37 (json_rule.h)
+    supervisor::WriteFileAtomically(out / "soak.json", j.dump(2) + "\n");
+    supervisor::WriteFileAtomically(out / "soak.md", SoakMarkdown(rep));
   }
   return rep;
 }
@@ -539,4 +539,4 @@ std::string SoakMarkdown(const SoakReport& rep) {
   return os.str();
 }
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

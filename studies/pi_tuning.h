@@ -5,8 +5,8 @@
 /// The three gains (Kp, Ki, Kff) of tuners/control_law.h are chosen by NLopt
 /// (LN_BOBYQA, derivative-free, bound-constrained) to minimise an objective
 /// measured on the closed loop: every evaluation runs every training scenario
-/// with RunScenario on the chosen plant (the truth plant by default) under
-/// `fixed:pi`, the tuner set replaced (RunOptions::wrap_tuners) by one fixed
+/// with supervisor::RunScenario on the chosen plant (the truth plant by default) under
+/// `fixed:pi`, the tuner set replaced (supervisor::RunOptions::wrap_tuners) by one fixed
 /// tuner named "pi" that proposes the candidate gains, so the run is exactly
 /// the loop `fixed:pi_tuned` makes with those gains and costs no shadow
 /// tuner. The objective, per scenario s on its [kpi] window:
@@ -38,7 +38,7 @@
 #include "scenarios/scenario.h"
 #include "tuners/gains.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 
 /// Weights of the objective (file comment). docs/control.md ("The tuned
 /// fixed PI") gives the measurements behind the defaults: the effort and
@@ -56,7 +56,7 @@ struct PiObjective {
   /// operating points p below, GM_p the gain margin of the loop the gains
   /// make there as the supervisor's stability check computes it
   /// (tuners/loop_stability.h: the calibrated reduced model linearised at the
-  /// plant's steady state on 515 degC, SupervisorConfig's default lags).
+  /// plant's steady state on 515 degC, supervisor::SupervisorConfig's default lags).
   /// GM_req = 1.5 [-]: the supervisor bars an arbitrable tuner below 1.3,
   /// and the model's margin is within -15 % of the truth plant's
   /// (docs/supervisor.md), so 1.3 x 1.15 = 1.5 keeps the tuned PI clear of
@@ -120,7 +120,7 @@ struct PiStartResult {
 };
 
 struct PiTuningConfig {
-  std::string plant{"truth"};     ///< "truth" or "reduced" (supervisor/runner.h: MakePlant)
+  std::string plant{"truth"};     ///< "truth" or "reduced" (supervisor/runner.h: supervisor::MakePlant)
   std::string source_dir;         ///< repository root for data/ (empty: HRSG_SOURCE_DIR)
   /// Bounds of the search (and the envelope the candidate tuner is validated
   /// against): the default envelope, which the supervisor enforces on every
@@ -164,7 +164,7 @@ std::vector<double> ScaledFromGains(const tuners::Gains& g, const tuners::GainEn
 /// The margin term's operating points for `config` (GM and penalty of the
 /// given gains filled in): the plant's steady state on 515 degC at each
 /// flow and exhaust temperature, linearised on the reduced model that goes
-/// with the plant (supervisor/runner.h: ModelFor). @throws
+/// with the plant (supervisor/runner.h: supervisor::ModelFor). @throws
 /// std::runtime_error if a point cannot be reached (the valve cannot hold
 /// 515 degC there).
 std::vector<PiMarginPoint> PiMargins(const tuners::Gains& gains, const PiTuningConfig& config);
@@ -211,9 +211,5 @@ std::string PiEvaluationsCsv(const PiTuningResult& result);
 void WritePiTuning(const std::string& dir, const PiTuningResult& result, const PiTuningConfig& config,
                    const std::string& command_line);
 
-/// The gains of a pi_tuned.toml ([gains] kp, ki, kff, each a finite number
-/// inside the default tuners::GainEnvelope, no other key in the table).
-/// @throws std::runtime_error naming the file and the key.
-tuners::Gains LoadPiTunedGains(const std::string& path);
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

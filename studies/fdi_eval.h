@@ -1,7 +1,7 @@
 #pragma once
 /// @file Fault-detection evaluation (issue 6): the leak estimator over a grid
 /// of injected leaks, plus a long fault-free run, each a closed-loop
-/// RunScenario on the chosen plant under the chosen policy.
+/// supervisor::RunScenario on the chosen plant under the chosen policy.
 ///
 /// Grid: leak size x onset condition x profile. Every cell starts at steady
 /// state, the leak begins at t0 = onset_s (1000 s by default); the onset
@@ -12,7 +12,7 @@
 /// the profiles a step, or incipient growth from 0 to the size over 600 s.
 /// Per cell: detection delay (first raise at or after onset, minus onset),
 /// missed (no raise within ramp + missed_window_s of the onset), the sizing
-/// error f_hat - f 300 s after the leak reached its size (FaultKpis sizing
+/// error f_hat - f 300 s after the leak reached its size (supervisor::FaultKpis sizing
 /// sample), and whether it meets |error| <= max(10 % f, 0.02 kg/s).
 ///
 /// Seeds: every cell runs `seeds_per_cell` times (T26-T28 ask 200), each run
@@ -22,7 +22,7 @@
 /// random load ramps (T_gt 530..575 degC at <= 0.1 degC/s, steam flow
 /// following the load), steam-flow changes and setpoint moves; the count of
 /// raises gives false alarms per day. Cells and days run in parallel
-/// (OpenMP); each is a separate RunScenario sharing nothing, so the results do
+/// (OpenMP); each is a separate supervisor::RunScenario sharing nothing, so the results do
 /// not depend on the thread count.
 
 #include <cstdint>
@@ -34,7 +34,7 @@
 #include "scenarios/scenario.h"
 #include "supervisor/runner.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 
 enum class FdiOnset {
   kSteady,      ///< constant load
@@ -76,7 +76,7 @@ struct FdiCellRun {
   bool sizing_ok{false};                   ///< |error| <= max(10 % f, 0.02 kg/s)
   int false_alarms{0};                     ///< raises before the onset
   std::optional<double> f_at_alarm_kg_s;   ///< true leak at the first alarm (T28)
-  /// f_hat - f at the alarm and every FaultKpis::kSizingTraceStepS after it (T27).
+  /// f_hat - f at the alarm and every supervisor::FaultKpis::kSizingTraceStepS after it (T27).
   std::vector<double> sizing_error_since_alarm_kg_s;
   /// T27's T_settle: the first time since the alarm, on the trace's 10 s
   /// grid, from which every later sample of that trace is within
@@ -109,7 +109,7 @@ struct FdiCell {
   FdiSpread delay;               ///< over the runs with a delay
   FdiSpread f_at_alarm;          ///< the true leak at the first alarm [kg/s] (T28)
   FdiSpread sizing_settle;       ///< FdiCellRun::sizing_settle_s over the runs that settled [s]
-  /// Sizing error f_hat - f [kg/s] k * FaultKpis::kSizingTraceStepS after the
+  /// Sizing error f_hat - f [kg/s] k * supervisor::FaultKpis::kSizingTraceStepS after the
   /// alarm, over the runs that lasted that long (T27).
   std::vector<FdiSpread> sizing_error_since_alarm;
   std::optional<double> max_abs_sizing_error_kg_s;
@@ -117,7 +117,7 @@ struct FdiCell {
   /// residual's mean response, its dynamics included; NaN if not detected),
   /// and Page's exact zero-state ARL1 [samples] of the design (kappa, h) for
   /// an i.i.d. shift of size / sigma_eps, which ignores the residual's
-  /// dynamics and the clip (supervisor/fdi_eval.cc, docs/estimator.md).
+  /// dynamics and the clip (studies/fdi_eval.cc, docs/estimator.md).
   std::optional<double> noise_free_delay_s;
   double iid_arl1_s{0.0};
 };
@@ -175,4 +175,4 @@ std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& report, cons
 /// @throws std::runtime_error naming gnuplot, its package and --no-figure.
 void RequireFdiFigureTools(const std::string& gnuplot = "gnuplot");
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

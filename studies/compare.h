@@ -6,7 +6,7 @@
 /// Variants (`hrsg compare --policy-file A.toml --policy-file B.toml ...`):
 /// with two or more policy files each is a labelled variant, its label the
 /// file's stem; every policy runs under every variant's parameters, and each
-/// (policy, variant) is one row named "<policy>@<label>" (RunResult::policy,
+/// (policy, variant) is one row named "<policy>@<label>" (supervisor::RunResult::policy,
 /// so the summaries, the KPI table, a seed sweep's statistics and the report
 /// show one row per variant), in OUT/<scenario>/<PolicyFolder of the row>/.
 /// With one policy file (or none) nothing changes: rows are policies.
@@ -14,7 +14,7 @@
 /// Writes OUT/<scenario>/<policy>/{timeseries.csv,events.csv,kpis.json} and
 /// OUT/summary.json (the list of kpis.json objects), OUT/summary.csv and
 /// OUT/summary.md (a Table-3-style table), all atomically. An older
-/// comparison's or seed sweep's (supervisor/sweep.h) summaries in OUT are
+/// comparison's or seed sweep's (studies/sweep.h) summaries in OUT are
 /// removed before the runs.
 
 #include <filesystem>
@@ -25,7 +25,7 @@
 #include "scenarios/scenario.h"
 #include "supervisor/runner.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 
 /// A labelled set of [supervisor] parameters: one policy file of several
 /// given to `hrsg compare`.
@@ -39,8 +39,8 @@ struct CompareOptions {
   std::string plant{"truth"};
   std::string out_dir;                ///< required
   int threads{0};                     ///< 0: OpenMP's default
-  bool accommodate{false};            ///< RunOptions::accommodate for every run
-  /// RunOptions::supervisor for every run (a policy file's parameters; its
+  bool accommodate{false};            ///< supervisor::RunOptions::accommodate for every run
+  /// supervisor::RunOptions::supervisor for every run (a policy file's parameters; its
   /// policy name is not used). Must be empty when `variants` is not.
   scenarios::SupervisorSpec supervisor;
   /// Empty: one row per policy (above). Else every policy runs under each
@@ -61,7 +61,7 @@ void CheckVariantLabel(const std::string& label);
 
 /// One row of a comparison: `policy` run with `supervisor` (the policy
 /// file's or a variant's parameters), named `name` (the policy, or
-/// "<policy>@<label>", RunRowName), in OUT/<scenario>/`folder`.
+/// "<policy>@<label>", supervisor::RunRowName), in OUT/<scenario>/`folder`.
 struct CompareRow {
   std::string name, policy, label, folder;
   scenarios::SupervisorSpec supervisor;
@@ -98,11 +98,11 @@ GridRun GridRunOf(const scenarios::Scenario& sc, const CompareRow& row, const st
 /// `hrsg run` would alone; results in the order of `runs`. @throws
 /// std::runtime_error naming the scenario, seed and policy of every run that
 /// failed, after all runs ended.
-std::vector<RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOptions& options);
+std::vector<supervisor::RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOptions& options);
 
 /// summary.csv's header line and one run's row (no newline).
 std::string SummaryCsvHeader();
-std::string SummaryCsvRow(const RunResult& result);
+std::string SummaryCsvRow(const supervisor::RunResult& result);
 
 /// The files a comparison writes in its folder and a seed sweep in each
 /// seed's (summary.*), and those a sweep writes in its folder (sweep.*): each
@@ -115,12 +115,12 @@ void RemoveSummaries(const std::filesystem::path& dir);
 
 /// Writes DIR/summary.csv, DIR/summary.md and, last, DIR/summary.json (the
 /// completion marker) of `results`, each atomically.
-void WriteCompareSummary(const std::filesystem::path& dir, const std::vector<RunResult>& results);
+void WriteCompareSummary(const std::filesystem::path& dir, const std::vector<supervisor::RunResult>& results);
 
 /// @throws std::invalid_argument for an unknown policy or invalid
 /// [supervisor] parameters of a scenario or the policy file (before any run),
 /// std::runtime_error naming the scenario and policy of a run that failed
 /// (after all runs ended; no summary is written then).
-std::vector<RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& scenarios, const CompareOptions& options);
+std::vector<supervisor::RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& scenarios, const CompareOptions& options);
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

@@ -3,7 +3,7 @@
 // policies are refused before any run, two comparisons give the same bytes,
 // and policy-file variants are one row each, equal to separate runs with
 // their parameters, with safe and unique folders.
-#include "supervisor/compare.h"
+#include "studies/compare.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -20,11 +20,13 @@
 #include "scenarios/scenario.h"
 #include "supervisor/manifest.h"
 #include "supervisor/runner.h"
-#include "supervisor/sweep.h"
-#include "tests/supervisor/test_files.h"
+#include "studies/sweep.h"
+#include "tests/support/test_files.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 namespace {
+
+using namespace hrsg::supervisor;  // the runs a study is made of
 
 namespace fs = std::filesystem;
 
@@ -309,4 +311,4 @@ TEST(SeedSweep, VariantsAreRowsOfTheStatisticsAndOneCanBeTheBaseline) {
 }
 
 }  // namespace
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

@@ -1,4 +1,4 @@
-#include "supervisor/pi_tuning.h"
+#include "studies/pi_tuning.h"
 
 #include <nlopt.hpp>
 #include <toml++/toml.h>
@@ -24,7 +24,7 @@
 #include "tuners/loop_stability.h"
 #include "tuners/tuner.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 namespace {
 
 /// Shortest text that reads back to the same double (fixed or scientific,
@@ -144,12 +144,12 @@ std::string PiObjective::Validate() const {
 
 std::vector<PiMarginPoint> PiMargins(const tuners::Gains& gains, const PiTuningConfig& config) {
   const PiObjective& obj = config.objective;
-  const SupervisorConfig sup;  // the stability check's lags as shipped (valve 3 s, thermocouple 5 s, transport)
-  tuners::LoopAnalyzer analyzer(ModelFor(config.plant, config.source_dir), sup.stability_lags);
+  const supervisor::SupervisorConfig sup;  // the stability check's lags as shipped (valve 3 s, thermocouple 5 s, transport)
+  tuners::LoopAnalyzer analyzer(supervisor::ModelFor(config.plant, config.source_dir), sup.stability_lags);
   std::vector<PiMarginPoint> out;
   for (const double ms : obj.margin_steam_flows_kg_s) {
     for (const double tgt : obj.margin_exhaust_temps_c) {
-      const std::unique_ptr<plant::Plant> p = MakePlant(config.plant, {});
+      const std::unique_ptr<plant::Plant> p = supervisor::MakePlant(config.plant, {});
       plant::ExogenousInputs in;
       in.steam_flow_kg_s = ms;
       in.t_gt_c = tgt;
@@ -216,18 +216,18 @@ PiEvaluation EvaluatePiGains(const std::vector<scenarios::Scenario>& training, c
   for (int i = 0; i < n; ++i) {
     try {
       const scenarios::Scenario& sc = training[static_cast<size_t>(i)];
-      RunOptions o;
+      supervisor::RunOptions o;
       o.policy = "fixed:pi";
       o.plant = config.plant;
       o.source_dir = config.source_dir;
       // The candidate is the only tuner, named "pi" (index 0, the one
       // fixed:pi drives): under a fixed policy the shadow tuners never touch
       // the valve, so dropping them leaves the loop as fixed:pi_tuned makes it.
-      o.wrap_tuners = [&](std::vector<TunerEntry>& set) {
+      o.wrap_tuners = [&](std::vector<supervisor::TunerEntry>& set) {
         set.clear();
         set.push_back({std::make_unique<tuners::FixedGainTuner>("pi", gains), config.bounds});
       };
-      const RunResult r = RunScenario(sc, o);
+      const supervisor::RunResult r = supervisor::RunScenario(sc, o);
       PiScenarioTerms& t = ev.scenarios[static_cast<size_t>(i)];
       t.iae_c_s = r.kpis.iae_c_s;
       t.cev_kg2_s2 = r.kpis.control_effort_variance;
@@ -269,14 +269,14 @@ PiTuningResult TunePi(const std::vector<std::string>& files, const PiTuningConfi
   PiTuningConfig config = config_in;
   if (config.starts.empty()) config.starts = DefaultPiTuningStarts(config.bounds);
   if (auto e = config.Validate(); !e.empty()) throw std::invalid_argument("tune-pi: " + e);
-  MakePlant(config.plant, {});  // an unknown plant is refused before anything runs
+  supervisor::MakePlant(config.plant, {});  // an unknown plant is refused before anything runs
 
   PiTuningResult res;
   std::vector<scenarios::Scenario> training;
   for (const std::string& f : files) {
     training.push_back(scenarios::LoadScenario(f));  // ScenarioError names the file
     res.scenario_files.push_back(f);
-    res.scenario_sha256.push_back(FileSha256Hex(f));
+    res.scenario_sha256.push_back(supervisor::FileSha256Hex(f));
     res.scenario_names.push_back(training.back().name);
   }
 
@@ -479,42 +479,4 @@ void WritePiTuning(const std::string& dir, const PiTuningResult& result, const P
   WriteAtomically(d / "pi_tuned.toml", toml);
 }
 
-tuners::Gains LoadPiTunedGains(const std::string& path) {
-  toml::table doc;
-  try {
-    doc = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    std::ostringstream os;
-    os << path << ":" << e.source().begin.line << ":" << e.source().begin.column << ": " << e.description();
-    throw std::runtime_error(os.str());
-  }
-  const toml::table* tbl = doc["gains"].as_table();
-  if (!tbl) throw std::runtime_error(path + ": missing table [gains] (keys kp, ki, kff)");
-  static const char* const kKeys[] = {"kp", "ki", "kff"};
-  for (const auto& [key, node] : *tbl) {
-    if (std::find_if(std::begin(kKeys), std::end(kKeys), [&](const char* k) { return key.str() == k; }) ==
-        std::end(kKeys))
-      throw std::runtime_error(path + ":" + std::to_string(node.source().begin.line) + ": unknown key 'gains." +
-                               std::string(key.str()) + "'");
-  }
-  double v[3];
-  for (int i = 0; i < 3; ++i) {
-    const toml::node* node = tbl->get(kKeys[i]);
-    const std::string key = std::string("gains.") + kKeys[i];
-    if (!node) throw std::runtime_error(path + ": missing key '" + key + "'");
-    const std::string at = path + ":" + std::to_string(node->source().begin.line) + ": key '" + key + "'";
-    if (!(node->is_floating_point() || node->is_integer())) throw std::runtime_error(at + " must be a number");
-    v[i] = *node->value<double>();
-    if (!std::isfinite(v[i])) throw std::runtime_error(at + " must be finite");
-  }
-  const tuners::Gains g{v[0], v[1], v[2]};
-  const tuners::GainEnvelope env{};
-  if (!env.Contains(g)) {
-    const std::string why = env.Violation(g);
-    const std::string key = why.substr(0, why.find_first_of("=<> "));
-    throw std::runtime_error(path + ": key 'gains." + key + "' outside the default gain envelope: " + why);
-  }
-  return g;
-}
-
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

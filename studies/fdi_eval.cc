@@ -1,4 +1,4 @@
-#include "supervisor/fdi_eval.h"
+#include "studies/fdi_eval.h"
 
 #include <omp.h>
 
@@ -16,12 +16,12 @@
 #include "estimators/cusum.h"
 #include "estimators/leak_estimator.h"
 #include "supervisor/policy.h"
-#include "supervisor/report_common.h"
+#include "studies/report_common.h"
 #include "supervisor/json_rule.h"
 #include "supervisor/run_log.h"
 #include "supervisor/tuner_registry.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 namespace {
 
 bool Bad(double v, double lo, double hi) { return !std::isfinite(v) || v < lo || v > hi; }
@@ -35,7 +35,7 @@ std::string CellName(double size, FdiOnset onset, double ramp) {
 }
 
 nlohmann::ordered_json Opt(const std::optional<double>& v) {
-  return v ? NumberJson(*v) : nlohmann::ordered_json(nullptr);
+  return v ? supervisor::NumberJson(*v) : nlohmann::ordered_json(nullptr);
 }
 
 nlohmann::ordered_json SpreadJson(const FdiSpread& d) {
@@ -89,7 +89,7 @@ scenarios::Scenario FdiCellScenario(double size, FdiOnset onset, double ramp, st
   scenarios::Scenario sc;
   sc.name = CellName(size, onset, ramp);
   sc.description = "fdi-eval grid cell";
-  sc.duration_s = onset_s + ramp + FaultKpis::kSizingDelayS + 600.0;
+  sc.duration_s = onset_s + ramp + supervisor::FaultKpis::kSizingDelayS + 600.0;
   sc.dt_s = 1.0;
   sc.seed = seed;
   sc.setpoint_c = Sched({{0.0, 515.0}});
@@ -200,10 +200,10 @@ FdiSpread FdiSpreadOf(std::vector<double> v) {
 
 FdiReport RunFdiEval(const FdiEvalOptions& opt) {
   if (auto err = opt.Validate(); !err.empty()) throw std::invalid_argument("fdi-eval: " + err);
-  MakePolicy(opt.policy, TunerIds());  // refuse an unknown policy before any run
+  supervisor::MakePolicy(opt.policy, supervisor::TunerIds());  // refuse an unknown policy before any run
   {
     scenarios::Scenario probe;
-    MakePlant(opt.plant, probe);  // and an unknown plant
+    supervisor::MakePlant(opt.plant, probe);  // and an unknown plant
   }
   const auto wall0 = std::chrono::steady_clock::now();
   const estimators::LeakEstimator design(estimators::LeakEstimatorConfigFor(opt.plant));
@@ -266,17 +266,17 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
       std::filesystem::remove(out / f);
   }
   const int n = static_cast<int>(work.size());
-  std::vector<RunResult> results(n);
+  std::vector<supervisor::RunResult> results(n);
   std::vector<std::string> errors(n);
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
 #pragma omp parallel for schedule(dynamic, 1)
   for (int i = 0; i < n; ++i) {
-    RunOptions ro;
+    supervisor::RunOptions ro;
     ro.policy = opt.policy;
     ro.plant = opt.plant;
     if (opt.keep_runs && !opt.out_dir.empty()) ro.out_dir = (out / "runs" / work[i].scenario.name).string();
     try {
-      results[i] = RunScenario(work[i].scenario, ro);
+      results[i] = supervisor::RunScenario(work[i].scenario, ro);
     } catch (const std::exception& ex) {
       errors[i] = work[i].scenario.name + ": " + ex.what();
     }
@@ -292,7 +292,7 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
   std::vector<size_t> next_run(rep.cells.size(), 0);
   FdiFaultFree& ff = rep.fault_free;
   for (size_t i = 0; i < work.size(); ++i) {
-    const FaultKpis& f = results[i].fault;
+    const supervisor::FaultKpis& f = results[i].fault;
     if (work[i].cell == kNoCell) {
       ff.days += work[i].scenario.duration_s / 86400.0;
       ++ff.runs;
@@ -317,7 +317,7 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
       const double tol = std::max(0.1 * f.f_true_kg_s, 0.02);
       size_t k = e.size();
       while (k > 0 && std::abs(e[k - 1]) <= tol) --k;
-      if (k < e.size()) r.sizing_settle_s = static_cast<double>(k) * FaultKpis::kSizingTraceStepS;
+      if (k < e.size()) r.sizing_settle_s = static_cast<double>(k) * supervisor::FaultKpis::kSizingTraceStepS;
     }
     r.f_hat_sizing_kg_s = f.f_hat_sizing_kg_s;
     if (f.f_hat_sizing_kg_s && f.f_true_sizing_kg_s) {
@@ -365,7 +365,7 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
             << (r.sizing_error_kg_s ? std::to_string(*r.sizing_error_kg_s) : "") << "," << r.sizing_ok << ","
             << r.false_alarms << ",,," << r.seed << "\n";
     csv << "fault_free,,,,,,,,,,," << ff.false_alarms << "," << ff.days << "," << ff.alarms_per_day << ",\n";
-    WriteFileAtomically(out / "fdi.csv", csv.str());
+    supervisor::WriteFileAtomically(out / "fdi.csv", csv.str());
 
     nlohmann::ordered_json j;
     j["policy"] = rep.policy;
@@ -390,7 +390,7 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
       nlohmann::ordered_json trace = nlohmann::ordered_json::array();
       for (size_t k = 0; k < c.sizing_error_since_alarm.size(); ++k) {
         nlohmann::ordered_json e = SpreadJson(c.sizing_error_since_alarm[k]);
-        e["t_since_alarm_s"] = static_cast<double>(k) * FaultKpis::kSizingTraceStepS;
+        e["t_since_alarm_s"] = static_cast<double>(k) * supervisor::FaultKpis::kSizingTraceStepS;
         trace.push_back(e);
       }
       o["sizing_error_since_alarm_kg_s"] = trace;
@@ -420,9 +420,9 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
     f["alarms_per_day"] = ff.alarms_per_day;
     f["design_alarms_per_day"] = ff.design_alarms_per_day;
     j["fault_free"] = f;
-    StringifyNonFinite(j);  // T37 (json_rule.h)
-    WriteFileAtomically(out / "fdi.json", j.dump(2) + "\n");
-    WriteFileAtomically(out / "fdi.md", FdiMarkdown(rep));
+    supervisor::StringifyNonFinite(j);  // T37 (json_rule.h)
+    supervisor::WriteFileAtomically(out / "fdi.json", j.dump(2) + "\n");
+    supervisor::WriteFileAtomically(out / "fdi.md", FdiMarkdown(rep));
   }
   return rep;
 }
@@ -554,7 +554,7 @@ bool SizingFigure(Script& s, const FdiReport& rep, const fs::path& file) {
     for (size_t k = 0; k < c.sizing_error_since_alarm.size(); ++k) {
       const FdiSpread& e = c.sizing_error_since_alarm[k];
       if (e.n == 0) continue;
-      rows.push_back({Num(static_cast<double>(k) * FaultKpis::kSizingTraceStepS), Num(e.median), Num(e.q05),
+      rows.push_back({Num(static_cast<double>(k) * supervisor::FaultKpis::kSizingTraceStepS), Num(e.median), Num(e.q05),
                       Num(e.q95)});
       for (double v : {e.q05, e.q95})
         if (std::isfinite(v)) e_lo = std::min(e_lo, v), e_hi = std::max(e_hi, v);
@@ -567,7 +567,7 @@ bool SizingFigure(Script& s, const FdiReport& rep, const fs::path& file) {
   if (traces.empty()) return false;
   e_lo = std::max(e_lo, -0.3), e_hi = std::min(e_hi, 0.3);  // the first seconds' errors would flatten the rest
   s.Begin(file, 1000, 560);
-  s << "set xrange [0:" << Num(FaultKpis::kSizingTraceS) << "]\nset yrange [" << Num(e_lo * 1.1) << ":"
+  s << "set xrange [0:" << Num(supervisor::FaultKpis::kSizingTraceS) << "]\nset yrange [" << Num(e_lo * 1.1) << ":"
     << Num(e_hi * 1.1) << "]\n";
   s << "set xlabel 'time since the alarm [s]'\nset ylabel 'sizing error f_hat - f [kg/s]'\nset key outside right "
        "top vertical Left reverse\nset title "
@@ -617,4 +617,4 @@ std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const s
   return written;
 }
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

@@ -4,7 +4,8 @@
 // converge to one optimum that beats SIMC; the tuning is deterministic; bad
 // input is refused by name and leaves no output; pi_tuned.toml round-trips
 // and a malformed one is refused naming the file and the key.
-#include "supervisor/pi_tuning.h"
+#include "studies/pi_tuning.h"
+#include "tuners/gains_file.h"
 
 #include <gtest/gtest.h>
 
@@ -19,15 +20,17 @@
 
 #include "supervisor/manifest.h"
 #include "supervisor/policy.h"
-#include "supervisor/report_common.h"
+#include "studies/report_common.h"
 #include "supervisor/runner.h"
 #include "supervisor/tuner_registry.h"
-#include "test_files.h"
+#include "tests/support/test_files.h"
 #include "tuners/baseline_pi.h"
 #include "tuners/tuner.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 namespace {
+
+using namespace hrsg::supervisor;  // the runs a study is made of
 
 namespace fs = std::filesystem;
 using test_files::FreshTestDir;
@@ -246,7 +249,7 @@ TEST(PiTuning, WritesBothFilesAndTheGainsReadBackBitForBit) {
   const PiTuningResult r = TunePi(f.paths, c);
   const fs::path out = f.dir / "out";
   WritePiTuning(out.string(), r, c, "hrsg tune-pi full.toml low.toml --out out");
-  EXPECT_EQ(LoadPiTunedGains((out / "pi_tuned.toml").string()), r.best);
+  EXPECT_EQ(tuners::LoadPiTunedGains((out / "pi_tuned.toml").string()), r.best);
   const std::string toml = Slurp(out / "pi_tuned.toml");
   for (const char* key : {"[objective]", "definition = ", "effort_weight = ", "[optimizer]", "LN_BOBYQA",
                           "[[training]]", "sha256 = ", "[[starts]]", "result = \"MAXEVAL_REACHED\"",
@@ -385,7 +388,7 @@ TEST(PiTunedFile, AMalformedFileIsRefusedNamingTheFileAndTheKey) {
     const fs::path p = dir / "pi_tuned.toml";
     WriteFile(p, k.text);
     try {
-      LoadPiTunedGains(p.string());
+      tuners::LoadPiTunedGains(p.string());
       ADD_FAILURE() << "accepted: " << k.text;
     } catch (const std::runtime_error& e) {
       const std::string what = e.what();
@@ -393,7 +396,7 @@ TEST(PiTunedFile, AMalformedFileIsRefusedNamingTheFileAndTheKey) {
       EXPECT_NE(what.find(k.needle), std::string::npos) << what;
     }
   }
-  EXPECT_THROW(LoadPiTunedGains((dir / "none.toml").string()), std::runtime_error);
+  EXPECT_THROW(tuners::LoadPiTunedGains((dir / "none.toml").string()), std::runtime_error);
 }
 
 TEST(PiTunedRegistry, LoadsTheShippedGainsAndRefusesAMalformedFile) {
@@ -405,7 +408,7 @@ TEST(PiTunedRegistry, LoadsTheShippedGainsAndRefusesAMalformedFile) {
   auto set = MakeTuners(ctx);
   ASSERT_EQ(set.size(), ids.size());
   for (size_t i = 0; i < ids.size(); ++i) EXPECT_EQ(set[i].tuner->name(), ids[i]);
-  const tuners::Gains shipped = LoadPiTunedGains(PiTunedPath(HRSG_SOURCE_DIR));
+  const tuners::Gains shipped = tuners::LoadPiTunedGains(PiTunedPath(HRSG_SOURCE_DIR));
   const tuners::Observation obs{};
   const auto at = [&](const std::string& id) -> TunerEntry& {
     return set[static_cast<size_t>(std::find(ids.begin(), ids.end(), id) - ids.begin())];
@@ -463,4 +466,4 @@ TEST(PiTunedRegistry, TheShippedFileRecordsItsTrainingSetAndConvergence) {
 }
 
 }  // namespace
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

@@ -12,12 +12,14 @@
 #include <string>
 #include <vector>
 
-#include "supervisor/report.h"
-#include "supervisor/sweep.h"
-#include "tests/supervisor/test_files.h"
+#include "studies/report.h"
+#include "studies/sweep.h"
+#include "tests/support/test_files.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 namespace {
+
+using namespace hrsg::supervisor;  // the runs a study is made of
 
 namespace fs = std::filesystem;
 using test_files::Slurp;
@@ -224,4 +226,4 @@ TEST(SweepReport, BadFilesAreRefusedNamingFileLineAndColumn) {
 }
 
 }  // namespace
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

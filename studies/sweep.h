@@ -30,7 +30,7 @@
 /// with, so the other fixed policies' p-values against it lean towards
 /// "worse"; name one with --baseline for an unbiased test of them.
 ///
-/// With variants (supervisor/compare.h, two or more --policy-file) the rows
+/// With variants (studies/compare.h, two or more --policy-file) the rows
 /// are "<policy>@<label>", everywhere a policy name stands above (folders,
 /// sweep.csv, the statistics, --baseline).
 
@@ -40,10 +40,10 @@
 #include <vector>
 
 #include "scenarios/scenario.h"
-#include "supervisor/compare.h"
+#include "studies/compare.h"
 #include "supervisor/runner.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 
 /// Parses a seed list: comma-separated seeds or inclusive ranges A-B
 /// ("1-12", "3,7,40-42"). Seeds are decimal integers in [0, 2^63). @throws
@@ -100,7 +100,7 @@ struct SweepResult {
   std::vector<std::string> policies;    ///< in the order compared
   std::vector<std::string> baselines;   ///< per scenario
   std::vector<SweepRow> rows;           ///< scenario-major, then policy order
-  std::vector<RunResult> runs;          ///< seed-major, then scenario, then policy
+  std::vector<supervisor::RunResult> runs;          ///< seed-major, then scenario, then policy
 };
 
 struct SweepOptions {
@@ -113,7 +113,7 @@ struct SweepOptions {
 /// hold exactly one run per seed, scenario and policy. @throws
 /// std::invalid_argument if one is missing or repeated or `baseline` is not
 /// a policy.
-SweepResult SweepStatistics(std::vector<RunResult> runs, const std::vector<std::uint64_t>& seeds,
+SweepResult SweepStatistics(std::vector<supervisor::RunResult> runs, const std::vector<std::uint64_t>& seeds,
                             const std::vector<std::string>& scenarios, const std::vector<std::string>& policies,
                             const std::string& baseline);
 
@@ -151,4 +151,4 @@ inline constexpr std::size_t kSweepIaePairedCell = 6, kSweepMoPairedCell = 9;
 /// the one the runs give.
 SweepResult ReadSweep(const std::filesystem::path& dir);
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

@@ -4,7 +4,7 @@
 // figure is also a file; a synthetic run with the estimator's columns and an
 // extra tuner gets the leak figure, the tuner and the fault columns; folders
 // missing their files are refused with the file's name and no report.html.
-#include "supervisor/report.h"
+#include "studies/report.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -20,10 +20,12 @@
 #include <vector>
 
 #include "scenarios/scenario.h"
-#include "supervisor/compare.h"
+#include "studies/compare.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 namespace {
+
+using namespace hrsg::supervisor;  // the runs a study is made of
 
 namespace fs = std::filesystem;
 
@@ -330,4 +332,4 @@ TEST_F(ReportTest, NamesGnuplotAndItsPackageWhenItIsMissing) {
 }
 
 }  // namespace
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

@@ -1,4 +1,4 @@
-#include "supervisor/sweep.h"
+#include "studies/sweep.h"
 
 #include <algorithm>
 #include <charconv>
@@ -13,10 +13,10 @@
 #include <tuple>
 
 #include "supervisor/json_rule.h"
-#include "supervisor/report_common.h"
+#include "studies/report_common.h"
 #include "supervisor/run_log.h"
 
-namespace hrsg::supervisor {
+namespace hrsg::studies {
 
 namespace {
 
@@ -189,11 +189,11 @@ Paired PairedOf(const std::vector<double>& policy, const std::vector<double>& ba
   return p;
 }
 
-SweepResult SweepStatistics(std::vector<RunResult> runs, const std::vector<std::uint64_t>& seeds,
+SweepResult SweepStatistics(std::vector<supervisor::RunResult> runs, const std::vector<std::uint64_t>& seeds,
                             const std::vector<std::string>& scenarios, const std::vector<std::string>& policies,
                             const std::string& baseline) {
   CheckBaseline(baseline, policies);
-  std::map<std::tuple<std::string, std::string, std::uint64_t>, const RunResult*> index;
+  std::map<std::tuple<std::string, std::string, std::uint64_t>, const supervisor::RunResult*> index;
   for (const auto& r : runs)
     if (!index.emplace(std::make_tuple(r.scenario, r.policy, r.seed), &r).second)
       throw std::invalid_argument("sweep: two runs of " + r.scenario + " / " + r.policy + " with seed " +
@@ -208,9 +208,9 @@ SweepResult SweepStatistics(std::vector<RunResult> runs, const std::vector<std::
     }
     return v;
   };
-  const auto iae = [](const RunResult& r) { return r.kpis.iae_c_s; };
-  const auto mo = [](const RunResult& r) { return r.kpis.max_overshoot_c; };
-  const auto sw = [](const RunResult& r) { return static_cast<double>(r.switch_count); };
+  const auto iae = [](const supervisor::RunResult& r) { return r.kpis.iae_c_s; };
+  const auto mo = [](const supervisor::RunResult& r) { return r.kpis.max_overshoot_c; };
+  const auto sw = [](const supervisor::RunResult& r) { return static_cast<double>(r.switch_count); };
 
   SweepResult out;
   out.seeds = seeds;
@@ -353,12 +353,12 @@ SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scs, const SweepOp
         g.scenario.seed = seed;
         grid.push_back(std::move(g));
       }
-  std::vector<RunResult> runs = RunGrid(grid, opt.compare);
+  std::vector<supervisor::RunResult> runs = RunGrid(grid, opt.compare);
 
   const size_t per_seed = scs.size() * policies.size();
   std::string csv = "seed," + SummaryCsvHeader() + "\n";
   for (size_t k = 0; k < opt.seeds.size(); ++k) {
-    const std::vector<RunResult> of_seed(runs.begin() + static_cast<std::ptrdiff_t>(k * per_seed),
+    const std::vector<supervisor::RunResult> of_seed(runs.begin() + static_cast<std::ptrdiff_t>(k * per_seed),
                                          runs.begin() + static_cast<std::ptrdiff_t>((k + 1) * per_seed));
     WriteCompareSummary(seed_dir(opt.seeds[k]), of_seed);
     for (const auto& r : of_seed) csv += std::to_string(r.seed) + "," + SummaryCsvRow(r) + "\n";
@@ -399,10 +399,10 @@ SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scs, const SweepOp
     per_scenario.push_back(sj);
   }
   j["scenarios"] = per_scenario;
-  StringifyNonFinite(j);  // T37
-  WriteFileAtomically(out / "sweep.csv", csv);
-  WriteFileAtomically(out / "sweep.md", SweepTable(result));
-  WriteFileAtomically(out / "sweep.json", j.dump(2) + "\n");  // last: the completion marker
+  supervisor::StringifyNonFinite(j);  // T37
+  supervisor::WriteFileAtomically(out / "sweep.csv", csv);
+  supervisor::WriteFileAtomically(out / "sweep.md", SweepTable(result));
+  supervisor::WriteFileAtomically(out / "sweep.json", j.dump(2) + "\n");  // last: the completion marker
   return result;
 }
 
@@ -446,7 +446,7 @@ SweepResult ReadSweep(const std::filesystem::path& dir) {
   }
 
   // sweep.csv: the runs.
-  std::vector<RunResult> runs;
+  std::vector<supervisor::RunResult> runs;
   std::vector<std::string> header;
   size_t line = 0;
   report_detail::ParseCsv(report_detail::ReadText(cpath), [&](const std::vector<std::string>& cells) {
@@ -462,7 +462,7 @@ SweepResult ReadSweep(const std::filesystem::path& dir) {
     if (cells.size() != header.size())
       throw std::runtime_error("sweep: " + where + " has " + std::to_string(cells.size()) + " cells (header has " +
                                std::to_string(header.size()) + ")");
-    RunResult r;
+    supervisor::RunResult r;
     for (size_t c = 0; c < cells.size(); ++c) {
       const std::string& col = header[c];
       const std::string& v = cells[c];
@@ -553,4 +553,4 @@ SweepResult ReadSweep(const std::filesystem::path& dir) {
   return out;
 }
 
-}  // namespace hrsg::supervisor
+}  // namespace hrsg::studies

@@ -14,7 +14,7 @@
 #include <string_view>
 #include <vector>
 
-namespace hrsg::supervisor::report_detail {
+namespace hrsg::studies::report_detail {
 
 namespace fs = std::filesystem;
 using nlohmann::ordered_json;
@@ -156,4 +156,4 @@ std::vector<fs::path> CommitFigures(const fs::path& dir, const fs::path& partial
 /// Appends `n` to `notes` unless it is already there.
 void AddNote(std::vector<std::string>& notes, const std::string& n);
 
-}  // namespace hrsg::supervisor::report_detail
+}  // namespace hrsg::studies::report_detail

@@ -1,0 +1,18 @@
+# Studies: the work that runs many closed loops and reports on them (policy
+# comparison, seed sweeps, fault-detection evaluation, fault campaigns and
+# nominal soaks with tuner fault injection, the closed-loop PI tuning) and the
+# HTML/SVG reports (docs/architecture.md). Built on hrsg::supervisor only.
+hrsg_add_library(studies
+  campaign.cc
+  compare.cc
+  fault_injection.cc
+  fdi_eval.cc
+  pi_tuning.cc
+  report.cc
+  report_common.cc
+  sweep.cc
+  sweep_report.cc
+)
+target_link_libraries(hrsg_studies
+  PUBLIC hrsg::supervisor
+  PRIVATE nlohmann_json::nlohmann_json NLopt::nlopt tomlplusplus::tomlplusplus OpenMP::OpenMP_CXX)
