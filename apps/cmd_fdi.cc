@@ -35,7 +35,7 @@ void RegisterFdi(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--seeds-per-cell", opt->seeds_per_cell,
                   "Runs per cell, each with its own seed; the delays are then reported as their spread "
-                  "(RELIABILITY.md T26: 200)")
+                  "(docs/reliability.md T26: 200)")
       ->capture_default_str();
   cmd->add_option("--onset-s", opt->onset_s, "Leak onset of every cell [s] (T26: 1500)")->capture_default_str();
   auto incipient_s = std::make_shared<double>(600.0);

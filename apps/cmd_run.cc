@@ -40,7 +40,7 @@ void RegisterRun(CLI::App& app) {
   cmd->add_flag("--accommodate", args->accommodate,
                 "Fault accommodation: once the leak is sized, reduce the valve command by f_hat");
   cmd->add_flag("--no-anti-windup", args->no_anti_windup,
-                "Test baseline only (RELIABILITY.md T20/T21, docs/reliability.md): the integrator integrates "
+                "Test baseline only (docs/reliability.md T20/T21): the integrator integrates "
                 "through valve saturation; never for a plant");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
   cmd->callback([args, policy_opt, seed_opt] {

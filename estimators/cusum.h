@@ -1,7 +1,7 @@
 #pragma once
 /// @file Page's one-sided CUSUM on a whitened, normalised residual, and the
 /// design of its threshold from a target mean time between false alarms
-/// (../shared/RELIABILITY.md section 5).
+/// (docs/estimator.md#cusum-threshold).
 ///
 ///   S_0 = 0,  S_k = max(0, S_{k-1} + z_k - kappa),  alarm at the first k with S_k > h,
 ///

@@ -1,5 +1,5 @@
 #pragma once
-/// @file Input quality (RELIABILITY.md R1, R3): every measurement validated
+/// @file Input quality (docs/reliability.md R1, R3): every measurement validated
 /// every step, a quality flag per channel with persistence and hysteresis,
 /// and the ordered fallback the control loop takes from those flags.
 ///

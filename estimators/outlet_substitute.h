@@ -1,6 +1,6 @@
 #pragma once
 /// @file Engineer-defined substitute for the outlet temperature y
-/// (RELIABILITY.md R3, fourth level): a model estimate the loop can close on
+/// (docs/reliability.md R3, fourth level): a model estimate the loop can close on
 /// when the outlet thermocouple is lost for longer than the hold.
 ///
 /// The reduced model's first equation (plant/reduced_model.h), driven by the

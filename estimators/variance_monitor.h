@@ -1,14 +1,15 @@
 #pragma once
 /// @file Online monitor of the whitened residual's noise level
-/// (RELIABILITY.md T29: "online variance monitor alarms if sigma grows
-/// > 10 %").
+/// (docs/reliability.md#t29: an online variance monitor alarms if sigma grows
+/// by more than 10 %).
 ///
 /// Why. The CUSUM's threshold is designed for z = eps / sigma_eps with the
 /// derived sigma_dc of eps's white part. If the real noise is larger (a
 /// thermocouple degrading, a noisier flow transmitter), the false-alarm rate
 /// climbs fast: sigma 10 % low cuts the mean time between false alarms from
-/// 30 days to about 3.5 days (RELIABILITY.md 5.4). The monitor estimates that
-/// sigma from the data and raises when it exceeds the design's by a margin.
+/// 30 days to about 3.5 days (docs/estimator.md#cusum-sensitivities). The
+/// monitor estimates that sigma from the data and raises when it exceeds the
+/// design's by a margin.
 ///
 /// How. A leak or the model's slow mismatch shifts eps's mean, not its
 /// sample-to-sample spread, so the monitor works on the first difference

@@ -8,7 +8,7 @@
 /// A constant shift f of r appears in e as G_w(0) f, so e_k / G_w(0) is the
 /// whitened residual in the units of r, with long-run ("DC-equivalent")
 /// standard deviation sigma_dc = sigma_e / |G_w(0)| per sample: the noise
-/// level a mean-shift detector actually sees (RELIABILITY.md 5.1).
+/// level a mean-shift detector actually sees (docs/estimator.md#cusum-shift).
 
 #include <deque>
 #include <span>

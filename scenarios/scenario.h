@@ -90,7 +90,7 @@ struct KpiSpec {
   double band_c{1.0};  ///< settling band +- [degC]
 };
 
-/// The optional [fallback] table: the input-fallback settings of RELIABILITY.md
+/// The optional [fallback] table: the input-fallback settings of docs/reliability.md
 /// R3 (estimators/input_quality.h FallbackConfig, estimators/outlet_substitute.h).
 /// A key left out keeps the component's default; docs/scenarios.md lists them.
 struct FallbackSpec {

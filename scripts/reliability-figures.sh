@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Collects the reliability figures into docs/reliability.md, between the
-# markers <!-- figures:begin --> and <!-- figures:end --> (RELIABILITY.md T10,
+# markers <!-- figures:begin --> and <!-- figures:end --> (its tests T10,
 # T17, T25, T30, T31, T34, T35, T38):
 #   fault campaign   hrsg campaign (every step checked against the invariants)
 #   nominal soak     hrsg soak (ISA-18.2 alarm and switching figures)

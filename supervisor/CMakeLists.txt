@@ -28,5 +28,5 @@ set_source_files_properties(manifest.cc PROPERTIES COMPILE_DEFINITIONS
 # Closed-loop tuning of the fixed PI+FF (hrsg tune-pi, issue 19).
 target_sources(hrsg_supervisor PRIVATE pi_tuning.cc)
 target_link_libraries(hrsg_supervisor PRIVATE NLopt::nlopt tomlplusplus::tomlplusplus)
-# Fault campaign, nominal soak and tuner fault injection (RELIABILITY.md T30, T38).
+# Fault campaign, nominal soak and tuner fault injection (docs/reliability.md T30, T38).
 target_sources(hrsg_supervisor PRIVATE campaign.cc fault_injection.cc)

@@ -180,7 +180,7 @@ constexpr const char* kChannels[] = {"y", "x2", "t_in", "t_gt", "steam_flow"};
 // A value far outside the physical range of each channel, for out_of_range.
 constexpr double kOutOfRange[] = {2000.0, -50.0, 2000.0, -50.0, -10.0};
 
-// One random sensor fault from `start` (RELIABILITY.md T01-T06): a 10-60 s
+// One random sensor fault from `start` (docs/reliability.md T01-T06): a 10-60 s
 // NaN, Inf or out-of-range episode, a 60-600 s freeze, a one-sample spike of
 // +-20..80 (channel units), a drift of up to 0.1 degC/min for 10-60 min, or
 // a 1-30 s dropout.

@@ -1,5 +1,5 @@
 #pragma once
-/// @file Randomized fault campaign and nominal soak (RELIABILITY.md T30, T38).
+/// @file Randomized fault campaign and nominal soak (docs/reliability.md T30, T38).
 ///
 /// Campaign: `scripts` closed-loop runs of `script_s` seconds each (default
 /// 1000 x 2592 s = 30 simulated days), each a fault-free day's load, flow and

@@ -1,7 +1,7 @@
 #pragma once
 /// @file Tuner fault injection for the fault campaign and tests: a decorator
 /// around any tuner that, inside a time window, corrupts what it proposes the
-/// way a broken learning tuner would (RELIABILITY.md T13-T15):
+/// way a broken learning tuner would (docs/reliability.md T13-T15):
 ///   nan     every gain NaN (a diverged network);
 ///   absurd  finite but absurd gains: Kp = 1e6, Ki = -1, Kff sign-flipped;
 ///   throw   DoPropose throws std::runtime_error (the GainTuner guard turns

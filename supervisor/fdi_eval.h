@@ -56,7 +56,7 @@ struct FdiEvalOptions {
   /// Base seed: run k of cell i uses seed + i * seeds_per_cell + k; fault-free
   /// day d uses seed + max(1000, cells * seeds_per_cell) + d.
   std::uint64_t seed{1};
-  int seeds_per_cell{1};      ///< runs per cell, 1..10000 (RELIABILITY.md T26: 200)
+  int seeds_per_cell{1};      ///< runs per cell, 1..10000 (docs/reliability.md T26: 200)
   double onset_s{1000.0};     ///< leak onset of every cell [s], 300..1e5 (T26: 1500)
   /// Also run every cell once without sensor noise (FdiCell::noise_free_delay_s).
   bool noise_free_reference{false};
@@ -156,7 +156,7 @@ FdiReport RunFdiEval(const FdiEvalOptions& options);
 /// cell as their spread.
 std::string FdiMarkdown(const FdiReport& report);
 
-/// The figures of RELIABILITY.md T26 and T27, rendered by gnuplot
+/// The figures of docs/reliability.md T26 and T27, rendered by gnuplot
 /// (`gnuplot` as in ReportOptions):
 ///   DIR/delay_vs_size.svg       per onset and profile, the detection delay
 ///                               against the leak size: median with the 25-75 %

@@ -75,7 +75,7 @@ struct FaultKpis {
   std::optional<double> sizing_time_s;       ///< leak_steady_from_s + kSizingDelayS, once reached
   std::optional<double> f_hat_sizing_kg_s;   ///< f_hat at sizing_time_s
   std::optional<double> f_true_sizing_kg_s;  ///< true leak at sizing_time_s
-  /// The true leak at the first alarm (simulated runs; RELIABILITY.md T28).
+  /// The true leak at the first alarm (simulated runs; docs/reliability.md T28).
   std::optional<double> f_true_at_alarm_kg_s;
   /// f_hat - f at the first alarm and every kSizingTraceStepS after it, up to
   /// kSizingTraceS or the end of the run: the sizing error against the time

@@ -45,7 +45,7 @@ struct ControlLawParams {
   double feedforward_ref_c{530.0}; ///< T_ff [degC]: nominal exhaust temperature
   /// Back-calculation at the valve limits (the file comment). false lets the
   /// integrator integrate through saturation, the output still clamped: the
-  /// naive PI that RELIABILITY.md T20/T21 compare against (`hrsg run
+  /// naive PI that docs/reliability.md T20/T21 compare against (`hrsg run
   /// --no-anti-windup`); never for a plant.
   bool anti_windup{true};
 };

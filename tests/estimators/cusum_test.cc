@@ -1,4 +1,4 @@
-// Tests of estimators/cusum.h: the check values of RELIABILITY.md section 5
+// Tests of estimators/cusum.h: the check values of docs/estimator.md#cusum-design
 // and a Monte Carlo calibration ladder of the threshold formula (T24).
 #include "estimators/cusum.h"
 
@@ -11,7 +11,7 @@ namespace hrsg::estimators {
 namespace {
 
 TEST(CusumArl, ExactMatchesPublishedCheckValues) {
-  // Page's integral equation, kappa = 0.5 (RELIABILITY.md "Reproducing").
+  // Page's integral equation, kappa = 0.5 (docs/estimator.md#cusum-checks).
   EXPECT_NEAR(ExactArl(0.0, 0.5, 4.0), 335.4, 0.05);
   EXPECT_NEAR(ExactArl(1.0, 0.5, 4.0), 8.38, 0.005);
   EXPECT_NEAR(ExactArl(0.0, 0.5, 5.0), 930.9, 0.05);
@@ -60,7 +60,7 @@ TEST(CusumThreshold, LordenBoundHoldsAndCostsDelay) {
   EXPECT_NEAR(h, 14.77, 0.005);
   const double arl0 = ExactArl(0.0, 0.5, h);
   EXPECT_GT(arl0, n0);                      // the guarantee
-  EXPECT_NEAR(arl0 / 1.65e7, 1.0, 0.02);    // ~190 days (RELIABILITY.md 5.3 step 5)
+  EXPECT_NEAR(arl0 / 1.65e7, 1.0, 0.02);    // ~190 days (docs/estimator.md#cusum-worked-example, step 5)
   EXPECT_NEAR(ExactArl(1.0, 0.5, h), 29.9, 0.1);
 }
 

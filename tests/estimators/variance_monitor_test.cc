@@ -1,4 +1,4 @@
-// The residual-noise monitor (RELIABILITY.md T29) on synthetic residuals
+// The residual-noise monitor (docs/reliability.md T29) on synthetic residuals
 // whose sd is known: unbiased and quiet at the design sd (its spread as the
 // header predicts), raised within about a window when sd grows 20 %, silent
 // at +5 % (between clear and raise), cleared when it comes back; blind to a
@@ -180,7 +180,7 @@ TEST(VarianceMonitor, PredictedArl0IfSigmaWere10PercentLow) {
   EXPECT_GT(as_derived, 1e6 * design);
   EXPECT_GT(low10, 1e6 * design);
   EXPECT_LT(all_noise_low10, 0.5 * design);
-  EXPECT_GT(all_noise_low10, 0.05 * design);  // about 3 days, as RELIABILITY.md 5.4 has for its design
+  EXPECT_GT(all_noise_low10, 0.05 * design);  // about 3 days, as docs/estimator.md#cusum-sensitivities has for its design
 }
 
 }  // namespace

@@ -1,4 +1,4 @@
-// RELIABILITY.md T26, detection delay against leak size: step leaks of 0.5,
+// docs/reliability.md T26, detection delay against leak size: step leaks of 0.5,
 // 1, 2 and 3 f_design (f_design = 0.05 kg/s, the estimator's design shift)
 // at t = 1500 s on the truth plant under the baseline PI, 20 seeds per size
 // here (T26 asks 200: `hrsg fdi-eval --seeds-per-cell 200`, docs/estimator.md).

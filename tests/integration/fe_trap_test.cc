@@ -1,5 +1,5 @@
-// T38's floating-point check (RELIABILITY.md: "a debug build trapping
-// FE_INVALID"), done at run time in the normal build: the IEEE exception
+// T38's floating-point check (docs/reliability.md#t38: a debug build that
+// traps FE_INVALID), done at run time in the normal build: the IEEE exception
 // flags FE_INVALID (0/0, inf - inf, sqrt(-1), an ordered comparison with a
 // NaN), FE_DIVBYZERO and FE_OVERFLOW are cleared, a whole closed-loop run
 // executes, and the flags must still be clear. Every shipped scenario but

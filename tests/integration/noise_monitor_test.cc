@@ -1,4 +1,4 @@
-// RELIABILITY.md T29 in closed loop (truth plant, fixed:pi): the residual-
+// docs/reliability.md T29 in closed loop (truth plant, fixed:pi): the residual-
 // noise monitor stays quiet on the shipped fault-free day across its load
 // range (its ratio sigma_hat / sigma_dc measured there), and raises one
 // annunciated `noise_alarm` when the temperature sensors are 20 % noisier

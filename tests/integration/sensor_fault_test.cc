@@ -1,11 +1,11 @@
-// Sensor and input faults in closed loop (RELIABILITY.md T01-T06): faults
+// Sensor and input faults in closed loop (docs/reliability.md T01-T06): faults
 // injected by the scenario's sensor_* kinds on the load-change scenario
 // (scenarios/load_ramp.toml, seed 1), through the production ControlLoop,
 // with every step checked: the command finite and inside the valve range,
 // the fallback taken in the step the fault arrives, no non-finite internal
 // state, the detector frozen while its inputs are bad, no false leak alarm,
 // and the events of every flag and fallback transition with their causes.
-// Each test prints the figure RELIABILITY.md asks for ("FIGURE ...").
+// Each test prints the figures docs/reliability.md asks for ("FIGURE ...").
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -57,7 +57,7 @@ struct Trace {
   }
 };
 
-/// The load-change scenario with seed 1 (RELIABILITY.md's nominal case).
+/// The load-change scenario with seed 1 (docs/reliability.md's nominal case).
 scenarios::Scenario LoadChange(double duration_s) {
   scenarios::Scenario sc = scenarios::LoadScenario((fs::path(HRSG_SOURCE_DIR) / "scenarios" / "load_ramp.toml").string());
   sc.seed = 1;

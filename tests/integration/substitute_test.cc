@@ -1,4 +1,4 @@
-// RELIABILITY.md R3's fourth level in closed loop (truth plant): the outlet
+// docs/reliability.md R3's fourth level in closed loop (truth plant): the outlet
 // thermocouple is lost from 900 s to 2400 s through the paper's load ramp
 // and leak (scenarios/reliability/r3_y_loss_substitute.toml). With the
 // engineer-defined substitute (estimators/outlet_substitute.h) the loop

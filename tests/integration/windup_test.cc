@@ -1,4 +1,4 @@
-// RELIABILITY.md T20 and T21 in closed loop (truth plant, fixed:pi): the
+// docs/reliability.md T20 and T21 in closed loop (truth plant, fixed:pi): the
 // control law's back-calculation against the naive-PI baseline
 // (ControlLawParams::anti_windup = false, `hrsg run --no-anti-windup`) on the
 // two scenarios of scenarios/reliability/. Measured per run: how much of the

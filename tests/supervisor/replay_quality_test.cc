@@ -1,4 +1,4 @@
-// Replay data quality through the loop's input-quality flags (RELIABILITY.md
+// Replay data quality through the loop's input-quality flags (docs/reliability.md
 // T07, T08): gaps in a recorded CSV reach the loop as missing samples (GAP on
 // every channel, start and end events with the duration), nothing is
 // interpolated or computed on fabricated data, the command is held and then

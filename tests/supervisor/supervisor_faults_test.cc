@@ -1,5 +1,5 @@
 // Tuner faults in the supervisor (docs/supervisor.md, "Tuner faults";
-// RELIABILITY.md T13, T14, T15, T19, T22), with scripted fake tuners and no
+// docs/reliability.md T13, T14, T15, T19, T22), with scripted fake tuners and no
 // plant (the observations are synthetic; the closed-loop versions are in
 // arbitration_test and supervisor_simplex_test):
 //   T13 NaN gains for 10 s while active: rejected the same step

@@ -1,4 +1,4 @@
-// T17: property-based test of the supervisor (RELIABILITY.md T17; R5). A
+// T17: property-based test of the supervisor (docs/reliability.md T17; R5). A
 // seeded generator (RapidCheck is not installed) drives fresh supervisors
 // with arbitrary sequences: observations with NaN/Inf/huge values, arbitrary
 // dt, arbitrary leak estimates and alarm flags, and scripted fake tuners

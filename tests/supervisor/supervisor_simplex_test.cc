@@ -1,4 +1,4 @@
-// T16 and T18 (RELIABILITY.md):
+// T16 and T18 (docs/reliability.md):
 //   T16 the Simplex look-ahead with the worst-case leak rejects, every time
 //       and before actuation, gains that pass the envelope but whose
 //       prediction leaves the envelope ([r - band, min(r + band, T_max)] for
