@@ -6,6 +6,9 @@ project(hrsg_ftc VERSION 0.1.0 LANGUAGES CXX)
 # one way, each target linking only the ones below it:
 #   scenarios  <-  plant  <-  {estimators, tuners}  <-  supervisor  <-  studies  <-  apps
 # (estimators and tuners do not know each other; the supervisor joins them).
+# formats (the text rules of every output file: numbers, non-finite values,
+# CSV and JSON quoting, event evidence) sits beside scenarios at the bottom
+# and knows no other component.
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -29,6 +32,7 @@ find_package(OpenMP REQUIRED COMPONENTS CXX)
 
 include(cmake/HrsgHelpers.cmake)
 
+add_subdirectory(formats)
 add_subdirectory(scenarios)
 add_subdirectory(plant)
 add_subdirectory(estimators)

@@ -17,4 +17,4 @@ target_link_libraries(hrsg_plant
           SUNDIALS::sunmatrixdense_shared SUNDIALS::sunmatrixband_shared
           SUNDIALS::sunlinsoldense_shared SUNDIALS::sunlinsolband_shared)
 # Calibration (NLopt) and its file formats (toml++, nlohmann-json).
-target_link_libraries(hrsg_plant PRIVATE NLopt::nlopt tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
+target_link_libraries(hrsg_plant PRIVATE hrsg::formats NLopt::nlopt tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)

@@ -1,5 +1,7 @@
 #include "plant/calibration.h"
 
+#include "formats/json_rule.h"
+
 #include <nlopt.hpp>
 
 #include <algorithm>
@@ -275,22 +277,6 @@ CalibrationReport Calibrate(const CalibrationRecord& record, const CalibrationOp
   return rep;
 }
 
-namespace {
-
-/// The JSON rule for non-finite numbers (docs/logging.md, T37; the same rule
-/// as supervisor/json_rule.h, which plant/ cannot include): NaN, +Inf, -Inf
-/// are written as the strings "NaN", "Infinity", "-Infinity", never null.
-void StringifyNonFiniteNumbers(nlohmann::json& j) {
-  if (j.is_object() || j.is_array()) {
-    for (auto& child : j) StringifyNonFiniteNumbers(child);
-  } else if (j.is_number_float()) {
-    const double v = j.get<double>();
-    if (std::isnan(v)) j = "NaN";
-    else if (std::isinf(v)) j = v > 0 ? "Infinity" : "-Infinity";
-  }
-}
-
-}  // namespace
 
 std::string CalibrationReportJson(const CalibrationReport& r) {
   nlohmann::json j;
@@ -314,8 +300,7 @@ std::string CalibrationReportJson(const CalibrationReport& r) {
   j["fit_rmse_x2_c"] = r.fit.rmse_x2_c;
   j["fitted_parameters"] = ParamsJson(r.fitted);
   j["initial_parameters"] = ParamsJson(r.initial);
-  StringifyNonFiniteNumbers(j);
-  return j.dump(2) + "\n";
+  return formats::DumpJson(j, 2) + "\n";
 }
 
 CalibrationReport RunCalibration(const CalibrationRequest& req) {

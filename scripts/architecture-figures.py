@@ -15,7 +15,7 @@ import re
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-LIBS = ["scenarios", "plant", "estimators", "tuners", "supervisor", "studies"]
+LIBS = ["formats", "scenarios", "plant", "estimators", "tuners", "supervisor", "studies"]
 OTHER = ["apps", "tests", "bench"]
 SIG = re.compile(r"^[A-Za-z_][\w:<>,\s\*&~\[\]]*\b([\w:~]+)\s*\(")
 

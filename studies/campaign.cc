@@ -19,7 +19,7 @@
 #include "estimators/leak_estimator.h"
 #include "studies/fdi_eval.h"
 #include "supervisor/policy.h"
-#include "supervisor/json_rule.h"
+#include "formats/json_rule.h"
 #include "supervisor/run_log.h"
 
 namespace hrsg::studies {
@@ -377,10 +377,9 @@ CampaignReport RunCampaign(const CampaignOptions& opt) {
           << ',' << r.invariants.bad_active << ',' << r.invariants.unlogged_switches << ','
           << r.invariants.nonfinite_statistic << ',' << r.alarms.annunciated << ',' << r.alarms.switches << ',';
       std::string num;
-      supervisor::AppendNumber(num, r.iae_c_s);
-      csv << num << ',' << std::fixed << std::setprecision(1) << r.rss_mib_after << std::defaultfloat << ",\"";
-      for (char ch : r.error) csv << (ch == '"' ? std::string("\"\"") : std::string(1, ch));
-      csv << "\"\n";
+      formats::AppendNumber(num, r.iae_c_s);
+      csv << num << ',' << std::fixed << std::setprecision(1) << r.rss_mib_after << std::defaultfloat << ","
+          << formats::CsvField(r.error) << "\n";
     }
     supervisor::WriteFileAtomically(out / "campaign.csv", csv.str());
     nlohmann::ordered_json j;
@@ -400,7 +399,7 @@ CampaignReport RunCampaign(const CampaignOptions& opt) {
     j["switches"] = rep.alarms.switches;
     j["rss_mib_warm"] = rep.rss_mib_warm;
     j["rss_mib_final"] = rep.rss_mib_final;
-    supervisor::StringifyNonFinite(j);  // T37 (json_rule.h)
+    formats::StringifyNonFinite(j);  // T37 (json_rule.h)
     supervisor::WriteFileAtomically(out / "campaign.json", j.dump(2) + "\n");
     supervisor::WriteFileAtomically(out / "campaign.md", CampaignMarkdown(rep));
   }
@@ -501,7 +500,7 @@ SoakReport RunSoak(const SoakOptions& opt) {
     j["invariant_violations"] = rep.invariants.violations();
     j["steps"] = rep.invariants.steps;
     j["rss_mib"] = rep.rss_mib;
-    supervisor::StringifyNonFinite(j);  // T37 (json_rule.h)
+    formats::StringifyNonFinite(j);  // T37 (json_rule.h)
     supervisor::WriteFileAtomically(out / "soak.json", j.dump(2) + "\n");
     supervisor::WriteFileAtomically(out / "soak.md", SoakMarkdown(rep));
   }

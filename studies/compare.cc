@@ -9,7 +9,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "supervisor/json_rule.h"
+#include "formats/json_rule.h"
 #include "supervisor/run_log.h"
 #include "supervisor/tuner_registry.h"
 
@@ -147,17 +147,17 @@ std::string SummaryCsvRow(const supervisor::RunResult& r) {
     line += *field;
     line += ',';
   }
-  supervisor::AppendNumber(line, r.kpis.iae_c_s);
+  formats::AppendNumber(line, r.kpis.iae_c_s);
   line += ",";
-  supervisor::AppendNumber(line, r.kpis.max_overshoot_c);
+  formats::AppendNumber(line, r.kpis.max_overshoot_c);
   line += ",";
-  if (r.kpis.settling_time_s) supervisor::AppendNumber(line, *r.kpis.settling_time_s);
+  if (r.kpis.settling_time_s) formats::AppendNumber(line, *r.kpis.settling_time_s);
   line += ",";
-  supervisor::AppendNumber(line, r.kpis.control_effort_variance);
+  formats::AppendNumber(line, r.kpis.control_effort_variance);
   line += ",";
-  supervisor::AppendNumber(line, r.kpis.max_undershoot_c);
+  formats::AppendNumber(line, r.kpis.max_undershoot_c);
   line += ",";
-  supervisor::AppendNumber(line, r.kpis.time_outside_5c_s);
+  formats::AppendNumber(line, r.kpis.time_outside_5c_s);
   line += ',';
   line += std::to_string(r.switch_count);
   return line;
@@ -178,7 +178,7 @@ void WriteCompareSummary(const std::filesystem::path& out, const std::vector<sup
   }
   supervisor::WriteFileAtomically(out / "summary.csv", csv);
   supervisor::WriteFileAtomically(out / "summary.md", supervisor::KpiTable(results));
-  supervisor::StringifyNonFinite(list);  // T37: the kpis.json rule ("NaN", "Infinity", "-Infinity")
+  formats::StringifyNonFinite(list);  // T37: the kpis.json rule ("NaN", "Infinity", "-Infinity")
   supervisor::WriteFileAtomically(out / "summary.json", list.dump(2) + "\n");  // last: the completion marker
 }
 

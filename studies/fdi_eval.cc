@@ -17,7 +17,7 @@
 #include "estimators/leak_estimator.h"
 #include "supervisor/policy.h"
 #include "studies/report_common.h"
-#include "supervisor/json_rule.h"
+#include "formats/json_rule.h"
 #include "supervisor/run_log.h"
 #include "supervisor/tuner_registry.h"
 
@@ -35,7 +35,7 @@ std::string CellName(double size, FdiOnset onset, double ramp) {
 }
 
 nlohmann::ordered_json Opt(const std::optional<double>& v) {
-  return v ? supervisor::NumberJson(*v) : nlohmann::ordered_json(nullptr);
+  return v ? formats::NumberJson(*v) : nlohmann::ordered_json(nullptr);
 }
 
 nlohmann::ordered_json SpreadJson(const FdiSpread& d) {
@@ -420,7 +420,7 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
     f["alarms_per_day"] = ff.alarms_per_day;
     f["design_alarms_per_day"] = ff.design_alarms_per_day;
     j["fault_free"] = f;
-    supervisor::StringifyNonFinite(j);  // T37 (json_rule.h)
+    formats::StringifyNonFinite(j);  // T37 (json_rule.h)
     supervisor::WriteFileAtomically(out / "fdi.json", j.dump(2) + "\n");
     supervisor::WriteFileAtomically(out / "fdi.md", FdiMarkdown(rep));
   }

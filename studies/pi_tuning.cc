@@ -17,7 +17,9 @@
 #include <stdexcept>
 #include <system_error>
 
+#include "formats/text.h"
 #include "supervisor/manifest.h"
+#include "supervisor/run_log.h"
 #include "supervisor/runner.h"
 #include "supervisor/supervisor.h"
 #include "tuners/baseline_pi.h"
@@ -57,49 +59,6 @@ std::string ResultName(nlopt::result r) {
   }
 }
 
-/// A TOML basic string.
-std::string Quoted(const std::string& s) {
-  std::string out = "\"";
-  for (const char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", static_cast<unsigned>(static_cast<unsigned char>(c)));
-      out += buf;
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
-}
-
-/// A CSV cell (quoted if it holds a comma, a quote or a line break).
-std::string CsvCell(const std::string& s) {
-  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
-  std::string out = "\"";
-  for (const char c : s) out += (c == '"') ? std::string("\"\"") : std::string(1, c);
-  return out + "\"";
-}
-
-/// Writes `text` to `path` through PATH.tmp renamed into place.
-void WriteAtomically(const std::filesystem::path& path, const std::string& text) {
-  const std::filesystem::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(tmp.string() + ": cannot open for writing");
-    out << text;
-    out.flush();
-    if (!out) throw std::runtime_error(tmp.string() + ": write failed");
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    throw std::runtime_error(path.string() + ": cannot rename the temporary file into place");
-  }
-}
 
 double Distance(const tuners::Gains& a, const tuners::Gains& b, const tuners::GainEnvelope& env) {
   const std::vector<double> xa = ScaledFromGains(a, env), xb = ScaledFromGains(b, env);
@@ -366,7 +325,7 @@ std::string PiTunedToml(const PiTuningResult& r, const PiTuningConfig& c_in, con
   os << "ki = " << Num(r.best.ki) << "    # [kg/s per (degC s)]\n";
   os << "kff = " << Num(r.best.kff) << "    # [kg/s per degC]\n\n";
   os << "[objective]\n";
-  os << "definition = " << Quoted(c.objective.Definition()) << "\n";
+  os << "definition = " << formats::JsonString(c.objective.Definition()) << "\n";
   os << "effort_weight = " << Num(c.objective.effort_weight) << "    # w_u [degC per (kg/s)^2]\n";
   os << "overshoot_weight = " << Num(c.objective.overshoot_weight) << "    # w_mo [degC s per degC^2]\n";
   os << "overshoot_free_c = " << Num(c.objective.overshoot_free_c) << "    # [degC]\n";
@@ -389,7 +348,7 @@ std::string PiTunedToml(const PiTuningResult& r, const PiTuningConfig& c_in, con
     os << "overshoot_sum_c_s = " << Num(best->overshoot_sum_c_s) << "\n";
     os << "margin_sum_c_s = " << Num(best->margin_sum_c_s) << "\n";
   }
-  os << "plant = " << Quoted(c.plant) << "\n";
+  os << "plant = " << formats::JsonString(c.plant) << "\n";
   os << "policy = \"fixed:pi\"    # the candidate as the only tuner, named pi\n\n";
   os << "[optimizer]\n";
   os << "algorithm = \"LN_BOBYQA\"\n";
@@ -408,12 +367,12 @@ std::string PiTunedToml(const PiTuningResult& r, const PiTuningConfig& c_in, con
   os << "restart_tolerance = " << Num(r.restart_tolerance) << "\n";
   os << "restarts_agree = " << (r.restarts_agree() ? "true" : "false") << "\n";
   os << "wall_time_s = " << Num(std::round(r.wall_time_s * 10.0) / 10.0) << "    # not reproducible\n";
-  os << "command_line = " << Quoted(command_line) << "\n\n";
+  os << "command_line = " << formats::JsonString(command_line) << "\n\n";
   for (size_t i = 0; i < r.scenario_files.size(); ++i) {
     os << "[[training]]\n";
-    os << "file = " << Quoted(r.scenario_files[i]) << "\n";
-    os << "name = " << Quoted(r.scenario_names[i]) << "\n";
-    os << "sha256 = " << Quoted(r.scenario_sha256[i]) << "\n";
+    os << "file = " << formats::JsonString(r.scenario_files[i]) << "\n";
+    os << "name = " << formats::JsonString(r.scenario_names[i]) << "\n";
+    os << "sha256 = " << formats::JsonString(r.scenario_sha256[i]) << "\n";
     if (best) {
       const PiScenarioTerms& t = best->scenarios[i];
       os << "iae_c_s = " << Num(t.iae_c_s) << "    # at the gains\n";
@@ -434,7 +393,7 @@ std::string PiTunedToml(const PiTuningResult& r, const PiTuningConfig& c_in, con
     os << "[[starts]]\n";
     os << "start = [" << Num(s.start.kp) << ", " << Num(s.start.ki) << ", " << Num(s.start.kff)
        << "]    # kp, ki, kff\n";
-    os << "result = " << Quoted(s.result) << "\n";
+    os << "result = " << formats::JsonString(s.result) << "\n";
     os << "evaluations = " << s.evaluations << "\n";
     os << "optimum = [" << Num(s.optimum.kp) << ", " << Num(s.optimum.ki) << ", " << Num(s.optimum.kff) << "]\n";
     os << "objective = " << Num(s.objective) << "\n\n";
@@ -445,9 +404,9 @@ std::string PiTunedToml(const PiTuningResult& r, const PiTuningConfig& c_in, con
 std::string PiEvaluationsCsv(const PiTuningResult& r) {
   std::ostringstream os;
   os << "evaluation,start,kp,ki,kff,objective_c_s,iae_sum_c_s,effort_sum_c_s,overshoot_sum_c_s,margin_sum_c_s";
-  for (const auto& name : r.scenario_names) os << "," << CsvCell("iae_c_s:" + name);
-  for (const auto& name : r.scenario_names) os << "," << CsvCell("cev_kg2_s2:" + name);
-  for (const auto& name : r.scenario_names) os << "," << CsvCell("max_overshoot_c:" + name);
+  for (const auto& name : r.scenario_names) os << "," << formats::CsvField("iae_c_s:" + name);
+  for (const auto& name : r.scenario_names) os << "," << formats::CsvField("cev_kg2_s2:" + name);
+  for (const auto& name : r.scenario_names) os << "," << formats::CsvField("max_overshoot_c:" + name);
   // The margin points (the same in every row).
   if (!r.evaluations.empty())
     for (const auto& m : r.evaluations.front().margins)
@@ -475,8 +434,8 @@ void WritePiTuning(const std::string& dir, const PiTuningResult& result, const P
   // Both texts are complete before either file is touched.
   const std::string toml = PiTunedToml(result, config, command_line);
   const std::string csv = PiEvaluationsCsv(result);
-  WriteAtomically(d / "evaluations.csv", csv);
-  WriteAtomically(d / "pi_tuned.toml", toml);
+  supervisor::WriteFileAtomically(d / "evaluations.csv", csv);
+  supervisor::WriteFileAtomically(d / "pi_tuned.toml", toml);
 }
 
 }  // namespace hrsg::studies

@@ -12,7 +12,7 @@
 #include <system_error>
 
 #include "studies/compare.h"
-#include "supervisor/json_rule.h"
+#include "formats/json_rule.h"
 #include "studies/report_common.h"
 #include "supervisor/run_log.h"
 
@@ -604,7 +604,7 @@ struct KpiColumn {
 /// A KPI: a JSON number, or "NaN"/"Infinity"/"-Infinity" (json_rule.h, T37).
 std::optional<double> JsonNumber(const ordered_json& j, const std::string& key) {
   if (!j.is_object() || !j.contains(key)) return std::nullopt;
-  return supervisor::DoubleFromJson(j[key]);
+  return formats::DoubleFromJson(j[key]);
 }
 
 std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
@@ -615,7 +615,7 @@ std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
   cols.push_back({"Ts [s]", k("settling_time_s"), 0, true,
                   [](const Run& r) {
                     const auto v = JsonNumber(r.kpis, "settling_time_s");
-                    if (v && supervisor::NonFiniteName(*v)) return std::string(supervisor::NonFiniteName(*v));
+                    if (v && formats::NonFiniteName(*v)) return std::string(formats::NonFiniteName(*v));
                     return v ? Fixed(*v, 0) : std::string("never");
                   }});
   cols.push_back({"CEV [(kg/s)²]", k("control_effort_variance"), 5, true});
@@ -658,7 +658,7 @@ std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
                       if (f[key].is_boolean()) return f[key].get<bool>() ? "yes" : "no";
                       if (f[key].is_number()) {
                         const double v = f[key].get<double>();
-                        return supervisor::NonFiniteName(v) ? std::string(supervisor::NonFiniteName(v)) : Fixed(v, dec);
+                        return formats::NonFiniteName(v) ? std::string(formats::NonFiniteName(v)) : Fixed(v, dec);
                       }
                       return f[key].is_string() ? f[key].get<std::string>() : f[key].dump();
                     }});
@@ -669,7 +669,7 @@ std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
 std::string CellText(const KpiColumn& c, const Run& r) {
   if (c.text) return c.text(r);
   const auto v = c.value(r);
-  if (v && supervisor::NonFiniteName(*v)) return supervisor::NonFiniteName(*v);  // shown as such, never as a missing value
+  if (v && formats::NonFiniteName(*v)) return formats::NonFiniteName(*v);  // shown as such, never as a missing value
   return v ? Fixed(*v, c.decimals) : "—";
 }
 

@@ -12,7 +12,7 @@
 #include <stdexcept>
 #include <tuple>
 
-#include "supervisor/json_rule.h"
+#include "formats/json_rule.h"
 #include "studies/report_common.h"
 #include "supervisor/run_log.h"
 
@@ -399,7 +399,7 @@ SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scs, const SweepOp
     per_scenario.push_back(sj);
   }
   j["scenarios"] = per_scenario;
-  supervisor::StringifyNonFinite(j);  // T37
+  formats::StringifyNonFinite(j);  // T37
   supervisor::WriteFileAtomically(out / "sweep.csv", csv);
   supervisor::WriteFileAtomically(out / "sweep.md", SweepTable(result));
   supervisor::WriteFileAtomically(out / "sweep.json", j.dump(2) + "\n");  // last: the completion marker

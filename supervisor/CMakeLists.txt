@@ -16,7 +16,7 @@ hrsg_add_library(supervisor
   tuner_registry.cc
 )
 target_link_libraries(hrsg_supervisor
-  PUBLIC hrsg::scenarios hrsg::plant hrsg::estimators hrsg::tuners
+  PUBLIC hrsg::formats hrsg::scenarios hrsg::plant hrsg::estimators hrsg::tuners
   PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(hrsg_supervisor PRIVATE HRSG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _hrsg_bt)

@@ -133,9 +133,9 @@ std::string ReadAll(const fs::path& p) {
 /// A double in the manifest: the shortest round-trip decimal as a JSON number,
 /// or the string "NaN"/"Infinity"/"-Infinity" (strict JSON either way).
 ordered_json Num(double v) {
-  if (const char* name = NonFiniteName(v)) return name;
+  if (const char* name = formats::NonFiniteName(v)) return name;
   std::string s;
-  AppendNumber(s, v);
+  formats::AppendNumber(s, v);
   return ordered_json::parse(s);
 }
 

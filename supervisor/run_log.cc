@@ -63,23 +63,6 @@ int FsyncFolder(const FileOps& ops, const std::filesystem::path& path) {
   return rc;
 }
 
-void JsonEscape(std::string& out, std::string_view s) {
-  out += '"';
-  for (char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", static_cast<unsigned>(static_cast<unsigned char>(c)));
-      out += buf;
-    } else {
-      out += c;
-    }
-  }
-  out += '"';
-}
-
 /// Writes one issue to stderr and, as one strict-JSON line, appends it to
 /// DIR/log_issues.jsonl (best effort: the disk may be what failed).
 void RecordIssue(const std::filesystem::path& dir, const std::string& json_line, const std::string& text) {
@@ -107,11 +90,11 @@ int Errno() { return errno ? errno : EIO; }
 
 std::string LogIssueJson(const LogIssue& is) {
   std::string j = "{\"file\":";
-  JsonEscape(j, is.file);
+  j += formats::JsonString(is.file);
   j += ",\"type\":";
-  JsonEscape(j, is.type);
+  j += formats::JsonString(is.type);
   j += ",\"cause\":";
-  JsonEscape(j, is.cause);
+  j += formats::JsonString(is.cause);
   if (is.type == "DROPOUT") {
     j += ",\"first_seq\":" + std::to_string(is.first_lost_seq) + ",\"count\":" + std::to_string(is.records_lost) +
          ",\"duration_s\":";
@@ -119,15 +102,15 @@ std::string LogIssueJson(const LogIssue& is) {
   } else {
     if (!is.op.empty()) {
       j += ",\"op\":";
-      JsonEscape(j, is.op);
+      j += formats::JsonString(is.op);
       j += ",\"errno\":" + std::to_string(is.err) + ",\"error\":";
-      JsonEscape(j, is.error);
+      j += formats::JsonString(is.error);
     }
     j += ",\"kept_as\":";
-    JsonEscape(j, is.kept_as);
+    j += formats::JsonString(is.kept_as);
     j += ",\"records_kept\":" + std::to_string(is.records_kept);
     j += ",\"replacement\":";
-    JsonEscape(j, is.replacement);
+    j += formats::JsonString(is.replacement);
     j += ",\"first_lost_seq\":" + std::to_string(is.first_lost_seq);
   }
   j += ",\"records_lost\":" + std::to_string(is.records_lost);
@@ -170,26 +153,6 @@ void RemoveOldRunLogs(const std::filesystem::path& dir, const std::filesystem::p
     if (!keep.empty() && std::filesystem::equivalent(p, keep, e2)) continue;
     std::filesystem::remove(p, e2);
   }
-}
-
-void AppendNumber(std::string& out, double v) {
-  if (const char* name = NonFiniteName(v)) {
-    out += name;
-    return;
-  }
-  char buf[32];
-  auto [ptr, ec] = std::to_chars(buf, buf + sizeof buf, v);
-  if (ec != std::errc()) {
-    out += "NaN";
-    return;
-  }
-  out.append(buf, ptr);
-}
-
-const char* NonFiniteName(double v) {
-  if (std::isnan(v)) return "NaN";
-  if (std::isinf(v)) return v > 0 ? "Infinity" : "-Infinity";
-  return nullptr;
 }
 
 const FileOps& PosixFileOps() { return kPosix; }
@@ -266,22 +229,13 @@ void CsvStream::Cell() {
 
 CsvStream& CsvStream::Num(double v) {
   Cell();
-  AppendNumber(line_, v);
+  formats::AppendNumber(line_, v);
   return *this;
 }
 
 CsvStream& CsvStream::Str(std::string_view s) {
   Cell();
-  if (s.find_first_of(",\"\r\n") == std::string_view::npos) {
-    line_ += s;
-    return *this;
-  }
-  line_ += '"';
-  for (char c : s) {
-    if (c == '"') line_ += '"';
-    line_ += c;
-  }
-  line_ += '"';
+  formats::AppendCsvField(line_, s);
   return *this;
 }
 

@@ -15,7 +15,7 @@
 /// Number format: shortest round-trip decimal (std::to_chars), so the same
 /// run gives the same bytes; non-finite values are written NaN, Infinity,
 /// -Infinity (every line stays parseable by a strict reader; in JSON they are
-/// the strings "NaN", "Infinity", "-Infinity", NonFiniteName()).
+/// the strings "NaN", "Infinity", "-Infinity"): formats/text.h, the one rule.
 ///
 /// Writing never blocks the control step (LogPolicy::async, the default): a
 /// finished row is moved into a bounded queue, and a writer thread per file
@@ -55,12 +55,14 @@
 #include <thread>
 #include <vector>
 
+#include "formats/text.h"
+
 namespace hrsg::supervisor {
 
-/// Appends `v` to `out` in the documented number format.
-void AppendNumber(std::string& out, double v);
-/// "NaN", "Infinity" or "-Infinity" for a non-finite v; nullptr if finite.
-const char* NonFiniteName(double v);
+// Transitional: supervisor.cc and loop.cc still name these unqualified; the
+// rule itself is formats/text.h's (issue 21: one home).
+using formats::AppendNumber;
+using formats::NonFiniteName;
 
 /// The file layer every output goes through: a seam tests replace to inject
 /// ENOSPC/EIO or a slow disk. Each function returns like its POSIX namesake

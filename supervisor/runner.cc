@@ -15,7 +15,7 @@
 #include "plant/sensor_faults.h"
 #include "plant/sensors.h"
 #include "supervisor/loop.h"
-#include "supervisor/json_rule.h"
+#include "formats/json_rule.h"
 #include "supervisor/manifest.h"
 #include "supervisor/run_log.h"
 #include "supervisor/tuner_registry.h"
@@ -310,8 +310,8 @@ std::string KpisJson(const RunResult& r) {
   j["time_active_s"] = r.time_active_s;
   // T37: a non-finite KPI is "NaN"/"Infinity"/"-Infinity" (json_rule.h);
   // null only for a value that does not exist (an empty optional).
-  auto opt = [](const std::optional<double>& v) { return v ? NumberJson(*v) : nlohmann::ordered_json(nullptr); };
-  auto num = [](double v) { return NumberJson(v); };
+  auto opt = [](const std::optional<double>& v) { return v ? formats::NumberJson(*v) : nlohmann::ordered_json(nullptr); };
+  auto num = [](double v) { return formats::NumberJson(v); };
   nlohmann::ordered_json f;
   f["detected"] = r.fault.detected;
   f["onset_s"] = opt(r.fault.onset_s);
@@ -343,7 +343,7 @@ std::string KpisJson(const RunResult& r) {
   // dropouts; each also a log_error event) and the records they lost.
   j["log_issues"] = r.log_issues;
   j["log_records_lost"] = r.log_records_lost;
-  StringifyNonFinite(j);  // every double above, under the same rule
+  formats::StringifyNonFinite(j);  // every double above, under the same rule
   return j.dump(2);
 }
 

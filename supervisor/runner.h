@@ -185,7 +185,7 @@ RunResult RunScenario(const scenarios::Scenario& scenario, const RunOptions& opt
 
 /// The kpis.json object of a run (ordered keys). Non-finite numbers are the
 /// strings "NaN", "Infinity", "-Infinity"; null marks a value that does not
-/// exist (supervisor/json_rule.h, T37).
+/// exist (formats/json_rule.h, T37).
 std::string KpisJson(const RunResult& result);
 
 /// One-line-per-run table in the paper's Table 3 layout (Markdown).

@@ -253,7 +253,7 @@ TEST_F(ReportTest, DrawsWhatTheRunFilesHold) {
 
 TEST_F(ReportTest, ReadsNonFiniteKpisWrittenAsStringsAndShowsThemAsSuch) {
   // T37: kpis.json writes a non-finite KPI as "NaN"/"Infinity"/"-Infinity"
-  // (supervisor/json_rule.h); the report reads it as that number and shows
+  // (formats/json_rule.h); the report reads it as that number and shows
   // its name, not a missing value.
   WriteSyntheticRun(root_ / "run");
   Write(root_ / "run" / "kpis.json",

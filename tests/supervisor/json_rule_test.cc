@@ -1,8 +1,8 @@
-// T37 for the JSON hrsg writes outside the logs (supervisor/json_rule.h):
+// T37 for the JSON hrsg writes outside the logs (formats/json_rule.h):
 // a non-finite KPI is the string "NaN", "Infinity" or "-Infinity", like the
 // logs' NonFiniteName(); every line passes a strict parser; null is kept for
 // a value that does not exist; readers take both forms back.
-#include "supervisor/json_rule.h"
+#include "formats/json_rule.h"
 
 #include <gtest/gtest.h>
 
@@ -88,20 +88,20 @@ TEST(JsonRule, NullStillMeansNoValue) {
 
 TEST(JsonRule, ReadersTakeBothFormsBack) {
   nlohmann::ordered_json j = {{"a", kNaN}, {"b", {kInf, -kInf, 1.5}}, {"c", nullptr}, {"d", "text"}, {"e", 2}};
-  StringifyNonFinite(j);
+  formats::StringifyNonFinite(j);
   const nlohmann::json back = nlohmann::json::parse(j.dump());  // strict
   EXPECT_EQ(back.at("a"), "NaN");
   EXPECT_EQ(back.at("b").at(0), "Infinity");
   EXPECT_EQ(back.at("b").at(1), "-Infinity");
-  EXPECT_TRUE(std::isnan(*DoubleFromJson(back.at("a"))));
-  EXPECT_EQ(*DoubleFromJson(back.at("b").at(0)), kInf);
-  EXPECT_EQ(*DoubleFromJson(back.at("b").at(1)), -kInf);
-  EXPECT_EQ(*DoubleFromJson(back.at("b").at(2)), 1.5);
-  EXPECT_EQ(*DoubleFromJson(back.at("e")), 2.0);
-  EXPECT_FALSE(DoubleFromJson(back.at("c")).has_value()) << "null is no value";
-  EXPECT_FALSE(DoubleFromJson(back.at("d")).has_value()) << "another string is not a number";
-  EXPECT_EQ(NumberJson(-kInf), "-Infinity");
-  EXPECT_EQ(NumberJson(0.1).get<double>(), 0.1);
+  EXPECT_TRUE(std::isnan(*formats::DoubleFromJson(back.at("a"))));
+  EXPECT_EQ(*formats::DoubleFromJson(back.at("b").at(0)), kInf);
+  EXPECT_EQ(*formats::DoubleFromJson(back.at("b").at(1)), -kInf);
+  EXPECT_EQ(*formats::DoubleFromJson(back.at("b").at(2)), 1.5);
+  EXPECT_EQ(*formats::DoubleFromJson(back.at("e")), 2.0);
+  EXPECT_FALSE(formats::DoubleFromJson(back.at("c")).has_value()) << "null is no value";
+  EXPECT_FALSE(formats::DoubleFromJson(back.at("d")).has_value()) << "another string is not a number";
+  EXPECT_EQ(formats::NumberJson(-kInf), "-Infinity");
+  EXPECT_EQ(formats::NumberJson(0.1).get<double>(), 0.1);
 }
 
 }  // namespace

@@ -1054,7 +1054,7 @@ TEST_F(LogFaults, NonFiniteValuesInEveryLoggedFieldKeepEveryLineStrictlyParseabl
       ASSERT_TRUE(nlohmann::json::accept(ev.Cell(r, col))) << ev.Where(r, col) << ": " << ev.Cell(r, col);
     }
   // kpis.json: strict JSON, and a KPI made non-finite by the injected values
-  // is one of the three strings, never null (T37, supervisor/json_rule.h).
+  // is one of the three strings, never null (T37, formats/json_rule.h).
   const nlohmann::json k = nlohmann::json::parse(Read(run / "kpis.json"));
   int non_finite_kpis = 0;
   for (const char* key : {"iae_c_s", "max_overshoot_c", "control_effort_variance", "max_undershoot_c",

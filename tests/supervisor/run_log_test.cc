@@ -28,7 +28,7 @@ namespace fs = std::filesystem;
 
 std::string Format(double v) {
   std::string s;
-  AppendNumber(s, v);
+  formats::AppendNumber(s, v);
   return s;
 }
 
@@ -70,7 +70,7 @@ TEST(AppendNumber, WritesNonFiniteValuesAsNamedTokens) {
 
 TEST(AppendNumber, AppendsAndUsesTheShortestForm) {
   std::string s = "a,";
-  AppendNumber(s, 1.5);
+  formats::AppendNumber(s, 1.5);
   EXPECT_EQ(s, "a,1.5");
   EXPECT_EQ(Format(515.0), "515");
   EXPECT_EQ(Format(0.1), "0.1");

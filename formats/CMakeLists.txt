@@ -1,0 +1,8 @@
+# The text rules of every file hrsg writes: numbers (and non-finite values),
+# CSV and JSON quoting, event evidence (docs/architecture.md, docs/logging.md).
+# At the bottom with scenarios/: it knows no other component.
+hrsg_add_library(formats
+  evidence.cc
+  text.cc
+)
+target_link_libraries(hrsg_formats PUBLIC nlohmann_json::nlohmann_json)
