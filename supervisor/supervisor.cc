@@ -77,8 +77,10 @@ double ThreadCpuSeconds() {
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
+}  // namespace
+
 /// What one call of a tuner gave: its proposal and health, read together.
-struct CallResult {
+struct Supervisor::CallResult {
   tuners::Gains gains{kNaN, kNaN, kNaN};
   tuners::TunerHealth health{tuners::TunerHealth::kOk};
   std::string detail;
@@ -89,8 +91,10 @@ struct CallResult {
   double cpu_s{-1.0};  ///< CPU time bound when the wall time was over the budget (-1: not measured)
 };
 
-CallResult Call(tuners::GainTuner& tuner, const tuners::Observation& obs) {
-  CallResult r;
+namespace {
+
+Supervisor::CallResult Call(tuners::GainTuner& tuner, const tuners::Observation& obs) {
+  Supervisor::CallResult r;
   try {
     r.gains = tuner.Propose(obs);
     r.health = tuner.health();
@@ -372,8 +376,277 @@ namespace {
 /// (a rejected one empties it) and drops what is older than window_s; NaN
 /// until it spans window_s.
 double GainMotion(Supervisor::Slot& s, double t_s, bool passed, const tuners::Gains& g, double window_s);
+
+// ---- Evidence of the supervisor's events: one function per event (kind),
+// each returning the JSON object text exactly as logged.
+
+/// tuner_health: the tuner's own detail.
+std::string HealthEvidence(const std::string& detail) { return "{\"detail\":" + Quote(detail) + "}"; }
+
+/// accommodation_on / accommodation_off: the estimate at the change.
+std::string AccommodationEvidence(const estimators::LeakEstimate& leak) {
+  std::ostringstream ev;
+  ev.precision(6);
+  ev << "{\"f_hat_kg_s\":";
+  Num(ev, leak.f_kg_s);
+  ev << ",\"f_hat_sd_kg_s\":";
+  Num(ev, leak.sigma_kg_s);
+  ev << "}";
+  return ev.str();
+}
+
+/// gain_rate_limit: the proposal, what the law follows instead, the limit.
+std::string GainRateEvidence(const tuners::Gains& proposed, const tuners::Gains& applied, double rate_per_s) {
+  std::ostringstream ev;
+  ev.precision(9);
+  ev << "{\"proposed\":" << GainsJson(proposed) << ",\"applied\":" << GainsJson(applied)
+     << ",\"rate_per_s\":" << rate_per_s << "}";
+  return ev.str();
+}
+
+/// tuner_latch (a failed check): the rejection, the proposed gains, the clear rule.
+std::string LatchEvidence(const std::string& rejection, const tuners::Gains& proposed, int clear_steps_required,
+                          size_t trips_in_window) {
+  std::ostringstream ev;
+  ev.precision(9);
+  ev << "{\"rejection\":" << Quote(rejection) << ",\"gains\":" << GainsJson(proposed)
+     << ",\"clear_steps_required\":" << clear_steps_required << ",\"trips_in_window\":" << trips_in_window << "}";
+  return ev.str();
+}
+
+/// tuner_clear: the clean steps counted against those required, the latch.
+std::string LatchClearEvidence(int clean_steps, int required, double latched_for_s, const std::string& latch_cause,
+                               const tuners::Gains& law_gains) {
+  std::ostringstream ev;
+  ev.precision(9);
+  ev << "{\"clean_steps\":" << clean_steps << ",\"required\":" << required << ",\"latched_for_s\":" << latched_for_s
+     << ",\"cause\":" << Quote(latch_cause) << ",\"gains\":" << GainsJson(law_gains) << "}";
+  return ev.str();
+}
+
+/// stability_reject: the margins of the rejected gains' loop at the operating point.
+std::string StabilityRejectEvidence(const tuners::LoopMargins& m, double required, const tuners::Gains& g,
+                                    const tuners::LoopOperatingPoint& op) {
+  nlohmann::ordered_json ev;
+  ev["gain_margin"] = m.gain_margin;
+  ev["required"] = required;
+  ev["spectral_radius"] = m.spectral_radius;
+  ev["dominant_damping"] = m.dominant_damping;
+  ev["dominant_period_s"] = m.dominant_period_s;
+  ev["gains"] = {{"kp", g.kp}, {"ki", g.ki}, {"kff", g.kff}};
+  ev["operating_point"] = {{"y_c", op.y_c},
+                           {"x2_c", op.x2_c},
+                           {"t_in_c", op.t_in_c},
+                           {"t_gt_c", op.t_gt_c},
+                           {"steam_flow_kg_s", op.steam_flow_kg_s},
+                           {"spray_kg_s", op.spray_kg_s}};
+  StringifyNonFinite(ev);
+  return ev.dump();
+}
+
+/// stability_clear: how long the proposals passed against the dwell.
+std::string StabilityClearEvidence(double passed_for_s, double dwell_s, double required, double steam_flow_kg_s) {
+  nlohmann::ordered_json ev;
+  ev["passed_for_s"] = passed_for_s;
+  ev["dwell_s"] = dwell_s;
+  ev["gain_margin_at_least"] = required;
+  ev["steam_flow_kg_s"] = steam_flow_kg_s;
+  StringifyNonFinite(ev);
+  return ev.dump();
+}
+
+/// fallback: why the pick may not drive, and its gains.
+std::string FallbackEvidence(const std::string& rejection, const tuners::Gains& gains) {
+  return "{\"rejection\":" + Quote(rejection) + ",\"gains\":" + GainsJson(gains) + "}";
+}
+
+/// simplex_clear when the policy itself chose PI.
+std::string SimplexReleasedEvidence(const std::string& reason) {
+  return "{\"released\":\"the policy chose PI\",\"reason\":" + Quote(reason) + "}";
+}
+
+/// simplex_clear when the clear condition held.
+std::string SimplexClearEvidence(int steps_inside) { return "{\"steps_inside\":" + std::to_string(steps_inside) + "}"; }
+
+/// switch: time, from, to, cause, scores, gains and command before and after.
+std::string SwitchEvidence(const Decision& d, double f_hat_kg_s, const Scoreboard& board,
+                           const std::vector<std::string>& ids, const tuners::Gains& gains_before,
+                           const tuners::Gains& gains_after, double u_before_kg_s, double u_after_kg_s) {
+  std::ostringstream ev;
+  ev.precision(9);
+  ev << "{\"detail\":" << Quote(d.detail) << ",\"cause\":" << Quote(d.reason) << ",\"f_hat_kg_s\":";
+  Num(ev, f_hat_kg_s);
+  ev << ",\"scores\":{";
+  for (size_t i = 0; i < ids.size(); ++i) {
+    ev << (i ? "," : "") << Quote(ids[i]) << ":";
+    if (board.proposals[i].has_prediction) Num(ev, board.proposals[i].predicted_cost);
+    else ev << "null";
+  }
+  ev << "},\"gains_before\":" << GainsJson(gains_before) << ",\"gains_after\":" << GainsJson(gains_after)
+     << ",\"u_before_kg_s\":";
+  Num(ev, u_before_kg_s);
+  ev << ",\"u_after_kg_s\":";
+  Num(ev, u_after_kg_s);
+  ev << "}";
+  return ev.str();
+}
+
+// ---- Pure parts of the stages.
+
+/// Stage 2's checks of one answer, first failure wins: the cause code (empty:
+/// the proposal passed) and the rejection text.
+struct Check {
+  std::string cause;
+  std::string why;
+};
+
+Check CheckCall(const Supervisor::CallResult& c, const Supervisor::Slot& s, double budget_s) {
+  std::ostringstream why;
+  why.precision(6);
+  std::string cause_code;
+  if (c.threw) {
+    cause_code = cause::kTunerException;
+    why << "tuner threw: " << c.detail;
+  } else if (c.late) {
+    cause_code = cause::kTunerDeadline;
+    if (c.got && c.cpu_s >= 0.0)
+      why << "took " << c.cpu_s << " s CPU (" << c.elapsed_s << " s wall) > budget " << budget_s << " s";
+    else if (c.got) why << "took " << c.elapsed_s << " s > budget " << budget_s << " s";
+    else why << "no answer within the budget " << budget_s << " s (call of t=" << s.busy_since_s << " s outstanding)";
+  } else if (c.health == tuners::TunerHealth::kFailed) {
+    cause_code = cause::kTunerFailed;
+    why << "tuner failed: " << c.detail;
+  } else if (!c.gains.finite()) {
+    cause_code = cause::kGainNonfinite;
+    why << s.entry.envelope.Violation(c.gains);
+  } else if (!s.entry.envelope.Contains(c.gains)) {
+    cause_code = cause::kGainEnvelope;
+    why << s.entry.envelope.Violation(c.gains);
+  }
+  return {cause_code, why.str()};
+}
+
+/// The rejection text of a proposal that passed but whose tuner is latched out.
+std::string LatchedRejection(const Supervisor::Slot& s) {
+  std::ostringstream why;
+  why << "latched (" << s.latch_cause << "): " << s.clean_steps << "/" << s.required_steps << " clean steps";
+  return why.str();
+}
+
+/// The rejection text of a proposal barred by the stability check.
+std::string StabilityRejection(double required, double passed_for_s, double dwell_s) {
+  std::ostringstream why;
+  why.precision(4);
+  why << "stability (" << cause::kStability << "): gain margin below " << required << "; passed for " << passed_for_s
+      << "/" << dwell_s << " s";
+  return why.str();
+}
+
+/// Where every look-ahead starts: the measured state, the command applied over
+/// the last step and max(0, f_hat) as a known spray.
+LookaheadStart LookaheadStartOf(const tuners::Observation& obs, const estimators::LeakEstimate& leak) {
+  return {obs.y_c,   obs.x2_c, obs.t_in_c, obs.t_gt_c, obs.steam_flow_kg_s, obs.r_c, obs.u_applied_kg_s,
+          std::max(0.0, leak.f_kg_s)};
+}
+
+/// A look-ahead can start only from a valid observation with every value finite.
+bool LookaheadStartUsable(const tuners::Observation& obs) {
+  return std::isfinite(obs.y_c) && std::isfinite(obs.x2_c) && std::isfinite(obs.t_in_c) && std::isfinite(obs.t_gt_c) &&
+         std::isfinite(obs.steam_flow_kg_s) && std::isfinite(obs.r_c) && std::isfinite(obs.u_applied_kg_s) &&
+         obs.valid;
+}
+
+/// The Simplex envelope at this step and the pick's worst-case rollouts in it.
+struct WorstCase {
+  double y_lo, y_hi, x2_lo;            ///< the envelope [degC]
+  bool have_estimate;                  ///< the leak estimate is usable (else the bounds are 0 and f_max)
+  double f_lo, f_hi;                   ///< the leak bounds rolled out [kg/s]
+  double y_min{kNaN}, y_max{kNaN}, x2_min{kNaN};  ///< the predicted extremes over both rollouts (NaN: none)
+  bool inside{false};                  ///< both rollouts finite and inside the envelope
+};
+
+WorstCase RollOutWorstCase(const plant::ReducedModel& model, const SupervisorConfig& config,
+                           const tuners::ControlLaw& law, const tuners::Gains& gains, const LookaheadStart& start,
+                           bool start_ok, const tuners::Observation& obs, const estimators::LeakEstimate& leak) {
+  const double band = config.simplex_band_c;
+  WorstCase w{};
+  w.y_lo = obs.r_c - band;
+  w.y_hi = std::min(obs.r_c + band, config.t_max_c);
+  w.x2_lo = config.t_sat_c + config.saturation_margin_c;
+  w.have_estimate = std::isfinite(leak.f_kg_s) && std::isfinite(leak.sigma_kg_s) && leak.sigma_kg_s >= 0.0;
+  const double k = config.simplex_leak_sigmas;
+  w.f_lo = w.have_estimate ? std::max(0.0, leak.f_kg_s - k * leak.sigma_kg_s) : 0.0;
+  w.f_hi = w.have_estimate ? std::max(0.0, leak.f_kg_s) + k * leak.sigma_kg_s : config.simplex_f_max_kg_s;
+  w.inside = start_ok && std::isfinite(w.f_hi);
+  if (w.inside) {
+    LookaheadStart ws = start;
+    ws.leak_kg_s = w.f_hi;  // most spray: the low limits
+    const LookaheadResult hi = Lookahead(model, ws, law, gains, obs.dt_s, config.lookahead);
+    ws.leak_kg_s = w.f_lo;  // least spray: the high limit
+    const LookaheadResult lo = Lookahead(model, ws, law, gains, obs.dt_s, config.lookahead);
+    w.y_min = std::min(hi.y_min_c, lo.y_min_c);
+    w.y_max = std::max(hi.y_max_c, lo.y_max_c);
+    w.x2_min = std::min(hi.x2_min_c, lo.x2_min_c);
+    w.inside = hi.finite && lo.finite && w.y_min >= w.y_lo && w.y_max <= w.y_hi && w.x2_min >= w.x2_lo;
+  }
+  return w;
+}
+
+/// simplex_reject: the worst-case extremes against the envelope, the leak bounds, the gains.
+std::string SimplexRejectEvidence(const WorstCase& w, double r_c, double band_c, const tuners::Gains& gains) {
+  std::ostringstream ev;
+  ev.precision(6);
+  ev << "{\"y_min_c\":";
+  Num(ev, w.y_min);
+  ev << ",\"y_max_c\":";
+  Num(ev, w.y_max);
+  ev << ",\"x2_min_c\":";
+  Num(ev, w.x2_min);
+  ev << ",\"r_c\":";
+  Num(ev, r_c);
+  ev << ",\"band_c\":" << band_c << ",\"y_low_c\":";
+  Num(ev, w.y_lo);
+  ev << ",\"y_high_c\":";
+  Num(ev, w.y_hi);
+  ev << ",\"x2_low_c\":" << w.x2_lo << ",\"f_low_kg_s\":" << w.f_lo << ",\"f_high_kg_s\":" << w.f_hi
+     << ",\"leak_estimate\":" << (w.have_estimate ? "true" : "false") << ",\"gains\":" << GainsJson(gains) << "}";
+  return ev.str();
+}
 }  // namespace
 
+// ---- One control step, stage by stage.
+
+struct Supervisor::Verdicts {
+  std::vector<bool> passed;         ///< the proposal passed every check of stage 2 (it may still be latched out)
+  std::vector<std::string> causes;  ///< the check it failed (empty if passed)
+};
+
+struct Supervisor::LawGains {
+  std::vector<tuners::Gains> gains;  ///< what each law uses: the slewed proposal, or its last valid gains
+  std::vector<bool> slewed;          ///< the gain-rate limit bound this step
+};
+
+struct Supervisor::Pick {
+  int policy_pick{0};  ///< the policy's own pick (a bad index made 0)
+  Decision decision;   ///< after the fallback of an unusable pick and a forced baseline (the Simplex may still veto)
+};
+
+/// One control step (docs/supervisor.md, "Architecture of one step"). Stages, in order:
+///  1. CallTuners          every tuner proposes on the observation, within its time budget (shadow mode);
+///  2. ValidateProposals   each answer checked (exception, deadline, health, finite, envelope) into the
+///                         scoreboard; ScoreGainMotion for a policy that weighs it; Accommodate gives every
+///                         law f_hat once the leak is sized; StartBumpless after Initialize;
+///  3. LimitGainRate       each valid proposal's law follows it at no more than the gain-rate limit;
+///                         MonitorOscillation latches the learners under which the loop oscillated or
+///                         the valve saturated;
+///  4. UpdateLatches       latched fallback and its clear condition; CheckStability bars the proposals
+///                         whose loop lacks the gain margin;
+///  5. Predict             model look-ahead of every valid proposal (a policy that scores by predicted cost);
+///  6. Arbitrate           the policy picks (after UpdatePolicyState); an unusable pick falls back to PI
+///                         in the same step; a forced baseline;
+///  7. GuardSimplex        a non-PI pick's worst-case look-ahead may veto it; Activate the choice;
+///  8. RunLaws             every law's would-be command, the active one's applied; a switch event;
+///  9. TrackApplied        every other law tracks the applied command (bumpless transfer).
 StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::LeakEstimate& leak,
                             std::vector<Event>& events, std::optional<double> recorded_u_kg_s) {
   const size_t n = slots_.size();
@@ -383,7 +656,38 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
   board.t_s = obs.t_s;
   const tuners::Gains applied_before = slots_[std::clamp(state_.active, 0, static_cast<int>(n) - 1)].law.gains();
 
-  // 1. Every tuner proposes, within its time budget.
+  const std::vector<CallResult> calls = CallTuners(obs);
+  const Verdicts checked = ValidateProposals(obs, calls, board, out, events);
+  ScoreGainMotion(obs.t_s, checked.passed, board);
+  Accommodate(obs.t_s, leak, events);
+  StartBumpless(obs, checked.passed, board);
+  const LawGains laws = LimitGainRate(obs, checked.passed, board, out, events);
+  MonitorOscillation(obs, checked.passed, laws.gains, recorded_u_kg_s.has_value(), events);
+  UpdateLatches(obs, checked, laws, calls, board, out, events);
+  CheckStability(obs, leak, checked.passed, laws.gains, board, events);
+  const LookaheadStart start = LookaheadStartOf(obs, leak);
+  const bool start_ok = LookaheadStartUsable(obs);
+  Predict(obs, start, start_ok, checked.passed, board);
+  UpdatePolicyState(obs, leak);
+  Pick pick = Arbitrate(obs, leak, checked, board, events);
+  GuardSimplex(obs, leak, start, start_ok, board, pick, events);
+  const Decision& d = pick.decision;
+  const int from = Activate(d.active, obs.t_s);
+  RunLaws(obs, checked.passed, laws.gains, out);
+  if (from != state_.active)
+    events.push_back({obs.t_s, "switch", ids_[from], ids_[state_.active], d.reason,
+                      SwitchEvidence(d, leak.f_kg_s, board, ids_, applied_before, out.applied_gains, last_u_kg_s_,
+                                     out.u_kg_s)});
+  TrackApplied(obs, laws.gains, recorded_u_kg_s, out);
+  out.active = state_.active;
+  return out;
+}
+
+/// Stage 1 (shadow mode): every tuner's answer to this observation, within its
+/// time budget. Synchronous: each call timed in this thread; asynchronous: PI
+/// here, the others posted to their workers and waited for until the deadline.
+std::vector<Supervisor::CallResult> Supervisor::CallTuners(const tuners::Observation& obs) {
+  const size_t n = slots_.size();
   std::vector<CallResult> calls(n);
   const bool async = config_.timing == TunerTiming::kAsynchronous;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
@@ -433,10 +737,16 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
       calls[i].late = true;
     }
   }
+  return calls;
+}
 
-  // 2. Validation: exception, deadline, health, finite, envelope.
-  std::vector<bool> passed(n, false);
-  std::vector<std::string> causes(n);
+/// Stage 2 (validation): each answer checked (exception, deadline, health,
+/// finite, envelope); a health change is an event. Fills the scoreboard's
+/// proposals (as proposed, not yet marked valid) and each row's proposal.
+Supervisor::Verdicts Supervisor::ValidateProposals(const tuners::Observation& obs, const std::vector<CallResult>& calls,
+                                                   Scoreboard& board, StepOutput& out, std::vector<Event>& events) {
+  const size_t n = slots_.size();
+  Verdicts v{std::vector<bool>(n, false), std::vector<std::string>(n)};
   for (size_t i = 0; i < n; ++i) {
     Slot& s = slots_[i];
     const CallResult& c = calls[i];
@@ -444,195 +754,185 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
     p.tuner = ids_[i];
     p.gains = c.gains;
     p.health = c.got ? c.health : s.last_health;
-    std::ostringstream why;
-    why.precision(6);
-    std::string cause_code;
-    if (c.threw) {
-      cause_code = cause::kTunerException;
-      why << "tuner threw: " << c.detail;
-    } else if (c.late) {
-      cause_code = cause::kTunerDeadline;
-      if (c.got && c.cpu_s >= 0.0)
-        why << "took " << c.cpu_s << " s CPU (" << c.elapsed_s << " s wall) > budget " << config_.tuner_budget_s << " s";
-      else if (c.got) why << "took " << c.elapsed_s << " s > budget " << config_.tuner_budget_s << " s";
-      else why << "no answer within the budget " << config_.tuner_budget_s << " s (call of t=" << s.busy_since_s << " s outstanding)";
-    } else if (c.health == tuners::TunerHealth::kFailed) {
-      cause_code = cause::kTunerFailed;
-      why << "tuner failed: " << c.detail;
-    } else if (!c.gains.finite()) {
-      cause_code = cause::kGainNonfinite;
-      why << s.entry.envelope.Violation(c.gains);
-    } else if (!s.entry.envelope.Contains(c.gains)) {
-      cause_code = cause::kGainEnvelope;
-      why << s.entry.envelope.Violation(c.gains);
-    }
-    passed[i] = cause_code.empty();
-    causes[i] = cause_code;
-    p.rejection = why.str();
+    Check check = CheckCall(c, s, config_.tuner_budget_s);
+    v.passed[i] = check.cause.empty();
+    v.causes[i] = check.cause;
+    p.rejection = std::move(check.why);
     if (c.got && c.health != s.last_health) {
       events.push_back({obs.t_s, "tuner_health", std::string(tuners::ToString(s.last_health)),
-                        std::string(tuners::ToString(c.health)), ids_[i], "{\"detail\":" + Quote(c.detail) + "}"});
+                        std::string(tuners::ToString(c.health)), ids_[i], HealthEvidence(c.detail)});
       s.last_health = c.health;
     }
     out.slots[i].gains = out.slots[i].proposed = p.gains;
-    out.slots[i].valid = passed[i];
-    out.slots[i].cause = cause_code;
+    out.slots[i].valid = v.passed[i];
+    out.slots[i].cause = check.cause;
     board.proposals.push_back(std::move(p));
   }
-  // Gain motion over the policy's window, for a policy that weighs whether a
-  // learner is still adapting (transient:<tuner>+<cover>).
+  return v;
+}
+
+/// Gain motion over the policy's window, for a policy that weighs whether a
+/// learner is still adapting (transient:<tuner>+<cover>).
+void Supervisor::ScoreGainMotion(double t_s, const std::vector<bool>& passed, Scoreboard& board) {
   if (const double window_s = policy_->gain_motion_window_s(); window_s > 0.0)
-    for (size_t i = 0; i < n; ++i) board.proposals[i].gain_motion = GainMotion(slots_[i], obs.t_s, passed[i], board.proposals[i].gains, window_s);
-  // Fault accommodation: once the leak is sized, every law (and so every
-  // look-ahead copy) takes f_hat off its spray demand. Latched from the first
-  // step with the alarm up and the estimate converged until the alarm clears.
-  if (config_.accommodate) {
-    const bool finite = std::isfinite(leak.f_kg_s);
-    const bool engaged = finite && leak.alarm && (accommodating_ || leak.converged);
-    if (engaged != accommodating_) {
-      std::ostringstream ev;
-      ev.precision(6);
-      ev << "{\"f_hat_kg_s\":";
-      Num(ev, leak.f_kg_s);
-      ev << ",\"f_hat_sd_kg_s\":";
-      Num(ev, leak.sigma_kg_s);
-      ev << "}";
-      events.push_back({obs.t_s, engaged ? "accommodation_on" : "accommodation_off", "", "",
-                        engaged ? "leak_sized" : (finite ? "alarm_cleared" : "estimate_not_finite"), ev.str()});
-      accommodating_ = engaged;
-    }
-    for (auto& s : slots_) s.law.SetSprayOffset(engaged ? leak.f_kg_s : 0.0);
+    for (size_t i = 0; i < slots_.size(); ++i)
+      board.proposals[i].gain_motion = GainMotion(slots_[i], t_s, passed[i], board.proposals[i].gains, window_s);
+}
+
+/// Fault accommodation: once the leak is sized, every law (and so every
+/// look-ahead copy) takes f_hat off its spray demand. Latched from the first
+/// step with the alarm up and the estimate converged until the alarm clears.
+void Supervisor::Accommodate(double t_s, const estimators::LeakEstimate& leak, std::vector<Event>& events) {
+  if (!config_.accommodate) return;
+  const bool finite = std::isfinite(leak.f_kg_s);
+  const bool engaged = finite && leak.alarm && (accommodating_ || leak.converged);
+  if (engaged != accommodating_) {
+    events.push_back({t_s, engaged ? "accommodation_on" : "accommodation_off", "", "",
+                      engaged ? "leak_sized" : (finite ? "alarm_cleared" : "estimate_not_finite"),
+                      AccommodationEvidence(leak)});
+    accommodating_ = engaged;
   }
-  // Bumpless start (after Initialize): every law tracks the start command
-  // with its tuner's first valid proposal (else the PI baseline's).
-  if (pending_start_) {
-    const tuners::Gains fallback = passed[0] ? board.proposals[0].gains : slots_[0].last_valid;
-    for (size_t i = 0; i < n; ++i) {
-      Slot& s = slots_[i];
-      s.last_valid = passed[i] ? board.proposals[i].gains : fallback;
-      s.law.Track(start_u_kg_s_, obs.e_c, obs.t_gt_c, s.last_valid);
-    }
-    pending_start_ = false;
+  for (auto& s : slots_) s.law.SetSprayOffset(engaged ? leak.f_kg_s : 0.0);
+}
+
+/// Bumpless start (the first step after Initialize): every law tracks the
+/// start command with its tuner's first valid proposal (else the PI baseline's).
+void Supervisor::StartBumpless(const tuners::Observation& obs, const std::vector<bool>& passed, const Scoreboard& board) {
+  if (!pending_start_) return;
+  const tuners::Gains fallback = passed[0] ? board.proposals[0].gains : slots_[0].last_valid;
+  for (size_t i = 0; i < slots_.size(); ++i) {
+    Slot& s = slots_[i];
+    s.last_valid = passed[i] ? board.proposals[i].gains : fallback;
+    s.law.Track(start_u_kg_s_, obs.e_c, obs.t_gt_c, s.last_valid);
   }
-  // 3. Gain-rate limit: a valid proposal's law follows it at no more than
-  //    gain_rate_per_s of the envelope width per second (slewed, not rejected).
-  std::vector<tuners::Gains> law_gains(n);
-  std::vector<bool> slewed(n, false);
+  pending_start_ = false;
+}
+
+/// Stage 3 (gain-rate limit): a valid proposal's law follows it at no more
+/// than gain_rate_per_s of the envelope width per second (slewed, not
+/// rejected; one event per episode); an invalid one's law keeps its last
+/// valid gains.
+Supervisor::LawGains Supervisor::LimitGainRate(const tuners::Observation& obs, const std::vector<bool>& passed,
+                                               const Scoreboard& board, StepOutput& out, std::vector<Event>& events) {
+  const size_t n = slots_.size();
+  LawGains laws{std::vector<tuners::Gains>(n), std::vector<bool>(n, false)};
   const double dt_rate = std::isfinite(obs.dt_s) && obs.dt_s > 0.0 ? obs.dt_s : 0.0;
   for (size_t i = 0; i < n; ++i) {
     Slot& s = slots_[i];
     if (!passed[i]) {
-      law_gains[i] = s.last_valid;
+      laws.gains[i] = s.last_valid;
       continue;
     }
     const tuners::GainEnvelope& env = s.entry.envelope;
     const tuners::Gains& want = board.proposals[i].gains;
     tuners::Gains g = want;
+    bool slewed = false;
     auto slew = [&](double& v, double from, double lo, double hi) {
       const double step = config_.gain_rate_per_s * (hi - lo) * dt_rate;
       // Only from a previous value inside the envelope (the box is convex:
       // the slewed value stays inside it).
       if (!(from >= lo && from <= hi)) return;
-      if (v > from + step) v = from + step, slewed[i] = true;
-      else if (v < from - step) v = from - step, slewed[i] = true;
+      if (v > from + step) v = from + step, slewed = true;
+      else if (v < from - step) v = from - step, slewed = true;
     };
     slew(g.kp, s.last_valid.kp, env.kp_min, env.kp_max);
     slew(g.ki, s.last_valid.ki, env.ki_min, env.ki_max);
     slew(g.kff, s.last_valid.kff, env.kff_min, env.kff_max);
-    law_gains[i] = g;
+    laws.gains[i] = g;
+    laws.slewed[i] = slewed;
     out.slots[i].gains = g;
-    if (slewed[i] && !s.rate_episode) {
-      std::ostringstream ev;
-      ev.precision(9);
-      ev << "{\"proposed\":" << GainsJson(want) << ",\"applied\":" << GainsJson(g)
-         << ",\"rate_per_s\":" << config_.gain_rate_per_s << "}";
-      events.push_back({obs.t_s, "gain_rate_limit", ids_[i], "", cause::kGainRate, ev.str()});
-    }
-    s.rate_episode = slewed[i];
+    if (slewed && !s.rate_episode)
+      events.push_back({obs.t_s, "gain_rate_limit", ids_[i], "", cause::kGainRate,
+                        GainRateEvidence(want, g, config_.gain_rate_per_s)});
+    s.rate_episode = slewed;
   }
-  // Oscillation monitor: the loop driven over the last step; latches the
-  //    tuner that drove it (cleared below like any latch).
-  MonitorOscillation(obs, passed, law_gains, recorded_u_kg_s.has_value(), events);
-  // 4. Latched fallback with its clear condition (index 0, the fallback
-  //    itself, is never latched out: there is nothing to fall back to).
-  for (size_t i = 1; i < n; ++i) {
+  return laws;
+}
+
+/// Stage 4 (latched fallback): a tuner that failed a check is latched out
+/// until its clear condition holds; a passing proposal of a latched tuner is
+/// not valid. Index 0, the fallback itself, is never latched out: there is
+/// nothing to fall back to.
+void Supervisor::UpdateLatches(const tuners::Observation& obs, const Verdicts& checked, const LawGains& laws,
+                               const std::vector<CallResult>& calls, Scoreboard& board, StepOutput& out,
+                               std::vector<Event>& events) {
+  for (size_t i = 1; i < slots_.size(); ++i) {
     Slot& s = slots_[i];
-    if (!passed[i]) {
-      // A real fault during an oscillation hold is latched as itself (its own
-      // event and clear rule), keeping what is left of the hold.
-      const bool escalate = s.latched && IsLoopLatch(s.latch_cause);
-      const int hold_left = s.required_steps - std::max(s.clean_steps, 0);
-      s.clean_steps = 0;
-      if (escalate) s.latched = false;
-      if (!s.latched) {
-        const double window = config_.latch_repeat_window_s;
-        s.trips_s.erase(std::remove_if(s.trips_s.begin(), s.trips_s.end(),
-                                       [&](double t) { return !(obs.t_s - t < window); }),
-                        s.trips_s.end());
-        s.trips_s.push_back(obs.t_s);
-        const int doublings = std::min(static_cast<int>(s.trips_s.size()) - 1, config_.latch_max_doublings);
-        s.required_steps = config_.latch_clear_steps << doublings;
-        if (escalate) s.required_steps = std::max(s.required_steps, hold_left);
-        s.latched = true;
-        s.latch_cause = causes[i];
-        s.latched_since_s = obs.t_s;
-        std::ostringstream ev;
-        ev.precision(9);
-        ev << "{\"rejection\":" << Quote(board.proposals[i].rejection) << ",\"gains\":" << GainsJson(calls[i].gains)
-           << ",\"clear_steps_required\":" << s.required_steps << ",\"trips_in_window\":" << s.trips_s.size() << "}";
-        events.push_back({obs.t_s, "tuner_latch", ids_[i], "", causes[i], ev.str()});
-      }
-    } else if (s.latched) {
-      ++s.clean_steps;
-      // An oscillation latch also waits for the stability check's dwell: the
-      // tuner comes back only with proposals that have passed it for
-      // stability_dwell_s (the check runs below; its timer is the last step's).
-      const bool dwell_ok = !IsLoopLatch(s.latch_cause) || !policy_->checks_stability() ||
-                            !config_.stability_check || s.stab_pass_s >= config_.stability_dwell_s;
-      if (s.clean_steps >= s.required_steps && !slewed[i] && dwell_ok) {
-        std::ostringstream ev;
-        ev.precision(9);
-        ev << "{\"clean_steps\":" << s.clean_steps << ",\"required\":" << s.required_steps
-           << ",\"latched_for_s\":" << obs.t_s - s.latched_since_s << ",\"cause\":" << Quote(s.latch_cause)
-           << ",\"gains\":" << GainsJson(law_gains[i]) << "}";
-        events.push_back({obs.t_s, "tuner_clear", ids_[i], "", cause::kClearCondition, ev.str()});
-        if (IsLoopLatch(s.latch_cause)) s.osc_last_clear_s = obs.t_s;
-        s.latched = false;
-        s.clean_steps = 0;
-      }
-    }
+    const bool passed = checked.passed[i];
+    if (!passed) TripLatch(i, obs.t_s, checked.causes[i], board.proposals[i].rejection, calls[i].gains, events);
+    else if (s.latched) CountCleanStep(i, obs.t_s, laws.slewed[i], laws.gains[i], events);
     out.slots[i].latched = s.latched;
     Proposal& p = board.proposals[i];
-    p.valid = passed[i] && !s.latched;
-    if (passed[i] && s.latched) {
-      std::ostringstream why;
-      why << "latched (" << s.latch_cause << "): " << s.clean_steps << "/" << s.required_steps << " clean steps";
-      p.rejection = why.str();
-    }
+    p.valid = passed && !s.latched;
+    if (passed && s.latched) p.rejection = LatchedRejection(s);
   }
-  board.proposals[0].valid = passed[0];
-  // 4b. Stability check of every non-PI proposal's loop at this operating point.
-  CheckStability(obs, leak, passed, law_gains, board, events);
-  // 5. Model look-ahead (nominal leak) of every valid proposal, when the
-  //    policy scores by predicted cost.
-  const LookaheadStart start{obs.y_c, obs.x2_c, obs.t_in_c, obs.t_gt_c, obs.steam_flow_kg_s, obs.r_c,
-                             obs.u_applied_kg_s, std::max(0.0, leak.f_kg_s)};
-  const bool start_ok = std::isfinite(obs.y_c) && std::isfinite(obs.x2_c) && std::isfinite(obs.t_in_c) &&
-                        std::isfinite(obs.t_gt_c) && std::isfinite(obs.steam_flow_kg_s) && std::isfinite(obs.r_c) &&
-                        std::isfinite(obs.u_applied_kg_s) && obs.valid;
-  if (policy_->wants_prediction() && start_ok && std::isfinite(start.leak_kg_s)) {
-    for (size_t i = 0; i < n; ++i) {
-      Proposal& p = board.proposals[i];
-      if (!passed[i]) continue;
-      const LookaheadResult la = Lookahead(model_, start, slots_[i].law, p.gains, obs.dt_s, config_.lookahead);
-      p.has_prediction = la.finite;
-      p.predicted_cost = la.cost;
-      p.predicted_y_min_c = la.y_min_c;
-      p.predicted_y_max_c = la.y_max_c;
-    }
+  board.proposals[0].valid = checked.passed[0];
+}
+
+/// A failed check: the latch (if not already latched), its clear rule doubled
+/// per trip within the repeat window, and its event. A real fault during an
+/// oscillation hold is latched as itself (its own event and clear rule),
+/// keeping what is left of the hold.
+void Supervisor::TripLatch(size_t i, double t_s, const std::string& cause_code, const std::string& rejection,
+                           const tuners::Gains& proposed, std::vector<Event>& events) {
+  Slot& s = slots_[i];
+  const bool escalate = s.latched && IsLoopLatch(s.latch_cause);
+  const int hold_left = s.required_steps - std::max(s.clean_steps, 0);
+  s.clean_steps = 0;
+  if (escalate) s.latched = false;
+  if (s.latched) return;
+  const double window = config_.latch_repeat_window_s;
+  s.trips_s.erase(std::remove_if(s.trips_s.begin(), s.trips_s.end(), [&](double t) { return !(t_s - t < window); }),
+                  s.trips_s.end());
+  s.trips_s.push_back(t_s);
+  const int doublings = std::min(static_cast<int>(s.trips_s.size()) - 1, config_.latch_max_doublings);
+  s.required_steps = config_.latch_clear_steps << doublings;
+  if (escalate) s.required_steps = std::max(s.required_steps, hold_left);
+  s.latched = true;
+  s.latch_cause = cause_code;
+  s.latched_since_s = t_s;
+  events.push_back({t_s, "tuner_latch", ids_[i], "", cause_code,
+                    LatchEvidence(rejection, proposed, s.required_steps, s.trips_s.size())});
+}
+
+/// A clean step of a latched tuner; at the required count (and not slewed)
+/// the latch clears. An oscillation latch also waits for the stability
+/// check's dwell: the tuner comes back only with proposals that have passed it
+/// for stability_dwell_s (the check runs after this; its timer is the last step's).
+void Supervisor::CountCleanStep(size_t i, double t_s, bool slewed, const tuners::Gains& law_gains,
+                                std::vector<Event>& events) {
+  Slot& s = slots_[i];
+  ++s.clean_steps;
+  const bool dwell_ok = !IsLoopLatch(s.latch_cause) || !policy_->checks_stability() || !config_.stability_check ||
+                        s.stab_pass_s >= config_.stability_dwell_s;
+  if (!(s.clean_steps >= s.required_steps && !slewed && dwell_ok)) return;
+  events.push_back({t_s, "tuner_clear", ids_[i], "", cause::kClearCondition,
+                    LatchClearEvidence(s.clean_steps, s.required_steps, t_s - s.latched_since_s, s.latch_cause,
+                                       law_gains)});
+  if (IsLoopLatch(s.latch_cause)) s.osc_last_clear_s = t_s;
+  s.latched = false;
+  s.clean_steps = 0;
+}
+
+/// Stage 5: model look-ahead (nominal leak) of every valid proposal, when the
+/// policy scores by predicted cost.
+void Supervisor::Predict(const tuners::Observation& obs, const LookaheadStart& start, bool start_ok,
+                         const std::vector<bool>& passed, Scoreboard& board) {
+  if (!(policy_->wants_prediction() && start_ok && std::isfinite(start.leak_kg_s))) return;
+  for (size_t i = 0; i < slots_.size(); ++i) {
+    Proposal& p = board.proposals[i];
+    if (!passed[i]) continue;
+    const LookaheadResult la = Lookahead(model_, start, slots_[i].law, p.gains, obs.dt_s, config_.lookahead);
+    p.has_prediction = la.finite;
+    p.predicted_cost = la.cost;
+    p.predicted_y_min_c = la.y_min_c;
+    p.predicted_y_max_c = la.y_max_c;
   }
-  // 6. The policy picks; an unusable pick falls back to the PI baseline
-  //    (index 0) in the same step, with one event per episode.
+}
+
+/// What the policy reads besides the scoreboard: the time, the last alarm,
+/// the last setpoint move and the disturbance detector.
+void Supervisor::UpdatePolicyState(const tuners::Observation& obs, const estimators::LeakEstimate& leak) {
   state_.t_now_s = obs.t_s;
   if (leak.alarm) state_.last_alarm_s = obs.t_s;
   if (std::isfinite(obs.r_c)) {
@@ -641,6 +941,14 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
     last_r_c_ = obs.r_c;
   }
   UpdateDisturbance(obs, leak);
+}
+
+/// Stage 6 (decision): the policy picks; an unusable pick falls back to the PI
+/// baseline (index 0) in the same step, with one event per episode; a forced
+/// baseline overrides the policy.
+Supervisor::Pick Supervisor::Arbitrate(const tuners::Observation& obs, const estimators::LeakEstimate& leak,
+                                       const Verdicts& checked, const Scoreboard& board, std::vector<Event>& events) {
+  const size_t n = slots_.size();
   Decision d = policy_->Decide(board, leak, state_);
   if (d.active < 0 || d.active >= static_cast<int>(n)) d = {0, cause::kBadIndex, d.detail};
   const int pick = d.active;
@@ -648,14 +956,14 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
     // A pick latched out by the oscillation monitor falls back with that cause
     // (logged, not annunciated: the supervisor's own remedy, campaign.h).
     const Slot& ps = slots_[pick];
-    const std::string code = !passed[pick]                        ? causes[pick]
+    const std::string code = !checked.passed[pick]                 ? checked.causes[pick]
                              : !ps.latched && ps.stab_blocked     ? std::string(cause::kStability)
                              : IsLoopLatch(ps.latch_cause) ? ps.latch_cause
                                                            : std::string(cause::kLatched);
     const std::string why = board.proposals[pick].rejection;
     if (!slots_[pick].fallback_logged)
       events.push_back({obs.t_s, "fallback", ids_[pick], ids_[0], code,
-                        "{\"rejection\":" + Quote(why) + ",\"gains\":" + GainsJson(board.proposals[pick].gains) + "}"});
+                        FallbackEvidence(why, board.proposals[pick].gains)});
     slots_[pick].fallback_logged = true;
     d = {0, code, why};
   }
@@ -663,80 +971,64 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
     if (static_cast<int>(i) != pick || board.proposals[i].valid) slots_[i].fallback_logged = false;
   if (force_baseline_) d = {0, cause::kForced, "PI forced by the caller"};
   else if (force_for_inputs_) d = {0, cause::kForced, "PI forced by the input fallback (substitute for y)"};
-  // 7. Simplex: a non-PI choice is rolled out with the worst-case leak and
-  //    rejected before actuation if it would leave the envelope; latched
-  //    until the clear condition holds.
-  if (policy_->safety_lookahead() && d.active != 0) {
+  return {pick, d};
+}
+
+/// Stage 7 (Simplex): a non-PI choice is rolled out with the worst-case leak
+/// and rejected before actuation if it would leave the envelope; latched on
+/// PI until the clear condition holds.
+void Supervisor::GuardSimplex(const tuners::Observation& obs, const estimators::LeakEstimate& leak,
+                              const LookaheadStart& start, bool start_ok, const Scoreboard& board, Pick& pick,
+                              std::vector<Event>& events) {
+  if (!policy_->safety_lookahead()) return;
+  Decision& d = pick.decision;
+  if (d.active != 0) {
     const Proposal& p = board.proposals[d.active];
-    const double band = config_.simplex_band_c;
-    const double y_lo = obs.r_c - band, y_hi = std::min(obs.r_c + band, config_.t_max_c);
-    const double x2_lo = config_.t_sat_c + config_.saturation_margin_c;
-    const bool have_estimate = std::isfinite(leak.f_kg_s) && std::isfinite(leak.sigma_kg_s) && leak.sigma_kg_s >= 0.0;
-    const double k = config_.simplex_leak_sigmas;
-    const double f_lo = have_estimate ? std::max(0.0, leak.f_kg_s - k * leak.sigma_kg_s) : 0.0;
-    const double f_hi = have_estimate ? std::max(0.0, leak.f_kg_s) + k * leak.sigma_kg_s : config_.simplex_f_max_kg_s;
-    double y_min = kNaN, y_max = kNaN, x2_min = kNaN;
-    bool inside = start_ok && std::isfinite(f_hi);
-    if (inside) {
-      LookaheadStart ws = start;
-      ws.leak_kg_s = f_hi;  // most spray: the low limits
-      const LookaheadResult hi = Lookahead(model_, ws, slots_[d.active].law, p.gains, obs.dt_s, config_.lookahead);
-      ws.leak_kg_s = f_lo;  // least spray: the high limit
-      const LookaheadResult lo = Lookahead(model_, ws, slots_[d.active].law, p.gains, obs.dt_s, config_.lookahead);
-      y_min = std::min(hi.y_min_c, lo.y_min_c);
-      y_max = std::max(hi.y_max_c, lo.y_max_c);
-      x2_min = std::min(hi.x2_min_c, lo.x2_min_c);
-      inside = hi.finite && lo.finite && y_min >= y_lo && y_max <= y_hi && x2_min >= x2_lo;
-    }
-    if (!inside && !simplex_latched_) {
-      std::ostringstream ev;
-      ev.precision(6);
-      ev << "{\"y_min_c\":";
-      Num(ev, y_min);
-      ev << ",\"y_max_c\":";
-      Num(ev, y_max);
-      ev << ",\"x2_min_c\":";
-      Num(ev, x2_min);
-      ev << ",\"r_c\":";
-      Num(ev, obs.r_c);
-      ev << ",\"band_c\":" << band << ",\"y_low_c\":";
-      Num(ev, y_lo);
-      ev << ",\"y_high_c\":";
-      Num(ev, y_hi);
-      ev << ",\"x2_low_c\":" << x2_lo << ",\"f_low_kg_s\":" << f_lo << ",\"f_high_kg_s\":" << f_hi
-         << ",\"leak_estimate\":" << (have_estimate ? "true" : "false") << ",\"gains\":" << GainsJson(p.gains) << "}";
-      events.push_back({obs.t_s, "simplex_reject", ids_[d.active], ids_[0], cause::kSimplexUnsafe, ev.str()});
+    const WorstCase w =
+        RollOutWorstCase(model_, config_, slots_[d.active].law, p.gains, start, start_ok, obs, leak);
+    if (!w.inside && !simplex_latched_) {
+      events.push_back({obs.t_s, "simplex_reject", ids_[d.active], ids_[0], cause::kSimplexUnsafe,
+                        SimplexRejectEvidence(w, obs.r_c, config_.simplex_band_c, p.gains)});
       simplex_latched_ = true;
       simplex_clear_count_ = 0;
     }
     if (simplex_latched_) {
-      simplex_clear_count_ = inside ? simplex_clear_count_ + 1 : 0;
+      simplex_clear_count_ = w.inside ? simplex_clear_count_ + 1 : 0;
       if (simplex_clear_count_ >= config_.simplex_clear_steps) {
         simplex_latched_ = false;
         simplex_clear_count_ = 0;
         events.push_back({obs.t_s, "simplex_clear", ids_[0], ids_[d.active], cause::kClearCondition,
-                          "{\"steps_inside\":" + std::to_string(config_.simplex_clear_steps) + "}"});
+                          SimplexClearEvidence(config_.simplex_clear_steps)});
       } else {
         d = {0, cause::kSimplexUnsafe, "worst-case predicted trajectory outside the envelope"};
       }
     }
-  } else if (policy_->safety_lookahead() && simplex_latched_ && pick == 0) {
+  } else if (simplex_latched_ && pick.policy_pick == 0) {
     // The policy itself handed PI the valve (a servo hold, or transient:'s
     // rest): the rejection is moot and is not carried into the next time the
     // tuner is picked, which gets a fresh look-ahead (and is rejected again
     // if still unsafe).
     simplex_latched_ = false;
     simplex_clear_count_ = 0;
-    events.push_back({obs.t_s, "simplex_clear", ids_[0], "", cause::kClearCondition,
-                      "{\"released\":\"the policy chose PI\",\"reason\":" + Quote(d.reason) + "}"});
+    events.push_back({obs.t_s, "simplex_clear", ids_[0], "", cause::kClearCondition, SimplexReleasedEvidence(d.reason)});
   }
+}
+
+/// The chosen tuner becomes the active one; returns the one active before.
+int Supervisor::Activate(int active, double t_s) {
   const int from = state_.active;
-  if (d.active != state_.active) {
-    state_.active = d.active;
-    state_.active_since_s = obs.t_s;
+  if (active != state_.active) {
+    state_.active = active;
+    state_.active_since_s = t_s;
   }
-  // 8. Each valid proposal gives a would-be command through its own law.
-  for (size_t i = 0; i < n; ++i) {
+  return from;
+}
+
+/// Stage 8: each valid proposal gives a would-be command through its own law;
+/// the active law's command is the step's output.
+void Supervisor::RunLaws(const tuners::Observation& obs, const std::vector<bool>& passed,
+                         const std::vector<tuners::Gains>& law_gains, StepOutput& out) {
+  for (size_t i = 0; i < slots_.size(); ++i) {
     Slot& s = slots_[i];
     if (passed[i]) s.last_valid = law_gains[i];
     const tuners::Gains& g = law_gains[i];
@@ -748,30 +1040,14 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
       out.applied_gains = g;
     }
   }
-  // Every switch carries its evidence: time, from, to, cause, scores, gains
-  // and command before and after.
-  if (from != state_.active) {
-    std::ostringstream ev;
-    ev.precision(9);
-    ev << "{\"detail\":" << Quote(d.detail) << ",\"cause\":" << Quote(d.reason) << ",\"f_hat_kg_s\":";
-    Num(ev, leak.f_kg_s);
-    ev << ",\"scores\":{";
-    for (size_t i = 0; i < n; ++i) {
-      ev << (i ? "," : "") << Quote(ids_[i]) << ":";
-      if (board.proposals[i].has_prediction) Num(ev, board.proposals[i].predicted_cost);
-      else ev << "null";
-    }
-    ev << "},\"gains_before\":" << GainsJson(applied_before) << ",\"gains_after\":" << GainsJson(out.applied_gains)
-       << ",\"u_before_kg_s\":";
-    Num(ev, last_u_kg_s_);
-    ev << ",\"u_after_kg_s\":";
-    Num(ev, out.u_kg_s);
-    ev << "}";
-    events.push_back({obs.t_s, "switch", ids_[from], ids_[state_.active], d.reason, ev.str()});
-  }
-  // 9. Every other law tracks the applied command (bumpless transfer later).
+}
+
+/// Stage 9: every other law tracks the applied command (bumpless transfer
+/// later); in replay every law tracks the recorded one.
+void Supervisor::TrackApplied(const tuners::Observation& obs, const std::vector<tuners::Gains>& law_gains,
+                              std::optional<double> recorded_u_kg_s, const StepOutput& out) {
   const double applied = recorded_u_kg_s ? *recorded_u_kg_s : out.u_kg_s;
-  for (size_t i = 0; i < n; ++i) {
+  for (size_t i = 0; i < slots_.size(); ++i) {
     if (static_cast<int>(i) == state_.active && !recorded_u_kg_s) continue;
     // Replay of a run's own record: the active law already gave the recorded
     // command; re-basing its integrator would only add rounding, and the
@@ -781,10 +1057,53 @@ StepOutput Supervisor::Step(const tuners::Observation& obs, const estimators::Le
   }
   last_u_kg_s_ = applied;
   last_active_u_kg_s_ = out.u_kg_s;
-  out.active = state_.active;
-  return out;
 }
 
+// ---- The loop monitor (oscillation and valve saturation).
+
+struct Supervisor::LoopWatch {
+  bool oscillating{false};  ///< the oscillation monitor tripped
+  bool saturated{false};    ///< the valve sat at a limit for saturation_share of a full window
+  double share{0.0};        ///< the window's share of steps at a limit
+  double u_kg_s{0.0};       ///< the applied command sampled
+  double flow_kg_s{0.0};    ///< the steam flow that scales the monitor's period
+};
+
+namespace {
+/// tuner_latch (OSCILLATION or VALVE_SATURATION) of one learner that drove:
+/// the monitor's findings, the learners that drove, its gains and hold.
+std::string LoopLatchEvidence(const Supervisor::LoopWatch& w, const OscillationMonitor& osc,
+                              const SupervisorConfig& config, const std::string& drove, const tuners::Gains& g,
+                              int clear_steps_required, int repeat_level) {
+  nlohmann::ordered_json e;
+  if (w.oscillating) {
+    nlohmann::ordered_json waves = nlohmann::ordered_json::array();
+    for (const HalfWave& hw : osc.large_half_waves())
+      waves.push_back({{"t_end_s", hw.t_end_s}, {"duration_s", hw.duration_s}, {"iae_c_s", hw.iae_c_s}});
+    e["half_waves"] = waves;
+    e["iae_limit_c_s"] = osc.iae_limit_c_s();
+    e["window_s"] = osc.window_s();
+    e["amplitude_c"] = config.oscillation.amplitude_c;
+    e["period_s"] = osc.period_s();
+  } else {
+    e["share_at_limit"] = w.share;
+    e["required_share"] = config.saturation_share;
+    e["window_s"] = config.saturation_window_s;
+    e["u_kg_s"] = w.u_kg_s;
+  }
+  e["steam_flow_kg_s"] = w.flow_kg_s;
+  e["drove"] = drove;
+  e["gains"] = {{"kp", g.kp}, {"ki", g.ki}, {"kff", g.kff}};
+  e["clear_steps_required"] = clear_steps_required;
+  e["repeat_level"] = repeat_level;
+  StringifyNonFinite(e);
+  return e.dump();
+}
+}  // namespace
+
+/// Oscillation monitor of the loop driven over the last step: latches every
+/// learner that drove it when it oscillates or the valve saturates (the
+/// latch is cleared in UpdateLatches like any other).
 void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::vector<bool>& passed,
                                     const std::vector<tuners::Gains>& law_gains, bool replaying,
                                     std::vector<Event>& events) {
@@ -795,19 +1114,13 @@ void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::v
   // that both misbehave cannot hide the oscillation (each switch used to
   // restart the count), and a trip latches every learner that drove since.
   const bool learner = state_.active != 0;
-  auto restart = [&] {
-    osc_.Reset();
-    sat_window_.clear();
-    sat_count_ = 0;
-    std::fill(osc_drivers_.begin(), osc_drivers_.end(), false);
-  };
   if (osc_drivers_.size() != slots_.size()) osc_drivers_.assign(slots_.size(), false);
   if (learner != osc_learner_) {
-    restart();
+    RestartLoopMonitor();
     osc_learner_ = learner;
   }
   if (std::isfinite(obs.r_c) && std::isfinite(last_r_c_) && std::abs(obs.r_c - last_r_c_) > config_.setpoint_move_c)
-    restart();
+    RestartLoopMonitor();
   // In replay the recorded commands drove the plant: the error is the active
   // tuner's loop only while the recorded command is the one its law gave.
   // Live, the applied command is the active law's except after a held
@@ -815,18 +1128,37 @@ void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::v
   // treated alike live and in replay (before the first step there is no
   // active command to compare, live: NaN).
   if ((replaying || std::isfinite(last_active_u_kg_s_)) && !(obs.u_applied_kg_s == last_active_u_kg_s_)) {
-    restart();
+    RestartLoopMonitor();
     return;
   }
   if (!obs.valid || !policy_->monitors_oscillation()) return;
   if (learner) osc_drivers_[static_cast<size_t>(state_.active)] = true;
+  const LoopWatch watch = WatchLoop(obs);
+  if (!watch.oscillating && !watch.saturated) return;
+  // PI (the fallback) is never latched; its oscillation or saturation is
+  // for the report (a run's KPIs), not for the supervisor to act on.
+  if (learner) LatchLoopDrivers(obs, watch, passed, law_gains, events);
+  RestartLoopMonitor();
+}
+
+void Supervisor::RestartLoopMonitor() {
+  osc_.Reset();
+  sat_window_.clear();
+  sat_count_ = 0;
+  std::fill(osc_drivers_.begin(), osc_drivers_.end(), false);
+}
+
+/// This step's sample into the oscillation monitor and the saturation window.
+Supervisor::LoopWatch Supervisor::WatchLoop(const tuners::Observation& obs) {
+  LoopWatch w;
   // The loop slows as the steam flow falls (residence time ~ 1 / w): the
   // monitor's period is stretched by ref / flow (slow filter of the measured
   // flow), between 1 and oscillation_max_period_scale.
-  const double flow = detector_primed_ ? flow_slow_kg_s_ : obs.steam_flow_kg_s;
-  const double scale = std::isfinite(flow) && flow > 0.0 ? config_.oscillation_ref_flow_kg_s / flow : 1.0;
+  w.flow_kg_s = detector_primed_ ? flow_slow_kg_s_ : obs.steam_flow_kg_s;
+  const double scale =
+      std::isfinite(w.flow_kg_s) && w.flow_kg_s > 0.0 ? config_.oscillation_ref_flow_kg_s / w.flow_kg_s : 1.0;
   osc_.SetPeriodScale(std::min(scale, config_.oscillation_max_period_scale));
-  const bool oscillating = osc_.Update(obs.t_s, obs.e_c, obs.dt_s);
+  w.oscillating = osc_.Update(obs.t_s, obs.e_c, obs.dt_s);
   // Valve saturation: the share of the last saturation_window_s with the
   // applied command at a limit (over a full window only).
   const tuners::ControlLawParams& lp = slots_[0].law.params();
@@ -838,38 +1170,22 @@ void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::v
     sat_count_ -= sat_window_.front().second ? 1 : 0;
     sat_window_.pop_front();
   }
+  w.u_kg_s = obs.u_applied_kg_s;
   const bool full = obs.t_s - sat_window_.front().first >= config_.saturation_window_s;
-  const double share = static_cast<double>(sat_count_) / static_cast<double>(sat_window_.size());
-  const bool saturated = full && share >= config_.saturation_share;
-  if (!oscillating && !saturated) return;
-  if (!learner) {
-    // PI (the fallback) is never latched; its oscillation or saturation is
-    // for the report (a run's KPIs), not for the supervisor to act on.
-    restart();
-    return;
-  }
-  const char* code = oscillating ? cause::kOscillation : cause::kSaturation;
-  nlohmann::ordered_json ev;
-  if (oscillating) {
-    nlohmann::ordered_json waves = nlohmann::ordered_json::array();
-    for (const HalfWave& w : osc_.large_half_waves())
-      waves.push_back({{"t_end_s", w.t_end_s}, {"duration_s", w.duration_s}, {"iae_c_s", w.iae_c_s}});
-    ev["half_waves"] = waves;
-    ev["iae_limit_c_s"] = osc_.iae_limit_c_s();
-    ev["window_s"] = osc_.window_s();
-    ev["amplitude_c"] = config_.oscillation.amplitude_c;
-    ev["period_s"] = osc_.period_s();
-  } else {
-    ev["share_at_limit"] = share;
-    ev["required_share"] = config_.saturation_share;
-    ev["window_s"] = config_.saturation_window_s;
-    ev["u_kg_s"] = obs.u_applied_kg_s;
-  }
-  ev["steam_flow_kg_s"] = flow;
+  w.share = static_cast<double>(sat_count_) / static_cast<double>(sat_window_.size());
+  w.saturated = full && w.share >= config_.saturation_share;
+  return w;
+}
+
+/// Latches every learner that drove the loop since the monitor restarted
+/// (one tuner_latch event each).
+void Supervisor::LatchLoopDrivers(const tuners::Observation& obs, const LoopWatch& watch,
+                                  const std::vector<bool>& passed, const std::vector<tuners::Gains>& law_gains,
+                                  std::vector<Event>& events) {
+  const char* code = watch.oscillating ? cause::kOscillation : cause::kSaturation;
   std::string drivers;
   for (size_t i = 1; i < slots_.size(); ++i)
     if (osc_drivers_[i]) drivers += (drivers.empty() ? "" : ",") + ids_[i];
-  ev["drove"] = drivers;
   for (size_t i = 1; i < slots_.size(); ++i) {
     if (!osc_drivers_[i] || slots_[i].latched) continue;
     Slot& s = slots_[i];
@@ -884,17 +1200,15 @@ void Supervisor::MonitorOscillation(const tuners::Observation& obs, const std::v
     s.latch_cause = code;
     s.latched_since_s = obs.t_s;
     s.clean_steps = -1;  // the latch loop counts this step: the hold starts with the next one
-    nlohmann::ordered_json e = ev;
     const tuners::Gains& g = passed[i] ? law_gains[i] : s.last_valid;
-    e["gains"] = {{"kp", g.kp}, {"ki", g.ki}, {"kff", g.kff}};
-    e["clear_steps_required"] = s.required_steps;
-    e["repeat_level"] = s.osc_level;
-    StringifyNonFinite(e);
-    events.push_back({obs.t_s, "tuner_latch", ids_[i], "", code, e.dump()});
+    events.push_back({obs.t_s, "tuner_latch", ids_[i], "", code,
+                      LoopLatchEvidence(watch, osc_, config_, drivers, g, s.required_steps, s.osc_level)});
   }
-  restart();
 }
 
+/// Stage 4b (stability check): every non-PI proposal's loop at this operating
+/// point must have the gain margin; one that has not is invalid (an event
+/// once per episode) until its proposals have passed for the dwell.
 void Supervisor::CheckStability(const tuners::Observation& obs, const estimators::LeakEstimate& leak,
                                 const std::vector<bool>& passed, const std::vector<tuners::Gains>& law_gains,
                                 Scoreboard& board, std::vector<Event>& events) {
@@ -918,45 +1232,23 @@ void Supervisor::CheckStability(const tuners::Observation& obs, const estimators
       } else if (!stability_.MeetsMargin(law_gains[i], required)) {
         s.stab_pass_s = 0.0;
         if (!s.stab_blocked) {
-          const tuners::LoopMargins m = stability_.Assess(law_gains[i]);
-          nlohmann::ordered_json ev;
-          ev["gain_margin"] = m.gain_margin;
-          ev["required"] = required;
-          ev["spectral_radius"] = m.spectral_radius;
-          ev["dominant_damping"] = m.dominant_damping;
-          ev["dominant_period_s"] = m.dominant_period_s;
-          ev["gains"] = {{"kp", law_gains[i].kp}, {"ki", law_gains[i].ki}, {"kff", law_gains[i].kff}};
-          ev["operating_point"] = {{"y_c", op.y_c},
-                                   {"x2_c", op.x2_c},
-                                   {"t_in_c", op.t_in_c},
-                                   {"t_gt_c", op.t_gt_c},
-                                   {"steam_flow_kg_s", op.steam_flow_kg_s},
-                                   {"spray_kg_s", op.spray_kg_s}};
-          StringifyNonFinite(ev);
-          events.push_back({obs.t_s, "stability_reject", ids_[i], "", cause::kStability, ev.dump()});
+          events.push_back({obs.t_s, "stability_reject", ids_[i], "", cause::kStability,
+                            StabilityRejectEvidence(stability_.Assess(law_gains[i]), required, law_gains[i], op)});
           s.stab_blocked = true;
         }
       } else {
         s.stab_pass_s += obs.dt_s;
         if (s.stab_blocked && s.stab_pass_s >= config_.stability_dwell_s) {
-          nlohmann::ordered_json ev;
-          ev["passed_for_s"] = s.stab_pass_s;
-          ev["dwell_s"] = config_.stability_dwell_s;
-          ev["gain_margin_at_least"] = required;
-          ev["steam_flow_kg_s"] = op.steam_flow_kg_s;
-          StringifyNonFinite(ev);
-          events.push_back({obs.t_s, "stability_clear", ids_[i], "", cause::kClearCondition, ev.dump()});
+          events.push_back({obs.t_s, "stability_clear", ids_[i], "", cause::kClearCondition,
+                            StabilityClearEvidence(s.stab_pass_s, config_.stability_dwell_s, required,
+                                                   op.steam_flow_kg_s)});
           s.stab_blocked = false;
         }
       }
     }
     if (s.stab_blocked && p.valid) {
       p.valid = false;
-      std::ostringstream why;
-      why.precision(4);
-      why << "stability (" << cause::kStability << "): gain margin below " << required << "; passed for "
-          << s.stab_pass_s << "/" << config_.stability_dwell_s << " s";
-      p.rejection = why.str();
+      p.rejection = StabilityRejection(required, s.stab_pass_s, config_.stability_dwell_s);
     }
   }
 }

@@ -12,6 +12,7 @@
 /// always finite and inside the valve range. docs/supervisor.md has the
 /// design, every cause code and every parameter's reason.
 
+#include <cstddef>
 #include <deque>
 #include <functional>
 #include <limits>
@@ -324,8 +325,42 @@ class Supervisor {
 
   struct Slot;  // per-tuner state (supervisor.cc)
   struct Async;  // a tuner's worker thread (supervisor.cc)
+  struct CallResult;  // what one call of a tuner gave (supervisor.cc)
+  struct LoopWatch;   // the loop monitor's findings in a step (supervisor.cc)
 
  private:
+  // The stages of Step, in order (supervisor.cc has each one's contract and
+  // defines the stage outputs).
+  struct Verdicts;   // stage 2: which proposals passed every check, and the cause of each failure
+  struct LawGains;   // stage 3: the gains each law uses this step, and which were slewed
+  struct Pick;       // stage 6: the policy's own pick and the decision after fallback and force
+  std::vector<CallResult> CallTuners(const tuners::Observation& obs);
+  Verdicts ValidateProposals(const tuners::Observation& obs, const std::vector<CallResult>& calls, Scoreboard& board,
+                             StepOutput& out, std::vector<Event>& events);
+  void ScoreGainMotion(double t_s, const std::vector<bool>& passed, Scoreboard& board);
+  void Accommodate(double t_s, const estimators::LeakEstimate& leak, std::vector<Event>& events);
+  void StartBumpless(const tuners::Observation& obs, const std::vector<bool>& passed, const Scoreboard& board);
+  LawGains LimitGainRate(const tuners::Observation& obs, const std::vector<bool>& passed, const Scoreboard& board,
+                         StepOutput& out, std::vector<Event>& events);
+  void UpdateLatches(const tuners::Observation& obs, const Verdicts& checked, const LawGains& laws,
+                     const std::vector<CallResult>& calls, Scoreboard& board, StepOutput& out,
+                     std::vector<Event>& events);
+  void TripLatch(size_t i, double t_s, const std::string& cause_code, const std::string& rejection,
+                 const tuners::Gains& proposed, std::vector<Event>& events);
+  void CountCleanStep(size_t i, double t_s, bool slewed, const tuners::Gains& law_gains, std::vector<Event>& events);
+  void Predict(const tuners::Observation& obs, const LookaheadStart& start, bool start_ok,
+               const std::vector<bool>& passed, Scoreboard& board);
+  void UpdatePolicyState(const tuners::Observation& obs, const estimators::LeakEstimate& leak);
+  Pick Arbitrate(const tuners::Observation& obs, const estimators::LeakEstimate& leak, const Verdicts& checked,
+                 const Scoreboard& board, std::vector<Event>& events);
+  void GuardSimplex(const tuners::Observation& obs, const estimators::LeakEstimate& leak, const LookaheadStart& start,
+                    bool start_ok, const Scoreboard& board, Pick& pick, std::vector<Event>& events);
+  int Activate(int active, double t_s);
+  void RunLaws(const tuners::Observation& obs, const std::vector<bool>& passed,
+               const std::vector<tuners::Gains>& law_gains, StepOutput& out);
+  void TrackApplied(const tuners::Observation& obs, const std::vector<tuners::Gains>& law_gains,
+                    std::optional<double> recorded_u_kg_s, const StepOutput& out);
+
   std::vector<Slot> slots_;
   std::vector<std::string> ids_;
   std::unique_ptr<ArbitrationPolicy> policy_;
@@ -351,6 +386,10 @@ class Supervisor {
   // Oscillation and saturation monitor of the loop the learners drive.
   void MonitorOscillation(const tuners::Observation& obs, const std::vector<bool>& passed,
                           const std::vector<tuners::Gains>& law_gains, bool replaying, std::vector<Event>& events);
+  void RestartLoopMonitor();
+  LoopWatch WatchLoop(const tuners::Observation& obs);
+  void LatchLoopDrivers(const tuners::Observation& obs, const LoopWatch& watch, const std::vector<bool>& passed,
+                        const std::vector<tuners::Gains>& law_gains, std::vector<Event>& events);
   OscillationMonitor osc_;
   // Stability check: marks proposals whose loop lacks the margin invalid.
   void CheckStability(const tuners::Observation& obs, const estimators::LeakEstimate& leak,
