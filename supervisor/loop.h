@@ -103,6 +103,26 @@ class ControlLoop {
   int log_issues() const { return log_issues_; }
 
  private:
+  // The stages of Step, in order (loop.cc has each one's contract and defines
+  // the stage outputs).
+  struct Usable;  // which channels are usable this step
+  struct Levels;  // the fallback level before and after this step
+  Usable CheckInputs(double t, double dt, const plant::Measurements& m, std::optional<double> recorded_u,
+                     const InputPresence& present);
+  void UpdateSubstitute(double dt, const plant::Measurements& m, const Usable& ok);
+  Levels UpdateFallback(double t, double dt);
+  std::optional<double> ReplayTrackCommand(std::optional<double> recorded_u, bool u_ok);
+  tuners::Observation Observe(double t, double dt, double r, const plant::Measurements& m, const Usable& ok,
+                              bool on_substitute) const;
+  void EstimateLeak(double t, double dt, const Usable& ok, tuners::Observation& obs);
+  void RecordFault(double t, const plant::PlantOutputs& truth);
+  void RecordLeakAlarm(double t, const plant::PlantOutputs& truth, bool leak_present);
+  void RecordNoiseAlarm(double t);
+  void RecordSizing(double t, const plant::PlantOutputs& truth, bool leak_present);
+  StepOutput Supervise(const tuners::Observation& obs, const Levels& levels, std::optional<double> track_u,
+                       bool replaying, bool u_ok, double dt);
+  void Record(double t, double r, const plant::Measurements& m, const plant::PlantOutputs& truth,
+              const tuners::Observation& obs, const StepOutput& so);
   void Row(double t, double r, const plant::Measurements& m, const plant::PlantOutputs& truth,
            const tuners::Observation& obs, const StepOutput& so, const estimators::LeakEstimatorOutput& est);
   void WriteEvents();
