@@ -87,62 +87,25 @@ double Scenario::FirstLeakOnset() const {
 
 // ---------------------------------------------------------------- [supervisor]
 
-const std::vector<SupervisorKey>& SupervisorKeys() {
-  static const std::vector<SupervisorKey> keys{
-      // policies (supervisor/policy.h PolicyParams)
-      {"hysteresis", 0.0, 0.99, false, "predicted-cost's relative margin [-]"},
-      {"min_dwell_s", 0.0, 86400.0, false, "predicted-cost's minimum dwell [s]"},
-      {"cost_floor", 0.0, 1.0e6, false, "predicted-cost's absolute margin on J"},
-      {"servo_hold_s", 0.0, 86400.0, false, "PI after a setpoint move [s]"},
-      {"fault_hold_s", 0.0, 86400.0, false, "fault: hold after the alarm clears [s]"},
-      {"rest_s", 1.0, 86400.0, false, "transient: rest before PI takes the valve back [s]"},
-      {"handback_tolerance_kg_s", 0.0, 2.0, false, "transient: quiet-step tolerance [kg/s]"},
-      {"handback_max_wait_s", 0.0, 86400.0, false, "transient: longest wait for a quiet step [s]"},
-      {"cover_window_s", 1.0, 3600.0, false, "transient:+cover: gain-motion window and least cover time [s]"},
-      {"cover_enter", 1.0e-6, 100.0, false, "transient:+cover: gain motion above which the learner is adapting [-]"},
-      {"cover_exit", 1.0e-6, 100.0, false, "transient:+cover: gain motion below which the learner has settled [-]"},
-      // supervisor (supervisor/supervisor.h SupervisorConfig)
-      {"simplex_band_c", 0.1, 100.0, false, "Simplex band around the setpoint [degC]"},
-      {"simplex_clear_steps", 1.0, 86400.0, true, "Simplex clear condition [steps]"},
-      {"t_max_c", 300.0, 700.0, false, "outlet design limit [degC]"},
-      {"t_sat_c", 100.0, 374.0, false, "drum saturation temperature [degC]"},
-      {"saturation_margin_c", 0.0, 200.0, false, "minimum superheat after the spray [degC]"},
-      {"setpoint_move_c", 1.0e-6, 10.0, false, "setpoint change that is a move [degC]"},
-      {"disturbance_error_c", 1.0e-6, 100.0, false, "transient: error band [degC]"},
-      {"disturbance_fast_s", 1.0e-3, 3600.0, false, "transient: fast load filter [s]"},
-      {"disturbance_slow_s", 1.0e-3, 86400.0, false, "transient: slow load filter [s]"},
-      {"disturbance_exhaust_c", 1.0e-6, 100.0, false, "transient: exhaust threshold [degC]"},
-      {"disturbance_flow_kg_s", 1.0e-6, 100.0, false, "transient: steam-flow threshold [kg/s]"},
-      {"handback_filter_s", 1.0e-3, 3600.0, false, "transient: command filter [s]"},
-      {"oscillation_filter_s", 0.0, 600.0, false, "oscillation monitor: error filter [s]"},
-      {"oscillation_amplitude_c", 1.0e-6, 100.0, false, "oscillation monitor: acceptable amplitude [degC]"},
-      {"oscillation_period_s", 1.0, 86400.0, false, "oscillation monitor: period [s]"},
-      {"oscillation_count", 2.0, 1000.0, true, "oscillation monitor: large half-waves [-]"},
-      {"oscillation_hold_steps", 1.0, 1.0e7, true, "oscillation latch [steps]"},
-      {"oscillation_max_doublings", 0.0, 10.0, true, "oscillation latch: doublings on repeats [-]"},
-      {"oscillation_repeat_window_s", 1.0, 1.0e7, false, "oscillation latch: repeat window after a clear [s]"},
-      {"latch_clear_steps", 1.0, 1.0e6, true, "tuner latch clear condition [steps]"},
-      {"oscillation_ref_flow_kg_s", 1.0e-3, 1.0e3, false, "oscillation monitor: flow its period is set at [kg/s]"},
-      {"oscillation_max_period_scale", 1.0, 100.0, false, "oscillation monitor: largest period stretch [-]"},
-      {"saturation_window_s", 1.0, 86400.0, false, "saturation monitor: window [s]"},
-      {"saturation_share", 1.0e-3, 1.0, false, "saturation monitor: share of the window at a valve limit [-]"},
-      {"stability_check", 0.0, 1.0, true, "stability check: 1 on, 0 off"},
-      {"stability_gain_margin", 1.0, 100.0, false, "stability check: required gain margin [-]"},
-      {"stability_dwell_s", 1.0e-3, 86400.0, false, "stability check: passing time before readmission [s]"},
-      // the PINN tuner (tuners/pinn_tuner.h PinnConfig), for ablations
-      {"pinn_learning", 0.0, 1.0, true, "PINN: online learning, 1 on, 0 frozen"},
-      {"pinn_mu", 0.0, 1.0e6, false, "PINN: weight of L_physics [-]"},
-      {"pinn_leak_prior_weight", 0.0, 1.0e6, false, "PINN: weight of L_leak [-]"},
-      {"pinn_rollout_valve_tau_s", 0.0, 600.0, false, "PINN: valve lag in the rollout, 0 off [s]"},
-      {"pinn_rollout_sensor_tau_s", 0.0, 600.0, false, "PINN: thermocouple lag in the rollout, 0 off [s]"},
-      {"pinn_stability_margin", 0.0, 100.0, false, "PINN: gain margin its proposals keep, 0 off, else >= 1 [-]"},
-      {"pinn_physics_residual", 0.0, 1.0, true, "PINN: spray of L_physics, \"applied\" or \"command\"",
-       "applied,command"},
-  };
-  return keys;
+namespace {
+using KeysFn = const std::vector<ParameterKey>& (*)();
+constinit KeysFn g_supervisor_keys = nullptr;  // set by DeclareSupervisorKeys
+
+std::string NumberText(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+}  // namespace
+
+const std::vector<ParameterKey>& SupervisorKeys() {
+  static const std::vector<ParameterKey> none;
+  return g_supervisor_keys ? g_supervisor_keys() : none;
 }
 
-std::vector<std::string> SupervisorKeyChoices(const SupervisorKey& key) {
+void DeclareSupervisorKeys(const std::vector<ParameterKey>& (*keys)()) { g_supervisor_keys = keys; }
+
+std::vector<std::string> ParameterKeyChoices(const ParameterKey& key) {
   std::vector<std::string> names;
   if (!key.choices) return names;
   std::string_view rest(key.choices);
@@ -153,6 +116,18 @@ std::vector<std::string> SupervisorKeyChoices(const SupervisorKey& key) {
     rest.remove_prefix(comma + 1);
   }
   return names;
+}
+
+std::string CheckParameterValue(const ParameterKey& key, double v) {
+  const std::string what = std::string(" (") + key.what + ")";
+  if (key.zero_is_off && v == 0.0) return {};
+  if (!(v >= key.lo && v <= key.hi)) {
+    std::string unit = std::string(key.unit) == "-" ? std::string() : std::string(" ") + key.unit;
+    return "value " + NumberText(v) + " outside [" + NumberText(key.lo) + ", " + NumberText(key.hi) + "]" + unit +
+           (key.zero_is_off ? " and not 0 (off)" : "") + what;
+  }
+  if (key.integer && v != std::round(v)) return "value " + NumberText(v) + " is not a whole number" + what;
+  return {};
 }
 
 SupervisorSpec SupervisorSpec::Overlay(const SupervisorSpec& over) const {
@@ -204,6 +179,8 @@ constexpr Range kLeak{0.0, 2.0, "kg/s, a leak cannot exceed the valve's full flo
 constexpr Range kSensorValue{-1.0e6, 1.0e6, "the reading a failed transmitter reports, finite"};
 constexpr Range kSpike{-1.0e4, 1.0e4, "added to one sample"};
 constexpr Range kDrift{-100.0, 100.0, "per s"};
+// Any finite number (a key whose range is checked by its ParameterKey).
+constexpr Range kAnyFinite{-std::numeric_limits<double>::max(), std::numeric_limits<double>::max(), "finite"};
 constexpr double kMaxDuration_s = 400.0 * 86400.0;  // 400 days of simulated time
 
 constexpr FaultKind kFaultKinds[] = {FaultKind::kValveLeak,        FaultKind::kSensorNaN,   FaultKind::kSensorInf,
@@ -305,7 +282,7 @@ class Reader {
       if (!v) continue;
       const std::string key = std::string("supervisor.") + k.name;
       if (k.choices) {  // one of the names, held as its index
-        const std::vector<std::string> names = SupervisorKeyChoices(k);
+        const std::vector<std::string> names = ParameterKeyChoices(k);
         std::string expected;
         for (const auto& n : names) expected += (expected.empty() ? "\"" : ", \"") + n + "\"";
         if (!v->as_string()) Fail(v, key, "expected one of " + expected + ", got " + TypeName(*v));
@@ -316,7 +293,9 @@ class Reader {
         continue;
       }
       if (k.integer && !v->as_integer()) Fail(v, key, std::string("expected an integer, got ") + TypeName(*v));
-      spec.values[k.name] = Number(*v, key, {k.lo, k.hi, k.what});
+      const double x = Number(*v, key, kAnyFinite);
+      if (const std::string e = CheckParameterValue(k, x); !e.empty()) Fail(v, key, e);
+      spec.values[k.name] = x;
     }
     return spec;
   }

@@ -4,6 +4,7 @@ hrsg_add_library(supervisor
   kpis.cc
   loop.cc
   oscillation_monitor.cc
+  parameters.cc
   policy.cc
   predictor.cc
   report.cc

@@ -6,6 +6,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "supervisor/parameters.h"
+
 namespace hrsg::supervisor {
 
 namespace {
@@ -14,6 +16,12 @@ namespace {
 /// show what they do).
 bool Arbitrable(const std::string& id) { return id != "pi_paper" && id != "pi_paper_pct"; }
 }  // namespace
+
+std::string PolicyParams::Validate() const {
+  if (std::string e = CheckParameterFields(*this); !e.empty()) return e;
+  if (cover.exit > cover.enter) return "cover_exit must not exceed cover_enter";
+  return {};
+}
 
 std::vector<std::string> PolicyNames(const std::vector<std::string>& tuner_ids) {
   std::vector<std::string> names;

@@ -314,6 +314,11 @@ struct PolicyParams {
   double handback_tolerance_kg_s{kHandbackToleranceKgS};
   double handback_max_wait_s{kHandbackMaxWaitS};
   CoverParams cover{};               ///< transient:<tuner>+<cover>: gain motion window and thresholds
+  /// Empty if every field is inside its [supervisor] key's range
+  /// (supervisor/parameters.h) and cover.exit <= cover.enter, else what is
+  /// wrong. MakePolicy does not call it (a policy built in code may go outside
+  /// the ranges); ApplySupervisorSpec does.
+  std::string Validate() const;
 };
 
 /// Builds a policy by name against the tuner ids in `tuner_ids` (index order).

@@ -17,6 +17,7 @@
 #include "supervisor/loop.h"
 #include "supervisor/json_rule.h"
 #include "supervisor/manifest.h"
+#include "supervisor/parameters.h"
 #include "supervisor/run_log.h"
 #include "supervisor/tuner_registry.h"
 
@@ -61,72 +62,11 @@ void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig
   tuners::PinnConfig pinn_scratch;  // the pinn_* keys are checked even when nobody takes them
   tuners::PinnConfig& pc = pinn ? *pinn : pinn_scratch;
   const std::string at = spec.where.empty() ? std::string() : spec.where + ": ";
-  for (const auto& [key, v] : spec.values) {
-    // The loader checked these; a spec built in code or read back from a
-    // manifest is checked again against the same table.
-    const scenarios::SupervisorKey* k = nullptr;
-    for (const auto& x : scenarios::SupervisorKeys())
-      if (key == x.name) k = &x;
-    if (!k) throw std::invalid_argument(at + "table 'supervisor': unknown key '" + key + "'");
-    if (!(v >= k->lo && v <= k->hi) || (k->integer && v != std::round(v))) {
-      std::ostringstream os;
-      os << at << "key 'supervisor." << key << "': value " << v << " outside [" << k->lo << ", " << k->hi << "]"
-         << (k->integer ? " or not an integer" : "") << " (" << k->what << ")";
-      throw std::invalid_argument(os.str());
-    }
-    const int n = static_cast<int>(std::lround(v));
-    if (key == "hysteresis") p.hysteresis = v;
-    else if (key == "min_dwell_s") p.min_dwell_s = v;
-    else if (key == "cost_floor") p.cost_floor = v;
-    else if (key == "servo_hold_s") p.servo_hold_s = v;
-    else if (key == "fault_hold_s") p.fault_hold_s = v;
-    else if (key == "rest_s") p.rest_s = v;
-    else if (key == "handback_tolerance_kg_s") p.handback_tolerance_kg_s = v;
-    else if (key == "handback_max_wait_s") p.handback_max_wait_s = v;
-    else if (key == "cover_window_s") p.cover.window_s = v;
-    else if (key == "cover_enter") p.cover.enter = v;
-    else if (key == "cover_exit") p.cover.exit = v;
-    else if (key == "simplex_band_c") c.simplex_band_c = v;
-    else if (key == "simplex_clear_steps") c.simplex_clear_steps = n;
-    else if (key == "t_max_c") c.t_max_c = v;
-    else if (key == "t_sat_c") c.t_sat_c = v;
-    else if (key == "saturation_margin_c") c.saturation_margin_c = v;
-    else if (key == "setpoint_move_c") c.setpoint_move_c = v;
-    else if (key == "disturbance_error_c") c.disturbance_error_c = v;
-    else if (key == "disturbance_fast_s") c.disturbance_fast_s = v;
-    else if (key == "disturbance_slow_s") c.disturbance_slow_s = v;
-    else if (key == "disturbance_exhaust_c") c.disturbance_exhaust_c = v;
-    else if (key == "disturbance_flow_kg_s") c.disturbance_flow_kg_s = v;
-    else if (key == "handback_filter_s") c.handback_filter_s = v;
-    else if (key == "oscillation_filter_s") c.oscillation.filter_s = v;
-    else if (key == "oscillation_amplitude_c") c.oscillation.amplitude_c = v;
-    else if (key == "oscillation_period_s") c.oscillation.period_s = v;
-    else if (key == "oscillation_count") c.oscillation.count = n;
-    else if (key == "oscillation_hold_steps") c.oscillation_hold_steps = n;
-    else if (key == "oscillation_max_doublings") c.oscillation_max_doublings = n;
-    else if (key == "oscillation_repeat_window_s") c.oscillation_repeat_window_s = v;
-    else if (key == "latch_clear_steps") c.latch_clear_steps = n;
-    else if (key == "oscillation_ref_flow_kg_s") c.oscillation_ref_flow_kg_s = v;
-    else if (key == "oscillation_max_period_scale") c.oscillation_max_period_scale = v;
-    else if (key == "saturation_window_s") c.saturation_window_s = v;
-    else if (key == "saturation_share") c.saturation_share = v;
-    else if (key == "stability_check") c.stability_check = n != 0;
-    else if (key == "stability_gain_margin") c.stability_gain_margin = v;
-    else if (key == "stability_dwell_s") c.stability_dwell_s = v;
-    else if (key == "pinn_learning") pc.learning_enabled = n != 0;
-    else if (key == "pinn_mu") pc.mu = v;
-    else if (key == "pinn_leak_prior_weight") pc.leak_prior_weight = v;
-    else if (key == "pinn_rollout_valve_tau_s") pc.rollout_valve_tau_s = v;
-    else if (key == "pinn_rollout_sensor_tau_s") pc.rollout_sensor_tau_s = v;
-    else if (key == "pinn_stability_margin") pc.stability_margin = v;
-    else if (key == "pinn_physics_residual")  // "applied" (0) or "command" (1), SupervisorKey::choices
-      pc.physics_residual = n == 1 ? tuners::PinnPhysicsResidual::kCommand : tuners::PinnPhysicsResidual::kApplied;
-    else throw std::invalid_argument(at + "table 'supervisor': key '" + key + "' is not applied (internal)");
-  }
+  SetSupervisorParameters(spec.values, c, p, pc, at);  // each key against its entry (supervisor/parameters.h)
+  // The rules between fields, named at the table.
   if (auto err = c.Validate(); !err.empty()) throw std::invalid_argument(at + "table 'supervisor': " + err);
   if (auto err = pc.Validate(); !err.empty()) throw std::invalid_argument(at + "table 'supervisor': pinn_" + err);
-  if (p.cover.exit > p.cover.enter)
-    throw std::invalid_argument(at + "table 'supervisor': cover_exit must not exceed cover_enter");
+  if (auto err = p.Validate(); !err.empty()) throw std::invalid_argument(at + "table 'supervisor': " + err);
 }
 
 scenarios::SupervisorSpec EffectiveSupervisorSpec(const scenarios::SupervisorSpec& scenario,

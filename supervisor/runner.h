@@ -149,10 +149,13 @@ std::string RunRowName(const std::string& policy, const std::string& label);
 /// policy, else "fixed:pi".
 std::string ResolvePolicyName(const std::string& explicit_name, const scenarios::SupervisorSpec& spec);
 
-/// Sets the parameters `spec` names in `config` and `params` (every key of
-/// scenarios::SupervisorKeys(); tested key by key). @throws
-/// std::invalid_argument naming the spec's table (FILE:LINE:COL) if the
-/// result breaks a cross-field rule of SupervisorConfig::Validate.
+/// Sets the parameters `spec` names in `config`, `params` and `pinn` (each
+/// through its entry of the parameter table, supervisor/parameters.h, which
+/// checks the value first; a null `pinn`: the pinn_* keys are checked only).
+/// @throws std::invalid_argument naming the spec's table (FILE:LINE:COL) and
+/// the key for an unknown key or a bad value, or the table if the result
+/// breaks a rule between fields (SupervisorConfig::Validate,
+/// PolicyParams::Validate, tuners::PinnConfig::Validate).
 void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig& config, PolicyParams& params,
                          tuners::PinnConfig* pinn = nullptr);
 

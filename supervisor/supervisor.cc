@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "supervisor/json_rule.h"
+#include "supervisor/parameters.h"
 #include "supervisor/run_log.h"
 
 namespace hrsg::supervisor {
@@ -211,56 +212,34 @@ struct Supervisor::Slot {
 };
 
 std::string SupervisorConfig::Validate() const {
-  std::ostringstream os;
   if (auto e = lookahead.Validate(); !e.empty()) return "lookahead." + e;
+  // The monitor's own preconditions, named by its fields (oscillation.filter_s).
+  if (auto e = oscillation.Validate(); !e.empty()) return "oscillation." + e;
+  // Every field a [supervisor] key sets, against its key's range (supervisor/parameters.h).
+  if (auto e = CheckParameterFields(*this); !e.empty()) return e;
+  // The fields no key sets (set in code).
+  std::ostringstream os;
   auto positive = [&os](const char* name, double v) {
     if (os.str().empty() && (!std::isfinite(v) || v <= 0.0)) os << name << ": " << v << " (expected > 0)";
   };
-  positive("simplex_band_c", simplex_band_c);
   positive("tuner_budget_s", tuner_budget_s);
   positive("gain_rate_per_s", gain_rate_per_s);
   positive("latch_repeat_window_s", latch_repeat_window_s);
   positive("simplex_f_max_kg_s", simplex_f_max_kg_s);
-  positive("setpoint_move_c", setpoint_move_c);
-  positive("disturbance_error_c", disturbance_error_c);
-  positive("disturbance_fast_s", disturbance_fast_s);
-  positive("disturbance_slow_s", disturbance_slow_s);
-  positive("disturbance_exhaust_c", disturbance_exhaust_c);
-  positive("disturbance_flow_kg_s", disturbance_flow_kg_s);
-  positive("handback_filter_s", handback_filter_s);
-  positive("oscillation_repeat_window_s", oscillation_repeat_window_s);
-  positive("stability_dwell_s", stability_dwell_s);
-  positive("oscillation_ref_flow_kg_s", oscillation_ref_flow_kg_s);
-  positive("saturation_window_s", saturation_window_s);
   if (!os.str().empty()) return os.str();
-  if (!std::isfinite(oscillation_max_period_scale) || oscillation_max_period_scale < 1.0 ||
-      oscillation_max_period_scale > 100.0)
-    return "oscillation_max_period_scale: " + std::to_string(oscillation_max_period_scale) + " (expected 1..100)";
-  if (!std::isfinite(saturation_share) || saturation_share <= 0.0 || saturation_share > 1.0)
-    return "saturation_share: " + std::to_string(saturation_share) + " (expected 0 < share <= 1)";
-  if (!std::isfinite(stability_gain_margin) || stability_gain_margin < 1.0 || stability_gain_margin > 100.0)
-    return "stability_gain_margin: " + std::to_string(stability_gain_margin) + " (expected 1..100)";
+  if (!std::isfinite(simplex_leak_sigmas) || simplex_leak_sigmas < 0.0) return "simplex_leak_sigmas: expected >= 0";
+  if (latch_max_doublings < 0 || latch_max_doublings > 10)
+    return "latch_max_doublings: " + std::to_string(latch_max_doublings) + " (expected 0..10)";
   if (auto e = stability_lags.Validate(); !e.empty()) return "stability_lags." + e;
-  if (auto e = oscillation.Validate(); !e.empty()) return "oscillation." + e;
-  if (oscillation_hold_steps < 1)
-    return "oscillation_hold_steps: " + std::to_string(oscillation_hold_steps) + " (expected >= 1)";
-  if (oscillation_max_doublings < 0 || oscillation_max_doublings > 10)
-    return "oscillation_max_doublings: " + std::to_string(oscillation_max_doublings) + " (expected 0..10)";
+  // The rules between fields.
   if (oscillation_hold_steps > (std::numeric_limits<int>::max() >> oscillation_max_doublings))
     return "oscillation_hold_steps: " + std::to_string(oscillation_hold_steps) + " (expected <= INT_MAX >> " +
            std::to_string(oscillation_max_doublings) + ", the most doubled hold must fit)";
   if (latch_clear_steps > (std::numeric_limits<int>::max() >> latch_max_doublings))
     return "latch_clear_steps: " + std::to_string(latch_clear_steps) + " (expected <= INT_MAX >> " +
            std::to_string(latch_max_doublings) + ", the most doubled latch must fit)";
-  if (!std::isfinite(t_max_c) || !std::isfinite(t_sat_c) || !std::isfinite(saturation_margin_c) ||
-      saturation_margin_c < 0.0 || t_sat_c + saturation_margin_c >= t_max_c)
-    return "t_sat_c + saturation_margin_c must be finite and below t_max_c";
+  if (t_sat_c + saturation_margin_c >= t_max_c) return "t_sat_c + saturation_margin_c must be below t_max_c";
   if (disturbance_fast_s >= disturbance_slow_s) return "disturbance_fast_s must be below disturbance_slow_s";
-  if (!std::isfinite(simplex_leak_sigmas) || simplex_leak_sigmas < 0.0) return "simplex_leak_sigmas: expected >= 0";
-  if (simplex_clear_steps < 1) return "simplex_clear_steps: " + std::to_string(simplex_clear_steps) + " (expected >= 1)";
-  if (latch_clear_steps < 1) return "latch_clear_steps: " + std::to_string(latch_clear_steps) + " (expected >= 1)";
-  if (latch_max_doublings < 0 || latch_max_doublings > 10)
-    return "latch_max_doublings: " + std::to_string(latch_max_doublings) + " (expected 0..10)";
   return {};
 }
 

@@ -20,6 +20,30 @@ namespace {
 namespace fs = std::filesystem;
 const fs::path kScenarioDir = fs::path(HRSG_SOURCE_DIR) / "scenarios";
 
+/// The loader owns no [supervisor] key: the supervisor's parameter table
+/// declares them (supervisor/parameters.h, tested in
+/// tests/supervisor/parameters_test.cc), and this test does not link it.
+/// These stand in for it, one of each kind: numbers, whole numbers, a key
+/// that is 0 when off, a key with choices.
+const std::vector<ParameterKey>& StandInKeys() {
+  static const std::vector<ParameterKey> keys{
+      {"hysteresis", "-", 0.0, 0.99, false, "predicted-cost: relative margin"},
+      {"min_dwell_s", "s", 0.0, 86400.0, false, "predicted-cost: minimum dwell"},
+      {"cost_floor", "-", 0.0, 1.0e6, false, "predicted-cost: absolute margin on J"},
+      {"rest_s", "s", 1.0, 86400.0, false, "transient: rest"},
+      {"oscillation_amplitude_c", "degC", 1.0e-6, 100.0, false, "oscillation monitor: acceptable amplitude"},
+      {"oscillation_count", "-", 2.0, 1000.0, true, "oscillation monitor: large half-waves"},
+      {"pinn_stability_margin", "-", 1.0, 100.0, false, "the PINN's gain margin, 0 off", nullptr, true},
+      {"pinn_physics_residual", "-", 0.0, 1.0, true, "the spray of L_physics", "applied,command"},
+  };
+  return keys;
+}
+const std::vector<ParameterKey>& NoKeys() {
+  static const std::vector<ParameterKey> none;
+  return none;
+}
+[[maybe_unused]] const bool kStandInDeclared = (DeclareSupervisorKeys(&StandInKeys), true);
+
 // ------------------------------------------------------------ shipped set
 
 std::vector<fs::path> ShippedScenarios() {
@@ -539,23 +563,58 @@ TEST(ParsePolicyFile, AKeyWithChoicesTakesOneOfItsNamesAndHoldsItsIndex) {
       EXPECT_NE(e.message().find("\"applied\", \"command\""), std::string::npos) << e.what();
     }
   }
-  for (const auto& k : SupervisorKeys()) {
-    const auto names = SupervisorKeyChoices(k);
-    if (names.empty()) continue;
-    EXPECT_TRUE(k.integer) << k.name;
-    EXPECT_EQ(k.lo, 0.0) << k.name;
-    EXPECT_EQ(k.hi, static_cast<double>(names.size() - 1)) << k.name;
-  }
+  EXPECT_EQ(ParameterKeyChoices(SupervisorKeys().back()), (std::vector<std::string>{"applied", "command"}));
+  EXPECT_TRUE(ParameterKeyChoices(SupervisorKeys().front()).empty());
 }
 
-TEST(SupervisorKeys, NamesAreUniqueAndRangesAreOrdered) {
-  std::set<std::string> names;
-  for (const auto& k : SupervisorKeys()) {
-    EXPECT_TRUE(names.insert(k.name).second) << k.name;
-    EXPECT_LT(k.lo, k.hi) << k.name;
-    EXPECT_NE(std::string(k.name), "policy");
+TEST(ParsePolicyFile, RangesUnitsAndWholeNumbersComeFromTheDeclaredKeys) {
+  auto refused = [](const std::string& line, const std::string& key, const std::string& fragment) {
+    try {
+      ParsePolicyFile("[supervisor]\n" + line + "\n", "p.toml");
+      ADD_FAILURE() << "accepted: " << line;
+    } catch (const ScenarioError& e) {
+      EXPECT_EQ(e.file(), "p.toml") << e.what();
+      EXPECT_EQ(e.line(), 2) << e.what();
+      EXPECT_EQ(e.key(), "supervisor." + key) << e.what();
+      EXPECT_NE(e.message().find(fragment), std::string::npos) << e.what();
+    }
+  };
+  refused("min_dwell_s = 90000", "min_dwell_s", "value 90000 outside [0, 86400] s (predicted-cost: minimum dwell)");
+  refused("hysteresis = 1", "hysteresis", "outside [0, 0.99] (predicted-cost: relative margin)");  // no unit: "-"
+  refused("oscillation_count = 6.0", "oscillation_count", "expected an integer, got a float");
+  refused("oscillation_count = 1", "oscillation_count", "outside [2, 1000]");
+  refused("pinn_stability_margin = 0.5", "pinn_stability_margin", "outside [1, 100] and not 0 (off)");
+  refused("oscillation_amplitude_c = \"small\"", "oscillation_amplitude_c", "expected a number, got a string");
+  EXPECT_EQ(ParsePolicyFile("[supervisor]\npinn_stability_margin = 0\n", "p.toml").values.at("pinn_stability_margin"),
+            0.0);
+  EXPECT_EQ(ParsePolicyFile("[supervisor]\npinn_stability_margin = 2\n", "p.toml").values.at("pinn_stability_margin"),
+            2.0);
+}
+
+TEST(CheckParameterValue, SaysWhatIsWrongOrNothing) {
+  const ParameterKey count{"n", "steps", 1.0, 10.0, true, "a count"};
+  EXPECT_EQ(CheckParameterValue(count, 1.0), "");
+  EXPECT_EQ(CheckParameterValue(count, 10.0), "");
+  EXPECT_EQ(CheckParameterValue(count, 11.0), "value 11 outside [1, 10] steps (a count)");
+  EXPECT_EQ(CheckParameterValue(count, 2.5), "value 2.5 is not a whole number (a count)");
+  EXPECT_NE(CheckParameterValue(count, std::nan("")), "");
+  const ParameterKey off{"m", "-", 1.0, 100.0, false, "a margin", nullptr, true};
+  EXPECT_EQ(CheckParameterValue(off, 0.0), "");
+  EXPECT_EQ(CheckParameterValue(off, 0.5), "value 0.5 outside [1, 100] and not 0 (off) (a margin)");
+}
+
+TEST(SupervisorKeys, AProgramWithoutTheSupervisorsTableAcceptsOnlyThePolicy) {
+  DeclareSupervisorKeys(&NoKeys);
+  EXPECT_EQ(*ParsePolicyFile("[supervisor]\npolicy = \"fixed:pi\"\n", "p.toml").policy, "fixed:pi");
+  try {
+    ParsePolicyFile("[supervisor]\nrest_s = 120\n", "p.toml");
+    ADD_FAILURE() << "accepted a key nobody declared";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(e.key(), "supervisor.rest_s") << e.what();
+    EXPECT_NE(e.message().find("unknown key (allowed here: policy)"), std::string::npos) << e.what();
   }
-  EXPECT_GE(names.size(), 20u);
+  DeclareSupervisorKeys(&StandInKeys);
+  EXPECT_EQ(ParsePolicyFile("[supervisor]\nrest_s = 120\n", "p.toml").values.at("rest_s"), 120.0);
 }
 
 }  // namespace

@@ -36,3 +36,6 @@ hrsg_add_test(pinn_ablation_test SOURCES pinn_ablation_test.cc
 # one re-runs the shipped tuning on scenarios/training/ (~1 min).
 hrsg_add_test(pi_tuning_test SOURCES pi_tuning_test.cc LIBS hrsg::supervisor hrsg::tuners hrsg::scenarios LABELS unit)
 hrsg_add_test(pi_tuning_slow_test SOURCES pi_tuning_slow_test.cc LIBS hrsg::supervisor LABELS slow)
+# Issue 21: one table per parameter set drives loading, validation and docs/scenarios.md.
+hrsg_add_test(parameters_test SOURCES parameters_test.cc
+  LIBS hrsg::supervisor hrsg::tuners hrsg::scenarios LABELS unit)
