@@ -7,6 +7,7 @@ hrsg_add_library(supervisor
   loop.cc
   manifest.cc
   oscillation_monitor.cc
+  parameters.cc
   policy.cc
   predictor.cc
   replay.cc

@@ -26,3 +26,6 @@ hrsg_add_test(supervisor_stability_test SOURCES supervisor_stability_test.cc
 # differs from the default (docs/pinn.md, "Ablation: what trains the weights").
 hrsg_add_test(pinn_ablation_test SOURCES pinn_ablation_test.cc
   LIBS hrsg::supervisor hrsg::tuners hrsg::plant hrsg::scenarios LABELS unit)
+# Issue 21: one table per parameter set drives loading, validation and docs/scenarios.md.
+hrsg_add_test(parameters_test SOURCES parameters_test.cc
+  LIBS hrsg::supervisor hrsg::tuners hrsg::scenarios LABELS unit)
