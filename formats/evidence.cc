@@ -41,6 +41,13 @@ Evidence& Evidence::Obj(std::string_view key, const Evidence& child) {
   return *this;
 }
 
+Evidence& Evidence::Objs(std::string_view key, std::span<const Evidence> children) {
+  ordered_json a = ordered_json::array();
+  for (const Evidence& c : children) a.push_back(c.j_);
+  j_[std::string(key)] = std::move(a);
+  return *this;
+}
+
 Evidence& Evidence::Nums(std::string_view key, std::span<const double> v) {
   ordered_json a = ordered_json::array();
   for (const double x : v) a.push_back(NumberJson<ordered_json>(x));

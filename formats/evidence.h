@@ -32,6 +32,8 @@ class Evidence {
   Evidence& Null(std::string_view key);
   /// A nested object.
   Evidence& Obj(std::string_view key, const Evidence& child);
+  /// An array of objects.
+  Evidence& Objs(std::string_view key, std::span<const Evidence> children);
   /// An array of numbers, each under the rule.
   Evidence& Nums(std::string_view key, std::span<const double> v);
 

@@ -5,6 +5,8 @@
 #include <limits>
 #include <string>
 
+#include "formats/evidence.h"
+
 namespace hrsg::supervisor {
 namespace {
 
@@ -51,39 +53,27 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // ---- Evidence of the loop's own events: one function per event (kind),
-// each returning the JSON object text exactly as logged.
+// each returning the JSON object text as logged (formats::Evidence).
 
 /// alarm_raise / alarm_clear: the estimate and the detector at the change.
 std::string LeakAlarmEvidence(const estimators::LeakEstimatorOutput& est, bool raise) {
-  const estimators::LeakEstimate& leak = est.leak;
-  std::string ev = "{\"f_hat_kg_s\":";
-  AppendNumber(ev, leak.f_kg_s);
-  ev += ",\"f_hat_sd_kg_s\":";
-  AppendNumber(ev, leak.sigma_kg_s);
-  ev += ",\"statistic\":";
-  AppendNumber(ev, est.detector.statistic);
-  ev += ",\"threshold\":";
-  AppendNumber(ev, est.detector.threshold);
-  if (raise) {
-    ev += ",\"change_time_s\":";
-    AppendNumber(ev, est.change_time_s);
-  }
-  ev += "}";
-  return ev;
+  formats::Evidence ev;
+  ev.Num("f_hat_kg_s", est.leak.f_kg_s)
+      .Num("f_hat_sd_kg_s", est.leak.sigma_kg_s)
+      .Num("statistic", est.detector.statistic)
+      .Num("threshold", est.detector.threshold);
+  if (raise) ev.Num("change_time_s", est.change_time_s);
+  return ev.Text();
 }
 
 /// noise_alarm: the residual's noise level against the design's.
 std::string NoiseAlarmEvidence(const estimators::LeakEstimatorOutput& est, double sigma_dc_kg_s, double threshold) {
-  std::string ev = "{\"sigma_hat_kg_s\":";
-  AppendNumber(ev, est.variance.sigma_hat);
-  ev += ",\"sigma_dc_kg_s\":";
-  AppendNumber(ev, sigma_dc_kg_s);
-  ev += ",\"ratio\":";
-  AppendNumber(ev, est.variance.ratio);
-  ev += ",\"threshold\":";
-  AppendNumber(ev, threshold);
-  ev += "}";
-  return ev;
+  return formats::Evidence()
+      .Num("sigma_hat_kg_s", est.variance.sigma_hat)
+      .Num("sigma_dc_kg_s", sigma_dc_kg_s)
+      .Num("ratio", est.variance.ratio)
+      .Num("threshold", threshold)
+      .Text();
 }
 
 /// input_quality: a channel's flag change ("y:GOOD" -> "y:SUSPECT"), its cause and evidence.

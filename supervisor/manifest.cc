@@ -363,12 +363,13 @@ std::string FileSha256Hex(const fs::path& path) {
 }
 
 namespace {
-/// The keys every manifest has, in order: format, kind, seed, the
+/// The keys every manifest has, in order: format, log format, kind, seed, the
 /// configuration and its SHA-256, the build, the source folder.
 ordered_json ManifestHead(const char* kind, std::uint64_t seed, const ordered_json& config,
                           const std::string& source_dir) {
   ordered_json m;
   m["format"] = "hrsg-run-manifest/1";
+  m["log_format"] = kLogFormat;
   m["kind"] = kind;
   m["master_seed"] = seed;
   m["config_sha256"] = Sha256Hex(config.dump());
@@ -588,6 +589,7 @@ RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
     if (m.at("format") != "hrsg-run-manifest/1")
       throw std::runtime_error("unknown format " + m.at("format").dump());
     r.kind = m.value("kind", std::string("run"));
+    r.log_format = m.value("log_format", std::string("hrsg-run-log/1"));
     const ordered_json& c = m.at("config");
     r.config_sha256 = m.at("config_sha256").get<std::string>();
     if (Sha256Hex(c.dump()) != r.config_sha256)
@@ -643,6 +645,12 @@ std::string FormatRerun(const RerunReport& r) {
      << r.rerun.string() << "\n";
   if (!r.data_file.empty()) os << "  data file " << r.data_file << ": SHA-256 as recorded\n";
   os << "  config sha256 " << r.config_sha256 << (r.config_sha256 == r.config_sha256_now ? " (same now)" : " (DIFFERS now: " + r.config_sha256_now + ")") << "\n";
+  os << "  log format " << r.log_format
+     << (r.log_format == kLogFormat ? " (same now)"
+                                    : std::string(" (DIFFERS now: ") + kLogFormat +
+                                          "; logs written by another format differ by construction, docs/logging.md "
+                                          "\"Format versions\")")
+     << "\n";
   for (const auto& entry : {std::pair{"timeseries.csv", &r.timeseries}, std::pair{"events.csv", &r.events}}) {
     const char* name = entry.first;
     const LogComparison* c = entry.second;

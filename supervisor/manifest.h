@@ -57,8 +57,15 @@ struct LogComparison {
 };
 LogComparison CompareLogFiles(const std::filesystem::path& a, const std::filesystem::path& b);
 
+/// The version of the run logs' bytes (timeseries.csv, events.csv), recorded
+/// in every manifest as "log_format" (docs/logging.md "Format versions"). A
+/// change to what the same run writes bumps it, so that `hrsg rerun` can say
+/// why an older run's logs no longer match byte for byte.
+inline constexpr const char* kLogFormat = "hrsg-run-log/2";
+
 struct RerunReport {
   std::string kind{"run"};          ///< the manifest's kind: "run" or "replay"
+  std::string log_format;           ///< recorded ("hrsg-run-log/1" if the manifest predates the key)
   std::string data_file;            ///< replay: the input data file used, SHA-256 checked
   std::filesystem::path original, rerun;
   std::string config_sha256;        ///< recorded in the manifest

@@ -11,6 +11,7 @@
 #include <system_error>
 #include <vector>
 
+#include "formats/evidence.h"
 #include "plant/csv_table.h"
 #include "supervisor/loop.h"
 #include "supervisor/manifest.h"
@@ -160,7 +161,7 @@ RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   bool after_skip = false;  // "skip": this row follows a gap
 
   auto event = [&](double at, const char* kind, const std::string& reason, const std::string& detail) {
-    loop.AddEvent({at, kind, "", "", reason, "{\"detail\":\"" + detail + "\"}"});
+    loop.AddEvent({at, kind, "", "", reason, formats::Evidence().Str("detail", detail).Text()});
   };
 
   for (size_t row = 0; row < table.rows(); ++row) {

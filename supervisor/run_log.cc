@@ -1,5 +1,7 @@
 #include "supervisor/run_log.h"
 
+#include "formats/evidence.h"
+
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -89,33 +91,19 @@ int Errno() { return errno ? errno : EIO; }
 }  // namespace
 
 std::string LogIssueJson(const LogIssue& is) {
-  std::string j = "{\"file\":";
-  j += formats::JsonString(is.file);
-  j += ",\"type\":";
-  j += formats::JsonString(is.type);
-  j += ",\"cause\":";
-  j += formats::JsonString(is.cause);
+  const auto count = [](auto n) { return static_cast<std::int64_t>(n); };
+  formats::Evidence j;
+  j.Str("file", is.file).Str("type", is.type).Str("cause", is.cause);
   if (is.type == "DROPOUT") {
-    j += ",\"first_seq\":" + std::to_string(is.first_lost_seq) + ",\"count\":" + std::to_string(is.records_lost) +
-         ",\"duration_s\":";
-    AppendNumber(j, is.duration_s);
+    j.Int("first_seq", count(is.first_lost_seq)).Int("count", count(is.records_lost)).Num("duration_s", is.duration_s);
   } else {
-    if (!is.op.empty()) {
-      j += ",\"op\":";
-      j += formats::JsonString(is.op);
-      j += ",\"errno\":" + std::to_string(is.err) + ",\"error\":";
-      j += formats::JsonString(is.error);
-    }
-    j += ",\"kept_as\":";
-    j += formats::JsonString(is.kept_as);
-    j += ",\"records_kept\":" + std::to_string(is.records_kept);
-    j += ",\"replacement\":";
-    j += formats::JsonString(is.replacement);
-    j += ",\"first_lost_seq\":" + std::to_string(is.first_lost_seq);
+    if (!is.op.empty()) j.Str("op", is.op).Int("errno", is.err).Str("error", is.error);
+    j.Str("kept_as", is.kept_as)
+        .Int("records_kept", count(is.records_kept))
+        .Str("replacement", is.replacement)
+        .Int("first_lost_seq", count(is.first_lost_seq));
   }
-  j += ",\"records_lost\":" + std::to_string(is.records_lost);
-  j += '}';
-  return j;
+  return j.Int("records_lost", count(is.records_lost)).Text();
 }
 
 std::filesystem::path LogSegmentPath(const std::filesystem::path& final_path, int index) {

@@ -59,10 +59,6 @@
 
 namespace hrsg::supervisor {
 
-// Transitional: supervisor.cc and loop.cc still name these unqualified; the
-// rule itself is formats/text.h's (issue 21: one home).
-using formats::AppendNumber;
-using formats::NonFiniteName;
 
 /// The file layer every output goes through: a seam tests replace to inject
 /// ENOSPC/EIO or a slow disk. Each function returns like its POSIX namesake

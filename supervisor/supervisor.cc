@@ -14,7 +14,8 @@
 #include <stdexcept>
 #include <thread>
 
-#include "supervisor/json_rule.h"
+#include "formats/evidence.h"
+#include "formats/json_rule.h"
 #include "supervisor/parameters.h"
 #include "supervisor/run_log.h"
 
@@ -23,48 +24,15 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-/// A JSON number, or "NaN" / "Infinity" / "-Infinity" (the one rule of
-/// supervisor/json_rule.h, T37: events.csv's evidence is strict JSON and null
-/// only ever means "no value", e.g. a tuner's score when nothing predicted it).
-void Num(std::ostream& os, double v) {
-  if (const char* name = NonFiniteName(v)) os << '"' << name << '"';
-  else os << v;
-}
-
-/// A JSON string literal (tuner messages may carry quotes or control bytes).
-std::string Quote(const std::string& s) {
-  std::string out = "\"";
-  for (const char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      out += ' ';
-    } else {
-      out += c;
-    }
-  }
-  out += '"';
-  return out;
-}
-
 /// A latch of the loop monitor (oscillation or valve saturation): a hold of
 /// oscillation_hold_steps that also waits for the stability dwell.
 bool IsLoopLatch(const std::string& cause_code) {
   return cause_code == cause::kOscillation || cause_code == cause::kSaturation;
 }
 
-std::string GainsJson(const tuners::Gains& g) {
-  std::ostringstream os;
-  os.precision(9);
-  os << "{\"kp\":";
-  Num(os, g.kp);
-  os << ",\"ki\":";
-  Num(os, g.ki);
-  os << ",\"kff\":";
-  Num(os, g.kff);
-  os << "}";
-  return os.str();
+/// Gains as evidence: {"kp", "ki", "kff"}, each under the JSON number rule.
+formats::Evidence GainsEvidence(const tuners::Gains& g) {
+  return formats::Evidence().Num("kp", g.kp).Num("ki", g.ki).Num("kff", g.kff);
 }
 
 double SteadySeconds() {
@@ -360,114 +328,106 @@ double GainMotion(Supervisor::Slot& s, double t_s, bool passed, const tuners::Ga
 // each returning the JSON object text exactly as logged.
 
 /// tuner_health: the tuner's own detail.
-std::string HealthEvidence(const std::string& detail) { return "{\"detail\":" + Quote(detail) + "}"; }
+std::string HealthEvidence(const std::string& detail) { return formats::Evidence().Str("detail", detail).Text(); }
 
 /// accommodation_on / accommodation_off: the estimate at the change.
 std::string AccommodationEvidence(const estimators::LeakEstimate& leak) {
-  std::ostringstream ev;
-  ev.precision(6);
-  ev << "{\"f_hat_kg_s\":";
-  Num(ev, leak.f_kg_s);
-  ev << ",\"f_hat_sd_kg_s\":";
-  Num(ev, leak.sigma_kg_s);
-  ev << "}";
-  return ev.str();
+  return formats::Evidence().Num("f_hat_kg_s", leak.f_kg_s).Num("f_hat_sd_kg_s", leak.sigma_kg_s).Text();
 }
 
 /// gain_rate_limit: the proposal, what the law follows instead, the limit.
 std::string GainRateEvidence(const tuners::Gains& proposed, const tuners::Gains& applied, double rate_per_s) {
-  std::ostringstream ev;
-  ev.precision(9);
-  ev << "{\"proposed\":" << GainsJson(proposed) << ",\"applied\":" << GainsJson(applied)
-     << ",\"rate_per_s\":" << rate_per_s << "}";
-  return ev.str();
+  return formats::Evidence()
+      .Obj("proposed", GainsEvidence(proposed))
+      .Obj("applied", GainsEvidence(applied))
+      .Num("rate_per_s", rate_per_s)
+      .Text();
 }
 
 /// tuner_latch (a failed check): the rejection, the proposed gains, the clear rule.
 std::string LatchEvidence(const std::string& rejection, const tuners::Gains& proposed, int clear_steps_required,
                           size_t trips_in_window) {
-  std::ostringstream ev;
-  ev.precision(9);
-  ev << "{\"rejection\":" << Quote(rejection) << ",\"gains\":" << GainsJson(proposed)
-     << ",\"clear_steps_required\":" << clear_steps_required << ",\"trips_in_window\":" << trips_in_window << "}";
-  return ev.str();
+  return formats::Evidence()
+      .Str("rejection", rejection)
+      .Obj("gains", GainsEvidence(proposed))
+      .Int("clear_steps_required", clear_steps_required)
+      .Int("trips_in_window", static_cast<std::int64_t>(trips_in_window))
+      .Text();
 }
 
 /// tuner_clear: the clean steps counted against those required, the latch.
 std::string LatchClearEvidence(int clean_steps, int required, double latched_for_s, const std::string& latch_cause,
                                const tuners::Gains& law_gains) {
-  std::ostringstream ev;
-  ev.precision(9);
-  ev << "{\"clean_steps\":" << clean_steps << ",\"required\":" << required << ",\"latched_for_s\":" << latched_for_s
-     << ",\"cause\":" << Quote(latch_cause) << ",\"gains\":" << GainsJson(law_gains) << "}";
-  return ev.str();
+  return formats::Evidence()
+      .Int("clean_steps", clean_steps)
+      .Int("required", required)
+      .Num("latched_for_s", latched_for_s)
+      .Str("cause", latch_cause)
+      .Obj("gains", GainsEvidence(law_gains))
+      .Text();
 }
 
 /// stability_reject: the margins of the rejected gains' loop at the operating point.
 std::string StabilityRejectEvidence(const tuners::LoopMargins& m, double required, const tuners::Gains& g,
                                     const tuners::LoopOperatingPoint& op) {
-  nlohmann::ordered_json ev;
-  ev["gain_margin"] = m.gain_margin;
-  ev["required"] = required;
-  ev["spectral_radius"] = m.spectral_radius;
-  ev["dominant_damping"] = m.dominant_damping;
-  ev["dominant_period_s"] = m.dominant_period_s;
-  ev["gains"] = {{"kp", g.kp}, {"ki", g.ki}, {"kff", g.kff}};
-  ev["operating_point"] = {{"y_c", op.y_c},
-                           {"x2_c", op.x2_c},
-                           {"t_in_c", op.t_in_c},
-                           {"t_gt_c", op.t_gt_c},
-                           {"steam_flow_kg_s", op.steam_flow_kg_s},
-                           {"spray_kg_s", op.spray_kg_s}};
-  StringifyNonFinite(ev);
-  return ev.dump();
+  return formats::Evidence()
+      .Num("gain_margin", m.gain_margin)
+      .Num("required", required)
+      .Num("spectral_radius", m.spectral_radius)
+      .Num("dominant_damping", m.dominant_damping)
+      .Num("dominant_period_s", m.dominant_period_s)
+      .Obj("gains", GainsEvidence(g))
+      .Obj("operating_point", formats::Evidence()
+                                  .Num("y_c", op.y_c)
+                                  .Num("x2_c", op.x2_c)
+                                  .Num("t_in_c", op.t_in_c)
+                                  .Num("t_gt_c", op.t_gt_c)
+                                  .Num("steam_flow_kg_s", op.steam_flow_kg_s)
+                                  .Num("spray_kg_s", op.spray_kg_s))
+      .Text();
 }
 
 /// stability_clear: how long the proposals passed against the dwell.
 std::string StabilityClearEvidence(double passed_for_s, double dwell_s, double required, double steam_flow_kg_s) {
-  nlohmann::ordered_json ev;
-  ev["passed_for_s"] = passed_for_s;
-  ev["dwell_s"] = dwell_s;
-  ev["gain_margin_at_least"] = required;
-  ev["steam_flow_kg_s"] = steam_flow_kg_s;
-  StringifyNonFinite(ev);
-  return ev.dump();
+  return formats::Evidence()
+      .Num("passed_for_s", passed_for_s)
+      .Num("dwell_s", dwell_s)
+      .Num("gain_margin_at_least", required)
+      .Num("steam_flow_kg_s", steam_flow_kg_s)
+      .Text();
 }
 
 /// fallback: why the pick may not drive, and its gains.
 std::string FallbackEvidence(const std::string& rejection, const tuners::Gains& gains) {
-  return "{\"rejection\":" + Quote(rejection) + ",\"gains\":" + GainsJson(gains) + "}";
+  return formats::Evidence().Str("rejection", rejection).Obj("gains", GainsEvidence(gains)).Text();
 }
 
 /// simplex_clear when the policy itself chose PI.
 std::string SimplexReleasedEvidence(const std::string& reason) {
-  return "{\"released\":\"the policy chose PI\",\"reason\":" + Quote(reason) + "}";
+  return formats::Evidence().Str("released", "the policy chose PI").Str("reason", reason).Text();
 }
 
 /// simplex_clear when the clear condition held.
-std::string SimplexClearEvidence(int steps_inside) { return "{\"steps_inside\":" + std::to_string(steps_inside) + "}"; }
+std::string SimplexClearEvidence(int steps_inside) { return formats::Evidence().Int("steps_inside", steps_inside).Text(); }
 
 /// switch: time, from, to, cause, scores, gains and command before and after.
 std::string SwitchEvidence(const Decision& d, double f_hat_kg_s, const Scoreboard& board,
                            const std::vector<std::string>& ids, const tuners::Gains& gains_before,
                            const tuners::Gains& gains_after, double u_before_kg_s, double u_after_kg_s) {
-  std::ostringstream ev;
-  ev.precision(9);
-  ev << "{\"detail\":" << Quote(d.detail) << ",\"cause\":" << Quote(d.reason) << ",\"f_hat_kg_s\":";
-  Num(ev, f_hat_kg_s);
-  ev << ",\"scores\":{";
-  for (size_t i = 0; i < ids.size(); ++i) {
-    ev << (i ? "," : "") << Quote(ids[i]) << ":";
-    if (board.proposals[i].has_prediction) Num(ev, board.proposals[i].predicted_cost);
-    else ev << "null";
-  }
-  ev << "},\"gains_before\":" << GainsJson(gains_before) << ",\"gains_after\":" << GainsJson(gains_after)
-     << ",\"u_before_kg_s\":";
-  Num(ev, u_before_kg_s);
-  ev << ",\"u_after_kg_s\":";
-  Num(ev, u_after_kg_s);
-  ev << "}";
-  return ev.str();
+  formats::Evidence scores;  // null: the tuner predicted nothing this step
+  for (size_t i = 0; i < ids.size(); ++i)
+    scores.Num(ids[i], board.proposals[i].has_prediction ? std::optional<double>(board.proposals[i].predicted_cost)
+                                                         : std::nullopt);
+  return formats::Evidence()
+      .Str("detail", d.detail)
+      .Str("cause", d.reason)
+      .Num("f_hat_kg_s", f_hat_kg_s)
+      .Obj("scores", scores)
+      .Obj("gains_before", GainsEvidence(gains_before))
+      .Obj("gains_after", GainsEvidence(gains_after))
+      .Num("u_before_kg_s", u_before_kg_s)
+      .Num("u_after_kg_s", u_after_kg_s)
+      .Text();
 }
 
 // ---- Pure parts of the stages.
@@ -573,23 +533,20 @@ WorstCase RollOutWorstCase(const plant::ReducedModel& model, const SupervisorCon
 
 /// simplex_reject: the worst-case extremes against the envelope, the leak bounds, the gains.
 std::string SimplexRejectEvidence(const WorstCase& w, double r_c, double band_c, const tuners::Gains& gains) {
-  std::ostringstream ev;
-  ev.precision(6);
-  ev << "{\"y_min_c\":";
-  Num(ev, w.y_min);
-  ev << ",\"y_max_c\":";
-  Num(ev, w.y_max);
-  ev << ",\"x2_min_c\":";
-  Num(ev, w.x2_min);
-  ev << ",\"r_c\":";
-  Num(ev, r_c);
-  ev << ",\"band_c\":" << band_c << ",\"y_low_c\":";
-  Num(ev, w.y_lo);
-  ev << ",\"y_high_c\":";
-  Num(ev, w.y_hi);
-  ev << ",\"x2_low_c\":" << w.x2_lo << ",\"f_low_kg_s\":" << w.f_lo << ",\"f_high_kg_s\":" << w.f_hi
-     << ",\"leak_estimate\":" << (w.have_estimate ? "true" : "false") << ",\"gains\":" << GainsJson(gains) << "}";
-  return ev.str();
+  return formats::Evidence()
+      .Num("y_min_c", w.y_min)
+      .Num("y_max_c", w.y_max)
+      .Num("x2_min_c", w.x2_min)
+      .Num("r_c", r_c)
+      .Num("band_c", band_c)
+      .Num("y_low_c", w.y_lo)
+      .Num("y_high_c", w.y_hi)
+      .Num("x2_low_c", w.x2_lo)
+      .Num("f_low_kg_s", w.f_lo)
+      .Num("f_high_kg_s", w.f_hi)
+      .Bool("leak_estimate", w.have_estimate)
+      .Obj("gains", GainsEvidence(gains))
+      .Text();
 }
 }  // namespace
 
@@ -1054,29 +1011,31 @@ namespace {
 std::string LoopLatchEvidence(const Supervisor::LoopWatch& w, const OscillationMonitor& osc,
                               const SupervisorConfig& config, const std::string& drove, const tuners::Gains& g,
                               int clear_steps_required, int repeat_level) {
-  nlohmann::ordered_json e;
+  formats::Evidence e;
   if (w.oscillating) {
-    nlohmann::ordered_json waves = nlohmann::ordered_json::array();
+    std::vector<formats::Evidence> waves;
     for (const HalfWave& hw : osc.large_half_waves())
-      waves.push_back({{"t_end_s", hw.t_end_s}, {"duration_s", hw.duration_s}, {"iae_c_s", hw.iae_c_s}});
-    e["half_waves"] = waves;
-    e["iae_limit_c_s"] = osc.iae_limit_c_s();
-    e["window_s"] = osc.window_s();
-    e["amplitude_c"] = config.oscillation.amplitude_c;
-    e["period_s"] = osc.period_s();
+      waves.push_back(formats::Evidence()
+                          .Num("t_end_s", hw.t_end_s)
+                          .Num("duration_s", hw.duration_s)
+                          .Num("iae_c_s", hw.iae_c_s));
+    e.Objs("half_waves", waves)
+        .Num("iae_limit_c_s", osc.iae_limit_c_s())
+        .Num("window_s", osc.window_s())
+        .Num("amplitude_c", config.oscillation.amplitude_c)
+        .Num("period_s", osc.period_s());
   } else {
-    e["share_at_limit"] = w.share;
-    e["required_share"] = config.saturation_share;
-    e["window_s"] = config.saturation_window_s;
-    e["u_kg_s"] = w.u_kg_s;
+    e.Num("share_at_limit", w.share)
+        .Num("required_share", config.saturation_share)
+        .Num("window_s", config.saturation_window_s)
+        .Num("u_kg_s", w.u_kg_s);
   }
-  e["steam_flow_kg_s"] = w.flow_kg_s;
-  e["drove"] = drove;
-  e["gains"] = {{"kp", g.kp}, {"ki", g.ki}, {"kff", g.kff}};
-  e["clear_steps_required"] = clear_steps_required;
-  e["repeat_level"] = repeat_level;
-  StringifyNonFinite(e);
-  return e.dump();
+  return e.Num("steam_flow_kg_s", w.flow_kg_s)
+      .Str("drove", drove)
+      .Obj("gains", GainsEvidence(g))
+      .Int("clear_steps_required", clear_steps_required)
+      .Int("repeat_level", repeat_level)
+      .Text();
 }
 }  // namespace
 
