@@ -127,21 +127,44 @@ Eigen::Vector3d PinnObjective::NetworkInput(double e_c, double y_c, double t_gt_
 }
 
 PinnLossResult PinnObjective::Evaluate(const PinnStepData& d, const Gains& g, double f) const {
+  const Rollout ro = RolloutOf(d);
+  PinnLossResult res;
+  ForwardRollout(ro, d, g, f, res);
+  ReverseRollout(ro, d, g, res);
+  PhysicsAndLeak(d, f, res);
+  return res;
+}
+
+PinnObjective::Rollout PinnObjective::RolloutOf(const PinnStepData& d) const {
   const auto& c = config_;
   const int n = c.horizon_steps;
   const double h = c.horizon_step_s;
-  const double umin = c.law.u_min_kg_s, umax = c.law.u_max_kg_s;
-  const double r = d.r_c;
-  const double inv_n_s2 = 1.0 / (n * c.data_scale_c * c.data_scale_c);
+  Rollout ro;
+  ro.n = n;
+  ro.h = h;
+  ro.umin = c.law.u_min_kg_s;
+  ro.umax = c.law.u_max_kg_s;
+  ro.r = d.r_c;
+  ro.inv_n_s2 = 1.0 / (n * c.data_scale_c * c.data_scale_c);
   // Lags of the loop (off: tau = 0, v := u and m := x1, which is exactly the
   // lag-free rollout): exact discretisation of a first-order lag for an input
   // held over the step, a = 1 - exp(-h / tau).
-  const bool valve_lag = c.rollout_valve_tau_s > 0.0;
-  const bool sensor_lag = c.rollout_sensor_tau_s > 0.0;
-  const double a_v = FilterGain(h, c.rollout_valve_tau_s);
-  const double a_m = FilterGain(h, c.rollout_sensor_tau_s);
-  PinnLossResult res;
+  ro.valve_lag = c.rollout_valve_tau_s > 0.0;
+  ro.sensor_lag = c.rollout_sensor_tau_s > 0.0;
+  ro.a_v = FilterGain(h, c.rollout_valve_tau_s);
+  ro.a_m = FilterGain(h, c.rollout_sensor_tau_s);
+  return ro;
+}
 
+void PinnObjective::ForwardRollout(const Rollout& ro, const PinnStepData& d, const Gains& g, double f,
+                                   PinnLossResult& res) const {
+  const int n = ro.n;
+  const double h = ro.h;
+  const double umin = ro.umin, umax = ro.umax;
+  const double r = ro.r;
+  const double inv_n_s2 = ro.inv_n_s2;
+  const bool valve_lag = ro.valve_lag, sensor_lag = ro.sensor_lag;
+  const double a_v = ro.a_v, a_m = ro.a_m;
   // ---- forward: the law's would-be command now (velocity form of the
   // bumpless law with these gains), then N Euler steps of (f1, f2) under the
   // law with the gains held, T_gt and T_in extrapolated at their rates; the
@@ -185,7 +208,16 @@ PinnLossResult PinnObjective::Evaluate(const PinnStepData& d, const Gains& g, do
   res.data = data;
   res.x1_end_c = x1_[static_cast<std::size_t>(n)];
   res.saturated_steps = saturated;
+}
 
+void PinnObjective::ReverseRollout(const Rollout& ro, const PinnStepData& d, const Gains& g,
+                                   PinnLossResult& res) const {
+  const int n = ro.n;
+  const double h = ro.h;
+  const double r = ro.r;
+  const double inv_n_s2 = ro.inv_n_s2;
+  const bool valve_lag = ro.valve_lag, sensor_lag = ro.sensor_lag;
+  const double a_v = ro.a_v, a_m = ro.a_m;
   // ---- reverse: adjoints (a1, a2, au, av, am) of (x1_{j+1}, x2_{j+1},
   // u_{j+1}, v_{j+1}, m_{j+1}). Without a lag, its state is an alias (v = u,
   // m = x1) and its adjoint is folded into au or a1 as it arises, so the
@@ -237,7 +269,10 @@ PinnLossResult PinnObjective::Evaluate(const PinnStepData& d, const Gains& g, do
   res.dtotal_dgains[1] = gki;
   res.dtotal_dgains[2] = gkff;
   res.ddata_df = gf;
+}
 
+void PinnObjective::PhysicsAndLeak(const PinnStepData& d, double f, PinnLossResult& res) const {
+  const auto& c = config_;
   // ---- physics residual at the midpoint of the last step: the applied spray
   // + f (kApplied), or the network's command + f (kCommand), the command
   // entering as its increment over the applied one on top of the filtered
@@ -278,7 +313,6 @@ PinnLossResult PinnObjective::Evaluate(const PinnStepData& d, const Gains& g, do
   }
   res.dphys_df = c.mu * dphys + c.leak_prior_weight * dleak;
   res.phys_curvature_f = c.mu * curv + c.leak_prior_weight * curv_leak;
-  return res;
 }
 
 void PinnObjective::Residual(const PinnStepData& d, double f, double* rho1, double* rho2) const {
@@ -476,6 +510,28 @@ double PinnTuner::Project(const Observation& obs, bool usable, Gains& g) {
 
 void PinnTuner::Learn(const Observation& obs, const Filtered& fn, double rate_gt, double rate_in,
                       const double* dg_dz, const Gains& g) {
+  FillStepData(obs, fn, rate_gt, rate_in);
+  if (config_.rollout_bias_filter_s > 0.0) UpdateRolloutBias(obs.dt_s);
+  const PinnLossResult res = objective_.Evaluate(step_, g, f_learn_);
+  stats_.last_loss = res;
+  Eigen::Vector3d upstream;
+  for (int j = 0; j < 3; ++j) upstream(j) = res.dtotal_dgains[j] * dg_dz[j];
+  const double gf = res.dphys_df + (config_.data_loss_trains_leak ? res.ddata_df : 0.0);
+  if (!std::isfinite(res.total) || !upstream.allFinite() || !std::isfinite(gf) ||
+      !std::isfinite(res.phys_curvature_f)) {
+    ++stats_.skipped_faults;
+    MarkFault("non-finite loss or gradient; update skipped, parameters kept at the last good values");
+    return;
+  }
+  double norm = 0.0;
+  if (!BackwardChecked(upstream, &norm)) return;
+  StepNetwork(norm);
+  StepLeak(res, gf);
+  ++stats_.updates;
+  ++steps_since_checkpoint_;
+}
+
+void PinnTuner::FillStepData(const Observation& obs, const Filtered& fn, double rate_gt, double rate_in) {
   PinnStepData& d = step_;
   d.r_c = obs.r_c;
   d.y_c = obs.y_c;
@@ -500,29 +556,22 @@ void PinnTuner::Learn(const Observation& obs, const Filtered& fn, double rate_gt
   d.u_mid_kg_s = 0.5 * (fn.u + filt_.u);
   d.leak_estimate_kg_s = std::isfinite(obs.leak_estimate_kg_s) ? obs.leak_estimate_kg_s : 0.0;
   d.leak_sigma_kg_s = std::isfinite(obs.leak_sigma_kg_s) ? obs.leak_sigma_kg_s : 0.0;
+}
 
-  if (config_.rollout_bias_filter_s > 0.0) {
-    double rho1 = 0.0, rho2 = 0.0;
-    objective_.Residual(d, f_learn_, &rho1, &rho2);
-    if (std::isfinite(rho1) && std::isfinite(rho2)) {
-      const double b = FilterGain(obs.dt_s, config_.rollout_bias_filter_s);
-      bias1_ += b * (rho1 - bias1_);
-      bias2_ += b * (rho2 - bias2_);
-    }
-    d.bias1_c_s = bias1_;
-    d.bias2_c_s = bias2_;
+void PinnTuner::UpdateRolloutBias(double dt_s) {
+  PinnStepData& d = step_;
+  double rho1 = 0.0, rho2 = 0.0;
+  objective_.Residual(d, f_learn_, &rho1, &rho2);
+  if (std::isfinite(rho1) && std::isfinite(rho2)) {
+    const double b = FilterGain(dt_s, config_.rollout_bias_filter_s);
+    bias1_ += b * (rho1 - bias1_);
+    bias2_ += b * (rho2 - bias2_);
   }
-  const PinnLossResult res = objective_.Evaluate(d, g, f_learn_);
-  stats_.last_loss = res;
-  Eigen::Vector3d upstream;
-  for (int j = 0; j < 3; ++j) upstream(j) = res.dtotal_dgains[j] * dg_dz[j];
-  const double gf = res.dphys_df + (config_.data_loss_trains_leak ? res.ddata_df : 0.0);
-  if (!std::isfinite(res.total) || !upstream.allFinite() || !std::isfinite(gf) ||
-      !std::isfinite(res.phys_curvature_f)) {
-    ++stats_.skipped_faults;
-    MarkFault("non-finite loss or gradient; update skipped, parameters kept at the last good values");
-    return;
-  }
+  d.bias1_c_s = bias1_;
+  d.bias2_c_s = bias2_;
+}
+
+bool PinnTuner::BackwardChecked(const Eigen::Vector3d& upstream, double* norm_out) {
   net_.Backward(upstream, /*with_input_grad=*/false);
   const double norm = std::sqrt(net_.GradNormSquared());
   stats_.last_grad_norm = norm;
@@ -532,9 +581,14 @@ void PinnTuner::Learn(const Observation& obs, const Filtered& fn, double rate_gt
     os << "exploding gradient |g| = " << norm << " > max_grad_norm = " << config_.max_grad_norm
        << "; update skipped, parameters kept at the last good values";
     MarkFault(os.str());
-    return;
+    return false;
   }
   stats_.max_grad_norm_seen = std::max(stats_.max_grad_norm_seen, norm);
+  *norm_out = norm;
+  return true;
+}
+
+void PinnTuner::StepNetwork(double norm) {
   const double scale = (config_.clip_grad_norm > 0.0 && norm > config_.clip_grad_norm) ? config_.clip_grad_norm / norm
                                                                                         : 1.0;
   if (config_.optimizer == PinnOptimizer::kSgd) {
@@ -551,12 +605,13 @@ void PinnTuner::Learn(const Observation& obs, const Filtered& fn, double rate_gt
     net_.params().array() -=
         config_.learning_rate * (adam_m_.array() / c1) / ((adam_v_.array() / c2).sqrt() + config_.adam_epsilon);
   }
+}
+
+void PinnTuner::StepLeak(const PinnLossResult& res, double gf) {
   double f_step = 0.0;
   if (res.phys_curvature_f > 0.0) f_step = config_.leak_rate * gf / res.phys_curvature_f;
   else f_step = config_.learning_rate * gf;
   f_learn_ = std::clamp(f_learn_ - f_step, 0.0, config_.leak_max_kg_s);
-  ++stats_.updates;
-  ++steps_since_checkpoint_;
 }
 
 }  // namespace hrsg::tuners

@@ -258,6 +258,26 @@ class PinnObjective {
   Eigen::Vector3d NetworkInput(double e_c, double y_c, double t_gt_c) const;
 
  private:
+  /// What the forward and reverse sweeps of the rollout share.
+  struct Rollout {
+    int n;                       ///< horizon steps N
+    double h;                    ///< Euler step [s]
+    double umin, umax;           ///< the law's valve range [kg/s]
+    double r;                    ///< setpoint held over the horizon [degC]
+    double inv_n_s2;             ///< 1 / (N sigma_e^2), L_data's normalisation
+    bool valve_lag, sensor_lag;  ///< whether v and m are lagged states or aliases of u and x1
+    double a_v, a_m;             ///< their per-step filter gains
+  };
+  Rollout RolloutOf(const PinnStepData& d) const;
+  /// Forward sweep: fills the tape and res.data, u0_kg_s, x1_end_c, saturated_steps.
+  void ForwardRollout(const Rollout& ro, const PinnStepData& d, const Gains& g, double f_learn_kg_s,
+                      PinnLossResult& res) const;
+  /// Reverse sweep over the tape: res.dtotal_dgains (L_data's part) and res.ddata_df.
+  void ReverseRollout(const Rollout& ro, const PinnStepData& d, const Gains& g, PinnLossResult& res) const;
+  /// L_physics and L_leak, res.total, and their gradients (after the sweeps:
+  /// reads u_0 from the tape and adds to res.dtotal_dgains).
+  void PhysicsAndLeak(const PinnStepData& d, double f_learn_kg_s, PinnLossResult& res) const;
+
   PinnConfig config_;
   plant::ReducedModel model_;
   // rollout tape, sized horizon_steps + 1 once: states x1, x2, command u,
@@ -325,6 +345,18 @@ class PinnTuner final : public GainTuner {
   Filtered FilterStep(const Observation& obs) const;
   void Learn(const Observation& obs, const Filtered& fn, double rate_gt, double rate_in, const double* dg_dz,
              const Gains& g);
+  // The stages of Learn.
+  /// step_ from this observation, its filtered signals fn and the previous ones (filt_).
+  void FillStepData(const Observation& obs, const Filtered& fn, double rate_gt, double rate_in);
+  /// Filters the physics residual into the offset-free rollout's bias (bias1_, bias2_ -> step_).
+  void UpdateRolloutBias(double dt_s);
+  /// Backpropagates `upstream` through the network; false (fault marked, no
+  /// update) if the gradient norm, returned in *norm_out, is not finite or too large.
+  bool BackwardChecked(const Eigen::Vector3d& upstream, double* norm_out);
+  /// The optimiser's step on the network parameters (SGD or Adam), clipped to clip_grad_norm.
+  void StepNetwork(double norm);
+  /// The projected Gauss-Newton step of f_learn along its gradient gf.
+  void StepLeak(const PinnLossResult& res, double gf);
 
   /// Scales (Kp, Ki) onto the admissible set at the observation's operating
   /// point (PinnConfig::stability_margin), or at the last usable one when
