@@ -32,22 +32,54 @@ OutletSubstitute::OutletSubstitute(plant::ReducedModelParams model, OutletSubsti
   if (auto e = config_.Validate(); !e.empty()) throw std::invalid_argument("OutletSubstituteConfig: " + e);
 }
 
+namespace {
+
+// Why the inputs of a step cannot drive the model (kOk: they can).
+enum class Gate { kOk, kDt, kX2, kTgt, kFlow, kFlowRange, kTgtRange };
+
+// The inputs: usable, and inside the envelope the model is trusted in.
+Gate CheckInputs(const OutletSubstituteInputs& in, bool dt_ok, const OutletSubstituteConfig& config) {
+  if (!dt_ok) return Gate::kDt;
+  if (!std::isfinite(in.x2_c)) return Gate::kX2;
+  if (!std::isfinite(in.t_gt_c)) return Gate::kTgt;
+  if (!std::isfinite(in.steam_flow_kg_s)) return Gate::kFlow;
+  if (in.steam_flow_kg_s < config.min_steam_flow_kg_s || in.steam_flow_kg_s > config.max_steam_flow_kg_s)
+    return Gate::kFlowRange;
+  if (in.t_gt_c < config.min_exhaust_c || in.t_gt_c > config.max_exhaust_c) return Gate::kTgtRange;
+  return Gate::kOk;
+}
+
+// The unavailable_reason() of a failed gate.
+std::string GateReason(Gate gate, const OutletSubstituteInputs& in, const OutletSubstituteConfig& config) {
+  std::ostringstream why;
+  why.precision(6);
+  switch (gate) {
+    case Gate::kDt: why << "time step " << in.dt_s << " s not positive"; break;
+    case Gate::kX2: why << "x2 not usable"; break;
+    case Gate::kTgt: why << "t_gt not usable"; break;
+    case Gate::kFlow: why << "steam_flow not usable"; break;
+    case Gate::kFlowRange:
+      why << "steam flow " << in.steam_flow_kg_s << " kg/s outside [" << config.min_steam_flow_kg_s << ", "
+          << config.max_steam_flow_kg_s << "]";
+      break;
+    case Gate::kTgtRange:
+      why << "exhaust " << in.t_gt_c << " degC outside [" << config.min_exhaust_c << ", " << config.max_exhaust_c
+          << "]";
+      break;
+    case Gate::kOk: break;
+  }
+  return why.str();
+}
+
+}  // namespace
+
 void OutletSubstitute::Update(const OutletSubstituteInputs& in) {
   const bool dt_ok = std::isfinite(in.dt_s) && in.dt_s > 0.0;
   const double s = std::isfinite(in.spray_kg_s) && in.spray_kg_s > 0.0 ? in.spray_kg_s : 0.0;
   const double w = in.steam_flow_kg_s + s;
   // The inputs: usable, and inside the envelope the model is trusted in (the
   // reason is only formatted when one fails).
-  enum class Gate { kOk, kDt, kX2, kTgt, kFlow, kFlowRange, kTgtRange };
-  Gate gate = Gate::kOk;
-  if (!dt_ok) gate = Gate::kDt;
-  else if (!std::isfinite(in.x2_c)) gate = Gate::kX2;
-  else if (!std::isfinite(in.t_gt_c)) gate = Gate::kTgt;
-  else if (!std::isfinite(in.steam_flow_kg_s)) gate = Gate::kFlow;
-  else if (in.steam_flow_kg_s < config_.min_steam_flow_kg_s || in.steam_flow_kg_s > config_.max_steam_flow_kg_s)
-    gate = Gate::kFlowRange;
-  else if (in.t_gt_c < config_.min_exhaust_c || in.t_gt_c > config_.max_exhaust_c)
-    gate = Gate::kTgtRange;
+  const Gate gate = CheckInputs(in, dt_ok, config_);
   const bool inputs_ok = gate == Gate::kOk;
   const bool y_ok = dt_ok && std::isfinite(in.y_meas_c);
   // A missing input (not an out-of-envelope one) is coasted over on the held
@@ -57,10 +89,30 @@ void OutletSubstitute::Update(const OutletSubstituteInputs& in) {
 
   // 1. The previous step's inputs, held over dt, move x1 exactly; without
   //    them the state is lost until y can restart it.
+  Advance(in.dt_s, dt_ok);
+  DropNonFinite();
+  const double x1_ss = inputs_ok ? in.x2_c + model_.k1_kg_s * (in.t_gt_c - model_.t_ref_c) / w : 0.0;
+  // 2. (Re)start on a step with y and the inputs.
+  if (!started_ && inputs_ok && y_ok) Start(x1_ss, in.y_meas_c);
+  // 3. The bias follows y - x1 while y is usable, and is frozen otherwise.
+  if (started_ && y_ok)
+    bias_c_ += (1.0 - std::exp(-in.dt_s / config_.bias_filter_s)) * ((in.y_meas_c - x1_c_) - bias_c_);
+  // 4. This step's inputs are held over the next (when coasting, the last
+  //    usable ones stay held).
+  HoldInputs(coast, in.dt_s, inputs_ok, x1_ss, w);
+  const double value = x1_c_ + bias_c_;
+  why_ = !inputs_ok && !coast ? GateReason(gate, in, config_) : StateReason(value);
+  available_ = why_.empty();
+}
+
+void OutletSubstitute::Advance(double dt_s, bool dt_ok) {
   if (started_) {
-    if (held_ok_ && dt_ok) x1_c_ = held_x1_ss_c_ + (x1_c_ - held_x1_ss_c_) * std::exp(-held_rate_per_s_ * in.dt_s);
+    if (held_ok_ && dt_ok) x1_c_ = held_x1_ss_c_ + (x1_c_ - held_x1_ss_c_) * std::exp(-held_rate_per_s_ * dt_s);
     else started_ = false;
   }
+}
+
+void OutletSubstitute::DropNonFinite() {
   // Defensive: a state or bias that is not finite is dropped (finite inputs
   // inside the envelope cannot make one), and the bias relearnt from y.
   if (started_ && !std::isfinite(x1_c_)) started_ = false;
@@ -69,64 +121,41 @@ void OutletSubstitute::Update(const OutletSubstituteInputs& in) {
     bias_known_ = false;
     started_ = false;
   }
-  const double x1_ss = inputs_ok ? in.x2_c + model_.k1_kg_s * (in.t_gt_c - model_.t_ref_c) / w : 0.0;
-  // 2. (Re)start on a step with y and the inputs: the first time at the
-  //    model's steady state, the bias taking the difference; afterwards on y
-  //    less the bias already learnt.
-  if (!started_ && inputs_ok && y_ok) {
-    if (!bias_known_) {
-      x1_c_ = x1_ss;
-      bias_c_ = in.y_meas_c - x1_ss;
-      bias_known_ = true;
-    } else {
-      x1_c_ = in.y_meas_c - bias_c_;
-    }
-    started_ = true;
+}
+
+void OutletSubstitute::Start(double x1_ss_c, double y_meas_c) {
+  // The first time at the model's steady state, the bias taking the
+  // difference; afterwards on y less the bias already learnt.
+  if (!bias_known_) {
+    x1_c_ = x1_ss_c;
+    bias_c_ = y_meas_c - x1_ss_c;
+    bias_known_ = true;
+  } else {
+    x1_c_ = y_meas_c - bias_c_;
   }
-  // 3. The bias follows y - x1 while y is usable, and is frozen otherwise.
-  if (started_ && y_ok)
-    bias_c_ += (1.0 - std::exp(-in.dt_s / config_.bias_filter_s)) * ((in.y_meas_c - x1_c_) - bias_c_);
-  // 4. This step's inputs are held over the next (when coasting, the last
-  //    usable ones stay held).
+  started_ = true;
+}
+
+void OutletSubstitute::HoldInputs(bool coast, double dt_s, bool inputs_ok, double x1_ss_c, double w_kg_s) {
   if (coast) {
-    coast_s_ += in.dt_s;
+    coast_s_ += dt_s;
   } else {
     coast_s_ = 0.0;
     held_ok_ = inputs_ok;
-    held_x1_ss_c_ = x1_ss;
-    held_rate_per_s_ = inputs_ok ? model_.k2_per_kg * w : 0.0;
+    held_x1_ss_c_ = x1_ss_c;
+    held_rate_per_s_ = inputs_ok ? model_.k2_per_kg * w_kg_s : 0.0;
   }
-  const double value = x1_c_ + bias_c_;
-  if (!inputs_ok && !coast) {
-    std::ostringstream why;
-    why.precision(6);
-    switch (gate) {
-      case Gate::kDt: why << "time step " << in.dt_s << " s not positive"; break;
-      case Gate::kX2: why << "x2 not usable"; break;
-      case Gate::kTgt: why << "t_gt not usable"; break;
-      case Gate::kFlow: why << "steam_flow not usable"; break;
-      case Gate::kFlowRange:
-        why << "steam flow " << in.steam_flow_kg_s << " kg/s outside [" << config_.min_steam_flow_kg_s << ", "
-            << config_.max_steam_flow_kg_s << "]";
-        break;
-      case Gate::kTgtRange:
-        why << "exhaust " << in.t_gt_c << " degC outside [" << config_.min_exhaust_c << ", " << config_.max_exhaust_c
-            << "]";
-        break;
-      case Gate::kOk: break;
-    }
-    why_ = why.str();
-  } else if (!started_) {
-    why_ = "not started (no usable y since the inputs were last lost)";
-  } else if (!(value >= config_.min_value_c && value <= config_.max_value_c)) {
+}
+
+std::string OutletSubstitute::StateReason(double value_c) const {
+  if (!started_) return "not started (no usable y since the inputs were last lost)";
+  if (!(value_c >= config_.min_value_c && value_c <= config_.max_value_c)) {
     std::ostringstream v;
     v.precision(6);
-    v << "value " << value << " degC outside [" << config_.min_value_c << ", " << config_.max_value_c << "]";
-    why_ = v.str();
-  } else {
-    why_.clear();
+    v << "value " << value_c << " degC outside [" << config_.min_value_c << ", " << config_.max_value_c << "]";
+    return v.str();
   }
-  available_ = why_.empty();
+  return "";
 }
 
 double OutletSubstitute::value_c() const {

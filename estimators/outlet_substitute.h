@@ -117,6 +117,18 @@ class OutletSubstitute {
   const OutletSubstituteConfig& config() const { return config_; }
 
  private:
+  // The stages of Update.
+  /// Moves x1 over dt_s on the held inputs (the exact step); loses the state without them.
+  void Advance(double dt_s, bool dt_ok);
+  /// Drops a non-finite state (restart from y) or bias (relearnt from y).
+  void DropNonFinite();
+  /// (Re)starts x1 on y: at x1_ss_c the first time, on y - b after.
+  void Start(double x1_ss_c, double y_meas_c);
+  /// Holds this step's inputs over the next, or counts the coast over a missing one.
+  void HoldInputs(bool coast, double dt_s, bool inputs_ok, double x1_ss_c, double w_kg_s);
+  /// The unavailable_reason() of usable inputs: not started, or the value out of range ("" if neither).
+  std::string StateReason(double value_c) const;
+
   plant::ReducedModelParams model_;
   OutletSubstituteConfig config_;
   double x1_c_{std::numeric_limits<double>::quiet_NaN()};
