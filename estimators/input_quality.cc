@@ -196,39 +196,10 @@ const ChannelStatus& ChannelValidator::Update(double t_s, double dt_s, double v,
   const QualityCause cause_before = st_.cause;
   st_.value = present ? v : kNaN;
   QualityCause c = Check(t_s, dt_s, v, present, step_gap);
-  // Frozen: unchanged values on a channel whose noise must dither them.
-  if (c == QualityCause::kNone && lim_.frozen_check) {
-    if (std::isfinite(prev_value_) && std::abs(v - prev_value_) <= lim_.freeze_band) st_.unchanged_s += dt_s;
-    else st_.unchanged_s = 0.0;
-    if (st_.unchanged_s >= lim_.t_freeze_s - 1e-9) c = QualityCause::kFrozen;
-  } else if (c != QualityCause::kNone) {
-    st_.unchanged_s = 0.0;
-  }
-  prev_value_ = present && std::isfinite(v) ? v : kNaN;
+  c = CheckFrozen(dt_s, v, present, c);
+  CountRuns(t_s, v, c);
 
-  st_.sample_ok = c == QualityCause::kNone;
-  if (st_.sample_ok) {
-    ++st_.accept_run;
-    st_.reject_run = 0;
-    run_cause_ = QualityCause::kNone;
-    st_.last_accepted = v;
-    last_accepted_t_s_ = t_s;
-  } else {
-    st_.accept_run = 0;
-    st_.reject_run = run_cause_ == c ? st_.reject_run + 1 : 1;
-    run_cause_ = c;
-  }
-
-  // Flag with persistence (to bad) and hysteresis (back to good).
-  Quality to = st_.flag;
-  if (!st_.sample_ok) {
-    const int need = c == QualityCause::kRange ? n_bad_range_ : c == QualityCause::kRate ? n_bad_rate_ : 1;
-    if (st_.reject_run >= need) {
-      to = c == QualityCause::kGap ? Quality::kGap : c == QualityCause::kFrozen ? Quality::kFrozen : Quality::kBad;
-    }
-  } else if (st_.flag != Quality::kGood && st_.accept_run >= n_good_) {
-    to = Quality::kGood;
-  }
+  const Quality to = NextFlag(c);
   if (to != before) {
     QualityEvent e;
     e.t_s = t_s;
@@ -270,13 +241,59 @@ const ChannelStatus& ChannelValidator::Update(double t_s, double dt_s, double v,
     events.push_back(std::move(e));
     st_.flag = to;
   }
+  SetCause(c);
+  return st_;
+}
+
+QualityCause ChannelValidator::CheckFrozen(double dt_s, double v, bool present, QualityCause c) {
+  // Frozen: unchanged values on a channel whose noise must dither them.
+  if (c == QualityCause::kNone && lim_.frozen_check) {
+    if (std::isfinite(prev_value_) && std::abs(v - prev_value_) <= lim_.freeze_band) st_.unchanged_s += dt_s;
+    else st_.unchanged_s = 0.0;
+    if (st_.unchanged_s >= lim_.t_freeze_s - 1e-9) c = QualityCause::kFrozen;
+  } else if (c != QualityCause::kNone) {
+    st_.unchanged_s = 0.0;
+  }
+  prev_value_ = present && std::isfinite(v) ? v : kNaN;
+  return c;
+}
+
+void ChannelValidator::CountRuns(double t_s, double v, QualityCause c) {
+  st_.sample_ok = c == QualityCause::kNone;
+  if (st_.sample_ok) {
+    ++st_.accept_run;
+    st_.reject_run = 0;
+    run_cause_ = QualityCause::kNone;
+    st_.last_accepted = v;
+    last_accepted_t_s_ = t_s;
+  } else {
+    st_.accept_run = 0;
+    st_.reject_run = run_cause_ == c ? st_.reject_run + 1 : 1;
+    run_cause_ = c;
+  }
+}
+
+Quality ChannelValidator::NextFlag(QualityCause c) const {
+  // Flag with persistence (to bad) and hysteresis (back to good).
+  Quality to = st_.flag;
+  if (!st_.sample_ok) {
+    const int need = c == QualityCause::kRange ? n_bad_range_ : c == QualityCause::kRate ? n_bad_rate_ : 1;
+    if (st_.reject_run >= need) {
+      to = c == QualityCause::kGap ? Quality::kGap : c == QualityCause::kFrozen ? Quality::kFrozen : Quality::kBad;
+    }
+  } else if (st_.flag != Quality::kGood && st_.accept_run >= n_good_) {
+    to = Quality::kGood;
+  }
+  return to;
+}
+
+void ChannelValidator::SetCause(QualityCause c) {
   if (st_.flag != Quality::kGood) {
     if (!st_.sample_ok) st_.cause = c;
   } else {
     st_.cause = st_.sample_ok ? QualityCause::kNone : c;
   }
   st_.usable = st_.sample_ok && st_.flag == Quality::kGood;
-  return st_;
 }
 
 // ---------------------------------------------------------------- Monitor
@@ -327,29 +344,10 @@ FallbackLevel FallbackLogic::Update(double t_s, double dt_s, const InputQualityS
   y_good_steps_ = y_ok ? y_good_steps_ + 1 : 0;
 
   // The level the channels ask for now, and the channel that sets it.
-  FallbackLevel want = FallbackLevel::kNormal;
-  Channel why = Channel::kY;
-  // Past the hold: the substitute while it is switched on, available and
-  // within its time (never back to it from the operator level), else the
-  // operator.
   const bool past_hold = hold_s_ > config_.t_hold_s + 1e-9;
   const bool substitute_timed_out = hold_s_ > config_.t_hold_s + config_.t_substitute_max_s + 1e-9;
-  if (!y_ok) {
-    if (!past_hold) want = FallbackLevel::kHoldLastGood;
-    else if (config_.substitute && substitute_available && !substitute_timed_out && level_ != FallbackLevel::kOperator)
-      want = FallbackLevel::kSubstitute;
-    else want = FallbackLevel::kOperator;
-  } else if (!q.usable(Channel::kTgt)) {
-    want = FallbackLevel::kNoFeedforward;
-    why = Channel::kTgt;
-  } else {
-    for (Channel c : {Channel::kX2, Channel::kTin, Channel::kSteamFlow, Channel::kU})
-      if (!q.usable(c)) {
-        want = FallbackLevel::kWarn;
-        why = c;
-        break;
-      }
-  }
+  Channel why = Channel::kY;
+  const FallbackLevel want = WantedLevel(q, y_ok, past_hold, substitute_timed_out, substitute_available, &why);
   // kOperator is latched until y has been usable operator_clear_steps steps.
   FallbackLevel next = want;
   if (level_ == FallbackLevel::kOperator && y_good_steps_ < config_.operator_clear_steps)
@@ -359,15 +357,7 @@ FallbackLevel FallbackLogic::Update(double t_s, double dt_s, const InputQualityS
     tr.from = level_;
     tr.to = next;
     const ChannelStatus& s = q.ch[static_cast<size_t>(why)];
-    // More severe: the cause of the channel that asks for it; less severe:
-    // the clear condition of the level left.
-    if (static_cast<int>(next) < static_cast<int>(level_)) tr.cause = "CLEAR_CONDITION";
-    else if (next == FallbackLevel::kOperator && level_ == FallbackLevel::kSubstitute)
-      tr.cause = substitute_timed_out ? "SUBSTITUTE_TIMEOUT" : "SUBSTITUTE_UNAVAILABLE";
-    else if (next == FallbackLevel::kOperator && config_.substitute && !substitute_available)
-      tr.cause = "SUBSTITUTE_UNAVAILABLE";  // at the hold's end: switched on, but not usable
-    else if (next == FallbackLevel::kOperator || next == FallbackLevel::kSubstitute) tr.cause = "HOLD_TIMEOUT";
-    else tr.cause = ToString(s.cause);
+    tr.cause = TransitionCause(next, s.cause, substitute_timed_out, substitute_available);
     std::string ev = "{\"channel\":\"";
     ev += next == FallbackLevel::kNormal ? "" : ToString(why);
     ev += "\",\"flag\":\"";
@@ -400,6 +390,44 @@ FallbackLevel FallbackLogic::Update(double t_s, double dt_s, const InputQualityS
     level_ = next;
   }
   return level_;
+}
+
+FallbackLevel FallbackLogic::WantedLevel(const InputQualityStep& q, bool y_ok, bool past_hold,
+                                         bool substitute_timed_out, bool substitute_available, Channel* why) const {
+  FallbackLevel want = FallbackLevel::kNormal;
+  // Past the hold: the substitute while it is switched on, available and
+  // within its time (never back to it from the operator level), else the
+  // operator.
+  if (!y_ok) {
+    if (!past_hold) want = FallbackLevel::kHoldLastGood;
+    else if (config_.substitute && substitute_available && !substitute_timed_out && level_ != FallbackLevel::kOperator)
+      want = FallbackLevel::kSubstitute;
+    else want = FallbackLevel::kOperator;
+  } else if (!q.usable(Channel::kTgt)) {
+    want = FallbackLevel::kNoFeedforward;
+    *why = Channel::kTgt;
+  } else {
+    for (Channel c : {Channel::kX2, Channel::kTin, Channel::kSteamFlow, Channel::kU})
+      if (!q.usable(c)) {
+        want = FallbackLevel::kWarn;
+        *why = c;
+        break;
+      }
+  }
+  return want;
+}
+
+const char* FallbackLogic::TransitionCause(FallbackLevel next, QualityCause channel_cause, bool substitute_timed_out,
+                                           bool substitute_available) const {
+  // More severe: the cause of the channel that asks for it; less severe:
+  // the clear condition of the level left.
+  if (static_cast<int>(next) < static_cast<int>(level_)) return "CLEAR_CONDITION";
+  if (next == FallbackLevel::kOperator && level_ == FallbackLevel::kSubstitute)
+    return substitute_timed_out ? "SUBSTITUTE_TIMEOUT" : "SUBSTITUTE_UNAVAILABLE";
+  if (next == FallbackLevel::kOperator && config_.substitute && !substitute_available)
+    return "SUBSTITUTE_UNAVAILABLE";  // at the hold's end: switched on, but not usable
+  if (next == FallbackLevel::kOperator || next == FallbackLevel::kSubstitute) return "HOLD_TIMEOUT";
+  return ToString(channel_cause);
 }
 
 }  // namespace hrsg::estimators

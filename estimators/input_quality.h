@@ -127,6 +127,15 @@ class ChannelValidator {
 
  private:
   QualityCause Check(double t_s, double dt_s, double value, bool present, bool step_gap);
+  // The stages of Update after Check.
+  /// The frozen check on a sample Check passed (kFrozen, else c); tracks unchanged_s and the previous value.
+  QualityCause CheckFrozen(double dt_s, double value, bool present, QualityCause c);
+  /// sample_ok, the accept and reject runs, the last accepted sample.
+  void CountRuns(double t_s, double value, QualityCause c);
+  /// The flag after this sample: persistence to bad, hysteresis back to good.
+  Quality NextFlag(QualityCause c) const;
+  /// The status's cause and usable after the flag is set.
+  void SetCause(QualityCause c);
   Channel channel_;
   ChannelLimits lim_;
   int n_bad_range_, n_bad_rate_, n_good_;
@@ -245,6 +254,15 @@ class FallbackLogic {
   const FallbackConfig& config() const { return config_; }
 
  private:
+  /// The level the channels ask for now (before the kOperator latch); *why
+  /// is set to the channel that asks for it when that is not y.
+  FallbackLevel WantedLevel(const InputQualityStep& q, bool y_ok, bool past_hold, bool substitute_timed_out,
+                            bool substitute_available, Channel* why) const;
+  /// The cause code of a transition from level_ to `next`; `channel_cause`:
+  /// that of the channel that sets the new level.
+  const char* TransitionCause(FallbackLevel next, QualityCause channel_cause, bool substitute_timed_out,
+                              bool substitute_available) const;
+
   FallbackConfig config_;
   FallbackLevel level_{FallbackLevel::kNormal};
   double hold_s_{0.0};
