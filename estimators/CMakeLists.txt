@@ -9,4 +9,4 @@ hrsg_add_library(estimators
   outlet_substitute.cc
   variance_monitor.cc
 )
-target_link_libraries(hrsg_estimators PUBLIC hrsg::plant Eigen3::Eigen)
+target_link_libraries(hrsg_estimators PUBLIC hrsg::plant Eigen3::Eigen PRIVATE hrsg::formats)

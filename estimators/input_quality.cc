@@ -1,5 +1,7 @@
 #include "estimators/input_quality.h"
 
+#include "formats/evidence.h"
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -10,17 +12,6 @@ namespace hrsg::estimators {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-/// Shortest round-trip text of a number for the JSON evidence; "null" if not finite.
-void Json(std::string& s, double v) {
-  if (!std::isfinite(v)) {
-    s += "null";
-    return;
-  }
-  char buf[32];
-  auto [ptr, ec] = std::to_chars(buf, buf + sizeof buf, v);
-  s.append(buf, ec == std::errc() ? ptr : buf);
-}
 
 bool BadNumber(double v, double lo, double hi) { return !std::isfinite(v) || v < lo || v > hi; }
 
@@ -207,37 +198,18 @@ const ChannelStatus& ChannelValidator::Update(double t_s, double dt_s, double v,
     e.from = before;
     e.to = to;
     e.cause = to == Quality::kGood ? cause_before : c;
-    std::string ev = "{\"channel\":\"";
-    ev += ToString(channel_);
-    ev += "\",\"value\":";
-    Json(ev, st_.value);
-    ev += ",\"last_accepted\":";
-    Json(ev, st_.last_accepted);
+    formats::Evidence ev;
+    ev.Str("channel", ToString(channel_)).Num("value", st_.value).Num("last_accepted", st_.last_accepted);
     if (to == Quality::kGood) {
-      ev += ",\"accepted_samples\":";
-      ev += std::to_string(st_.accept_run);
-      ev += ",\"duration_s\":";
-      Json(ev, t_s - bad_since_s_);
+      ev.Int("accepted_samples", st_.accept_run).Num("duration_s", t_s - bad_since_s_);
     } else {
-      ev += ",\"rejected_samples\":";
-      ev += std::to_string(st_.reject_run);
-      ev += ",\"range\":[";
-      Json(ev, lim_.min);
-      ev += ",";
-      Json(ev, lim_.max);
-      ev += "]";
-      if (c == QualityCause::kFrozen) {
-        ev += ",\"unchanged_s\":";
-        Json(ev, st_.unchanged_s);
-      }
-      if (c == QualityCause::kRate) {
-        ev += ",\"max_rate_per_s\":";
-        Json(ev, lim_.max_rate_per_s);
-      }
+      const double range[] = {lim_.min, lim_.max};
+      ev.Int("rejected_samples", st_.reject_run).Nums("range", range);
+      if (c == QualityCause::kFrozen) ev.Num("unchanged_s", st_.unchanged_s);
+      if (c == QualityCause::kRate) ev.Num("max_rate_per_s", lim_.max_rate_per_s);
       if (before == Quality::kGood) bad_since_s_ = t_s;
     }
-    ev += "}";
-    e.evidence = std::move(ev);
+    e.evidence = ev.Text();
     events.push_back(std::move(e));
     st_.flag = to;
   }
@@ -358,34 +330,14 @@ FallbackLevel FallbackLogic::Update(double t_s, double dt_s, const InputQualityS
     tr.to = next;
     const ChannelStatus& s = q.ch[static_cast<size_t>(why)];
     tr.cause = TransitionCause(next, s.cause, substitute_timed_out, substitute_available);
-    std::string ev = "{\"channel\":\"";
-    ev += next == FallbackLevel::kNormal ? "" : ToString(why);
-    ev += "\",\"flag\":\"";
-    ev += ToString(s.flag);
-    ev += "\",\"hold_s\":";
-    Json(ev, hold_s_);
-    ev += ",\"y_good_steps\":";
-    ev += std::to_string(y_good_steps_);
-    if (config_.substitute) {
-      // Why the substitute is not available ("" when it is).
-      ev += ",\"substitute\":\"";
-      for (char c : substitute_available ? std::string_view{} : substitute_note) {
-        if (c == '"' || c == '\\') {
-          ev += '\\';
-          ev += c;
-        } else if (static_cast<unsigned char>(c) < 0x20) {
-          static constexpr char kHex[] = "0123456789abcdef";
-          ev += "\\u00";
-          ev += kHex[(c >> 4) & 0xf];
-          ev += kHex[c & 0xf];
-        } else {
-          ev += c;
-        }
-      }
-      ev += "\"";
-    }
-    ev += "}";
-    tr.evidence = std::move(ev);
+    formats::Evidence ev;
+    ev.Str("channel", next == FallbackLevel::kNormal ? "" : ToString(why))
+        .Str("flag", ToString(s.flag))
+        .Num("hold_s", hold_s_)
+        .Int("y_good_steps", y_good_steps_);
+    // Why the substitute is not available ("" when it is).
+    if (config_.substitute) ev.Str("substitute", substitute_available ? std::string_view{} : substitute_note);
+    tr.evidence = ev.Text();
     out.push_back(std::move(tr));
     level_ = next;
   }
