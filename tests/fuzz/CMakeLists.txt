@@ -19,9 +19,12 @@ foreach(t scenario csv model_file)
     set_tests_properties(fuzz_${t}_corpus PROPERTIES LABELS "unit;fuzz")
   endif()
   target_link_libraries(fuzz_${t} PRIVATE ${_hrsg_fuzz_libs_${t}} hrsg_warnings)
+  if(NOT HRSG_FUZZ)
+    target_link_libraries(fuzz_${t} PRIVATE hrsg::test_support)  # the corpus driver reads files with it
+  endif()
 endforeach()
 
 if(NOT HRSG_FUZZ)
   # T11: a fixed list of scenario-file mutants, each a valid load or one precise error.
-  hrsg_add_test(scenario_mutants_test SOURCES scenario_mutants_test.cc LIBS hrsg::scenarios LABELS unit)
+  hrsg_add_test(scenario_mutants_test SOURCES scenario_mutants_test.cc LIBS hrsg::test_support hrsg::scenarios LABELS unit)
 endif()

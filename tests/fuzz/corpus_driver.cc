@@ -5,12 +5,11 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "tests/fuzz/fuzz_target.h"
+#include "tests/support/files.h"
 
 int main(int argc, char** argv) {
   namespace fs = std::filesystem;
@@ -33,10 +32,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   for (const auto& f : files) {
-    std::ifstream in(f, std::ios::binary);
-    std::ostringstream os;
-    os << in.rdbuf();
-    const std::string bytes = os.str();
+    const std::string bytes = hrsg::test_support::Slurp(f);
     LLVMFuzzerTestOneInput(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size());
   }
   std::printf("corpus driver: %zu inputs replayed, no failure\n", files.size());

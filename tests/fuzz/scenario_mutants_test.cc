@@ -12,16 +12,13 @@
 #include <vector>
 
 #include "scenarios/scenario.h"
+#include "tests/support/files.h"
+#include "tests/support/fixtures.h"
 
 namespace hrsg::scenarios {
 namespace {
 
-std::string Base() {
-  std::ifstream in(std::filesystem::path(HRSG_SOURCE_DIR) / "scenarios" / "leak_step.toml", std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+std::string Base() { return test_support::Slurp(test_support::ScenarioPath("leak_step.toml")); }
 
 /// Replaces the first line starting with `prefix` by `line` ("" deletes it).
 std::string ReplaceLine(const std::string& text, const std::string& prefix, const std::string& line) {

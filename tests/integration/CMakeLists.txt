@@ -1,6 +1,6 @@
 # Tests of integration/ (one executable per source unit).
 hrsg_add_test(run_test SOURCES run_test.cc
-  LIBS hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS integration)
+  LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS integration)
 # The CLI tests run the real `hrsg` executable.
 target_compile_definitions(run_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>")
 add_dependencies(run_test hrsg)
@@ -9,7 +9,7 @@ add_dependencies(run_test hrsg)
 # into separate properties. `external`: the subject is another process (the
 # browser here, kill -9 below); scripts/test.sh leaves it out under sanitizers.
 find_package(PNG REQUIRED)
-hrsg_add_test(report_browser_test SOURCES report_browser_test.cc LIBS PNG::PNG LABELS external)
+hrsg_add_test(report_browser_test SOURCES report_browser_test.cc LIBS hrsg::test_support PNG::PNG LABELS external)
 target_compile_definitions(report_browser_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>"
   HRSG_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 add_dependencies(report_browser_test hrsg)
@@ -19,7 +19,7 @@ hrsg_add_test(sensor_fault_test SOURCES sensor_fault_test.cc
   LIBS hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)
 
 # T31: `hrsg run` killed with SIGKILL at seeded random instants (docs/logging.md).
-hrsg_add_test(crash_test SOURCES crash_test.cc LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS external)
+hrsg_add_test(crash_test SOURCES crash_test.cc LIBS hrsg::test_support hrsg::supervisor nlohmann_json::nlohmann_json LABELS external)
 target_compile_definitions(crash_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>")
 add_dependencies(crash_test hrsg)
 

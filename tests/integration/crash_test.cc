@@ -23,6 +23,7 @@
 #include <thread>
 
 #include "supervisor/log_reader.h"
+#include "tests/support/files.h"
 
 #ifndef HRSG_CLI_PATH
 #error "HRSG_CLI_PATH must name the hrsg executable (tests/integration/CMakeLists.txt)"
@@ -33,12 +34,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string Read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+using ::hrsg::test_support::Slurp;
 
 pid_t Spawn(const fs::path& scenario, const fs::path& out) {
   const pid_t pid = ::fork();
@@ -68,7 +64,7 @@ TEST(CrashConsistency, KilledRunsLeaveLogsThatAreExactPrefixesOfACompleteRun) {
   const fs::path root = fs::temp_directory_path() / ("hrsg_crash_test_" + std::to_string(::getpid()));
   fs::remove_all(root);
   fs::create_directories(root);
-  std::string text = Read(fs::path(HRSG_SOURCE_DIR) / "scenarios" / "leak_step.toml");
+  std::string text = Slurp(fs::path(HRSG_SOURCE_DIR) / "scenarios" / "leak_step.toml");
   text.replace(text.find("duration_s = 4000.0"), 19, "duration_s = 3000.0");
   const fs::path scenario = root / "crash.toml";
   std::ofstream(scenario) << text;
@@ -78,8 +74,8 @@ TEST(CrashConsistency, KilledRunsLeaveLogsThatAreExactPrefixesOfACompleteRun) {
   const int ref_status = Wait(Spawn(scenario, root / "ref"));
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_TRUE(WIFEXITED(ref_status) && WEXITSTATUS(ref_status) == 0) << "the reference run failed";
-  const std::string ref_ts = Read(root / "ref" / "timeseries.csv"), ref_ev = Read(root / "ref" / "events.csv");
-  const std::string ref_manifest = Read(root / "ref" / "manifest.json");
+  const std::string ref_ts = Slurp(root / "ref" / "timeseries.csv"), ref_ev = Slurp(root / "ref" / "events.csv");
+  const std::string ref_manifest = Slurp(root / "ref" / "manifest.json");
   ASSERT_GT(ref_ts.size(), 1000u);
 
   int runs = 24;
@@ -115,7 +111,7 @@ TEST(CrashConsistency, KilledRunsLeaveLogsThatAreExactPrefixesOfACompleteRun) {
                                     std::pair<std::string, const std::string*>{"events.csv", &ref_ev}}) {
       const fs::path p = LogOf(out, name);
       if (!fs::exists(p)) continue;  // killed before the file was opened
-      const std::string got = Read(p);
+      const std::string got = Slurp(p);
       const LogFileReport r = ReadLogFile(p);
       records_seen += r.records;
       lost_inside += r.LostInside();
@@ -129,10 +125,10 @@ TEST(CrashConsistency, KilledRunsLeaveLogsThatAreExactPrefixesOfACompleteRun) {
       }
     }
     if (fs::exists(out / "manifest.json")) {
-      EXPECT_EQ(Read(out / "manifest.json"), ref_manifest);
+      EXPECT_EQ(Slurp(out / "manifest.json"), ref_manifest);
     }
     if (fs::exists(out / "kpis.json")) {
-      EXPECT_EQ(Read(out / "timeseries.csv"), ref_ts) << "kpis.json present, so the run completed";
+      EXPECT_EQ(Slurp(out / "timeseries.csv"), ref_ts) << "kpis.json present, so the run completed";
     }
     fs::remove_all(out);
   }

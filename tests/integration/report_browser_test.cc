@@ -21,6 +21,8 @@
 #include <string>
 #include <vector>
 
+#include "tests/support/files.h"
+
 #ifndef HRSG_CLI_PATH
 #error "HRSG_CLI_PATH must name the hrsg executable (tests/integration/CMakeLists.txt)"
 #endif
@@ -32,12 +34,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string Read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+using ::hrsg::test_support::Slurp;
 
 std::string Quote(const std::string& s) { return "'" + s + "'"; }
 
@@ -147,10 +144,10 @@ TEST(ReportBrowser, ChromiumRendersEveryFigureOfThePaperComparison) {
                   "transient:pinn+lstm --out " +
                   Quote(out.string()) + " > " + Quote((tmp / "compare.log").string()) + " 2>&1"),
             0)
-      << Read(tmp / "compare.log");
+      << Slurp(tmp / "compare.log");
   const fs::path report = out / "report.html";
-  ASSERT_TRUE(fs::exists(report)) << Read(tmp / "compare.log");
-  const std::string html = Read(report);
+  ASSERT_TRUE(fs::exists(report)) << Slurp(tmp / "compare.log");
+  const std::string html = Slurp(report);
   size_t expected_figures = 0;
   for (size_t p = html.find("<figure class=\"report-figure\""); p != std::string::npos;
        p = html.find("<figure class=\"report-figure\"", p + 1))
@@ -181,11 +178,11 @@ TEST(ReportBrowser, ChromiumRendersEveryFigureOfThePaperComparison) {
   ASSERT_EQ(chrome("--window-size=1400,4000 --dump-dom " + Quote("file://" + probe_page.string()), tmp / "dom.html",
                    "dom"),
             0)
-      << Read(tmp / "dom.err");
-  const std::string dom = Read(tmp / "dom.html");
+      << Slurp(tmp / "dom.err");
+  const std::string dom = Slurp(tmp / "dom.html");
   // The last PROBE-BEGIN is the probe's output (the first is in its script).
   const size_t begin = dom.rfind("PROBE-BEGIN"), end = dom.find("PROBE-END", begin == std::string::npos ? 0 : begin);
-  ASSERT_NE(begin, std::string::npos) << "the probe did not run; chromium said:\n" << Read(tmp / "dom.err");
+  ASSERT_NE(begin, std::string::npos) << "the probe did not run; chromium said:\n" << Slurp(tmp / "dom.err");
   std::vector<Box> boxes;
   int page_w = 0, page_h = 0;
   std::istringstream lines(dom.substr(begin, end - begin));
@@ -226,8 +223,8 @@ TEST(ReportBrowser, ChromiumRendersEveryFigureOfThePaperComparison) {
                        Quote("file://" + report.string()),
                    tmp / "shot.out", "shot"),
             0)
-      << Read(tmp / "shot.err");
-  ASSERT_TRUE(fs::exists(png)) << Read(tmp / "shot.err");
+      << Slurp(tmp / "shot.err");
+  ASSERT_TRUE(fs::exists(png)) << Slurp(tmp / "shot.err");
   EXPECT_GT(fs::file_size(png), 100000u) << "a blank page compresses to a few kB";
   const Rgba img = DecodePng(png);
   ASSERT_EQ(img.w, 1400u);

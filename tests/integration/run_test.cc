@@ -20,6 +20,7 @@
 
 #include "scenarios/scenario.h"
 #include "supervisor/runner.h"
+#include "tests/support/files.h"
 
 #ifndef HRSG_CLI_PATH
 #error "HRSG_CLI_PATH must name the hrsg executable (tests/integration/CMakeLists.txt)"
@@ -31,47 +32,10 @@ namespace {
 namespace fs = std::filesystem;
 const fs::path kPaper = fs::path(HRSG_SOURCE_DIR) / "scenarios" / "paper_load_ramp_leak.toml";
 
-std::string Read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+using ::hrsg::test_support::Slurp;
 
-/// Splits a CSV line without quoted fields (timeseries.csv has none: its
-/// only string column is the active tuner id).
-std::vector<std::string> SplitPlain(const std::string& line) {
-  std::vector<std::string> cells;
-  std::string cell;
-  std::istringstream is(line);
-  while (std::getline(is, cell, ',')) cells.push_back(cell);
-  if (!line.empty() && line.back() == ',') cells.emplace_back();
-  return cells;
-}
-
-struct Csv {
-  std::vector<std::string> header;
-  std::vector<std::vector<std::string>> rows;
-  int Col(const std::string& name) const {
-    const auto it = std::find(header.begin(), header.end(), name);
-    return it == header.end() ? -1 : static_cast<int>(it - header.begin());
-  }
-  std::vector<double> Numbers(const std::string& name) const {
-    const int c = Col(name);
-    std::vector<double> v;
-    for (const auto& r : rows) v.push_back(std::strtod(r.at(c).c_str(), nullptr));
-    return v;
-  }
-};
-
-Csv ReadCsv(const fs::path& p) {
-  std::ifstream in(p);
-  Csv csv;
-  std::string line;
-  if (std::getline(in, line)) csv.header = SplitPlain(line);
-  while (std::getline(in, line)) csv.rows.push_back(SplitPlain(line));
-  return csv;
-}
+using test_support::Csv;
+using test_support::ReadCsv;
 
 class RunFolders : public ::testing::Test {
  protected:
@@ -125,10 +89,10 @@ TEST_F(RunFolders, PaperScenarioUnderPiWritesTheDocumentedFiles) {
   EXPECT_EQ(leak[999], 0.0);
   EXPECT_EQ(leak[1001], 0.25);
 
-  const std::string events = Read(out / "events.csv");
+  const std::string events = Slurp(out / "events.csv");
   EXPECT_EQ(events.substr(0, events.find('\n')), "seq,t_s,kind,from,to,reason,evidence");
 
-  const nlohmann::json k = nlohmann::json::parse(Read(out / "kpis.json"));
+  const nlohmann::json k = nlohmann::json::parse(Slurp(out / "kpis.json"));
   EXPECT_EQ(k.at("scenario"), "paper-load-ramp-leak");
   EXPECT_EQ(k.at("policy"), "fixed:pi");
   for (const char* key : {"iae_c_s", "max_overshoot_c", "control_effort_variance", "max_undershoot_c"})
@@ -164,7 +128,7 @@ TEST_F(RunFolders, KpisJsonEqualsTheKpisRecomputedFromTheTimeseries) {
   const bool settled = !last_outside || *last_outside < t.back();
   const double ts_s = last_outside ? *last_outside + dt - from : 0.0;
 
-  const nlohmann::json k = nlohmann::json::parse(Read(out / "kpis.json"));
+  const nlohmann::json k = nlohmann::json::parse(Slurp(out / "kpis.json"));
   EXPECT_NEAR(k.at("iae_c_s").get<double>(), iae, 1e-9 * iae);
   EXPECT_NEAR(k.at("max_overshoot_c").get<double>(), mo, 1e-12);
   EXPECT_NEAR(k.at("max_undershoot_c").get<double>(), mu, 1e-12);
@@ -184,7 +148,7 @@ TEST_F(RunFolders, TwoRunsAreByteIdentical) {
   RunPaper(root_ / "a");
   RunPaper(root_ / "b");
   for (const char* f : {"timeseries.csv", "events.csv", "kpis.json"}) {
-    const std::string a = Read(root_ / "a" / f), b = Read(root_ / "b" / f);
+    const std::string a = Slurp(root_ / "a" / f), b = Slurp(root_ / "b" / f);
     EXPECT_FALSE(a.empty()) << f;
     EXPECT_TRUE(a == b) << f << " differs between two runs";
   }
@@ -219,7 +183,7 @@ Cli RunCli(const std::string& args, const fs::path& tmp) {
   const std::string cmd = std::string("\"") + HRSG_CLI_PATH + "\" " + args + " > \"" + o.string() + "\" 2> \"" +
                           e.string() + "\"";
   const int status = std::system(cmd.c_str());
-  Cli c{WIFEXITED(status) ? WEXITSTATUS(status) : -1, Read(o), Read(e)};
+  Cli c{WIFEXITED(status) ? WEXITSTATUS(status) : -1, Slurp(o), Slurp(e)};
   fs::remove(o);
   fs::remove(e);
   return c;
@@ -310,7 +274,7 @@ TEST_F(RunFolders, CliPolicyComesFromTheFlagThePolicyFileOrTheScenarioInThatOrde
     const fs::path out = root_ / folder;
     const Cli c = RunCli("run \"" + sc.string() + "\" " + extra + " --no-report --out \"" + out.string() + "\"", root_);
     EXPECT_EQ(c.exit_code, 0) << c.err;
-    const auto k = nlohmann::json::parse(Read(out / "kpis.json"));
+    const auto k = nlohmann::json::parse(Slurp(out / "kpis.json"));
     return k.at("policy").get<std::string>();
   };
   EXPECT_EQ(policy_of("", "from_scenario"), "fixed:lstm");
@@ -331,7 +295,7 @@ TEST_F(RunFolders, CliPolicyFileParametersTakeEffectAndARerunReproducesThem) {
     const fs::path out = root_ / folder;
     const Cli c = RunCli("run \"" + sc.string() + "\" " + extra + " --no-report --out \"" + out.string() + "\"", root_);
     EXPECT_EQ(c.exit_code, 0) << c.err;
-    return nlohmann::json::parse(Read(out / "kpis.json"));
+    return nlohmann::json::parse(Slurp(out / "kpis.json"));
   };
   const auto with_hold = run("--policy simplex:pinn", "hold");
   const auto no_hold = run("--policy-file \"" + pf.string() + "\"", "no_hold");
@@ -350,7 +314,7 @@ TEST_F(RunFolders, CliPolicyFileParametersTakeEffectAndARerunReproducesThem) {
                              "\" --no-report --out \"" + (root_ / "cmp").string() + "\"",
                          root_);
   EXPECT_EQ(cmp.exit_code, 0) << cmp.err;
-  EXPECT_EQ(Read(root_ / "cmp" / "step" / "simplex_pinn" / "timeseries.csv"), Read(root_ / "no_hold" / "timeseries.csv"));
+  EXPECT_EQ(Slurp(root_ / "cmp" / "step" / "simplex_pinn" / "timeseries.csv"), Slurp(root_ / "no_hold" / "timeseries.csv"));
 }
 
 TEST_F(RunFolders, CliBadPolicyFileNamesFileLineAndKeyAndLeavesNoOutput) {
@@ -396,7 +360,7 @@ TEST_F(RunFolders, CliCompareTakesSeveralPolicyFilesAsLabelledVariants) {
   for (const char* folder : {"fixed_pinn@frozen", "fixed_pinn@learning"})
     EXPECT_TRUE(fs::exists(out / "short" / folder / "kpis.json")) << folder;
   EXPECT_FALSE(fs::exists(out / "short" / "fixed_pinn"));
-  EXPECT_NE(Read(out / "report.html").find("fixed:pinn@learning"), std::string::npos);
+  EXPECT_NE(Slurp(out / "report.html").find("fixed:pinn@learning"), std::string::npos);
   // Two files with one stem would share a folder: refused before any run.
   const fs::path twin = root_ / "v2" / "frozen.toml";
   std::ofstream(twin) << "[supervisor]\npinn_mu = 0\n";
@@ -417,7 +381,7 @@ TEST_F(RunFolders, CliSeedReplacesTheScenariosAndASweepWritesItsStatistics) {
   const Cli run = RunCli("run \"" + sc.string() + "\" --seed 2 --no-report --out \"" + (root_ / "s2").string() + "\"",
                          root_);
   ASSERT_EQ(run.exit_code, 0) << run.err;
-  EXPECT_EQ(nlohmann::json::parse(Read(root_ / "s2" / "kpis.json")).at("seed"), 2);
+  EXPECT_EQ(nlohmann::json::parse(Slurp(root_ / "s2" / "kpis.json")).at("seed"), 2);
   const Cli neg = RunCli("run \"" + sc.string() + "\" --seed -1 --out \"" + (root_ / "neg").string() + "\"", root_);
   EXPECT_NE(neg.exit_code, 0);
   EXPECT_NE(neg.err.find("--seed"), std::string::npos) << neg.err;
@@ -441,7 +405,7 @@ TEST_F(RunFolders, CliSeedReplacesTheScenariosAndASweepWritesItsStatistics) {
   EXPECT_NE(named.out.find("paired against fixed:lstm"), std::string::npos) << named.out;
   EXPECT_FALSE(fs::exists(root_ / "named" / "report.html"));
   // The sweep's seed-2 run of fixed:pi is `run --seed 2`.
-  EXPECT_EQ(Read(sw / "seed_2" / "short" / "fixed_pi" / "timeseries.csv"), Read(root_ / "s2" / "timeseries.csv"));
+  EXPECT_EQ(Slurp(sw / "seed_2" / "short" / "fixed_pi" / "timeseries.csv"), Slurp(root_ / "s2" / "timeseries.csv"));
 
   const fs::path bad = root_ / "bad_sweep";
   const Cli back = RunCli("compare \"" + sc.string() + "\" --policies fixed:pi --seeds 3-1 --out \"" + bad.string() + "\"",
@@ -478,7 +442,7 @@ TEST_F(RunFolders, CliReplaySubstituteOptionsAreCheckedAndRecorded) {
   const Cli ok =
       RunCli("replay " + data + " --substitute --substitute-max 900 --no-report --out \"" + good.string() + "\"", root_);
   ASSERT_EQ(ok.exit_code, 0) << ok.err;
-  const auto m = nlohmann::json::parse(Read(good / "manifest.json"));
+  const auto m = nlohmann::json::parse(Slurp(good / "manifest.json"));
   EXPECT_EQ(m.at("config").at("fallback").at("substitute"), true);
   EXPECT_EQ(m.at("config").at("fallback").at("substitute_max_s"), 900.0);
   // A fallback file sets the other keys; the flags go over it.
@@ -489,7 +453,7 @@ TEST_F(RunFolders, CliReplaySubstituteOptionsAreCheckedAndRecorded) {
                            filed.string() + "\"",
                        root_);
   ASSERT_EQ(f.exit_code, 0) << f.err;
-  const auto mf = nlohmann::json::parse(Read(filed / "manifest.json")).at("config").at("fallback");
+  const auto mf = nlohmann::json::parse(Slurp(filed / "manifest.json")).at("config").at("fallback");
   EXPECT_EQ(mf.at("t_hold_s"), 30.0);
   EXPECT_EQ(mf.at("substitute"), true);
   EXPECT_EQ(mf.at("substitute_max_s"), 100.0);
@@ -500,7 +464,7 @@ TEST_F(RunFolders, CliReplaySubstituteOptionsAreCheckedAndRecorded) {
                            over.string() + "\"",
                        root_);
   ASSERT_EQ(o.exit_code, 0) << o.err;
-  EXPECT_EQ(nlohmann::json::parse(Read(over / "manifest.json")).at("config").at("fallback").at("substitute_max_s"), 200.0);
+  EXPECT_EQ(nlohmann::json::parse(Slurp(over / "manifest.json")).at("config").at("fallback").at("substitute_max_s"), 200.0);
   // A bad fallback file is refused naming its file, line and key.
   std::ofstream(ff) << "[fallback]\nt_hold = 30\n";
   const Cli b = RunCli("replay " + data + " --fallback-file \"" + ff.string() + "\" --no-report --out \"" +

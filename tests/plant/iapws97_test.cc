@@ -9,33 +9,22 @@
 #include <string>
 #include <vector>
 
+#include "tests/support/files.h"
+#include "tests/support/fixtures.h"
+
 namespace hrsg::plant {
 namespace {
 
 using Row = std::map<std::string, double>;
 
 std::vector<Row> ReadFixture(const std::string& name) {
-  const std::string path = std::string(HRSG_SOURCE_DIR) + "/tests/data/fixtures/iapws97/" + name;
-  std::ifstream in(path);
-  EXPECT_TRUE(in.good()) << path;
-  std::string line;
-  std::getline(in, line);
-  std::vector<std::string> header;
-  {
-    std::stringstream ss(line);
-    std::string cell;
-    while (std::getline(ss, cell, ',')) header.push_back(cell);
-  }
+  const auto path = test_support::FixturesDir() / "iapws97" / name;
+  const test_support::Csv csv = test_support::ReadCsv(path);
+  EXPECT_FALSE(csv.header.empty()) << path;
   std::vector<Row> rows;
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    std::stringstream ss(line);
-    std::string cell;
+  for (const auto& cells : csv.rows) {
     Row row;
-    for (const auto& h : header) {
-      std::getline(ss, cell, ',');
-      row[h] = std::stod(cell);
-    }
+    for (size_t c = 0; c < csv.header.size(); ++c) row[csv.header[c]] = std::stod(cells.at(c));
     rows.push_back(row);
   }
   return rows;

@@ -21,7 +21,7 @@
 #include "supervisor/manifest.h"
 #include "supervisor/runner.h"
 #include "studies/sweep.h"
-#include "tests/support/test_files.h"
+#include "tests/support/files.h"
 
 namespace hrsg::studies {
 namespace {
@@ -30,9 +30,9 @@ using namespace hrsg::supervisor;  // the runs a study is made of
 
 namespace fs = std::filesystem;
 
-fs::path TestDir(const std::string& leaf) { return test_files::FreshTestDir("hrsg_compare_test", leaf); }
+fs::path TestDir(const std::string& leaf) { return ::hrsg::test_support::FreshTestDir("hrsg_compare_test", leaf); }
 
-using test_files::Slurp;
+using ::hrsg::test_support::Slurp;
 
 /// Every regular file under `root`, by relative path, with its bytes.
 std::map<std::string, std::string> Tree(const fs::path& root) {

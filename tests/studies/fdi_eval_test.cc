@@ -20,7 +20,7 @@
 
 #include "studies/fdi_eval.h"
 #include "supervisor/runner.h"
-#include "tests/support/test_files.h"
+#include "tests/support/files.h"
 
 namespace hrsg::studies {
 namespace {
@@ -266,10 +266,10 @@ TEST(FdiEval, SeedsPerCellAreSeparateRunsSummedUpPerCell) {
   ASSERT_EQ(svgs.size(), 2u);
   EXPECT_EQ(svgs[0], dir / "delay_vs_size.svg");
   EXPECT_EQ(svgs[1], dir / "sizing_since_alarm.svg");
-  const std::string text = test_files::Slurp(svgs[0]);
+  const std::string text = ::hrsg::test_support::Slurp(svgs[0]);
   EXPECT_NE(text.find("steady, step"), std::string::npos);
   EXPECT_NE(text.find("f_design"), std::string::npos);
-  EXPECT_NE(test_files::Slurp(svgs[1]).find("0.2 kg/s, steady, step"), std::string::npos);
+  EXPECT_NE(::hrsg::test_support::Slurp(svgs[1]).find("0.2 kg/s, steady, step"), std::string::npos);
   FdiReport none = rep;
   for (auto& c : none.cells) c.delay = FdiSpreadOf({});
   std::filesystem::remove(dir / "delay_vs_size.svg");

@@ -23,7 +23,7 @@
 #include "studies/report_common.h"
 #include "supervisor/runner.h"
 #include "supervisor/tuner_registry.h"
-#include "tests/support/test_files.h"
+#include "tests/support/files.h"
 #include "tuners/baseline_pi.h"
 #include "tuners/tuner.h"
 
@@ -33,8 +33,8 @@ namespace {
 using namespace hrsg::supervisor;  // the runs a study is made of
 
 namespace fs = std::filesystem;
-using test_files::FreshTestDir;
-using test_files::Slurp;
+using ::hrsg::test_support::FreshTestDir;
+using ::hrsg::test_support::Slurp;
 
 void WriteFile(const fs::path& p, const std::string& text) {
   fs::create_directories(p.parent_path());

@@ -21,6 +21,7 @@
 
 #include "scenarios/scenario.h"
 #include "studies/compare.h"
+#include "tests/support/files.h"
 
 namespace hrsg::studies {
 namespace {
@@ -29,12 +30,7 @@ using namespace hrsg::supervisor;  // the runs a study is made of
 
 namespace fs = std::filesystem;
 
-std::string Read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+using ::hrsg::test_support::Slurp;
 
 void Write(const fs::path& p, const std::string& s) {
   fs::create_directories(p.parent_path());
@@ -121,7 +117,7 @@ TEST_F(ReportTest, ComparisonOfThePaperScenarioHasEveryFigureDrawn) {
   const ReportResult rep = WriteReport(root_ / "cmp");
   ASSERT_TRUE(fs::exists(root_ / "cmp" / "report.html"));
   EXPECT_EQ(rep.runs, static_cast<int>(results.size()));
-  const std::string html = Read(root_ / "cmp" / "report.html");
+  const std::string html = Slurp(root_ / "cmp" / "report.html");
   EXPECT_TRUE(html.starts_with("<!DOCTYPE html>"));
   EXPECT_EQ(Count(html, "<script"), 0u) << "the page needs no script";
   EXPECT_EQ(Count(html, "<link"), 0u) << "the page loads no stylesheet or font";
@@ -138,7 +134,7 @@ TEST_F(ReportTest, ComparisonOfThePaperScenarioHasEveryFigureDrawn) {
   EXPECT_EQ(kinds["valve"], 1);
   EXPECT_EQ(kinds["timeline"], 1);
   EXPECT_EQ(kinds["gains"], static_cast<int>(results.size()));
-  const bool has_estimator = Read(root_ / "cmp" / sc.name / PolicyFolder(results[0].policy) / "timeseries.csv")
+  const bool has_estimator = Slurp(root_ / "cmp" / sc.name / PolicyFolder(results[0].policy) / "timeseries.csv")
                                  .substr(0, 4000)
                                  .find("f_hat_kg_s") != std::string::npos;
   if (has_estimator) {
@@ -188,7 +184,7 @@ TEST_F(ReportTest, ComparisonOfThePaperScenarioHasEveryFigureDrawn) {
   EXPECT_EQ(rep.figures.size(), figs.size());
   for (const auto& f : rep.figures) {
     ASSERT_TRUE(fs::is_regular_file(f)) << f;
-    const std::string svg = Read(f);
+    const std::string svg = Slurp(f);
     EXPECT_NE(svg.find("<svg"), std::string::npos) << f;
     EXPECT_GT(svg.size(), 2000u) << f;
     EXPECT_NE(html.find("href=\"figures/" + f.filename().string() + "\""), std::string::npos) << f;
@@ -229,7 +225,7 @@ void WriteSyntheticRun(const fs::path& dir) {
 TEST_F(ReportTest, DrawsWhatTheRunFilesHold) {
   WriteSyntheticRun(root_ / "run");
   const ReportResult rep = WriteReport(root_ / "run");
-  const std::string html = Read(root_ / "run" / "report.html");
+  const std::string html = Slurp(root_ / "run" / "report.html");
   std::map<std::string, std::string> figs;
   for (const auto& [kind, text] : Figures(html)) figs[kind] = text;
   for (const char* k : {"kpi_table", "temperature", "valve", "timeline", "gains", "leak"})
@@ -264,7 +260,7 @@ TEST_F(ReportTest, ReadsNonFiniteKpisWrittenAsStringsAndShowsThemAsSuch) {
         R"("f_hat_final_kg_s":"NaN","f_true_kg_s":"-Infinity"}})");
   WriteReport(root_ / "run");
   std::map<std::string, std::string> figs;
-  for (const auto& [kind, text] : Figures(Read(root_ / "run" / "report.html"))) figs[kind] = text;
+  for (const auto& [kind, text] : Figures(Slurp(root_ / "run" / "report.html"))) figs[kind] = text;
   const std::string& table = figs["kpi_table"];
   EXPECT_EQ(Count(table, "<td>NaN</td>"), 2u) << table;  // IAE, f_hat final
   EXPECT_EQ(Count(table, "<td>Infinity</td>"), 1u) << table;
@@ -277,7 +273,7 @@ TEST_F(ReportTest, LongSeriesAreDecimatedButKeepTheirPeaks) {
   ReportOptions opt;
   opt.max_points_per_trace = 100;
   WriteReport(root_ / "run", opt);
-  const std::string svg = Read(root_ / "run" / "figures" / "valve.svg");
+  const std::string svg = Slurp(root_ / "run" / "figures" / "valve.svg");
   EXPECT_LE(MaxPathVertices(svg), 2u * 100u + 10u);
   EXPECT_GE(MaxPathVertices(svg), 50u);
   EXPECT_EQ(opt.Validate(), "");

@@ -14,7 +14,7 @@
 
 #include "studies/report.h"
 #include "studies/sweep.h"
-#include "tests/support/test_files.h"
+#include "tests/support/files.h"
 
 namespace hrsg::studies {
 namespace {
@@ -22,7 +22,7 @@ namespace {
 using namespace hrsg::supervisor;  // the runs a study is made of
 
 namespace fs = std::filesystem;
-using test_files::Slurp;
+using ::hrsg::test_support::Slurp;
 
 size_t Count(const std::string& s, const std::string& what) {
   size_t n = 0;
@@ -51,7 +51,7 @@ std::pair<double, double> Kpis(int scenario, size_t policy, int seed) {
 
 /// A sweep folder as SeedSweep writes it (the files ReadSweep reads).
 fs::path WriteSweep(const std::string& leaf, const std::string& baseline = "fixed:pinn") {
-  const fs::path dir = test_files::FreshTestDir("hrsg_sweep_report_test", leaf);
+  const fs::path dir = ::hrsg::test_support::FreshTestDir("hrsg_sweep_report_test", leaf);
   std::string csv = "seed,scenario,policy,plant,iae_c_s,max_overshoot_c,settling_time_s,control_effort_variance,"
                     "max_undershoot_c,time_outside_5c_s,switch_count\n";
   for (int seed = 1; seed <= kSeeds; ++seed)

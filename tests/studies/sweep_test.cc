@@ -23,7 +23,7 @@
 #include "studies/compare.h"
 #include "supervisor/manifest.h"
 #include "supervisor/runner.h"
-#include "tests/support/test_files.h"
+#include "tests/support/files.h"
 
 namespace hrsg::studies {
 namespace {
@@ -32,9 +32,9 @@ using namespace hrsg::supervisor;  // the runs a study is made of
 
 namespace fs = std::filesystem;
 
-fs::path TestDir(const std::string& leaf) { return test_files::FreshTestDir("hrsg_sweep_test", leaf); }
+fs::path TestDir(const std::string& leaf) { return ::hrsg::test_support::FreshTestDir("hrsg_sweep_test", leaf); }
 
-using test_files::Slurp;
+using ::hrsg::test_support::Slurp;
 
 std::string ErrorOf(const std::string& spec) {
   try {

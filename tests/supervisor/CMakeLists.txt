@@ -1,20 +1,20 @@
 # Tests of supervisor/ (one executable per source unit).
 hrsg_add_test(kpis_test SOURCES kpis_test.cc LIBS hrsg::supervisor LABELS unit)
-hrsg_add_test(run_log_test SOURCES run_log_test.cc LIBS hrsg::supervisor LABELS unit)
+hrsg_add_test(run_log_test SOURCES run_log_test.cc LIBS hrsg::test_support hrsg::supervisor LABELS unit)
 hrsg_add_test(supervisor_test SOURCES supervisor_test.cc LIBS hrsg::supervisor hrsg::tuners LABELS unit)
 hrsg_add_test(policy_test SOURCES policy_test.cc LIBS hrsg::supervisor LABELS unit)
 hrsg_add_test(oscillation_monitor_test SOURCES oscillation_monitor_test.cc LIBS hrsg::supervisor hrsg::tuners nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(arbitration_test SOURCES arbitration_test.cc LIBS hrsg::supervisor hrsg::tuners hrsg::plant hrsg::estimators hrsg::scenarios LABELS unit)
-hrsg_add_test(replay_test SOURCES replay_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS unit)
+hrsg_add_test(replay_test SOURCES replay_test.cc LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios LABELS unit)
 hrsg_add_test(run_log_faults_test SOURCES run_log_faults_test.cc
-  LIBS hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
+  LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(manifest_test SOURCES manifest_test.cc
-  LIBS hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
+  LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(supervisor_faults_test SOURCES supervisor_faults_test.cc
   LIBS hrsg::supervisor hrsg::tuners nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(supervisor_property_test SOURCES supervisor_property_test.cc LIBS hrsg::supervisor hrsg::tuners nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(supervisor_simplex_test SOURCES supervisor_simplex_test.cc LIBS hrsg::supervisor hrsg::tuners hrsg::plant LABELS unit)
-hrsg_add_test(replay_quality_test SOURCES replay_quality_test.cc LIBS hrsg::supervisor hrsg::scenarios LABELS integration)
+hrsg_add_test(replay_quality_test SOURCES replay_quality_test.cc LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios LABELS integration)
 # T37: the non-finite rule of kpis.json, summary.json and the other JSON files.
 hrsg_add_test(json_rule_test SOURCES json_rule_test.cc
   LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS unit)

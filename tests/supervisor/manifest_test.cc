@@ -18,18 +18,14 @@
 #include "scenarios/scenario.h"
 #include "supervisor/replay.h"
 #include "supervisor/runner.h"
+#include "tests/support/files.h"
 
 namespace hrsg::supervisor {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string Read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+using ::hrsg::test_support::Slurp;
 
 TEST(Sha256, MatchesTheStandardExamples) {
   EXPECT_EQ(Sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
@@ -55,7 +51,7 @@ class Manifest : public ::testing::Test {
     fs::remove_all(root_);
     fs::create_directories(root_);
     // A short copy of a shipped scenario, as a file (the manifest records its text).
-    std::string text = Read(fs::path(HRSG_SOURCE_DIR) / "scenarios" / "leak_step.toml");
+    std::string text = Slurp(fs::path(HRSG_SOURCE_DIR) / "scenarios" / "leak_step.toml");
     text.replace(text.find("duration_s = 4000.0"), 19, "duration_s = 600.0");
     text.replace(text.find("start_s = 1000.0"), 16, "start_s = 200.0");
     text.replace(text.find("from_s = 1000.0"), 15, "from_s = 200.0");
@@ -79,11 +75,11 @@ TEST_F(Manifest, TwoRunsHaveIdenticalHashesAndARerunFromTheManifestReproducesThe
   RunScenario(sc, Options("b"));
   for (const char* f : {"timeseries.csv", "events.csv", "kpis.json"})
     EXPECT_EQ(FileSha256Hex(root_ / "a" / f), FileSha256Hex(root_ / "b" / f)) << f;
-  const nlohmann::json ma = nlohmann::json::parse(Read(root_ / "a" / "manifest.json"));
-  const nlohmann::json mb = nlohmann::json::parse(Read(root_ / "b" / "manifest.json"));
+  const nlohmann::json ma = nlohmann::json::parse(Slurp(root_ / "a" / "manifest.json"));
+  const nlohmann::json mb = nlohmann::json::parse(Slurp(root_ / "b" / "manifest.json"));
   EXPECT_EQ(ma.at("config_sha256"), mb.at("config_sha256"));
   EXPECT_EQ(ma.at("master_seed"), 44);
-  EXPECT_EQ(ma.at("config").at("scenario").at("text"), Read(scenario_));
+  EXPECT_EQ(ma.at("config").at("scenario").at("text"), Slurp(scenario_));
   EXPECT_EQ(ma.at("config_sha256").get<std::string>().size(), 64u);
   EXPECT_FALSE(ma.at("build").at("compiler").get<std::string>().empty());
   EXPECT_FALSE(ma.at("config").at("data_files").empty());
@@ -155,7 +151,7 @@ TEST_F(Manifest, ATamperedOrMissingManifestIsRefused) {
   RunOptions o = Options("t");
   fs::create_directories(o.out_dir);
   WriteRunManifest(sc, o);
-  std::string m = Read(root_ / "t" / "manifest.json");
+  std::string m = Slurp(root_ / "t" / "manifest.json");
   m.replace(m.find("\"fixed:pi\""), 10, "\"fixed:lstm\"");
   std::ofstream(root_ / "t" / "manifest.json") << m;
   try {
@@ -177,7 +173,7 @@ fs::path MakeRecording(const fs::path& root, const fs::path& scenario) {
   o.plant = "reduced";
   o.out_dir = (root / "recorded").string();
   RunScenario(scenarios::LoadScenario(scenario.string()), o);
-  std::istringstream in(Read(root / "recorded" / "timeseries.csv"));
+  std::istringstream in(Slurp(root / "recorded" / "timeseries.csv"));
   std::ostringstream out;
   int line = 0;
   for (std::string l; std::getline(in, l); ++line)
@@ -201,14 +197,14 @@ TEST_F(Manifest, AReplayWritesAManifestAndItsRerunReproducesItBitForBit) {
   ReplayRecording(data.string(), Replay(root_ / "r2"));
   for (const char* f : {"timeseries.csv", "events.csv", "kpis.json"})
     EXPECT_EQ(FileSha256Hex(root_ / "r1" / f), FileSha256Hex(root_ / "r2" / f)) << f;
-  const nlohmann::json m = nlohmann::json::parse(Read(root_ / "r1" / "manifest.json"));
+  const nlohmann::json m = nlohmann::json::parse(Slurp(root_ / "r1" / "manifest.json"));
   EXPECT_EQ(m.at("kind"), "replay");
   EXPECT_EQ(m.at("master_seed"), 44);
   EXPECT_EQ(m.at("config").at("data").at("path"), data.string());
   EXPECT_EQ(m.at("config").at("data").at("sha256"), FileSha256Hex(data));
   EXPECT_EQ(m.at("config").at("policy"), "simplex:pinn");
-  EXPECT_EQ(m.at("config_sha256"), nlohmann::json::parse(Read(root_ / "r2" / "manifest.json")).at("config_sha256"));
-  EXPECT_NE(Read(root_ / "r1" / "events.csv").find("data_gap"), std::string::npos) << "the gap is an event";
+  EXPECT_EQ(m.at("config_sha256"), nlohmann::json::parse(Slurp(root_ / "r2" / "manifest.json")).at("config_sha256"));
+  EXPECT_NE(Slurp(root_ / "r1" / "events.csv").find("data_gap"), std::string::npos) << "the gap is an event";
 
   const RerunReport r = Rerun(root_ / "r1", root_ / "r1.again");
   EXPECT_EQ(r.kind, "replay");
@@ -257,7 +253,7 @@ TEST_F(Manifest, ReplayConfigHashMovesWithEveryOption) {
 TEST_F(Manifest, ARerunOfAReplayIsRefusedNamingTheDataFileIfItChangedOrIsGone) {
   const fs::path data = MakeRecording(root_, scenario_);
   ReplayRecording(data.string(), Replay(root_ / "r"));
-  const std::string original = Read(data);
+  const std::string original = Slurp(data);
   const auto expect_refused = [&](bool force, const std::string& must_say) {
     try {
       Rerun(root_ / "r", root_ / "again", force);

@@ -19,6 +19,7 @@
 #include "scenarios/scenario.h"
 #include "supervisor/replay.h"
 #include "supervisor/runner.h"
+#include "tests/support/files.h"
 
 namespace hrsg::supervisor {
 namespace {
@@ -50,24 +51,15 @@ const fs::path& LiveRun() {
   return dir;
 }
 
-std::vector<std::string> ReadLines(const fs::path& p) {
-  std::ifstream in(p);
-  std::vector<std::string> lines;
-  for (std::string l; std::getline(in, l);) lines.push_back(l);
-  return lines;
-}
+using test_support::ReadLines;
 
 void WriteLines(const fs::path& p, const std::vector<std::string>& lines) {
   std::ofstream out(p);
   for (const auto& l : lines) out << l << '\n';
 }
 
-std::vector<std::string> Split(const std::string& line) {
-  std::vector<std::string> f;
-  std::stringstream ss(line);
-  for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
-  return f;
-}
+/// timeseries.csv has no quoted fields: its cells as they are.
+std::vector<std::string> Split(const std::string& line) { return test_support::SplitCsvLine(line); }
 
 std::string Join(const std::vector<std::string>& f) {
   std::string s;

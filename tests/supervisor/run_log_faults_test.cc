@@ -31,6 +31,7 @@
 #include "supervisor/manifest.h"
 #include "supervisor/run_log.h"
 #include "supervisor/runner.h"
+#include "tests/support/files.h"
 
 namespace hrsg::supervisor {
 namespace {
@@ -39,12 +40,7 @@ namespace fs = std::filesystem;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-std::string Read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+using ::hrsg::test_support::Slurp;
 
 class LogFaults : public ::testing::Test {
  protected:
@@ -87,7 +83,7 @@ TEST_F(LogFaults, RecordsCarrySequenceNumbersAndBytesDoNotDependOnTheWriterPolic
     csv.Commit();
     EXPECT_EQ(csv.status().written, 5000u);
     EXPECT_EQ(csv.status().dropped, 0u);
-    texts.push_back(Read(f));
+    texts.push_back(Slurp(f));
   }
   EXPECT_EQ(texts[0], texts[1]);
   EXPECT_EQ(texts[0], texts[2]);
@@ -266,7 +262,7 @@ std::vector<nlohmann::json> Issues(const fs::path& dir) {
 /// The data lines of a log file (after its header).
 std::vector<std::string> DataLines(const fs::path& p) {
   std::vector<std::string> out;
-  std::istringstream is(Read(p));
+  std::istringstream is(Slurp(p));
   std::string l;
   std::getline(is, l);
   while (std::getline(is, l)) out.push_back(l);
@@ -304,7 +300,7 @@ TEST_F(LogFaults, WriteErrorFailsTheFileKeepsItAndContinuesInAReplacementWithout
   const fs::path clean = dir_ / "clean";
   fs::create_directories(clean);
   WriteThousands(clean, true);
-  const std::string ref = Read(clean / "timeseries.csv");
+  const std::string ref = Slurp(clean / "timeseries.csv");
   for (int e : {ENOSPC, EIO})
     for (bool partial : {false, true}) {
       SCOPED_TRACE(std::string(std::strerror(e)) + (partial ? ", partial write" : ""));
@@ -342,7 +338,7 @@ TEST_F(LogFaults, WriteErrorFailsTheFileKeepsItAndContinuesInAReplacementWithout
       const std::vector<std::string> repl = DataLines(d / "timeseries.1.csv");
       ASSERT_GE(failed.size(), 200u);
       ASSERT_EQ(repl.size(), 2800u);
-      EXPECT_EQ(Read(d / "timeseries.1.csv").substr(0, ref.find('\n') + 1), ref.substr(0, ref.find('\n') + 1));
+      EXPECT_EQ(Slurp(d / "timeseries.1.csv").substr(0, ref.find('\n') + 1), ref.substr(0, ref.find('\n') + 1));
       std::string joined = ref.substr(0, ref.find('\n') + 1);
       for (size_t i = 0; i < 200; ++i) joined += failed[i] + "\n";
       for (const auto& l : repl) joined += l + "\n";
@@ -639,7 +635,7 @@ struct ClosedLoopRun {
 };
 
 ClosedLoopRun RunShortLeak(const fs::path& out, const LogPolicy& policy) {
-  std::string text = Read(fs::path(HRSG_SOURCE_DIR) / "scenarios" / "leak_step.toml");
+  std::string text = Slurp(fs::path(HRSG_SOURCE_DIR) / "scenarios" / "leak_step.toml");
   text.replace(text.find("duration_s = 4000.0"), 19, "duration_s = 600.0");
   text.replace(text.find("start_s = 1000.0"), 16, "start_s = 200.0");
   text.replace(text.find("from_s = 1000.0"), 15, "from_s = 200.0");
@@ -698,7 +694,7 @@ TEST_F(LogFaults, T32WriteAndFsyncErrorsRaiseALogErrorEventOpenAReplacementAndLe
   ASSERT_EQ(clean.error, "");
   ASSERT_EQ(clean.u_kg_s.size(), 600u);
   EXPECT_EQ(clean.result.log_issues, 0);
-  const std::string clean_ts = Read(dir_ / "clean" / "timeseries.csv");
+  const std::string clean_ts = Slurp(dir_ / "clean" / "timeseries.csv");
   const plant::CsvTable clean_ev = EventsOf(dir_ / "clean");
   ASSERT_GT(clean_ev.rows(), 0u);
 
@@ -770,7 +766,7 @@ TEST_F(LogFaults, T32WriteAndFsyncErrorsRaiseALogErrorEventOpenAReplacementAndLe
     EXPECT_EQ(evidence.at("replacement"), repl);
     // Lost records reported (event, kpis.json) == lost records injected.
     EXPECT_EQ(evidence.at("records_lost").get<std::uint64_t>(), c.lost);
-    const nlohmann::json k = nlohmann::json::parse(Read(out / "kpis.json"));
+    const nlohmann::json k = nlohmann::json::parse(Slurp(out / "kpis.json"));
     EXPECT_EQ(k.at("log_issues"), 1);
     EXPECT_EQ(k.at("log_records_lost").get<std::uint64_t>(), c.lost);
     EXPECT_EQ(run.result.log_records_lost, c.lost);
@@ -813,7 +809,7 @@ TEST_F(LogFaults, AFolderReusedAfterAFailedRunShowsNoneOfTheOldRunsRecordsOrIssu
   // An older run, then stray files of older failures beside it, and files
   // that are not logs (they must survive).
   ASSERT_EQ(RunShortLeak(out, sync).error, "");
-  const std::string old_ts = Read(out / "timeseries.csv");
+  const std::string old_ts = Slurp(out / "timeseries.csv");
   fs::copy_file(out / "timeseries.csv", out / "timeseries.1.csv");
   fs::copy_file(out / "events.csv", out / "events.2.csv.failed");
   fs::copy_file(out / "timeseries.csv", out / "timeseries.3.csv.partial");
@@ -867,7 +863,7 @@ TEST_F(LogFaults, AFolderReusedAfterAFailedRunShowsNoneOfTheOldRunsRecordsOrIssu
     EXPECT_TRUE(l.Consistent()) << FormatRunLogCheck(again);
   }
   EXPECT_EQ(again.logs[0].records, 600u);
-  EXPECT_EQ(Read(out / "timeseries.csv"), old_ts) << "the same run, the same bytes";
+  EXPECT_EQ(Slurp(out / "timeseries.csv"), old_ts) << "the same run, the same bytes";
   EXPECT_TRUE(fs::exists(out / "notes.txt"));
 }
 
@@ -969,7 +965,7 @@ TEST_F(LogFaults, EveryTruncationOfALogParsesUpToTheFinalPartialRecord) {
     }
     csv.Commit();
   }
-  const std::string full = Read(f);
+  const std::string full = Slurp(f);
   const LogFileReport whole = ReadLogFile(f);
   ASSERT_EQ(whole.records, 12u);
   ASSERT_TRUE(whole.Consistent());
@@ -1055,7 +1051,7 @@ TEST_F(LogFaults, NonFiniteValuesInEveryLoggedFieldKeepEveryLineStrictlyParseabl
     }
   // kpis.json: strict JSON, and a KPI made non-finite by the injected values
   // is one of the three strings, never null (T37, supervisor/json_rule.h).
-  const nlohmann::json k = nlohmann::json::parse(Read(run / "kpis.json"));
+  const nlohmann::json k = nlohmann::json::parse(Slurp(run / "kpis.json"));
   int non_finite_kpis = 0;
   for (const char* key : {"iae_c_s", "max_overshoot_c", "control_effort_variance", "max_undershoot_c",
                           "time_outside_5c_s"}) {

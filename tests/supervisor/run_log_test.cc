@@ -21,10 +21,13 @@
 #include <string>
 #include <unistd.h>
 
+#include "tests/support/files.h"
+
 namespace hrsg::supervisor {
 namespace {
 
 namespace fs = std::filesystem;
+using test_support::Slurp;
 
 std::string Format(double v) {
   std::string s;
@@ -86,12 +89,6 @@ class RunLogFiles : public ::testing::Test {
     fs::create_directories(dir_);
   }
   void TearDown() override { fs::remove_all(dir_); }
-  static std::string Read(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::ostringstream os;
-    os << in.rdbuf();
-    return os.str();
-  }
   int FileCount() const {
     int n = 0;
     for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir_)) ++n;
@@ -117,7 +114,7 @@ TEST_F(RunLogFiles, CsvStreamWritesToPartialAndRenamesOnlyOnCommit) {
     EXPECT_TRUE(fs::exists(final_path));
     EXPECT_FALSE(fs::exists(partial));
   }  // destroying a committed stream leaves the file alone
-  EXPECT_EQ(Read(final_path), "seq,t_s,y_c\n1,0,515\n2,1,514.75\n");  // seq added by the stream
+  EXPECT_EQ(Slurp(final_path), "seq,t_s,y_c\n1,0,515\n2,1,514.75\n");  // seq added by the stream
   EXPECT_EQ(FileCount(), 1);
 }
 
@@ -143,9 +140,9 @@ TEST_F(RunLogFiles, DestroyedStreamLeavesNoFile) {
 TEST_F(RunLogFiles, CommitReplacesAnOlderFile) {
   std::ofstream(dir_ / "x.csv") << "old\n";
   CsvStream csv(dir_ / "x.csv", {"new"});
-  EXPECT_EQ(Read(dir_ / "x.csv"), "old\n");  // untouched until commit
+  EXPECT_EQ(Slurp(dir_ / "x.csv"), "old\n");  // untouched until commit
   csv.Commit();
-  EXPECT_EQ(Read(dir_ / "x.csv"), "seq,new\n");
+  EXPECT_EQ(Slurp(dir_ / "x.csv"), "seq,new\n");
 }
 
 TEST_F(RunLogFiles, RowOfTheWrongWidthThrows) {
@@ -174,7 +171,7 @@ TEST_F(RunLogFiles, QuotesPerRfc4180) {
     csv.EndRow();
     csv.Commit();
   }
-  EXPECT_EQ(Read(p),
+  EXPECT_EQ(Slurp(p),
             "seq,plain,\"with,comma\"\n"
             "1,\"a,b\",\"say \"\"hi\"\"\"\n"
             "2,\"line1\nline2\",\"cr\rhere\"\n"
@@ -193,7 +190,7 @@ TEST_F(RunLogFiles, UnopenablePathThrowsNamingIt) {
 
 TEST_F(RunLogFiles, WriteFileAtomicallyLeavesOnlyTheFinalFile) {
   WriteFileAtomically(dir_ / "kpis.json", "{\"a\": 1}\n");
-  EXPECT_EQ(Read(dir_ / "kpis.json"), "{\"a\": 1}\n");
+  EXPECT_EQ(Slurp(dir_ / "kpis.json"), "{\"a\": 1}\n");
   EXPECT_EQ(FileCount(), 1);
   EXPECT_THROW(WriteFileAtomically(dir_ / "missing" / "kpis.json", "x"), std::runtime_error);
   EXPECT_EQ(FileCount(), 1);

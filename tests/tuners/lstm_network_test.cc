@@ -14,6 +14,8 @@
 #include "tuners/lstm_model.h"
 #include "tuners/lstm_network.h"
 #include "tuners/lstm_trainer.h"
+#include "tests/support/files.h"
+#include "tests/support/fixtures.h"
 
 namespace hrsg::tuners {
 namespace {
@@ -23,17 +25,11 @@ using Eigen::MatrixXd;
 using Eigen::VectorXd;
 using nlohmann::json;
 
-const std::string kFixturePath = std::string(HRSG_SOURCE_DIR) + "/tests/data/fixtures/lstm/reference.json";
+const std::string kFixturePath = (test_support::FixturesDir() / "lstm" / "reference.json").string();
 
-std::string ReadText(const std::string& path) {
-  std::ifstream in(path);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 const json& Fixture() {
-  static const json j = json::parse(ReadText(kFixturePath));
+  static const json j = json::parse(test_support::Slurp(kFixturePath));
   return j;
 }
 
