@@ -6,7 +6,8 @@
 #include <cmath>
 #include <string>
 
-#include "closed_loop.h"
+#include "tests/support/closed_loop.h"
+#include "tests/support/fixtures.h"
 #include "estimators/leak_estimator.h"
 #include "plant/truth_plant.h"
 #include "scenarios/scenario.h"
@@ -15,16 +16,16 @@
 namespace hrsg::estimators {
 namespace {
 
-using testing::RunClosedLoop;
-using testing::SteadyScenario;
+using test_support::RunClosedLoop;
+using test_support::SteadyScenario;
 
 // Issue target: no alarm in a 24 h fault-free run with load, setpoint and
 // steam-flow moves, at the default design (ARL0 30 days).
 TEST(LeakEstimatorSlow, NoAlarmInTheFaultFreeDay) {
-  const auto sc = scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/fault_free_24h.toml");
+  const auto sc = test_support::LoadShippedScenario("fault_free_24h.toml");
   ASSERT_TRUE(sc.faults.empty());
   ASSERT_GE(sc.duration_s, 86400.0);
-  const auto recs = RunClosedLoop(sc, {});
+  const auto recs = RunClosedLoop(sc, {.estimator = LeakEstimatorConfig{}});
   int raised = 0;
   double max_ratio = 0.0, max_f = 0.0;
   for (const auto& r : recs) {
@@ -50,7 +51,7 @@ TEST(LeakEstimator, FalseAlarmRateOfTheRealResidualMatchesDesign) {
   cfg.target_arl0_samples = 1000.0;
   cfg.clip_fraction_of_h = 1.0;
   const double days = 2.0;
-  const auto recs = RunClosedLoop(SteadyScenario(days * 86400.0, 2024), cfg);
+  const auto recs = RunClosedLoop(SteadyScenario(days * 86400.0, 2024), {.estimator = cfg});
   long fed = 0;
   for (const auto& r : recs) fed += r.est.status == EstimatorStatus::kOk;
   const double arl = static_cast<double>(fed) / static_cast<double>(recs.back().est.crossings);
@@ -60,9 +61,9 @@ TEST(LeakEstimator, FalseAlarmRateOfTheRealResidualMatchesDesign) {
 
 // The truth plant through the same fault-free day, at the default design.
 TEST(LeakEstimatorSlow, NoAlarmInTheFaultFreeDayOnTheTruthPlant) {
-  const auto sc = scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/fault_free_24h.toml");
+  const auto sc = test_support::LoadShippedScenario("fault_free_24h.toml");
   plant::TruthPlant tp;
-  const auto recs = RunClosedLoop(sc, LeakEstimatorConfigFor("truth"), &tp);
+  const auto recs = RunClosedLoop(sc, {.plant = &tp, .estimator = LeakEstimatorConfigFor("truth")});
   int raised = 0;
   double max_f = 0.0;
   for (const auto& r : recs) {
@@ -78,9 +79,9 @@ TEST(LeakEstimatorSlow, NoAlarmInTheFaultFreeDayOnTheTruthPlant) {
 // 40,000 s of the fault-free day (baseline PI) joined by a gap to the
 // setpoint steps under 3x the baseline gains (the command that regenerates them).
 TEST(LeakEstimatorSlow, TruthPlantBalanceParamsAreTheFit) {
-  auto sc = scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/fault_free_24h.toml");
+  auto sc = test_support::LoadShippedScenario("fault_free_24h.toml");
   sc.duration_s = 40000.0;
-  const auto bump = scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/setpoint_steps.toml");
+  const auto bump = test_support::LoadShippedScenario("setpoint_steps.toml");
   LeakEstimatorConfig cfg;  // the reduced model's defaults as the starting point
   std::vector<ResidualInput> data;
   auto record = [&](LeakEstimatorInput& in) {
@@ -88,13 +89,13 @@ TEST(LeakEstimatorSlow, TruthPlantBalanceParamsAreTheFit) {
   };
   {
     plant::TruthPlant tp;
-    RunClosedLoop(sc, cfg, &tp, record);
+    RunClosedLoop(sc, {.plant = &tp, .estimator = cfg, .estimator_hook = record});
   }
   data.push_back({1.0, 0.0, 0.0, 0.0, 0.0, false});  // a gap: the filters restart
   {
     const tuners::Gains b = tuners::BaselinePiGains();
     plant::TruthPlant tp;
-    RunClosedLoop(bump, cfg, &tp, record, [&](long) { return tuners::Gains{3.0 * b.kp, 3.0 * b.ki, b.kff}; });
+    RunClosedLoop(bump, {.plant = &tp, .estimator = cfg, .estimator_hook = record, .fixed = tuners::Gains{3.0 * b.kp, 3.0 * b.ki, b.kff}});
   }
   const BalanceFit fit = FitBalanceParameters(data, cfg.residual);
   ASSERT_TRUE(fit.ok);

@@ -9,18 +9,18 @@
 #include <cmath>
 #include <string>
 
-#include "closed_loop.h"
+#include "tests/support/closed_loop.h"
+#include "tests/support/fixtures.h"
 #include "scenarios/scenario.h"
 
 namespace hrsg::estimators {
 namespace {
 
-using testing::AddLeak;
-using testing::LoopRecord;
-using testing::RunClosedLoop;
-using testing::SteadyScenario;
+using test_support::AddLeak;
+using test_support::LoopRecord;
+using test_support::RunClosedLoop;
+using test_support::SteadyScenario;
 
-std::string ScenarioPath(const char* name) { return std::string(HRSG_SOURCE_DIR) + "/scenarios/" + name; }
 
 double FirstRaise(const std::vector<LoopRecord>& recs, double from_s = -1.0) {
   for (const auto& r : recs)
@@ -69,7 +69,7 @@ TEST(LeakEstimator, DetectsStepLeaksWithinTargetDelay) {
     for (std::uint64_t seed = 1; seed <= 5; ++seed) {
       auto sc = SteadyScenario(1600, seed);
       AddLeak(sc, 1000, f);
-      const auto recs = RunClosedLoop(sc, {});
+      const auto recs = RunClosedLoop(sc, {.estimator = LeakEstimatorConfig{}});
       EXPECT_EQ(Count(recs, AlarmEvent::kRaised), 1) << f << " seed " << seed;
       const double t = FirstRaise(recs);
       ASSERT_TRUE(std::isfinite(t)) << f << " seed " << seed;
@@ -88,7 +88,7 @@ TEST(LeakEstimator, SizesStepAndIncipientLeaks) {
     for (double ramp : {0.0, 600.0}) {
       auto sc = SteadyScenario(2000, 3);
       AddLeak(sc, 600, f, ramp);
-      const auto recs = RunClosedLoop(sc, {});
+      const auto recs = RunClosedLoop(sc, {.estimator = LeakEstimatorConfig{}});
       const LoopRecord& r = At(recs, 600 + ramp + 300);
       EXPECT_NEAR(r.est.leak.f_kg_s, f, std::max(0.1 * f, 0.02)) << f << " ramp " << ramp;
       EXPECT_TRUE(r.est.leak.alarm);
@@ -101,13 +101,13 @@ TEST(LeakEstimator, SizesStepAndIncipientLeaks) {
 
 // Onset during a load ramp and during a steam-flow change still detects and sizes.
 TEST(LeakEstimator, DetectsDuringLoadRampAndFlowChange) {
-  scenarios::Scenario ramp = scenarios::LoadScenario(ScenarioPath("load_ramp.toml"));
-  scenarios::Scenario flow = scenarios::LoadScenario(ScenarioPath("steam_flow_change.toml"));
+  scenarios::Scenario ramp = test_support::LoadShippedScenario("load_ramp.toml");
+  scenarios::Scenario flow = test_support::LoadShippedScenario("steam_flow_change.toml");
   for (auto* sc : {&ramp, &flow}) {
     const double onset = sc->exhaust_temp_c.points().size() > 1 ? sc->exhaust_temp_c.points()[1].t_s + 60.0
                                                                  : sc->steam_flow_kg_s.points()[1].t_s + 30.0;
     AddLeak(*sc, onset, 0.1);
-    const auto recs = RunClosedLoop(*sc, {});
+    const auto recs = RunClosedLoop(*sc, {.estimator = LeakEstimatorConfig{}});
     const double t = FirstRaise(recs);
     ASSERT_TRUE(std::isfinite(t)) << sc->name;
     EXPECT_GE(t, onset) << sc->name;
@@ -118,7 +118,7 @@ TEST(LeakEstimator, DetectsDuringLoadRampAndFlowChange) {
 
 TEST(LeakEstimator, QuietThroughFaultFreeMoves) {
   for (const char* file : {"load_ramp.toml", "setpoint_steps.toml", "steam_flow_change.toml"}) {
-    const auto recs = RunClosedLoop(scenarios::LoadScenario(ScenarioPath(file)), {});
+    const auto recs = RunClosedLoop(test_support::LoadShippedScenario(file), {.estimator = LeakEstimatorConfig{}});
     EXPECT_EQ(Count(recs, AlarmEvent::kRaised), 0) << file;
     double max_ratio = 0.0, max_f = 0.0;
     for (const auto& r : recs) {
@@ -135,7 +135,7 @@ TEST(LeakEstimator, AlarmClearsAfterTheLeakStopsAndHolds) {
   AddLeak(sc, 600, 0.2);
   sc.faults.back().end_s = 700;  // a 100 s leak: the alarm must still be held >= 300 s
   const LeakEstimatorConfig cfg;
-  const auto recs = RunClosedLoop(sc, cfg);
+  const auto recs = RunClosedLoop(sc, {.estimator = cfg});
   EXPECT_EQ(Count(recs, AlarmEvent::kRaised), 1);
   ASSERT_EQ(Count(recs, AlarmEvent::kCleared), 1);
   double raised = FirstRaise(recs), cleared = 0.0;
@@ -180,7 +180,7 @@ TEST(LeakEstimator, InvalidInputFreezesTheStatistics) {
     auto sc = SteadyScenario(2200, 9);
     AddLeak(sc, 600, 0.2);
     const double bad = channel % 2 ? INFINITY : std::nan("");
-    const auto recs = RunClosedLoop(sc, {}, nullptr, [&](LeakEstimatorInput& in) {
+    const auto recs = RunClosedLoop(sc, {.estimator = LeakEstimatorConfig{}, .estimator_hook = [&](LeakEstimatorInput& in) {
       if (in.t_s < 1500 || in.t_s >= 1510) return;
       switch (channel) {
         case 0: in.x2_c = bad; break;
@@ -189,7 +189,7 @@ TEST(LeakEstimator, InvalidInputFreezesTheStatistics) {
         case 3: in.x2_c = 2000.0; break;   // out of range
         case 4: in.valid = false; break;   // flagged BAD upstream
       }
-    });
+    }});
     const LoopRecord& before = At(recs, 1499);
     for (double t = 1500; t < 1510; ++t) {
       const auto& o = At(recs, t).est;

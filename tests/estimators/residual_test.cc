@@ -11,7 +11,8 @@
 #include <random>
 #include <vector>
 
-#include "closed_loop.h"
+#include "tests/support/closed_loop.h"
+#include "tests/support/fixtures.h"
 #include "estimators/whitening.h"
 #include "plant/valve.h"
 #include "scenarios/scenario.h"
@@ -19,11 +20,10 @@
 namespace hrsg::estimators {
 namespace {
 
-using testing::AddLeak;
-using testing::RunClosedLoop;
-using testing::SteadyScenario;
+using test_support::AddLeak;
+using test_support::RunClosedLoop;
+using test_support::SteadyScenario;
 
-std::string ScenarioPath(const char* name) { return std::string(HRSG_SOURCE_DIR) + "/scenarios/" + name; }
 
 LeakEstimatorConfig NoMismatch() {
   LeakEstimatorConfig c;
@@ -36,7 +36,7 @@ struct Stats {
   long n{0};
 };
 template <class Get>
-Stats Collect(const std::vector<testing::LoopRecord>& recs, double from_s, double to_s, Get get) {
+Stats Collect(const std::vector<test_support::LoopRecord>& recs, double from_s, double to_s, Get get) {
   std::vector<double> v;
   for (const auto& r : recs)
     if (r.t_s >= from_s && r.t_s < to_s) {
@@ -52,11 +52,11 @@ Stats Collect(const std::vector<testing::LoopRecord>& recs, double from_s, doubl
   s.sd = std::sqrt(ss / v.size());
   return s;
 }
-bool Raw(const testing::LoopRecord& r, double* x) {
+bool Raw(const test_support::LoopRecord& r, double* x) {
   *x = r.est.residual.value;
   return r.est.residual.valid;
 }
-bool Eps(const testing::LoopRecord& r, double* x) {
+bool Eps(const test_support::LoopRecord& r, double* x) {
   *x = r.est.whitened.value;
   return r.est.whitened.valid;
 }
@@ -117,7 +117,7 @@ TEST(Whitening, LevinsonRecoversAnAr2Process) {
 // must agree with the derived filter.
 TEST(ResidualNoise, DerivedModelMatchesSimulationAndWhitens) {
   const LeakEstimatorConfig cfg = NoMismatch();
-  const auto recs = RunClosedLoop(SteadyScenario(20000, 11), cfg);
+  const auto recs = RunClosedLoop(SteadyScenario(20000, 11), {.estimator = cfg});
   const ResidualNoiseModel nm = DeriveNoiseModel(cfg.residual);
   const Stats raw = Collect(recs, 200, 20000, Raw), eps = Collect(recs, 200, 20000, Eps);
   EXPECT_NEAR(raw.sd / nm.sensor_sd_kg_s, 1.0, 0.05);
@@ -144,7 +144,7 @@ TEST(Residual, EqualsTheLeakAtSteadyState) {
   for (double f : {0.1, 0.3, 1.2}) {
     auto sc = SteadyScenario(3000, 5);
     AddLeak(sc, 1000, f);
-    const auto recs = RunClosedLoop(sc, NoMismatch());
+    const auto recs = RunClosedLoop(sc, {.estimator = NoMismatch()});
     const Stats s = Collect(recs, 1300, 3000, Raw);
     EXPECT_NEAR(s.mean, f, 0.002) << f;
     if (f > 1.0) {
@@ -160,9 +160,9 @@ TEST(Residual, NearZeroThroughLoadSetpointAndFlowMoves) {
   const LeakEstimatorConfig cfg = NoMismatch();
   const ResidualNoiseModel nm = DeriveNoiseModel(cfg.residual);
   for (const char* file : {"load_ramp.toml", "setpoint_steps.toml", "steam_flow_change.toml"}) {
-    const scenarios::Scenario sc = scenarios::LoadScenario(ScenarioPath(file));
+    const scenarios::Scenario sc = test_support::LoadShippedScenario(file);
     ASSERT_TRUE(sc.faults.empty()) << file;
-    const auto recs = RunClosedLoop(sc, cfg);
+    const auto recs = RunClosedLoop(sc, {.estimator = cfg});
     const Stats s = Collect(recs, 0, 1e9, Raw);
     EXPECT_GT(s.n, sc.steps() - 200) << file;
     EXPECT_LT(std::abs(s.mean), 4.0 * nm.dc_sd_kg_s / std::sqrt(static_cast<double>(s.n))) << file;
@@ -177,12 +177,12 @@ TEST(Residual, NearZeroThroughLoadSetpointAndFlowMoves) {
 // Without the thermocouple inversion the lag on x2 and T_in shows up as
 // spurious spray whenever the temperatures move (here: setpoint steps).
 TEST(Residual, ThermocoupleInversionRemovesTheLagArtefact) {
-  const scenarios::Scenario sc = scenarios::LoadScenario(ScenarioPath("setpoint_steps.toml"));
+  const scenarios::Scenario sc = test_support::LoadShippedScenario("setpoint_steps.toml");
   LeakEstimatorConfig with = NoMismatch(), without = NoMismatch();
   without.residual.thermocouple_tau_s = 0.0;
   auto peak = [&](const LeakEstimatorConfig& c) {
     double m = 0.0;
-    for (const auto& r : RunClosedLoop(sc, c))
+    for (const auto& r : RunClosedLoop(sc, {.estimator = c}))
       if (r.est.residual.valid && r.t_s > 490 && r.t_s < 700) m = std::max(m, std::abs(r.est.residual.value));
     return m;
   };

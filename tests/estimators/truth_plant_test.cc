@@ -10,7 +10,8 @@
 #include <vector>
 #include <string>
 
-#include "closed_loop.h"
+#include "tests/support/closed_loop.h"
+#include "tests/support/fixtures.h"
 #include "estimators/leak_estimator.h"
 #include "plant/truth_plant.h"
 #include "scenarios/scenario.h"
@@ -20,16 +21,15 @@
 namespace hrsg::estimators {
 namespace {
 
-using testing::AddLeak;
-using testing::LoopRecord;
-using testing::RunClosedLoop;
-using testing::SteadyScenario;
+using test_support::AddLeak;
+using test_support::LoopRecord;
+using test_support::RunClosedLoop;
+using test_support::SteadyScenario;
 
-std::string ScenarioPath(const char* name) { return std::string(HRSG_SOURCE_DIR) + "/scenarios/" + name; }
 
 std::vector<LoopRecord> RunTruth(const scenarios::Scenario& sc) {
   plant::TruthPlant tp;
-  return RunClosedLoop(sc, LeakEstimatorConfigFor("truth"), &tp);
+  return RunClosedLoop(sc, {.plant = &tp, .estimator = LeakEstimatorConfigFor("truth")});
 }
 
 double FirstRaise(const std::vector<LoopRecord>& recs) {
@@ -66,7 +66,7 @@ TEST(TruthPlantEstimator, SizesStepAndIncipientLeaks) {
 
 TEST(TruthPlantEstimator, QuietThroughFaultFreeMoves) {
   for (const char* file : {"load_ramp.toml", "setpoint_steps.toml", "steam_flow_change.toml"}) {
-    const auto recs = RunTruth(scenarios::LoadScenario(ScenarioPath(file)));
+    const auto recs = RunTruth(test_support::LoadShippedScenario(file));
     int raised = 0;
     double max_f = 0.0;
     for (const auto& r : recs) {
@@ -86,13 +86,13 @@ TEST(TruthPlantEstimator, QuietThroughFaultFreeMoves) {
 // raised two alarms on this scenario (residual 0.08 kg/s at x2 rising
 // 0.6 degC/s).
 TEST(TruthPlantEstimator, QuietUnderAggressiveAndWanderingControllers) {
-  const auto sc = scenarios::LoadScenario(ScenarioPath("setpoint_steps.toml"));
+  const auto sc = test_support::LoadShippedScenario("setpoint_steps.toml");
   const tuners::Gains b = tuners::BaselinePiGains();
   const tuners::GainEnvelope env;
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   tuners::Gains wander = b;
-  const std::vector<std::pair<const char*, testing::GainSchedule>> controllers{
+  const std::vector<std::pair<const char*, test_support::GainSchedule>> controllers{
       {"3x PI", [&](long) { return tuners::Gains{3.0 * b.kp, 3.0 * b.ki, b.kff}; }},
       {"wandering", [&](long k) {
          if (k % 30 == 0)
@@ -103,7 +103,7 @@ TEST(TruthPlantEstimator, QuietUnderAggressiveAndWanderingControllers) {
        }}};
   for (const auto& [name, schedule] : controllers) {
     plant::TruthPlant tp;
-    const auto recs = RunClosedLoop(sc, LeakEstimatorConfigFor("truth"), &tp, {}, schedule);
+    const auto recs = RunClosedLoop(sc, {.plant = &tp, .estimator = LeakEstimatorConfigFor("truth"), .schedule = schedule});
     int raised = 0;
     double max_ratio = 0.0, max_r = -1.0;
     for (const auto& r : recs) {

@@ -16,7 +16,7 @@ add_dependencies(report_browser_test hrsg)
 
 hrsg_add_test(estimator_quiet_test SOURCES estimator_quiet_test.cc LIBS hrsg::supervisor LABELS integration)
 hrsg_add_test(sensor_fault_test SOURCES sensor_fault_test.cc
-  LIBS hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)
+  LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)
 
 # T31: `hrsg run` killed with SIGKILL at seeded random instants (docs/logging.md).
 hrsg_add_test(crash_test SOURCES crash_test.cc LIBS hrsg::test_support hrsg::supervisor nlohmann_json::nlohmann_json LABELS external)

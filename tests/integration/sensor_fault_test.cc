@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,7 @@
 #include "scenarios/scenario.h"
 #include "supervisor/loop.h"
 #include "supervisor/runner.h"
+#include "tests/support/closed_loop.h"
 
 namespace hrsg::supervisor {
 namespace {
@@ -74,43 +76,27 @@ scenarios::FaultSpec Sensor(scenarios::FaultKind kind, scenarios::SensorChannel 
   return f;
 }
 
-/// RunScenario's loop, recording every step.
+/// RunScenario's loop (test_support::RunSupervisedLoop), recording every step.
 Trace RunTrace(const scenarios::Scenario& sc, const std::string& policy, const std::string& plant_name = "reduced") {
   RunOptions opt;
   opt.policy = policy;
   opt.plant = plant_name;
   std::unique_ptr<plant::Plant> plant = MakePlant(plant_name, sc);
   Supervisor sup = MakeSupervisor(opt, sc.seed, plant->valve(), ModelFor(plant_name, ""));
-  plant::SensorParams sp;
-  sp.temperature_noise_sd_c = sc.sensors.temperature_noise_sd_c;
-  sp.thermocouple_tau_s = sc.sensors.thermocouple_tau_s;
-  sp.exhaust_noise_sd_c = sc.sensors.exhaust_noise_sd_c;
-  sp.flow_noise_sd_kg_s = sc.sensors.flow_noise_sd_kg_s;
-  plant::SensorSuite sensors(sp, sc.seed);
-  ControlLoop loop(sup, "", estimators::LeakEstimatorConfigFor(plant_name),
-                   estimators::DefaultInputQualityConfig(sp.temperature_noise_sd_c, sp.exhaust_noise_sd_c,
-                                                         sp.flow_noise_sd_kg_s));
-  plant::SensorFaultInjector faults(sc.faults);
-  auto inputs = [&](double t) {
-    return plant::ExogenousInputs{sc.exhaust_temp_c.At(t), sc.steam_flow_kg_s.At(t), sc.LeakAt(t)};
-  };
-  loop.set_initial_command(plant->InitializeSteady(0.0, inputs(0.0), sc.setpoint_c.At(0.0)));
-  sensors.Initialize(plant->Outputs());
   Trace tr;
   tr.tuner_ids = sup.tuner_ids();
   tr.u_min = plant->valve().u_min_kg_s;
   tr.u_max = plant->valve().u_max_kg_s;
-  for (long k = 0; k < sc.steps(); ++k) {
-    const double t = static_cast<double>(k) * sc.dt_s;
-    const plant::PlantOutputs truth = plant->Outputs();
-    const plant::FaultedMeasurements fm = faults.Apply(t, sc.dt_s, sensors.Sample(truth, sc.dt_s));
-    InputPresence present = AllPresent();
-    for (int c = 0; c < plant::kSensorChannels; ++c) present[static_cast<size_t>(c)] = fm.present[static_cast<size_t>(c)];
-    const StepOutput so = loop.Step(t, sc.dt_s, sc.setpoint_c.At(t), fm.m, truth, std::nullopt, present);
+  test_support::SupervisedLoopOptions lo;
+  lo.plant = plant.get();
+  lo.estimator = estimators::LeakEstimatorConfigFor(plant_name);
+  lo.on_step = [&](const test_support::SupervisedStep& s) {
+    const ControlLoop& loop = *s.loop;
+    const StepOutput& so = *s.out;
     StepRecord r;
-    r.t_s = t;
+    r.t_s = s.t_s;
     r.u_kg_s = so.u_kg_s;
-    r.y_true_c = truth.y_c;
+    r.y_true_c = s.truth->y_c;
     r.level = loop.fallback_level();
     for (int c = 0; c < estimators::kChannelCount; ++c) {
       r.flag[static_cast<size_t>(c)] = loop.quality().ch[static_cast<size_t>(c)].flag;
@@ -123,16 +109,16 @@ Trace RunTrace(const scenarios::Scenario& sc, const std::string& policy, const s
     r.est_status = est.status;
     r.internal_finite = std::isfinite(est.detector.statistic) && std::isfinite(est.leak.f_kg_s) &&
                         std::isfinite(est.leak.sigma_kg_s) && std::isfinite(est.z) && so.applied_gains.finite();
-    for (const auto& s : so.slots) r.internal_finite = r.internal_finite && s.gains.finite();
+    for (const auto& slot : so.slots) r.internal_finite = r.internal_finite && slot.gains.finite();
     r.active = so.active;
     tr.steps.push_back(r);
-    const plant::IntegratorStatus st = plant->Advance(so.u_kg_s, inputs(t), sc.dt_s);
-    if (!st.ok()) {
-      ADD_FAILURE() << "plant failed at " << t << ": " << st.message;
-      break;
-    }
+    return true;
+  };
+  try {
+    tr.events = test_support::RunSupervisedLoop(sc, sup, lo).events;
+  } catch (const std::runtime_error& e) {
+    ADD_FAILURE() << e.what();
   }
-  tr.events = loop.events();
   return tr;
 }
 

@@ -4,7 +4,7 @@ hrsg_add_test(run_log_test SOURCES run_log_test.cc LIBS hrsg::test_support hrsg:
 hrsg_add_test(supervisor_test SOURCES supervisor_test.cc LIBS hrsg::supervisor hrsg::tuners LABELS unit)
 hrsg_add_test(policy_test SOURCES policy_test.cc LIBS hrsg::supervisor LABELS unit)
 hrsg_add_test(oscillation_monitor_test SOURCES oscillation_monitor_test.cc LIBS hrsg::supervisor hrsg::tuners nlohmann_json::nlohmann_json LABELS unit)
-hrsg_add_test(arbitration_test SOURCES arbitration_test.cc LIBS hrsg::supervisor hrsg::tuners hrsg::plant hrsg::estimators hrsg::scenarios LABELS unit)
+hrsg_add_test(arbitration_test SOURCES arbitration_test.cc LIBS hrsg::test_support hrsg::supervisor hrsg::tuners hrsg::plant hrsg::estimators hrsg::scenarios LABELS unit)
 hrsg_add_test(replay_test SOURCES replay_test.cc LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios LABELS unit)
 hrsg_add_test(run_log_faults_test SOURCES run_log_faults_test.cc
   LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
@@ -21,8 +21,8 @@ hrsg_add_test(json_rule_test SOURCES json_rule_test.cc
 # Issue 20: the stability check and the loop monitor across the envelope; the
 # truth-plant closed loops make the margin agreement test slow.
 hrsg_add_test(supervisor_stability_test SOURCES supervisor_stability_test.cc
-  LIBS hrsg::supervisor hrsg::tuners hrsg::plant nlohmann_json::nlohmann_json LABELS unit)
+  LIBS hrsg::test_support hrsg::supervisor hrsg::tuners hrsg::plant nlohmann_json::nlohmann_json LABELS unit)
 # Issue 19: the PINN ablation's shipped policy files and how each variant
 # differs from the default (docs/pinn.md, "Ablation: what trains the weights").
 hrsg_add_test(pinn_ablation_test SOURCES pinn_ablation_test.cc
-  LIBS hrsg::supervisor hrsg::tuners hrsg::plant hrsg::scenarios LABELS unit)
+  LIBS hrsg::test_support hrsg::supervisor hrsg::tuners hrsg::plant hrsg::scenarios LABELS unit)

@@ -43,6 +43,7 @@
 #include "tuners/baseline_pi.h"
 #include "tuners/control_law.h"
 #include "tuners/tuner.h"
+#include "tests/support/closed_loop.h"
 
 namespace hrsg::supervisor {
 namespace {
@@ -117,7 +118,8 @@ struct Trace {
   }
 };
 
-/// Closed loop: reduced plant, sensors, ControlLoop (estimator + supervisor).
+/// Closed loop: reduced plant, sensors, ControlLoop (estimator + supervisor),
+/// as RunScenario runs it (test_support::RunSupervisedLoop).
 Trace Simulate(const scenarios::Scenario& sc, std::vector<TunerEntry> tuner_set,
                std::unique_ptr<ArbitrationPolicy> policy, SupervisorConfig config = {}) {
   plant::ReducedPlant plant;
@@ -125,31 +127,16 @@ Trace Simulate(const scenarios::Scenario& sc, std::vector<TunerEntry> tuner_set,
   law.u_min_kg_s = plant.valve().u_min_kg_s;
   law.u_max_kg_s = plant.valve().u_max_kg_s;
   Supervisor sup(std::move(tuner_set), std::move(policy), law, config);
-  plant::SensorParams sp;
-  sp.temperature_noise_sd_c = sc.sensors.temperature_noise_sd_c;
-  sp.thermocouple_tau_s = sc.sensors.thermocouple_tau_s;
-  sp.exhaust_noise_sd_c = sc.sensors.exhaust_noise_sd_c;
-  sp.flow_noise_sd_kg_s = sc.sensors.flow_noise_sd_kg_s;
-  plant::SensorSuite sensors(sp, sc.seed);
-  ControlLoop loop(sup, "", estimators::LeakEstimatorConfigFor("reduced"));
-  auto inputs = [&](double t) {
-    return plant::ExogenousInputs{sc.exhaust_temp_c.At(t), sc.steam_flow_kg_s.At(t), sc.LeakAt(t)};
-  };
-  loop.set_initial_command(plant.InitializeSteady(0.0, inputs(0.0), sc.setpoint_c.At(0.0)));
-  sensors.Initialize(plant.Outputs());
   Trace tr;
-  for (long k = 0; k < sc.steps(); ++k) {
-    const double t = static_cast<double>(k) * sc.dt_s;
-    const plant::PlantOutputs truth = plant.Outputs();
-    const plant::Measurements m = sensors.Sample(truth, sc.dt_s);
-    const double r = sc.setpoint_c.At(t);
-    const StepOutput so = loop.Step(t, sc.dt_s, r, m, truth, std::nullopt);
-    tr.steps.push_back({t, r, truth.y_c, r - m.y_c, m.t_gt_c, so.u_kg_s, so});
-    const plant::IntegratorStatus st = plant.Advance(so.u_kg_s, inputs(t), sc.dt_s);
-    EXPECT_TRUE(st.ok()) << st.message;
-    if (!st.ok()) break;
-  }
-  loop.Finish(sc.kpi, sc.dt_s, tr.result);
+  test_support::SupervisedLoopOptions opt;
+  opt.plant = &plant;
+  opt.estimator = estimators::LeakEstimatorConfigFor("reduced");
+  opt.on_step = [&](const test_support::SupervisedStep& s) {
+    const plant::Measurements& m = s.measured->m;
+    tr.steps.push_back({s.t_s, s.r_c, s.truth->y_c, s.r_c - m.y_c, m.t_gt_c, s.out->u_kg_s, *s.out});
+    return true;
+  };
+  tr.result = test_support::RunSupervisedLoop(sc, sup, opt);
   return tr;
 }
 

@@ -34,6 +34,8 @@
 #include "tuners/baseline_pi.h"
 #include "tuners/control_law.h"
 #include "tuners/pinn_tuner.h"
+#include "tests/support/closed_loop.h"
+#include "tests/support/fixtures.h"
 
 namespace hrsg::supervisor {
 namespace {
@@ -106,52 +108,40 @@ struct Trace {
 };
 
 /// The reduced plant and seeded sensors (seed 11) under the one control law
-/// with the PINN's gains: T_gt 530 -> 560 degC over 1000-1300 s and a
-/// 0.25 kg/s leak from 1000 s (the paper scenario's disturbances), 2000 s.
+/// with the PINN's gains (test_support::RunClosedLoop, fed as the run loop
+/// feeds a tuner): T_gt 530 -> 560 degC over 1000-1300 s and a 0.25 kg/s
+/// leak from 1000 s (the paper scenario's disturbances), 2000 s; the
+/// stand-in estimate in the observation from kEstimateFromS on.
 Trace RunLoop(const tuners::PinnConfig& config) {
   tuners::PinnTuner tuner(config);
   const tuners::Mlp::Vector p0 = tuner.network().params();
-  plant::ReducedPlant plant;
-  plant::SensorSuite sensors({}, 11);
-  tuners::ControlLaw law;
-  const double r = 515.0, dt = 1.0;
-  plant::ExogenousInputs ex{530.0, 65.0, 0.0};
-  double u = plant.InitializeSteady(0.0, ex, r);
-  sensors.Initialize(plant.Outputs());
-  law.Track(u, 0.0, 530.0, config.center);
+  scenarios::Scenario sc = test_support::SteadyScenario(2000.0, 11);
+  sc.exhaust_temp_c = scenarios::Schedule({{0.0, 530.0}, {1000.0, 530.0}, {1300.0, 560.0}});
+  test_support::AddLeak(sc, kLeakOnsetS, kLeakKgS);
   Trace tr;
-  for (int k = 1; k <= 2000; ++k) {
-    const double t0 = (k - 1) * dt, t = k * dt;
-    ex.t_gt_c = t0 <= 1000.0 ? 530.0 : t0 >= 1300.0 ? 560.0 : 530.0 + 30.0 * (t0 - 1000.0) / 300.0;
-    ex.leak_kg_s = t0 >= kLeakOnsetS ? kLeakKgS : 0.0;
-    EXPECT_TRUE(plant.Advance(u, ex, dt).ok());
-    const plant::Measurements m = sensors.Sample(plant.Outputs(), dt);
-    tuners::Observation o;
-    o.t_s = t;
-    o.dt_s = dt;
-    o.r_c = r;
-    o.y_c = m.y_c;
-    o.e_c = r - m.y_c;
-    o.x2_c = m.x2_c;
-    o.t_in_c = m.t_in_c;
-    o.t_gt_c = m.t_gt_c;
-    o.steam_flow_kg_s = m.steam_flow_kg_s;
-    o.u_applied_kg_s = u;
-    if (t >= kEstimateFromS) {
+  long updates = 0;
+  test_support::LoopOptions opt;
+  opt.tuner = &tuner;
+  opt.keep_records = false;
+  opt.observe = [](tuners::Observation& o) {
+    if (o.t_s >= kEstimateFromS) {
       o.leak_estimate_kg_s = kEstimateKgS;
       o.leak_sigma_kg_s = kEstimateSigmaKgS;
     }
-    const long updates = tuner.stats().updates;
+  };
+  opt.on_step = [&](const test_support::LoopRecord& r) {
     Step s;
-    s.proposal = tuner.Propose(o);
+    s.proposal = r.gains;
     s.f_learn_kg_s = tuner.leak_learned_kg_s();
     s.updated = tuner.stats().updates > updates;
+    updates = tuner.stats().updates;
     if (s.updated)
       for (int j = 0; j < 3; ++j) s.dphys_dgains[j] = tuner.stats().last_loss.dphys_dgains[j];
     tr.steps.push_back(s);
-    u = law.Step(o.e_c, o.t_gt_c, s.proposal, dt).u_kg_s;
-    if (t >= kLeakOnsetS) tr.iae_c_s += std::abs(r - plant.Outputs().y_c) * dt;
-  }
+    if (r.t_s >= kLeakOnsetS) tr.iae_c_s += std::abs(r.r_c - r.y_c) * sc.dt_s;
+    return true;
+  };
+  test_support::RunClosedLoop(sc, opt);
   tr.params_unchanged = tuner.network().params() == p0;
   return tr;
 }
@@ -205,7 +195,7 @@ TEST_F(PinnAblationLoop, WithoutThePhysicsLossTheLeakFollowsTheEstimatorAlone) {
   const double leak_rate = tuners::PinnConfig{}.leak_rate;
   double f = 0.0;
   for (size_t k = 0; k < tr.steps.size(); ++k) {
-    const double t = static_cast<double>(k + 1);
+    const double t = static_cast<double>(k);  // step k is at t = k s
     const Step& s = tr.steps[k];
     if (s.updated && t >= kEstimateFromS) f = std::clamp(f - leak_rate * (f - kEstimateKgS), 0.0, 2.0);
     ASSERT_NEAR(s.f_learn_kg_s, f, 1e-12) << "t = " << t;
@@ -216,7 +206,7 @@ TEST_F(PinnAblationLoop, WithoutThePhysicsLossTheLeakFollowsTheEstimatorAlone) {
   EXPECT_NEAR(tr.steps.back().f_learn_kg_s, kEstimateKgS, 1e-9);
   EXPECT_TRUE(LeavesTheCentre(tr, tuners::BaselinePiGains()));
   // ... whereas with L_physics the leak is found before the estimator speaks.
-  EXPECT_GT(Of("default").steps[static_cast<size_t>(kEstimateFromS) - 2].f_learn_kg_s, 0.1);
+  EXPECT_GT(Of("default").steps[static_cast<size_t>(kEstimateFromS) - 1].f_learn_kg_s, 0.1);  // t = 1099 s
 }
 
 TEST_F(PinnAblationLoop, WithoutPhysicsAndLeakLossesTheLeakStaysZeroAndTheGainsStillLearn) {
@@ -229,10 +219,10 @@ TEST_F(PinnAblationLoop, WithoutPhysicsAndLeakLossesTheLeakStaysZeroAndTheGainsS
 TEST_F(PinnAblationLoop, WithoutTheLeakLossTheRunIsTheDefaultsUntilTheEstimatorReportsASigma) {
   const Trace& a = Of("no_leak");
   const Trace& d = Of("default");
-  const auto until = static_cast<size_t>(kEstimateFromS) - 1;  // steps before t = 1100 s
+  const auto until = static_cast<size_t>(kEstimateFromS);  // steps before t = 1100 s (step k at t = k s)
   for (size_t k = 0; k < until; ++k) {
-    ASSERT_EQ(a.steps[k].proposal, d.steps[k].proposal) << "t = " << k + 1;
-    ASSERT_EQ(a.steps[k].f_learn_kg_s, d.steps[k].f_learn_kg_s) << "t = " << k + 1;
+    ASSERT_EQ(a.steps[k].proposal, d.steps[k].proposal) << "t = " << k;
+    ASSERT_EQ(a.steps[k].f_learn_kg_s, d.steps[k].f_learn_kg_s) << "t = " << k;
   }
   EXPECT_NE(a.steps[until].f_learn_kg_s, d.steps[until].f_learn_kg_s);
   EXPECT_NE(a.steps.back().f_learn_kg_s, d.steps.back().f_learn_kg_s);
@@ -264,8 +254,9 @@ TEST_F(PinnAblationLoop, ResidualAtTheCommandGivesTheWeightsAPhysicsGradient) {
 // The orderings of docs/pinn.md's table that are robust: they hold on the
 // truth plant over seeds 1-5 on the paper scenario and the out-of-sample set,
 // and here on the reduced loop with a margin (measured here: frozen 238.5,
-// no_physics 146.3, no_physics_no_leak 128.8, residual_command 109.7,
-// no_leak 79.5, default 79.3 degC s). Frozen is far worse than every
+// no_physics 146.3, no_physics_no_leak 128.8, residual_command 109.8,
+// no_leak 79.6, default 79.4 degC s; the loop of test_support::RunClosedLoop,
+// whose first observation is at t = 0). Frozen is far worse than every
 // learning variant; removing both physics-side losses, or taking the
 // residual at the command, costs the default's IAE.
 TEST_F(PinnAblationLoop, TheTablesRobustOrderingHoldsOnTheReducedLoop) {

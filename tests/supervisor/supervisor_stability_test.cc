@@ -25,6 +25,8 @@
 #include "tuners/baseline_pi.h"
 #include "tuners/control_law.h"
 #include "tuners/loop_stability.h"
+#include "tests/support/closed_loop.h"
+#include "tests/support/fixtures.h"
 
 namespace hrsg::supervisor {
 namespace {
@@ -108,28 +110,16 @@ TEST(StabilityCheck, ShippedMarginAcceptsSimcAndBarsTheLearnersPartLoadGainsAcro
 // gains scaled by k, after a 0.3 degC setpoint step: true if the error's
 // peak-to-peak over the last 1500 s of 8000 s is under 10 % of the step.
 bool TruthSettles(double ms_kg_s, const tuners::Gains& g, double k) {
-  plant::TruthPlant p;
-  plant::ExogenousInputs in;
-  in.steam_flow_kg_s = ms_kg_s;
-  in.t_gt_c = 545.0;
-  const double u0 = p.InitializeSteady(0.0, in, 515.0);
-  plant::SensorParams sp;
-  sp.temperature_noise_sd_c = 0.0;
-  sp.exhaust_noise_sd_c = 0.0;
-  sp.flow_noise_sd_kg_s = 0.0;
-  plant::SensorSuite sensors(sp, 1);
-  sensors.Initialize(p.Outputs());
-  tuners::ControlLaw law;
-  const tuners::Gains gk{k * g.kp, k * g.ki, g.kff};
-  law.Track(u0, 0.0, in.t_gt_c, gk);
-  double lo = 1e9, hi = -1e9;
   const int n = 8000;
-  for (int t = 0; t < n; ++t) {
-    const plant::Measurements m = sensors.Sample(p.Outputs(), 1.0);
-    const double e = 515.3 - m.y_c;
-    const double u = law.Step(e, m.t_gt_c, gk, 1.0).u_kg_s;
-    if (t >= n - 1500) lo = std::min(lo, e), hi = std::max(hi, e);
-    if (!p.Advance(u, in, 1.0).ok()) return false;
+  scenarios::Scenario sc = test_support::SetpointStepScenario(n, 515.0, 515.3, 545.0, ms_kg_s);
+  test_support::MakeNoiseFree(sc);
+  plant::TruthPlant p;
+  double lo = 1e9, hi = -1e9;
+  try {
+    for (const auto& r : test_support::RunClosedLoop(sc, {.plant = &p, .fixed = tuners::Gains{k * g.kp, k * g.ki, g.kff}}))
+      if (r.k >= n - 1500) lo = std::min(lo, r.obs.e_c), hi = std::max(hi, r.obs.e_c);
+  } catch (const std::runtime_error&) {
+    return false;  // the plant failed: not settled
   }
   return hi - lo < 0.03;
 }

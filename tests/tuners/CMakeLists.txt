@@ -1,9 +1,9 @@
 # Tests of tuners/ (one executable per source unit).
 hrsg_add_test(lstm_network_test SOURCES lstm_network_test.cc LIBS hrsg::test_support hrsg::tuners nlohmann_json::nlohmann_json)
-hrsg_add_test(control_law_test SOURCES control_law_test.cc LIBS hrsg::tuners hrsg::plant LABELS unit)
-hrsg_add_test(baseline_pi_test SOURCES baseline_pi_test.cc LIBS hrsg::tuners hrsg::plant LABELS unit)
+hrsg_add_test(control_law_test SOURCES control_law_test.cc LIBS hrsg::test_support hrsg::tuners hrsg::plant LABELS unit)
+hrsg_add_test(baseline_pi_test SOURCES baseline_pi_test.cc LIBS hrsg::test_support hrsg::tuners hrsg::plant LABELS unit)
 hrsg_add_test(mlp_test SOURCES mlp_test.cc LIBS hrsg::tuners nlohmann_json::nlohmann_json LABELS unit)
-hrsg_add_test(pinn_tuner_test SOURCES pinn_tuner_test.cc LIBS hrsg::tuners hrsg::plant LABELS unit)
+hrsg_add_test(pinn_tuner_test SOURCES pinn_tuner_test.cc LIBS hrsg::test_support hrsg::tuners hrsg::plant LABELS unit)
 hrsg_add_test(lstm_tuner_test SOURCES lstm_tuner_test.cc LIBS hrsg::tuners)
 hrsg_add_test(tuner_test SOURCES tuner_test.cc LIBS hrsg::tuners LABELS unit)
-hrsg_add_test(loop_stability_test SOURCES loop_stability_test.cc LIBS hrsg::tuners hrsg::plant LABELS unit)
+hrsg_add_test(loop_stability_test SOURCES loop_stability_test.cc LIBS hrsg::test_support hrsg::tuners hrsg::plant LABELS unit)

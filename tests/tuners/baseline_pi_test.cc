@@ -12,6 +12,8 @@
 #include "plant/reduced_plant.h"
 #include "plant/sensors.h"
 #include "tuners/control_law.h"
+#include "tests/support/closed_loop.h"
+#include "tests/support/fixtures.h"
 
 namespace hrsg::tuners {
 namespace {
@@ -90,25 +92,14 @@ TEST(BaselinePi, PaperGainsReadAsPercentOfTheValveRangeAndAnIntegralTime) {
   EXPECT_FALSE(GainEnvelope{}.Contains(g));
 }
 
-/// Closed loop at nominal: plant, noise-free thermocouple, baseline law;
-/// setpoint 515 -> 516 C at t = 0. Returns y per step.
+/// Closed loop at nominal (test_support::RunClosedLoop): reduced plant,
+/// noise-free thermocouple, the law with gains g; setpoint 515 -> 516 C at
+/// the first step. Returns the true outlet after each step.
 std::vector<double> SetpointStepResponse(const Gains& g, int steps) {
-  plant::ReducedPlant p;
-  const plant::ExogenousInputs in{530.0, 65.0, 0.0};
-  double u = p.InitializeSteady(0.0, in, 515.0);
-  plant::SensorParams sp;
-  sp.temperature_noise_sd_c = sp.exhaust_noise_sd_c = sp.flow_noise_sd_kg_s = 0.0;
-  plant::SensorSuite sensors(sp, 1);
-  sensors.Initialize(p.Outputs());
-  ControlLaw law;
-  law.Track(u, 0.0, 530.0, g);
+  scenarios::Scenario sc = test_support::SetpointStepScenario(steps, 515.0, 516.0);
+  test_support::MakeNoiseFree(sc);
   std::vector<double> y;
-  for (int k = 0; k < steps; ++k) {
-    const plant::Measurements m = sensors.Sample(p.Outputs(), 1.0);
-    u = law.Step(516.0 - m.y_c, m.t_gt_c, g, 1.0).u_kg_s;
-    EXPECT_TRUE(p.Advance(u, in, 1.0).ok());
-    y.push_back(p.Outputs().y_c);
-  }
+  for (const auto& r : test_support::RunClosedLoop(sc, {.fixed = g})) y.push_back(r.y_next_c);
   return y;
 }
 

@@ -14,6 +14,8 @@
 #include "plant/reduced_plant.h"
 #include "plant/sensors.h"
 #include "tuners/gains.h"
+#include "tests/support/closed_loop.h"
+#include "tests/support/fixtures.h"
 
 namespace hrsg::tuners {
 namespace {
@@ -300,27 +302,16 @@ TEST(GainEnvelope, EveryCornerOfTheDefaultEnvelopeIsStableAtNominal) {
   for (int corner = 0; corner < 4; ++corner) {
     const Gains g{corner & 1 ? env.kp_max : env.kp_min, corner & 2 ? env.ki_max : env.ki_min, env.kff_max};
     SCOPED_TRACE("kp " + std::to_string(g.kp) + " ki " + std::to_string(g.ki));
-    plant::ReducedPlant p;
-    const plant::ExogenousInputs in{530.0, 65.0, 0.0};
-    double u = p.InitializeSteady(0.0, in, 515.0);
-    plant::SensorParams sp;
-    sp.temperature_noise_sd_c = sp.exhaust_noise_sd_c = sp.flow_noise_sd_kg_s = 0.0;
-    plant::SensorSuite sensors(sp, 1);
-    sensors.Initialize(p.Outputs());
-    ControlLaw law;
     const double r = 516.0;
+    scenarios::Scenario sc = test_support::SetpointStepScenario(8000.0, 515.0, r);
+    test_support::MakeNoiseFree(sc);
     double early = 0.0, late = 0.0;
     int saturated = 0;
-    for (int k = 0; k < 8000; ++k) {
-      const plant::Measurements m = sensors.Sample(p.Outputs(), 1.0);
-      if (k == 0) law.Track(u, r - m.y_c, m.t_gt_c, g);
-      const LawOutput o = law.Step(r - m.y_c, m.t_gt_c, g, 1.0);
-      u = o.u_kg_s;
-      saturated += o.saturated;
-      ASSERT_TRUE(p.Advance(u, in, 1.0).ok());
-      const double dev = std::abs(p.Outputs().y_c - r);
-      if (k >= 2000 && k < 4000) early = std::max(early, dev);
-      if (k >= 6000) late = std::max(late, dev);
+    for (const auto& rec : test_support::RunClosedLoop(sc, {.fixed = g})) {
+      saturated += rec.law.saturated;
+      const double dev = std::abs(rec.y_next_c - r);
+      if (rec.k >= 2000 && rec.k < 4000) early = std::max(early, dev);
+      if (rec.k >= 6000) late = std::max(late, dev);
     }
     EXPECT_EQ(saturated, 0);
     EXPECT_TRUE(late < 1e-3 || late < 0.6 * early) << "early " << early << " late " << late;

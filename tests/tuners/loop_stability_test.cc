@@ -15,6 +15,8 @@
 #include "plant/sensors.h"
 #include "tuners/baseline_pi.h"
 #include "tuners/control_law.h"
+#include "tests/support/closed_loop.h"
+#include "tests/support/fixtures.h"
 
 namespace hrsg::tuners {
 namespace {
@@ -143,30 +145,12 @@ TEST(LoopStabilityTest, LagsCostMargin) {
 // near 0 when the loop decays, of the order of the step or more (the valve's
 // limits bound a growing oscillation) when it does not.
 double GrowthRatio(double ms_kg_s, const Gains& g, double k) {
-  plant::ReducedPlant p;
-  plant::ExogenousInputs in;
-  in.t_gt_c = 520.0;
-  in.steam_flow_kg_s = ms_kg_s;
-  const double u0 = p.InitializeSteady(0.0, in, 515.0);
-  plant::SensorParams sp;
-  sp.temperature_noise_sd_c = 0.0;
-  sp.exhaust_noise_sd_c = 0.0;
-  sp.flow_noise_sd_kg_s = 0.0;
-  plant::SensorSuite sensors(sp, 1);
-  sensors.Initialize(p.Outputs());
-  ControlLaw law;
-  const Gains gk{k * g.kp, k * g.ki, g.kff};
-  const double r = 515.5;
-  law.Track(u0, 0.0, in.t_gt_c, gk);
-  double lo = 1e9, hi = -1e9;
   const int n = 6000;
-  for (int t = 0; t < n; ++t) {
-    const plant::Measurements m = sensors.Sample(p.Outputs(), 1.0);
-    const double e = r - m.y_c;
-    const double u = law.Step(e, m.t_gt_c, gk, 1.0).u_kg_s;
-    if (t >= n - 1000) lo = std::min(lo, e), hi = std::max(hi, e);
-    EXPECT_TRUE(p.Advance(u, in, 1.0).ok());
-  }
+  scenarios::Scenario sc = test_support::SetpointStepScenario(n, 515.0, 515.5, 520.0, ms_kg_s);
+  test_support::MakeNoiseFree(sc);
+  double lo = 1e9, hi = -1e9;
+  for (const auto& r : test_support::RunClosedLoop(sc, {.fixed = Gains{k * g.kp, k * g.ki, g.kff}}))
+    if (r.k >= n - 1000) lo = std::min(lo, r.obs.e_c), hi = std::max(hi, r.obs.e_c);
   return (hi - lo) / 0.5;
 }
 

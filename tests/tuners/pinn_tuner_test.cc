@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -14,34 +15,18 @@
 #include "plant/sensors.h"
 #include "tuners/baseline_pi.h"
 #include "tuners/control_law.h"
+#include "tests/support/closed_loop.h"
+#include "tests/support/fixtures.h"
 
 namespace hrsg::tuners {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-Observation Nominal(double t_s = 1.0) {
-  Observation o;
-  o.t_s = t_s;
-  o.dt_s = 1.0;
-  o.r_c = 515.0;
-  o.y_c = 515.2;
-  o.e_c = -0.2;
-  o.x2_c = 490.9;
-  o.t_in_c = 495.0;
-  o.t_gt_c = 530.0;
-  o.steam_flow_kg_s = 65.0;
-  o.u_applied_kg_s = 0.86;
-  return o;
-}
+/// The nominal operating point (test_support::NominalObservation).
+Observation Nominal(double t_s = 1.0) { return test_support::NominalObservation(t_s); }
 
 // ---------------------------------------------------------------- closed loop
-
-double ExhaustTemp(double t) {
-  if (t <= 1000.0) return 530.0;
-  if (t >= 1300.0) return 560.0;
-  return 530.0 + 30.0 * (t - 1000.0) / 300.0;
-}
 
 struct LoopTrace {
   double iae_after_c_s{0.0};      // from the leak onset, true outlet
@@ -51,51 +36,35 @@ struct LoopTrace {
   bool ok{true};
 };
 
-// Reduced plant + sensors + the one control law with the PINN's gains: a leak
+// Reduced plant + sensors + the one control law with the PINN's gains
+// (test_support::RunClosedLoop, fed as the run loop feeds a tuner): a leak
 // of `leak_kg_s` from t = 1000 s and a T_gt ramp 530 -> 560 degC over
 // 1000-1300 s (the paper scenario of DESIGN.md).
 LoopTrace RunLeakLoop(PinnTuner& tuner, std::uint64_t seed, double duration_s = 4000.0, double leak_kg_s = 0.25) {
-  plant::ReducedPlant plant;
-  plant::SensorSuite sensors({}, seed);
-  ControlLaw law;
-  const double r = 515.0, dt = 1.0;
-  plant::ExogenousInputs ex{530.0, 65.0, 0.0};
-  double u = plant.InitializeSteady(0.0, ex, r);
-  sensors.Initialize(plant.Outputs());
-  law.Track(u, 0.0, 530.0, tuner.config().center);
+  scenarios::Scenario sc = test_support::SteadyScenario(duration_s, seed);
+  sc.exhaust_temp_c = scenarios::Schedule({{0.0, 530.0}, {1000.0, 530.0}, {1300.0, 560.0}});
+  test_support::AddLeak(sc, 1000.0, leak_kg_s);
   LoopTrace tr;
-  const int steps = static_cast<int>(duration_s / dt);
-  for (int k = 1; k <= steps; ++k) {
-    const double t0 = (k - 1) * dt, t = k * dt;
-    ex.t_gt_c = ExhaustTemp(t0);
-    ex.leak_kg_s = t0 >= 1000.0 ? leak_kg_s : 0.0;
-    if (!plant.Advance(u, ex, dt).ok()) {
-      tr.ok = false;
-      break;
-    }
-    const plant::Measurements m = sensors.Sample(plant.Outputs(), dt);
-    Observation o;
-    o.t_s = t;
-    o.dt_s = dt;
-    o.r_c = r;
-    o.y_c = m.y_c;
-    o.e_c = r - m.y_c;
-    o.x2_c = m.x2_c;
-    o.t_in_c = m.t_in_c;
-    o.t_gt_c = m.t_gt_c;
-    o.steam_flow_kg_s = m.steam_flow_kg_s;
-    o.u_applied_kg_s = u;
-    const Gains g = tuner.Propose(o);
-    EXPECT_TRUE(tuner.config().envelope.Contains(g)) << "t = " << t;
-    u = law.Step(o.e_c, o.t_gt_c, g, dt).u_kg_s;
-    const double e = r - plant.Outputs().y_c;
-    if (t >= 1000.0) {
-      tr.iae_after_c_s += std::abs(e) * dt;
+  test_support::LoopOptions opt;
+  opt.tuner = &tuner;
+  opt.keep_records = false;
+  opt.on_step = [&](const test_support::LoopRecord& r) {
+    EXPECT_TRUE(tuner.config().envelope.Contains(r.gains)) << "t = " << r.t_s;
+    const double e = r.r_c - r.y_c;
+    if (r.t_s >= 1000.0) {
+      tr.iae_after_c_s += std::abs(e) * sc.dt_s;
       tr.max_abs_e_after_c = std::max(tr.max_abs_e_after_c, std::abs(e));
     }
-    if (t > duration_s - 1000.0) tr.max_abs_e_final_c = std::max(tr.max_abs_e_final_c, std::abs(e));
-    tr.y_c.push_back(plant.Outputs().y_c);
-    tr.u_kg_s.push_back(u);
+    if (r.t_s > duration_s - 1000.0) tr.max_abs_e_final_c = std::max(tr.max_abs_e_final_c, std::abs(e));
+    tr.y_c.push_back(r.y_c);
+    tr.u_kg_s.push_back(r.u_cmd_kg_s);
+    return true;
+  };
+  try {
+    test_support::RunClosedLoop(sc, opt);
+  } catch (const std::runtime_error& e) {
+    ADD_FAILURE() << e.what();
+    tr.ok = false;
   }
   return tr;
 }
@@ -118,8 +87,9 @@ TEST(PinnTuner, OnlineLearningRejectsLeakBetterThanFrozenNetwork) {
   RecordProperty("leak_learned_kg_s", std::to_string(learning.leak_learned_kg_s()));
   // Steady-state error back within +-0.5 degC with learning on.
   EXPECT_LT(on.max_abs_e_final_c, 0.5);
-  // Measured: IAE 97.0 vs 252.8 degC s, peak |e| 0.76 vs 1.15 degC (seed 42;
-  // 101.6 and 0.77 with the lag-free rollout, rollout_*_tau_s = 0).
+  // Measured: IAE 100.2 vs 252.8 degC s, peak |e| 0.78 vs 1.15 degC (seed 42,
+  // the loop of test_support::RunClosedLoop; 101.6 and 0.77 were measured
+  // with the lag-free rollout, rollout_*_tau_s = 0, on the earlier loop).
   EXPECT_LT(on.iae_after_c_s, 0.6 * off.iae_after_c_s)
       << "learning " << on.iae_after_c_s << " frozen " << off.iae_after_c_s;
   EXPECT_LT(on.max_abs_e_after_c, 0.85 * off.max_abs_e_after_c);
