@@ -7,3 +7,6 @@ hrsg_add_test(pinn_tuner_test SOURCES pinn_tuner_test.cc LIBS hrsg::test_support
 hrsg_add_test(lstm_tuner_test SOURCES lstm_tuner_test.cc LIBS hrsg::tuners)
 hrsg_add_test(tuner_test SOURCES tuner_test.cc LIBS hrsg::tuners LABELS unit)
 hrsg_add_test(loop_stability_test SOURCES loop_stability_test.cc LIBS hrsg::test_support hrsg::tuners hrsg::plant LABELS unit)
+# The contract of tuners/tuner.h over every registered tuner (supervisor/tuner_registry.h), parameterised by tuner id.
+hrsg_add_test(tuner_contract_test SOURCES tuner_contract_test.cc
+  LIBS hrsg::test_support hrsg::supervisor hrsg::tuners LABELS unit)
