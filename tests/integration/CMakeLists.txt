@@ -54,3 +54,7 @@ hrsg_add_test(envelope_targets_test SOURCES envelope_targets_test.cc LIBS hrsg::
 hrsg_add_test(lstm_schedule_test SOURCES lstm_schedule_test.cc LIBS hrsg::supervisor hrsg::scenarios hrsg::tuners nlohmann_json::nlohmann_json)
 # Issue 19: the comparison out of sample over seeds 1-3 (72 closed-loop runs, ~45 s; slow).
 hrsg_add_test(comparison_test SOURCES comparison_test.cc LIBS hrsg::studies hrsg::scenarios LABELS slow)
+# Golden traces (tests/data/golden/README.md): 4 short RunScenario runs whose events.csv and a
+# decimated timeseries.csv must match the committed files; HRSG_UPDATE_GOLDEN=1 rewrites them.
+hrsg_add_test(golden_trace_test SOURCES golden_trace_test.cc
+  LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios LABELS integration)
