@@ -225,10 +225,8 @@ TEST(FdiEval, SeedsPerCellAreSeparateRunsSummedUpPerCell) {
   EXPECT_EQ(j["cells"][1]["run_results"].size(), 3u);
   EXPECT_EQ(j["cells"][1]["run_results"][2]["seed"], 45);
   EXPECT_EQ(j["cells"][1]["delay_s"]["mean"].get<double>(), rep.cells[1].delay.mean);
-  std::ifstream csv(dir / "fdi.csv");
-  std::string line;
   int rows = 0;
-  while (std::getline(csv, line)) rows += line.rfind("cell,", 0) == 0;
+  for (const auto& line : ::hrsg::test_support::ReadLines(dir / "fdi.csv")) rows += line.rfind("cell,", 0) == 0;
   EXPECT_EQ(rows, 6);
   // The markdown is the spread table.
   EXPECT_NE(FdiMarkdown(rep).find("| 0.2 | steady | step | 3 | 0 |"), std::string::npos) << FdiMarkdown(rep);

@@ -331,10 +331,7 @@ TEST(SeedSweep, EqualsSeparateRunsWithTheSeedSetAndWritesEverySummary) {
   EXPECT_NE(sw.runs[0].kpis.iae_c_s, sw.runs[4].kpis.iae_c_s);
 
   // sweep.csv: a header and one row per run, seed first.
-  std::istringstream csv(Slurp(out / "sweep.csv"));
-  std::string line;
-  std::vector<std::string> lines;
-  while (std::getline(csv, line)) lines.push_back(line);
+  const std::vector<std::string> lines = ::hrsg::test_support::ReadLines(out / "sweep.csv");
   ASSERT_EQ(lines.size(), 9u);
   EXPECT_EQ(lines[0], "seed," + SummaryCsvHeader());
   EXPECT_EQ(lines[1], "4," + SummaryCsvRow(sw.runs[0]));
