@@ -1,6 +1,6 @@
 # Tests of integration/ (one executable per source unit).
 hrsg_add_test(run_test SOURCES run_test.cc
-  LIBS hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS integration)
+  LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS integration)
 # The CLI tests run the real `hrsg` executable.
 target_compile_definitions(run_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>")
 add_dependencies(run_test hrsg)
@@ -9,17 +9,17 @@ add_dependencies(run_test hrsg)
 # into separate properties. `external`: the subject is another process (the
 # browser here, kill -9 below); scripts/test.sh leaves it out under sanitizers.
 find_package(PNG REQUIRED)
-hrsg_add_test(report_browser_test SOURCES report_browser_test.cc LIBS PNG::PNG LABELS external)
+hrsg_add_test(report_browser_test SOURCES report_browser_test.cc LIBS hrsg::test_support PNG::PNG LABELS external)
 target_compile_definitions(report_browser_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>"
   HRSG_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 add_dependencies(report_browser_test hrsg)
 
 hrsg_add_test(estimator_quiet_test SOURCES estimator_quiet_test.cc LIBS hrsg::supervisor LABELS integration)
 hrsg_add_test(sensor_fault_test SOURCES sensor_fault_test.cc
-  LIBS hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)
+  LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios hrsg::plant hrsg::estimators LABELS integration)
 
 # T31: `hrsg run` killed with SIGKILL at seeded random instants (docs/logging.md).
-hrsg_add_test(crash_test SOURCES crash_test.cc LIBS hrsg::supervisor nlohmann_json::nlohmann_json LABELS external)
+hrsg_add_test(crash_test SOURCES crash_test.cc LIBS hrsg::test_support hrsg::supervisor nlohmann_json::nlohmann_json LABELS external)
 target_compile_definitions(crash_test PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>")
 add_dependencies(crash_test hrsg)
 
@@ -54,3 +54,7 @@ hrsg_add_test(envelope_targets_test SOURCES envelope_targets_test.cc LIBS hrsg::
 hrsg_add_test(lstm_schedule_test SOURCES lstm_schedule_test.cc LIBS hrsg::supervisor hrsg::scenarios hrsg::tuners nlohmann_json::nlohmann_json)
 # Issue 19: the comparison out of sample over seeds 1-3 (72 closed-loop runs, ~45 s; slow).
 hrsg_add_test(comparison_test SOURCES comparison_test.cc LIBS hrsg::studies hrsg::scenarios LABELS slow)
+# Golden traces (tests/data/golden/README.md): 4 short RunScenario runs whose events.csv and a
+# decimated timeseries.csv must match the committed files; HRSG_UPDATE_GOLDEN=1 rewrites them.
+hrsg_add_test(golden_trace_test SOURCES golden_trace_test.cc
+  LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios LABELS integration)

@@ -20,7 +20,7 @@
 
 #include "studies/fdi_eval.h"
 #include "supervisor/runner.h"
-#include "tests/support/test_files.h"
+#include "tests/support/files.h"
 
 namespace hrsg::studies {
 namespace {
@@ -225,10 +225,8 @@ TEST(FdiEval, SeedsPerCellAreSeparateRunsSummedUpPerCell) {
   EXPECT_EQ(j["cells"][1]["run_results"].size(), 3u);
   EXPECT_EQ(j["cells"][1]["run_results"][2]["seed"], 45);
   EXPECT_EQ(j["cells"][1]["delay_s"]["mean"].get<double>(), rep.cells[1].delay.mean);
-  std::ifstream csv(dir / "fdi.csv");
-  std::string line;
   int rows = 0;
-  while (std::getline(csv, line)) rows += line.rfind("cell,", 0) == 0;
+  for (const auto& line : ::hrsg::test_support::ReadLines(dir / "fdi.csv")) rows += line.rfind("cell,", 0) == 0;
   EXPECT_EQ(rows, 6);
   // The markdown is the spread table.
   EXPECT_NE(FdiMarkdown(rep).find("| 0.2 | steady | step | 3 | 0 |"), std::string::npos) << FdiMarkdown(rep);
@@ -266,10 +264,10 @@ TEST(FdiEval, SeedsPerCellAreSeparateRunsSummedUpPerCell) {
   ASSERT_EQ(svgs.size(), 2u);
   EXPECT_EQ(svgs[0], dir / "delay_vs_size.svg");
   EXPECT_EQ(svgs[1], dir / "sizing_since_alarm.svg");
-  const std::string text = test_files::Slurp(svgs[0]);
+  const std::string text = ::hrsg::test_support::Slurp(svgs[0]);
   EXPECT_NE(text.find("steady, step"), std::string::npos);
   EXPECT_NE(text.find("f_design"), std::string::npos);
-  EXPECT_NE(test_files::Slurp(svgs[1]).find("0.2 kg/s, steady, step"), std::string::npos);
+  EXPECT_NE(::hrsg::test_support::Slurp(svgs[1]).find("0.2 kg/s, steady, step"), std::string::npos);
   FdiReport none = rep;
   for (auto& c : none.cells) c.delay = FdiSpreadOf({});
   std::filesystem::remove(dir / "delay_vs_size.svg");

@@ -23,7 +23,7 @@
 #include "studies/compare.h"
 #include "supervisor/manifest.h"
 #include "supervisor/runner.h"
-#include "tests/support/test_files.h"
+#include "tests/support/files.h"
 
 namespace hrsg::studies {
 namespace {
@@ -32,9 +32,9 @@ using namespace hrsg::supervisor;  // the runs a study is made of
 
 namespace fs = std::filesystem;
 
-fs::path TestDir(const std::string& leaf) { return test_files::FreshTestDir("hrsg_sweep_test", leaf); }
+fs::path TestDir(const std::string& leaf) { return ::hrsg::test_support::FreshTestDir("hrsg_sweep_test", leaf); }
 
-using test_files::Slurp;
+using ::hrsg::test_support::Slurp;
 
 std::string ErrorOf(const std::string& spec) {
   try {
@@ -331,10 +331,7 @@ TEST(SeedSweep, EqualsSeparateRunsWithTheSeedSetAndWritesEverySummary) {
   EXPECT_NE(sw.runs[0].kpis.iae_c_s, sw.runs[4].kpis.iae_c_s);
 
   // sweep.csv: a header and one row per run, seed first.
-  std::istringstream csv(Slurp(out / "sweep.csv"));
-  std::string line;
-  std::vector<std::string> lines;
-  while (std::getline(csv, line)) lines.push_back(line);
+  const std::vector<std::string> lines = ::hrsg::test_support::ReadLines(out / "sweep.csv");
   ASSERT_EQ(lines.size(), 9u);
   EXPECT_EQ(lines[0], "seed," + SummaryCsvHeader());
   EXPECT_EQ(lines[1], "4," + SummaryCsvRow(sw.runs[0]));
