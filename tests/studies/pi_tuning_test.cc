@@ -1,4 +1,4 @@
-// Tests of supervisor/pi_tuning (hrsg tune-pi, issue 19) and of the registry's
+// Tests of studies/pi_tuning (hrsg tune-pi, issue 19) and of the registry's
 // "pi_tuned" entry: the objective is the sum of the KPIs RunScenario reports
 // and the candidate-only loop is the loop fixed:pi_tuned makes; two starts
 // converge to one optimum that beats SIMC; the tuning is deterministic; bad

@@ -1,4 +1,4 @@
-// Tests of supervisor/sweep: the seed list grammar and its errors, the
+// Tests of studies/sweep: the seed list grammar and its errors, the
 // statistics against closed forms (exact binomial sums, a hand-computed
 // sample sd) and with non-finite KPIs, the baseline choice, a sweep equal to
 // separate runs with the seed set (byte for byte, per-seed summaries
