@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <toml++/toml.h>
 
+#include "scenarios/toml_file.h"
+
 namespace hrsg::plant {
 namespace {
 
@@ -32,14 +34,7 @@ std::string Where(const std::string& path, const toml::source_region& src) {
 }  // namespace
 
 ReducedModelParams LoadReducedModelParams(const std::string& path) {
-  toml::table doc;
-  try {
-    doc = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    std::ostringstream os;
-    os << path << ":" << e.source().begin.line << ":" << e.source().begin.column << ": " << e.description();
-    throw std::runtime_error(os.str());
-  }
+  const toml::table doc = scenarios::ParseTomlFile(path);
   const toml::table* tbl = doc["reduced_model"].as_table();
   if (!tbl) throw std::runtime_error(path + ": missing table [reduced_model]");
   for (const auto& [key, node] : *tbl) {

@@ -1,4 +1,4 @@
 hrsg_add_library(scenarios
   scenario.cc
 )
-target_link_libraries(hrsg_scenarios PRIVATE tomlplusplus::tomlplusplus)
+target_link_libraries(hrsg_scenarios PUBLIC tomlplusplus::tomlplusplus)

@@ -1,4 +1,5 @@
 #include "scenarios/scenario.h"
+#include "scenarios/toml_file.h"
 
 #include <algorithm>
 #include <cmath>
@@ -550,6 +551,8 @@ SupervisorSpec ParsePolicyFile(std::string_view toml_text, const std::string& so
   rd.OnlyKeys(root, "", {"supervisor"});
   return rd.Supervisor(rd.Required(root, nullptr, "", "supervisor"));
 }
+
+toml::table ParseTomlFile(const std::string& path) { return ParseToml(ReadFileText(path), path); }
 
 SupervisorSpec LoadPolicyFile(const std::string& path) { return ParsePolicyFile(ReadFileText(path), path); }
 

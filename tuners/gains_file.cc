@@ -2,6 +2,8 @@
 
 #include <toml++/toml.h>
 
+#include "scenarios/toml_file.h"
+
 #include <algorithm>
 #include <cmath>
 #include <iterator>
@@ -11,14 +13,7 @@
 namespace hrsg::tuners {
 
 Gains LoadPiTunedGains(const std::string& path) {
-  toml::table doc;
-  try {
-    doc = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    std::ostringstream os;
-    os << path << ":" << e.source().begin.line << ":" << e.source().begin.column << ": " << e.description();
-    throw std::runtime_error(os.str());
-  }
+  const toml::table doc = scenarios::ParseTomlFile(path);
   const toml::table* tbl = doc["gains"].as_table();
   if (!tbl) throw std::runtime_error(path + ": missing table [gains] (keys kp, ki, kff)");
   static const char* const kKeys[] = {"kp", "ki", "kff"};
