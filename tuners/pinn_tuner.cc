@@ -294,7 +294,9 @@ void PinnObjective::PhysicsAndLeak(const PinnStepData& d, double f, PinnLossResu
   double curv = (jm.df1_ds / s1) * (jm.df1_ds / s1) + (jm.df2_ds / s2) * (jm.df2_ds / s2);
   double dleak = 0.0, curv_leak = 0.0;
   const double sf = d.leak_sigma_kg_s;
-  if (std::isfinite(sf) && sf > 0.0 && std::isfinite(d.leak_estimate_kg_s)) {
+  // sf^2 > 0, not sf > 0: a sigma below 1.5e-154 kg/s squares to 0 and the
+  // prior's curvature would divide by zero (the tuner contract's absurd inputs).
+  if (std::isfinite(sf) && sf * sf > 0.0 && std::isfinite(d.leak_estimate_kg_s)) {
     const double q = (f - d.leak_estimate_kg_s) / sf;
     res.leak = 0.5 * q * q;
     dleak = q / sf;
