@@ -399,8 +399,7 @@ CampaignReport RunCampaign(const CampaignOptions& opt) {
     j["switches"] = rep.alarms.switches;
     j["rss_mib_warm"] = rep.rss_mib_warm;
     j["rss_mib_final"] = rep.rss_mib_final;
-    formats::StringifyNonFinite(j);  // T37 (json_rule.h)
-    supervisor::WriteFileAtomically(out / "campaign.json", j.dump(2) + "\n");
+    supervisor::WriteFileAtomically(out / "campaign.json", formats::DumpJson(j, 2) + "\n");  // T37
     supervisor::WriteFileAtomically(out / "campaign.md", CampaignMarkdown(rep));
   }
   return rep;
@@ -500,8 +499,7 @@ SoakReport RunSoak(const SoakOptions& opt) {
     j["invariant_violations"] = rep.invariants.violations();
     j["steps"] = rep.invariants.steps;
     j["rss_mib"] = rep.rss_mib;
-    formats::StringifyNonFinite(j);  // T37 (json_rule.h)
-    supervisor::WriteFileAtomically(out / "soak.json", j.dump(2) + "\n");
+    supervisor::WriteFileAtomically(out / "soak.json", formats::DumpJson(j, 2) + "\n");  // T37
     supervisor::WriteFileAtomically(out / "soak.md", SoakMarkdown(rep));
   }
   return rep;

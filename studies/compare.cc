@@ -178,8 +178,8 @@ void WriteCompareSummary(const std::filesystem::path& out, const std::vector<sup
   }
   supervisor::WriteFileAtomically(out / "summary.csv", csv);
   supervisor::WriteFileAtomically(out / "summary.md", supervisor::KpiTable(results));
-  formats::StringifyNonFinite(list);  // T37: the kpis.json rule ("NaN", "Infinity", "-Infinity")
-  supervisor::WriteFileAtomically(out / "summary.json", list.dump(2) + "\n");  // last: the completion marker
+  // T37: the kpis.json rule ("NaN", "Infinity", "-Infinity").
+  supervisor::WriteFileAtomically(out / "summary.json", formats::DumpJson(list, 2) + "\n");  // last: the completion marker
 }
 
 std::vector<supervisor::RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& scs, const CompareOptions& opt) {

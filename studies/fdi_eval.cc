@@ -420,8 +420,7 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
     f["alarms_per_day"] = ff.alarms_per_day;
     f["design_alarms_per_day"] = ff.design_alarms_per_day;
     j["fault_free"] = f;
-    formats::StringifyNonFinite(j);  // T37 (json_rule.h)
-    supervisor::WriteFileAtomically(out / "fdi.json", j.dump(2) + "\n");
+    supervisor::WriteFileAtomically(out / "fdi.json", formats::DumpJson(j, 2) + "\n");  // T37
     supervisor::WriteFileAtomically(out / "fdi.md", FdiMarkdown(rep));
   }
   return rep;

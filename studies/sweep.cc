@@ -399,10 +399,9 @@ SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scs, const SweepOp
     per_scenario.push_back(sj);
   }
   j["scenarios"] = per_scenario;
-  formats::StringifyNonFinite(j);  // T37
   supervisor::WriteFileAtomically(out / "sweep.csv", csv);
   supervisor::WriteFileAtomically(out / "sweep.md", SweepTable(result));
-  supervisor::WriteFileAtomically(out / "sweep.json", j.dump(2) + "\n");  // last: the completion marker
+  supervisor::WriteFileAtomically(out / "sweep.json", formats::DumpJson(j, 2) + "\n");  // last: the completion marker
   return result;
 }
 

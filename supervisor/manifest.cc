@@ -1,5 +1,7 @@
 #include "supervisor/manifest.h"
 
+#include "formats/json_rule.h"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -372,7 +374,7 @@ ordered_json ManifestHead(const char* kind, std::uint64_t seed, const ordered_js
   m["log_format"] = kLogFormat;
   m["kind"] = kind;
   m["master_seed"] = seed;
-  m["config_sha256"] = Sha256Hex(config.dump());
+  m["config_sha256"] = Sha256Hex(formats::DumpJson(config));
   m["config"] = config;
   m["build"] = {{"compiler_id", HRSG_CXX_COMPILER_ID},
                 {"compiler", __VERSION__},
@@ -386,7 +388,7 @@ ordered_json ManifestHead(const char* kind, std::uint64_t seed, const ordered_js
 std::string RunManifestJson(const scenarios::Scenario& sc, const RunOptions& opt) {
   ordered_json m = ManifestHead("run", sc.seed, ConfigJson(sc, opt, ScenarioText(sc)), SourceDir(opt));
   m["rerun"] = "hrsg rerun DIR";
-  return m.dump(2) + "\n";
+  return formats::DumpJson(m, 2) + "\n";
 }
 
 void WriteRunManifest(const scenarios::Scenario& sc, const RunOptions& opt) {
@@ -451,7 +453,7 @@ std::string ReplayManifestJson(const std::string& data_path, const ReplayOptions
   std::error_code ec;
   m["data_file_absolute"] = fs::absolute(data_path, ec).lexically_normal().string();
   m["rerun"] = "hrsg rerun DIR";
-  return m.dump(2) + "\n";
+  return formats::DumpJson(m, 2) + "\n";
 }
 
 void WriteReplayManifest(const std::string& data_path, const ReplayOptions& opt) {
@@ -560,7 +562,7 @@ void RerunReplay(const ordered_json& m, const fs::path& mpath, const fs::path& o
                              sha + " in " + mpath.string() + "; rerun refused (other data cannot reproduce it)");
   r.data_file = use;
   ReplayOptions opt = ReplayOptionsFrom(c);
-  r.config_sha256_now = Sha256Hex(ReplayConfigJson(path, now, opt).dump());
+  r.config_sha256_now = Sha256Hex(formats::DumpJson(ReplayConfigJson(path, now, opt)));
   if (r.config_sha256_now != r.config_sha256 && !force) {
     std::string changed;
     if (DataFiles(ReplaySourceDir(opt)) != c.at("data_files")) changed = " (files under data/ differ from the recorded SHA-256s)";
@@ -592,7 +594,7 @@ RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
     r.log_format = m.value("log_format", std::string("hrsg-run-log/1"));
     const ordered_json& c = m.at("config");
     r.config_sha256 = m.at("config_sha256").get<std::string>();
-    if (Sha256Hex(c.dump()) != r.config_sha256)
+    if (Sha256Hex(formats::DumpJson(c)) != r.config_sha256)
       throw std::runtime_error("config_sha256 does not match the recorded config (the manifest was edited)");
     if (r.kind == "replay") {
       RerunReplay(m, mpath, out, force, r);
@@ -618,10 +620,9 @@ RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
       if (c.contains("supervisor")) opt.supervisor = SupervisorSpecFrom(c.at("supervisor"));
       if (c.contains("label")) opt.label = c.at("label").get<std::string>();
       opt.out_dir = out.string();
-      r.config_sha256_now = Sha256Hex(ConfigJson(sc, opt, s.at("text").is_string()
-                                                              ? std::optional<std::string>(s.at("text").get<std::string>())
-                                                              : std::nullopt)
-                                          .dump());
+      const std::optional<std::string> text =
+          s.at("text").is_string() ? std::optional<std::string>(s.at("text").get<std::string>()) : std::nullopt;
+      r.config_sha256_now = Sha256Hex(formats::DumpJson(ConfigJson(sc, opt, text)));
       if (r.config_sha256_now != r.config_sha256 && !force) {
         std::string changed;
         const ordered_json now = DataFiles(SourceDir(opt));

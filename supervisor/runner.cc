@@ -283,8 +283,7 @@ std::string KpisJson(const RunResult& r) {
   // dropouts; each also a log_error event) and the records they lost.
   j["log_issues"] = r.log_issues;
   j["log_records_lost"] = r.log_records_lost;
-  formats::StringifyNonFinite(j);  // every double above, under the same rule
-  return j.dump(2);
+  return formats::DumpJson(j, 2);  // every double above under the same rule
 }
 
 std::string KpiTable(const std::vector<RunResult>& results) {

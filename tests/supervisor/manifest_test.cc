@@ -215,6 +215,46 @@ TEST_F(Manifest, AReplayWritesAManifestAndItsRerunReproducesItBitForBit) {
   EXPECT_NE(FormatRerun(r).find("rerun of the replay"), std::string::npos);
 }
 
+TEST_F(Manifest, ADataFileNameThatIsNotUtf8GivesAStrictManifestAndAClearRerunRefusal) {
+  // File names are bytes; JSON is UTF-8. The manifest records the name with
+  // U+FFFD in place of the bad byte (formats::DumpJson) instead of failing
+  // the replay at its end with nlohmann's type_error 316.
+  const fs::path good = MakeRecording(root_, scenario_);
+  const fs::path data = root_ / "export\xfe.csv";
+  fs::copy_file(good, data);
+  ReplayRecording(data.string(), Replay(root_ / "r"));
+  const std::string text = Slurp(root_ / "r" / "manifest.json");
+  ASSERT_TRUE(nlohmann::json::accept(text));
+  const nlohmann::json m = nlohmann::json::parse(text);
+  EXPECT_EQ(m.at("log_format"), kLogFormat);
+  EXPECT_EQ(m.at("config").at("data").at("path"), (root_ / "export\xEF\xBF\xBD.csv").string());
+  // The recorded name no longer opens the file: the rerun says so, naming it.
+  try {
+    Rerun(root_ / "r", root_ / "r.again");
+    ADD_FAILURE() << "a rerun from a lossy data path must be refused";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("export"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(Manifest, ARerunSaysWhichLogFormatTheRunWasWrittenIn) {
+  ASSERT_NO_THROW(RunScenario(scenarios::LoadScenario(scenario_.string()), Options("a")));
+  const RerunReport r = Rerun(root_ / "a", root_ / "a.again");
+  EXPECT_EQ(r.log_format, kLogFormat);
+  EXPECT_NE(FormatRerun(r).find(std::string("log format ") + kLogFormat + " (same now)"), std::string::npos)
+      << FormatRerun(r);
+  // A manifest of log format 1 (before the key existed) is read as such and
+  // the report says the bytes cannot match by construction.
+  std::string text = Slurp(root_ / "a" / "manifest.json");
+  const auto at = text.find("  \"log_format\"");
+  ASSERT_NE(at, std::string::npos);
+  text.erase(at, text.find('\n', at) + 1 - at);
+  std::ofstream(root_ / "a" / "manifest.json", std::ios::trunc) << text;
+  const RerunReport old = Rerun(root_ / "a", root_ / "a.again2");
+  EXPECT_EQ(old.log_format, "hrsg-run-log/1");
+  EXPECT_NE(FormatRerun(old).find("DIFFERS now"), std::string::npos) << FormatRerun(old);
+}
+
 TEST_F(Manifest, ReplayConfigHashMovesWithEveryOption) {
   const fs::path data = MakeRecording(root_, scenario_);
   const auto hash = [&](const ReplayOptions& o) {
