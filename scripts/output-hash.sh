@@ -15,8 +15,8 @@
 # clock) is hashed with SHA-256; the two sets must be identical.
 #
 # Build A's hashes and replay input are cached in BUILD_DIR_A/output-hash-cache/
-# under the SHA-256 of its binary, so comparing many candidates against one
-# baseline runs the baseline once.
+# under the SHA-256 of its binary and of the shipped scenarios and models, so
+# comparing many candidates against one baseline runs the baseline once.
 #
 # Exit status: 0 if every file matches, 1 on a mismatch (the differing files
 # are listed), 2 on a usage error or a failed command. HRSG_OUTPUT_KEEP=1 keeps
@@ -49,7 +49,9 @@ outputs() {  # LABEL BUILD_DIR: every command of one build into $work/LABEL
     { echo "output-hash.sh: $hrsg compare --seeds failed (see $out.log)" >&2; exit 2; }
   (cd "$out" && find . -type f ! -name manifest.json -print0 | sort -z | xargs -0 sha256sum) >"$work/$label.sha256"
 }
-key=$(sha256sum "$1/apps/hrsg" | cut -c1-16)
+# The key covers what the outputs depend on besides the binary: the shipped
+# scenarios and models it reads from the source tree.
+key=$( (sha256sum "$1/apps/hrsg"; cat "$root"/scenarios/*.toml "$root"/data/models/*) | sha256sum | cut -c1-16)
 cache=$1/output-hash-cache/$key
 if [ -f "$cache/A.sha256" ] && [ -f "$cache/replay-input.csv" ]; then
   cp "$cache/A.sha256" "$cache/replay-input.csv" "$work/"
