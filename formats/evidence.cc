@@ -31,11 +31,6 @@ Evidence& Evidence::Str(std::string_view key, std::string_view v) {
   return *this;
 }
 
-Evidence& Evidence::Null(std::string_view key) {
-  j_[std::string(key)] = nullptr;
-  return *this;
-}
-
 Evidence& Evidence::Obj(std::string_view key, const Evidence& child) {
   j_[std::string(key)] = child.j_;
   return *this;

@@ -29,7 +29,6 @@ class Evidence {
   Evidence& Int(std::string_view key, std::int64_t v);
   Evidence& Bool(std::string_view key, bool v);
   Evidence& Str(std::string_view key, std::string_view v);
-  Evidence& Null(std::string_view key);
   /// A nested object.
   Evidence& Obj(std::string_view key, const Evidence& child);
   /// An array of objects.
@@ -39,7 +38,6 @@ class Evidence {
 
   /// The object as one line of strict JSON.
   std::string Text() const;
-  const nlohmann::ordered_json& json() const { return j_; }
 
  private:
   nlohmann::ordered_json j_ = nlohmann::ordered_json::object();

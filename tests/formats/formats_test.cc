@@ -89,11 +89,10 @@ TEST(Evidence, KeysKeepTheirOrderAndNumbersFollowTheRule) {
                                .Bool("leak_estimate", false)
                                .Nums("range", range)
                                .Obj("gains", g)
-                               .Null("nothing")
                                .Text();
   EXPECT_EQ(text,
             R"({"channel":"y","value":"-Infinity","score":null,"cost":2.5,"steps":42,"leak_estimate":false,)"
-            R"("range":[-50.0,"Infinity"],"gains":{"kp":0.15969,"ki":"NaN","kff":0.015807},"nothing":null})");
+            R"("range":[-50.0,"Infinity"],"gains":{"kp":0.15969,"ki":"NaN","kff":0.015807}})");
   EXPECT_TRUE(nlohmann::json::accept(text));
 }
 
