@@ -36,7 +36,7 @@ void RegisterRun(CLI::App& app) {
   auto* seed_opt = cmd->add_option("--seed", args->seed,
                                    "Seed in place of the scenario's own (it draws the sensor noise and the PINN's "
                                    "initialisation); recorded in the manifest, so hrsg rerun repeats it");
-  seed_opt->check(CLI::Range(std::uint64_t{0}, studies::kSeedLimit - 1));
+  seed_opt->check(CLI::Range(std::uint64_t{0}, scenarios::kSeedLimit - 1));
   cmd->add_flag("--accommodate", args->accommodate,
                 "Fault accommodation: once the leak is sized, reduce the valve command by f_hat");
   cmd->add_flag("--no-anti-windup", args->no_anti_windup,

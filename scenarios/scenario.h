@@ -156,6 +156,11 @@ struct SupervisorSpec {
   SupervisorSpec Overlay(const SupervisorSpec& over) const;
 };
 
+/// Every seed is below this: a scenario's `seed` is a non-negative TOML
+/// integer (int64), and JSON readers parse integers as int64 too. The sweep's
+/// seed lists and `hrsg run --seed` check against it.
+inline constexpr std::uint64_t kSeedLimit = std::uint64_t{1} << 63;
+
 struct Scenario {
   std::string name;
   std::string description;

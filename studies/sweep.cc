@@ -24,7 +24,7 @@ std::uint64_t ParseSeed(std::string_view token, std::string_view item) {
   std::uint64_t v = 0;
   const char* end = token.data() + token.size();
   const auto [ptr, ec] = std::from_chars(token.data(), end, v);
-  if (token.empty() || ec != std::errc() || ptr != end || v >= kSeedLimit)
+  if (token.empty() || ec != std::errc() || ptr != end || v >= scenarios::kSeedLimit)
     throw std::invalid_argument("--seeds: '" + std::string(item) + "' is not a seed or a range A-B of seeds " +
                                 "(decimal integers in [0, 2^63))");
   return v;
@@ -325,7 +325,7 @@ SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scs, const SweepOp
   {
     std::set<std::uint64_t> seen;
     for (const auto seed : opt.seeds) {
-      if (seed >= kSeedLimit) throw std::invalid_argument("--seeds: seed " + std::to_string(seed) + " is not below 2^63");
+      if (seed >= scenarios::kSeedLimit) throw std::invalid_argument("--seeds: seed " + std::to_string(seed) + " is not below 2^63");
       if (!seen.insert(seed).second)
         throw std::invalid_argument("--seeds: seed " + std::to_string(seed) + " is listed twice");
     }

@@ -51,9 +51,6 @@ namespace hrsg::studies {
 /// number, A > B, a repeated seed, more than kMaxSweepSeeds).
 std::vector<std::uint64_t> ParseSeedList(const std::string& spec);
 inline constexpr std::size_t kMaxSweepSeeds = 10000;
-/// Seeds are below this (they fit a signed 64-bit integer, as in JSON readers
-/// that parse integers as int64): for the sweep and `hrsg run --seed`.
-inline constexpr std::uint64_t kSeedLimit = std::uint64_t{1} << 63;
 
 /// "1-3,7": the compact form of a seed list (runs of consecutive seeds joined).
 std::string FormatSeedList(const std::vector<std::uint64_t>& seeds);

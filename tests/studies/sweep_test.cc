@@ -441,7 +441,7 @@ TEST(SeedSweep, RefusesBadRequestsBeforeAnyRun) {
   bad.seeds = {3, 3};
   refused(bad, "--seeds: seed 3 is listed twice");
   bad = so;
-  bad.seeds = {kSeedLimit};
+  bad.seeds = {scenarios::kSeedLimit};
   refused(bad, "is not below 2^63");
   bad = so;
   bad.seeds.resize(kMaxSweepSeeds + 1);
