@@ -21,6 +21,8 @@ endif()
 option(HRSG_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(HRSG_BUILD_BENCH "Build the Google Benchmark executables" ON)
 option(HRSG_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+set(HRSG_SKIP_TEST_LABELS "" CACHE STRING
+    "Test executables with one of these labels (a list, e.g. slow;external) are not built")
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(SUNDIALS 6.4 REQUIRED)

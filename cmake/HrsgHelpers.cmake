@@ -60,10 +60,52 @@ endfunction()
 # hrsg_add_test(NAME SOURCES... LIBS libs...) -> a GoogleTest executable whose
 # tests are registered one by one with CTest. Tests find data through
 # HRSG_SOURCE_DIR, never the working directory.
+# An executable with a label in HRSG_SKIP_TEST_LABELS is not built at all
+# (the sanitized build of scripts/test.sh does not run `slow` or `external`
+# tests, so it does not compile them either).
+# RUNS_CLI: the test runs the real `hrsg` (built first; its path is
+# HRSG_CLI_PATH); DEFINITIONS: more compile definitions of the test.
 function(hrsg_add_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "RUNS_CLI" "" "SOURCES;LIBS;LABELS;DEFINITIONS" ${ARGN})
+  foreach(label IN LISTS T_LABELS)
+    if(label IN_LIST HRSG_SKIP_TEST_LABELS)
+      return()
+    endif()
+  endforeach()
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main hrsg_warnings)
-  target_compile_definitions(${name} PRIVATE HRSG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_compile_definitions(${name} PRIVATE HRSG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" ${T_DEFINITIONS})
+  if(T_RUNS_CLI)
+    target_compile_definitions(${name} PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>")
+    add_dependencies(${name} hrsg)
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${T_LABELS}")
+  set_property(TARGET ${name} PROPERTY HRSG_TEST_LABELS "${T_LABELS}")
+endfunction()
+
+# hrsg_label_tests(EXECUTABLE LABEL label TESTS Suite.Name...) adds `label` to
+# the named tests of an executable of hrsg_add_test (its other tests keep the
+# executable's labels). gtest_discover_tests registers the tests only when
+# CTest reads the discovered list, so the labels are set by a script CTest
+# includes after that list. CTest ignores a name that is not a test, so every
+# name is also recorded in the global property HRSG_LABELLED_TESTS, which the
+# test `labels_name_real_tests` (tests/CMakeLists.txt) compares with what
+# `ctest -N -L LABEL` lists: a renamed test cannot lose its label quietly.
+function(hrsg_label_tests name)
+  cmake_parse_arguments(T "" "LABEL" "TESTS" ${ARGN})
+  if(NOT TARGET ${name})
+    return()  # left out by HRSG_SKIP_TEST_LABELS
+  endif()
+  get_property(base TARGET ${name} PROPERTY HRSG_TEST_LABELS)
+  set(labels ${base} ${T_LABEL})
+  set(script "${CMAKE_CURRENT_BINARY_DIR}/${name}_labels_${T_LABEL}.cmake")
+  set(text "")
+  foreach(t IN LISTS T_TESTS)
+    string(APPEND text "set_tests_properties([=[${t}]=] PROPERTIES LABELS [=[${labels}]=])\n")
+  endforeach()
+  file(WRITE "${script}" "${text}")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${script}")
+  foreach(t IN LISTS T_TESTS)
+    set_property(GLOBAL APPEND PROPERTY HRSG_LABELLED_TESTS "${T_LABEL}=${t}")
+  endforeach()
 endfunction()

@@ -30,7 +30,9 @@ command -v "$cxx" >/dev/null || { echo "fuzz.sh: $cxx not found (scripts/install
 # always -Werror (tests/fuzz/CMakeLists.txt).
 # -O1 (asserts on), as libFuzzer's documentation builds its targets; it
 # also halves the build time against -O2 (scripts/test.sh, CI's budget).
-env -u CI cmake -S "$root" -B "$build" -DCMAKE_CXX_COMPILER="$cxx" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHRSG_FUZZ=ON \
+gen=()
+[ -f "$build/CMakeCache.txt" ] || gen=(-G Ninja)
+env -u CI cmake -S "$root" -B "$build" "${gen[@]}" -DCMAKE_CXX_COMPILER="$cxx" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHRSG_FUZZ=ON \
   "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1" -DHRSG_BUILD_BENCH=OFF >/dev/null
 env -u CI cmake --build "$build" -j "$jobs" --target "${targets[@]/#/fuzz_}"
 
