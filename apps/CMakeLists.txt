@@ -1,5 +1,6 @@
 add_executable(hrsg
   main.cc
+  cli.cc
   cmd_calibrate.cc
   cmd_compare.cc
   cmd_fdi.cc

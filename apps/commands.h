@@ -5,6 +5,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "apps/cli.h"  // the conventions every subcommand follows
+
 namespace hrsg::apps {
 
 void RegisterRun(CLI::App& app);

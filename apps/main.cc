@@ -1,11 +1,12 @@
 // hrsg: the command line of hrsg-ftc. A thin layer: parse, call the library.
-#include <iostream>
-
+#include "apps/cli.h"
 #include "apps/commands.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"hrsg: fault-tolerant supervisory control of HRSG steam temperature"};
   app.require_subcommand(1);
+  app.set_version_flag("--version", hrsg::apps::VersionText(), "Print the version and the source commit, then exit");
+  hrsg::apps::SetExample(&app, "hrsg run scenarios/paper_load_ramp_leak.toml --policy transient:pinn+lstm --out out/run");
   hrsg::apps::RegisterRun(app);
   hrsg::apps::RegisterReplay(app);
   hrsg::apps::RegisterCalibrate(app);
@@ -19,13 +20,5 @@ int main(int argc, char** argv) {
   hrsg::apps::RegisterLogCheck(app);
   hrsg::apps::RegisterCampaign(app);
   hrsg::apps::RegisterTunePi(app);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  } catch (const std::exception& e) {
-    std::cerr << "hrsg: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+  return hrsg::apps::RunCommandLine(app, argc, argv);
 }
