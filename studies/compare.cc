@@ -138,7 +138,8 @@ std::vector<supervisor::RunResult> RunGrid(const std::vector<GridRun>& runs, con
 
 std::string SummaryCsvHeader() {
   return "scenario,policy,plant,iae_c_s,max_overshoot_c,settling_time_s,control_effort_variance,max_undershoot_c,"
-         "time_outside_5c_s,switch_count";
+         "time_outside_5c_s,switch_count,accommodate,anti_windup,leak_detected,detection_delay_s,false_alarms,"
+         "f_hat_final_kg_s,f_true_kg_s";
 }
 
 std::string SummaryCsvRow(const supervisor::RunResult& r) {
@@ -160,6 +161,17 @@ std::string SummaryCsvRow(const supervisor::RunResult& r) {
   formats::AppendNumber(line, r.kpis.time_outside_5c_s);
   line += ',';
   line += std::to_string(r.switch_count);
+  // What summary.md shows besides: the run's switches (its policy's markers
+  // there), the leak detection and sizing (docs/outputs.md, summary.csv).
+  for (const bool b : {r.accommodate, r.anti_windup, r.fault.detected}) line += b ? ",1" : ",0";
+  line += ',';
+  if (r.fault.detection_delay_s) formats::AppendNumber(line, *r.fault.detection_delay_s);
+  line += ',';
+  line += std::to_string(r.fault.false_alarms);
+  line += ',';
+  formats::AppendNumber(line, r.fault.f_hat_final_kg_s);
+  line += ',';
+  formats::AppendNumber(line, r.fault.f_true_kg_s);
   return line;
 }
 

@@ -294,8 +294,11 @@ std::string KpiTable(const std::vector<RunResult>& results) {
   for (const auto& r : results) {
     os << "| " << r.scenario << " | " << r.policy << (r.accommodate ? " +acc" : "") << (r.anti_windup ? "" : " noAW") << " | " << std::fixed << std::setprecision(1) << r.kpis.iae_c_s
        << " | " << std::setprecision(2) << r.kpis.max_overshoot_c << " | ";
-    if (r.kpis.settling_time_s) os << std::setprecision(0) << *r.kpis.settling_time_s;
-    else os << "never";
+    // Ts = 0: the outlet never left the band from the KPI start on, which
+    // reads as a duration unless it is said.
+    if (!r.kpis.settling_time_s) os << "never";
+    else if (*r.kpis.settling_time_s == 0.0) os << "0 (in band)";
+    else os << std::setprecision(0) << *r.kpis.settling_time_s;
     os << " | " << std::setprecision(4) << r.kpis.control_effort_variance << " | " << std::setprecision(2)
        << r.kpis.max_undershoot_c << " | " << r.switch_count << " | " << (r.fault.detected ? "yes" : "no") << " | ";
     if (r.fault.detection_delay_s) os << std::setprecision(0) << *r.fault.detection_delay_s;

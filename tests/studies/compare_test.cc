@@ -110,6 +110,52 @@ TEST(ComparePolicies, EqualsSeparateRunsByteForByte) {
   EXPECT_TRUE(fs::exists(out / "summary.md"));
 }
 
+// summary.csv carries every column summary.md shows (issue 22): the
+// policy's markers as columns, the detection and the sizing; and summary.md
+// says what Ts = 0 means.
+TEST(CompareSummary, CsvCarriesEveryColumnOfTheMarkdownTable) {
+  RunResult r;
+  r.scenario = "s";
+  r.policy = "fixed:pi";
+  r.plant = "truth";
+  r.accommodate = true;
+  r.anti_windup = false;
+  r.kpis.iae_c_s = 12.5;
+  r.kpis.settling_time_s = 0.0;
+  r.fault.detected = true;
+  r.fault.detection_delay_s = 7.0;
+  r.fault.false_alarms = 2;
+  r.fault.f_hat_final_kg_s = 0.245;
+  r.fault.f_true_kg_s = 0.25;
+  const std::vector<std::string> header = test_support::SplitCsvLine(SummaryCsvHeader());
+  const std::vector<std::string> row = test_support::SplitCsvLine(SummaryCsvRow(r));
+  ASSERT_EQ(header.size(), row.size());
+  std::map<std::string, std::string> cell;
+  for (size_t i = 0; i < header.size(); ++i) cell[header[i]] = row[i];
+  EXPECT_EQ(cell.at("accommodate"), "1");
+  EXPECT_EQ(cell.at("anti_windup"), "0");
+  EXPECT_EQ(cell.at("leak_detected"), "1");
+  EXPECT_EQ(cell.at("detection_delay_s"), "7");
+  EXPECT_EQ(cell.at("false_alarms"), "2");
+  EXPECT_EQ(cell.at("f_hat_final_kg_s"), "0.245");
+  EXPECT_EQ(cell.at("f_true_kg_s"), "0.25");
+  EXPECT_EQ(cell.at("settling_time_s"), "0");
+  const std::string md = KpiTable({r});
+  EXPECT_NE(md.find("| s | fixed:pi +acc noAW | 12.5 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 0 (in band) |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| yes | 7 | 2 | 0.245 | 0.250 |"), std::string::npos) << md;
+
+  r.fault.detected = false;
+  r.fault.detection_delay_s.reset();
+  r.kpis.settling_time_s.reset();
+  const std::vector<std::string> undetected = test_support::SplitCsvLine(SummaryCsvRow(r));
+  for (size_t i = 0; i < header.size(); ++i) cell[header[i]] = undetected[i];
+  EXPECT_EQ(cell.at("leak_detected"), "0");
+  EXPECT_EQ(cell.at("detection_delay_s"), "");  // empty: not detected
+  EXPECT_EQ(cell.at("settling_time_s"), "");    // empty: never settled
+  EXPECT_NE(KpiTable({r}).find("| never |"), std::string::npos);
+}
+
 TEST(ComparePolicies, AccommodationFlagReachesEveryRun) {
   const fs::path out = TestDir("acc");
   CompareOptions co;
