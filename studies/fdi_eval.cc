@@ -198,27 +198,43 @@ FdiSpread FdiSpreadOf(std::vector<double> v) {
   return d;
 }
 
-FdiReport RunFdiEval(const FdiEvalOptions& opt) {
+namespace {
+
+/// One closed-loop run of the evaluation: a run of a grid cell, a cell's
+/// noise-free reference, or a fault-free day.
+struct FdiWork {
+  scenarios::Scenario scenario;
+  size_t cell;  ///< index into FdiReport::cells; kNoCell for a fault-free day
+  bool noise_free;
+};
+constexpr size_t kNoCell = static_cast<size_t>(-1);
+
+/// What the evaluation will do, fixed before any run: the report's cells
+/// (their runs' seeds set, their results empty) and every run to do.
+struct FdiPlan {
+  FdiReport rep;
+  std::vector<FdiWork> work;
+};
+
+/// Refuses invalid options, an unknown policy and an unknown plant before
+/// any run, so that a long evaluation cannot fail at its end on a typo.
+void CheckFdiOptions(const FdiEvalOptions& opt) {
   if (auto err = opt.Validate(); !err.empty()) throw std::invalid_argument("fdi-eval: " + err);
   supervisor::MakePolicy(opt.policy, supervisor::TunerIds());  // refuse an unknown policy before any run
   {
     scenarios::Scenario probe;
     supervisor::MakePlant(opt.plant, probe);  // and an unknown plant
   }
-  const auto wall0 = std::chrono::steady_clock::now();
-  const estimators::LeakEstimator design(estimators::LeakEstimatorConfigFor(opt.plant));
-  const double f_design = design.config().design_shift_kg_s;
+}
 
-  // Work items: every run of every cell, then each cell's noise-free run if
-  // asked, then the fault-free days (the last one possibly partial).
-  struct Item {
-    scenarios::Scenario scenario;
-    size_t cell;   ///< index into rep.cells; npos for a fault-free day
-    bool noise_free;
-  };
-  constexpr size_t kNoCell = static_cast<size_t>(-1);
-  std::vector<Item> work;
-  FdiReport rep;
+/// The cells of the grid and the work items: every run of every cell, then
+/// each cell's noise-free run if asked, then the fault-free days (the last
+/// one possibly partial). The seeds follow FdiEvalOptions::seed. Each cell's
+/// i.i.d. ARL1 comes from the estimator's `design`.
+FdiPlan PlanFdiRuns(const FdiEvalOptions& opt, const estimators::LeakEstimator& design) {
+  const double f_design = design.config().design_shift_kg_s;
+  FdiPlan plan;
+  FdiReport& rep = plan.rep;
   rep.policy = opt.policy;
   rep.plant = opt.plant;
   const auto per_cell = static_cast<std::uint64_t>(opt.seeds_per_cell);
@@ -240,7 +256,7 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
           if (per_cell > 1) sc.name += "-s" + std::to_string(seed);
           c.runs.push_back({});
           c.runs.back().seed = seed;
-          work.push_back({std::move(sc), i, false});
+          plan.work.push_back({std::move(sc), i, false});
         }
         rep.cells.push_back(c);
       }
@@ -249,22 +265,35 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
       const FdiCell& c = rep.cells[i];
       scenarios::Scenario sc = FdiCellScenario(c.size_kg_s, c.onset, c.ramp_s, c.runs.front().seed, 0.0, opt.onset_s);
       sc.name += "-noise-free";
-      work.push_back({std::move(sc), i, true});
+      plan.work.push_back({std::move(sc), i, true});
     }
   const std::uint64_t day_base = opt.seed + std::max<std::uint64_t>(1000, rep.cells.size() * per_cell);
   for (long d = 0; static_cast<double>(d) < opt.fault_free_days; ++d) {
     const double len = std::min(1.0, opt.fault_free_days - static_cast<double>(d)) * 86400.0;
     if (len < 1.0) break;
-    work.push_back({FdiFaultFreeScenario(day_base + static_cast<std::uint64_t>(d), len, opt.temperature_noise_sd_c),
-                    kNoCell, false});
+    scenarios::Scenario day =
+        FdiFaultFreeScenario(day_base + static_cast<std::uint64_t>(d), len, opt.temperature_noise_sd_c);
+    plan.work.push_back({std::move(day), kNoCell, false});
   }
+  return plan;
+}
 
+/// Creates the output folder and removes an older evaluation's files from
+/// it before the runs, so that a failed evaluation leaves none that look
+/// like its result.
+void ClearFdiOutputs(const FdiEvalOptions& opt) {
+  if (opt.out_dir.empty()) return;
   const std::filesystem::path out(opt.out_dir);
-  if (!opt.out_dir.empty()) {
-    std::filesystem::create_directories(out);
-    for (const char* f : {"fdi.csv", "fdi.json", "fdi.md", "delay_vs_size.svg", "sizing_since_alarm.svg"})
-      std::filesystem::remove(out / f);
-  }
+  std::filesystem::create_directories(out);
+  for (const char* f : {"fdi.csv", "fdi.json", "fdi.md", "delay_vs_size.svg", "sizing_since_alarm.svg"})
+    std::filesystem::remove(out / f);
+}
+
+/// Runs every work item (in parallel, each a separate RunScenario, kept
+/// under out_dir/runs/<name> with keep_runs), its result at its index.
+/// @throws std::runtime_error naming every run that failed, after all ended.
+std::vector<supervisor::RunResult> RunFdiWork(const FdiEvalOptions& opt, const std::vector<FdiWork>& work) {
+  const std::filesystem::path out(opt.out_dir);
   const int n = static_cast<int>(work.size());
   std::vector<supervisor::RunResult> results(n);
   std::vector<std::string> errors(n);
@@ -288,7 +317,38 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
       all_errors += e;
     }
   if (!all_errors.empty()) throw std::runtime_error("fdi-eval: " + all_errors);
+  return results;
+}
 
+/// One run of a cell scored from its fault KPIs: detection, delay and
+/// missed (no raise within the cell's ramp + missed_window_s), the leak at
+/// the alarm, the sizing trace and its T_settle, the sizing error.
+void ScoreCellRun(const supervisor::FaultKpis& f, double ramp_s, double missed_window_s, FdiCellRun& r) {
+  r.detected = f.detected;
+  r.delay_s = f.detection_delay_s;
+  r.missed = !(r.delay_s && *r.delay_s <= ramp_s + missed_window_s);
+  r.false_alarms = f.false_alarms;
+  r.f_at_alarm_kg_s = f.f_true_at_alarm_kg_s;
+  r.sizing_error_since_alarm_kg_s = f.sizing_error_since_alarm_kg_s;
+  {
+    // T_settle: from the end of the trace back, the last sample outside the tolerance.
+    const auto& e = r.sizing_error_since_alarm_kg_s;
+    const double tol = std::max(0.1 * f.f_true_kg_s, 0.02);
+    size_t k = e.size();
+    while (k > 0 && std::abs(e[k - 1]) <= tol) --k;
+    if (k < e.size()) r.sizing_settle_s = static_cast<double>(k) * supervisor::FaultKpis::kSizingTraceStepS;
+  }
+  r.f_hat_sizing_kg_s = f.f_hat_sizing_kg_s;
+  if (f.f_hat_sizing_kg_s && f.f_true_sizing_kg_s) {
+    r.sizing_error_kg_s = *f.f_hat_sizing_kg_s - *f.f_true_sizing_kg_s;
+    r.sizing_ok = std::abs(*r.sizing_error_kg_s) <= std::max(0.1 * *f.f_true_sizing_kg_s, 0.02);
+  }
+}
+
+/// The runs' results into the report: each cell's runs in seed order (the
+/// work's order), its noise-free delay, and the fault-free days' totals.
+void CollectFdiRuns(const FdiEvalOptions& opt, const std::vector<FdiWork>& work,
+                    const std::vector<supervisor::RunResult>& results, FdiReport& rep) {
   std::vector<size_t> next_run(rep.cells.size(), 0);
   FdiFaultFree& ff = rep.fault_free;
   for (size_t i = 0; i < work.size(); ++i) {
@@ -304,27 +364,13 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
       c.noise_free_delay_s = f.detection_delay_s;
       continue;
     }
-    FdiCellRun& r = c.runs[next_run[work[i].cell]++];
-    r.detected = f.detected;
-    r.delay_s = f.detection_delay_s;
-    r.missed = !(r.delay_s && *r.delay_s <= c.ramp_s + opt.missed_window_s);
-    r.false_alarms = f.false_alarms;
-    r.f_at_alarm_kg_s = f.f_true_at_alarm_kg_s;
-    r.sizing_error_since_alarm_kg_s = f.sizing_error_since_alarm_kg_s;
-    {
-      // T_settle: from the end of the trace back, the last sample outside the tolerance.
-      const auto& e = r.sizing_error_since_alarm_kg_s;
-      const double tol = std::max(0.1 * f.f_true_kg_s, 0.02);
-      size_t k = e.size();
-      while (k > 0 && std::abs(e[k - 1]) <= tol) --k;
-      if (k < e.size()) r.sizing_settle_s = static_cast<double>(k) * supervisor::FaultKpis::kSizingTraceStepS;
-    }
-    r.f_hat_sizing_kg_s = f.f_hat_sizing_kg_s;
-    if (f.f_hat_sizing_kg_s && f.f_true_sizing_kg_s) {
-      r.sizing_error_kg_s = *f.f_hat_sizing_kg_s - *f.f_true_sizing_kg_s;
-      r.sizing_ok = std::abs(*r.sizing_error_kg_s) <= std::max(0.1 * *f.f_true_sizing_kg_s, 0.02);
-    }
+    ScoreCellRun(f, c.ramp_s, opt.missed_window_s, c.runs[next_run[work[i].cell]++]);
   }
+}
+
+/// What the runs add up to: per cell the counts and spreads over its runs;
+/// the fault-free alarm rate beside the rate of the estimator's `design`.
+void SummariseFdi(const estimators::LeakEstimator& design, FdiReport& rep) {
   for (FdiCell& c : rep.cells) {
     std::vector<double> delays, f_at_alarm, settle;
     std::vector<std::vector<double>> since_alarm;
@@ -348,82 +394,114 @@ FdiReport RunFdiEval(const FdiEvalOptions& opt) {
     c.sizing_settle = FdiSpreadOf(std::move(settle));
     for (auto& v : since_alarm) c.sizing_error_since_alarm.push_back(FdiSpreadOf(std::move(v)));
   }
+  FdiFaultFree& ff = rep.fault_free;
   ff.alarms_per_day = ff.days > 0.0 ? ff.false_alarms / ff.days : 0.0;
   ff.design_alarms_per_day = 86400.0 / design.config().target_arl0_samples;
-  rep.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+}
 
-  if (!opt.out_dir.empty()) {
-    std::ostringstream csv;
-    csv << "kind,size_kg_s,onset,profile,ramp_s,detected,missed,delay_s,f_hat_sizing_kg_s,sizing_error_kg_s,sizing_ok,"
-           "false_alarms,days,alarms_per_day,seed\n";
-    for (const auto& c : rep.cells)
-      for (const auto& r : c.runs)
-        csv << "cell," << c.size_kg_s << "," << ToString(c.onset) << "," << (c.ramp_s > 0.0 ? "incipient" : "step")
-            << "," << c.ramp_s << "," << r.detected << "," << r.missed << ","
-            << (r.delay_s ? std::to_string(*r.delay_s) : "") << ","
-            << (r.f_hat_sizing_kg_s ? std::to_string(*r.f_hat_sizing_kg_s) : "") << ","
-            << (r.sizing_error_kg_s ? std::to_string(*r.sizing_error_kg_s) : "") << "," << r.sizing_ok << ","
-            << r.false_alarms << ",,," << r.seed << "\n";
-    csv << "fault_free,,,,,,,,,,," << ff.false_alarms << "," << ff.days << "," << ff.alarms_per_day << ",\n";
-    supervisor::WriteFileAtomically(out / "fdi.csv", csv.str());
+/// fdi.csv: one row per run of a cell, then one fault_free row.
+std::string FdiCsv(const FdiReport& rep) {
+  const FdiFaultFree& ff = rep.fault_free;
+  std::ostringstream csv;
+  csv << "kind,size_kg_s,onset,profile,ramp_s,detected,missed,delay_s,f_hat_sizing_kg_s,sizing_error_kg_s,sizing_ok,"
+         "false_alarms,days,alarms_per_day,seed\n";
+  for (const auto& c : rep.cells)
+    for (const auto& r : c.runs)
+      csv << "cell," << c.size_kg_s << "," << ToString(c.onset) << "," << (c.ramp_s > 0.0 ? "incipient" : "step")
+          << "," << c.ramp_s << "," << r.detected << "," << r.missed << ","
+          << (r.delay_s ? std::to_string(*r.delay_s) : "") << ","
+          << (r.f_hat_sizing_kg_s ? std::to_string(*r.f_hat_sizing_kg_s) : "") << ","
+          << (r.sizing_error_kg_s ? std::to_string(*r.sizing_error_kg_s) : "") << "," << r.sizing_ok << ","
+          << r.false_alarms << ",,," << r.seed << "\n";
+  csv << "fault_free,,,,,,,,,,," << ff.false_alarms << "," << ff.days << "," << ff.alarms_per_day << ",\n";
+  return csv.str();
+}
 
-    nlohmann::ordered_json j;
-    j["policy"] = rep.policy;
-    j["plant"] = rep.plant;
-    j["seeds_per_cell"] = opt.seeds_per_cell;
-    nlohmann::ordered_json cells = nlohmann::ordered_json::array();
-    for (const auto& c : rep.cells) {
-      nlohmann::ordered_json o;
-      o["scenario"] = c.scenario;
-      o["size_kg_s"] = c.size_kg_s;
-      o["onset"] = ToString(c.onset);
-      o["ramp_s"] = c.ramp_s;
-      o["onset_s"] = c.onset_s;
-      o["runs"] = c.runs.size();
-      o["detected_runs"] = c.detected_runs;
-      o["missed_runs"] = c.missed_runs;
-      o["sizing_ok_runs"] = c.sizing_ok_runs;
-      o["false_alarms"] = c.false_alarms;
-      o["delay_s"] = SpreadJson(c.delay);
-      o["f_at_alarm_kg_s"] = SpreadJson(c.f_at_alarm);
-      o["sizing_settle_s"] = SpreadJson(c.sizing_settle);
-      nlohmann::ordered_json trace = nlohmann::ordered_json::array();
-      for (size_t k = 0; k < c.sizing_error_since_alarm.size(); ++k) {
-        nlohmann::ordered_json e = SpreadJson(c.sizing_error_since_alarm[k]);
-        e["t_since_alarm_s"] = static_cast<double>(k) * supervisor::FaultKpis::kSizingTraceStepS;
-        trace.push_back(e);
-      }
-      o["sizing_error_since_alarm_kg_s"] = trace;
-      o["max_abs_sizing_error_kg_s"] = Opt(c.max_abs_sizing_error_kg_s);
-      o["noise_free_delay_s"] = Opt(c.noise_free_delay_s);
-      o["iid_arl1_s"] = c.iid_arl1_s;
-      nlohmann::ordered_json runs = nlohmann::ordered_json::array();
-      for (const auto& r : c.runs)
-        runs.push_back({{"seed", r.seed},
-                        {"detected", r.detected},
-                        {"missed", r.missed},
-                        {"delay_s", Opt(r.delay_s)},
-                        {"f_hat_sizing_kg_s", Opt(r.f_hat_sizing_kg_s)},
-                        {"sizing_error_kg_s", Opt(r.sizing_error_kg_s)},
-                        {"sizing_ok", r.sizing_ok},
-                        {"false_alarms", r.false_alarms},
-                        {"f_at_alarm_kg_s", Opt(r.f_at_alarm_kg_s)},
-                        {"sizing_settle_s", Opt(r.sizing_settle_s)}});
-      o["run_results"] = runs;
-      cells.push_back(o);
-    }
-    j["cells"] = cells;
-    nlohmann::ordered_json f;
-    f["days"] = ff.days;
-    f["runs"] = ff.runs;
-    f["false_alarms"] = ff.false_alarms;
-    f["alarms_per_day"] = ff.alarms_per_day;
-    f["design_alarms_per_day"] = ff.design_alarms_per_day;
-    j["fault_free"] = f;
-    supervisor::WriteFileAtomically(out / "fdi.json", formats::DumpJson(j, 2) + "\n");  // T37
-    supervisor::WriteFileAtomically(out / "fdi.md", FdiMarkdown(rep));
+/// One cell of fdi.json: its summary, then its runs.
+nlohmann::ordered_json FdiCellJson(const FdiCell& c) {
+  nlohmann::ordered_json o;
+  o["scenario"] = c.scenario;
+  o["size_kg_s"] = c.size_kg_s;
+  o["onset"] = ToString(c.onset);
+  o["ramp_s"] = c.ramp_s;
+  o["onset_s"] = c.onset_s;
+  o["runs"] = c.runs.size();
+  o["detected_runs"] = c.detected_runs;
+  o["missed_runs"] = c.missed_runs;
+  o["sizing_ok_runs"] = c.sizing_ok_runs;
+  o["false_alarms"] = c.false_alarms;
+  o["delay_s"] = SpreadJson(c.delay);
+  o["f_at_alarm_kg_s"] = SpreadJson(c.f_at_alarm);
+  o["sizing_settle_s"] = SpreadJson(c.sizing_settle);
+  nlohmann::ordered_json trace = nlohmann::ordered_json::array();
+  for (size_t k = 0; k < c.sizing_error_since_alarm.size(); ++k) {
+    nlohmann::ordered_json e = SpreadJson(c.sizing_error_since_alarm[k]);
+    e["t_since_alarm_s"] = static_cast<double>(k) * supervisor::FaultKpis::kSizingTraceStepS;
+    trace.push_back(e);
   }
-  return rep;
+  o["sizing_error_since_alarm_kg_s"] = trace;
+  o["max_abs_sizing_error_kg_s"] = Opt(c.max_abs_sizing_error_kg_s);
+  o["noise_free_delay_s"] = Opt(c.noise_free_delay_s);
+  o["iid_arl1_s"] = c.iid_arl1_s;
+  nlohmann::ordered_json runs = nlohmann::ordered_json::array();
+  for (const auto& r : c.runs)
+    runs.push_back({{"seed", r.seed},
+                    {"detected", r.detected},
+                    {"missed", r.missed},
+                    {"delay_s", Opt(r.delay_s)},
+                    {"f_hat_sizing_kg_s", Opt(r.f_hat_sizing_kg_s)},
+                    {"sizing_error_kg_s", Opt(r.sizing_error_kg_s)},
+                    {"sizing_ok", r.sizing_ok},
+                    {"false_alarms", r.false_alarms},
+                    {"f_at_alarm_kg_s", Opt(r.f_at_alarm_kg_s)},
+                    {"sizing_settle_s", Opt(r.sizing_settle_s)}});
+  o["run_results"] = runs;
+  return o;
+}
+
+/// fdi.json: the evaluation's settings, every cell, the fault-free days.
+nlohmann::ordered_json FdiJson(const FdiReport& rep, int seeds_per_cell) {
+  const FdiFaultFree& ff = rep.fault_free;
+  nlohmann::ordered_json j;
+  j["policy"] = rep.policy;
+  j["plant"] = rep.plant;
+  j["seeds_per_cell"] = seeds_per_cell;
+  nlohmann::ordered_json cells = nlohmann::ordered_json::array();
+  for (const auto& c : rep.cells) cells.push_back(FdiCellJson(c));
+  j["cells"] = cells;
+  nlohmann::ordered_json f;
+  f["days"] = ff.days;
+  f["runs"] = ff.runs;
+  f["false_alarms"] = ff.false_alarms;
+  f["alarms_per_day"] = ff.alarms_per_day;
+  f["design_alarms_per_day"] = ff.design_alarms_per_day;
+  j["fault_free"] = f;
+  return j;
+}
+
+/// fdi.csv, fdi.json and fdi.md into out_dir (if set), each written atomically.
+void WriteFdiFiles(const FdiEvalOptions& opt, const FdiReport& rep) {
+  if (opt.out_dir.empty()) return;
+  const std::filesystem::path out(opt.out_dir);
+  supervisor::WriteFileAtomically(out / "fdi.csv", FdiCsv(rep));
+  supervisor::WriteFileAtomically(out / "fdi.json", formats::DumpJson(FdiJson(rep, opt.seeds_per_cell), 2) + "\n");  // T37
+  supervisor::WriteFileAtomically(out / "fdi.md", FdiMarkdown(rep));
+}
+
+}  // namespace
+
+FdiReport RunFdiEval(const FdiEvalOptions& opt) {
+  CheckFdiOptions(opt);
+  const auto wall0 = std::chrono::steady_clock::now();
+  const estimators::LeakEstimator design(estimators::LeakEstimatorConfigFor(opt.plant));
+  FdiPlan plan = PlanFdiRuns(opt, design);
+  ClearFdiOutputs(opt);
+  const std::vector<supervisor::RunResult> results = RunFdiWork(opt, plan.work);
+  CollectFdiRuns(opt, plan.work, results, plan.rep);
+  SummariseFdi(design, plan.rep);
+  plan.rep.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  WriteFdiFiles(opt, plan.rep);
+  return std::move(plan.rep);
 }
 
 std::string FdiMarkdown(const FdiReport& rep) {
