@@ -405,46 +405,111 @@ SweepResult SeedSweep(const std::vector<scenarios::Scenario>& scs, const SweepOp
   return result;
 }
 
-SweepResult ReadSweep(const std::filesystem::path& dir) {
-  namespace fs = std::filesystem;
-  const fs::path jpath = dir / "sweep.json", cpath = dir / "sweep.csv";
+namespace {
+
+namespace fs = std::filesystem;
+
+/// "sweep: FILE: key 'KEY' EXPECTED", the error of a bad sweep.json key.
+std::runtime_error BadKey(const fs::path& jpath, const std::string& key, const std::string& expected) {
+  return std::runtime_error("sweep: " + jpath.string() + ": key '" + key + "' " + expected);
+}
+
+/// What sweep.json lists: the seeds, policies, scenarios and their recorded
+/// baselines; `json` for the keys read after the runs.
+struct SweepListing {
+  nlohmann::ordered_json json;
+  std::vector<std::uint64_t> seeds;
+  std::vector<std::string> policies, scenarios, baselines;
+};
+
+/// A sweep's folder holds both files; refused before reading either.
+void RequireSweepFiles(const fs::path& jpath, const fs::path& cpath) {
   for (const fs::path& p : {jpath, cpath})
     if (!fs::is_regular_file(p))
       throw std::runtime_error("sweep: " + p.string() + " is missing (a seed sweep's folder holds sweep.json and "
                                "sweep.csv: hrsg compare ... --seeds LIST)");
-  const nlohmann::ordered_json j = report_detail::ReadJson(jpath);
-  auto bad = [&](const std::string& key, const std::string& expected) {
-    return std::runtime_error("sweep: " + jpath.string() + ": key '" + key + "' " + expected);
-  };
+}
+
+/// sweep.json's lists, each checked for its type (the seeds' distinctness
+/// is checked with the baseline, after sweep.csv).
+SweepListing ReadSweepListing(const fs::path& jpath) {
+  SweepListing l;
+  l.json = report_detail::ReadJson(jpath);
+  const nlohmann::ordered_json& j = l.json;
   auto strings = [&](const nlohmann::ordered_json& a, const std::string& key) {
-    if (!a.is_array() || a.empty()) throw bad(key, "is not a non-empty list");
+    if (!a.is_array() || a.empty()) throw BadKey(jpath, key, "is not a non-empty list");
     std::vector<std::string> v;
     for (const auto& e : a) {
-      if (!e.is_string()) throw bad(key, "holds a value that is not a string");
+      if (!e.is_string()) throw BadKey(jpath, key, "holds a value that is not a string");
       v.push_back(e.get<std::string>());
     }
     return v;
   };
   if (!j.is_object()) throw std::runtime_error("sweep: " + jpath.string() + " is not an object");
-  std::vector<std::uint64_t> seeds;
-  if (!j.contains("seeds") || !j["seeds"].is_array() || j["seeds"].empty()) throw bad("seeds", "is not a non-empty list");
+  if (!j.contains("seeds") || !j["seeds"].is_array() || j["seeds"].empty())
+    throw BadKey(jpath, "seeds", "is not a non-empty list");
   for (const auto& e : j["seeds"]) {
-    if (!e.is_number_unsigned()) throw bad("seeds", "holds a value that is not a seed");
-    seeds.push_back(e.get<std::uint64_t>());
+    if (!e.is_number_unsigned()) throw BadKey(jpath, "seeds", "holds a value that is not a seed");
+    l.seeds.push_back(e.get<std::uint64_t>());
   }
-  const std::vector<std::string> policies = strings(j.value("policies", nlohmann::ordered_json()), "policies");
+  l.policies = strings(j.value("policies", nlohmann::ordered_json()), "policies");
   if (!j.contains("scenarios") || !j["scenarios"].is_array() || j["scenarios"].empty())
-    throw bad("scenarios", "is not a non-empty list");
-  std::vector<std::string> scenarios, baselines;
+    throw BadKey(jpath, "scenarios", "is not a non-empty list");
   for (const auto& e : j["scenarios"]) {
     if (!e.is_object() || !e.contains("scenario") || !e["scenario"].is_string() || !e.contains("baseline") ||
         !e["baseline"].is_string())
-      throw bad("scenarios", "holds an entry without a 'scenario' and a 'baseline' string");
-    scenarios.push_back(e["scenario"].get<std::string>());
-    baselines.push_back(e["baseline"].get<std::string>());
+      throw BadKey(jpath, "scenarios", "holds an entry without a 'scenario' and a 'baseline' string");
+    l.scenarios.push_back(e["scenario"].get<std::string>());
+    l.baselines.push_back(e["baseline"].get<std::string>());
   }
+  return l;
+}
 
-  // sweep.csv: the runs.
+/// One cell of sweep.csv into its field of `r` (columns it does not know
+/// are ignored); `where` names the file and line in errors.
+void SetRunCell(const std::string& col, const std::string& v, const std::string& where, supervisor::RunResult& r) {
+  auto number = [&]() {
+    if (v == "NaN") return std::numeric_limits<double>::quiet_NaN();
+    if (v == "Infinity") return std::numeric_limits<double>::infinity();
+    if (v == "-Infinity") return -std::numeric_limits<double>::infinity();
+    double x = 0.0;
+    const auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), x);
+    if (v.empty() || ec != std::errc() || ptr != v.data() + v.size())
+      throw std::runtime_error("sweep: " + where + ", column " + col + ": '" + v + "' is not a number");
+    return x;
+  };
+  if (col == "seed") {
+    const auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), r.seed);
+    if (v.empty() || ec != std::errc() || ptr != v.data() + v.size())
+      throw std::runtime_error("sweep: " + where + ", column seed: '" + v + "' is not a seed");
+  } else if (col == "scenario") {
+    r.scenario = v;
+  } else if (col == "policy") {
+    r.policy = v;
+  } else if (col == "plant") {
+    r.plant = v;
+  } else if (col == "iae_c_s") {
+    r.kpis.iae_c_s = number();
+  } else if (col == "max_overshoot_c") {
+    r.kpis.max_overshoot_c = number();
+  } else if (col == "settling_time_s") {
+    if (!v.empty()) r.kpis.settling_time_s = number();  // empty: never settled
+  } else if (col == "control_effort_variance") {
+    r.kpis.control_effort_variance = number();
+  } else if (col == "max_undershoot_c") {
+    r.kpis.max_undershoot_c = number();
+  } else if (col == "time_outside_5c_s") {
+    r.kpis.time_outside_5c_s = number();
+  } else if (col == "switch_count") {
+    const auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), r.switch_count);
+    if (v.empty() || ec != std::errc() || ptr != v.data() + v.size() || r.switch_count < 0)
+      throw std::runtime_error("sweep: " + where + ", column switch_count: '" + v + "' is not a count");
+  }
+}
+
+/// sweep.csv: one run per row, with what the file holds of it. The header
+/// must name the columns the statistics use.
+std::vector<supervisor::RunResult> ReadSweepRuns(const fs::path& cpath) {
   std::vector<supervisor::RunResult> runs;
   std::vector<std::string> header;
   size_t line = 0;
@@ -462,93 +527,82 @@ SweepResult ReadSweep(const std::filesystem::path& dir) {
       throw std::runtime_error("sweep: " + where + " has " + std::to_string(cells.size()) + " cells (header has " +
                                std::to_string(header.size()) + ")");
     supervisor::RunResult r;
-    for (size_t c = 0; c < cells.size(); ++c) {
-      const std::string& col = header[c];
-      const std::string& v = cells[c];
-      auto number = [&]() {
-        if (v == "NaN") return std::numeric_limits<double>::quiet_NaN();
-        if (v == "Infinity") return std::numeric_limits<double>::infinity();
-        if (v == "-Infinity") return -std::numeric_limits<double>::infinity();
-        double x = 0.0;
-        const auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), x);
-        if (v.empty() || ec != std::errc() || ptr != v.data() + v.size())
-          throw std::runtime_error("sweep: " + where + ", column " + col + ": '" + v + "' is not a number");
-        return x;
-      };
-      if (col == "seed") {
-        const auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), r.seed);
-        if (v.empty() || ec != std::errc() || ptr != v.data() + v.size())
-          throw std::runtime_error("sweep: " + where + ", column seed: '" + v + "' is not a seed");
-      } else if (col == "scenario") {
-        r.scenario = v;
-      } else if (col == "policy") {
-        r.policy = v;
-      } else if (col == "plant") {
-        r.plant = v;
-      } else if (col == "iae_c_s") {
-        r.kpis.iae_c_s = number();
-      } else if (col == "max_overshoot_c") {
-        r.kpis.max_overshoot_c = number();
-      } else if (col == "settling_time_s") {
-        if (!v.empty()) r.kpis.settling_time_s = number();  // empty: never settled
-      } else if (col == "control_effort_variance") {
-        r.kpis.control_effort_variance = number();
-      } else if (col == "max_undershoot_c") {
-        r.kpis.max_undershoot_c = number();
-      } else if (col == "time_outside_5c_s") {
-        r.kpis.time_outside_5c_s = number();
-      } else if (col == "switch_count") {
-        const auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), r.switch_count);
-        if (v.empty() || ec != std::errc() || ptr != v.data() + v.size() || r.switch_count < 0)
-          throw std::runtime_error("sweep: " + where + ", column switch_count: '" + v + "' is not a count");
-      }
-    }
+    for (size_t c = 0; c < cells.size(); ++c) SetRunCell(header[c], cells[c], where, r);
     runs.push_back(std::move(r));
   });
   if (header.empty()) throw std::runtime_error("sweep: " + cpath.string() + " is empty (expected a header row)");
+  return runs;
+}
 
-  // The baseline as it was asked for: named (every scenario pairs against
-  // it), or chosen per scenario from the runs, which must then give the
-  // recorded ones again. A sweep.json without the key (older) is read by
-  // what it records.
+/// The baseline as it was asked for: named (every scenario pairs against
+/// it), or chosen per scenario from the runs, which must then give the
+/// recorded ones again. A sweep.json without the key (older) is read by
+/// what it records. Also refuses a seed listed twice.
+std::string CheckedBaselineOption(const SweepListing& l, const fs::path& jpath) {
+  const nlohmann::ordered_json& j = l.json;
   std::string baseline_option;
   if (j.contains("baseline_option")) {
-    if (!j["baseline_option"].is_string()) throw bad("baseline_option", "is not a string");
+    if (!j["baseline_option"].is_string()) throw BadKey(jpath, "baseline_option", "is not a string");
     baseline_option = j["baseline_option"].get<std::string>();
-  } else if (std::all_of(baselines.begin(), baselines.end(),
-                         [&](const std::string& b) { return b == baselines.front(); })) {
-    baseline_option = baselines.front();
+  } else if (std::all_of(l.baselines.begin(), l.baselines.end(),
+                         [&](const std::string& b) { return b == l.baselines.front(); })) {
+    baseline_option = l.baselines.front();
   }
   {
     std::set<std::uint64_t> seen;
-    for (const auto seed : seeds)
-      if (!seen.insert(seed).second) throw bad("seeds", "lists seed " + std::to_string(seed) + " twice");
+    for (const auto seed : l.seeds)
+      if (!seen.insert(seed).second) throw BadKey(jpath, "seeds", "lists seed " + std::to_string(seed) + " twice");
   }
-  if (!baseline_option.empty() && std::find(policies.begin(), policies.end(), baseline_option) == policies.end())
-    throw bad(j.contains("baseline_option") ? "baseline_option" : "scenarios",
-              "names baseline '" + baseline_option + "', which is not one of its policies");
+  if (!baseline_option.empty() && std::find(l.policies.begin(), l.policies.end(), baseline_option) == l.policies.end())
+    throw BadKey(jpath, j.contains("baseline_option") ? "baseline_option" : "scenarios",
+                 "names baseline '" + baseline_option + "', which is not one of its policies");
+  return baseline_option;
+}
+
+/// The statistics recomputed from the runs (SweepStatistics), which must be
+/// exactly the runs sweep.json lists and give its recorded baselines.
+SweepResult RecomputeSweep(std::vector<supervisor::RunResult> runs, const SweepListing& l,
+                           const std::string& baseline_option, const fs::path& jpath, const fs::path& cpath) {
   SweepResult out;
   try {
-    out = SweepStatistics(std::move(runs), seeds, scenarios, policies, baseline_option);
+    out = SweepStatistics(std::move(runs), l.seeds, l.scenarios, l.policies, baseline_option);
   } catch (const std::invalid_argument& e) {
     throw std::runtime_error(std::string(e.what()) + " (" + jpath.string() + " against " + cpath.string() + ")");
   }
-  if (out.runs.size() != seeds.size() * scenarios.size() * policies.size())
-    throw std::runtime_error("sweep: " + cpath.string() + " has " + std::to_string(out.runs.size()) +
-                             " runs; " + jpath.string() + " lists " +
-                             std::to_string(seeds.size() * scenarios.size() * policies.size()));
-  for (size_t s = 0; s < scenarios.size(); ++s)
-    if (out.baselines[s] != baselines[s])
-      throw std::runtime_error("sweep: " + jpath.string() + " records baseline " + baselines[s] + " for " +
-                               scenarios[s] + "; the runs of " + cpath.string() + " give " + out.baselines[s]);
+  const size_t listed = l.seeds.size() * l.scenarios.size() * l.policies.size();
+  if (out.runs.size() != listed)
+    throw std::runtime_error("sweep: " + cpath.string() + " has " + std::to_string(out.runs.size()) + " runs; " +
+                             jpath.string() + " lists " + std::to_string(listed));
+  for (size_t s = 0; s < l.scenarios.size(); ++s)
+    if (out.baselines[s] != l.baselines[s])
+      throw std::runtime_error("sweep: " + jpath.string() + " records baseline " + l.baselines[s] + " for " +
+                               l.scenarios[s] + "; the runs of " + cpath.string() + " give " + out.baselines[s]);
+  return out;
+}
+
+/// The runs' plant and accommodation, as sweep.json records them (an older
+/// one without the keys keeps SweepResult's defaults).
+void ReadRunSettings(const nlohmann::ordered_json& j, const fs::path& jpath, SweepResult& out) {
   if (j.contains("plant")) {
-    if (!j["plant"].is_string()) throw bad("plant", "is not a string");
+    if (!j["plant"].is_string()) throw BadKey(jpath, "plant", "is not a string");
     out.plant = j["plant"].get<std::string>();
   }
   if (j.contains("accommodate")) {
-    if (!j["accommodate"].is_boolean()) throw bad("accommodate", "is not true or false");
+    if (!j["accommodate"].is_boolean()) throw BadKey(jpath, "accommodate", "is not true or false");
     out.accommodate = j["accommodate"].get<bool>();
   }
+}
+
+}  // namespace
+
+SweepResult ReadSweep(const std::filesystem::path& dir) {
+  const fs::path jpath = dir / "sweep.json", cpath = dir / "sweep.csv";
+  RequireSweepFiles(jpath, cpath);
+  const SweepListing listing = ReadSweepListing(jpath);
+  std::vector<supervisor::RunResult> runs = ReadSweepRuns(cpath);
+  const std::string baseline_option = CheckedBaselineOption(listing, jpath);
+  SweepResult out = RecomputeSweep(std::move(runs), listing, baseline_option, jpath, cpath);
+  ReadRunSettings(listing.json, jpath, out);
   return out;
 }
 
