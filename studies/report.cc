@@ -752,21 +752,22 @@ std::string KpiTableSvg(const std::vector<Run>& runs, const std::vector<KpiColum
   return os.str();
 }
 
-}  // namespace
+// ---------------------------------------------------------------- the report's stages
 
-ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
-  if (const std::string e = options.Validate(); !e.empty()) throw std::invalid_argument("report options: " + e);
-  const fs::path html_path = dir / "report.html";
-  std::error_code ec;
-  fs::remove(html_path, ec);  // a failed report leaves none
-
-  // ---- What is DIR?
+/// The runs a report draws: a comparison's (summary.json lists them) or a
+/// run folder's one.
+struct ReportRuns {
   std::vector<Run> runs;
-  bool comparison = false;
-  if (fs::is_regular_file(dir / "sweep.json")) {
-    return WriteSweepReport(dir, options);
-  } else if (fs::is_regular_file(dir / "summary.json")) {
-    comparison = true;
+  bool comparison{false};
+};
+
+/// What DIR holds, loaded: a comparison's runs (each named by summary.json
+/// and found in DIR/<scenario>/<policy folder>) or a run folder's run.
+/// @throws std::runtime_error naming the missing or unreadable file.
+ReportRuns LoadReportRuns(const fs::path& dir) {
+  ReportRuns loaded;
+  if (fs::is_regular_file(dir / "summary.json")) {
+    loaded.comparison = true;
     const ordered_json list = ReadJson(dir / "summary.json");
     if (!list.is_array() || list.empty())
       throw std::runtime_error("report: " + (dir / "summary.json").string() + " is not a non-empty list of runs");
@@ -777,147 +778,193 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
                                  " lacks its scenario or policy");
       Run r = LoadRun(dir / sc / PolicyFolder(po), "listed in " + (dir / "summary.json").string());
       r.slug = Slug(sc) + "_" + Slug(PolicyFolder(po));
-      runs.push_back(std::move(r));
+      loaded.runs.push_back(std::move(r));
     }
   } else if (fs::is_regular_file(dir / "kpis.json")) {
-    runs.push_back(LoadRun(dir, "a run folder holds kpis.json, timeseries.csv and events.csv"));
-    runs.back().slug = "";
+    loaded.runs.push_back(LoadRun(dir, "a run folder holds kpis.json, timeseries.csv and events.csv"));
+    loaded.runs.back().slug = "";
   } else if (!fs::is_directory(dir)) {
     throw std::runtime_error("report: " + dir.string() + " is not a folder");
-
   } else {
     throw std::runtime_error("report: " + (dir / "summary.json").string() + " and " + (dir / "kpis.json").string() +
                              " are both missing (expected a comparison or a run folder)");
   }
-  const fs::path gnuplot = RequireGnuplot(options.gnuplot);
+  return loaded;
+}
 
-  ReportResult result;
-  result.html = html_path;
-  result.runs = static_cast<int>(runs.size());
-  std::vector<std::string>& notes = result.notes;
-
-  // ---- Scenarios in first-seen order; tuners over all runs in first-seen order.
+/// The runs by scenario, scenarios in first-seen order, and the tuners over
+/// all runs in first-seen order (the timeline's colours follow them).
+struct RunIndex {
   std::vector<std::string> scenarios;
   std::map<std::string, std::vector<const Run*>> by_scenario;
   std::vector<std::string> tuners;
+};
+
+/// Indexes `runs` (which must outlive the index); notes the scenarios whose
+/// runs differ in length.
+RunIndex IndexRuns(const std::vector<Run>& runs, std::vector<std::string>& notes) {
+  RunIndex index;
   for (const auto& r : runs) {
-    if (!by_scenario.count(r.scenario)) scenarios.push_back(r.scenario);
-    by_scenario[r.scenario].push_back(&r);
+    if (!index.by_scenario.count(r.scenario)) index.scenarios.push_back(r.scenario);
+    index.by_scenario[r.scenario].push_back(&r);
     for (const auto& id : r.tuners)
-      if (std::find(tuners.begin(), tuners.end(), id) == tuners.end()) tuners.push_back(id);
+      if (std::find(index.tuners.begin(), index.tuners.end(), id) == index.tuners.end()) index.tuners.push_back(id);
   }
-  for (const auto& [sc, rs] : by_scenario)
+  for (const auto& [sc, rs] : index.by_scenario)
     for (const Run* r : rs)
       if (r->ts.N("t_s").size() != rs.front()->ts.N("t_s").size())
         AddNote(notes, "runs of " + sc + " have different lengths; each is drawn over its own time axis");
+  return index;
+}
 
-  // ---- Figures, rendered by one gnuplot process into a partial folder.
-  const fs::path partial = dir / "figures.partial";
-  fs::remove_all(partial, ec);
-  fs::create_directories(partial);
-  Script script(static_cast<size_t>(options.max_points_per_trace));
+/// The figures of the page, in page order, with the one gnuplot script that
+/// draws them all, and where each is shown.
+struct FigureSet {
+  explicit FigureSet(size_t max_points) : script(max_points) {}
+  Script script;
   std::vector<Figure> figures;
-  std::map<std::string, std::vector<size_t>> scenario_figs;  // scenario -> figure indices
-  std::map<const Run*, std::vector<size_t>> run_figs;
-  std::map<std::string, std::string> events_html;
-  auto name = [&](const std::string& kind, const std::string& suffix) {
-    return suffix.empty() ? kind : kind + "_" + suffix;
-  };
-  for (const auto& sc : scenarios) {
-    const auto& rs = by_scenario[sc];
-    const std::string suffix = comparison ? Slug(sc) : "";
-    const std::string policies = rs.size() == 1 ? "the policy " + rs.front()->policy : "each policy";
-    {
-      Figure f{"temperature", name("temperature", suffix), "Outlet temperature — " + sc, "", "", ""};
-      f.caption = "Outlet temperature y (true, the KPIs are computed on it) under " + HtmlEscape(policies) +
-                  ", the setpoint r (dashed) and its ±1 °C band; the paper's Fig. 6.";
-      TemperatureFigure(script, rs, partial / (f.id + ".svg"));
-      scenario_figs[sc].push_back(figures.size());
-      figures.push_back(f);
-    }
-    {
-      Figure f{"valve", name("valve", suffix), "Valve command — " + sc, "", "", ""};
-      f.caption = "Spray valve command u_cmd under " + HtmlEscape(policies) +
-                  ", with the true (unmeasured) leak flow f dashed; the paper's Fig. 7.";
-      ValveFigure(script, rs, partial / (f.id + ".svg"));
-      scenario_figs[sc].push_back(figures.size());
-      figures.push_back(f);
-    }
-    // Events: numbered over the scenario's runs for the timeline and its table.
-    std::vector<std::vector<int>> numbers;
-    std::ostringstream et;
-    int num = 0;
-    size_t shown = 0;
-    for (const Run* r : rs) {
-      numbers.emplace_back(r->events.size(), 0);
-      for (size_t e = 0; e < r->events.size(); ++e) {
-        numbers.back()[e] = ++num;
-        if (++shown > 200) continue;
-        const auto& ev = r->events[e];
-        et << "<tr><td class=\"num\">" << num << "</td><td class=\"num\">" << Fixed(ev.t_s, 0) << "</td><td>"
-           << HtmlEscape(r->policy) << "</td><td>" << HtmlEscape(ev.kind) << "</td><td>" << HtmlEscape(ev.from)
-           << " → " << HtmlEscape(ev.to) << "</td><td>" << HtmlEscape(ev.reason) << "</td><td><code>"
-           << HtmlEscape(ev.evidence) << "</code></td></tr>\n";
-      }
-    }
-    std::string table;
-    if (num == 0) {
-      table = "<p class=\"events-none\">No switches, fallbacks or alarms were logged (events.csv is empty).</p>";
-    } else {
-      table = "<div class=\"scroll\"><table class=\"events\"><thead><tr><th>#</th><th>t [s]</th><th>policy</th>"
-              "<th>kind</th><th>from → to</th><th>reason</th><th>evidence</th></tr></thead><tbody>\n" +
-              et.str() + "</tbody></table></div>";
-      if (shown > 200) table += "<p>" + std::to_string(shown - 200) + " more events are in the runs' events.csv.</p>";
-    }
-    bool has_active = true;
-    for (const Run* r : rs) has_active = has_active && !r->ts.active.empty();
-    if (has_active) {
-      Figure f{"timeline", name("timeline", suffix), "Active tuner — " + sc, "", "", table};
-      f.caption = "The active tuner of " + HtmlEscape(policies) +
-                  " over time (colour), with the supervisor's logged events as markers, numbered as in the table "
-                  "below (time, from → to, reason and evidence from events.csv).";
-      TimelineFigure(script, rs, tuners, partial / (f.id + ".svg"), numbers);
-      scenario_figs[sc].push_back(figures.size());
-      figures.push_back(f);
-    } else {
-      AddNote(notes, "timeline skipped for " + sc + ": timeseries.csv has no 'active' column");
-      events_html[sc] = table;
-    }
-    for (const Run* r : rs) {
-      const std::string rsuffix = r->slug;
-      if (!r->tuners.empty()) {
-        Figure f{"gains", name("gains", rsuffix), "Gains — " + r->scenario + " / " + r->policy, "", "", ""};
-        f.caption = "Kp, Ki and Kff proposed by every tuner (" + HtmlEscape([&] {
-          std::string s;
-          for (const auto& id : r->tuners) s += (s.empty() ? "" : ", ") + id;
-          return s;
-        }()) + ") in shadow mode; the line is thick while that tuner is active (gaps: proposal invalid). "
-               "A logarithmic axis is used when the gains span more than a factor of 8; the paper's Fig. 8.";
-        GainsFigure(script, *r, partial / (f.id + ".svg"));
-        run_figs[r].push_back(figures.size());
-        figures.push_back(f);
-      } else {
-        AddNote(notes, "gains figure skipped: timeseries.csv has no <tuner>_kp columns");
-      }
-      if (!r->est.f_hat.empty()) {
-        Figure f{"leak", name("leak", rsuffix), "Leak estimate — " + r->scenario + " / " + r->policy, "", "", ""};
-        f.caption = "True leak f against the estimate f_hat with its ±2σ band (clipped to the axis); dashed orange lines "
-                    "mark alarms; "
-                    "below, the residual and the detector statistic against its threshold, as logged.";
-        LeakFigure(script, *r, partial / (f.id + ".svg"), notes);
-        run_figs[r].push_back(figures.size());
-        figures.push_back(f);
-        if (r->est.statistic.empty() && r->est.test_ratio.empty())
-          AddNote(notes, "leak figure: no detector statistic column (statistic/cusum/test_ratio), panel skipped");
-      } else {
-        AddNote(notes,
-                "leak-estimate figure skipped: timeseries.csv has no f_hat_kg_s column (no estimator outputs logged)");
-      }
+  std::map<std::string, std::vector<size_t>> scenario_figs;  ///< scenario -> figure indices
+  std::map<const Run*, std::vector<size_t>> run_figs;        ///< run -> figure indices
+  std::map<std::string, std::string> events_html;  ///< scenario -> its events table, where no timeline shows it
+};
+
+/// Appends `f` to the set and its index to `shown_in` (a scenario's or a run's list).
+void AddFigure(FigureSet& set, std::vector<size_t>& shown_in, const Figure& f) {
+  shown_in.push_back(set.figures.size());
+  set.figures.push_back(f);
+}
+
+/// A figure's id: its kind, then the scenario's or the run's suffix if any.
+std::string FigureId(const std::string& kind, const std::string& suffix) {
+  return suffix.empty() ? kind : kind + "_" + suffix;
+}
+
+/// A scenario's events, numbered over its runs for the timeline's markers
+/// and the table: per run its events' numbers; the table (the first 200).
+struct EventsTable {
+  std::vector<std::vector<int>> numbers;
+  std::string html;
+};
+
+EventsTable EventsTableOf(const std::vector<const Run*>& rs) {
+  EventsTable table;
+  std::ostringstream et;
+  int num = 0;
+  size_t shown = 0;
+  for (const Run* r : rs) {
+    table.numbers.emplace_back(r->events.size(), 0);
+    for (size_t e = 0; e < r->events.size(); ++e) {
+      table.numbers.back()[e] = ++num;
+      if (++shown > 200) continue;
+      const auto& ev = r->events[e];
+      et << "<tr><td class=\"num\">" << num << "</td><td class=\"num\">" << Fixed(ev.t_s, 0) << "</td><td>"
+         << HtmlEscape(r->policy) << "</td><td>" << HtmlEscape(ev.kind) << "</td><td>" << HtmlEscape(ev.from)
+         << " → " << HtmlEscape(ev.to) << "</td><td>" << HtmlEscape(ev.reason) << "</td><td><code>"
+         << HtmlEscape(ev.evidence) << "</code></td></tr>\n";
     }
   }
-  RenderFigures(gnuplot, script, partial, figures);
-  // ---- The KPI table (HTML in the page, SVG beside the figures).
-  const std::vector<KpiColumn> cols = KpiColumns(runs);
+  if (num == 0) {
+    table.html = "<p class=\"events-none\">No switches, fallbacks or alarms were logged (events.csv is empty).</p>";
+  } else {
+    table.html = "<div class=\"scroll\"><table class=\"events\"><thead><tr><th>#</th><th>t [s]</th><th>policy</th>"
+                 "<th>kind</th><th>from → to</th><th>reason</th><th>evidence</th></tr></thead><tbody>\n" +
+                 et.str() + "</tbody></table></div>";
+    if (shown > 200)
+      table.html += "<p>" + std::to_string(shown - 200) + " more events are in the runs' events.csv.</p>";
+  }
+  return table;
+}
+
+/// One run's own figures into `partial`: the gains of every tuner and the
+/// leak estimate, each skipped with a note if the run did not log it.
+void DrawRunFigures(FigureSet& set, const Run& r, const fs::path& partial, std::vector<std::string>& notes) {
+  if (!r.tuners.empty()) {
+    Figure f{"gains", FigureId("gains", r.slug), "Gains — " + r.scenario + " / " + r.policy, "", "", ""};
+    f.caption = "Kp, Ki and Kff proposed by every tuner (" + HtmlEscape([&] {
+      std::string s;
+      for (const auto& id : r.tuners) s += (s.empty() ? "" : ", ") + id;
+      return s;
+    }()) + ") in shadow mode; the line is thick while that tuner is active (gaps: proposal invalid). "
+           "A logarithmic axis is used when the gains span more than a factor of 8; the paper's Fig. 8.";
+    GainsFigure(set.script, r, partial / (f.id + ".svg"));
+    AddFigure(set, set.run_figs[&r], f);
+  } else {
+    AddNote(notes, "gains figure skipped: timeseries.csv has no <tuner>_kp columns");
+  }
+  if (!r.est.f_hat.empty()) {
+    Figure f{"leak", FigureId("leak", r.slug), "Leak estimate — " + r.scenario + " / " + r.policy, "", "", ""};
+    f.caption = "True leak f against the estimate f_hat with its ±2σ band (clipped to the axis); dashed orange lines "
+                "mark alarms; "
+                "below, the residual and the detector statistic against its threshold, as logged.";
+    LeakFigure(set.script, r, partial / (f.id + ".svg"), notes);
+    AddFigure(set, set.run_figs[&r], f);
+    if (r.est.statistic.empty() && r.est.test_ratio.empty())
+      AddNote(notes, "leak figure: no detector statistic column (statistic/cusum/test_ratio), panel skipped");
+  } else {
+    AddNote(notes,
+            "leak-estimate figure skipped: timeseries.csv has no f_hat_kg_s column (no estimator outputs logged)");
+  }
+}
+
+/// A scenario's figures into `partial`: its runs' outlet temperature and
+/// valve command overlaid, the active-tuner timeline with the events table
+/// (without an "active" column, the table alone), then each run's own.
+/// `suffix` tells its figures from another scenario's.
+void DrawScenarioFigures(FigureSet& set, const std::string& sc, const std::vector<const Run*>& rs,
+                         const std::string& suffix, const std::vector<std::string>& tuners, const fs::path& partial,
+                         std::vector<std::string>& notes) {
+  const std::string policies = rs.size() == 1 ? "the policy " + rs.front()->policy : "each policy";
+  {
+    Figure f{"temperature", FigureId("temperature", suffix), "Outlet temperature — " + sc, "", "", ""};
+    f.caption = "Outlet temperature y (true, the KPIs are computed on it) under " + HtmlEscape(policies) +
+                ", the setpoint r (dashed) and its ±1 °C band; the paper's Fig. 6.";
+    TemperatureFigure(set.script, rs, partial / (f.id + ".svg"));
+    AddFigure(set, set.scenario_figs[sc], f);
+  }
+  {
+    Figure f{"valve", FigureId("valve", suffix), "Valve command — " + sc, "", "", ""};
+    f.caption = "Spray valve command u_cmd under " + HtmlEscape(policies) +
+                ", with the true (unmeasured) leak flow f dashed; the paper's Fig. 7.";
+    ValveFigure(set.script, rs, partial / (f.id + ".svg"));
+    AddFigure(set, set.scenario_figs[sc], f);
+  }
+  const EventsTable events = EventsTableOf(rs);
+  bool has_active = true;
+  for (const Run* r : rs) has_active = has_active && !r->ts.active.empty();
+  if (has_active) {
+    Figure f{"timeline", FigureId("timeline", suffix), "Active tuner — " + sc, "", "", events.html};
+    f.caption = "The active tuner of " + HtmlEscape(policies) +
+                " over time (colour), with the supervisor's logged events as markers, numbered as in the table "
+                "below (time, from → to, reason and evidence from events.csv).";
+    TimelineFigure(set.script, rs, tuners, partial / (f.id + ".svg"), events.numbers);
+    AddFigure(set, set.scenario_figs[sc], f);
+  } else {
+    AddNote(notes, "timeline skipped for " + sc + ": timeseries.csv has no 'active' column");
+    set.events_html[sc] = events.html;
+  }
+  for (const Run* r : rs) DrawRunFigures(set, *r, partial, notes);
+}
+
+/// Every figure's gnuplot commands, scenario by scenario, into one script
+/// whose files go to a fresh `partial` folder (committed only when the whole
+/// report is written).
+FigureSet DrawFigures(const ReportRuns& loaded, const RunIndex& index, const fs::path& partial, size_t max_points,
+                      std::vector<std::string>& notes) {
+  std::error_code ec;
+  fs::remove_all(partial, ec);
+  fs::create_directories(partial);
+  FigureSet set(max_points);
+  for (const auto& sc : index.scenarios)
+    DrawScenarioFigures(set, sc, index.by_scenario.at(sc), loaded.comparison ? Slug(sc) : "", index.tuners, partial,
+                        notes);
+  return set;
+}
+
+/// The KPI table's columns (the page shows it as HTML), with notes on the
+/// columns no run provides, and its SVG into `partial` beside the figures.
+std::vector<KpiColumn> WriteKpiTable(const std::vector<Run>& runs, const fs::path& partial,
+                                     std::vector<std::string>& notes) {
+  std::vector<KpiColumn> cols = KpiColumns(runs);
   bool any_fault = false, any_switch = false;
   for (const auto& r : runs) {
     any_fault = any_fault || r.kpis.contains("fault");
@@ -926,21 +973,28 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
   if (!any_fault) AddNote(notes, "KPI table: no 'fault' object in kpis.json, so no fault-detection columns");
   if (!any_switch) AddNote(notes, "KPI table: no switch_count in kpis.json");
   supervisor::WriteFileAtomically(partial / "kpi_table.svg", KpiTableSvg(runs, cols));
+  return cols;
+}
 
-  // ---- The page.
+/// The page: what was drawn from where, the contents, the notes, the KPI
+/// table, then per scenario its figures (and events table) and its runs'.
+std::string ReportPage(const fs::path& dir, const ReportRuns& loaded, const RunIndex& index, const FigureSet& set,
+                       const std::vector<KpiColumn>& cols, const std::vector<std::string>& notes) {
+  const std::vector<Run>& runs = loaded.runs;
   std::ostringstream h;
-  const std::string title = comparison ? "hrsg comparison report" : "hrsg run report — " + runs.front().scenario +
-                                                                           " / " + runs.front().policy;
+  const std::string title = loaded.comparison ? "hrsg comparison report" : "hrsg run report — " +
+                                                                              runs.front().scenario + " / " +
+                                                                              runs.front().policy;
   h << PageStart(title);
   h << "<p class=\"meta\">Folder <code>" << HtmlEscape(fs::absolute(dir).lexically_normal().string())
     << "</code> · " << runs.size() << (runs.size() == 1 ? " run" : " runs") << " · scenarios: ";
-  for (size_t i = 0; i < scenarios.size(); ++i) h << (i ? ", " : "") << HtmlEscape(scenarios[i]);
+  for (size_t i = 0; i < index.scenarios.size(); ++i) h << (i ? ", " : "") << HtmlEscape(index.scenarios[i]);
   h << " · tuners: ";
-  for (size_t i = 0; i < tuners.size(); ++i) h << (i ? ", " : "") << HtmlEscape(tuners[i]);
-  if (tuners.empty()) h << "none";
+  for (size_t i = 0; i < index.tuners.size(); ++i) h << (i ? ", " : "") << HtmlEscape(index.tuners[i]);
+  if (index.tuners.empty()) h << "none";
   h << ". Every figure is also a standalone SVG in <code>figures/</code>.</p>\n";
   h << "<nav><b>Contents</b><ul>\n<li><a href=\"#fig-kpi_table\">KPI table (Table 3)</a></li>\n";
-  for (const auto& f : figures) h << "<li><a href=\"#fig-" << f.id << "\">" << HtmlEscape(f.title) << "</a></li>\n";
+  for (const auto& f : set.figures) h << "<li><a href=\"#fig-" << f.id << "\">" << HtmlEscape(f.title) << "</a></li>\n";
   h << "</ul></nav>\n";
   if (!notes.empty()) {
     h << "<div class=\"notes\" id=\"notes\"><b>Not shown</b> (absent from the run files):<ul>\n";
@@ -954,24 +1008,48 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
        "control-effort variance CEV), computed from the KPI start time of each scenario, plus the columns the "
        "runs provide (undershoot, switches, time active per tuner, fault detection). Bold: best of the scenario. "
        "<a href=\"figures/kpi_table.svg\">SVG</a></figcaption>\n</figure>\n";
-  auto emit = [&](const Figure& f) { h << FigureHtml(f); };
-  for (const auto& sc : scenarios) {
+  for (const auto& sc : index.scenarios) {
     h << "<h2>Scenario " << HtmlEscape(sc) << "</h2>\n";
-    for (size_t i : scenario_figs[sc]) emit(figures[i]);
-    if (events_html.count(sc)) h << events_html[sc] << "\n";
-    for (const Run* r : by_scenario[sc]) {
-      if (run_figs[r].empty()) continue;
+    for (size_t i : set.scenario_figs.at(sc)) h << FigureHtml(set.figures[i]);
+    if (const auto it = set.events_html.find(sc); it != set.events_html.end()) h << it->second << "\n";
+    for (const Run* r : index.by_scenario.at(sc)) {
+      const auto it = set.run_figs.find(r);
+      if (it == set.run_figs.end() || it->second.empty()) continue;
       h << "<h3>Run " << HtmlEscape(r->policy) << "</h3>\n";
-      for (size_t i : run_figs[r]) emit(figures[i]);
+      for (size_t i : it->second) h << FigureHtml(set.figures[i]);
     }
   }
   h << "<p class=\"meta\">Written by <code>hrsg report</code> (docs/report.md) from kpis.json, timeseries.csv and "
        "events.csv; figures rendered by gnuplot.</p>\n</main>\n</body>\n</html>\n";
+  return h.str();
+}
 
-  // ---- Commit: figures first, the page last (its presence marks a complete report).
-  result.figures = CommitFigures(dir, partial, figures);
+}  // namespace
+
+ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
+  if (const std::string e = options.Validate(); !e.empty()) throw std::invalid_argument("report options: " + e);
+  const fs::path html_path = dir / "report.html";
+  std::error_code ec;
+  fs::remove(html_path, ec);  // a failed report leaves none
+  if (fs::is_regular_file(dir / "sweep.json")) return WriteSweepReport(dir, options);
+  const ReportRuns loaded = LoadReportRuns(dir);
+  const fs::path gnuplot = RequireGnuplot(options.gnuplot);
+
+  ReportResult result;
+  result.html = html_path;
+  result.runs = static_cast<int>(loaded.runs.size());
+  const RunIndex index = IndexRuns(loaded.runs, result.notes);
+  // Figures, rendered by one gnuplot process into a partial folder; then the KPI table's SVG beside them.
+  const fs::path partial = dir / "figures.partial";
+  FigureSet set = DrawFigures(loaded, index, partial, static_cast<size_t>(options.max_points_per_trace), result.notes);
+  RenderFigures(gnuplot, set.script, partial, set.figures);
+  const std::vector<KpiColumn> cols = WriteKpiTable(loaded.runs, partial, result.notes);
+  const std::string page = ReportPage(dir, loaded, index, set, cols, result.notes);
+
+  // Commit: figures first, the page last (its presence marks a complete report).
+  result.figures = CommitFigures(dir, partial, set.figures);
   result.figures.push_back(dir / "figures" / "kpi_table.svg");
-  supervisor::WriteFileAtomically(html_path, h.str());
+  supervisor::WriteFileAtomically(html_path, page);
   return result;
 }
 
