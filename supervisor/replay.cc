@@ -6,9 +6,11 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <system_error>
+#include <utility>
 #include <vector>
 
 #include "formats/evidence.h"
@@ -37,7 +39,378 @@ double ParseCell(const std::string& text) {
   return v;
 }
 
-std::string Where(const plant::CsvTable& t, size_t row) { return t.path() + ":" + std::to_string(t.FileLine(row)); }
+std::string Where(const std::string& path, size_t line) { return path + ":" + std::to_string(line); }
+
+// ---- Reading: the recording and its rows by role.
+
+/// The recording as read: its table, the column of every role it has (the
+/// required ones all), and every row's time.
+struct Recording {
+  plant::CsvTable table;
+  std::map<std::string, size_t> idx;  ///< column by role; an optional role only if present
+  std::vector<double> t;              ///< every row's time [s]
+};
+
+/// Reads the recording and checks what every later stage relies on: the
+/// required columns, at least 2 rows, a number as every row's time.
+/// `cols` names the column of each role.
+Recording ReadRecording(const std::string& path, const std::map<std::string, std::string>& cols) {
+  Recording rec{plant::CsvTable::Read(path), {}, {}};
+  const plant::CsvTable& table = rec.table;
+  for (const char* role : {"t", "y", "x2", "t_in", "tgt", "steam_flow", "u"}) {
+    const size_t c = table.Column(cols.at(role));
+    if (c == plant::CsvTable::npos)
+      throw std::runtime_error(path + ": missing column '" + cols.at(role) + "' (role " + role +
+                               "; map it with --column " + role + "=NAME)");
+    rec.idx[role] = c;
+  }
+  for (const char* role : {"r", "u_prev", "leak_true"})
+    if (const size_t c = table.Column(cols.at(role)); c != plant::CsvTable::npos) rec.idx[role] = c;
+  if (table.rows() < 2) throw std::runtime_error(path + ": needs at least 2 data rows, has " + std::to_string(table.rows()));
+  rec.t.resize(table.rows());
+  for (size_t r = 0; r < table.rows(); ++r) {
+    rec.t[r] = ParseCell(table.Cell(r, rec.idx["t"]));
+    if (std::isnan(rec.t[r]))
+      throw std::runtime_error(Where(table.path(), table.FileLine(r)) + ": column '" + cols.at("t") +
+                               "': time is not a finite number: '" + table.Cell(r, rec.idx["t"]) + "'");
+  }
+  return rec;
+}
+
+/// The nominal step: `dt_s` if set, else the median of the times' forward
+/// differences.
+double NominalStep(const std::vector<double>& t, double dt_s, const std::string& path) {
+  double dt = dt_s;
+  if (dt <= 0.0) {
+    std::vector<double> diffs;
+    for (size_t r = 1; r < t.size(); ++r)
+      if (t[r] > t[r - 1]) diffs.push_back(t[r] - t[r - 1]);
+    if (diffs.empty()) throw std::runtime_error(path + ": time never increases");
+    std::nth_element(diffs.begin(), diffs.begin() + diffs.size() / 2, diffs.end());
+    dt = diffs[diffs.size() / 2];
+  }
+  if (!(dt > 0.0) || !std::isfinite(dt)) throw std::runtime_error(path + ": cannot determine a positive time step");
+  return dt;
+}
+
+/// One row of the recording by role, every cell parsed strictly (NaN:
+/// missing or bad).
+struct RecordedRow {
+  size_t line{0};  ///< its file line, for messages
+  double t_s{0.0};
+  plant::Measurements m;  ///< y, x2, t_in, t_gt, steam flow (t_s is the step's, set when stepping)
+  double u_kg_s{0.0};     ///< the recorded command
+  std::optional<double> r_c, u_prev_kg_s, leak_true_kg_s;  ///< only if the recording has the column
+};
+
+/// Data row `row` of the recording by role (what a row source would yield).
+RecordedRow ReadRow(const Recording& rec, size_t row) {
+  auto cell = [&](const char* role) { return ParseCell(rec.table.Cell(row, rec.idx.at(role))); };
+  auto optional_cell = [&](const char* role) {
+    return rec.idx.count(role) ? std::optional<double>(cell(role)) : std::nullopt;
+  };
+  RecordedRow r;
+  r.line = rec.table.FileLine(row);
+  r.t_s = rec.t[row];
+  r.m.y_c = cell("y");
+  r.m.x2_c = cell("x2");
+  r.m.t_in_c = cell("t_in");
+  r.m.t_gt_c = cell("tgt");
+  r.m.steam_flow_kg_s = cell("steam_flow");
+  r.u_kg_s = cell("u");
+  r.r_c = optional_cell("r");
+  r.u_prev_kg_s = optional_cell("u_prev");
+  r.leak_true_kg_s = optional_cell("leak_true");
+  return r;
+}
+
+// ---- Checking and aligning: what each row makes the loop do.
+
+/// A data-quality event of the recording (data_rejected, data_gap, data_invalid).
+struct DataEvent {
+  double t_s;
+  const char* kind;
+  std::string reason, detail;
+};
+
+/// The steps "hold" makes over a gap: no sample on any channel.
+struct HeldSteps {
+  long count;
+  double r_c, u_kg_s;  ///< the setpoint of the last valid row, the last recorded command
+};
+
+/// The step on one row's values.
+struct RowStep {
+  double t_row_s;
+  bool regular_axis;  ///< "skip" after the first step: one dt after the previous step, not at t_row_s
+  std::optional<double> initial_command;  ///< the first step: the command before it
+  plant::Measurements m;
+  double r_c, u_kg_s;
+  std::optional<double> leak_true_kg_s;
+  InputPresence present;
+  bool invalid;  ///< its measurements are flagged invalid
+};
+
+/// What one row makes the loop do, in this order.
+struct RowPlan {
+  std::optional<DataEvent> time_event;  ///< the row rejected, or a gap before it
+  std::optional<HeldSteps> hold;        ///< the gap held
+  std::optional<DataEvent> invalid;     ///< bad cells in the row
+  std::optional<RowStep> step;          ///< the row evaluated
+};
+
+/// Checks every row against the ones before it (time order, gaps, bad
+/// cells) as the gap policy says and places it on the regular time axis;
+/// counts rows, gaps and cells in `st`. Knows nothing of the loop.
+class RowAligner {
+ public:
+  /// `cols` names the column of each role; `path` is the recording's.
+  RowAligner(const ReplayOptions& opt, double dt, const std::map<std::string, std::string>& cols, std::string path,
+             ReplayStats& st)
+      : opt_(opt), dt_(dt), cols_(cols), path_(std::move(path)), st_(st), last_r_(opt.setpoint_c) {}
+
+  /// @throws std::runtime_error under "refuse" for a rejected row, a gap or
+  /// a bad cell, before anything of the row is done.
+  RowPlan Plan(const RecordedRow& row);
+
+ private:
+  /// The gap before `row`: its event, the steps "hold" makes over it.
+  void PlanGap(const RecordedRow& row, RowPlan& p);
+  /// The row's bad cells (setpoint `r` only from its own column): counted,
+  /// and their event in `p`. Returns how many.
+  int CheckCells(const RecordedRow& row, double r, RowPlan& p);
+
+  const ReplayOptions& opt_;
+  const double dt_;
+  const std::map<std::string, std::string>& cols_;
+  const std::string path_;
+  ReplayStats& st_;
+  double t_prev_{-std::numeric_limits<double>::infinity()};  // time of the last row not rejected
+  bool started_{false};     // a row has been evaluated
+  bool after_skip_{false};  // "skip": the next evaluated row follows a gap
+  bool have_last_{false};   // a row with no bad cell has been evaluated
+  double last_u_{kNaN}, last_r_;
+};
+
+RowPlan RowAligner::Plan(const RecordedRow& row) {
+  RowPlan p;
+  const double tr = row.t_s;
+  // Backward or duplicate time: the row is rejected.
+  if (!(tr > t_prev_)) {
+    std::ostringstream os;
+    os << Where(path_, row.line) << ": time " << tr << " s is not after the previous row's " << t_prev_ << " s";
+    if (opt_.gaps == GapPolicy::kRefuse) throw std::runtime_error(os.str());
+    ++st_.rejected_rows;
+    p.time_event = DataEvent{tr, "data_rejected", "time_not_increasing", os.str()};
+    return p;
+  }
+  // Forward jump: a gap.
+  if (started_ && tr - t_prev_ > dt_ * (1.0 + opt_.dt_tolerance)) PlanGap(row, p);
+  // The row's values; a bad cell invalidates this step.
+  const double r = row.r_c.value_or(opt_.setpoint_c);
+  const int bad = CheckCells(row, r, p);
+  if (bad > 0 && (opt_.gaps == GapPolicy::kSkip || !have_last_ || std::isnan(row.u_kg_s))) {
+    t_prev_ = tr;
+    return p;  // a step with no valid command to record cannot be evaluated
+  }
+  RowStep s{.t_row_s = tr,
+            .regular_axis = started_ && opt_.gaps == GapPolicy::kSkip,
+            .initial_command = std::nullopt,
+            .m = row.m,
+            .r_c = std::isnan(r) ? last_r_ : r,
+            .u_kg_s = row.u_kg_s,
+            .leak_true_kg_s = row.leak_true_kg_s,
+            .present = AllPresent(),
+            .invalid = bad > 0};
+  if (!started_) {
+    // The command before the first row: the run's own record of it if present.
+    const double u0 = row.u_prev_kg_s.value_or(kNaN);
+    s.initial_command = std::isfinite(u0) ? u0 : row.u_kg_s;
+    started_ = true;
+  }
+  if (after_skip_) s.present.fill(false);
+  after_skip_ = false;
+  if (bad == 0) {
+    have_last_ = true;
+    last_r_ = r;
+  }
+  last_u_ = row.u_kg_s;
+  t_prev_ = tr;
+  p.step = s;
+  return p;
+}
+
+void RowAligner::PlanGap(const RecordedRow& row, RowPlan& p) {
+  const double tr = row.t_s;
+  const double missing_d = std::round((tr - t_prev_) / dt_) - 1.0;
+  const long held_steps = static_cast<long>(std::min(missing_d, static_cast<double>(opt_.max_hold_steps)));
+  std::ostringstream os;
+  os << Where(path_, row.line) << ": gap of " << (tr - t_prev_) << " s (" << missing_d << " missing steps of "
+     << dt_ << " s)";
+  if (opt_.gaps == GapPolicy::kHold && missing_d > static_cast<double>(opt_.max_hold_steps))
+    os << "; held " << held_steps << " steps (max_hold_steps), then resumed at the next row";
+  if (opt_.gaps == GapPolicy::kRefuse) throw std::runtime_error(os.str());
+  ++st_.gaps;
+  st_.gap_steps += opt_.gaps == GapPolicy::kHold ? held_steps : static_cast<long>(std::min(missing_d, 1e15));
+  p.time_event = DataEvent{t_prev_ + dt_, "data_gap", opt_.gaps == GapPolicy::kHold ? "gap_hold" : "gap_skip",
+                           os.str()};
+  if (opt_.gaps == GapPolicy::kHold && have_last_) p.hold = HeldSteps{held_steps, last_r_, last_u_};
+  // Skip: the row after the jump is evaluated on the regular time axis,
+  // but flagged GAP (its channels must prove themselves again).
+  if (opt_.gaps == GapPolicy::kSkip) after_skip_ = true;
+}
+
+int RowAligner::CheckCells(const RecordedRow& row, double r, RowPlan& p) {
+  int bad = 0;
+  std::string bad_cols;
+  for (auto [role, v] : {std::pair{"y", row.m.y_c}, std::pair{"x2", row.m.x2_c}, std::pair{"t_in", row.m.t_in_c},
+                         std::pair{"tgt", row.m.t_gt_c}, std::pair{"steam_flow", row.m.steam_flow_kg_s},
+                         std::pair{"u", row.u_kg_s}, std::pair{"r", r}}) {
+    if (std::isnan(v) && (std::string(role) != "r" || row.r_c)) {
+      ++bad;
+      bad_cols += (bad_cols.empty() ? "" : ",") + cols_.at(role);
+    }
+  }
+  if (bad == 0) return 0;
+  st_.invalid_cells += bad;
+  std::ostringstream os;
+  os << Where(path_, row.line) << ": invalid cell(s) in column(s) " << bad_cols;
+  if (opt_.gaps == GapPolicy::kRefuse) throw std::runtime_error(os.str());
+  p.invalid = DataEvent{row.t_s, "data_invalid", opt_.gaps == GapPolicy::kHold ? "invalid_hold" : "invalid_skip",
+                        os.str()};
+  return bad;
+}
+
+// ---- Stepping: the loop over the rows' plans.
+
+/// Runs each row's plan through the loop on the nominal dt, with no plant
+/// (the true values are NaN but for a recorded leak); counts the steps in `st`.
+class ReplayStepper {
+ public:
+  ReplayStepper(ControlLoop& loop, double dt, ReplayStats& st) : loop_(loop), dt_(dt), st_(st) {
+    truth_.y_c = truth_.x2_c = truth_.t_in_c = truth_.t_gt_c = truth_.steam_flow_kg_s = kNaN;
+    truth_.valve_flow_kg_s = truth_.spray_kg_s = truth_.leak_kg_s = kNaN;
+  }
+
+  void Apply(const RowPlan& p) {
+    if (p.time_event) Log(*p.time_event);
+    if (p.hold) Hold(*p.hold);
+    if (p.invalid) Log(*p.invalid);
+    if (p.step) Step(*p.step);
+  }
+
+ private:
+  void Log(const DataEvent& e) {
+    loop_.AddEvent({e.t_s, e.kind, "", "", e.reason, formats::Evidence().Str("detail", e.detail).Text()});
+  }
+
+  /// No sample on any channel: the loop flags every channel GAP, the laws
+  /// hold, nothing learns and the estimator freezes. Nothing is fabricated:
+  /// the values are NaN and marked absent.
+  void Hold(const HeldSteps& h) {
+    plant::Measurements held;
+    held.y_c = held.x2_c = held.t_in_c = held.t_gt_c = held.steam_flow_kg_s = kNaN;
+    InputPresence none;
+    none.fill(false);
+    for (long k = 0; k < h.count; ++k) {
+      t_step_ += dt_;
+      held.t_s = t_step_;
+      loop_.Step(t_step_, dt_, h.r_c, held, truth_, h.u_kg_s, none);
+      ++st_.steps;
+      ++st_.invalid_steps;
+    }
+  }
+
+  void Step(const RowStep& s) {
+    if (s.initial_command) loop_.set_initial_command(*s.initial_command);
+    t_step_ = s.regular_axis ? t_step_ + dt_ : s.t_row_s;
+    plant::Measurements m = s.m;
+    m.t_s = t_step_;
+    if (s.leak_true_kg_s) truth_.leak_kg_s = *s.leak_true_kg_s;
+    loop_.Step(t_step_, dt_, s.r_c, m, truth_, s.u_kg_s, s.present);
+    ++st_.steps;
+    if (s.invalid) ++st_.invalid_steps;
+  }
+
+  ControlLoop& loop_;
+  const double dt_;
+  ReplayStats& st_;
+  plant::PlantOutputs truth_;
+  double t_step_{0.0};  // time of the control step being evaluated
+};
+
+// ---- Setting up and finishing.
+
+/// An older run's kpis.json, logs and log_issues.jsonl go before anything
+/// else (as in RunScenario), but never the input: a replay may read
+/// DIR/timeseries.csv of its own folder.
+void RemoveOldOutputs(const std::string& path, const ReplayOptions& opt) {
+  if (opt.out_dir.empty()) return;
+  std::error_code ec;
+  std::filesystem::remove(std::filesystem::path(opt.out_dir) / "kpis.json", ec);
+  RemoveOldRunLogs(opt.out_dir, path);
+}
+
+/// Column names by role: the defaults, with opt.columns' mapping.
+/// @throws std::invalid_argument for an unknown role.
+std::map<std::string, std::string> ColumnsByRole(const ReplayOptions& opt) {
+  auto cols = DefaultReplayColumns();
+  for (const auto& [role, name] : opt.columns) {
+    if (!cols.count(role)) {
+      std::string known;
+      for (const auto& [k, v] : cols) known += (known.empty() ? "" : ", ") + k;
+      throw std::invalid_argument("replay: unknown column role '" + role + "' (known: " + known + ")");
+    }
+    cols[role] = name;
+  }
+  return cols;
+}
+
+/// The gap options' ranges, checked before the recording is read.
+void CheckGapOptions(const ReplayOptions& opt) {
+  if (!(opt.dt_tolerance >= 0.0 && opt.dt_tolerance <= 1.0))
+    throw std::invalid_argument("replay: dt_tolerance must be in [0, 1], got " + std::to_string(opt.dt_tolerance));
+  if (opt.max_hold_steps < 0)
+    throw std::invalid_argument("replay: max_hold_steps must be >= 0, got " + std::to_string(opt.max_hold_steps));
+}
+
+/// The supervisor, exactly as in a simulated run; the law's bounds are the
+/// valve's range [0, 2] kg/s.
+Supervisor MakeReplaySupervisor(const ReplayOptions& opt) {
+  RunOptions ro;
+  ro.policy = opt.policy;
+  ro.source_dir = opt.source_dir;
+  ro.supervisor = opt.supervisor;
+  plant::ValveParams valve;
+  return MakeSupervisor(ro, opt.seed, valve, ModelFor(opt.estimator_model, opt.source_dir));
+}
+
+/// The loop around `sup`, with the estimator's calibration and the input
+/// fallback's settings of `opt`, writing to opt.out_dir.
+ControlLoop MakeReplayLoop(Supervisor& sup, const ReplayOptions& opt) {
+  estimators::FallbackConfig fallback;
+  estimators::OutletSubstituteConfig substitute;
+  ApplyFallbackSpec(opt.fallback, fallback, substitute);
+  return ControlLoop(sup, opt.out_dir, estimators::LeakEstimatorConfigFor(opt.estimator_model),
+                     estimators::DefaultInputQualityConfig(), fallback, substitute);
+}
+
+/// The replay's result: the KPIs and the logs the loop commits (kpis.json
+/// last), with the data-quality counts. @throws std::runtime_error if no
+/// step could be evaluated (nothing committed).
+RunResult FinishReplay(const std::string& path, const ReplayOptions& opt, double dt, const ReplayStats& st,
+                       ControlLoop& loop) {
+  if (st.steps == 0) throw std::runtime_error(path + ": no step could be evaluated");
+  RunResult res;
+  res.scenario = std::filesystem::path(path).filename().string();
+  res.policy = opt.policy;
+  res.plant = "replay";
+  res.seed = opt.seed;
+  res.steps = st.steps;
+  res.replay = st;
+  loop.Finish(opt.kpi, dt, res);
+  return res;
+}
 
 }  // namespace
 
@@ -72,201 +445,25 @@ const char* ToString(GapPolicy g) {
 
 RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   const auto wall0 = std::chrono::steady_clock::now();
-  if (!opt.out_dir.empty()) {
-    std::error_code ec;
-    std::filesystem::remove(std::filesystem::path(opt.out_dir) / "kpis.json", ec);
-    // An older run's logs and log_issues.jsonl too (as in RunScenario), but
-    // never the input: a replay may read DIR/timeseries.csv of its own folder.
-    RemoveOldRunLogs(opt.out_dir, path);
-  }
-  // ---- Columns by role; every required one must exist.
-  auto cols = DefaultReplayColumns();
-  for (const auto& [role, name] : opt.columns) {
-    if (!cols.count(role)) {
-      std::string known;
-      for (const auto& [k, v] : cols) known += (known.empty() ? "" : ", ") + k;
-      throw std::invalid_argument("replay: unknown column role '" + role + "' (known: " + known + ")");
-    }
-    cols[role] = name;
-  }
-  if (!(opt.dt_tolerance >= 0.0 && opt.dt_tolerance <= 1.0))
-    throw std::invalid_argument("replay: dt_tolerance must be in [0, 1], got " + std::to_string(opt.dt_tolerance));
-  if (opt.max_hold_steps < 0)
-    throw std::invalid_argument("replay: max_hold_steps must be >= 0, got " + std::to_string(opt.max_hold_steps));
-  const plant::CsvTable table = plant::CsvTable::Read(path);
-  std::map<std::string, size_t> idx;
-  for (const char* role : {"t", "y", "x2", "t_in", "tgt", "steam_flow", "u"}) {
-    const size_t c = table.Column(cols[role]);
-    if (c == plant::CsvTable::npos)
-      throw std::runtime_error(path + ": missing column '" + cols[role] + "' (role " + role +
-                               "; map it with --column " + role + "=NAME)");
-    idx[role] = c;
-  }
-  for (const char* role : {"r", "u_prev", "leak_true"})
-    if (const size_t c = table.Column(cols[role]); c != plant::CsvTable::npos) idx[role] = c;
-  if (table.rows() < 2) throw std::runtime_error(path + ": needs at least 2 data rows, has " + std::to_string(table.rows()));
-
-  // ---- Time axis: every row's time must be a number; the nominal step.
-  std::vector<double> t(table.rows());
-  for (size_t r = 0; r < table.rows(); ++r) {
-    t[r] = ParseCell(table.Cell(r, idx["t"]));
-    if (std::isnan(t[r]))
-      throw std::runtime_error(Where(table, r) + ": column '" + cols["t"] + "': time is not a finite number: '" +
-                               table.Cell(r, idx["t"]) + "'");
-  }
-  double dt = opt.dt_s;
-  if (dt <= 0.0) {
-    std::vector<double> diffs;
-    for (size_t r = 1; r < t.size(); ++r)
-      if (t[r] > t[r - 1]) diffs.push_back(t[r] - t[r - 1]);
-    if (diffs.empty()) throw std::runtime_error(path + ": time never increases");
-    std::nth_element(diffs.begin(), diffs.begin() + diffs.size() / 2, diffs.end());
-    dt = diffs[diffs.size() / 2];
-  }
-  if (!(dt > 0.0) || !std::isfinite(dt)) throw std::runtime_error(path + ": cannot determine a positive time step");
-
-  // ---- The supervisor and the loop, exactly as in a simulated run.
-  RunOptions ro;
-  ro.policy = opt.policy;
-  ro.source_dir = opt.source_dir;
-  ro.supervisor = opt.supervisor;
-  plant::ValveParams valve;  // the law's bounds: the valve's range [0, 2] kg/s
-  Supervisor sup = MakeSupervisor(ro, opt.seed, valve, ModelFor(opt.estimator_model, opt.source_dir));
-  estimators::FallbackConfig fallback;
-  estimators::OutletSubstituteConfig substitute;
-  ApplyFallbackSpec(opt.fallback, fallback, substitute);
-  ControlLoop loop(sup, opt.out_dir, estimators::LeakEstimatorConfigFor(opt.estimator_model),
-                   estimators::DefaultInputQualityConfig(), fallback, substitute);
+  RemoveOldOutputs(path, opt);
+  const std::map<std::string, std::string> cols = ColumnsByRole(opt);
+  CheckGapOptions(opt);
+  const Recording rec = ReadRecording(path, cols);
+  const double dt = NominalStep(rec.t, opt.dt_s, path);
+  Supervisor sup = MakeReplaySupervisor(opt);
+  ControlLoop loop = MakeReplayLoop(sup, opt);
   // DIR/manifest.json: the data file's SHA-256 and every option, so that
   // `hrsg rerun DIR` repeats this replay bit for bit (T34, supervisor/manifest.h).
   WriteReplayManifest(path, opt);
 
-  RunResult res;
-  res.scenario = std::filesystem::path(path).filename().string();
-  res.policy = opt.policy;
-  res.plant = "replay";
-  res.seed = opt.seed;
   ReplayStats st;
-  st.rows = static_cast<long>(table.rows());
+  st.rows = static_cast<long>(rec.table.rows());
   st.gap_policy = ToString(opt.gaps);
+  RowAligner aligner(opt, dt, cols, rec.table.path(), st);
+  ReplayStepper stepper(loop, dt, st);
+  for (size_t row = 0; row < rec.table.rows(); ++row) stepper.Apply(aligner.Plan(ReadRow(rec, row)));
 
-  plant::PlantOutputs truth;
-  truth.y_c = truth.x2_c = truth.t_in_c = truth.t_gt_c = truth.steam_flow_kg_s = kNaN;
-  truth.valve_flow_kg_s = truth.spray_kg_s = truth.leak_kg_s = kNaN;
-
-  bool have_last = false;
-  double last_u = kNaN, last_r = opt.setpoint_c, t_prev = -std::numeric_limits<double>::infinity();
-  double t_step = 0.0;  // time of the control step being evaluated
-  bool started = false;
-  bool after_skip = false;  // "skip": this row follows a gap
-
-  auto event = [&](double at, const char* kind, const std::string& reason, const std::string& detail) {
-    loop.AddEvent({at, kind, "", "", reason, formats::Evidence().Str("detail", detail).Text()});
-  };
-
-  for (size_t row = 0; row < table.rows(); ++row) {
-    const double tr = t[row];
-    // Backward or duplicate time: the row is rejected.
-    if (!(tr > t_prev)) {
-      std::ostringstream os;
-      os << Where(table, row) << ": time " << tr << " s is not after the previous row's " << t_prev << " s";
-      if (opt.gaps == GapPolicy::kRefuse) throw std::runtime_error(os.str());
-      ++st.rejected_rows;
-      event(tr, "data_rejected", "time_not_increasing", os.str());
-      continue;
-    }
-    // Forward jump: a gap.
-    if (started && tr - t_prev > dt * (1.0 + opt.dt_tolerance)) {
-      const double missing_d = std::round((tr - t_prev) / dt) - 1.0;
-      const long held_steps = static_cast<long>(std::min(missing_d, static_cast<double>(opt.max_hold_steps)));
-      std::ostringstream os;
-      os << Where(table, row) << ": gap of " << (tr - t_prev) << " s (" << missing_d << " missing steps of " << dt
-         << " s)";
-      if (opt.gaps == GapPolicy::kHold && missing_d > static_cast<double>(opt.max_hold_steps))
-        os << "; held " << held_steps << " steps (max_hold_steps), then resumed at the next row";
-      if (opt.gaps == GapPolicy::kRefuse) throw std::runtime_error(os.str());
-      ++st.gaps;
-      st.gap_steps += opt.gaps == GapPolicy::kHold ? held_steps : static_cast<long>(std::min(missing_d, 1e15));
-      event(t_prev + dt, "data_gap", opt.gaps == GapPolicy::kHold ? "gap_hold" : "gap_skip", os.str());
-      if (opt.gaps == GapPolicy::kHold && have_last) {
-        // No sample on any channel: the loop flags every channel GAP, the laws
-        // hold, nothing learns and the estimator freezes. Nothing is
-        // fabricated: the values are NaN and marked absent.
-        plant::Measurements held;
-        held.y_c = held.x2_c = held.t_in_c = held.t_gt_c = held.steam_flow_kg_s = kNaN;
-        InputPresence none;
-        none.fill(false);
-        for (long k = 0; k < held_steps; ++k) {
-          t_step += dt;
-          held.t_s = t_step;
-          loop.Step(t_step, dt, last_r, held, truth, last_u, none);
-          ++st.steps;
-          ++st.invalid_steps;
-        }
-      }
-      // Skip: the row after the jump is evaluated on the regular time axis,
-      // but flagged GAP (its channels must prove themselves again).
-      if (opt.gaps == GapPolicy::kSkip) after_skip = true;
-    }
-    // The row's values; a bad cell invalidates this step.
-    auto cell = [&](const char* role) { return ParseCell(table.Cell(row, idx[role])); };
-    plant::Measurements m;
-    m.y_c = cell("y");
-    m.x2_c = cell("x2");
-    m.t_in_c = cell("t_in");
-    m.t_gt_c = cell("tgt");
-    m.steam_flow_kg_s = cell("steam_flow");
-    const double u = cell("u");
-    const double r = idx.count("r") ? cell("r") : opt.setpoint_c;
-    int bad = 0;
-    std::string bad_cols;
-    for (auto [role, v] : {std::pair{"y", m.y_c}, std::pair{"x2", m.x2_c}, std::pair{"t_in", m.t_in_c},
-                           std::pair{"tgt", m.t_gt_c}, std::pair{"steam_flow", m.steam_flow_kg_s},
-                           std::pair{"u", u}, std::pair{"r", r}}) {
-      if (std::isnan(v) && (std::string(role) != "r" || idx.count("r"))) {
-        ++bad;
-        bad_cols += (bad_cols.empty() ? "" : ",") + cols[role];
-      }
-    }
-    if (bad > 0) {
-      st.invalid_cells += bad;
-      std::ostringstream os;
-      os << Where(table, row) << ": invalid cell(s) in column(s) " << bad_cols;
-      if (opt.gaps == GapPolicy::kRefuse) throw std::runtime_error(os.str());
-      event(tr, "data_invalid", opt.gaps == GapPolicy::kHold ? "invalid_hold" : "invalid_skip", os.str());
-      if (opt.gaps == GapPolicy::kSkip || !have_last || std::isnan(u)) {
-        t_prev = tr;
-        continue;  // a step with no valid command to record cannot be evaluated
-      }
-      ++st.invalid_steps;
-    }
-    if (!started) {
-      // The command before the first row: the run's own record of it if present.
-      const double u0 = idx.count("u_prev") ? cell("u_prev") : kNaN;
-      loop.set_initial_command(std::isfinite(u0) ? u0 : u);
-      t_step = tr;
-      started = true;
-    } else {
-      t_step = opt.gaps == GapPolicy::kSkip ? t_step + dt : tr;
-    }
-    m.t_s = t_step;
-    if (idx.count("leak_true")) truth.leak_kg_s = cell("leak_true");
-    InputPresence present = AllPresent();
-    if (after_skip) present.fill(false);
-    after_skip = false;
-    loop.Step(t_step, dt, std::isnan(r) ? last_r : r, m, truth, u, present);
-    ++st.steps;
-    if (bad == 0) {
-      have_last = true;
-      last_r = r;
-    }
-    last_u = u;
-    t_prev = tr;
-  }
-  if (st.steps == 0) throw std::runtime_error(path + ": no step could be evaluated");
-  res.steps = st.steps;
-  res.replay = st;
-  loop.Finish(opt.kpi, dt, res);
+  RunResult res = FinishReplay(path, opt, dt, st, loop);
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   return res;
 }
