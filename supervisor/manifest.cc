@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "supervisor/run_log.h"
+#include "supervisor/version.h"
 
 #ifndef HRSG_SOURCE_DIR
 #define HRSG_SOURCE_DIR "."
@@ -376,7 +377,9 @@ ordered_json ManifestHead(const char* kind, std::uint64_t seed, const ordered_js
   m["master_seed"] = seed;
   m["config_sha256"] = Sha256Hex(formats::DumpJson(config));
   m["config"] = config;
-  m["build"] = {{"compiler_id", HRSG_CXX_COMPILER_ID},
+  m["build"] = {{"version", Version()},
+                {"commit", SourceCommit()},
+                {"compiler_id", HRSG_CXX_COMPILER_ID},
                 {"compiler", __VERSION__},
                 {"build_type", HRSG_BUILD_TYPE},
                 {"cxx_flags", HRSG_CXX_FLAGS}};

@@ -5,6 +5,7 @@
 // reproduces it bit for bit, and is refused, naming the file, if the input
 // data file changed or is gone.
 #include "supervisor/manifest.h"
+#include "supervisor/version.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -82,6 +83,10 @@ TEST_F(Manifest, TwoRunsHaveIdenticalHashesAndARerunFromTheManifestReproducesThe
   EXPECT_EQ(ma.at("config").at("scenario").at("text"), Slurp(scenario_));
   EXPECT_EQ(ma.at("config_sha256").get<std::string>().size(), 64u);
   EXPECT_FALSE(ma.at("build").at("compiler").get<std::string>().empty());
+  // The hrsg that wrote it, as --version names it (supervisor/version.h).
+  EXPECT_EQ(ma.at("build").at("version"), Version());
+  EXPECT_EQ(ma.at("build").at("commit"), SourceCommit());
+  EXPECT_FALSE(ma.at("build").at("commit").get<std::string>().empty());
   EXPECT_FALSE(ma.at("config").at("data_files").empty());
 
   // The scenario file goes away: the manifest alone is enough.
