@@ -21,6 +21,7 @@
 #include "supervisor/runner.h"
 #include "supervisor/tuner_registry.h"
 #include "tests/support/files.h"
+#include "tests/support/fixtures.h"
 
 namespace hrsg::supervisor {
 namespace {
@@ -130,17 +131,8 @@ class OutputsDocRun : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new ScratchDir("hrsg_outputs_doc_test");
-    const scenarios::Scenario sc = scenarios::ParseScenario(R"(
-name = "outputs-doc"
-duration_s = 5.0
-dt_s = 1.0
-seed = 3
-[signals]
-setpoint_c = [[0, 515.0]]
-exhaust_temp_c = [[0, 530.0]]
-steam_flow_kg_s = [[0, 65.0]]
-)",
-                                                            "outputs-doc.toml");
+    scenarios::Scenario sc = test_support::SteadyScenario(5.0, 3);
+    sc.name = "outputs-doc";
     RunOptions o;
     o.policy = "fixed:pi";
     o.plant = "reduced";
