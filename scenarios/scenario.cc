@@ -88,49 +88,6 @@ double Scenario::FirstLeakOnset() const {
 
 // ---------------------------------------------------------------- [supervisor]
 
-namespace {
-using KeysFn = const std::vector<ParameterKey>& (*)();
-constinit KeysFn g_supervisor_keys = nullptr;  // set by DeclareSupervisorKeys
-
-std::string NumberText(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
-}
-}  // namespace
-
-const std::vector<ParameterKey>& SupervisorKeys() {
-  static const std::vector<ParameterKey> none;
-  return g_supervisor_keys ? g_supervisor_keys() : none;
-}
-
-void DeclareSupervisorKeys(const std::vector<ParameterKey>& (*keys)()) { g_supervisor_keys = keys; }
-
-std::vector<std::string> ParameterKeyChoices(const ParameterKey& key) {
-  std::vector<std::string> names;
-  if (!key.choices) return names;
-  std::string_view rest(key.choices);
-  while (true) {
-    const auto comma = rest.find(',');
-    names.emplace_back(rest.substr(0, comma));
-    if (comma == std::string_view::npos) break;
-    rest.remove_prefix(comma + 1);
-  }
-  return names;
-}
-
-std::string CheckParameterValue(const ParameterKey& key, double v) {
-  const std::string what = std::string(" (") + key.what + ")";
-  if (key.zero_is_off && v == 0.0) return {};
-  if (!(v >= key.lo && v <= key.hi)) {
-    std::string unit = std::string(key.unit) == "-" ? std::string() : std::string(" ") + key.unit;
-    return "value " + NumberText(v) + " outside [" + NumberText(key.lo) + ", " + NumberText(key.hi) + "]" + unit +
-           (key.zero_is_off ? " and not 0 (off)" : "") + what;
-  }
-  if (key.integer && v != std::round(v)) return "value " + NumberText(v) + " is not a whole number" + what;
-  return {};
-}
-
 SupervisorSpec SupervisorSpec::Overlay(const SupervisorSpec& over) const {
   SupervisorSpec r = *this;
   if (over.policy) {
@@ -223,7 +180,8 @@ class Reader {
       if (!allowed.count(name)) {
         std::string list;
         for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-        Fail(&v, prefix + name, "unknown key (allowed here: " + list + ")");
+        Fail(&v, prefix + name,
+             list.empty() ? "unknown key (none allowed here)" : "unknown key (allowed here: " + list + ")");
       }
     }
   }
@@ -265,38 +223,56 @@ class Reader {
     return file + ":" + std::to_string(n.source().begin.line) + ":" + std::to_string(n.source().begin.column);
   }
 
-  /// A [supervisor] table: `policy` (a non-empty string) and SupervisorKeys().
-  SupervisorSpec Supervisor(const toml::node& node) const {
-    const toml::table& t = Table(node, "supervisor");
-    std::set<std::string> allowed{"policy"};
-    for (const auto& k : SupervisorKeys()) allowed.insert(k.name);
-    OnlyKeys(t, "supervisor.", allowed);
-    SupervisorSpec spec;
-    spec.where = Where(file_, node);
-    if (auto p = t.get("policy")) {
-      spec.policy = String(*p, "supervisor.policy");
-      if (spec.policy->empty()) Fail(p, "supervisor.policy", "must not be empty");
-      spec.policy_where = Where(file_, *p);
-    }
-    for (const auto& k : SupervisorKeys()) {
+  /// The values a parameter table `t` (TOML table `name`) sets, each key
+  /// checked against its ParameterKey (DeclaredParameterKeys(set)): unknown
+  /// key, type (a number; an integer, true or false, or one of the names for
+  /// the keys that take one), range; `extra`: other keys the caller reads.
+  std::map<std::string, double> Parameters(const toml::table& t, ParameterSet set,
+                                           const std::set<std::string>& extra) const {
+    const std::string name = ToString(set);
+    const std::vector<ParameterKey>& keys = DeclaredParameterKeys(set);
+    std::set<std::string> allowed = extra;
+    for (const auto& k : keys) allowed.insert(k.name);
+    OnlyKeys(t, name + ".", allowed);
+    std::map<std::string, double> values;
+    for (const auto& k : keys) {
       const toml::node* v = t.get(k.name);
       if (!v) continue;
-      const std::string key = std::string("supervisor.") + k.name;
+      const std::string key = name + "." + k.name;
       if (k.choices) {  // one of the names, held as its index
         const std::vector<std::string> names = ParameterKeyChoices(k);
         std::string expected;
         for (const auto& n : names) expected += (expected.empty() ? "\"" : ", \"") + n + "\"";
         if (!v->as_string()) Fail(v, key, "expected one of " + expected + ", got " + TypeName(*v));
-        const std::string name = v->as_string()->get();
-        const auto it = std::find(names.begin(), names.end(), name);
-        if (it == names.end()) Fail(v, key, "'" + name + "' is not one of " + expected);
-        spec.values[k.name] = static_cast<double>(it - names.begin());
+        const std::string choice = v->as_string()->get();
+        const auto it = std::find(names.begin(), names.end(), choice);
+        if (it == names.end()) Fail(v, key, "'" + choice + "' is not one of " + expected);
+        values[k.name] = static_cast<double>(it - names.begin());
+        continue;
+      }
+      if (k.boolean) {  // true or false, held as 1 or 0
+        if (!v->as_boolean()) Fail(v, key, std::string("expected true or false, got ") + TypeName(*v));
+        values[k.name] = v->as_boolean()->get() ? 1.0 : 0.0;
         continue;
       }
       if (k.integer && !v->as_integer()) Fail(v, key, std::string("expected an integer, got ") + TypeName(*v));
       const double x = Number(*v, key, kAnyFinite);
       if (const std::string e = CheckParameterValue(k, x); !e.empty()) Fail(v, key, e);
-      spec.values[k.name] = x;
+      values[k.name] = x;
+    }
+    return values;
+  }
+
+  /// A [supervisor] table: `policy` (a non-empty string) and its declared keys.
+  SupervisorSpec Supervisor(const toml::node& node) const {
+    const toml::table& t = Table(node, "supervisor");
+    SupervisorSpec spec;
+    spec.where = Where(file_, node);
+    spec.values = Parameters(t, ParameterSet::kSupervisor, {"policy"});
+    if (auto p = t.get("policy")) {
+      spec.policy = String(*p, "supervisor.policy");
+      if (spec.policy->empty()) Fail(p, "supervisor.policy", "must not be empty");
+      spec.policy_where = Where(file_, *p);
     }
     return spec;
   }

@@ -15,6 +15,8 @@
 #include <string_view>
 #include <vector>
 
+#include "scenarios/parameter_key.h"
+
 namespace hrsg::scenarios {
 
 struct Breakpoint {
@@ -106,44 +108,10 @@ struct FallbackSpec {
   std::string where;  ///< "FILE:LINE:COL" of the [fallback] table (for cross-key errors); not configuration
 };
 
-/// One key of a parameter table in a scenario or policy file: what the
-/// loader checks a value against. The tables themselves belong to the
-/// components whose structs the keys set (supervisor/parameters.h: the
-/// [supervisor] keys, each with the field it sets); this library only reads
-/// them, so that it never needs those structs.
-///
-/// A key with `choices` (comma-separated names, e.g. "applied,command") is
-/// written as one of those strings in TOML and held in SupervisorSpec::values
-/// as the name's index (an integer in [lo, hi] = [0, number of names - 1]),
-/// so that specs, overlays and manifests stay numeric.
-struct ParameterKey {
-  const char* name;
-  const char* unit;  ///< of the value: "s", "degC", "kg/s", "steps"; "-" for none
-  double lo, hi;     ///< the valid range, both included
-  bool integer;      ///< a whole number: a count, a 0/1 switch, a choice's index
-  const char* what;  ///< one-line meaning (in messages and docs/scenarios.md)
-  const char* choices{nullptr};
-  bool zero_is_off{false};  ///< 0 is valid too, outside [lo, hi]: the feature off
-};
-/// The names of a key with choices, in index order (empty for a numeric key).
-std::vector<std::string> ParameterKeyChoices(const ParameterKey& key);
-/// Empty if `value` is valid for `key`, else what is wrong with it, e.g.
-/// "value 2 outside [0, 0.99] (predicted-cost: relative margin)".
-std::string CheckParameterValue(const ParameterKey& key, double value);
-
-/// Every key a [supervisor] table accepts besides `policy`: the supervisor's
-/// parameter table (supervisor/parameters.h) declares them when the program
-/// starts, through DeclareSupervisorKeys. A program without that table (one
-/// of this library alone: its own tests, the fuzz targets) has none, and its
-/// [supervisor] tables may set only `policy`.
-const std::vector<ParameterKey>& SupervisorKeys();
-/// Makes SupervisorKeys() return keys() (called on each use, so that it may
-/// be a function-local static). The last declaration wins.
-void DeclareSupervisorKeys(const std::vector<ParameterKey>& (*keys)());
-
 /// A [supervisor] table, in a scenario or alone in a policy file: the policy
 /// by name and the parameters it sets; every parameter not set keeps its
-/// default. Validated against SupervisorKeys() on loading; the policy name
+/// default. Validated against DeclaredParameterKeys(ParameterSet::kSupervisor)
+/// on loading (the table of supervisor/parameters.h); the policy name
 /// and cross-field rules are checked when the supervisor is built, and those
 /// messages cite `policy_where` / `where`.
 struct SupervisorSpec {

@@ -1,12 +1,5 @@
 #include "supervisor/parameters.h"
 
-#include <cmath>
-#include <cstdio>
-#include <sstream>
-#include <stdexcept>
-#include <type_traits>
-#include <utility>
-
 #include "supervisor/policy.h"
 #include "supervisor/supervisor.h"
 #include "tuners/pinn_tuner.h"
@@ -19,52 +12,24 @@ static_assert(static_cast<int>(tuners::PinnPhysicsResidual::kApplied) == 0 &&
                   static_cast<int>(tuners::PinnPhysicsResidual::kCommand) == 1,
               "pinn_physics_residual's choices are \"applied,command\", in the enum's order");
 
-template <class V>
-double ToNumber(const V& v) {
-  if constexpr (std::is_enum_v<V>) return static_cast<double>(static_cast<std::underlying_type_t<V>>(v));
-  else return static_cast<double>(v);
-}
-double ToNumber(const bool& v) { return v ? 1.0 : 0.0; }
-
-template <class V>
-V FromNumber(double v) {
-  if constexpr (std::is_floating_point_v<V>) return v;
-  else if constexpr (std::is_same_v<V, bool>) return std::lround(v) != 0;
-  else return static_cast<V>(std::lround(v));  // int, or an enum's index
-}
-
-/// What a table row says besides the field (whether the value is a whole
-/// number follows from the field's type).
-struct Row {
-  const char* name;
-  const char* unit;
-  double lo, hi;
-  const char* what;
-  const char* choices{nullptr};
-  bool zero_is_off{false};
-};
+using scenarios::ParameterRow;
 
 /// An entry for the field `Ref{}(t)` of a T: `ref` is a captureless lambda
 /// `[](auto& t) -> auto& { return t.field; }` (for a const T too).
 template <class T, class Ref>
-SupervisorParameter Entry(const Row& row, Ref) {
-  using V = std::remove_cvref_t<decltype(Ref{}(std::declval<T&>()))>;
-  static_assert(std::is_arithmetic_v<V> || std::is_enum_v<V>, "a parameter is a number, an int, a bool or an enum");
-  ParameterField<T> field{[](const T& t) { return ToNumber(Ref{}(t)); },
-                          [](T& t, double v) { Ref{}(t) = FromNumber<V>(v); }};
-  return {{row.name, row.unit, row.lo, row.hi, !std::is_floating_point_v<V>, row.what, row.choices, row.zero_is_off},
-          field};
+SupervisorParameter Entry(const ParameterRow& row, Ref ref) {
+  return {scenarios::MakeParameterKey<T>(row, ref), scenarios::MakeParameterField<T>(ref)};
 }
 template <class Ref>
-SupervisorParameter Policy(const Row& row, Ref ref) {
+SupervisorParameter Policy(const ParameterRow& row, Ref ref) {
   return Entry<PolicyParams>(row, ref);
 }
 template <class Ref>
-SupervisorParameter Config(const Row& row, Ref ref) {
+SupervisorParameter Config(const ParameterRow& row, Ref ref) {
   return Entry<SupervisorConfig>(row, ref);
 }
 template <class Ref>
-SupervisorParameter Pinn(const Row& row, Ref ref) {
+SupervisorParameter Pinn(const ParameterRow& row, Ref ref) {
   return Entry<tuners::PinnConfig>(row, ref);
 }
 
@@ -191,54 +156,15 @@ std::vector<SupervisorParameter> Table() {
 
 /// The keys alone, as the scenario loader reads them.
 const std::vector<scenarios::ParameterKey>& LoaderKeys() {
-  static const std::vector<scenarios::ParameterKey> keys = [] {
-    std::vector<scenarios::ParameterKey> k;
-    for (const auto& p : SupervisorParameters()) k.push_back(p.key);
-    return k;
-  }();
+  static const std::vector<scenarios::ParameterKey> keys = scenarios::ParameterKeys(SupervisorParameters());
   return keys;
 }
 
 // The loader's [supervisor] keys are this table's, from the start of every
 // program that links it (every program that applies a [supervisor] table does:
 // ApplySupervisorSpec is built on this file).
-[[maybe_unused]] const bool kDeclared = (scenarios::DeclareSupervisorKeys(&LoaderKeys), true);
-
-template <class... F>
-struct Overloaded : F... {
-  using F::operator()...;
-};
-template <class... F>
-Overloaded(F...) -> Overloaded<F...>;
-
-/// The first field of `t` that a key sets and that breaks its entry.
-template <class T>
-std::string CheckFieldsOf(const T& t) {
-  for (const auto& p : SupervisorParameters()) {
-    const auto* f = std::get_if<ParameterField<T>>(&p.field);
-    if (!f) continue;
-    if (std::string e = scenarios::CheckParameterValue(p.key, f->get(t)); !e.empty())
-      return std::string(p.key.name) + ": " + e;
-  }
-  return {};
-}
-
-/// A number as the docs write it: 6 significant digits, exponents without
-/// "+" or leading zeros (1e-6, 1e7).
-std::string DocNumber(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%g", v);
-  std::string s(buf);
-  const auto e = s.find('e');
-  if (e == std::string::npos) return s;
-  std::string mant = s.substr(0, e), exp = s.substr(e + 1);
-  const bool neg = !exp.empty() && exp[0] == '-';
-  if (!exp.empty() && (exp[0] == '-' || exp[0] == '+')) exp.erase(0, 1);
-  while (exp.size() > 1 && exp[0] == '0') exp.erase(0, 1);
-  return mant + "e" + (neg ? "-" : "") + exp;
-}
-
-std::string Quoted(const std::string& s) { return "`\"" + s + "\"`"; }
+[[maybe_unused]] const bool kDeclared =
+    (scenarios::DeclareParameterKeys(scenarios::ParameterSet::kSupervisor, &LoaderKeys), true);
 
 }  // namespace
 
@@ -248,61 +174,27 @@ const std::vector<SupervisorParameter>& SupervisorParameters() {
 }
 
 const SupervisorParameter* FindSupervisorParameter(std::string_view key) {
-  for (const auto& p : SupervisorParameters())
-    if (key == p.key.name) return &p;
-  return nullptr;
+  return scenarios::FindParameter(SupervisorParameters(), key);
 }
 
 void SetSupervisorParameters(const std::map<std::string, double>& values, SupervisorConfig& config,
                              PolicyParams& policy, tuners::PinnConfig& pinn, const std::string& at) {
-  for (const auto& [key, v] : values) {
-    // The loader checked these; a spec built in code or read back from a
-    // manifest is checked here against the same entry.
-    const SupervisorParameter* p = FindSupervisorParameter(key);
-    if (!p) throw std::invalid_argument(at + "table 'supervisor': unknown key '" + key + "'");
-    if (const std::string e = scenarios::CheckParameterValue(p->key, v); !e.empty())
-      throw std::invalid_argument(at + "key 'supervisor." + key + "': " + e);
-    std::visit(Overloaded{[&](const ParameterField<PolicyParams>& f) { f.set(policy, v); },
-                          [&](const ParameterField<SupervisorConfig>& f) { f.set(config, v); },
-                          [&](const ParameterField<tuners::PinnConfig>& f) { f.set(pinn, v); }},
-               p->field);
-  }
+  scenarios::SetParameters(SupervisorParameters(), scenarios::ParameterSet::kSupervisor, values, at, policy, config,
+                           pinn);
 }
 
-std::string CheckParameterFields(const SupervisorConfig& config) { return CheckFieldsOf(config); }
-std::string CheckParameterFields(const PolicyParams& policy) { return CheckFieldsOf(policy); }
+std::string CheckParameterFields(const SupervisorConfig& config) {
+  return scenarios::CheckParameterFields(SupervisorParameters(), config);
+}
+std::string CheckParameterFields(const PolicyParams& policy) {
+  return scenarios::CheckParameterFields(SupervisorParameters(), policy);
+}
 
 std::string SupervisorParametersMarkdown() {
-  const PolicyParams policy;
-  const SupervisorConfig config;
-  const tuners::PinnConfig pinn;
-  std::ostringstream os;
-  os << "| key | type | range | default | what |\n";
-  os << "|---|---|---|---|---|\n";
-  os << "| `policy` | string | a name of `hrsg policies` | `fixed:pi` | the policy |\n";
-  for (const auto& p : SupervisorParameters()) {
-    const scenarios::ParameterKey& k = p.key;
-    const double def = std::visit(Overloaded{[&](const ParameterField<PolicyParams>& f) { return f.get(policy); },
-                                             [&](const ParameterField<SupervisorConfig>& f) { return f.get(config); },
-                                             [&](const ParameterField<tuners::PinnConfig>& f) { return f.get(pinn); }},
-                                  p.field);
-    const std::string unit = std::string(k.unit) == "-" ? std::string() : std::string(" ") + k.unit;
-    std::string type, range, def_text;
-    if (k.choices) {
-      const std::vector<std::string> names = scenarios::ParameterKeyChoices(k);
-      type = "string";
-      for (size_t i = 0; i < names.size(); ++i)
-        range += (i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + Quoted(names[i]);
-      def_text = Quoted(names.at(static_cast<size_t>(std::lround(def))));
-    } else {
-      type = k.integer ? "integer" : "number";
-      range = k.integer && k.lo == 0.0 && k.hi == 1.0 ? "0 or 1" : DocNumber(k.lo) + ".." + DocNumber(k.hi) + unit;
-      if (k.zero_is_off) range = "0, or " + range;
-      def_text = DocNumber(def);
-    }
-    os << "| `" << k.name << "` | " << type << " | " << range << " | " << def_text << " | " << k.what << " |\n";
-  }
-  return os.str();
+  return scenarios::ParameterMarkdownHeader() +
+         "| `policy` | string | a name of `hrsg policies` | `fixed:pi` | the policy |\n" +
+         scenarios::ParameterMarkdownRows(SupervisorParameters(), PolicyParams{}, SupervisorConfig{},
+                                          tuners::PinnConfig{});
 }
 
 }  // namespace hrsg::supervisor

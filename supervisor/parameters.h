@@ -5,8 +5,9 @@
 /// one-line meaning and the field it sets. It is the only place a parameter
 /// is declared; everything else comes from it:
 ///   - loading: the scenario loader checks every key against it
-///     (scenarios::SupervisorKeys(), declared from here when the program
-///     starts: scenarios/ knows the keys, never the structs);
+///     (scenarios::DeclaredParameterKeys(ParameterSet::kSupervisor), declared
+///     from here when the program starts: scenarios/ knows the keys, never
+///     the structs);
 ///   - applying: ApplySupervisorSpec (supervisor/runner.h) sets each field
 ///     through it (SetSupervisorParameters);
 ///   - validation: SupervisorConfig::Validate and PolicyParams::Validate check
@@ -20,10 +21,9 @@
 #include <map>
 #include <string>
 #include <string_view>
-#include <variant>
 #include <vector>
 
-#include "scenarios/scenario.h"
+#include "scenarios/parameter_key.h"
 
 namespace hrsg::tuners {
 struct PinnConfig;
@@ -34,23 +34,13 @@ namespace hrsg::supervisor {
 struct SupervisorConfig;
 struct PolicyParams;
 
-/// A field of a struct T, read and written as a spec holds it: a number; an
-/// int, a bool (0 or 1) or an enum (its choice's index) as a whole number.
-template <class T>
-struct ParameterField {
-  double (*get)(const T&);
-  void (*set)(T&, double);
-};
+using scenarios::ParameterField;
 
 /// One [supervisor] key and the field it sets, in one of the structs a
 /// [supervisor] table configures: the policies' (PolicyParams), the
 /// supervisor's (SupervisorConfig) or the PINN tuner's (tuners::PinnConfig,
 /// for ablations).
-struct SupervisorParameter {
-  scenarios::ParameterKey key;
-  std::variant<ParameterField<PolicyParams>, ParameterField<SupervisorConfig>, ParameterField<tuners::PinnConfig>>
-      field;
-};
+using SupervisorParameter = scenarios::ParameterEntry<PolicyParams, SupervisorConfig, tuners::PinnConfig>;
 
 /// The table, in documentation order (policies, supervisor, PINN).
 const std::vector<SupervisorParameter>& SupervisorParameters();

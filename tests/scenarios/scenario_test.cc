@@ -42,7 +42,7 @@ const std::vector<ParameterKey>& NoKeys() {
   static const std::vector<ParameterKey> none;
   return none;
 }
-[[maybe_unused]] const bool kStandInDeclared = (DeclareSupervisorKeys(&StandInKeys), true);
+[[maybe_unused]] const bool kStandInDeclared = (DeclareParameterKeys(ParameterSet::kSupervisor, &StandInKeys), true);
 
 // ------------------------------------------------------------ shipped set
 
@@ -563,8 +563,9 @@ TEST(ParsePolicyFile, AKeyWithChoicesTakesOneOfItsNamesAndHoldsItsIndex) {
       EXPECT_NE(e.message().find("\"applied\", \"command\""), std::string::npos) << e.what();
     }
   }
-  EXPECT_EQ(ParameterKeyChoices(SupervisorKeys().back()), (std::vector<std::string>{"applied", "command"}));
-  EXPECT_TRUE(ParameterKeyChoices(SupervisorKeys().front()).empty());
+  const auto& keys = DeclaredParameterKeys(ParameterSet::kSupervisor);
+  EXPECT_EQ(ParameterKeyChoices(keys.back()), (std::vector<std::string>{"applied", "command"}));
+  EXPECT_TRUE(ParameterKeyChoices(keys.front()).empty());
 }
 
 TEST(ParsePolicyFile, RangesUnitsAndWholeNumbersComeFromTheDeclaredKeys) {
@@ -603,8 +604,8 @@ TEST(CheckParameterValue, SaysWhatIsWrongOrNothing) {
   EXPECT_EQ(CheckParameterValue(off, 0.5), "value 0.5 outside [1, 100] and not 0 (off) (a margin)");
 }
 
-TEST(SupervisorKeys, AProgramWithoutTheSupervisorsTableAcceptsOnlyThePolicy) {
-  DeclareSupervisorKeys(&NoKeys);
+TEST(DeclaredParameterKeys, AProgramWithoutTheSupervisorsTableAcceptsOnlyThePolicy) {
+  DeclareParameterKeys(ParameterSet::kSupervisor, &NoKeys);
   EXPECT_EQ(*ParsePolicyFile("[supervisor]\npolicy = \"fixed:pi\"\n", "p.toml").policy, "fixed:pi");
   try {
     ParsePolicyFile("[supervisor]\nrest_s = 120\n", "p.toml");
@@ -613,8 +614,28 @@ TEST(SupervisorKeys, AProgramWithoutTheSupervisorsTableAcceptsOnlyThePolicy) {
     EXPECT_EQ(e.key(), "supervisor.rest_s") << e.what();
     EXPECT_NE(e.message().find("unknown key (allowed here: policy)"), std::string::npos) << e.what();
   }
-  DeclareSupervisorKeys(&StandInKeys);
+  DeclareParameterKeys(ParameterSet::kSupervisor, &StandInKeys);
   EXPECT_EQ(ParsePolicyFile("[supervisor]\nrest_s = 120\n", "p.toml").values.at("rest_s"), 120.0);
+}
+
+TEST(ParameterMarkdownRow, WritesEachKindOfKey) {
+  EXPECT_EQ(ParameterMarkdownHeader(), "| key | type | range | default | what |\n|---|---|---|---|---|\n");
+  const ParameterKey hold{"t_hold_s", "s", 0.0, 86400.0, false, "longest hold"};
+  EXPECT_EQ(ParameterMarkdownRow(hold, 60.0), "| `t_hold_s` | number | 0..86400 s | 60 | longest hold |\n");
+  const ParameterKey steps{"n", "steps", 1.0, 1.0e7, true, "a count"};
+  EXPECT_EQ(ParameterMarkdownRow(steps, 60.0), "| `n` | integer | 1..1e7 steps | 60 | a count |\n");
+  const ParameterKey on_off{"check", "-", 0.0, 1.0, true, "a 0/1 switch"};
+  EXPECT_EQ(ParameterMarkdownRow(on_off, 1.0), "| `check` | integer | 0 or 1 | 1 | a 0/1 switch |\n");
+  const ParameterKey boolean{"substitute", "-", 0.0, 1.0, true, "a switch", nullptr, false, true};
+  EXPECT_EQ(ParameterMarkdownRow(boolean, 0.0), "| `substitute` | boolean | true, false | false | a switch |\n");
+  EXPECT_EQ(ParameterMarkdownRow(boolean, 1.0), "| `substitute` | boolean | true, false | true | a switch |\n");
+  const ParameterKey off{"m", "-", 1.0, 100.0, false, "a margin, 0 off", nullptr, true};
+  EXPECT_EQ(ParameterMarkdownRow(off, 1.3), "| `m` | number | 0, or 1..100 | 1.3 | a margin, 0 off |\n");
+  const ParameterKey small{"e", "degC", 1.0e-6, 10.0, false, "a move"};
+  EXPECT_EQ(ParameterMarkdownRow(small, 0.05), "| `e` | number | 1e-6..10 degC | 0.05 | a move |\n");
+  const ParameterKey choice{"r", "-", 0.0, 1.0, true, "which", "applied,command"};
+  EXPECT_EQ(ParameterMarkdownRow(choice, 1.0),
+            "| `r` | string | `\"applied\"` or `\"command\"` | `\"command\"` | which |\n");
 }
 
 }  // namespace

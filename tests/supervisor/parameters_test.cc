@@ -73,7 +73,7 @@ TEST(SupervisorParameters, DocsListTheGeneratedTable) {
 
 TEST(SupervisorParameters, TheLoaderChecksExactlyTheTablesKeys) {
   const auto& table = SupervisorParameters();
-  const auto& loader = scenarios::SupervisorKeys();
+  const auto& loader = scenarios::DeclaredParameterKeys(scenarios::ParameterSet::kSupervisor);
   ASSERT_EQ(loader.size(), table.size());
   for (size_t i = 0; i < table.size(); ++i) {
     EXPECT_STREQ(loader[i].name, table[i].key.name);

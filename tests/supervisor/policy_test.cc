@@ -493,10 +493,10 @@ TEST(ApplySupervisorSpec, EveryKeyReachesExactlyOneFieldWithItsValue) {
   const PolicyParams p0;
   const tuners::PinnConfig n0;
   const std::vector<double> f0 = Fields(c0, p0, n0);
-  EXPECT_EQ(f0.size(), scenarios::SupervisorKeys().size());
+  EXPECT_EQ(f0.size(), scenarios::DeclaredParameterKeys(scenarios::ParameterSet::kSupervisor).size());
   std::set<size_t> reached;
   size_t key_index = 0;
-  for (const auto& k : scenarios::SupervisorKeys()) {
+  for (const auto& k : scenarios::DeclaredParameterKeys(scenarios::ParameterSet::kSupervisor)) {
     // A value inside the key's range that passes the cross-field rules.
     bool applied = false;
     for (double frac : {0.001, 0.999, 0.5, 0.01, 0.0001}) {  // the last: cover_exit, at most cover_enter
