@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "apps/commands.h"
+#include "estimators/fallback_parameters.h"
 #include "supervisor/runner.h"
 #include "scenarios/scenario.h"
 #include "supervisor/replay.h"
@@ -48,9 +49,11 @@ void RegisterReplay(CLI::App& app) {
                       ->capture_default_str();
   cmd->callback([args, policy_opt, sub_max] {
     if (policy_opt->count() > 0 && args->policy.empty()) throw std::invalid_argument("--policy: empty name");
-    if (!(args->substitute_max >= 0.0 && args->substitute_max <= 86400.0))
-      throw std::invalid_argument("--substitute-max: " + std::to_string(args->substitute_max) +
-                                  " outside [0, 86400] s");
+    // The range of the key it sets (estimators/fallback_parameters.h), refused before anything is read.
+    if (const std::string e = scenarios::CheckParameterValue(
+            estimators::FindFallbackParameter("substitute_max_s")->key, args->substitute_max);
+        !e.empty())
+      throw std::invalid_argument("--substitute-max: " + e);
     supervisor::ReplayOptions opt;
     if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
     opt.policy = supervisor::ResolvePolicyName(args->policy, opt.supervisor);
@@ -64,11 +67,12 @@ void RegisterReplay(CLI::App& app) {
     opt.kpi.band_c = args->band;
     // The flags over the fallback file's table.
     if (!args->fallback_file.empty()) opt.fallback = scenarios::LoadFallbackFile(args->fallback_file);
-    if (args->substitute) opt.fallback.substitute = true;
+    auto& fallback = opt.fallback.values;  // by [fallback] key (estimators/fallback_parameters.h)
+    if (args->substitute) fallback["substitute"] = 1.0;
     if (sub_max->count() > 0) {
-      if (!opt.fallback.substitute.value_or(false))
+      if (fallback.count("substitute") == 0 || fallback.at("substitute") == 0.0)
         throw std::invalid_argument("--substitute-max needs --substitute (or substitute = true in --fallback-file)");
-      opt.fallback.substitute_max_s = args->substitute_max;
+      fallback["substitute_max_s"] = args->substitute_max;
     }
     for (const auto& c : args->columns) {
       const auto eq = c.find('=');

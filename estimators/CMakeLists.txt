@@ -7,6 +7,7 @@ hrsg_add_library(estimators
   leak_estimator.cc
   input_quality.cc
   outlet_substitute.cc
+  fallback_parameters.cc
   variance_monitor.cc
 )
-target_link_libraries(hrsg_estimators PUBLIC hrsg::plant Eigen3::Eigen PRIVATE hrsg::formats)
+target_link_libraries(hrsg_estimators PUBLIC hrsg::scenarios hrsg::plant Eigen3::Eigen PRIVATE hrsg::formats)

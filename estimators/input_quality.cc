@@ -1,5 +1,6 @@
 #include "estimators/input_quality.h"
 
+#include "estimators/fallback_parameters.h"
 #include "formats/evidence.h"
 
 #include <algorithm>
@@ -89,12 +90,9 @@ std::string InputQualityConfig::Validate() const {
 }
 
 std::string FallbackConfig::Validate() const {
-  std::ostringstream os;
-  if (BadNumber(t_hold_s, 0.0, 1e7)) os << "t_hold_s: " << t_hold_s << " (expected 0..1e7 s)";
-  else if (operator_clear_steps < 1) os << "operator_clear_steps: " << operator_clear_steps << " (expected >= 1)";
-  else if (BadNumber(t_substitute_max_s, 0.0, 1e7))
-    os << "t_substitute_max_s: " << t_substitute_max_s << " (expected 0..1e7 s)";
-  return os.str();
+  // Every field is a [fallback] key: each against its entry, and no rule
+  // between them (estimators/fallback_parameters.h).
+  return CheckParameterFields(*this);
 }
 
 InputQualityConfig DefaultInputQualityConfig(double temperature_noise_sd_c, double exhaust_noise_sd_c,

@@ -229,6 +229,8 @@ struct FallbackConfig {
   /// docs/reliability.md "Substitute for y"). A longer loss goes to the
   /// operator.
   double t_substitute_max_s{1800.0};
+  /// Empty if valid, else what is wrong, naming the [fallback] key of the
+  /// field (estimators/fallback_parameters.h: every field is one).
   std::string Validate() const;
 };
 

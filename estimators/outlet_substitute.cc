@@ -1,5 +1,7 @@
 #include "estimators/outlet_substitute.h"
 
+#include "estimators/fallback_parameters.h"
+
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -7,22 +9,22 @@
 namespace hrsg::estimators {
 
 std::string OutletSubstituteConfig::Validate() const {
+  // Every field a [fallback] key sets, against its entry
+  // (estimators/fallback_parameters.h).
+  if (auto e = CheckParameterFields(*this); !e.empty()) return e;
+  // The rules the table cannot express: each envelope's minimum below its
+  // maximum (named by their keys), and the substitute's own range (no key).
   std::ostringstream os;
-  auto range = [&](const char* lo_name, double lo, const char* hi_name, double hi, const char* unit) {
-    if (!os.str().empty()) return;
-    if (!std::isfinite(lo)) os << lo_name << ": " << lo << " (expected a finite number of " << unit << ")";
-    else if (!std::isfinite(hi)) os << hi_name << ": " << hi << " (expected a finite number of " << unit << ")";
-    else if (!(lo < hi)) os << lo_name << ": " << lo << " (expected below " << hi_name << " " << hi << ")";
+  auto below = [&](const char* lo_key, double lo, const char* hi_key, double hi) {
+    if (os.str().empty() && !(lo < hi)) os << lo_key << " (" << lo << ") must be below " << hi_key << " (" << hi << ")";
   };
-  if (!std::isfinite(bias_filter_s) || bias_filter_s <= 0.0 || bias_filter_s > 1e7)
-    os << "bias_filter_s: " << bias_filter_s << " (expected (0, 1e7] s)";
-  else if (!(min_steam_flow_kg_s > 0.0))
-    os << "min_steam_flow_kg_s: " << min_steam_flow_kg_s << " (expected > 0 kg/s: the model divides by the flow)";
-  range("min_steam_flow_kg_s", min_steam_flow_kg_s, "max_steam_flow_kg_s", max_steam_flow_kg_s, "kg/s");
-  range("min_exhaust_c", min_exhaust_c, "max_exhaust_c", max_exhaust_c, "degC");
-  range("min_value_c", min_value_c, "max_value_c", max_value_c, "degC");
-  if (os.str().empty() && !(max_coast_s >= 0.0 && max_coast_s <= 60.0))
-    os << "max_coast_s: " << max_coast_s << " (expected 0..60 s)";
+  below("substitute_min_flow_kg_s", min_steam_flow_kg_s, "substitute_max_flow_kg_s", max_steam_flow_kg_s);
+  below("substitute_min_exhaust_c", min_exhaust_c, "substitute_max_exhaust_c", max_exhaust_c);
+  if (!os.str().empty()) return os.str();
+  if (!std::isfinite(min_value_c)) os << "min_value_c: " << min_value_c << " (expected a finite number of degC)";
+  else if (!std::isfinite(max_value_c)) os << "max_value_c: " << max_value_c << " (expected a finite number of degC)";
+  else if (!(min_value_c < max_value_c))
+    os << "min_value_c: " << min_value_c << " (expected below max_value_c " << max_value_c << ")";
   return os.str();
 }
 

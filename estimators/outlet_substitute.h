@@ -77,7 +77,11 @@ struct OutletSubstituteConfig {
   /// x2 held 5 s off by d moves x1 by about d 5 / 90 (0.06 degC per degC);
   /// one rejected spike then does not end the substitute, a lost channel does.
   double max_coast_s{5.0};
-  std::string Validate() const;  ///< empty if valid, else "field: value (expected ...)"
+  /// Empty if valid, else what is wrong, naming the [fallback] key of the
+  /// field (estimators/fallback_parameters.h), e.g. "substitute_min_flow_kg_s
+  /// (90) must be below substitute_max_flow_kg_s (78)", or the field for
+  /// min_value_c and max_value_c, which no key sets.
+  std::string Validate() const;
 };
 
 /// One step's inputs; a quantity that is not usable this step is NaN.

@@ -277,40 +277,11 @@ class Reader {
     return spec;
   }
 
-  /// A [fallback] table (its keys: docs/scenarios.md).
+  /// A [fallback] table: its declared keys (docs/scenarios.md).
   FallbackSpec Fallback(const toml::node& node) const {
-    const toml::table& ft = Table(node, "fallback");
     FallbackSpec f;
+    f.values = Parameters(Table(node, "fallback"), ParameterSet::kFallback, {});
     f.where = Where(file_, node);
-    OnlyKeys(ft, "fallback.",
-             {"t_hold_s", "operator_clear_steps", "substitute", "substitute_max_s", "substitute_bias_filter_s",
-              "substitute_min_flow_kg_s", "substitute_max_flow_kg_s", "substitute_min_exhaust_c",
-              "substitute_max_exhaust_c", "substitute_max_coast_s"});
-    if (auto v = ft.get("t_hold_s")) f.t_hold_s = Number(*v, "fallback.t_hold_s", {0.0, 86400.0, "s"});
-    if (auto v = ft.get("operator_clear_steps")) {
-      if (!v->as_integer()) Fail(v, "fallback.operator_clear_steps", "expected an integer");
-      f.operator_clear_steps = static_cast<int>(Number(*v, "fallback.operator_clear_steps", {1.0, 86400.0, "steps"}));
-    }
-    if (auto v = ft.get("substitute")) {
-      auto b = v->as_boolean();
-      if (!b) Fail(v, "fallback.substitute", "expected true or false");
-      f.substitute = b->get();
-    }
-    if (auto v = ft.get("substitute_max_s"))
-      f.substitute_max_s = Number(*v, "fallback.substitute_max_s", {0.0, 86400.0, "s"});
-    if (auto v = ft.get("substitute_bias_filter_s"))
-      f.substitute_bias_filter_s = Number(*v, "fallback.substitute_bias_filter_s", {1.0, 86400.0, "s"});
-    if (auto v = ft.get("substitute_max_coast_s"))
-      f.substitute_max_coast_s = Number(*v, "fallback.substitute_max_coast_s", {0.0, 60.0, "s"});
-    // The envelope: inside the scenario ranges of the signals (docs/scenarios.md).
-    if (auto v = ft.get("substitute_min_flow_kg_s"))
-      f.substitute_min_flow_kg_s = Number(*v, "fallback.substitute_min_flow_kg_s", {5.0, 150.0, "kg/s"});
-    if (auto v = ft.get("substitute_max_flow_kg_s"))
-      f.substitute_max_flow_kg_s = Number(*v, "fallback.substitute_max_flow_kg_s", {5.0, 150.0, "kg/s"});
-    if (auto v = ft.get("substitute_min_exhaust_c"))
-      f.substitute_min_exhaust_c = Number(*v, "fallback.substitute_min_exhaust_c", {300.0, 700.0, "degC"});
-    if (auto v = ft.get("substitute_max_exhaust_c"))
-      f.substitute_max_exhaust_c = Number(*v, "fallback.substitute_max_exhaust_c", {300.0, 700.0, "degC"});
     return f;
   }
 

@@ -94,18 +94,14 @@ struct KpiSpec {
 
 /// The optional [fallback] table: the input-fallback settings of docs/reliability.md
 /// R3 (estimators/input_quality.h FallbackConfig, estimators/outlet_substitute.h).
-/// A key left out keeps the component's default; docs/scenarios.md lists them.
+/// Validated against DeclaredParameterKeys(ParameterSet::kFallback) on loading
+/// (the table of estimators/fallback_parameters.h, which also sets the fields
+/// and checks the rules between keys). A key left out keeps the component's
+/// default; docs/scenarios.md lists them.
 struct FallbackSpec {
-  std::optional<double> t_hold_s;                  ///< longest hold of the last good command [s]
-  std::optional<int> operator_clear_steps;         ///< good y steps before the operator level clears
-  std::optional<bool> substitute;                  ///< close the loop on the model substitute for y after the hold
-  std::optional<double> substitute_max_s;          ///< longest time on the substitute [s]
-  std::optional<double> substitute_bias_filter_s;  ///< the substitute's bias filter time constant [s]
-  std::optional<double> substitute_max_coast_s;    ///< longest coast over a missing input of the substitute [s]
-  /// The envelope the substitute is trusted in: steam flow [kg/s], exhaust [degC].
-  std::optional<double> substitute_min_flow_kg_s, substitute_max_flow_kg_s;
-  std::optional<double> substitute_min_exhaust_c, substitute_max_exhaust_c;
+  std::map<std::string, double> values;  ///< set parameters by key (a boolean as 1 or 0)
   std::string where;  ///< "FILE:LINE:COL" of the [fallback] table (for cross-key errors); not configuration
+  bool empty() const { return values.empty(); }
 };
 
 /// A [supervisor] table, in a scenario or alone in a policy file: the policy

@@ -239,7 +239,7 @@ CampaignScript MakeCampaignScript(const CampaignOptions& opt, long index, const 
   // invariants are checked on its level too (a y fault longer than the
   // 60 s hold: frozen y, 60-600 s, mostly). Parity, not the random stream:
   // the fault scripts are the same with and without it.
-  if (index % 2 == 1) s.scenario.fallback.substitute = true;
+  if (index % 2 == 1) s.scenario.fallback.values["substitute"] = 1.0;
   std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
   const int n_faults = 1 + static_cast<int>(rng() % 3);
   for (int k = 0; k < n_faults; ++k) {

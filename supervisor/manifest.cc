@@ -13,6 +13,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "estimators/fallback_parameters.h"
 #include "supervisor/run_log.h"
 
 #ifndef HRSG_SOURCE_DIR
@@ -182,40 +183,29 @@ scenarios::SupervisorSpec SupervisorSpecFrom(const ordered_json& j) {
   return spec;
 }
 
-bool FallbackSpecEmpty(const scenarios::FallbackSpec& f) {
-  return !f.t_hold_s && !f.operator_clear_steps && !f.substitute && !f.substitute_max_s &&
-         !f.substitute_bias_filter_s && !f.substitute_min_flow_kg_s && !f.substitute_max_flow_kg_s &&
-         !f.substitute_min_exhaust_c && !f.substitute_max_exhaust_c && !f.substitute_max_coast_s;
-}
-
-/// A [fallback] spec: the keys it sets (a key left out is absent).
+/// A [fallback] spec: the keys it sets, in the table's order
+/// (estimators/fallback_parameters.h; a key left out is absent), a boolean
+/// as true or false, a whole number as an integer, a number as Num writes it.
 ordered_json FallbackSpecJson(const scenarios::FallbackSpec& f) {
   ordered_json j = ordered_json::object();
-  if (f.t_hold_s) j["t_hold_s"] = Num(*f.t_hold_s);
-  if (f.operator_clear_steps) j["operator_clear_steps"] = *f.operator_clear_steps;
-  if (f.substitute) j["substitute"] = *f.substitute;
-  if (f.substitute_max_s) j["substitute_max_s"] = Num(*f.substitute_max_s);
-  if (f.substitute_bias_filter_s) j["substitute_bias_filter_s"] = Num(*f.substitute_bias_filter_s);
-  if (f.substitute_min_flow_kg_s) j["substitute_min_flow_kg_s"] = Num(*f.substitute_min_flow_kg_s);
-  if (f.substitute_max_flow_kg_s) j["substitute_max_flow_kg_s"] = Num(*f.substitute_max_flow_kg_s);
-  if (f.substitute_min_exhaust_c) j["substitute_min_exhaust_c"] = Num(*f.substitute_min_exhaust_c);
-  if (f.substitute_max_exhaust_c) j["substitute_max_exhaust_c"] = Num(*f.substitute_max_exhaust_c);
-  if (f.substitute_max_coast_s) j["substitute_max_coast_s"] = Num(*f.substitute_max_coast_s);
+  for (const auto& e : estimators::FallbackParameters()) {
+    const auto it = f.values.find(e.key.name);
+    if (it == f.values.end()) continue;
+    const double v = it->second;
+    if (e.key.boolean) j[e.key.name] = v != 0.0;
+    else if (e.key.integer) j[e.key.name] = std::llround(v);
+    else j[e.key.name] = Num(v);
+  }
   return j;
 }
 
 scenarios::FallbackSpec FallbackSpecFrom(const ordered_json& j) {
   scenarios::FallbackSpec f;
-  if (j.contains("t_hold_s")) f.t_hold_s = NumFrom(j.at("t_hold_s"));
-  if (j.contains("operator_clear_steps")) f.operator_clear_steps = j.at("operator_clear_steps").get<int>();
-  if (j.contains("substitute")) f.substitute = j.at("substitute").get<bool>();
-  if (j.contains("substitute_max_s")) f.substitute_max_s = NumFrom(j.at("substitute_max_s"));
-  if (j.contains("substitute_bias_filter_s")) f.substitute_bias_filter_s = NumFrom(j.at("substitute_bias_filter_s"));
-  if (j.contains("substitute_min_flow_kg_s")) f.substitute_min_flow_kg_s = NumFrom(j.at("substitute_min_flow_kg_s"));
-  if (j.contains("substitute_max_flow_kg_s")) f.substitute_max_flow_kg_s = NumFrom(j.at("substitute_max_flow_kg_s"));
-  if (j.contains("substitute_min_exhaust_c")) f.substitute_min_exhaust_c = NumFrom(j.at("substitute_min_exhaust_c"));
-  if (j.contains("substitute_max_exhaust_c")) f.substitute_max_exhaust_c = NumFrom(j.at("substitute_max_exhaust_c"));
-  if (j.contains("substitute_max_coast_s")) f.substitute_max_coast_s = NumFrom(j.at("substitute_max_coast_s"));
+  for (const auto& e : estimators::FallbackParameters()) {
+    if (!j.contains(e.key.name)) continue;
+    const ordered_json& v = j.at(e.key.name);
+    f.values[e.key.name] = v.is_boolean() ? (v.get<bool>() ? 1.0 : 0.0) : NumFrom(v);
+  }
   return f;
 }
 
@@ -248,7 +238,7 @@ ordered_json ScenarioJson(const scenarios::Scenario& sc) {
   j["kpi"] = {{"from_s", Num(sc.kpi.from_s)}, {"band_c", Num(sc.kpi.band_c)}};
   // Only when set, so that the manifests of scenarios without one keep their hash.
   if (!sc.supervisor.empty()) j["supervisor"] = SupervisorSpecJson(sc.supervisor);
-  if (!FallbackSpecEmpty(sc.fallback)) j["fallback"] = FallbackSpecJson(sc.fallback);
+  if (!sc.fallback.empty()) j["fallback"] = FallbackSpecJson(sc.fallback);
   return j;
 }
 
@@ -422,7 +412,7 @@ ordered_json ReplayConfigJson(const std::string& data_path, const std::string& d
   c["columns"] = cols;
   c["seed"] = opt.seed;
   if (!opt.supervisor.empty()) c["supervisor"] = SupervisorSpecJson(opt.supervisor);
-  if (!FallbackSpecEmpty(opt.fallback)) c["fallback"] = FallbackSpecJson(opt.fallback);
+  if (!opt.fallback.empty()) c["fallback"] = FallbackSpecJson(opt.fallback);
   c["data_files"] = DataFiles(ReplaySourceDir(opt));
   return c;
 }

@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <system_error>
 
+#include "estimators/fallback_parameters.h"
 #include "plant/model_file.h"
 #include "plant/reduced_plant.h"
 #include "plant/truth_plant.h"
@@ -132,31 +133,8 @@ Supervisor MakeSupervisor(const RunOptions& opt, std::uint64_t seed, const plant
 
 void ApplyFallbackSpec(const scenarios::FallbackSpec& spec, estimators::FallbackConfig& fallback,
                        estimators::OutletSubstituteConfig& substitute) {
-  if (spec.t_hold_s) fallback.t_hold_s = *spec.t_hold_s;
-  if (spec.operator_clear_steps) fallback.operator_clear_steps = *spec.operator_clear_steps;
-  if (spec.substitute) fallback.substitute = *spec.substitute;
-  if (spec.substitute_max_s) fallback.t_substitute_max_s = *spec.substitute_max_s;
-  if (spec.substitute_bias_filter_s) substitute.bias_filter_s = *spec.substitute_bias_filter_s;
-  if (spec.substitute_max_coast_s) substitute.max_coast_s = *spec.substitute_max_coast_s;
-  if (spec.substitute_min_flow_kg_s) substitute.min_steam_flow_kg_s = *spec.substitute_min_flow_kg_s;
-  if (spec.substitute_max_flow_kg_s) substitute.max_steam_flow_kg_s = *spec.substitute_max_flow_kg_s;
-  if (spec.substitute_min_exhaust_c) substitute.min_exhaust_c = *spec.substitute_min_exhaust_c;
-  if (spec.substitute_max_exhaust_c) substitute.max_exhaust_c = *spec.substitute_max_exhaust_c;
-  // Cross-key rules (a minimum below its maximum, with the defaults for the
-  // keys left out), named by their keys at the table.
-  const std::string at = (spec.where.empty() ? std::string() : spec.where + ": ") + "table 'fallback': ";
-  auto below = [&](const char* lo_key, double lo, const char* hi_key, double hi) {
-    if (lo < hi) return;
-    std::ostringstream os;
-    os << at << lo_key << " (" << lo << ") must be below " << hi_key << " (" << hi << ")";
-    throw std::invalid_argument(os.str());
-  };
-  below("substitute_min_flow_kg_s", substitute.min_steam_flow_kg_s, "substitute_max_flow_kg_s",
-        substitute.max_steam_flow_kg_s);
-  below("substitute_min_exhaust_c", substitute.min_exhaust_c, "substitute_max_exhaust_c", substitute.max_exhaust_c);
-  std::string e = fallback.Validate();
-  if (e.empty()) e = substitute.Validate();
-  if (!e.empty()) throw std::invalid_argument(at + e);
+  // Each key against its entry, then the rules between keys (estimators/fallback_parameters.h).
+  estimators::SetFallbackParameters(spec.values, fallback, substitute, spec.where.empty() ? "" : spec.where + ": ");
 }
 
 RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {

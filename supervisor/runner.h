@@ -160,9 +160,12 @@ void ApplySupervisorSpec(const scenarios::SupervisorSpec& spec, SupervisorConfig
                          tuners::PinnConfig* pinn = nullptr);
 
 /// Sets the input-fallback settings the scenario's [fallback] table names
-/// (the loader has checked their ranges); the others keep their defaults.
-/// @throws std::invalid_argument naming the table (FILE:LINE:COL) if the
-/// result breaks a cross-key rule (e.g. the envelope's minimum not below its
+/// (each through its entry of the parameter table,
+/// estimators/fallback_parameters.h, which checks the value first); the
+/// others keep their values.
+/// @throws std::invalid_argument naming the spec's table (FILE:LINE:COL) and
+/// the key for an unknown key or a bad value, or the table if the result
+/// breaks a rule between keys (e.g. the envelope's minimum not below its
 /// maximum).
 void ApplyFallbackSpec(const scenarios::FallbackSpec& spec, estimators::FallbackConfig& fallback,
                        estimators::OutletSubstituteConfig& substitute);

@@ -340,7 +340,8 @@ TEST(FallbackLogic, SubstituteLeavesOnItsInputsOrOnYAndIsNeverReenteredFromOpera
   }
   FallbackConfig bad;
   bad.t_substitute_max_s = -1.0;
-  EXPECT_NE(bad.Validate().find("t_substitute_max_s"), std::string::npos);
+  // Named by its [fallback] key (estimators/fallback_parameters.h).
+  EXPECT_EQ(bad.Validate().rfind("substitute_max_s: value -1 outside [0, 86400] s", 0), 0u) << bad.Validate();
   EXPECT_THROW(FallbackLogic{bad}, std::invalid_argument);
 }
 

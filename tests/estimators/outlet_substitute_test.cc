@@ -244,10 +244,11 @@ TEST(OutletSubstitute, RefusesABadConfigOrModel) {
   }
   OutletSubstituteConfig flow;
   flow.min_steam_flow_kg_s = 0.0;
-  EXPECT_NE(flow.Validate().find("min_steam_flow_kg_s"), std::string::npos);
+  // Named by its [fallback] key (estimators/fallback_parameters.h), in its range.
+  EXPECT_EQ(flow.Validate().rfind("substitute_min_flow_kg_s: value 0 outside [5, 150] kg/s", 0), 0u) << flow.Validate();
   OutletSubstituteConfig order;
   order.min_exhaust_c = 600.0;
-  EXPECT_NE(order.Validate().find("min_exhaust_c"), std::string::npos);
+  EXPECT_EQ(order.Validate(), "substitute_min_exhaust_c (600) must be below substitute_max_exhaust_c (590)");
   OutletSubstituteConfig nan_value;
   nan_value.max_value_c = kNaN;
   EXPECT_NE(nan_value.Validate().find("max_value_c"), std::string::npos);

@@ -124,9 +124,10 @@ std::vector<const Event*> Fallbacks(const RunResult& run) {
 
 TEST(SubstituteForY, KeepsTheLoopClosedThroughTheRampAndTheLeakWhereTheHoldDoesNot) {
   const scenarios::Scenario sc = Shipped();
-  ASSERT_TRUE(sc.fallback.substitute.value_or(false)) << "the shipped scenario switches the substitute on";
+  ASSERT_EQ(sc.fallback.values.count("substitute"), 1u);
+  ASSERT_EQ(sc.fallback.values.at("substitute"), 1.0) << "the shipped scenario switches the substitute on";
   scenarios::Scenario off = sc;
-  off.fallback.substitute = false;
+  off.fallback.values["substitute"] = 0.0;
   const YLossRun sub = RunYLoss(sc, "fixed:pi", "substitute");
   const YLossRun hold = RunYLoss(off, "fixed:pi", "hold");
   const double t_hold = estimators::FallbackConfig{}.t_hold_s;
@@ -249,7 +250,7 @@ TEST(SubstituteForY, ItsErrorOverItsLongestUseOnTheShippedScenarios) {
   for (const char* file : {"paper_load_ramp_leak", "load_ramp", "leak_step", "steam_flow_change", "setpoint_steps"}) {
     scenarios::Scenario sc =
         scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/" + file + ".toml");
-    sc.fallback.substitute = true;
+    sc.fallback.values["substitute"] = 1.0;
     AddNaN(sc, scenarios::SensorChannel::kY, 900.0, loss_end_s);
     const YLossRun r = RunYLoss(sc, "fixed:pi", std::string("longest_") + file, loss_end_s);
     EXPECT_EQ(r.bad_commands, 0) << file;
@@ -278,7 +279,7 @@ TEST(SubstituteForY, AReplayOfTheRunWithTheSubstituteReproducesItsCommandsBitFor
   ReplayOptions ro;
   ro.policy = "fixed:pi";
   ro.seed = Shipped().seed;
-  ro.fallback.substitute = true;
+  ro.fallback.values["substitute"] = 1.0;
   ro.out_dir = (Root() / "replay").string();
   ReplayRecording(live.dir + "/timeseries.csv", ro);
   const auto a = plant::CsvTable::Read(live.dir + "/timeseries.csv");
@@ -337,7 +338,7 @@ TEST(SubstituteForY, AReplayThroughTheOperatorLevelUnderALearningPolicyReproduce
   ReplayOptions ro;
   ro.policy = "simplex:pinn";
   ro.seed = sc.seed;
-  ro.fallback.substitute = true;
+  ro.fallback.values["substitute"] = 1.0;
   ro.out_dir = (Root() / "replay_operator").string();
   const RunResult rep = ReplayRecording(live.dir + "/timeseries.csv", ro);
   const auto a = plant::CsvTable::Read(live.dir + "/timeseries.csv");
@@ -396,7 +397,7 @@ TEST(SubstituteForY, AtTheEdgesOfItsEnvelopeItHoldsAndBeyondThemItWouldNot) {
     sc.duration_s = 3000.0;
     sc.exhaust_temp_c = scenarios::Schedule({{0.0, c.exhaust_from_c}, {1000.0, c.exhaust_from_c}, {1600.0, c.exhaust_to_c}});
     sc.steam_flow_kg_s = scenarios::Schedule({{0.0, 65.0}, {1000.0, 65.0}, {1300.0, c.flow_to_kg_s}});
-    if (c.widened) sc.fallback.substitute_min_flow_kg_s = 10.0;
+    if (c.widened) sc.fallback.values["substitute_min_flow_kg_s"] = 10.0;
     const YLossRun r = RunYLoss(sc, "fixed:pi", "edge", loss_end_s);
     EXPECT_EQ(r.bad_commands, 0) << c.what;
     EXPECT_EQ(r.substitute_steps, static_cast<int>(fb.t_substitute_max_s)) << c.what << ": on it all along";

@@ -9,7 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <optional>
+#include <map>
 #include <set>
 #include <string>
 #include <vector>
@@ -20,11 +20,13 @@ namespace {
 namespace fs = std::filesystem;
 const fs::path kScenarioDir = fs::path(HRSG_SOURCE_DIR) / "scenarios";
 
-/// The loader owns no [supervisor] key: the supervisor's parameter table
-/// declares them (supervisor/parameters.h, tested in
-/// tests/supervisor/parameters_test.cc), and this test does not link it.
-/// These stand in for it, one of each kind: numbers, whole numbers, a key
-/// that is 0 when off, a key with choices.
+/// The loader owns no [supervisor] or [fallback] key: the components'
+/// parameter tables declare them (supervisor/parameters.h,
+/// estimators/fallback_parameters.h, tested in
+/// tests/supervisor/parameters_test.cc and
+/// tests/estimators/fallback_parameters_test.cc), and this test links
+/// neither. These stand in for them, one of each kind: numbers, whole
+/// numbers, a key that is 0 when off, a key with choices, a boolean.
 const std::vector<ParameterKey>& StandInKeys() {
   static const std::vector<ParameterKey> keys{
       {"hysteresis", "-", 0.0, 0.99, false, "predicted-cost: relative margin"},
@@ -38,11 +40,21 @@ const std::vector<ParameterKey>& StandInKeys() {
   };
   return keys;
 }
+const std::vector<ParameterKey>& StandInFallbackKeys() {
+  static const std::vector<ParameterKey> keys{
+      {"t_hold_s", "s", 0.0, 86400.0, false, "longest hold"},
+      {"operator_clear_steps", "steps", 1.0, 86400.0, true, "good y steps before the operator level clears"},
+      {"substitute", "-", 0.0, 1.0, true, "close the loop on the substitute", nullptr, false, true},
+  };
+  return keys;
+}
 const std::vector<ParameterKey>& NoKeys() {
   static const std::vector<ParameterKey> none;
   return none;
 }
-[[maybe_unused]] const bool kStandInDeclared = (DeclareParameterKeys(ParameterSet::kSupervisor, &StandInKeys), true);
+[[maybe_unused]] const bool kStandInDeclared =
+    (DeclareParameterKeys(ParameterSet::kSupervisor, &StandInKeys),
+     DeclareParameterKeys(ParameterSet::kFallback, &StandInFallbackKeys), true);
 
 // ------------------------------------------------------------ shipped set
 
@@ -326,17 +338,10 @@ std::vector<BadCase> BadCases() {
        "fallback.operator_clear_steps", "expected an integer"},
       {"[fallback] negative hold", Insert(Base(), 13, "[fallback]\nt_hold_s = -1.0"), 14, "fallback.t_hold_s",
        "outside"},
-      {"[fallback] zero bias filter", Insert(Base(), 13, "[fallback]\nsubstitute_bias_filter_s = 0.0"), 14,
-       "fallback.substitute_bias_filter_s", "outside"},
-      {"[fallback] nan substitute time", Insert(Base(), 13, "[fallback]\nsubstitute_max_s = nan"), 14,
-       "fallback.substitute_max_s", "finite"},
+      {"[fallback] nan hold", Insert(Base(), 13, "[fallback]\nt_hold_s = nan"), 14, "fallback.t_hold_s", "finite"},
+      {"[fallback] hold as a string", Insert(Base(), 13, "[fallback]\nt_hold_s = \"long\""), 14, "fallback.t_hold_s",
+       "expected a number"},
       {"[fallback] not a table", Insert(Base(), 5, "fallback = true"), 5, "fallback", "expected a table"},
-      {"[fallback] flow envelope below the scenario range", Insert(Base(), 13, "[fallback]\nsubstitute_min_flow_kg_s = 1.0"),
-       14, "fallback.substitute_min_flow_kg_s", "outside"},
-      {"[fallback] exhaust envelope as a string", Insert(Base(), 13, "[fallback]\nsubstitute_max_exhaust_c = \"hot\""),
-       14, "fallback.substitute_max_exhaust_c", "expected a number"},
-      {"[fallback] coast beyond a minute", Insert(Base(), 13, "[fallback]\nsubstitute_max_coast_s = 61"), 14,
-       "fallback.substitute_max_coast_s", "outside"},
   };
 }
 
@@ -473,29 +478,33 @@ TEST(ParseScenario, SupervisorTableSetsThePolicyAndTheParametersItNames) {
 
 TEST(ParseScenario, FallbackTableSetsOnlyTheKeysItNames) {
   const Scenario plain = ParseScenario(Text(Base()), "good.toml");
-  EXPECT_FALSE(plain.fallback.substitute.has_value());
-  EXPECT_FALSE(plain.fallback.t_hold_s.has_value());
+  EXPECT_TRUE(plain.fallback.empty());
   const Scenario sc = ParseScenario(
-      Text(Insert(Base(), 13,
-                  "[fallback]\nsubstitute = true\nt_hold_s = 30\noperator_clear_steps = 20\n"
-                  "substitute_max_s = 900.0\nsubstitute_bias_filter_s = 300.0\nsubstitute_min_flow_kg_s = 40\n"
-                  "substitute_max_flow_kg_s = 90\nsubstitute_min_exhaust_c = 500\nsubstitute_max_exhaust_c = 600\n"
-                  "substitute_max_coast_s = 3")),
-      "good.toml");
-  EXPECT_EQ(sc.fallback.substitute, std::optional<bool>(true));
-  EXPECT_EQ(sc.fallback.t_hold_s, std::optional<double>(30.0));
-  EXPECT_EQ(sc.fallback.operator_clear_steps, std::optional<int>(20));
-  EXPECT_EQ(sc.fallback.substitute_max_s, std::optional<double>(900.0));
-  EXPECT_EQ(sc.fallback.substitute_bias_filter_s, std::optional<double>(300.0));
-  EXPECT_EQ(sc.fallback.substitute_min_flow_kg_s, std::optional<double>(40.0));
-  EXPECT_EQ(sc.fallback.substitute_max_flow_kg_s, std::optional<double>(90.0));
-  EXPECT_EQ(sc.fallback.substitute_min_exhaust_c, std::optional<double>(500.0));
-  EXPECT_EQ(sc.fallback.substitute_max_exhaust_c, std::optional<double>(600.0));
-  EXPECT_EQ(sc.fallback.substitute_max_coast_s, std::optional<double>(3.0));
+      Text(Insert(Base(), 13, "[fallback]\nsubstitute = true\nt_hold_s = 30\noperator_clear_steps = 20")), "good.toml");
+  EXPECT_EQ(sc.fallback.values, (std::map<std::string, double>{
+                                    {"substitute", 1.0}, {"t_hold_s", 30.0}, {"operator_clear_steps", 20.0}}));
   EXPECT_EQ(sc.fallback.where.rfind("good.toml:13:", 0), 0u) << sc.fallback.where;
   const Scenario partial = ParseScenario(Text(Insert(Base(), 13, "[fallback]\nsubstitute = false")), "good.toml");
-  EXPECT_EQ(partial.fallback.substitute, std::optional<bool>(false));
-  EXPECT_FALSE(partial.fallback.t_hold_s.has_value());
+  EXPECT_EQ(partial.fallback.values, (std::map<std::string, double>{{"substitute", 0.0}}));
+  // The same table alone in a file.
+  const FallbackSpec file = ParseFallbackFile("[fallback]\nt_hold_s = 10\n", "f.toml");
+  EXPECT_EQ(file.values, (std::map<std::string, double>{{"t_hold_s", 10.0}}));
+  EXPECT_EQ(file.where, "f.toml:1:1");
+}
+
+TEST(ParseScenario, ABooleanKeyTakesTrueOrFalseOnly) {
+  for (const char* bad : {"1", "0", "\"true\"", "1.0", "[true]"}) {
+    try {
+      ParseFallbackFile(std::string("[fallback]\nsubstitute = ") + bad + "\n", "f.toml");
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const ScenarioError& e) {
+      EXPECT_EQ(e.file(), "f.toml") << e.what();
+      EXPECT_EQ(e.line(), 2) << e.what();
+      EXPECT_EQ(e.column(), 14) << e.what();
+      EXPECT_EQ(e.key(), "fallback.substitute") << e.what();
+      EXPECT_NE(e.message().find("expected true or false, got "), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(SupervisorSpec, OverlayTakesTheOverridesPolicyAndValues) {
@@ -616,6 +625,30 @@ TEST(DeclaredParameterKeys, AProgramWithoutTheSupervisorsTableAcceptsOnlyThePoli
   }
   DeclareParameterKeys(ParameterSet::kSupervisor, &StandInKeys);
   EXPECT_EQ(ParsePolicyFile("[supervisor]\nrest_s = 120\n", "p.toml").values.at("rest_s"), 120.0);
+}
+
+TEST(DeclaredParameterKeys, EachSetHasItsOwnKeys) {
+  // A [supervisor] key is not a [fallback] one, and a program without the
+  // fallback's table accepts none.
+  try {
+    ParseFallbackFile("[fallback]\nrest_s = 120\n", "f.toml");
+    ADD_FAILURE() << "accepted a [supervisor] key in [fallback]";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(e.key(), "fallback.rest_s") << e.what();
+  }
+  DeclareParameterKeys(ParameterSet::kFallback, &NoKeys);
+  try {
+    ParseFallbackFile("[fallback]\nt_hold_s = 30\n", "f.toml");
+    ADD_FAILURE() << "accepted a key nobody declared";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(e.key(), "fallback.t_hold_s") << e.what();
+    EXPECT_NE(e.message().find("unknown key (none allowed here)"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(ParseFallbackFile("[fallback]\n", "f.toml").empty());
+  DeclareParameterKeys(ParameterSet::kFallback, &StandInFallbackKeys);
+  EXPECT_EQ(ParseFallbackFile("[fallback]\nt_hold_s = 30\n", "f.toml").values.at("t_hold_s"), 30.0);
+  EXPECT_STREQ(ToString(ParameterSet::kSupervisor), "supervisor");
+  EXPECT_STREQ(ToString(ParameterSet::kFallback), "fallback");
 }
 
 TEST(ParameterMarkdownRow, WritesEachKindOfKey) {

@@ -103,7 +103,9 @@ TEST(CampaignScript, EveryOtherScriptHasTheSubstituteSwitchedOn) {
   const std::vector<std::string> policies{"fixed:pi"};
   for (long i = 0; i < 6; ++i) {
     const CampaignScript s = MakeCampaignScript(o, i, policies);
-    EXPECT_EQ(s.scenario.fallback.substitute.value_or(false), i % 2 == 1) << i;
+    EXPECT_EQ(s.scenario.fallback.values.count("substitute") == 1 && s.scenario.fallback.values.at("substitute") == 1.0,
+              i % 2 == 1)
+        << i;
   }
 }
 

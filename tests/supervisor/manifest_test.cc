@@ -122,7 +122,7 @@ TEST_F(Manifest, ConfigHashMovesWithTheConfigurationAndADifferenceIsLocated) {
   // So is the [fallback] table (a scenario set to the substitute in code
   // must not be recorded as its file's text, which has none).
   scenarios::Scenario substitute = sc;
-  substitute.fallback.substitute = true;
+  substitute.fallback.values["substitute"] = 1.0;
   EXPECT_NE(h0, hash(RunManifestJson(substitute, Options("x"))));
   const auto sub_json = nlohmann::json::parse(RunManifestJson(substitute, Options("x"))).at("config").at("scenario");
   EXPECT_TRUE(sub_json.at("text").is_null());
@@ -278,13 +278,13 @@ TEST_F(Manifest, ReplayConfigHashMovesWithEveryOption) {
   o.kpi.band_c = 2.0;
   EXPECT_NE(h0, hash(o));
   o = Replay(root_ / "x");
-  o.fallback.substitute = true;
+  o.fallback.values["substitute"] = 1.0;
   const std::string h_sub = hash(o);
   EXPECT_NE(h0, h_sub);
-  o.fallback.substitute_max_s = 900.0;
+  o.fallback.values["substitute_max_s"] = 900.0;
   EXPECT_NE(h_sub, hash(o));
   const std::string h_max = hash(o);
-  o.fallback.substitute_max_coast_s = 0.0;
+  o.fallback.values["substitute_max_coast_s"] = 0.0;
   EXPECT_NE(h_max, hash(o));
   std::ofstream(data, std::ios::app) << "\n";  // the data file's bytes are configuration too
   EXPECT_NE(h0, hash(Replay(root_ / "x")));
