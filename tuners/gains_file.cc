@@ -9,6 +9,7 @@
 #include <iterator>
 #include <sstream>
 #include <stdexcept>
+#include <string_view>
 
 namespace hrsg::tuners {
 
@@ -18,10 +19,10 @@ Gains LoadPiTunedGains(const std::string& path) {
   if (!tbl) throw std::runtime_error(path + ": missing table [gains] (keys kp, ki, kff)");
   static const char* const kKeys[] = {"kp", "ki", "kff"};
   for (const auto& [key, node] : *tbl) {
-    if (std::find_if(std::begin(kKeys), std::end(kKeys), [&](const char* k) { return key.str() == k; }) ==
-        std::end(kKeys))
+    const std::string_view name = key.str();  // clang 14 cannot capture a structured binding
+    if (std::find_if(std::begin(kKeys), std::end(kKeys), [&](const char* k) { return name == k; }) == std::end(kKeys))
       throw std::runtime_error(path + ":" + std::to_string(node.source().begin.line) + ": unknown key 'gains." +
-                               std::string(key.str()) + "'");
+                               std::string(name) + "'");
   }
   double v[3];
   for (int i = 0; i < 3; ++i) {
