@@ -5,7 +5,9 @@
 #  - otherwise (GCC, the normal build): the same targets linked with a plain
 #    driver main that replays corpus/<target>/ once, as a CTest test, so the
 #    targets always compile and every seed (and saved reproducer) is rerun.
-set(_hrsg_fuzz_libs_scenario hrsg::scenarios)
+# The scenario target links the libraries of the [supervisor] and [fallback]
+# parameter tables, whose keys the loader knows only from them.
+set(_hrsg_fuzz_libs_scenario hrsg::scenarios hrsg::estimators hrsg::supervisor)
 set(_hrsg_fuzz_libs_csv hrsg::plant)
 set(_hrsg_fuzz_libs_model_file hrsg::plant)
 foreach(t scenario csv model_file)

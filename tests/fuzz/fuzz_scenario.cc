@@ -1,17 +1,46 @@
 // libFuzzer target (T11): the scenario loader on arbitrary bytes. Pass: the
 // text either loads into a scenario that satisfies the loader's documented
 // invariants, or is refused with one ScenarioError naming the source and a
-// line/column; nothing else escapes and nothing crashes.
+// line/column; nothing else escapes and nothing crashes. The loader knows
+// the [supervisor] and [fallback] keys as every program that runs a loop
+// does: from the parameter tables, declared when the program starts
+// (supervisor/parameters.h, estimators/fallback_parameters.h), which this
+// target links and references so that their declarations are linked in.
 #include <cmath>
+#include <map>
 #include <string>
 #include <string_view>
 
+#include "estimators/fallback_parameters.h"
 #include "scenarios/scenario.h"
+#include "supervisor/parameters.h"
 #include "tests/fuzz/fuzz_target.h"
+
+namespace {
+
+/// Every value of a loaded table is one its key accepts, by the same entry.
+template <class Find>
+bool EveryValueValid(const std::map<std::string, double>& values, Find find) {
+  for (const auto& [key, v] : values) {
+    const auto* entry = find(key);
+    if (!entry || !hrsg::scenarios::CheckParameterValue(entry->key, v).empty()) return false;
+  }
+  return true;
+}
+
+}  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
   const std::string source = "fuzz.toml";
+  HRSG_FUZZ_CHECK(!hrsg::supervisor::SupervisorParameters().empty() &&
+                      hrsg::scenarios::DeclaredParameterKeys(hrsg::scenarios::ParameterSet::kSupervisor).size() ==
+                          hrsg::supervisor::SupervisorParameters().size(),
+                  "the loader knows the [supervisor] keys");
+  HRSG_FUZZ_CHECK(!hrsg::estimators::FallbackParameters().empty() &&
+                      hrsg::scenarios::DeclaredParameterKeys(hrsg::scenarios::ParameterSet::kFallback).size() ==
+                          hrsg::estimators::FallbackParameters().size(),
+                  "the loader knows the [fallback] keys");
   try {
     const hrsg::scenarios::Scenario sc = hrsg::scenarios::ParseScenario(text, source);
     HRSG_FUZZ_CHECK(!sc.name.empty(), "a loaded scenario has a name");
@@ -27,6 +56,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       HRSG_FUZZ_CHECK(f.end_s > f.start_s, "end after start");
     }
     HRSG_FUZZ_CHECK(std::isfinite(sc.LeakAt(0.5 * sc.duration_s)), "leak finite");
+    HRSG_FUZZ_CHECK(EveryValueValid(sc.supervisor.values, hrsg::supervisor::FindSupervisorParameter),
+                    "every [supervisor] value valid for its key");
+    HRSG_FUZZ_CHECK(EveryValueValid(sc.fallback.values, hrsg::estimators::FindFallbackParameter),
+                    "every [fallback] value valid for its key");
   } catch (const hrsg::scenarios::ScenarioError& e) {
     const std::string what = e.what();
     HRSG_FUZZ_CHECK(what.rfind(source + ":", 0) == 0, "the error names the source");
