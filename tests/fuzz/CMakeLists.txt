@@ -5,9 +5,19 @@
 #  - otherwise (GCC, the normal build): the same targets linked with a plain
 #    driver main that replays corpus/<target>/ once, as a CTest test, so the
 #    targets always compile and every seed (and saved reproducer) is rerun.
-# The scenario target links the libraries of the [supervisor] and [fallback]
-# parameter tables, whose keys the loader knows only from them.
-set(_hrsg_fuzz_libs_scenario hrsg::scenarios hrsg::estimators hrsg::supervisor)
+# The scenario target in the normal build links the libraries of the
+# [supervisor] and [fallback] parameter tables, whose keys the loader knows
+# only from them, and checks every loaded value against them. The libFuzzer
+# build links the loader alone (HRSG_FUZZ_PARAMETER_TABLES=0): the tables
+# would make clang build the 50 other objects of those libraries, 3-4 more
+# minutes of CI for a 30 s run; there the tables' keys are unknown keys.
+if(HRSG_FUZZ)
+  set(_hrsg_fuzz_libs_scenario hrsg::scenarios)
+  set(_hrsg_fuzz_tables 0)
+else()
+  set(_hrsg_fuzz_libs_scenario hrsg::scenarios hrsg::estimators hrsg::supervisor)
+  set(_hrsg_fuzz_tables 1)
+endif()
 set(_hrsg_fuzz_libs_csv hrsg::plant)
 set(_hrsg_fuzz_libs_model_file hrsg::plant)
 foreach(t scenario csv model_file)
@@ -21,6 +31,7 @@ foreach(t scenario csv model_file)
     set_tests_properties(fuzz_${t}_corpus PROPERTIES LABELS "unit;fuzz")
   endif()
   target_link_libraries(fuzz_${t} PRIVATE ${_hrsg_fuzz_libs_${t}} hrsg_warnings)
+  target_compile_definitions(fuzz_${t} PRIVATE HRSG_FUZZ_PARAMETER_TABLES=${_hrsg_fuzz_tables})
   if(NOT HRSG_FUZZ)
     target_link_libraries(fuzz_${t} PRIVATE hrsg::test_support)  # the corpus driver reads files with it
   endif()
