@@ -106,14 +106,19 @@ int UsageError(const std::string& message, const std::string& hint, const std::s
 
 }  // namespace
 
-CLI::Validator Number(double lo, double hi, std::string_view unit) {
+CLI::Validator Number(double lo, double hi, std::string_view unit, Ends ends) {
+  const bool open_lo = ends == Ends::kAboveLo || ends == Ends::kOpen;
+  const bool open_hi = ends == Ends::kBelowHi || ends == Ends::kOpen;
   const std::string u = unit == "-" ? std::string() : " " + std::string(unit);
-  const std::string range = "[" + Shown(lo) + ", " + Shown(hi) + "]" + u;
+  const std::string range =
+      (open_lo ? "(" : "[") + Shown(lo) + ", " + Shown(hi) + (open_hi ? ")" : "]") + u;
   return CLI::Validator(
-      [lo, hi, range](std::string& s) -> std::string {
+      [lo, hi, open_lo, open_hi, range](std::string& s) -> std::string {
         double v = 0.0;
         if (!ParseFinite(s, v)) return "'" + s + "' is not a number";
-        if (!(v >= lo && v <= hi)) return s + " is outside " + range;
+        const bool above_lo = open_lo ? v > lo : v >= lo;
+        const bool below_hi = open_hi ? v < hi : v <= hi;
+        if (!(above_lo && below_hi)) return s + " is outside " + range;
         return {};
       },
       "NUMBER in " + range);

@@ -22,16 +22,24 @@ namespace hrsg::apps {
 inline constexpr int kUsageError = 2;  ///< exit status of a usage error
 inline constexpr int kWorkError = 1;   ///< exit status of an error of the work itself
 
-/// A number in [lo, hi] (both included, finite); `unit` ("s", "kg/s", "-"
-/// for none) is named in the message. "abc", "1x", "nan" and "inf" are not
-/// numbers.
-CLI::Validator Number(double lo, double hi, std::string_view unit);
+/// Which ends of a Number range belong to it: [lo, hi] (kClosed), (lo, hi]
+/// (kAboveLo: lo itself is refused, e.g. a duration that must be > 0),
+/// [lo, hi) (kBelowHi: e.g. a probability below 1) or (lo, hi) (kOpen).
+enum class Ends { kClosed, kAboveLo, kBelowHi, kOpen };
+
+/// A finite number in [lo, hi] (or the half-open or open interval `ends`
+/// names); `unit` ("s", "kg/s", "-" for none) is named in the message.
+/// "abc", "1x", "nan" and "inf" are not numbers.
+CLI::Validator Number(double lo, double hi, std::string_view unit, Ends ends = Ends::kClosed);
 /// A whole number (decimal digits, optional sign) in [lo, hi].
 CLI::Validator WholeNumber(std::int64_t lo, std::int64_t hi);
 /// --threads: 0 (every core) up to 1024.
 CLI::Validator ThreadCount();
 /// A list item (or a name) with the spaces around it removed; an item that
-/// is empty after trimming is refused.
+/// is empty after trimming is refused. Add it with ->transform(Trimmed()),
+/// not ->check(): CLI11's check() hands a validator a copy of the text, so
+/// the trimmed text would not reach the option; transform() also puts it
+/// before every check of the option, which then sees the trimmed text.
 CLI::Validator Trimmed();
 
 /// The example appended to a subcommand's help ("Example:\n  hrsg ...").
