@@ -1,7 +1,6 @@
 // hrsg replay DATA.csv --out DIR: shadow-mode evaluation on recorded data.
 #include <iomanip>
 #include <iostream>
-#include <stdexcept>
 
 #include "apps/commands.h"
 #include "estimators/fallback_parameters.h"
@@ -22,38 +21,61 @@ void RegisterReplay(CLI::App& app) {
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("replay", "Run the estimator and every tuner in shadow mode on recorded data");
+  SetExample(cmd, "hrsg replay out/run/timeseries.csv --policy fixed:pi --out out/replay");
   cmd->add_option("data", args->data, "Recorded data (CSV with a header; a run's own timeseries.csv works as is)")
       ->required();
   cmd->add_option("--out", args->out, "Output folder")->required();
   auto* policy_opt = cmd->add_option("--policy", args->policy,
-                  "Policy whose choice is recorded (default: the policy file's, else fixed:pi)");
+                  "Policy whose choice is recorded (default: the policy file's, else fixed:pi)")
+                        ->transform(Trimmed());
   cmd->add_option("--policy-file", args->policy_file,
                   "TOML file with a [supervisor] table: the policy and its parameters (docs/scenarios.md)");
-  cmd->add_option("--gaps", args->gaps, "Gaps, bad cells and bad timestamps: hold, skip or refuse")->capture_default_str();
+  cmd->add_option("--gaps", args->gaps, "Gaps, bad cells and bad timestamps: hold, skip or refuse")
+      ->transform(Trimmed())
+      ->check(CLI::IsMember({"hold", "skip", "refuse"}))
+      ->capture_default_str();
   cmd->add_option("--column", args->columns,
-                  "Map a role to a column, ROLE=NAME (roles: t, r, y, x2, t_in, tgt, steam_flow, u, u_prev, leak_true)");
-  cmd->add_option("--dt", args->dt, "Nominal step [s] (0: the median time difference)")->capture_default_str();
-  cmd->add_option("--setpoint", args->setpoint, "Setpoint [C] when the data has no setpoint column")->capture_default_str();
-  cmd->add_option("--estimator-model", args->model, "Estimator calibration: truth or reduced")->capture_default_str();
+                  "Map a role to a column, ROLE=NAME, repeatable or comma-separated (roles: t, r, y, x2, t_in, tgt, "
+                  "steam_flow, u, u_prev, leak_true)")
+      ->delimiter(',')
+      ->transform(Trimmed());
+  // --dt and --setpoint: the library takes any positive step and any
+  // setpoint; the CLI takes a scenario's ranges (a control step of at most
+  // 60 s, a superheated-steam setpoint of 300..600 C).
+  cmd->add_option("--dt", args->dt, "Nominal step [s] (0: the median time difference)")
+      ->check(Number(0.0, 60.0, "s"))
+      ->capture_default_str();
+  cmd->add_option("--setpoint", args->setpoint, "Setpoint [C] when the data has no setpoint column")
+      ->check(Number(300.0, 600.0, "C"))
+      ->capture_default_str();
+  cmd->add_option("--estimator-model", args->model, "Estimator calibration: truth or reduced")
+      ->transform(Trimmed())
+      ->capture_default_str();
   cmd->add_option("--seed", args->seed, "Seed of the learning tuners (a recorded run's own seed reproduces it)")
+      ->check(WholeNumber(0, scenarios::kSeedLimit - 1))
       ->capture_default_str();
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
-  cmd->add_option("--kpi-from", args->from, "KPIs from this time on [s]")->capture_default_str();
-  cmd->add_option("--band", args->band, "Settling band [C]")->capture_default_str();
+  // --kpi-from is a time on the recording's own axis, which may be Unix time
+  // (1.7e9 s in 2024) or start below 0: any time up to +-1e10 s (year 2286).
+  cmd->add_option("--kpi-from", args->from, "KPIs from this time on [s]")
+      ->check(Number(-1e10, 1e10, "s"))
+      ->capture_default_str();
+  // --band: a scenario's kpi.band_c range.
+  cmd->add_option("--band", args->band, "Settling band [C]")
+      ->check(Number(0.0, 50.0, "C", Ends::kAboveLo))
+      ->capture_default_str();
   cmd->add_option("--fallback-file", args->fallback_file,
                   "TOML file with a [fallback] table: hold, operator and substitute settings (docs/scenarios.md)");
   cmd->add_flag("--substitute", args->substitute,
                 "y lost past the hold: close on the model substitute for y with PI forced (docs/reliability.md)");
+  // The range of the key it sets (estimators/fallback_parameters.h), refused before anything is read.
+  const scenarios::ParameterKey& sub_max_key = estimators::FindFallbackParameter("substitute_max_s")->key;
   auto* sub_max = cmd->add_option("--substitute-max", args->substitute_max,
                                   "Longest time on the substitute [s], 0..86400 (needs --substitute)")
+                      ->check(Number(sub_max_key.lo, sub_max_key.hi, sub_max_key.unit))
                       ->capture_default_str();
   cmd->callback([args, policy_opt, sub_max] {
-    if (policy_opt->count() > 0 && args->policy.empty()) throw std::invalid_argument("--policy: empty name");
-    // The range of the key it sets (estimators/fallback_parameters.h), refused before anything is read.
-    if (const std::string e = scenarios::CheckParameterValue(
-            estimators::FindFallbackParameter("substitute_max_s")->key, args->substitute_max);
-        !e.empty())
-      throw std::invalid_argument("--substitute-max: " + e);
+    if (policy_opt->count() > 0 && args->policy.empty()) throw CLI::ValidationError("--policy", "empty name");
     supervisor::ReplayOptions opt;
     if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
     opt.policy = supervisor::ResolvePolicyName(args->policy, opt.supervisor);
@@ -71,13 +93,13 @@ void RegisterReplay(CLI::App& app) {
     if (args->substitute) fallback["substitute"] = 1.0;
     if (sub_max->count() > 0) {
       if (fallback.count("substitute") == 0 || fallback.at("substitute") == 0.0)
-        throw std::invalid_argument("--substitute-max needs --substitute (or substitute = true in --fallback-file)");
+        throw CLI::ValidationError("--substitute-max needs --substitute (or substitute = true in --fallback-file)");
       fallback["substitute_max_s"] = args->substitute_max;
     }
     for (const auto& c : args->columns) {
       const auto eq = c.find('=');
       if (eq == std::string::npos || eq == 0 || eq + 1 == c.size())
-        throw std::invalid_argument("--column expects ROLE=NAME, got '" + c + "'");
+        throw CLI::ValidationError("--column", "expects ROLE=NAME, got '" + c + "'");
       opt.columns[c.substr(0, eq)] = c.substr(eq + 1);
     }
     const auto r = supervisor::ReplayRecording(args->data, opt);

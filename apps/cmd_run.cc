@@ -4,7 +4,6 @@
 #include <iomanip>
 #include <system_error>
 #include <iostream>
-#include <stdexcept>
 
 #include "apps/commands.h"
 #include "scenarios/scenario.h"
@@ -24,19 +23,23 @@ void RegisterRun(CLI::App& app) {
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("run", "Simulate one scenario in closed loop under one policy");
+  SetExample(cmd, "hrsg run scenarios/paper_load_ramp_leak.toml --policy transient:pinn+lstm --out out/run");
   cmd->add_option("scenario", args->scenario, "Scenario file (TOML, docs/scenarios.md)")->required();
   auto* policy_opt = cmd->add_option("--policy", args->policy,
                   "Arbitration policy, e.g. fixed:pi, transient:pinn (default: the policy file's, else the "
-                  "scenario's [supervisor] policy, else fixed:pi)");
+                  "scenario's [supervisor] policy, else fixed:pi)")
+                        ->transform(Trimmed());
   cmd->add_option("--policy-file", args->policy_file,
                   "TOML file with a [supervisor] table: the policy and its parameters (docs/scenarios.md); "
                   "its keys override the scenario's");
-  cmd->add_option("--plant", args->plant, "Simulated plant: truth (distributed, default) or reduced (the paper's model)")->capture_default_str();
+  cmd->add_option("--plant", args->plant, "Simulated plant: truth (distributed, default) or reduced (the paper's model)")
+      ->transform(Trimmed())
+      ->capture_default_str();
   cmd->add_option("--out", args->out, "Output folder (timeseries.csv, events.csv, kpis.json)")->required();
   auto* seed_opt = cmd->add_option("--seed", args->seed,
                                    "Seed in place of the scenario's own (it draws the sensor noise and the PINN's "
                                    "initialisation); recorded in the manifest, so hrsg rerun repeats it");
-  seed_opt->check(CLI::Range(std::uint64_t{0}, scenarios::kSeedLimit - 1));
+  seed_opt->check(WholeNumber(0, scenarios::kSeedLimit - 1));
   cmd->add_flag("--accommodate", args->accommodate,
                 "Fault accommodation: once the leak is sized, reduce the valve command by f_hat");
   cmd->add_flag("--no-anti-windup", args->no_anti_windup,
@@ -44,7 +47,7 @@ void RegisterRun(CLI::App& app) {
                 "through valve saturation; never for a plant");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
   cmd->callback([args, policy_opt, seed_opt] {
-    if (policy_opt->count() > 0 && args->policy.empty()) throw std::invalid_argument("--policy: empty name");
+    if (policy_opt->count() > 0 && args->policy.empty()) throw CLI::ValidationError("--policy", "empty name");
     // A refused scenario must not leave an older run's kpis.json looking like its result.
     std::error_code ec;
     std::filesystem::remove(std::filesystem::path(args->out) / "kpis.json", ec);
