@@ -6,6 +6,7 @@
 
 #include "apps/commands.h"
 #include "plant/calibration.h"
+#include "scenarios/scenario.h"
 
 namespace hrsg::apps {
 
@@ -18,28 +19,56 @@ void RegisterCalibrate(CLI::App& app) {
     bool write_truth{false};
     plant::TruthExperimentOptions truth;
   };
+  SetExample(cmd, "hrsg calibrate /tmp/truth_experiment.csv --write-truth-experiment --out out/cal");
   auto o = std::make_shared<Opts>();
   auto& c = o->req.columns;
   cmd->add_option("data", o->req.data_csv, "Recorded data (CSV with a header row)")->required();
   cmd->add_option("--out", o->req.out_dir, "Output folder for calibration.json and model.toml")->required();
   cmd->add_option("--holdout-fraction", o->req.options.holdout_fraction, "Fraction of rows held out at the end")
+      ->check(Number(0.0, 0.9, "-", Ends::kOpen))
       ->capture_default_str();
   cmd->add_option("--x2-weight", o->req.options.x2_weight, "Weight of the x2 error against the y error")
+      ->check(Number(0.0, 100.0, "-"))
       ->capture_default_str();
-  cmd->add_option("--max-evaluations", o->req.options.max_evaluations, "NLopt evaluation cap")->capture_default_str();
-  cmd->add_option("--col-time", c.time_s, "Column: time [s]")->capture_default_str();
-  cmd->add_option("--col-valve", c.valve_cmd_kg_s, "Column: valve command [kg/s]")->capture_default_str();
-  cmd->add_option("--col-spray", c.spray_kg_s, "Column: measured total spray [kg/s] (replaces the valve command)");
-  cmd->add_option("--col-tgt", c.t_gt_c, "Column: exhaust temperature [C]")->capture_default_str();
-  cmd->add_option("--col-steam", c.steam_flow_kg_s, "Column: steam flow [kg/s]")->capture_default_str();
-  cmd->add_option("--col-tin", c.t_in_c, "Column: desuperheater inlet temperature [C]")->capture_default_str();
-  cmd->add_option("--col-x2", c.x2_c, "Column: desuperheater outlet temperature [C]")->capture_default_str();
-  cmd->add_option("--col-y", c.y_c, "Column: final outlet temperature [C]")->capture_default_str();
+  // The library takes any cap from 10 on; 1e6 evaluations of a free-running
+  // simulation over the record are hours, BOBYQA converges in a few thousand.
+  cmd->add_option("--max-evaluations", o->req.options.max_evaluations, "NLopt evaluation cap")
+      ->check(WholeNumber(10, 1000000))
+      ->capture_default_str();
+  cmd->add_option("--col-time", c.time_s, "Column: time [s]")
+      ->transform(Trimmed())
+      ->capture_default_str();
+  cmd->add_option("--col-valve", c.valve_cmd_kg_s, "Column: valve command [kg/s]")
+      ->transform(Trimmed())
+      ->capture_default_str();
+  cmd->add_option("--col-spray", c.spray_kg_s, "Column: measured total spray [kg/s] (replaces the valve command)")
+      ->transform(Trimmed());
+  cmd->add_option("--col-tgt", c.t_gt_c, "Column: exhaust temperature [C]")
+      ->transform(Trimmed())
+      ->capture_default_str();
+  cmd->add_option("--col-steam", c.steam_flow_kg_s, "Column: steam flow [kg/s]")
+      ->transform(Trimmed())
+      ->capture_default_str();
+  cmd->add_option("--col-tin", c.t_in_c, "Column: desuperheater inlet temperature [C]")
+      ->transform(Trimmed())
+      ->capture_default_str();
+  cmd->add_option("--col-x2", c.x2_c, "Column: desuperheater outlet temperature [C]")
+      ->transform(Trimmed())
+      ->capture_default_str();
+  cmd->add_option("--col-y", c.y_c, "Column: final outlet temperature [C]")
+      ->transform(Trimmed())
+      ->capture_default_str();
   cmd->add_flag("--write-truth-experiment", o->write_truth,
                 "First write DATA from the built-in fault-free truth-plant experiment (PI loop with load, setpoint "
                 "and steam-flow moves), then calibrate on it");
-  cmd->add_option("--seed", o->truth.seed, "Seed of the truth experiment")->capture_default_str();
-  cmd->add_option("--duration-s", o->truth.duration_s, "Duration of the truth experiment [s]")->capture_default_str();
+  cmd->add_option("--seed", o->truth.seed, "Seed of the truth experiment")
+      ->check(WholeNumber(0, scenarios::kSeedLimit - 1))
+      ->capture_default_str();
+  // The library checks no duration: from 10 min (the moves are placed at
+  // fractions of it, and the plant settles in minutes) to a week of 1-s rows.
+  cmd->add_option("--duration-s", o->truth.duration_s, "Duration of the truth experiment [s]")
+      ->check(Number(600.0, 604800.0, "s"))
+      ->capture_default_str();
   cmd->callback([o] {
     if (o->write_truth) plant::WriteTruthExperimentCsv(o->req.data_csv, o->truth);
     const plant::CalibrationReport r = plant::RunCalibration(o->req);
