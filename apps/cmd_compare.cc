@@ -1,6 +1,8 @@
 // hrsg compare SCENARIO... --policies LIST|all --out DIR [--policy-file FILE]... [--seeds LIST [--baseline POLICY]]
 #include <iomanip>
 #include <iostream>
+#include <stdexcept>
+#include <string>
 
 #include "apps/commands.h"
 #include "studies/compare.h"
@@ -21,16 +23,25 @@ void RegisterCompare(CLI::App& app) {
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("compare", "Run every policy on every scenario in parallel and tabulate the KPIs");
+  SetExample(cmd, "hrsg compare scenarios/paper_load_ramp_leak.toml scenarios/leak_step.toml --policies "
+                  "\"fixed:pi, transient:pinn\" --out out/compare");
   cmd->add_option("scenarios", args->scenarios, "Scenario files (TOML)")->required();
-  cmd->add_option("--policies", args->policies, "Policies (comma-separated) or 'all'")->delimiter(',')->capture_default_str();
-  cmd->add_option("--plant", args->plant, "Simulated plant: truth or reduced")->capture_default_str();
+  cmd->add_option("--policies", args->policies, "Policies (comma-separated) or 'all'")
+      ->delimiter(',')
+      ->transform(Trimmed())
+      ->capture_default_str();
+  cmd->add_option("--plant", args->plant, "Simulated plant: truth or reduced")
+      ->transform(Trimmed())
+      ->capture_default_str();
   cmd->add_option("--policy-file", args->policy_files,
                   "TOML file with a [supervisor] table whose parameters every run uses over its scenario's "
                   "(its policy name is not used: --policies names them). Given more than once, each file is a "
                   "variant labelled by its stem: every policy runs under each, as the row POLICY@LABEL")
       ->expected(1)
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
-  cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")
+      ->check(ThreadCount())
+      ->capture_default_str();
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_flag("--accommodate", args->accommodate,
                 "Fault accommodation in every run: once the leak is sized, reduce the valve command by f_hat");
@@ -40,9 +51,22 @@ void RegisterCompare(CLI::App& app) {
       "Seed sweep: repeat the comparison with each seed in place of the scenarios' own (e.g. 1-20 or 3,7,40-42); "
       "writes OUT/seed_K/ per seed, the paired statistics OUT/sweep.{md,csv,json} (docs/supervisor.md) and "
       "OUT/report.html (docs/report.md)");
+  // The list is read at parse time: a malformed one is a usage error.
+  seeds_opt->transform(Trimmed())->check(
+      [](const std::string& spec) -> std::string {
+        try {
+          studies::ParseSeedList(spec);
+        } catch (const std::invalid_argument& e) {
+          const std::string what = e.what(), prefix = "--seeds: ";
+          return what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what;
+        }
+        return {};
+      },
+      "LIST of seeds and ranges A-B in [0, 2^63)");
   cmd->add_option("--baseline", args->baseline,
                   "Seed sweep: the policy every other is paired against (default: per scenario, the fixed:* "
                   "policy with the lowest median IAE)")
+      ->transform(Trimmed())
       ->needs(seeds_opt);
   cmd->callback([args, seeds_opt] {
     std::vector<scenarios::Scenario> scs;
