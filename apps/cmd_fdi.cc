@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "apps/commands.h"
+#include "scenarios/scenario.h"
 #include "studies/fdi_eval.h"
 
 namespace hrsg::apps {
@@ -18,29 +19,52 @@ void RegisterFdi(CLI::App& app) {
   auto profiles = std::make_shared<std::vector<std::string>>(std::vector<std::string>{"step", "incipient"});
   auto* cmd = app.add_subcommand(
       "fdi-eval", "Leak-detection tests: leak size x onset x profile grid plus a long fault-free run, in parallel");
+  SetExample(cmd, "hrsg fdi-eval --sizes 0.05,0.1,0.2 --onsets steady,load_ramp --fault-free-days 0.5 "
+                  "--out out/fdi");
   cmd->add_option("--out", *out, "Output folder (fdi.csv, fdi.json, fdi.md)")->required();
-  cmd->add_option("--policy", opt->policy, "Policy of every run")->capture_default_str();
-  cmd->add_option("--plant", opt->plant, "Simulated plant: truth or reduced")->capture_default_str();
-  cmd->add_option("--fault-free-days", opt->fault_free_days, "Simulated fault-free days (0: none)")->capture_default_str();
-  cmd->add_option("--sizes", opt->sizes_kg_s, "Leak sizes [kg/s] (comma-separated)")->delimiter(',')->capture_default_str();
-  cmd->add_option("--seed", opt->seed, "Base seed")->capture_default_str();
-  cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--policy", opt->policy, "Policy of every run")->transform(Trimmed())->capture_default_str();
+  cmd->add_option("--plant", opt->plant, "Simulated plant: truth or reduced")
+      ->transform(Trimmed())
+      ->capture_default_str();
+  // The ranges are FdiEvalOptions::Validate's (the seed's and --threads'
+  // are the CLI's conventions).
+  cmd->add_option("--fault-free-days", opt->fault_free_days, "Simulated fault-free days (0: none)")
+      ->check(Number(0.0, 3650.0, "days"))
+      ->capture_default_str();
+  cmd->add_option("--sizes", opt->sizes_kg_s, "Leak sizes [kg/s] (comma-separated)")
+      ->delimiter(',')
+      ->transform(Trimmed())
+      ->check(Number(1e-4, 2.0, "kg/s"))
+      ->capture_default_str();
+  cmd->add_option("--seed", opt->seed, "Base seed")
+      ->check(WholeNumber(0, scenarios::kSeedLimit - 1))
+      ->capture_default_str();
+  cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")
+      ->check(ThreadCount())
+      ->capture_default_str();
   cmd->add_option("--onsets", *onsets, "Onset conditions: steady, load_ramp, flow_change (comma-separated)")
       ->delimiter(',')
+      ->transform(Trimmed())
       ->check(CLI::IsMember({"steady", "load_ramp", "flow_change"}))
       ->capture_default_str();
   cmd->add_option("--profiles", *profiles, "Leak profiles: step, incipient (600 s growth) (comma-separated)")
       ->delimiter(',')
+      ->transform(Trimmed())
       ->check(CLI::IsMember({"step", "incipient"}))
       ->capture_default_str();
   cmd->add_option("--seeds-per-cell", opt->seeds_per_cell,
                   "Runs per cell, each with its own seed; the delays are then reported as their spread "
                   "(docs/reliability.md T26: 200)")
+      ->check(WholeNumber(1, 10000))
       ->capture_default_str();
-  cmd->add_option("--onset-s", opt->onset_s, "Leak onset of every cell [s] (T26: 1500)")->capture_default_str();
+  cmd->add_option("--onset-s", opt->onset_s, "Leak onset of every cell [s] (T26: 1500)")
+      ->check(Number(300.0, 1e5, "s"))
+      ->capture_default_str();
   auto incipient_s = std::make_shared<double>(600.0);
+  // A profile's growth time may be 0..1e5 s; 0 is the step profile, so an
+  // incipient leak grows for at least 1 s.
   cmd->add_option("--incipient-s", *incipient_s, "Growth time of an incipient leak [s] (T28: 3600)")
-      ->check(CLI::Range(1.0, 1e5))
+      ->check(Number(1.0, 1e5, "s"))
       ->capture_default_str();
   cmd->add_flag("--noise-free-reference", opt->noise_free_reference,
                 "Also run every cell once without sensor noise: the delay of the residual's mean response");
