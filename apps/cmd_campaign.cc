@@ -4,6 +4,7 @@
 #include <memory>
 
 #include "apps/commands.h"
+#include "scenarios/scenario.h"
 #include "studies/campaign.h"
 
 namespace hrsg::apps {
@@ -13,14 +14,33 @@ void RegisterCampaign(CLI::App& app) {
     auto opt = std::make_shared<studies::CampaignOptions>();
     auto* cmd = app.add_subcommand(
         "campaign", "Randomized fault campaign: sensor, leak and tuner faults; every step checked against the invariants");
+    SetExample(cmd, "hrsg campaign --scripts 10 --policies fixed:pi,simplex:pinn --out out/campaign");
     cmd->add_option("--out", opt->out_dir, "Output folder (campaign.json, campaign.csv, campaign.md)")->required();
-    cmd->add_option("--scripts", opt->scripts, "Fault scripts")->capture_default_str();
-    cmd->add_option("--script-s", opt->script_s, "Length of each script [s]")->capture_default_str();
-    cmd->add_option("--seed", opt->seed, "Base seed (script i uses seed + i)")->capture_default_str();
-    cmd->add_option("--policies", opt->policies, "Policies used in turn (default: all)")->delimiter(',');
-    cmd->add_option("--plant", opt->plant, "Simulated plant: truth or reduced")->capture_default_str();
-    cmd->add_option("--stall-ms", opt->stall_ms, "Wall time a stalled tuner blocks per call [ms]")->capture_default_str();
-    cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")->capture_default_str();
+    // CampaignOptions::Validate takes >= 1 script, >= 600 s, >= 0 ms with no
+    // upper bound; the CLI's: 1e6 scripts (the default 1000 are 30 days of
+    // plant time), a script as long as a scenario may be (400 days), and a
+    // stall of one minute, 300 times the supervisor's 0.2 s tuner budget.
+    cmd->add_option("--scripts", opt->scripts, "Fault scripts")
+        ->check(WholeNumber(1, 1000000))
+        ->capture_default_str();
+    cmd->add_option("--script-s", opt->script_s, "Length of each script [s]")
+        ->check(Number(600.0, 400.0 * 86400.0, "s"))
+        ->capture_default_str();
+    cmd->add_option("--seed", opt->seed, "Base seed (script i uses seed + i)")
+        ->check(WholeNumber(0, scenarios::kSeedLimit - 1))
+        ->capture_default_str();
+    cmd->add_option("--policies", opt->policies, "Policies used in turn (default: all)")
+        ->delimiter(',')
+        ->transform(Trimmed());
+    cmd->add_option("--plant", opt->plant, "Simulated plant: truth or reduced")
+        ->transform(Trimmed())
+        ->capture_default_str();
+    cmd->add_option("--stall-ms", opt->stall_ms, "Wall time a stalled tuner blocks per call [ms]")
+        ->check(Number(0.0, 60000.0, "ms"))
+        ->capture_default_str();
+    cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")
+        ->check(ThreadCount())
+        ->capture_default_str();
     cmd->callback([opt] {
       const studies::CampaignReport rep = studies::RunCampaign(*opt);
       std::cout << studies::CampaignMarkdown(rep);
@@ -31,12 +51,23 @@ void RegisterCampaign(CLI::App& app) {
   {
     auto opt = std::make_shared<studies::SoakOptions>();
     auto* cmd = app.add_subcommand("soak", "Nominal soak: fault-free days, ISA-18.2 alarm-rate and switching figures");
+    SetExample(cmd, "hrsg soak --days 1 --policy simplex:pinn --out out/soak");
     cmd->add_option("--out", opt->out_dir, "Output folder (soak.json, soak.md)")->required();
-    cmd->add_option("--days", opt->days, "Simulated fault-free days")->capture_default_str();
-    cmd->add_option("--seed", opt->seed, "Base seed (day d uses seed + d)")->capture_default_str();
-    cmd->add_option("--policy", opt->policy, "Policy of every day")->capture_default_str();
-    cmd->add_option("--plant", opt->plant, "Simulated plant: truth or reduced")->capture_default_str();
-    cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")->capture_default_str();
+    // SoakOptions::Validate takes any days > 0; the CLI's: up to ten years,
+    // as fdi-eval's fault-free days.
+    cmd->add_option("--days", opt->days, "Simulated fault-free days")
+        ->check(Number(0.0, 3650.0, "days", Ends::kAboveLo))
+        ->capture_default_str();
+    cmd->add_option("--seed", opt->seed, "Base seed (day d uses seed + d)")
+        ->check(WholeNumber(0, scenarios::kSeedLimit - 1))
+        ->capture_default_str();
+    cmd->add_option("--policy", opt->policy, "Policy of every day")->transform(Trimmed())->capture_default_str();
+    cmd->add_option("--plant", opt->plant, "Simulated plant: truth or reduced")
+        ->transform(Trimmed())
+        ->capture_default_str();
+    cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")
+        ->check(ThreadCount())
+        ->capture_default_str();
     cmd->callback([opt] {
       const studies::SoakReport rep = studies::RunSoak(*opt);
       std::cout << studies::SoakMarkdown(rep);
