@@ -19,6 +19,7 @@
 
 #include "apps/commands.h"
 #include "plant/model_file.h"
+#include "scenarios/scenario.h"
 #include "supervisor/runner.h"
 #include "tuners/lstm_dataset.h"
 #include "tuners/lstm_model.h"
@@ -168,21 +169,45 @@ struct DatasetArgs {
   std::string model_file;  ///< reduced-model calibration (empty: the shipped one)
 };
 
+// The lower bounds are LstmDatasetConfig::Validate's; it has no upper ones,
+// so each comment gives the CLI's and why.
 void AddDatasetOptions(CLI::App* cmd, DatasetArgs& d) {
   tuners::LstmDatasetConfig& c = d.config;
-  cmd->add_option("--hours", c.duration_h, "simulated fault-free operation [h]")->capture_default_str();
-  cmd->add_option("--segment-s", c.segment_s, "segment with one target [s]")->capture_default_str();
-  cmd->add_option("--flow-min", c.flow_min_kg_s, "lowest steam flow [kg/s]")->capture_default_str();
-  cmd->add_option("--flow-max", c.flow_max_kg_s, "highest steam flow [kg/s]")->capture_default_str();
-  cmd->add_option("--seed", c.seed, "signals and sensor-noise seed")->capture_default_str();
-  cmd->add_option("--max-evals", c.target.max_evaluations, "NLopt LN_BOBYQA evaluations per start and segment")
+  // > 0 h; at most a year of simulated operation (the shipped model: 60 h).
+  cmd->add_option("--hours", c.duration_h, "simulated fault-free operation [h]")
+      ->check(Number(0.0, 8760.0, "h", Ends::kAboveLo))
       ->capture_default_str();
+  // >= 10 steps of 1 s; at most a day.
+  cmd->add_option("--segment-s", c.segment_s, "segment with one target [s]")
+      ->check(Number(10.0, 86400.0, "s"))
+      ->capture_default_str();
+  // > 0; the steam flows a scenario may have (5..150 kg/s).
+  cmd->add_option("--flow-min", c.flow_min_kg_s, "lowest steam flow [kg/s]")
+      ->check(Number(5.0, 150.0, "kg/s"))
+      ->capture_default_str();
+  cmd->add_option("--flow-max", c.flow_max_kg_s, "highest steam flow [kg/s]")
+      ->check(Number(5.0, 150.0, "kg/s"))
+      ->capture_default_str();
+  cmd->add_option("--seed", c.seed, "signals and sensor-noise seed")
+      ->check(WholeNumber(0, scenarios::kSeedLimit - 1))
+      ->capture_default_str();
+  // >= 10; at most 1e5 per start and segment (the default is 400).
+  cmd->add_option("--max-evals", c.target.max_evaluations, "NLopt LN_BOBYQA evaluations per start and segment")
+      ->check(WholeNumber(10, 100000))
+      ->capture_default_str();
+  // Weights >= 0 of terms of a cost normalised to the disturbance IAE; at
+  // most 1000, where the disturbance no longer counts.
   cmd->add_option("--setpoint-weight", c.target.setpoint_weight, "weight of the set-point probe's IAE in the target cost")
+      ->check(Number(0.0, 1000.0, "-"))
       ->capture_default_str();
   cmd->add_option("--travel-weight", c.target.travel_weight, "weight of valve travel in the target cost")
+      ->check(Number(0.0, 1000.0, "-"))
       ->capture_default_str();
-  cmd->add_option("--margin", c.target.gain_margin, "model gain margin every target keeps")->capture_default_str();
-  cmd->add_option("--threads", c.threads, "OpenMP threads (0: default)")->capture_default_str();
+  // >= 1; at most 100, tune-pi's --margin-required range.
+  cmd->add_option("--margin", c.target.gain_margin, "model gain margin every target keeps")
+      ->check(Number(1.0, 100.0, "-"))
+      ->capture_default_str();
+  cmd->add_option("--threads", c.threads, "OpenMP threads (0: default)")->check(ThreadCount())->capture_default_str();
   cmd->add_option("--model", d.model_file,
                   "reduced-model calibration TOML the dataset runs on (default: data/reduced_model_calibrated.toml)");
 }
@@ -196,18 +221,42 @@ tuners::LstmDatasetConfig ResolveDataset(const DatasetArgs& d) {
 
 void PrintSegments(int done, int total) { std::fprintf(stderr, "segments %d / %d\n", done, total); }
 
+// The bounds are LstmTrainerConfig::Validate's, LstmNetworkConfig::Validate's
+// (dropout) and MakeLstmSplits's (window, stride, inputs) where they have
+// one; where they have none, the comment gives the CLI's and why.
 void AddTrainOptions(CLI::App* cmd, TrainArgs& a) {
-  cmd->add_option("--window", a.window, "window length N [steps]")->capture_default_str();
-  cmd->add_option("--stride", a.stride, "steps between consecutive windows")->capture_default_str();
-  cmd->add_option("--inputs", a.inputs, "features per step: 4 (the paper's e, y, T_gt, u) or 5 (and the steam flow)")
-      ->check(CLI::IsMember({4, 5}))
+  // >= 1 and at most a segment's steps (checked against the dataset); a
+  // segment is at most a day of 1-s steps.
+  cmd->add_option("--window", a.window, "window length N [steps]")
+      ->check(WholeNumber(1, 86400))
       ->capture_default_str();
-  cmd->add_option("--epochs", a.trainer.max_epochs, "maximum epochs")->capture_default_str();
-  cmd->add_option("--patience", a.trainer.patience, "early-stopping patience [epochs]")->capture_default_str();
-  cmd->add_option("--batch", a.trainer.batch_size, "mini-batch size")->capture_default_str();
-  cmd->add_option("--lr", a.trainer.learning_rate, "Adam learning rate")->capture_default_str();
-  cmd->add_option("--dropout", a.dropout, "dropout probability")->capture_default_str();
-  cmd->add_option("--train-seed", a.trainer.seed, "initialisation, shuffling and dropout seed")->capture_default_str();
+  cmd->add_option("--stride", a.stride, "steps between consecutive windows")
+      ->check(WholeNumber(1, 86400))
+      ->capture_default_str();
+  cmd->add_option("--inputs", a.inputs, "features per step: 4 (the paper's e, y, T_gt, u) or 5 (and the steam flow)")
+      ->check(WholeNumber(4, 5))
+      ->capture_default_str();
+  // >= 1; at most 1e5 (the shipped model: 40 epochs, patience 6).
+  cmd->add_option("--epochs", a.trainer.max_epochs, "maximum epochs")
+      ->check(WholeNumber(1, 100000))
+      ->capture_default_str();
+  cmd->add_option("--patience", a.trainer.patience, "early-stopping patience [epochs]")
+      ->check(WholeNumber(1, 100000))
+      ->capture_default_str();
+  // >= 1; at most 1e6 windows (the shipped model's dataset has 57,600).
+  cmd->add_option("--batch", a.trainer.batch_size, "mini-batch size")
+      ->check(WholeNumber(1, 1000000))
+      ->capture_default_str();
+  // > 0; Adam steps above 1 only diverge.
+  cmd->add_option("--lr", a.trainer.learning_rate, "Adam learning rate")
+      ->check(Number(0.0, 1.0, "-", Ends::kAboveLo))
+      ->capture_default_str();
+  cmd->add_option("--dropout", a.dropout, "dropout probability")
+      ->check(Number(0.0, 1.0, "-", Ends::kBelowHi))
+      ->capture_default_str();
+  cmd->add_option("--train-seed", a.trainer.seed, "initialisation, shuffling and dropout seed")
+      ->check(WholeNumber(0, scenarios::kSeedLimit - 1))
+      ->capture_default_str();
 }
 
 std::string CommandLine(const CLI::App* cmd) {
@@ -290,11 +339,13 @@ void Predict(const std::string& model_path, const std::string& input, const std:
 void RegisterLstm(CLI::App& app) {
   auto* lstm = app.add_subcommand("lstm", "LSTM gain scheduler: dataset, training, prediction");
   lstm->require_subcommand(1);
+  SetExample(lstm, "hrsg lstm pipeline --out out/lstm/model.json --work out/lstm/dataset");
 
   auto ds_args = std::make_shared<DatasetArgs>();
   auto ds_out = std::make_shared<std::string>();
   auto* dataset = lstm->add_subcommand(
       "dataset", "Simulate fault-free operation across the envelope and the optimal gains of every segment's operating point");
+  SetExample(dataset, "hrsg lstm dataset --hours 1 --out out/lstm/dataset");
   dataset->add_option("--out", *ds_out, "output folder (features.csv, segments.csv)")->required();
   AddDatasetOptions(dataset, *ds_args);
   dataset->callback([ds_args, ds_out] {
@@ -306,6 +357,7 @@ void RegisterLstm(CLI::App& app) {
 
   auto tr = std::make_shared<TrainArgs>();
   auto* train = lstm->add_subcommand("train", "Train the network on a dataset folder");
+  SetExample(train, "hrsg lstm train --dataset out/lstm/dataset --epochs 10 --out out/lstm/model.json");
   train->add_option("--dataset", tr->dataset_dir, "folder written by `hrsg lstm dataset`")->required();
   train->add_option("--out", tr->out, "model file to write (JSON)")->required();
   AddTrainOptions(train, *tr);
@@ -318,6 +370,7 @@ void RegisterLstm(CLI::App& app) {
   auto pl = std::make_shared<TrainArgs>();
   auto pl_work = std::make_shared<std::string>();
   auto* pipeline = lstm->add_subcommand("pipeline", "dataset then train (produces the shipped default model)");
+  SetExample(pipeline, "hrsg lstm pipeline --out out/lstm/model.json --work out/lstm/dataset");
   pipeline->add_option("--out", pl->out, "model file to write")->capture_default_str()->required();
   pipeline->add_option("--work", *pl_work, "also save the dataset in this folder");
   AddDatasetOptions(pipeline, *pl_args);
@@ -333,6 +386,8 @@ void RegisterLstm(CLI::App& app) {
   auto pr_in = std::make_shared<std::string>();
   auto pr_out = std::make_shared<std::string>();
   auto* predict = lstm->add_subcommand("predict", "Gains for every full window of a series (raw network output)");
+  SetExample(predict, "hrsg lstm predict --model data/models/lstm_default.json --input out/lstm/series.csv "
+                      "--out out/lstm/gains.csv");
   predict->add_option("--model", *pr_model, "model file (JSON)")->required();
   predict->add_option("--input", *pr_in, "CSV with columns e_c,y_c,tgt_c,u_kg_s (and flow_kg_s for a 5-input model), oldest first")->required();
   predict->add_option("--out", *pr_out, "CSV to write: kp,ki,kff (L - N + 1 rows)")->required();
