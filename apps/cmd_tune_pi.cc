@@ -2,6 +2,7 @@
 // training scenarios (studies/pi_tuning.h) and write DIR/pi_tuned.toml and
 // DIR/evaluations.csv.
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -20,10 +21,17 @@ namespace hrsg::apps {
 
 namespace {
 
-tuners::Gains ParseStart(const std::string& text) {
+/// "KP,KI,KFF" read as gains: "" and the gains, or why they are refused (not
+/// three numbers, or outside the search bounds PiTuningConfig::Validate
+/// checks every start against: the default envelope, which tune-pi does not
+/// change).
+std::string ParseStart(const std::string& text, tuners::Gains& g) {
   std::vector<double> v;
   std::stringstream ss(text);
   for (std::string item; std::getline(ss, item, ',');) {
+    const auto b = item.find_first_not_of(" \t");
+    const auto e = item.find_last_not_of(" \t");
+    item = b == std::string::npos ? std::string() : item.substr(b, e - b + 1);
     size_t used = 0;
     double d = 0.0;
     try {
@@ -31,11 +39,14 @@ tuners::Gains ParseStart(const std::string& text) {
     } catch (const std::exception&) {
       used = 0;
     }
-    if (used == 0 || used != item.size()) throw std::invalid_argument("--start '" + text + "': not a number: '" + item + "'");
+    if (used == 0 || used != item.size() || !std::isfinite(d)) return "'" + text + "': not a number: '" + item + "'";
     v.push_back(d);
   }
-  if (v.size() != 3) throw std::invalid_argument("--start '" + text + "': expected KP,KI,KFF");
-  return {v[0], v[1], v[2]};
+  if (v.size() != 3) return "'" + text + "': expected KP,KI,KFF";
+  g = {v[0], v[1], v[2]};
+  if (const std::string why = tuners::GainEnvelope{}.Violation(g); !why.empty())
+    return "'" + text + "': outside the search bounds: " + why;
+  return {};
 }
 
 }  // namespace
@@ -52,37 +63,72 @@ void RegisterTunePi(CLI::App& app) {
     studies::PiTuningConfig config;
     bool quiet{false};
   };
+  SetExample(cmd, "hrsg tune-pi scenarios/training/*.toml --out out/tune-pi");
   auto o = std::make_shared<Opts>();
   auto& c = o->config;
   cmd->add_option("scenarios", o->files, "Training scenario files (TOML)")->required();
   cmd->add_option("--out", o->out, "Output folder for pi_tuned.toml and evaluations.csv")->required();
-  cmd->add_option("--plant", c.plant, "Plant: truth or reduced")->capture_default_str();
+  cmd->add_option("--plant", c.plant, "Plant: truth or reduced")->transform(Trimmed())->capture_default_str();
+  // PiObjective::Validate takes any finite weight >= 0; the CLI's: up to
+  // 1e9, far past where a term acts as a hard constraint (the shipped
+  // margin weight, 1e4, already does), and an overshoot allowance up to
+  // 100 degC, past which the overshoot term never counts.
   cmd->add_option("--effort-weight", c.objective.effort_weight,
                   "w_u: weight of sum_s T_s CEV_s [degC per (kg/s)^2]")
+      ->check(Number(0.0, 1e9, "degC/(kg/s)^2"))
       ->capture_default_str();
   cmd->add_option("--overshoot-weight", c.objective.overshoot_weight,
                   "w_mo: weight of sum_s max(0, MO_s - free)^2 [degC s per degC^2]")
+      ->check(Number(0.0, 1e9, "degC s/degC^2"))
       ->capture_default_str();
   cmd->add_option("--overshoot-free", c.objective.overshoot_free_c, "Overshoot that costs nothing [degC]")
+      ->check(Number(0.0, 100.0, "degC"))
       ->capture_default_str();
   cmd->add_option("--margin-weight", c.objective.margin_weight,
                   "w_gm: weight of sum_p max(0, GM_req - GM_p)^2 [degC s]")
+      ->check(Number(0.0, 1e9, "degC s"))
       ->capture_default_str();
   cmd->add_option("--margin-required", c.objective.margin_required, "GM_req: the gain margin that costs nothing")
+      ->check(Number(1.0, 100.0, "-"))
       ->capture_default_str();
   cmd->add_option("--start", o->starts,
-                  "A start KP,KI,KFF (repeatable; default: the SIMC gains and the centre of the bounds)");
-  cmd->add_option("--xtol-rel", c.xtol_rel, "BOBYQA stops at a trust radius of xtol-rel x initial-step (scaled coordinates)")->capture_default_str();
-  cmd->add_option("--xtol-abs", c.xtol_abs, "Lower bound of that final trust radius (scaled coordinates)")->capture_default_str();
-  cmd->add_option("--initial-step", c.initial_step, "Initial trust-region radius in scaled coordinates")
+                  "A start KP,KI,KFF (repeatable; default: the SIMC gains and the centre of the bounds)")
+      ->transform(Trimmed())
+      ->check(
+          [](const std::string& text) {
+            tuners::Gains g;
+            return ParseStart(text, g);
+          },
+          "KP,KI,KFF inside the search bounds");
+  // The scaled coordinates span [0, 1]: PiTuningConfig::Validate takes any
+  // xtol_rel > 0 and xtol_abs >= 0; a tolerance above 1 stops BOBYQA at its
+  // first step. The evaluation cap is >= 5 there; the CLI's is 1e5 (the
+  // shipped starts converge in 70-100, each evaluation is a closed-loop run
+  // of every training scenario).
+  cmd->add_option("--xtol-rel", c.xtol_rel, "BOBYQA stops at a trust radius of xtol-rel x initial-step (scaled coordinates)")
+      ->check(Number(0.0, 1.0, "-", Ends::kAboveLo))
       ->capture_default_str();
-  cmd->add_option("--max-evaluations", c.max_evaluations, "Evaluation cap per start")->capture_default_str();
+  cmd->add_option("--xtol-abs", c.xtol_abs, "Lower bound of that final trust radius (scaled coordinates)")
+      ->check(Number(0.0, 1.0, "-"))
+      ->capture_default_str();
+  cmd->add_option("--initial-step", c.initial_step, "Initial trust-region radius in scaled coordinates")
+      ->check(Number(0.0, 0.5, "-", Ends::kAboveLo))
+      ->capture_default_str();
+  cmd->add_option("--max-evaluations", c.max_evaluations, "Evaluation cap per start")
+      ->check(WholeNumber(5, 100000))
+      ->capture_default_str();
+  // PiTuningConfig needs at least one thread (no "0: every core" here).
   cmd->add_option("--threads", c.threads, "Threads over the scenarios of one evaluation (same result for any)")
+      ->check(WholeNumber(1, 1024))
       ->capture_default_str();
   cmd->add_flag("--quiet", o->quiet, "No progress lines on stderr");
   cmd->callback([o] {
     auto& cfg = o->config;
-    for (const auto& s : o->starts) cfg.starts.push_back(ParseStart(s));
+    for (const auto& s : o->starts) {
+      tuners::Gains g;
+      if (const std::string why = ParseStart(s, g); !why.empty()) throw CLI::ValidationError("--start", why);
+      cfg.starts.push_back(g);
+    }
     // Bad input is refused before anything is created: every scenario file
     // (TunePi loads them again), the settings; then the output folder must
     // be usable before minutes of runs.
