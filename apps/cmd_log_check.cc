@@ -14,6 +14,7 @@ void RegisterLogCheck(CLI::App& app) {
   auto dir = std::make_shared<std::string>();
   auto* cmd = app.add_subcommand("log-check",
                                  "Check a run folder's logs: records, seq gaps, truncated tail (exit 1 if inconsistent)");
+  SetExample(cmd, "hrsg log-check out/run");
   cmd->add_option("dir", *dir,
                   "Run folder (timeseries.csv, events.csv, their .partial, .failed and replacement NAME.k.csv files)")
       ->required();

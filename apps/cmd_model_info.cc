@@ -10,6 +10,7 @@ namespace hrsg::apps {
 
 void RegisterModelInfo(CLI::App& app) {
   auto* cmd = app.add_subcommand("model-info", "Print the reduced plant's nominal points and the SIMC baseline");
+  SetExample(cmd, "hrsg model-info");
   cmd->callback([] {
     plant::ReducedPlant p;
     const auto& mp = p.model().params();

@@ -18,6 +18,7 @@ void RegisterPolicies(CLI::App& app) {
   auto keys = std::make_shared<bool>(false);
   auto fallback_keys = std::make_shared<bool>(false);
   auto* cmd = app.add_subcommand("policies", "List the arbitration policies, one per line");
+  SetExample(cmd, "hrsg policies --keys");
   auto* keys_flag = cmd->add_flag("--keys", *keys,
                                   "List the keys of a [supervisor] table instead (policy and policy files): the "
                                   "Markdown table of docs/scenarios.md, with each key's type, range, default and "

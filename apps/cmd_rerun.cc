@@ -16,6 +16,7 @@ void RegisterRerun(CLI::App& app) {
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("rerun", "Repeat a run from its manifest.json and compare the logs bit for bit");
+  SetExample(cmd, "hrsg rerun out/run --out out/run.rerun");
   cmd->add_option("dir", args->dir, "Folder of the original run (has manifest.json)")->required();
   cmd->add_option("--out", args->out, "Folder for the repeated run (default: DIR.rerun)");
   cmd->add_flag("--force", args->force, "Rerun even if the configuration rebuilt from this tree has another SHA-256");
