@@ -3,12 +3,10 @@
 // timeseries.csv, two runs are byte-identical, refused runs leave no result,
 // and the `hrsg` executable behaves.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -21,6 +19,7 @@
 #include "scenarios/scenario.h"
 #include "supervisor/runner.h"
 #include "tests/support/files.h"
+#include "tests/support/process.h"
 
 #ifndef HRSG_CLI_PATH
 #error "HRSG_CLI_PATH must name the hrsg executable (tests/integration/CMakeLists.txt)"
@@ -173,21 +172,8 @@ TEST_F(RunFolders, UnknownPolicyDoesNotLeaveAnOldResultLookingCurrent) {
 
 // ------------------------------------------------------------ the executable
 
-struct Cli {
-  int exit_code;
-  std::string out, err;
-};
-
-Cli RunCli(const std::string& args, const fs::path& tmp) {
-  const fs::path o = tmp / "cli_stdout.txt", e = tmp / "cli_stderr.txt";
-  const std::string cmd = std::string("\"") + HRSG_CLI_PATH + "\" " + args + " > \"" + o.string() + "\" 2> \"" +
-                          e.string() + "\"";
-  const int status = std::system(cmd.c_str());
-  Cli c{WIFEXITED(status) ? WEXITSTATUS(status) : -1, Slurp(o), Slurp(e)};
-  fs::remove(o);
-  fs::remove(e);
-  return c;
-}
+using Cli = test_support::CliResult;
+using test_support::RunCli;  // tests/support/process.h
 
 // `hrsg lstm pipeline` refuses to write a model that has not beaten the
 // train-mean predictor: one epoch at a vanishing learning rate leaves the

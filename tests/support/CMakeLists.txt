@@ -1,9 +1,9 @@
 # hrsg::test_support: what the tests share (docs/testing.md): the one file
-# reader and scratch folders (files.h), the closed-loop drivers fed as the
-# run loop feeds them (closed_loop.h), fixtures (fixtures.h) and the golden
-# trace comparison (golden.h). Not a GoogleTest target itself: it reports,
-# the tests assert.
-add_library(hrsg_test_support STATIC files.cc fixtures.cc closed_loop.cc golden.cc)
+# reader and scratch folders (files.h), running a program such as `hrsg`
+# (process.h), the closed-loop drivers fed as the run loop feeds them
+# (closed_loop.h), fixtures (fixtures.h) and the golden trace comparison
+# (golden.h). Not a GoogleTest target itself: it reports, the tests assert.
+add_library(hrsg_test_support STATIC files.cc process.cc fixtures.cc closed_loop.cc golden.cc)
 add_library(hrsg::test_support ALIAS hrsg_test_support)
 target_include_directories(hrsg_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(hrsg_test_support PRIVATE HRSG_TEST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
