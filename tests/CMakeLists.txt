@@ -10,6 +10,7 @@ add_subdirectory(scenarios)
 add_subdirectory(supervisor)
 add_subdirectory(studies)
 add_subdirectory(integration)
+add_subdirectory(apps)
 add_subdirectory(fuzz)
 
 # Every test named by hrsg_label_tests exists and carries its label: CTest
