@@ -45,7 +45,7 @@ CLI::Validator Trimmed();
 /// The example appended to a subcommand's help ("Example:\n  hrsg ...").
 void SetExample(CLI::App* cmd, std::string_view example);
 
-/// "hrsg X.Y.Z (commit C, BUILD_TYPE build)": what --version prints.
+/// "hrsg X.Y.Z (commit C)": what --version prints.
 std::string VersionText();
 
 /// The closest of `names` to `word` (edit distance at most about a third of
