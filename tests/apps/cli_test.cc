@@ -2,10 +2,14 @@
 // `hrsg`: exit statuses 0/1/2, "hrsg: error: ..." with a did-you-mean, numbers
 // checked at parse time, list items trimmed, an example in every help, and
 // no output folder left by a usage error. Every case is a usage error, a
-// help text or a run of a few steps: the whole test takes about a second.
+// help text or a run of a few steps: the whole test takes under 2 s.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdlib>
 #include <filesystem>
+#include <map>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -161,6 +165,90 @@ TEST_F(Cli, EveryCommandsHelpEndsWithAnExample) {
     const CliResult h = Run(cmd + " --help");
     EXPECT_EQ(h.exit_code, 0) << cmd << "\n" << h.err;
     EXPECT_TRUE(Has(h.out, "\nExample:\n  hrsg " + cmd)) << cmd << "\n" << h.out;
+  }
+}
+
+/// A range as docs/cli.md and --help write it: "[0, 1024]", "(0, 0.9)".
+struct Range {
+  char open{'['}, close{']'};
+  double lo{0.0}, hi{0.0};
+  bool operator==(const Range& o) const {
+    auto same = [](double a, double b) { return std::abs(a - b) <= 1e-12 * std::max(std::abs(a), std::abs(b)); };
+    return open == o.open && close == o.close && same(lo, o.lo) && same(hi, o.hi);
+  }
+};
+std::ostream& operator<<(std::ostream& os, const Range& r) {
+  return os << r.open << r.lo << ", " << r.hi << r.close;
+}
+double Bound(std::string text) {
+  if (text == "2^63 - 1") return 9223372036854775807.0;
+  return std::strtod(text.c_str(), nullptr);
+}
+
+/// Option -> range of every numeric option in `hrsg CMD --help`.
+std::map<std::string, Range> HelpRanges(const std::string& help) {
+  static const std::regex number(R"(^\s+(?:-\w,)?(--[\w-]+) \S+:(?:NUMBER|INTEGER) in ([\[(])([^,]+), ([^\])]+)([\])]))");
+  static const std::regex threads(R"(^\s+(--[\w-]+) INT:0 \(every core\) \.\. (\d+))");
+  std::map<std::string, Range> out;
+  std::istringstream in(help);
+  for (std::string line; std::getline(in, line);) {
+    std::smatch m;
+    if (std::regex_search(line, m, number))
+      out[m[1]] = {m[2].str()[0], m[5].str()[0], Bound(m[3]), Bound(m[4])};
+    else if (std::regex_search(line, m, threads))
+      out[m[1]] = {'[', ']', 0.0, Bound(m[2])};
+  }
+  return out;
+}
+
+/// Command -> option -> range of the tables of docs/cli.md's "### CMD[, CMD] (...)" sections.
+std::map<std::string, std::map<std::string, Range>> DocRanges(const std::string& doc) {
+  static const std::regex row(R"(^\| ([^|]*) \| ([\[(])([^,]+), ([^\])]+)([\])]) \|)");
+  static const std::regex option(R"(`(--[\w-]+)`)");
+  std::map<std::string, std::map<std::string, Range>> out;
+  std::vector<std::string> commands;
+  std::istringstream in(doc);
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("## ", 0) == 0) commands.clear();
+    if (line.rfind("### ", 0) == 0) {
+      commands.clear();
+      std::stringstream names(line.substr(4, line.find(" (") - 4));
+      for (std::string n; std::getline(names, n, ',');) commands.push_back(n.substr(n.find_first_not_of(' ')));
+      continue;
+    }
+    std::smatch m;
+    if (commands.empty() || !std::regex_search(line, m, row)) continue;
+    const Range r{m[2].str()[0], m[5].str()[0], Bound(m[3]), Bound(m[4])};
+    const std::string names = m[1];
+    for (std::sregex_iterator o(names.begin(), names.end(), option), end; o != end; ++o)
+      for (const auto& c : commands) out[c][(*o)[1]] = r;
+  }
+  return out;
+}
+
+// docs/cli.md's tables are what the code checks: every numeric option of
+// every subcommand is listed with the range its --help shows, and no other.
+TEST_F(Cli, TheDocsListEveryNumericOptionWithItsRange) {
+  const auto docs = DocRanges(test_support::Slurp(fs::path(HRSG_SOURCE_DIR) / "docs" / "cli.md"));
+  ASSERT_FALSE(docs.empty());
+  std::vector<std::string> commands = Subcommands(Run("--help").out);
+  for (const auto& s : Subcommands(Run("lstm --help").out)) commands.push_back("lstm " + s);
+  ASSERT_GE(commands.size(), 18u);
+  for (const auto& cmd : commands) {
+    const auto help = HelpRanges(Run(cmd + " --help").out);
+    const auto it = docs.find(cmd);
+    const std::map<std::string, Range> doc = it == docs.end() ? std::map<std::string, Range>{} : it->second;
+    for (const auto& [opt, range] : help) {
+      const auto d = doc.find(opt);
+      if (d == doc.end()) {
+        ADD_FAILURE() << "docs/cli.md: " << cmd << " " << opt << " " << range << " is not listed";
+        continue;
+      }
+      EXPECT_EQ(d->second, range) << "docs/cli.md: " << cmd << " " << opt;
+    }
+    for (const auto& [opt, range] : doc)
+      EXPECT_TRUE(help.count(opt)) << "docs/cli.md lists " << cmd << " " << opt << " " << range
+                                   << ", which its --help does not show with a range";
   }
 }
 
