@@ -25,7 +25,7 @@ void RegisterReplay(CLI::App& app) {
   cmd->add_option("data", args->data, "Recorded data (CSV with a header; a run's own timeseries.csv works as is)")
       ->required();
   cmd->add_option("--out", args->out, "Output folder")->required();
-  auto* policy_opt = cmd->add_option("--policy", args->policy,
+  cmd->add_option("--policy", args->policy,
                   "Policy whose choice is recorded (default: the policy file's, else fixed:pi)")
                         ->transform(Trimmed());
   cmd->add_option("--policy-file", args->policy_file,
@@ -74,8 +74,7 @@ void RegisterReplay(CLI::App& app) {
                                   "Longest time on the substitute [s], 0..86400 (needs --substitute)")
                       ->check(Number(sub_max_key.lo, sub_max_key.hi, sub_max_key.unit))
                       ->capture_default_str();
-  cmd->callback([args, policy_opt, sub_max] {
-    if (policy_opt->count() > 0 && args->policy.empty()) throw CLI::ValidationError("--policy", "empty name");
+  cmd->callback([args, sub_max] {
     supervisor::ReplayOptions opt;
     if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
     opt.policy = supervisor::ResolvePolicyName(args->policy, opt.supervisor);

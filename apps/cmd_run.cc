@@ -25,7 +25,7 @@ void RegisterRun(CLI::App& app) {
   auto* cmd = app.add_subcommand("run", "Simulate one scenario in closed loop under one policy");
   SetExample(cmd, "hrsg run scenarios/paper_load_ramp_leak.toml --policy transient:pinn+lstm --out out/run");
   cmd->add_option("scenario", args->scenario, "Scenario file (TOML, docs/scenarios.md)")->required();
-  auto* policy_opt = cmd->add_option("--policy", args->policy,
+  cmd->add_option("--policy", args->policy,
                   "Arbitration policy, e.g. fixed:pi, transient:pinn (default: the policy file's, else the "
                   "scenario's [supervisor] policy, else fixed:pi)")
                         ->transform(Trimmed());
@@ -46,8 +46,7 @@ void RegisterRun(CLI::App& app) {
                 "Test baseline only (docs/reliability.md T20/T21): the integrator integrates "
                 "through valve saturation; never for a plant");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
-  cmd->callback([args, policy_opt, seed_opt] {
-    if (policy_opt->count() > 0 && args->policy.empty()) throw CLI::ValidationError("--policy", "empty name");
+  cmd->callback([args, seed_opt] {
     // A refused scenario must not leave an older run's kpis.json looking like its result.
     std::error_code ec;
     std::filesystem::remove(std::filesystem::path(args->out) / "kpis.json", ec);
