@@ -28,6 +28,6 @@ hrsg_add_test(pinn_ablation_test SOURCES pinn_ablation_test.cc
   LIBS hrsg::test_support hrsg::supervisor hrsg::tuners hrsg::plant hrsg::scenarios LABELS unit)
 # Issue 21: one table per parameter set drives loading, validation and docs/scenarios.md.
 hrsg_add_test(parameters_test SOURCES parameters_test.cc
-  LIBS hrsg::supervisor hrsg::tuners hrsg::scenarios LABELS unit)
+  LIBS hrsg::test_support hrsg::supervisor hrsg::tuners hrsg::scenarios LABELS unit)
 # Issue 22 item 5: docs/outputs.md lists every column of timeseries.csv, events.csv, summary.csv, sweep.csv and every key of kpis.json.
 hrsg_add_test(outputs_doc_test SOURCES outputs_doc_test.cc LIBS hrsg::test_support hrsg::supervisor hrsg::studies hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)

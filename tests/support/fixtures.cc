@@ -1,5 +1,7 @@
 #include "tests/support/fixtures.h"
 
+#include "tests/support/files.h"
+
 #ifndef HRSG_TEST_SOURCE_DIR
 #error "HRSG_TEST_SOURCE_DIR must name the repository root"
 #endif
@@ -74,6 +76,31 @@ void MakeNoiseFree(scenarios::Scenario& sc) {
   sc.sensors.temperature_noise_sd_c = 0.0;
   sc.sensors.exhaust_noise_sd_c = 0.0;
   sc.sensors.flow_noise_sd_kg_s = 0.0;
+}
+
+std::optional<std::string> GeneratedBlock(const std::string& doc, const std::string& begin, const std::string& end) {
+  const std::string text = Slurp(SourceDir() / doc);
+  const size_t a = text.find(begin);
+  if (a == std::string::npos) return std::nullopt;
+  const size_t b = text.find(end, a + begin.size());
+  if (b == std::string::npos) return std::nullopt;
+  return text.substr(a + begin.size(), b - a - begin.size());
+}
+
+std::string KeysDiffer(const std::vector<scenarios::ParameterKey>& declared,
+                       const std::vector<scenarios::ParameterKey>& table) {
+  if (declared.size() != table.size())
+    return "the loader has " + std::to_string(declared.size()) + " keys, the table " + std::to_string(table.size());
+  auto same_text = [](const char* x, const char* y) { return (x == nullptr) == (y == nullptr) && (!x || std::string(x) == y); };
+  for (size_t i = 0; i < table.size(); ++i) {
+    const scenarios::ParameterKey& d = declared[i];
+    const scenarios::ParameterKey& t = table[i];
+    if (!same_text(d.name, t.name) || !same_text(d.unit, t.unit) || d.lo != t.lo || d.hi != t.hi ||
+        d.integer != t.integer || d.boolean != t.boolean || d.zero_is_off != t.zero_is_off ||
+        !same_text(d.choices, t.choices))
+      return std::string("key ") + std::to_string(i) + " (" + t.name + ") differs";
+  }
+  return {};
 }
 
 }  // namespace hrsg::test_support

@@ -5,7 +5,9 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include "plant/sensors.h"
 #include "scenarios/scenario.h"
@@ -48,5 +50,16 @@ plant::SensorParams NoiseFreeSensors(double thermocouple_tau_s = 5.0);
 
 /// Puts noise-free sensors into the scenario's [sensors] (the lag kept).
 void MakeNoiseFree(scenarios::Scenario& sc);
+
+/// The text of the repository file `doc` (e.g. "docs/scenarios.md") between
+/// the marker `begin` and the marker `end` (both excluded), the block a
+/// command generates and a test compares; nullopt if a marker is missing.
+std::optional<std::string> GeneratedBlock(const std::string& doc, const std::string& begin, const std::string& end);
+
+/// Empty if the keys the scenario loader was given (`declared`) are the
+/// table's (`table`: scenarios::ParameterKeys of it), field by field, in
+/// order; else the first difference.
+std::string KeysDiffer(const std::vector<scenarios::ParameterKey>& declared,
+                       const std::vector<scenarios::ParameterKey>& table);
 
 }  // namespace hrsg::test_support
