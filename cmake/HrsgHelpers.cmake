@@ -74,6 +74,13 @@ function(hrsg_add_test name)
   endforeach()
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main hrsg_warnings)
+  if(HRSG_SANITIZE)
+    # The tests' own code at -O0 under the sanitizers (the libraries stay at
+    # the build type's -O1): GCC instruments GoogleTest's macros heavily, and
+    # the test executables took 1085 of the sanitized build's 1822 CPU
+    # seconds at -O1; what they run is the libraries' code.
+    target_compile_options(${name} PRIVATE -O0)
+  endif()
   target_compile_definitions(${name} PRIVATE HRSG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" ${T_DEFINITIONS})
   if(T_RUNS_CLI)
     target_compile_definitions(${name} PRIVATE HRSG_CLI_PATH="$<TARGET_FILE:hrsg>")

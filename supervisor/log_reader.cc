@@ -268,6 +268,37 @@ void FormatFile(std::ostringstream& os, const LogFileReport& f) {
 
 }  // namespace
 
+namespace {
+
+bool IsRunFolder(const fs::path& dir) {
+  std::error_code ec;
+  if (fs::exists(dir / "manifest.json", ec)) return true;
+  for (const char* name : {"timeseries.csv", "timeseries.csv.partial"})
+    if (fs::exists(dir / name, ec)) return true;
+  return false;
+}
+
+void CollectRunFolders(const fs::path& dir, std::vector<fs::path>& out) {
+  if (IsRunFolder(dir)) {
+    out.push_back(dir);
+    return;
+  }
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec))
+    if (e.is_directory(ec) && !e.is_symlink(ec)) CollectRunFolders(e.path(), out);
+}
+
+}  // namespace
+
+std::vector<fs::path> RunFoldersIn(const fs::path& dir) {
+  std::vector<fs::path> out;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return out;
+  CollectRunFolders(dir, out);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
 std::string FormatRunLogCheck(const RunLogCheck& c) {
   std::ostringstream os;
   os << c.dir.string() << ": " << (c.complete ? "complete run" : "INCOMPLETE run (killed, failed or still running)")

@@ -100,4 +100,11 @@ RunLogCheck CheckRunLogs(const std::filesystem::path& dir);
 /// Human-readable report of a check (what `hrsg log-check` prints).
 std::string FormatRunLogCheck(const RunLogCheck& check);
 
+/// The run folders `dir` stands for: `dir` itself if it is a run folder (it
+/// has a manifest.json or a timeseries log), else every run folder below it,
+/// sorted (a comparison's SCENARIO/POLICY/, a seed sweep's
+/// seed_K/SCENARIO/POLICY/, fdi-eval's runs/...: each has its manifest.json),
+/// else nothing. A run folder's own subfolders (figures/) are not searched.
+std::vector<std::filesystem::path> RunFoldersIn(const std::filesystem::path& dir);
+
 }  // namespace hrsg::supervisor

@@ -1,3 +1,10 @@
 # Tests of apps/ (one executable per source unit): the command-line
 # conventions of apps/cli.h, on the real `hrsg` (docs/cli.md).
 hrsg_add_test(cli_test SOURCES cli_test.cc RUNS_CLI LIBS hrsg::test_support LABELS integration)
+# GCC 12 warns -Wmaybe-uninitialized inside <regex> (std::function moved in
+# the NFA) under the sanitizer flags, a false positive of the library headers
+# (GCC bug 105562); the test's own code keeps every other warning.
+set_source_files_properties(cli_test.cc PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+# log-check and rerun on a comparison's folder: every run in it.
+hrsg_add_test(study_folders_test SOURCES study_folders_test.cc RUNS_CLI LIBS hrsg::test_support hrsg::supervisor
+  LABELS integration)

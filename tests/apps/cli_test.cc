@@ -28,13 +28,7 @@ namespace {
 namespace fs = std::filesystem;
 using test_support::CliResult;
 
-/// `path` in double quotes, for the shell.
-std::string Quote(const fs::path& path) {
-  std::string q = "\"";
-  q += path.string();
-  q += '"';
-  return q;
-}
+std::string Quote(const fs::path& path) { return test_support::ShellQuoted(path); }
 
 const std::string kPaper = Quote(fs::path(HRSG_SOURCE_DIR) / "scenarios" / "paper_load_ramp_leak.toml");
 

@@ -20,6 +20,15 @@ struct CliResult {
 /// exist.
 CliResult RunProgram(const std::string& program, const std::string& args, const std::filesystem::path& scratch);
 
+/// `path` in double quotes, for the shell text of `args`. (Appended piece by
+/// piece: GCC 12 warns -Wrestrict, falsely, on "\"" + s + "\"".)
+inline std::string ShellQuoted(const std::filesystem::path& path) {
+  std::string q = "\"";
+  q += path.string();
+  q += '"';
+  return q;
+}
+
 #ifdef HRSG_CLI_PATH
 /// The real `hrsg` (a test of hrsg_add_test(... RUNS_CLI) has its path).
 inline CliResult RunCli(const std::string& args, const std::filesystem::path& scratch) {
