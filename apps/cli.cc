@@ -7,17 +7,11 @@
 #include <iostream>
 #include <sstream>
 
+#include "formats/text.h"
 #include "supervisor/version.h"
 
 namespace hrsg::apps {
 namespace {
-
-std::string Trim(std::string_view s) {
-  const auto b = s.find_first_not_of(" \t");
-  if (b == std::string_view::npos) return {};
-  const auto e = s.find_last_not_of(" \t");
-  return std::string(s.substr(b, e - b + 1));
-}
 
 std::string Shown(double v) {
   std::ostringstream os;
@@ -150,7 +144,7 @@ CLI::Validator ThreadCount() { return WholeNumber(0, 1024).description("0 (every
 CLI::Validator Trimmed() {
   return CLI::Validator(
       [](std::string& s) -> std::string {
-        s = Trim(s);
+        s = formats::TrimBlanks(s);
         if (s.empty()) return "an empty item";
         return {};
       },

@@ -25,9 +25,10 @@ void RegisterLogCheck(CLI::App& app) {
       ->required();
   cmd->callback([dir] {
     // A comparison's, a sweep's or fdi-eval's folder: every run in it.
-    std::vector<std::filesystem::path> runs = supervisor::RunFoldersIn(*dir);
-    const bool study = !(runs.empty() || (runs.size() == 1 && runs.front() == std::filesystem::path(*dir)));
-    if (!study) runs = {std::filesystem::path(*dir)};
+    std::vector<std::filesystem::path> runs;
+    if (!supervisor::IsRunFolder(*dir)) runs = supervisor::RunFoldersIn(*dir);
+    const bool study = !runs.empty();
+    if (!study) runs = {std::filesystem::path(*dir)};  // a run folder, or nothing: its report says what is missing
     std::string first_bad;
     size_t bad = 0;
     for (const auto& run : runs) {

@@ -32,8 +32,8 @@ void RegisterRerun(CLI::App& app) {
     namespace fs = std::filesystem;
     const fs::path dir(args->dir);
     const fs::path out = args->out.empty() ? fs::path(args->dir + ".rerun") : fs::path(args->out);
-    const std::vector<fs::path> runs = supervisor::RunFoldersIn(dir);
-    if (runs.empty() || (runs.size() == 1 && runs.front() == dir)) {
+    const std::vector<fs::path> runs = supervisor::IsRunFolder(dir) ? std::vector<fs::path>{} : supervisor::RunFoldersIn(dir);
+    if (runs.empty()) {  // a run folder, or nothing to rerun: Rerun says what is missing
       const supervisor::RerunReport r = supervisor::Rerun(dir, out, args->force);
       std::cout << supervisor::FormatRerun(r);
       if (!r.Match()) throw std::runtime_error("rerun: the repeated run's logs differ from the original's");

@@ -34,4 +34,9 @@ std::string CsvField(std::string_view s);
 /// trusted to be text).
 std::string JsonString(std::string_view s);
 
+/// `s` without the spaces and tabs at either end ("" if it has nothing else):
+/// list items of the command line, cells of the tables the tests and studies
+/// read back.
+std::string TrimBlanks(std::string_view s);
+
 }  // namespace hrsg::formats

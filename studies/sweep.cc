@@ -13,6 +13,7 @@
 #include <tuple>
 
 #include "formats/json_rule.h"
+#include "formats/text.h"
 #include "studies/report_common.h"
 #include "supervisor/run_log.h"
 
@@ -28,13 +29,6 @@ std::uint64_t ParseSeed(std::string_view token, std::string_view item) {
     throw std::invalid_argument("--seeds: '" + std::string(item) + "' is not a seed or a range A-B of seeds " +
                                 "(decimal integers in [0, 2^63))");
   return v;
-}
-
-std::string Trim(std::string_view s) {
-  const auto b = s.find_first_not_of(" \t");
-  if (b == std::string_view::npos) return {};
-  const auto e = s.find_last_not_of(" \t");
-  return std::string(s.substr(b, e - b + 1));
 }
 
 double Nan() { return std::numeric_limits<double>::quiet_NaN(); }
@@ -84,19 +78,19 @@ void CheckBaseline(const std::string& baseline, const std::vector<std::string>& 
 std::vector<std::uint64_t> ParseSeedList(const std::string& spec) {
   std::vector<std::uint64_t> seeds;
   std::set<std::uint64_t> seen;
-  if (Trim(spec).empty()) throw std::invalid_argument("--seeds: empty list (expected e.g. 1-12 or 3,7,40-42)");
+  if (formats::TrimBlanks(spec).empty()) throw std::invalid_argument("--seeds: empty list (expected e.g. 1-12 or 3,7,40-42)");
   std::string_view rest(spec);
   while (true) {
     const auto comma = rest.find(',');
-    const std::string item = Trim(rest.substr(0, comma));
+    const std::string item = formats::TrimBlanks(rest.substr(0, comma));
     if (item.empty()) throw std::invalid_argument("--seeds: empty item in '" + spec + "'");
     const auto dash = item.find('-', 1);  // not a leading sign: "-3" is caught as not a number
     std::uint64_t a = 0, b = 0;
     if (dash == std::string::npos) {
       a = b = ParseSeed(item, item);
     } else {
-      a = ParseSeed(Trim(std::string_view(item).substr(0, dash)), item);
-      b = ParseSeed(Trim(std::string_view(item).substr(dash + 1)), item);
+      a = ParseSeed(formats::TrimBlanks(std::string_view(item).substr(0, dash)), item);
+      b = ParseSeed(formats::TrimBlanks(std::string_view(item).substr(dash + 1)), item);
       if (a > b) throw std::invalid_argument("--seeds: range '" + item + "' runs backwards (expected A-B with A <= B)");
     }
     if (b - a >= kMaxSweepSeeds || seeds.size() + (b - a + 1) > kMaxSweepSeeds)

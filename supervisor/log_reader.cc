@@ -268,8 +268,6 @@ void FormatFile(std::ostringstream& os, const LogFileReport& f) {
 
 }  // namespace
 
-namespace {
-
 bool IsRunFolder(const fs::path& dir) {
   std::error_code ec;
   if (fs::exists(dir / "manifest.json", ec)) return true;
@@ -277,6 +275,8 @@ bool IsRunFolder(const fs::path& dir) {
     if (fs::exists(dir / name, ec)) return true;
   return false;
 }
+
+namespace {
 
 void CollectRunFolders(const fs::path& dir, std::vector<fs::path>& out) {
   if (IsRunFolder(dir)) {

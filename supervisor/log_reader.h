@@ -106,5 +106,7 @@ std::string FormatRunLogCheck(const RunLogCheck& check);
 /// seed_K/SCENARIO/POLICY/, fdi-eval's runs/...: each has its manifest.json),
 /// else nothing. A run folder's own subfolders (figures/) are not searched.
 std::vector<std::filesystem::path> RunFoldersIn(const std::filesystem::path& dir);
+/// `dir` is a run folder: it has a manifest.json or a timeseries log.
+bool IsRunFolder(const std::filesystem::path& dir);
 
 }  // namespace hrsg::supervisor

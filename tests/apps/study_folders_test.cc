@@ -48,6 +48,8 @@ TEST_F(StudyFolders, RunFoldersInFindsEveryRunOfAComparisonAndARunFolderItself) 
   for (const auto& r : runs) EXPECT_TRUE(fs::exists(r / "manifest.json")) << r;
   EXPECT_EQ(supervisor::RunFoldersIn(runs.front()), std::vector<fs::path>{runs.front()});
   EXPECT_TRUE(supervisor::RunFoldersIn(scratch_ / "nowhere").empty());
+  EXPECT_TRUE(supervisor::IsRunFolder(runs.front()));
+  EXPECT_FALSE(supervisor::IsRunFolder(Cmp()));
 }
 
 TEST_F(StudyFolders, LogCheckChecksEveryRunAndNamesTheInconsistentOne) {

@@ -119,5 +119,13 @@ TEST(Evidence, ControlCharactersAndBadBytesInMessagesStayStrict) {
   EXPECT_EQ(text.find('\n'), std::string::npos) << "one line of evidence per event";
 }
 
+TEST(TrimBlanks, RemovesSpacesAndTabsAtTheEndsOnly) {
+  EXPECT_EQ(TrimBlanks(" \tfixed:pi , x\t "), "fixed:pi , x");
+  EXPECT_EQ(TrimBlanks("a"), "a");
+  EXPECT_EQ(TrimBlanks(" \t "), "");
+  EXPECT_EQ(TrimBlanks(""), "");
+  EXPECT_EQ(TrimBlanks("\na\n"), "\na\n");  // only blanks: a line break is kept
+}
+
 }  // namespace
 }  // namespace hrsg::formats

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "formats/text.h"
 #include "scenarios/scenario.h"
 #include "studies/compare.h"
 #include "supervisor/runner.h"
@@ -39,12 +40,6 @@ std::vector<std::string> DocLines() {
   return lines;
 }
 
-std::string Trim(const std::string& s) {
-  const auto b = s.find_first_not_of(" \t");
-  if (b == std::string::npos) return {};
-  return s.substr(b, s.find_last_not_of(" \t") - b + 1);
-}
-
 /// The names in the first column of the first Markdown table after the line
 /// `heading`: a row whose first cell is one `backticked` name gives that
 /// name; the header and separator rows (no backticks) give none.
@@ -63,7 +58,7 @@ std::vector<std::string> DocTable(const std::vector<std::string>& lines, const s
     }
     in_table = true;
     const auto end = it->find('|', 1);
-    const std::string cell = Trim(it->substr(1, end == std::string::npos ? std::string::npos : end - 1));
+    const std::string cell = formats::TrimBlanks(it->substr(1, end == std::string::npos ? std::string::npos : end - 1));
     if (cell.size() > 2 && cell.front() == '`' && cell.back() == '`' &&
         std::count(cell.begin(), cell.end(), '`') == 2)
       names.push_back(cell.substr(1, cell.size() - 2));
