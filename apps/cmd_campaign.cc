@@ -41,8 +41,13 @@ void RegisterCampaign(CLI::App& app) {
     cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")
         ->check(ThreadCount())
         ->capture_default_str();
-    cmd->callback([opt] {
-      const studies::CampaignReport rep = studies::RunCampaign(*opt);
+    auto quiet = std::make_shared<bool>(false);
+    cmd->add_flag("--quiet", *quiet, "No progress lines on stderr (errors and warnings still print)");
+    cmd->callback([opt, quiet] {
+      const auto progress = studies::StderrProgress("campaign", "scripts", *quiet);
+      studies::CampaignOptions run = *opt;
+      run.progress = progress.get();
+      const studies::CampaignReport rep = studies::RunCampaign(run);
       std::cout << studies::CampaignMarkdown(rep);
       std::cout << "wrote " << opt->out_dir << "/{campaign.json,campaign.csv,campaign.md}\n";
       if (rep.invariants.violations() > 0 || rep.failed_runs > 0) throw std::runtime_error("campaign: invariants violated");
@@ -68,8 +73,13 @@ void RegisterCampaign(CLI::App& app) {
     cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")
         ->check(ThreadCount())
         ->capture_default_str();
-    cmd->callback([opt] {
-      const studies::SoakReport rep = studies::RunSoak(*opt);
+    auto quiet = std::make_shared<bool>(false);
+    cmd->add_flag("--quiet", *quiet, "No progress lines on stderr (errors and warnings still print)");
+    cmd->callback([opt, quiet] {
+      const auto progress = studies::StderrProgress("soak", "days", *quiet);
+      studies::SoakOptions run = *opt;
+      run.progress = progress.get();
+      const studies::SoakReport rep = studies::RunSoak(run);
       std::cout << studies::SoakMarkdown(rep);
       std::cout << "wrote " << opt->out_dir << "/{soak.json,soak.md}\n";
       if (rep.invariants.violations() > 0) throw std::runtime_error("soak: invariants violated");

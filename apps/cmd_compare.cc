@@ -20,6 +20,7 @@ void RegisterCompare(CLI::App& app) {
     int threads{0};
     bool accommodate{false};
     bool no_report{false};
+    bool quiet{false};
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("compare", "Run every policy on every scenario in parallel and tabulate the KPIs");
@@ -46,6 +47,7 @@ void RegisterCompare(CLI::App& app) {
   cmd->add_flag("--accommodate", args->accommodate,
                 "Fault accommodation in every run: once the leak is sized, reduce the valve command by f_hat");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report draws them later)");
+  cmd->add_flag("--quiet", args->quiet, "No progress lines on stderr (errors and warnings still print)");
   auto* seeds_opt = cmd->add_option(
       "--seeds", args->seeds,
       "Seed sweep: repeat the comparison with each seed in place of the scenarios' own (e.g. 1-20 or 3,7,40-42); "
@@ -77,6 +79,8 @@ void RegisterCompare(CLI::App& app) {
     opt.out_dir = args->out;
     opt.threads = args->threads;
     opt.accommodate = args->accommodate;
+    const auto progress = studies::StderrProgress("compare", "runs", args->quiet);
+    opt.progress = progress.get();
     if (args->policy_files.size() == 1) {
       opt.supervisor = scenarios::LoadPolicyFile(args->policy_files.front());
     } else {

@@ -71,7 +71,9 @@ void RegisterFdi(CLI::App& app) {
   cmd->add_flag("--keep-runs", opt->keep_runs, "Also write every run's files under DIR/runs/<scenario>");
   cmd->add_flag("--no-figure", *no_figure,
                 "Do not draw DIR/delay_vs_size.svg and DIR/sizing_since_alarm.svg (they need gnuplot)");
-  cmd->callback([opt, out, no_figure, onsets, profiles, incipient_s] {
+  auto quiet = std::make_shared<bool>(false);
+  cmd->add_flag("--quiet", *quiet, "No progress lines on stderr (errors and warnings still print)");
+  cmd->callback([opt, out, no_figure, onsets, profiles, incipient_s, quiet] {
     opt->out_dir = *out;
     opt->onsets.clear();
     for (const auto& o : *onsets)
@@ -81,7 +83,10 @@ void RegisterFdi(CLI::App& app) {
     opt->ramps_s.clear();
     for (const auto& p : *profiles) opt->ramps_s.push_back(p == "step" ? 0.0 : *incipient_s);
     if (!*no_figure) studies::RequireFdiFigureTools();  // before a run that may take hours
+    const auto progress = studies::StderrProgress("fdi-eval", "runs", *quiet);
+    opt->progress = progress.get();
     const studies::FdiReport rep = studies::RunFdiEval(*opt);
+    opt->progress = nullptr;
     std::cout << studies::FdiMarkdown(rep);
     std::cout << "wrote " << *out << "/{fdi.csv,fdi.json,fdi.md} (" << rep.wall_time_s << " s)\n";
     if (!*no_figure) {

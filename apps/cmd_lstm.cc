@@ -20,6 +20,7 @@
 #include "apps/commands.h"
 #include "plant/model_file.h"
 #include "scenarios/scenario.h"
+#include "studies/progress.h"
 #include "supervisor/runner.h"
 #include "tuners/lstm_dataset.h"
 #include "tuners/lstm_model.h"
@@ -44,6 +45,7 @@ struct TrainArgs {
   int inputs{5};
   tuners::LstmTrainerConfig trainer{TrainerDefaults()};
   double dropout{0.2};
+  bool quiet{false};  ///< --quiet: no epoch lines on stderr
 };
 
 void PrintEpoch(const tuners::LstmEpochReport& e) {
@@ -102,7 +104,8 @@ void Train(const tuners::LstmDataset& ds, const TrainArgs& a, const std::string&
   tuners::LstmNetworkConfig net;
   net.dropout = a.dropout;
   tuners::LstmTrainingResult result;
-  tuners::LstmModel model = tuners::TrainLstmModel(net, sp.train, sp.val, a.trainer, &result, PrintEpoch);
+  tuners::LstmModel model = tuners::TrainLstmModel(net, sp.train, sp.val, a.trainer, &result,
+                                                   a.quiet ? tuners::LstmProgress() : tuners::LstmProgress(PrintEpoch));
   const tuners::LstmNormalization& norm = model.normalization();
   auto mse = [&](const tuners::LstmWindowSet& set) {
     return tuners::EvaluateLstm(model.network(), tuners::NormalizeWindows(set, norm));
@@ -219,7 +222,17 @@ tuners::LstmDatasetConfig ResolveDataset(const DatasetArgs& d) {
   return c;
 }
 
-void PrintSegments(int done, int total) { std::fprintf(stderr, "segments %d / %d\n", done, total); }
+// The dataset's segments on stderr (studies/progress.h); nothing with --quiet.
+// The generator calls back after each block of segments, one call at a time.
+tuners::LstmDatasetProgress SegmentProgress(studies::Progress* p) {
+  if (!p) return {};
+  return [p, started = false](int done, int total) mutable {
+    if (!started) p->Start(total);
+    started = true;
+    p->Set(done);
+    if (done >= total) p->Finish();
+  };
+}
 
 // The bounds are LstmTrainerConfig::Validate's, LstmNetworkConfig::Validate's
 // (dropout) and MakeLstmSplits's (window, stride, inputs) where they have
@@ -348,8 +361,12 @@ void RegisterLstm(CLI::App& app) {
   SetExample(dataset, "hrsg lstm dataset --hours 1 --out out/lstm/dataset");
   dataset->add_option("--out", *ds_out, "output folder (features.csv, segments.csv)")->required();
   AddDatasetOptions(dataset, *ds_args);
-  dataset->callback([ds_args, ds_out] {
-    const tuners::LstmDataset ds = tuners::GenerateLstmDataset(ResolveDataset(*ds_args), PrintSegments);
+  auto ds_quiet = std::make_shared<bool>(false);
+  dataset->add_flag("--quiet", *ds_quiet, "No progress lines on stderr (errors and warnings still print)");
+  dataset->callback([ds_args, ds_out, ds_quiet] {
+    const auto progress = studies::StderrProgress("lstm dataset", "segments", *ds_quiet);
+    const tuners::LstmDataset ds =
+        tuners::GenerateLstmDataset(ResolveDataset(*ds_args), SegmentProgress(progress.get()));
     tuners::SaveLstmDataset(ds, *ds_out);
     std::printf("%zu segments in %.1f s; targets: %s; wrote %s\n", ds.segments.size(), ds.generation_wall_s,
                 TargetConvergence(ds).dump().c_str(), ds_out->c_str());
@@ -361,6 +378,7 @@ void RegisterLstm(CLI::App& app) {
   train->add_option("--dataset", tr->dataset_dir, "folder written by `hrsg lstm dataset`")->required();
   train->add_option("--out", tr->out, "model file to write (JSON)")->required();
   AddTrainOptions(train, *tr);
+  train->add_flag("--quiet", tr->quiet, "No epoch lines on stderr (errors and warnings still print)");
   train->callback([tr, train] {
     const tuners::LstmDataset ds = tuners::LoadLstmDataset(tr->dataset_dir);
     Train(ds, *tr, CommandLine(train), 0.0);
@@ -375,8 +393,11 @@ void RegisterLstm(CLI::App& app) {
   pipeline->add_option("--work", *pl_work, "also save the dataset in this folder");
   AddDatasetOptions(pipeline, *pl_args);
   AddTrainOptions(pipeline, *pl);
+  pipeline->add_flag("--quiet", pl->quiet, "No progress or epoch lines on stderr (errors and warnings still print)");
   pipeline->callback([pl_args, pl, pl_work, pipeline] {
-    const tuners::LstmDataset ds = tuners::GenerateLstmDataset(ResolveDataset(*pl_args), PrintSegments);
+    const auto progress = studies::StderrProgress("lstm dataset", "segments", pl->quiet);
+    const tuners::LstmDataset ds =
+        tuners::GenerateLstmDataset(ResolveDataset(*pl_args), SegmentProgress(progress.get()));
     std::printf("dataset: %.1f s; targets: %s\n", ds.generation_wall_s, TargetConvergence(ds).dump().c_str());
     if (!pl_work->empty()) tuners::SaveLstmDataset(ds, *pl_work);
     Train(ds, *pl, CommandLine(pipeline), ds.generation_wall_s);

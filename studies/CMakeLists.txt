@@ -4,10 +4,12 @@
 # HTML/SVG reports (docs/architecture.md). Built on hrsg::supervisor only.
 hrsg_add_library(studies
   campaign.cc
+  cells.cc
   compare.cc
   fault_injection.cc
   fdi_eval.cc
   pi_tuning.cc
+  progress.cc
   report.cc
   report_common.cc
   sweep.cc

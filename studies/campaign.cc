@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include "estimators/leak_estimator.h"
+#include "studies/cells.h"
 #include "studies/fdi_eval.h"
 #include "supervisor/policy.h"
 #include "formats/json_rule.h"
@@ -312,6 +313,23 @@ Checked CheckedRun(const scenarios::Scenario& sc, supervisor::RunOptions ro, con
 
 }  // namespace
 
+std::string CampaignScriptJson(const CampaignScriptResult& r) {
+  nlohmann::ordered_json j;
+  j["index"] = r.index;
+  j["policy"] = r.policy;
+  j["faults"] = r.labels;
+  j["steps"] = r.invariants.steps;
+  j["invalid_u_steps"] = r.invariants.invalid_u;
+  j["bad_active_steps"] = r.invariants.bad_active;
+  j["unlogged_switches"] = r.invariants.unlogged_switches;
+  j["nonfinite_statistic_steps"] = r.invariants.nonfinite_statistic;
+  j["annunciated_alarms"] = r.alarms.annunciated;
+  j["switches"] = r.alarms.switches;
+  j["iae_c_s"] = r.iae_c_s;
+  j["error"] = r.error;
+  return formats::DumpJson(j, 2);  // T37: a non-finite IAE as a string
+}
+
 CampaignReport RunCampaign(const CampaignOptions& opt) {
   if (auto e = opt.Validate(); !e.empty()) throw std::invalid_argument("campaign: " + e);
   const std::vector<std::string> policies = PoliciesOr(opt.policies);
@@ -328,6 +346,10 @@ CampaignReport RunCampaign(const CampaignOptions& opt) {
   std::mutex mu;
   long done = 0;
   const long warm = std::max(1L, n / 10);
+  // Each script's cell file as it ends, so a killed campaign keeps them.
+  const std::filesystem::path cells = opt.out_dir.empty() ? std::filesystem::path() : ResetCells(opt.out_dir);
+  std::string cell_error;  // the first cell file that could not be written
+  ProgressStart(opt.progress, n);
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
 #pragma omp parallel for schedule(dynamic, 1)
   for (long i = 0; i < n; ++i) {
@@ -348,9 +370,19 @@ CampaignReport RunCampaign(const CampaignOptions& opt) {
       r.error = ex.what();
     }
     r.rss_mib_after = ResidentMiB();
+    std::string write_error;
+    if (!cells.empty()) try {
+        WriteCell(cells, "script_" + std::to_string(i), CampaignScriptJson(r));
+      } catch (const std::exception& ex) {  // nothing may leave an OpenMP region
+        write_error = ex.what();
+      }
+    ProgressAdvance(opt.progress);
     std::lock_guard<std::mutex> lock(mu);
     if (++done == warm) rep.rss_mib_warm = r.rss_mib_after;
+    if (cell_error.empty()) cell_error = write_error;
   }
+  ProgressFinish(opt.progress);
+  if (!cell_error.empty()) throw std::runtime_error("campaign: " + cell_error);
   rep.rss_mib_final = ResidentMiB();
   for (size_t i = 0; i < rep.scripts.size(); ++i) {
     const auto& r = rep.scripts[i];
@@ -426,6 +458,26 @@ std::string CampaignMarkdown(const CampaignReport& rep) {
   return os.str();
 }
 
+std::string SoakDayJson(long d, const scenarios::Scenario& day, const AlarmRates& a, const InvariantCounts& inv,
+                        int false_leak_alarms) {
+  nlohmann::ordered_json j;
+  j["day"] = d;
+  j["seed"] = day.seed;
+  j["duration_s"] = day.duration_s;
+  j["steps"] = inv.steps;
+  j["invalid_u_steps"] = inv.invalid_u;
+  j["invariant_violations"] = inv.violations();
+  j["false_leak_alarms"] = false_leak_alarms;
+  j["annunciated_alarms"] = a.annunciated;
+  j["max_alarms_per_10min"] = a.max_per_10min;
+  j["floods"] = a.floods;
+  j["chattering_episodes"] = a.chattering;
+  j["alarms_by_kind"] = a.by_kind;
+  j["switches"] = a.switches;
+  j["switch_chattering_episodes"] = a.switch_chattering;
+  return formats::DumpJson(j, 2);
+}
+
 SoakReport RunSoak(const SoakOptions& opt) {
   if (auto e = opt.Validate(); !e.empty()) throw std::invalid_argument("soak: " + e);
   supervisor::MakePolicy(opt.policy, supervisor::TunerIds());
@@ -449,6 +501,9 @@ SoakReport RunSoak(const SoakOptions& opt) {
   std::vector<DaySummary> results(static_cast<size_t>(n));
   std::vector<std::string> errors(static_cast<size_t>(n));
   std::mutex mu;
+  // Each day's cell file as it ends, so a killed soak keeps them.
+  const std::filesystem::path cells = opt.out_dir.empty() ? std::filesystem::path() : ResetCells(opt.out_dir);
+  ProgressStart(opt.progress, n);
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
 #pragma omp parallel for schedule(dynamic, 1)
   for (long d = 0; d < n; ++d) {
@@ -458,15 +513,18 @@ SoakReport RunSoak(const SoakOptions& opt) {
     try {
       const auto& day = days[static_cast<size_t>(d)];
       const Checked c = CheckedRun(day, ro, {});
-      results[static_cast<size_t>(d)] = {ComputeAlarmRates(c.result.events, day.duration_s), c.inv,
-                                         c.result.fault.false_alarms};
-    } catch (const std::exception& ex) {
+      const DaySummary& s = results[static_cast<size_t>(d)] = {ComputeAlarmRates(c.result.events, day.duration_s),
+                                                               c.inv, c.result.fault.false_alarms};
+      if (!cells.empty()) WriteCell(cells, "day_" + std::to_string(d), SoakDayJson(d, day, s.alarms, s.inv, s.false_alarms));
+    } catch (const std::exception& ex) {  // a failed run or cell file; nothing may leave an OpenMP region
       errors[static_cast<size_t>(d)] = days[static_cast<size_t>(d)].name + ": " + ex.what();
     }
+    ProgressAdvance(opt.progress);
     const double rss = ResidentMiB();
     std::lock_guard<std::mutex> lock(mu);
     rep.rss_mib.push_back(rss);
   }
+  ProgressFinish(opt.progress);
   for (const auto& e : errors)
     if (!e.empty()) throw std::runtime_error("soak: " + e);
   for (const DaySummary& day : results) {

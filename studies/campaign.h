@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "studies/fault_injection.h"
+#include "studies/progress.h"
 #include "supervisor/runner.h"
 
 namespace hrsg::studies {
@@ -70,7 +71,10 @@ struct CampaignOptions {
   /// checks is that every step still ends with a valid command.
   double stall_ms{250.0};
   int threads{0};              ///< 0: OpenMP's default
-  std::string out_dir;         ///< campaign.{json,csv,md}; empty: nothing written
+  /// campaign.{json,csv,md}, and cells/script_<index>.json as each script
+  /// ends (studies/cells.h); empty: nothing written
+  std::string out_dir;
+  Progress* progress{nullptr}; ///< counts the scripts; null: silent (not owned)
   std::string Validate() const;
 };
 
@@ -120,9 +124,15 @@ struct CampaignReport {
   double wall_time_s{0.0};
 };
 
+/// One script's cell file, cells/script_<index>.json: what campaign.csv
+/// holds of it but the resident set (which differs from one run to the
+/// next), as one JSON object (docs/outputs.md, "Cell files").
+std::string CampaignScriptJson(const CampaignScriptResult& result);
+
 /// Runs the campaign in parallel (each script a separate run sharing nothing,
 /// so the results do not depend on the thread count) and writes
-/// campaign.{json,csv,md} if out_dir is set.
+/// campaign.{json,csv,md} if out_dir is set, and each script's cell file as
+/// it ends (an older campaign's cells/ is removed first).
 /// @throws std::invalid_argument for bad options (before any run).
 CampaignReport RunCampaign(const CampaignOptions& options);
 std::string CampaignMarkdown(const CampaignReport& report);
@@ -133,7 +143,10 @@ struct SoakOptions {
   std::string policy{"simplex:pinn"};
   std::string plant{"truth"};
   int threads{0};
-  std::string out_dir;        ///< soak.{json,md}; empty: nothing written
+  /// soak.{json,md}, and cells/day_<d>.json as each day ends
+  /// (studies/cells.h); empty: nothing written
+  std::string out_dir;
+  Progress* progress{nullptr}; ///< counts the days; null: silent (not owned)
   std::string Validate() const;
 };
 
@@ -146,6 +159,13 @@ struct SoakReport {
   std::vector<double> rss_mib;  ///< after each day, in day order of completion
   double wall_time_s{0.0};
 };
+/// Day d's cell file, cells/day_<d>.json: the day's share of soak.json's
+/// figures but the resident set (which differs from one run to the next),
+/// as one JSON object (docs/outputs.md, "Cell files").
+std::string SoakDayJson(long day_index, const scenarios::Scenario& day, const AlarmRates& alarms,
+                        const InvariantCounts& invariants, int false_leak_alarms);
+/// Runs the days in parallel; writes soak.{json,md} if out_dir is set, and
+/// each day's cell file as it ends (an older soak's cells/ is removed first).
 SoakReport RunSoak(const SoakOptions& options);
 std::string SoakMarkdown(const SoakReport& report);
 

@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "formats/json_rule.h"
+#include "studies/cells.h"
 #include "supervisor/run_log.h"
 #include "supervisor/tuner_registry.h"
 
@@ -101,10 +102,22 @@ GridRun GridRunOf(const scenarios::Scenario& sc, const CompareRow& row, const st
   return g;
 }
 
+std::string GridCellStem(const std::filesystem::path& study_dir, const GridRun& run) {
+  std::string stem;
+  for (const auto& part : std::filesystem::path(run.out_dir).lexically_relative(study_dir)) {
+    if (!stem.empty()) stem += "__";
+    stem += part.string();
+  }
+  return stem;
+}
+
 std::vector<supervisor::RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOptions& opt) {
   const int n = static_cast<int>(runs.size());
   std::vector<supervisor::RunResult> results(runs.size());
   std::vector<std::string> errors(runs.size());
+  // Each run's cell file as it ends, so a killed comparison keeps them.
+  const std::filesystem::path cells = opt.out_dir.empty() ? std::filesystem::path() : ResetCells(opt.out_dir);
+  ProgressStart(opt.progress, n);
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
 #pragma omp parallel for schedule(dynamic, 1)
   for (int i = 0; i < n; ++i) {
@@ -120,12 +133,15 @@ std::vector<supervisor::RunResult> RunGrid(const std::vector<GridRun>& runs, con
     ro.out_dir = run.out_dir;
     try {
       results[i] = supervisor::RunScenario(run.scenario, ro);
-    } catch (const std::exception& ex) {
+      if (!cells.empty()) WriteCell(cells, GridCellStem(opt.out_dir, run), supervisor::KpisJson(results[i]));
+    } catch (const std::exception& ex) {  // a failed run or cell file; nothing may leave an OpenMP region
       std::ostringstream os;
       os << run.scenario.name << " (seed " << run.scenario.seed << ") / " << run.policy << ": " << ex.what();
       errors[i] = os.str();
     }
+    ProgressAdvance(opt.progress);
   }
+  ProgressFinish(opt.progress);
   std::string all_errors;
   for (const auto& e : errors)
     if (!e.empty()) {

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "scenarios/scenario.h"
+#include "studies/progress.h"
 #include "supervisor/runner.h"
 
 namespace hrsg::studies {
@@ -46,6 +47,7 @@ struct CompareOptions {
   /// Empty: one row per policy (above). Else every policy runs under each
   /// variant's parameters, one row "<policy>@<label>" per pair, policy-major.
   std::vector<PolicyVariant> variants;
+  Progress* progress{nullptr};        ///< counts the runs (RunGrid); null: silent (not owned)
 };
 
 /// Folder-safe form of a policy name ("fixed:pi" -> "fixed_pi").
@@ -94,8 +96,16 @@ struct GridRun {
 /// The grid entry of `row` on `sc`, written to `dir`.
 GridRun GridRunOf(const scenarios::Scenario& sc, const CompareRow& row, const std::filesystem::path& dir);
 
+/// The stem of a grid run's cell file: its folder relative to `study_dir`,
+/// '/' replaced by "__" ("leak_step__fixed_pi", a sweep's
+/// "seed_3__leak_step__fixed_pi"): unique as the run folders are.
+std::string GridCellStem(const std::filesystem::path& study_dir, const GridRun& run);
+
 /// Runs every entry in parallel (OpenMP, options.threads), each exactly as
-/// `hrsg run` would alone; results in the order of `runs`. @throws
+/// `hrsg run` would alone; results in the order of `runs`. With
+/// options.out_dir set, each run's kpis.json object is also written as it
+/// ends to OUT/cells/<GridCellStem>.json (studies/cells.h; an older study's
+/// cells/ is removed first). @throws
 /// std::runtime_error naming the scenario, seed and policy of every run that
 /// failed, after all runs ended.
 std::vector<supervisor::RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOptions& options);

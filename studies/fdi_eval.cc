@@ -16,6 +16,7 @@
 #include "estimators/cusum.h"
 #include "estimators/leak_estimator.h"
 #include "supervisor/policy.h"
+#include "studies/cells.h"
 #include "studies/report_common.h"
 #include "formats/json_rule.h"
 #include "supervisor/run_log.h"
@@ -297,6 +298,9 @@ std::vector<supervisor::RunResult> RunFdiWork(const FdiEvalOptions& opt, const s
   const int n = static_cast<int>(work.size());
   std::vector<supervisor::RunResult> results(n);
   std::vector<std::string> errors(n);
+  // Each run's cell file as it ends, so a killed evaluation keeps them.
+  const std::filesystem::path cells = opt.out_dir.empty() ? std::filesystem::path() : ResetCells(out);
+  ProgressStart(opt.progress, n);
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
 #pragma omp parallel for schedule(dynamic, 1)
   for (int i = 0; i < n; ++i) {
@@ -306,10 +310,13 @@ std::vector<supervisor::RunResult> RunFdiWork(const FdiEvalOptions& opt, const s
     if (opt.keep_runs && !opt.out_dir.empty()) ro.out_dir = (out / "runs" / work[i].scenario.name).string();
     try {
       results[i] = supervisor::RunScenario(work[i].scenario, ro);
-    } catch (const std::exception& ex) {
+      if (!cells.empty()) WriteCell(cells, work[i].scenario.name, supervisor::KpisJson(results[i]));
+    } catch (const std::exception& ex) {  // a failed run or cell file; nothing may leave an OpenMP region
       errors[i] = work[i].scenario.name + ": " + ex.what();
     }
+    ProgressAdvance(opt.progress);
   }
+  ProgressFinish(opt.progress);
   std::string all_errors;
   for (const auto& e : errors)
     if (!e.empty()) {

@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "scenarios/scenario.h"
+#include "studies/progress.h"
 #include "supervisor/runner.h"
 
 namespace hrsg::studies {
@@ -62,6 +63,10 @@ struct FdiEvalOptions {
   bool noise_free_reference{false};
   double missed_window_s{600.0};  ///< missed: no raise within ramp + this after onset [s], > 0
   double temperature_noise_sd_c{0.05};  ///< sensor noise of every run [degC]
+  /// Counts the runs; null: silent (not owned). With out_dir set, each run's
+  /// kpis.json object is also written as it ends to
+  /// out_dir/cells/<run's scenario name>.json (studies/cells.h).
+  Progress* progress{nullptr};
   std::string Validate() const;  ///< empty if valid, else "field: value (expected ...)"
 };
 

@@ -8,3 +8,6 @@ set_source_files_properties(cli_test.cc PROPERTIES COMPILE_OPTIONS -Wno-maybe-un
 # log-check and rerun on a comparison's folder: every run in it.
 hrsg_add_test(study_folders_test SOURCES study_folders_test.cc RUNS_CLI LIBS hrsg::test_support hrsg::supervisor
   LABELS integration)
+# Issue 22 item 1: progress on stderr, --quiet, the cell files of a killed campaign.
+hrsg_add_test(progress_cli_test SOURCES progress_cli_test.cc RUNS_CLI LIBS hrsg::test_support nlohmann_json::nlohmann_json
+  LABELS integration)

@@ -24,3 +24,7 @@ hrsg_label_tests(sweep_test LABEL heavy TESTS SeedSweep.EqualsSeparateRunsWithTh
 # tune-pi's optimiser from two starts (24 s in Release, minutes under the
 # sanitizers); its code paths run in the other PiTuning tests.
 hrsg_label_tests(pi_tuning_test LABEL heavy TESTS PiTuning.TwoStartsReachOneOptimumThatBeatsSimc)
+# Issue 22 item 1: the progress reporter on an injected clock, the cell files.
+hrsg_add_test(progress_test SOURCES progress_test.cc LIBS hrsg::test_support hrsg::studies LABELS unit)
+hrsg_add_test(cell_files_test SOURCES cell_files_test.cc LIBS hrsg::test_support hrsg::studies nlohmann_json::nlohmann_json
+  LABELS unit)
