@@ -223,13 +223,13 @@ tuners::LstmDatasetConfig ResolveDataset(const DatasetArgs& d) {
 }
 
 // The dataset's segments on stderr (studies/progress.h); nothing with --quiet.
-// The generator calls back after each block of segments, one call at a time.
+// The clock starts now; the generator names the total with its first call
+// back, after its first block of segments, one call at a time.
 tuners::LstmDatasetProgress SegmentProgress(studies::Progress* p) {
   if (!p) return {};
-  return [p, started = false](int done, int total) mutable {
-    if (!started) p->Start(total);
-    started = true;
-    p->Set(done);
+  p->Start(0);
+  return [p](int done, int total) {
+    p->Set(done, total);
     if (done >= total) p->Finish();
   };
 }

@@ -59,10 +59,12 @@ std::string Progress::Line(const std::string& label, const std::string& unit, lo
   // A rate needs both a count and a time; before that, nothing honest can be said.
   const bool known = done > 0 && elapsed_s > 0.0;
   const double rate = known ? static_cast<double>(done) / elapsed_s : 0.0;
-  if (known) os << std::setprecision(3) << rate << " " << unit << "/s";
+  if (known && rate >= 100.0) os << std::fixed << std::setprecision(0) << rate << std::defaultfloat << " " << unit << "/s";
+  else if (known) os << std::setprecision(3) << rate << " " << unit << "/s";
   else os << "- " << unit << "/s";
   os << ", elapsed " << Duration(elapsed_s) << ", left ";
-  if (known) os << Duration(static_cast<double>(std::max(0L, total - done)) / rate);
+  // (total - done) / rate, written so that whole numbers stay exact.
+  if (known) os << Duration(static_cast<double>(std::max(0L, total - done)) * elapsed_s / static_cast<double>(done));
   else os << "-";
   return os.str();
 }
@@ -84,9 +86,10 @@ void Progress::Advance(long n) {
   if (now - last_write_s_ >= (terminal_ ? kTerminalIntervalS : kPlainIntervalS)) WriteLocked(false);
 }
 
-void Progress::Set(long done) {
+void Progress::Set(long done, long total) {
   std::lock_guard<std::mutex> lock(mu_);
   done_ = done;
+  if (total >= 0) total_ = total;
   const double now = clock_();
   if (now - last_write_s_ >= (terminal_ ? kTerminalIntervalS : kPlainIntervalS)) WriteLocked(false);
 }

@@ -53,14 +53,16 @@ class Progress {
   void Start(long total);
   /// `n` more done (from any thread); writes a line if the interval passed.
   void Advance(long n = 1);
-  /// Sets the count done (for work that reports its own count).
-  void Set(long done);
+  /// Sets the count done, and the total if `total` >= 0 (for work that
+  /// reports its own count, and learns its total only once it has begun).
+  void Set(long done, long total = -1);
   /// Writes the last line (the count as it is) and, on a terminal, the
   /// newline. Idempotent until the next Start.
   void Finish();
 
   /// One line, without '\r' or newline: "LABEL: DONE/TOTAL UNIT (P %),
-  /// RATE UNIT/s, elapsed T, left T". The rate is done / elapsed; the time
+  /// RATE UNIT/s, elapsed T, left T". The rate is done / elapsed (3
+  /// significant digits, whole numbers from 100 on); the time
   /// left (total - done) / rate; both "-" until something is done and some
   /// time has passed. With total 0: "LABEL: DONE UNIT, elapsed T".
   static std::string Line(const std::string& label, const std::string& unit, long done, long total, double elapsed_s);

@@ -202,7 +202,8 @@ TEST(ComparePolicies, TwoComparisonsGiveTheSameBytes) {
   ComparePolicies(TwoScenarios(), co2);
   const auto a = Tree(co.out_dir), b = Tree(co2.out_dir);
   ASSERT_EQ(a.size(), b.size());
-  EXPECT_EQ(a.size(), 3u + 6u * 4u);  // summary x 3; per run: timeseries, events, kpis, manifest
+  // summary x 3; per run: timeseries, events, kpis, manifest, and its cells/ file
+  EXPECT_EQ(a.size(), 3u + 6u * 5u);
   for (const auto& [path, bytes] : a) {
     ASSERT_TRUE(b.count(path)) << path;
     EXPECT_EQ(bytes, b.at(path)) << path;

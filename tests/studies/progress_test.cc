@@ -53,6 +53,9 @@ TEST(Progress, LineGivesCountRateElapsedAndTimeLeft) {
             "compare: 8/8 runs (100.0 %), 0.0889 runs/s, elapsed 1 min 30 s, left 0 s");
   // Total unknown: the count and the time only.
   EXPECT_EQ(Progress::Line("x", "items", 3, 0, 2.0), "x: 3 items, elapsed 2 s");
+  // A fast rate in whole numbers, not 3.31e+04.
+  EXPECT_EQ(Progress::Line("lstm dataset", "segments", 3310, 6620, 0.1),
+            "lstm dataset: 3310/6620 segments (50.0 %), 33100 segments/s, elapsed 0 s, left 0 s");
 }
 
 TEST(Progress, PlainFormWritesAtStartEveryIntervalAndAtTheEnd) {
@@ -115,6 +118,20 @@ TEST(Progress, TerminalFormPadsAShorterLineOverALongerOne) {
   EXPECT_EQ(shorter.size(), longer.size()) << s;
   EXPECT_EQ(shorter.back(), ' ') << s;
   EXPECT_EQ(shorter.rfind("lstm dataset: 0/5 segments", 0), 0u) << s;
+}
+
+TEST(Progress, ATotalLearntLateKeepsTheStartTime) {
+  FakeClock clock;
+  std::ostringstream out;
+  Progress p("lstm dataset", "segments", out, false, clock.fn());
+  p.Start(0);  // total not known yet
+  clock.now_s += 30.0;
+  p.Set(32, 64);
+  p.Finish();
+  const std::vector<std::string> lines = Lines(out.str());
+  ASSERT_EQ(lines.size(), 3u) << out.str();
+  EXPECT_EQ(lines[0], "lstm dataset: 0 segments, elapsed 0 s");
+  EXPECT_EQ(lines[2], "lstm dataset: 32/64 segments (50.0 %), 1.07 segments/s, elapsed 30 s, left 30 s");
 }
 
 TEST(Progress, TerminalLineLeftOpenIsEndedWhenTheReporterGoes) {
