@@ -11,3 +11,8 @@ hrsg_add_test(study_folders_test SOURCES study_folders_test.cc RUNS_CLI LIBS hrs
 # Issue 22 item 1: progress on stderr, --quiet, the cell files of a killed campaign.
 hrsg_add_test(progress_cli_test SOURCES progress_cli_test.cc RUNS_CLI LIBS hrsg::test_support nlohmann_json::nlohmann_json
   LABELS integration)
+# Two fdi-eval runs and two small lstm datasets: 3.6 s in Release, likely over
+# 20 s under the sanitizers; the reporter and --quiet run there in the other
+# ProgressCli tests (docs/testing.md, "Labels and what CI runs").
+hrsg_label_tests(progress_cli_test LABEL heavy
+  TESTS ProgressCli.FdiEvalAndTheLstmDatasetReportOnStderrAndQuietSilencesThem)

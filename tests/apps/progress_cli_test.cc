@@ -116,6 +116,32 @@ TEST_F(ProgressCli, CampaignCountsItsScriptsOnStderr) {
   EXPECT_EQ(FileNames(scratch_ / "camp" / "cells"), (std::vector<std::string>{"script_0.json", "script_1.json"}));
 }
 
+TEST_F(ProgressCli, FdiEvalAndTheLstmDatasetReportOnStderrAndQuietSilencesThem) {
+  // One 1500 s cell on the reduced plant, no fault-free days.
+  const std::string fdi = "fdi-eval --sizes 0.2 --onsets steady --profiles step --fault-free-days 0 --onset-s 300 "
+                          "--policy fixed:pi_paper --plant reduced --threads 1 --no-figure --out " +
+                          Quote(scratch_ / "fdi");
+  const CliResult loud = Run(fdi), quiet = Run(fdi + " --quiet");
+  ASSERT_EQ(loud.exit_code, 0) << loud.err;
+  ASSERT_EQ(quiet.exit_code, 0) << quiet.err;
+  EXPECT_TRUE(Has(loud.err, "fdi-eval: 1/1 runs (100.0 %)")) << loud.err;
+  EXPECT_FALSE(Has(loud.out, "fdi-eval: ")) << loud.out;
+  EXPECT_FALSE(Has(quiet.err, "fdi-eval:")) << quiet.err;
+  const std::vector<std::string> cells = FileNames(scratch_ / "fdi" / "cells");
+  ASSERT_EQ(cells.size(), 1u);
+  EXPECT_EQ(nlohmann::json::parse(test_support::Slurp(scratch_ / "fdi" / "cells" / cells[0])).at("policy"),
+            "fixed:pi_paper");
+
+  // Six 60 s segments: the counter that used to be a line per block.
+  const std::string ds = "lstm dataset --hours 0.1 --threads 1 --out " + Quote(scratch_ / "ds");
+  const CliResult ds_loud = Run(ds), ds_quiet = Run(ds + " --quiet");
+  ASSERT_EQ(ds_loud.exit_code, 0) << ds_loud.err;
+  ASSERT_EQ(ds_quiet.exit_code, 0) << ds_quiet.err;
+  EXPECT_TRUE(Has(ds_loud.err, "lstm dataset: 6/6 segments (100.0 %)")) << ds_loud.err;
+  EXPECT_FALSE(Has(ds_loud.out, "segments (")) << ds_loud.out;
+  EXPECT_FALSE(Has(ds_quiet.err, "lstm dataset:")) << ds_quiet.err;
+}
+
 TEST_F(ProgressCli, AKilledCampaignKeepsItsFinishedScriptsAsAnUninterruptedRunWritesThem) {
   const fs::path killed = scratch_ / "killed", cells = killed / "cells";
   // 200 scripts on one thread take far longer than the wait for the first
