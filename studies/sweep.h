@@ -16,6 +16,8 @@
 ///   sweep.csv               one row per run: seed first, then summary.csv's columns
 ///   sweep.md                per scenario, the statistics table (below)
 ///   sweep.json              the same statistics, written last: the completion marker
+///   cells/                  each run's kpis.json object as it ends,
+///                           seed_<k>__<scenario>__<policy folder>.json (RunGrid)
 ///
 /// Statistics, per scenario and policy, over the seeds: median, mean, sample
 /// standard deviation, min and max of the IAE, the max overshoot and the
