@@ -15,9 +15,8 @@
 /// OUT/summary.json (the list of kpis.json objects), OUT/summary.csv and
 /// OUT/summary.md (a Table-3-style table), all atomically; while the runs
 /// go, OUT/cells/<scenario>__<policy folder>.json as each ends (RunGrid).
-/// An older
-/// comparison's or seed sweep's (studies/sweep.h) summaries in OUT are
-/// removed before the runs.
+/// An older comparison's or seed sweep's (studies/sweep.h) summaries and
+/// cells/ in OUT are removed before the runs.
 
 #include <filesystem>
 #include <optional>
