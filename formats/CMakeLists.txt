@@ -3,6 +3,7 @@
 # At the bottom with scenarios/: it knows no other component.
 hrsg_add_library(formats
   evidence.cc
+  output_folder.cc
   text.cc
 )
 target_link_libraries(hrsg_formats PUBLIC nlohmann_json::nlohmann_json)
