@@ -1,14 +1,57 @@
 // hrsg calibrate: fit the reduced model to a recorded CSV (a historian export
 // or a run's own timeseries.csv) and write DIR/calibration.json and DIR/model.toml.
+#include <cmath>
 #include <cstdio>
 #include <memory>
+#include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "apps/commands.h"
+#include "apps/out_folder.h"
+#include "estimators/leak_estimator.h"
 #include "plant/calibration.h"
 #include "scenarios/scenario.h"
 
 namespace hrsg::apps {
+namespace {
+
+/// The project's leak estimator run over the record as `hrsg replay` would
+/// (its shipped truth calibration, estimators::LeakEstimatorConfigFor), and
+/// why it would warn: "" if it raises no alarm. Not with the model just
+/// fitted: a fit to a leaking record takes part of the leak's spray for
+/// the model's, and would hide the leak it should reveal. A record whose u
+/// is the measured total spray (--col-spray) already holds any leak in u,
+/// so the balance cannot show one: not checked.
+std::string LeakAlarmIn(const plant::CalibrationRequest& req) {
+  const plant::CalibrationRecord rec =
+      plant::ExtractCalibrationRecord(plant::CsvTable::Read(req.data_csv), req.columns);
+  if (rec.u_is_spray) return {};
+  estimators::LeakEstimatorConfig cfg = estimators::LeakEstimatorConfigFor("truth");
+  cfg.residual.dt_s = (rec.t_s.back() - rec.t_s.front()) / static_cast<double>(rec.t_s.size() - 1);
+  estimators::LeakEstimator est(cfg);
+  long alarms = 0;
+  double first_s = 0.0;
+  for (size_t i = 0; i < rec.t_s.size(); ++i) {
+    estimators::LeakEstimatorInput in;
+    in.t_s = rec.t_s[i];
+    in.dt_s = i > 0 ? rec.t_s[i] - rec.t_s[i - 1] : cfg.residual.dt_s;
+    in.x2_c = rec.x2_c[i];
+    in.t_in_c = rec.t_in_c[i];
+    in.steam_flow_kg_s = rec.steam_kg_s[i];
+    in.u_applied_kg_s = rec.u_kg_s[i > 0 ? i - 1 : 0];  // a row's command acts over the next step
+    if (est.Update(in).event == estimators::AlarmEvent::kRaised && alarms++ == 0) first_s = rec.t_s[i];
+  }
+  if (alarms == 0) return {};
+  char m[320];
+  std::snprintf(m, sizeof m,
+                "leak in the record: the leak estimator (as hrsg replay runs it) raises %ld alarm%s, the first at "
+                "t = %.0f s; a fit to a leaking record takes the leak's spray for the model's",
+                alarms, alarms == 1 ? "" : "s", first_s);
+  return m;
+}
+
+}  // namespace
 
 void RegisterCalibrate(CLI::App& app) {
   auto* cmd = app.add_subcommand("calibrate",
@@ -17,6 +60,8 @@ void RegisterCalibrate(CLI::App& app) {
   struct Opts {
     plant::CalibrationRequest req;
     bool write_truth{false};
+    bool force{false};
+    bool strict{false};
     plant::TruthExperimentOptions truth;
   };
   SetExample(cmd, "hrsg calibrate /tmp/truth_experiment.csv --write-truth-experiment --out out/cal");
@@ -69,7 +114,14 @@ void RegisterCalibrate(CLI::App& app) {
   cmd->add_option("--duration-s", o->truth.duration_s, "Duration of the truth experiment [s]")
       ->check(Number(600.0, 604800.0, "s"))
       ->capture_default_str();
+  cmd->add_flag("--force", o->force, ForceHelp("calibrate"));
+  cmd->add_flag("--strict", o->strict,
+                "Exit with status 1 after a warning (held-out R^2 of y or x2 below 0.9, or a leak alarm in the "
+                "record); the outputs are still written, for the diagnosis");
   cmd->callback([o] {
+    // The data file is an input (--write-truth-experiment writes it first):
+    // never foreign, never removed, even inside --out.
+    PrepareOutFolder(o->req.out_dir, plant::CalibrationOutputs(), o->force, {o->req.data_csv});
     if (o->write_truth) plant::WriteTruthExperimentCsv(o->req.data_csv, o->truth);
     const plant::CalibrationReport r = plant::RunCalibration(o->req);
     std::printf("calibrate: %s (%d evaluations, %s)\n", r.algorithm.c_str(), r.evaluations, r.termination.c_str());
@@ -79,6 +131,13 @@ void RegisterCalibrate(CLI::App& app) {
                 r.fitted.k1_kg_s, r.fitted.t_ref_c, 1.0 / r.fitted.k2_per_kg, 1.0 / r.fitted.k3_per_kg,
                 r.fitted.theta_evap_c, r.fitted.inlet_rate_mass_kg);
     std::printf("  wrote %s/calibration.json and %s/model.toml\n", o->req.out_dir.c_str(), o->req.out_dir.c_str());
+    std::fflush(stdout);
+    std::vector<std::string> warnings = plant::CalibrationFitWarnings(r);
+    if (const std::string leak = LeakAlarmIn(o->req); !leak.empty()) warnings.push_back(leak);
+    for (const auto& w : warnings) std::fprintf(stderr, "hrsg: warning: calibrate: %s\n", w.c_str());
+    if (o->strict && !warnings.empty())
+      throw std::runtime_error("calibrate --strict: " + std::to_string(warnings.size()) + " warning" +
+                               (warnings.size() == 1 ? "" : "s") + " (above); the outputs are written");
   });
 }
 

@@ -4,6 +4,7 @@
 #include <memory>
 
 #include "apps/commands.h"
+#include "apps/out_folder.h"
 #include "scenarios/scenario.h"
 #include "studies/campaign.h"
 
@@ -12,6 +13,7 @@ namespace hrsg::apps {
 void RegisterCampaign(CLI::App& app) {
   {
     auto opt = std::make_shared<studies::CampaignOptions>();
+    auto force = std::make_shared<bool>(false);
     auto* cmd = app.add_subcommand(
         "campaign", "Randomized fault campaign: sensor, leak and tuner faults; every step checked against the invariants");
     SetExample(cmd, "hrsg campaign --scripts 10 --policies fixed:pi,simplex:pinn --out out/campaign");
@@ -41,7 +43,9 @@ void RegisterCampaign(CLI::App& app) {
     cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")
         ->check(ThreadCount())
         ->capture_default_str();
-    cmd->callback([opt] {
+    cmd->add_flag("--force", *force, ForceHelp("campaign"));
+    cmd->callback([opt, force] {
+      PrepareOutFolder(opt->out_dir, studies::CampaignOutputs(), *force);
       const studies::CampaignReport rep = studies::RunCampaign(*opt);
       std::cout << studies::CampaignMarkdown(rep);
       std::cout << "wrote " << opt->out_dir << "/{campaign.json,campaign.csv,campaign.md}\n";
@@ -50,6 +54,7 @@ void RegisterCampaign(CLI::App& app) {
   }
   {
     auto opt = std::make_shared<studies::SoakOptions>();
+    auto force = std::make_shared<bool>(false);
     auto* cmd = app.add_subcommand("soak", "Nominal soak: fault-free days, ISA-18.2 alarm-rate and switching figures");
     SetExample(cmd, "hrsg soak --days 1 --policy simplex:pinn --out out/soak");
     cmd->add_option("--out", opt->out_dir, "Output folder (soak.json, soak.md)")->required();
@@ -68,7 +73,9 @@ void RegisterCampaign(CLI::App& app) {
     cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")
         ->check(ThreadCount())
         ->capture_default_str();
-    cmd->callback([opt] {
+    cmd->add_flag("--force", *force, ForceHelp("soak"));
+    cmd->callback([opt, force] {
+      PrepareOutFolder(opt->out_dir, studies::SoakOutputs(), *force);
       const studies::SoakReport rep = studies::RunSoak(*opt);
       std::cout << studies::SoakMarkdown(rep);
       std::cout << "wrote " << opt->out_dir << "/{soak.json,soak.md}\n";

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "apps/commands.h"
+#include "apps/out_folder.h"
 #include "studies/compare.h"
 #include "studies/report.h"
 #include "studies/sweep.h"
@@ -20,6 +21,7 @@ void RegisterCompare(CLI::App& app) {
     int threads{0};
     bool accommodate{false};
     bool no_report{false};
+    bool force{false};
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("compare", "Run every policy on every scenario in parallel and tabulate the KPIs");
@@ -46,6 +48,7 @@ void RegisterCompare(CLI::App& app) {
   cmd->add_flag("--accommodate", args->accommodate,
                 "Fault accommodation in every run: once the leak is sized, reduce the valve command by f_hat");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report draws them later)");
+  cmd->add_flag("--force", args->force, ForceHelp("compare"));
   auto* seeds_opt = cmd->add_option(
       "--seeds", args->seeds,
       "Seed sweep: repeat the comparison with each seed in place of the scenarios' own (e.g. 1-20 or 3,7,40-42); "
@@ -71,6 +74,9 @@ void RegisterCompare(CLI::App& app) {
   cmd->callback([args, seeds_opt] {
     std::vector<scenarios::Scenario> scs;
     for (const auto& path : args->scenarios) scs.push_back(scenarios::LoadScenario(path));
+    // An older comparison's or sweep's run folders, summaries and report go
+    // first: OUT never shows runs of another comparison beside this one's.
+    PrepareOutFolder(args->out, studies::CompareOutputs(), args->force);
     studies::CompareOptions opt;
     opt.policies = args->policies;
     opt.plant = args->plant;

@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "apps/commands.h"
+#include "apps/out_folder.h"
 #include "scenarios/scenario.h"
 #include "studies/fdi_eval.h"
 
@@ -15,6 +16,7 @@ void RegisterFdi(CLI::App& app) {
   auto opt = std::make_shared<studies::FdiEvalOptions>();
   auto out = std::make_shared<std::string>();
   auto no_figure = std::make_shared<bool>(false);
+  auto force = std::make_shared<bool>(false);
   auto onsets = std::make_shared<std::vector<std::string>>(std::vector<std::string>{"steady", "load_ramp", "flow_change"});
   auto profiles = std::make_shared<std::vector<std::string>>(std::vector<std::string>{"step", "incipient"});
   auto* cmd = app.add_subcommand(
@@ -71,7 +73,8 @@ void RegisterFdi(CLI::App& app) {
   cmd->add_flag("--keep-runs", opt->keep_runs, "Also write every run's files under DIR/runs/<scenario>");
   cmd->add_flag("--no-figure", *no_figure,
                 "Do not draw DIR/delay_vs_size.svg and DIR/sizing_since_alarm.svg (they need gnuplot)");
-  cmd->callback([opt, out, no_figure, onsets, profiles, incipient_s] {
+  cmd->add_flag("--force", *force, ForceHelp("fdi-eval"));
+  cmd->callback([opt, out, no_figure, onsets, profiles, incipient_s, force] {
     opt->out_dir = *out;
     opt->onsets.clear();
     for (const auto& o : *onsets)
@@ -81,6 +84,7 @@ void RegisterFdi(CLI::App& app) {
     opt->ramps_s.clear();
     for (const auto& p : *profiles) opt->ramps_s.push_back(p == "step" ? 0.0 : *incipient_s);
     if (!*no_figure) studies::RequireFdiFigureTools();  // before a run that may take hours
+    PrepareOutFolder(*out, studies::FdiEvalOutputs(), *force);  // an older evaluation's runs/ and figures too
     const studies::FdiReport rep = studies::RunFdiEval(*opt);
     std::cout << studies::FdiMarkdown(rep);
     std::cout << "wrote " << *out << "/{fdi.csv,fdi.json,fdi.md} (" << rep.wall_time_s << " s)\n";

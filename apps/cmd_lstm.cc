@@ -15,9 +15,12 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 #include <nlohmann/json.hpp>
 
 #include "apps/commands.h"
+#include "apps/out_folder.h"
 #include "plant/model_file.h"
 #include "scenarios/scenario.h"
 #include "supervisor/runner.h"
@@ -219,6 +222,50 @@ tuners::LstmDatasetConfig ResolveDataset(const DatasetArgs& d) {
   return c;
 }
 
+/// The nearest folder of `p` (itself or an ancestor) that exists: where a
+/// folder that is still to be created would be created.
+std::filesystem::path ExistingFolderOf(std::filesystem::path p) {
+  std::error_code ec;
+  p = std::filesystem::absolute(p, ec);
+  while (!p.empty() && !std::filesystem::exists(p, ec) && p.has_relative_path()) p = p.parent_path();
+  return p;
+}
+
+/// `hrsg lstm pipeline` refuses everything it can before its dataset is
+/// simulated (minutes; hours for the shipped 60 h): the dataset's settings,
+/// the splits and windows the dataset's shape allows (the rules of
+/// MakeLstmSplits), and the two paths it writes. Settings the library
+/// refuses exit 1 as they do in `lstm dataset`; a shape that cannot be
+/// split depends on the options alone and is a usage error (exit 2); a path
+/// that cannot be written is an error of the work (exit 1).
+void CheckPipeline(const tuners::LstmDatasetConfig& c, const TrainArgs& a, const std::string& work) {
+  namespace fs = std::filesystem;
+  if (const std::string e = c.Validate(); !e.empty()) throw std::invalid_argument("LstmDatasetConfig: " + e);
+  const tuners::LstmDatasetShape shape = tuners::LstmShapeOf(c);
+  if (const std::string e = tuners::LstmSplitProblem(shape, a.window, a.stride); !e.empty()) {
+    std::ostringstream m;
+    m << "--hours " << c.duration_h << " with --segment-s " << c.segment_s << ", --window " << a.window
+      << ": " << e << "; nothing was simulated";
+    throw CLI::ValidationError(m.str());
+  }
+  std::error_code ec;
+  const fs::path out(a.out);
+  if (fs::is_directory(out, ec)) throw std::runtime_error("--out " + a.out + " is a folder; the pipeline writes a model file");
+  const fs::path parent = out.has_parent_path() ? out.parent_path() : fs::path(".");
+  if (!fs::is_directory(parent, ec))
+    throw std::runtime_error("--out " + a.out + ": the folder " + parent.string() + " does not exist; nothing was simulated");
+  if (::access(parent.c_str(), W_OK) != 0)
+    throw std::runtime_error("--out " + a.out + ": cannot write in " + parent.string() + "; nothing was simulated");
+  if (!work.empty()) {
+    const fs::path w(work);
+    const fs::path at = ExistingFolderOf(w);
+    if (fs::exists(w, ec) && !fs::is_directory(w, ec))
+      throw std::runtime_error("--work " + work + " is a file, not a folder; nothing was simulated");
+    if (!fs::is_directory(at, ec) || ::access(at.c_str(), W_OK) != 0)
+      throw std::runtime_error("--work " + work + ": cannot write in " + at.string() + "; nothing was simulated");
+  }
+}
+
 void PrintSegments(int done, int total) { std::fprintf(stderr, "segments %d / %d\n", done, total); }
 
 // The bounds are LstmTrainerConfig::Validate's, LstmNetworkConfig::Validate's
@@ -347,8 +394,11 @@ void RegisterLstm(CLI::App& app) {
       "dataset", "Simulate fault-free operation across the envelope and the optimal gains of every segment's operating point");
   SetExample(dataset, "hrsg lstm dataset --hours 1 --out out/lstm/dataset");
   dataset->add_option("--out", *ds_out, "output folder (features.csv, segments.csv)")->required();
+  auto ds_force = std::make_shared<bool>(false);
+  dataset->add_flag("--force", *ds_force, ForceHelp("lstm dataset"));
   AddDatasetOptions(dataset, *ds_args);
-  dataset->callback([ds_args, ds_out] {
+  dataset->callback([ds_args, ds_out, ds_force] {
+    PrepareOutFolder(*ds_out, tuners::LstmDatasetOutputs(), *ds_force);
     const tuners::LstmDataset ds = tuners::GenerateLstmDataset(ResolveDataset(*ds_args), PrintSegments);
     tuners::SaveLstmDataset(ds, *ds_out);
     std::printf("%zu segments in %.1f s; targets: %s; wrote %s\n", ds.segments.size(), ds.generation_wall_s,
@@ -373,10 +423,15 @@ void RegisterLstm(CLI::App& app) {
   SetExample(pipeline, "hrsg lstm pipeline --out out/lstm/model.json --work out/lstm/dataset");
   pipeline->add_option("--out", pl->out, "model file to write")->capture_default_str()->required();
   pipeline->add_option("--work", *pl_work, "also save the dataset in this folder");
+  auto pl_force = std::make_shared<bool>(false);
+  pipeline->add_flag("--force", *pl_force, ForceHelp("lstm dataset") + " (the --work folder)");
   AddDatasetOptions(pipeline, *pl_args);
   AddTrainOptions(pipeline, *pl);
-  pipeline->callback([pl_args, pl, pl_work, pipeline] {
-    const tuners::LstmDataset ds = tuners::GenerateLstmDataset(ResolveDataset(*pl_args), PrintSegments);
+  pipeline->callback([pl_args, pl, pl_work, pl_force, pipeline] {
+    const tuners::LstmDatasetConfig config = ResolveDataset(*pl_args);
+    CheckPipeline(config, *pl, *pl_work);
+    if (!pl_work->empty()) PrepareOutFolder(*pl_work, tuners::LstmDatasetOutputs(), *pl_force, {}, "--work");
+    const tuners::LstmDataset ds = tuners::GenerateLstmDataset(config, PrintSegments);
     std::printf("dataset: %.1f s; targets: %s\n", ds.generation_wall_s, TargetConvergence(ds).dump().c_str());
     if (!pl_work->empty()) tuners::SaveLstmDataset(ds, *pl_work);
     Train(ds, *pl, CommandLine(pipeline), ds.generation_wall_s);

@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "apps/commands.h"
+#include "apps/out_folder.h"
 #include "estimators/fallback_parameters.h"
 #include "supervisor/runner.h"
 #include "scenarios/scenario.h"
@@ -17,7 +18,7 @@ void RegisterReplay(CLI::App& app) {
     std::vector<std::string> columns;
     double dt{0.0}, setpoint{515.0}, from{0.0}, band{1.0}, substitute_max{1800.0};
     std::uint64_t seed{0};
-    bool no_report{false}, substitute{false};
+    bool no_report{false}, substitute{false}, force{false};
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("replay", "Run the estimator and every tuner in shadow mode on recorded data");
@@ -55,6 +56,7 @@ void RegisterReplay(CLI::App& app) {
       ->check(WholeNumber(0, scenarios::kSeedLimit - 1))
       ->capture_default_str();
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
+  cmd->add_flag("--force", args->force, ForceHelp("replay"));
   // --kpi-from is a time on the recording's own axis, which may be Unix time
   // (1.7e9 s in 2024) or start below 0: any time up to +-1e10 s (year 2286).
   cmd->add_option("--kpi-from", args->from, "KPIs from this time on [s]")
@@ -101,6 +103,11 @@ void RegisterReplay(CLI::App& app) {
         throw CLI::ValidationError("--column", "expects ROLE=NAME, got '" + c + "'");
       opt.columns[c.substr(0, eq)] = c.substr(eq + 1);
     }
+    // A run folder and its report, as run's; the data file is never removed
+    // (a replay may read DIR/timeseries.csv of its own --out).
+    static const formats::OutputSpec own{
+        .command = "replay", .includes = {&supervisor::RunFolderOutputs(), &studies::ReportOutputs()}};
+    PrepareOutFolder(args->out, own, args->force, {args->data});
     const auto r = supervisor::ReplayRecording(args->data, opt);
     std::cout << supervisor::KpiTable({r});
     const auto& q = *r.replay;

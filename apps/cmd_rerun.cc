@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "apps/commands.h"
+#include "apps/out_folder.h"
 #include "supervisor/log_reader.h"
 #include "supervisor/manifest.h"
 
@@ -27,12 +28,17 @@ void RegisterRerun(CLI::App& app) {
                   "folder: every run in it, each rerun into the same place under --out")
       ->required();
   cmd->add_option("--out", args->out, "Folder for the repeated run (default: DIR.rerun)");
-  cmd->add_flag("--force", args->force, "Rerun even if the configuration rebuilt from this tree has another SHA-256");
+  cmd->add_flag("--force", args->force,
+                "Rerun even if the configuration rebuilt from this tree has another SHA-256, and into an --out "
+                "folder that holds files hrsg rerun did not write (they are left as they are)");
   cmd->callback([args] {
     namespace fs = std::filesystem;
     const fs::path dir(args->dir);
     const fs::path out = args->out.empty() ? fs::path(args->dir + ".rerun") : fs::path(args->out);
     const std::vector<fs::path> runs = supervisor::IsRunFolder(dir) ? std::vector<fs::path>{} : supervisor::RunFoldersIn(dir);
+    // One --force for both: each is "I know, do it anyway", and neither can
+    // lose a file (foreign files stay; the original DIR is an input, kept).
+    PrepareOutFolder(out.string(), supervisor::RerunOutputs(), args->force, {dir});
     if (runs.empty()) {  // a run folder, or nothing to rerun: Rerun says what is missing
       const supervisor::RerunReport r = supervisor::Rerun(dir, out, args->force);
       std::cout << supervisor::FormatRerun(r);

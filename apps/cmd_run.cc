@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "apps/commands.h"
+#include "apps/out_folder.h"
 #include "scenarios/scenario.h"
 #include "studies/report.h"
 #include "supervisor/runner.h"
@@ -20,6 +21,7 @@ void RegisterRun(CLI::App& app) {
     bool accommodate{false};
     bool no_anti_windup{false};
     bool no_report{false};
+    bool force{false};
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("run", "Simulate one scenario in closed loop under one policy");
@@ -46,10 +48,13 @@ void RegisterRun(CLI::App& app) {
                 "Test baseline only (docs/reliability.md T20/T21): the integrator integrates "
                 "through valve saturation; never for a plant");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
+  cmd->add_flag("--force", args->force, ForceHelp("run"));
   cmd->callback([args, seed_opt] {
-    // A refused scenario must not leave an older run's kpis.json looking like its result.
-    std::error_code ec;
-    std::filesystem::remove(std::filesystem::path(args->out) / "kpis.json", ec);
+    // A run folder and its report; an older run's go first, so that a refused
+    // scenario leaves no kpis.json, and --no-report no report.html, of another run.
+    static const formats::OutputSpec own{
+        .command = "run", .includes = {&supervisor::RunFolderOutputs(), &studies::ReportOutputs()}};
+    PrepareOutFolder(args->out, own, args->force);
     scenarios::Scenario sc = scenarios::LoadScenario(args->scenario);
     if (seed_opt->count() > 0) sc.seed = args->seed;
     supervisor::RunOptions opt;

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "apps/commands.h"
+#include "apps/out_folder.h"
 #include "scenarios/scenario.h"
 #include "studies/pi_tuning.h"
 #include "supervisor/runner.h"
@@ -62,6 +63,7 @@ void RegisterTunePi(CLI::App& app) {
     std::vector<std::string> starts;
     studies::PiTuningConfig config;
     bool quiet{false};
+    bool force{false};
   };
   SetExample(cmd, "hrsg tune-pi scenarios/training/*.toml --out out/tune-pi");
   auto o = std::make_shared<Opts>();
@@ -122,6 +124,7 @@ void RegisterTunePi(CLI::App& app) {
       ->check(WholeNumber(1, 1024))
       ->capture_default_str();
   cmd->add_flag("--quiet", o->quiet, "No progress lines on stderr");
+  cmd->add_flag("--force", o->force, ForceHelp("tune-pi"));
   cmd->callback([o] {
     auto& cfg = o->config;
     for (const auto& s : o->starts) {
@@ -136,6 +139,7 @@ void RegisterTunePi(CLI::App& app) {
     if (cfg.starts.empty()) cfg.starts = studies::DefaultPiTuningStarts(cfg.bounds);
     if (auto e = cfg.Validate(); !e.empty()) throw std::invalid_argument("tune-pi: " + e);
     supervisor::MakePlant(cfg.plant, {});  // an unknown plant name throws
+    PrepareOutFolder(o->out, studies::PiTuningOutputs(), o->force);
     std::error_code ec;
     std::filesystem::create_directories(o->out, ec);
     if (ec || !std::filesystem::is_directory(o->out))

@@ -323,6 +323,21 @@ CalibrationReport RunCalibration(const CalibrationRequest& req) {
   return rep;
 }
 
+std::vector<std::string> CalibrationFitWarnings(const CalibrationReport& r) {
+  std::vector<std::string> out;
+  auto check = [&](const char* what, double r2) {
+    if (r2 >= kMinHoldoutR2) return;
+    std::ostringstream m;
+    m << "poor fit: held-out R^2 of " << what << " is " << r2 << ", below " << kMinHoldoutR2
+      << " (the shipped fit reaches 0.98): the record may hold a leak, a sensor fault or too little excitation; "
+         "do not use this model.toml without checking the record";
+    out.push_back(m.str());
+  };
+  check("y", r.holdout.r2_y);
+  check("x2", r.holdout.r2_x2);
+  return out;
+}
+
 void WriteTruthExperimentCsv(const std::string& path, const TruthExperimentOptions& o) {
   // Piecewise-linear signals [time_s, value], held after the last breakpoint.
   using Pwl = std::vector<std::array<double, 2>>;
@@ -387,6 +402,11 @@ void WriteTruthExperimentCsv(const std::string& path, const TruthExperimentOptio
                          {"t_s", "u_cmd_kg_s", "y_meas_c", "x2_meas_c", "t_in_meas_c", "tgt_meas_c",
                           "steam_flow_meas_kg_s", "y_c", "x2_c", "spray_kg_s"},
                          cols);
+}
+
+const formats::OutputSpec& CalibrationOutputs() {
+  static const formats::OutputSpec spec{.command = "calibrate", .names = {"calibration.json", "model.toml"}};
+  return spec;
 }
 
 }  // namespace hrsg::plant

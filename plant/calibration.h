@@ -24,6 +24,8 @@
 #include <string>
 #include <vector>
 
+#include "formats/output_folder.h"
+
 #include "plant/csv_table.h"
 #include "plant/reduced_model.h"
 #include "plant/valve.h"
@@ -126,6 +128,19 @@ struct CalibrationRequest {
 /// @throws std::runtime_error (bad data, unwritable output) with the file named.
 CalibrationReport RunCalibration(const CalibrationRequest& request);
 
+/// Held-out R^2 of y and of x2 below which `hrsg calibrate` warns (and
+/// --strict fails): 0.9. The shipped fit of the truth experiment reaches
+/// 0.986 (y) and 0.984 (x2) on its held-out tail (docs/truth-plant.md); at
+/// 0.9 the model's free-running error already holds a tenth of the signal's
+/// variance, about seven times the shipped fit's, a mismatch the leak
+/// estimator's residual would carry as a bias. A leak, a sensor fault or a
+/// record without excitation gives far less (a record with a leak: -600).
+inline constexpr double kMinHoldoutR2 = 0.9;
+
+/// The warnings of a fit (empty: none): a held-out R^2 of y or x2 below
+/// kMinHoldoutR2, each naming the value, the threshold and the likely causes.
+std::vector<std::string> CalibrationFitWarnings(const CalibrationReport& report);
+
 /// The JSON document of DIR/calibration.json.
 std::string CalibrationReportJson(const CalibrationReport& report);
 
@@ -142,5 +157,10 @@ struct TruthExperimentOptions {
 };
 /// @throws std::runtime_error if the truth plant fails or the file cannot be written.
 void WriteTruthExperimentCsv(const std::string& path, const TruthExperimentOptions& options = {});
+
+/// What `hrsg calibrate` writes into --out (RunCalibration): calibration.json
+/// and model.toml. The data file --write-truth-experiment writes is the
+/// input, named by the user, and never removed.
+const formats::OutputSpec& CalibrationOutputs();
 
 }  // namespace hrsg::plant

@@ -536,4 +536,15 @@ std::string SoakMarkdown(const SoakReport& rep) {
   return os.str();
 }
 
+const formats::OutputSpec& CampaignOutputs() {
+  static const formats::OutputSpec spec{.command = "campaign",
+                                        .names = {"campaign.csv", "campaign.json", "campaign.md", "cells"}};
+  return spec;
+}
+
+const formats::OutputSpec& SoakOutputs() {
+  static const formats::OutputSpec spec{.command = "soak", .names = {"soak.json", "soak.md", "cells"}};
+  return spec;
+}
+
 }  // namespace hrsg::studies

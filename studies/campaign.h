@@ -152,4 +152,9 @@ std::string SoakMarkdown(const SoakReport& report);
 /// Resident set size of this process [MiB] (Linux /proc/self/status), or NaN.
 double ResidentMiB();
 
+/// What `hrsg campaign` writes into --out: campaign.{csv,json,md} and cells/.
+const formats::OutputSpec& CampaignOutputs();
+/// What `hrsg soak` writes into --out: soak.{json,md} and cells/.
+const formats::OutputSpec& SoakOutputs();
+
 }  // namespace hrsg::studies

@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "formats/json_rule.h"
+#include "studies/report.h"
 #include "supervisor/run_log.h"
 #include "supervisor/tuner_registry.h"
 
@@ -209,6 +210,18 @@ std::vector<supervisor::RunResult> ComparePolicies(const std::vector<scenarios::
   const std::vector<supervisor::RunResult> results = RunGrid(runs, opt);
   WriteCompareSummary(out, results);
   return results;
+}
+
+const formats::OutputSpec& CompareOutputs() {
+  // OUT/<scenario>/: only the run folders of its policies.
+  static const formats::OutputSpec scenario_folder{.command = "compare", .folders = {&supervisor::RunFolderOutputs()}};
+  static const formats::OutputSpec spec{
+      .command = "compare",
+      .names = {"summary.json", "summary.csv", "summary.md", "sweep.json", "sweep.csv", "sweep.md", "cells"},
+      .includes = {&ReportOutputs()},
+      .folders = {&scenario_folder},
+      .nested = true};
+  return spec;
 }
 
 }  // namespace hrsg::studies

@@ -123,4 +123,10 @@ void WriteCompareSummary(const std::filesystem::path& dir, const std::vector<sup
 /// (after all runs ended; no summary is written then).
 std::vector<supervisor::RunResult> ComparePolicies(const std::vector<scenarios::Scenario>& scenarios, const CompareOptions& options);
 
+/// What `hrsg compare` writes into --out: the summaries of ComparePolicies
+/// and of SeedSweep (summary.*, sweep.*), cells/ (one file per finished
+/// study cell), the report, and the run folders <scenario>/<policy>/; a
+/// sweep's seed_K/ comparisons are folders this list owns in turn.
+const formats::OutputSpec& CompareOutputs();
+
 }  // namespace hrsg::studies

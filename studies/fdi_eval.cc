@@ -694,4 +694,12 @@ std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& rep, const s
   return written;
 }
 
+const formats::OutputSpec& FdiEvalOutputs() {
+  static const formats::OutputSpec spec{
+      .command = "fdi-eval",
+      .names = {"fdi.csv", "fdi.json", "fdi.md", "delay_vs_size.svg", "sizing_since_alarm.svg", "fdi_figure", "runs",
+                "cells"}};
+  return spec;
+}
+
 }  // namespace hrsg::studies

@@ -175,4 +175,8 @@ std::vector<std::filesystem::path> WriteFdiFigures(const FdiReport& report, cons
 /// @throws std::runtime_error naming gnuplot, its package and --no-figure.
 void RequireFdiFigureTools(const std::string& gnuplot = "gnuplot");
 
+/// What `hrsg fdi-eval` writes into --out: fdi.{csv,json,md}, the two
+/// figures (drawn in fdi_figure.partial/), runs/ (--keep-runs) and cells/.
+const formats::OutputSpec& FdiEvalOutputs();
+
 }  // namespace hrsg::studies

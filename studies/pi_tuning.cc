@@ -438,4 +438,9 @@ void WritePiTuning(const std::string& dir, const PiTuningResult& result, const P
   supervisor::WriteFileAtomically(d / "pi_tuned.toml", toml);
 }
 
+const formats::OutputSpec& PiTuningOutputs() {
+  static const formats::OutputSpec spec{.command = "tune-pi", .names = {"pi_tuned.toml", "evaluations.csv"}};
+  return spec;
+}
+
 }  // namespace hrsg::studies

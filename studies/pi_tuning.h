@@ -35,6 +35,8 @@
 #include <string>
 #include <vector>
 
+#include "formats/output_folder.h"
+
 #include "scenarios/scenario.h"
 #include "tuners/gains.h"
 
@@ -211,5 +213,9 @@ std::string PiEvaluationsCsv(const PiTuningResult& result);
 void WritePiTuning(const std::string& dir, const PiTuningResult& result, const PiTuningConfig& config,
                    const std::string& command_line);
 
+
+/// What `hrsg tune-pi` writes into --out (WritePiTuning): pi_tuned.toml and
+/// evaluations.csv.
+const formats::OutputSpec& PiTuningOutputs();
 
 }  // namespace hrsg::studies

@@ -1053,4 +1053,9 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
   return result;
 }
 
+const formats::OutputSpec& ReportOutputs() {
+  static const formats::OutputSpec spec{.command = "report", .names = {"report.html", "figures"}};
+  return spec;
+}
+
 }  // namespace hrsg::studies

@@ -23,6 +23,8 @@
 #include <string>
 #include <vector>
 
+#include "formats/output_folder.h"
+
 namespace hrsg::studies {
 
 struct ReportOptions {
@@ -65,5 +67,10 @@ ReportResult WriteReport(const std::filesystem::path& dir, const ReportOptions& 
 /// does for a bad sweep.json or sweep.csv, and as WriteReport for options
 /// and gnuplot; a failed report leaves no report.html.
 ReportResult WriteSweepReport(const std::filesystem::path& dir, const ReportOptions& options = {});
+
+/// What WriteReport writes into the folder it reports on: report.html and
+/// figures/ (with their .partial forms). Part of the own outputs of every
+/// command that writes a report into its --out (run, replay, compare).
+const formats::OutputSpec& ReportOutputs();
 
 }  // namespace hrsg::studies

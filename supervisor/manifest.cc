@@ -660,4 +660,10 @@ std::string FormatRerun(const RerunReport& r) {
   return os.str();
 }
 
+const formats::OutputSpec& RerunOutputs() {
+  static const formats::OutputSpec spec{
+      .command = "rerun", .includes = {&RunFolderOutputs()}, .nested = true};
+  return spec;
+}
+
 }  // namespace hrsg::supervisor

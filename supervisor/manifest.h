@@ -85,4 +85,10 @@ struct RerunReport {
 RerunReport Rerun(const std::filesystem::path& dir, const std::filesystem::path& out, bool force = false);
 std::string FormatRerun(const RerunReport& report);
 
+/// What `hrsg rerun` writes into its --out folder: a run folder
+/// (RunFolderOutputs), or for a study's folder one under each run's relative
+/// path (<scenario>/<policy>/, seed_K/..., runs/...): subfolders that hold
+/// only such folders.
+const formats::OutputSpec& RerunOutputs();
+
 }  // namespace hrsg::supervisor

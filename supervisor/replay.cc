@@ -341,14 +341,14 @@ class ReplayStepper {
 
 // ---- Setting up and finishing.
 
-/// An older run's kpis.json, logs and log_issues.jsonl go before anything
-/// else (as in RunScenario), but never the input: a replay may read
-/// DIR/timeseries.csv of its own folder.
+/// An older run's files (RunFolderOutputs: kpis.json, manifest.json, logs,
+/// log_issues.jsonl, their .partial forms) go before anything else, but never
+/// the input: a replay may read DIR/timeseries.csv of its own folder. `hrsg
+/// replay` has checked the folder and removed the report already
+/// (formats/output_folder.h); this keeps a library caller's folder as clean.
 void RemoveOldOutputs(const std::string& path, const ReplayOptions& opt) {
   if (opt.out_dir.empty()) return;
-  std::error_code ec;
-  std::filesystem::remove(std::filesystem::path(opt.out_dir) / "kpis.json", ec);
-  RemoveOldRunLogs(opt.out_dir, path);
+  formats::RemoveOwnOutputs(opt.out_dir, RunFolderOutputs(), {path});
 }
 
 /// Column names by role: the defaults, with opt.columns' mapping.

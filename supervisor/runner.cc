@@ -287,4 +287,10 @@ std::string KpiTable(const std::vector<RunResult>& results) {
   return os.str();
 }
 
+const formats::OutputSpec& RunFolderOutputs() {
+  static const formats::OutputSpec spec{
+      .command = "run", .names = {"kpis.json", "manifest.json"}, .owns_name = IsRunLogFileName};
+  return spec;
+}
+
 }  // namespace hrsg::supervisor

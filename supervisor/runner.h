@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "formats/output_folder.h"
 #include "estimators/input_quality.h"
 #include "estimators/outlet_substitute.h"
 #include "plant/plant.h"
@@ -196,5 +197,10 @@ std::string KpisJson(const RunResult& result);
 
 /// One-line-per-run table in the paper's Table 3 layout (Markdown).
 std::string KpiTable(const std::vector<RunResult>& results);
+
+/// What RunScenario and ReplayRecording write into a run folder: the logs
+/// (IsRunLogFileName), kpis.json and manifest.json, each also as NAME.partial
+/// (formats/output_folder.h). A run's report is studies::ReportOutputs().
+const formats::OutputSpec& RunFolderOutputs();
 
 }  // namespace hrsg::supervisor

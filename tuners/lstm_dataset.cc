@@ -332,8 +332,9 @@ LstmDataset GenerateLstmDataset(const LstmDatasetConfig& c, const LstmDatasetPro
   if (const std::string e = c.Validate(); !e.empty()) throw std::invalid_argument("LstmDatasetConfig: " + e);
   const auto wall0 = std::chrono::steady_clock::now();
   const Signals sig = MakeSignals(c);
-  const long seg_steps = std::lround(c.segment_s / c.dt_s);
-  const int segments = static_cast<int>(std::floor(c.duration_h * 3600.0 / c.dt_s / static_cast<double>(seg_steps)));
+  const LstmDatasetShape shape = LstmShapeOf(c);
+  const long seg_steps = shape.steps_per_segment;
+  const int segments = shape.segments;
   const Gains baseline = BaselinePiGains();
   // The operating point of a segment: the middle of its window ends.
   const long op_offset = (static_cast<long>(c.window) - 1 + seg_steps - 1) / 2;
@@ -523,21 +524,42 @@ LstmDataset LoadLstmDataset(const std::filesystem::path& dir) {
   return ds;
 }
 
+LstmDatasetShape LstmShapeOf(const LstmDatasetConfig& c) {
+  LstmDatasetShape s;
+  const long seg_steps = std::lround(c.segment_s / c.dt_s);
+  s.steps_per_segment = static_cast<int>(seg_steps);
+  s.segments = static_cast<int>(std::floor(c.duration_h * 3600.0 / c.dt_s / static_cast<double>(seg_steps)));
+  return s;
+}
+
+std::string LstmSplitProblem(const LstmDatasetShape& shape, int window, int stride, double train_fraction,
+                             double val_fraction) {
+  if (window < 1 || stride < 1) return "window and stride must be >= 1";
+  if (window > shape.steps_per_segment)
+    return "window of " + std::to_string(window) + " steps is longer than a segment (" +
+           std::to_string(shape.steps_per_segment) + " steps)";
+  const int n = shape.segments;
+  const int train = static_cast<int>(std::lround(train_fraction * n));
+  const int val = static_cast<int>(std::lround(val_fraction * n));
+  if (train < 1 || val < 1 || n - train - val < 1)
+    return std::to_string(n) + " segments cannot make three splits (train " + std::to_string(train) + ", val " +
+           std::to_string(val) + ", test " + std::to_string(n - train - val) + "; each needs at least one)";
+  return {};
+}
+
 LstmSplits MakeLstmSplits(const LstmDataset& ds, int window, int stride, int inputs, double train_fraction,
                           double val_fraction) {
-  if (window < 1 || stride < 1) throw std::invalid_argument("MakeLstmSplits: window and stride must be >= 1");
   if (inputs < 1 || inputs > ds.features.rows())
     throw std::invalid_argument("MakeLstmSplits: inputs " + std::to_string(inputs) + " (expected 1.." +
                                 std::to_string(ds.features.rows()) + ")");
-  if (window > ds.steps_per_segment) throw std::invalid_argument("MakeLstmSplits: window longer than a segment");
   const int n = static_cast<int>(ds.segments.size());
+  if (const std::string e = LstmSplitProblem({ds.steps_per_segment, n}, window, stride, train_fraction, val_fraction);
+      !e.empty())
+    throw std::invalid_argument("MakeLstmSplits: " + e);
   LstmSplits out;
   out.train_segments = static_cast<int>(std::lround(train_fraction * n));
   out.val_segments = static_cast<int>(std::lround(val_fraction * n));
   out.test_segments = n - out.train_segments - out.val_segments;
-  if (out.train_segments < 1 || out.val_segments < 1 || out.test_segments < 1) {
-    throw std::invalid_argument("MakeLstmSplits: " + std::to_string(n) + " segments cannot make three splits");
-  }
   auto build = [&](int first, int count) {
     LstmWindowSet set;
     set.window = window;
@@ -557,6 +579,11 @@ LstmSplits MakeLstmSplits(const LstmDataset& ds, int window, int stride, int inp
   out.val = build(out.train_segments, out.val_segments);
   out.test = build(out.train_segments + out.val_segments, out.test_segments);
   return out;
+}
+
+const formats::OutputSpec& LstmDatasetOutputs() {
+  static const formats::OutputSpec spec{.command = "lstm dataset", .names = {"features.csv", "segments.csv"}};
+  return spec;
 }
 
 }  // namespace hrsg::tuners

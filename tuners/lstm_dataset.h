@@ -42,6 +42,8 @@
 
 #include <Eigen/Core>
 
+#include "formats/output_folder.h"
+
 #include "plant/reduced_plant.h"
 #include "plant/sensors.h"
 #include "tuners/control_law.h"
@@ -172,6 +174,21 @@ struct LstmSplits {
   int train_segments{0}, val_segments{0}, test_segments{0};
 };
 
+/// A dataset's shape from its configuration alone, as GenerateLstmDataset
+/// makes it: round(segment_s / dt_s) steps per segment, and the whole
+/// segments that fit in duration_h.
+struct LstmDatasetShape {
+  int steps_per_segment{0};  ///< steps of one segment [steps]
+  int segments{0};           ///< whole segments in the dataset
+};
+LstmDatasetShape LstmShapeOf(const LstmDatasetConfig& config);
+
+/// Why MakeLstmSplits would refuse a dataset of `shape` with these windows
+/// ("" if it would not): the same rules, so that `hrsg lstm pipeline` can
+/// refuse before it spends the dataset's simulation on them.
+std::string LstmSplitProblem(const LstmDatasetShape& shape, int window, int stride, double train_fraction = 0.70,
+                             double val_fraction = 0.15);
+
 /// Splits by time - the first 70 % of the segments train, the next 15 %
 /// validate, the rest test - and cuts windows of `window` steps every
 /// `stride` steps inside each segment (no window crosses a segment, hence
@@ -181,5 +198,9 @@ struct LstmSplits {
 /// (e, y, T_gt, u), 5 add the steam flow (the scheduling variable).
 LstmSplits MakeLstmSplits(const LstmDataset& dataset, int window, int stride = 1, int inputs = kLstmDatasetFeatures,
                           double train_fraction = 0.70, double val_fraction = 0.15);
+
+/// What SaveLstmDataset writes into its folder (`hrsg lstm dataset --out`,
+/// `hrsg lstm pipeline --work`): features.csv and segments.csv.
+const formats::OutputSpec& LstmDatasetOutputs();
 
 }  // namespace hrsg::tuners

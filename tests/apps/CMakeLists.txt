@@ -8,3 +8,5 @@ set_source_files_properties(cli_test.cc PROPERTIES COMPILE_OPTIONS -Wno-maybe-un
 # log-check and rerun on a comparison's folder: every run in it.
 hrsg_add_test(study_folders_test SOURCES study_folders_test.cc RUNS_CLI LIBS hrsg::test_support hrsg::supervisor
   LABELS integration)
+# Output folders that cannot mislead; calibrate --strict; lstm pipeline's checks before it simulates.
+hrsg_add_test(out_folder_test SOURCES out_folder_test.cc RUNS_CLI LIBS hrsg::test_support LABELS integration)
