@@ -156,6 +156,9 @@ void Train(const tuners::LstmDataset& ds, const TrainArgs& a, const std::string&
   // no file that looks like a model.
   const std::string tmp = a.out + ".tmp";
   try {
+    // The model's folder may not exist yet (lstm pipeline checked where it would be created).
+    if (const std::filesystem::path dir = std::filesystem::path(a.out).parent_path(); !dir.empty())
+      std::filesystem::create_directories(dir);
     tuners::SaveLstmModel(model, tmp);
     std::filesystem::rename(tmp, a.out);
   } catch (...) {
@@ -248,21 +251,24 @@ void CheckPipeline(const tuners::LstmDatasetConfig& c, const TrainArgs& a, const
       << ": " << e << "; nothing was simulated";
     throw CLI::ValidationError(m.str());
   }
+  // A folder still to be created (the example's out/lstm/) is created where
+  // its nearest existing folder is: that one must be a writable folder.
+  auto writable = [](const std::string& option, const std::string& path, const fs::path& folder) {
+    std::error_code ec;
+    const fs::path at = ExistingFolderOf(folder);
+    if (!fs::is_directory(at, ec) || ::access(at.c_str(), W_OK) != 0)
+      throw std::runtime_error(option + " " + path + ": " + at.string() +
+                               " is not a writable folder; nothing was simulated");
+  };
   std::error_code ec;
   const fs::path out(a.out);
-  if (fs::is_directory(out, ec)) throw std::runtime_error("--out " + a.out + " is a folder; the pipeline writes a model file");
-  const fs::path parent = out.has_parent_path() ? out.parent_path() : fs::path(".");
-  if (!fs::is_directory(parent, ec))
-    throw std::runtime_error("--out " + a.out + ": the folder " + parent.string() + " does not exist; nothing was simulated");
-  if (::access(parent.c_str(), W_OK) != 0)
-    throw std::runtime_error("--out " + a.out + ": cannot write in " + parent.string() + "; nothing was simulated");
+  if (fs::is_directory(out, ec))
+    throw std::runtime_error("--out " + a.out + " is a folder; the pipeline writes a model file; nothing was simulated");
+  writable("--out", a.out, out.has_parent_path() ? out.parent_path() : fs::path("."));
   if (!work.empty()) {
-    const fs::path w(work);
-    const fs::path at = ExistingFolderOf(w);
-    if (fs::exists(w, ec) && !fs::is_directory(w, ec))
+    if (fs::exists(work, ec) && !fs::is_directory(work, ec))
       throw std::runtime_error("--work " + work + " is a file, not a folder; nothing was simulated");
-    if (!fs::is_directory(at, ec) || ::access(at.c_str(), W_OK) != 0)
-      throw std::runtime_error("--work " + work + ": cannot write in " + at.string() + "; nothing was simulated");
+    writable("--work", work, work);
   }
 }
 

@@ -162,10 +162,13 @@ TEST_F(OutFolder, LstmPipelineRefusesAnImpossibleSplitBeforeItSimulates) {
   EXPECT_FALSE(fs::exists(scratch_ / "ds"));
   EXPECT_FALSE(fs::exists(scratch_ / "model.json"));
 
-  // A model file in a folder that does not exist: refused before the hours of simulation too.
-  const CliResult nowhere = Run("lstm pipeline --hours 2 --out " + Quote(scratch_ / "no" / "model.json"));
+  // A model file under a file, where no folder can be created: refused
+  // before the simulation too.
+  const CliResult nowhere = Run("lstm pipeline --hours 2 --out " + Quote(scratch_ / "short.toml" / "model.json"));
   EXPECT_EQ(nowhere.exit_code, 1) << nowhere.err;
-  EXPECT_TRUE(Has(nowhere.err, "does not exist; nothing was simulated")) << nowhere.err;
+  EXPECT_TRUE(Has(nowhere.err, "hrsg: error: --out " + (scratch_ / "short.toml" / "model.json").string() + ": " +
+                                   (scratch_ / "short.toml").string() + " is not a writable folder; nothing was simulated"))
+      << nowhere.err;
   EXPECT_FALSE(Has(nowhere.err, "segments 1 /")) << nowhere.err;
 }
 
