@@ -106,6 +106,24 @@ TEST_F(OutFolder, CompareRefusesAForeignFolderAndReuseRemovesTheOlderComparisons
   EXPECT_TRUE(fs::exists(Out() / "summary.json"));
 }
 
+TEST_F(OutFolder, ReplayIntoItsOwnRunFolderKeepsItsInputAndDropsTheOlderReport) {
+  ASSERT_EQ(Run("run " + Quote(scratch_ / "short.toml") + " --out " + Quote(Out())).exit_code, 0);
+  ASSERT_TRUE(fs::exists(Out() / "report.html"));
+  const CliResult r =
+      Run("replay " + Quote(Out() / "timeseries.csv") + " --policy fixed:pi --no-report --out " + Quote(Out()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_FALSE(fs::exists(Out() / "report.html"));
+  EXPECT_FALSE(fs::exists(Out() / "figures"));
+  EXPECT_TRUE(Has(test_support::Slurp(Out() / "manifest.json"), "\"kind\": \"replay\"")) << "the replay's own manifest";
+}
+
+TEST_F(OutFolder, RerunRefusesAForeignFolderUntouched) {
+  ASSERT_EQ(Run("run " + Quote(scratch_ / "short.toml") + " --no-report --out " + Quote(scratch_ / "orig")).exit_code, 0);
+  Foreign();
+  const auto before = Snapshot(Out());
+  ExpectRefused(Run("rerun " + Quote(scratch_ / "orig") + " --out " + Quote(Out())), "rerun", "notes.txt", before);
+}
+
 TEST_F(OutFolder, CalibrateRefusesAForeignFolderUntouched) {
   Foreign();
   const auto before = Snapshot(Out());
