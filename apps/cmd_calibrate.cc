@@ -1,6 +1,5 @@
 // hrsg calibrate: fit the reduced model to a recorded CSV (a historian export
 // or a run's own timeseries.csv) and write DIR/calibration.json and DIR/model.toml.
-#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <stdexcept>
