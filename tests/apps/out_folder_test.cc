@@ -10,6 +10,8 @@
 #include <filesystem>
 #include <map>
 #include <string>
+#include <tuple>
+#include <vector>
 
 #include "tests/support/files.h"
 #include "tests/support/process.h"
@@ -75,6 +77,36 @@ TEST_F(OutFolder, RunRefusesAForeignFolderUntouchedAndForceKeepsTheForeignFile) 
   EXPECT_EQ(forced.exit_code, 0) << forced.err;
   EXPECT_EQ(test_support::Slurp(Out() / "notes.txt"), "the user's");
   EXPECT_NE(test_support::Slurp(Out() / "kpis.json"), "{}");  // this run's, not the stale one
+}
+
+TEST_F(OutFolder, EveryCommandWithAnOutputFolderRefusesAForeignOneBeforeAnyWork) {
+  Foreign();
+  const auto before = Snapshot(Out());
+  const std::string scen = Quote(scratch_ / "short.toml"), out = " --out " + Quote(Out());
+  // Each is refused before its work starts (none needs its input to exist
+  // but tune-pi, which loads its scenarios first): a second at most.
+  // A run's kpis.json is replay's and rerun's own (they write run folders), foreign to the others.
+  const std::string both = "kpis.json, notes.txt";
+  const std::vector<std::tuple<std::string, std::string, std::string>> commands = {
+      {"replay", "replay " + Quote(scratch_ / "rec.csv") + out, "notes.txt"},
+      {"rerun", "rerun " + Quote(scratch_ / "orig") + out, "notes.txt"},
+      {"fdi-eval", "fdi-eval --no-figure" + out, both},
+      {"campaign", "campaign" + out, both},
+      {"soak", "soak" + out, both},
+      {"tune-pi", "tune-pi " + scen + out, both},
+      {"lstm dataset", "lstm dataset" + out, both},
+  };
+  for (const auto& [command, args, foreign] : commands) {
+    SCOPED_TRACE(args);
+    ExpectRefused(Run(args), command, foreign, before);
+  }
+  // lstm pipeline's dataset folder is --work (a run's kpis.json is foreign there too).
+  const CliResult work = Run("lstm pipeline --out " + Quote(scratch_ / "m.json") + " --work " + Quote(Out()));
+  EXPECT_EQ(work.exit_code, 2) << work.err;
+  EXPECT_TRUE(Has(work.err, "hrsg: error: --work " + Out().string() + " holds files hrsg lstm dataset did not write: "
+                            "kpis.json, notes.txt"))
+      << work.err;
+  EXPECT_EQ(Snapshot(Out()), before);
 }
 
 TEST_F(OutFolder, RunNoReportIntoAFolderWithAnOlderReportRemovesIt) {
