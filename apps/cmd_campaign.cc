@@ -4,6 +4,7 @@
 #include <memory>
 
 #include "apps/commands.h"
+#include "apps/out_folder.h"
 #include "scenarios/scenario.h"
 #include "studies/campaign.h"
 
@@ -12,6 +13,7 @@ namespace hrsg::apps {
 void RegisterCampaign(CLI::App& app) {
   {
     auto opt = std::make_shared<studies::CampaignOptions>();
+    auto force = std::make_shared<bool>(false);
     auto* cmd = app.add_subcommand(
         "campaign", "Randomized fault campaign: sensor, leak and tuner faults; every step checked against the invariants");
     SetExample(cmd, "hrsg campaign --scripts 10 --policies fixed:pi,simplex:pinn --out out/campaign");
@@ -43,7 +45,9 @@ void RegisterCampaign(CLI::App& app) {
         ->capture_default_str();
     auto quiet = std::make_shared<bool>(false);
     cmd->add_flag("--quiet", *quiet, "No progress lines on stderr (errors and warnings still print)");
-    cmd->callback([opt, quiet] {
+    cmd->add_flag("--force", *force, ForceHelp("campaign"));
+    cmd->callback([opt, quiet, force] {
+      PrepareOutFolder(opt->out_dir, studies::CampaignOutputs(), *force);
       const auto progress = studies::StderrProgress("campaign", "scripts", *quiet);
       studies::CampaignOptions run = *opt;
       run.progress = progress.get();
@@ -55,6 +59,7 @@ void RegisterCampaign(CLI::App& app) {
   }
   {
     auto opt = std::make_shared<studies::SoakOptions>();
+    auto force = std::make_shared<bool>(false);
     auto* cmd = app.add_subcommand("soak", "Nominal soak: fault-free days, ISA-18.2 alarm-rate and switching figures");
     SetExample(cmd, "hrsg soak --days 1 --policy simplex:pinn --out out/soak");
     cmd->add_option("--out", opt->out_dir, "Output folder (soak.json, soak.md)")->required();
@@ -75,7 +80,9 @@ void RegisterCampaign(CLI::App& app) {
         ->capture_default_str();
     auto quiet = std::make_shared<bool>(false);
     cmd->add_flag("--quiet", *quiet, "No progress lines on stderr (errors and warnings still print)");
-    cmd->callback([opt, quiet] {
+    cmd->add_flag("--force", *force, ForceHelp("soak"));
+    cmd->callback([opt, quiet, force] {
+      PrepareOutFolder(opt->out_dir, studies::SoakOutputs(), *force);
       const auto progress = studies::StderrProgress("soak", "days", *quiet);
       studies::SoakOptions run = *opt;
       run.progress = progress.get();

@@ -15,9 +15,12 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 #include <nlohmann/json.hpp>
 
 #include "apps/commands.h"
+#include "apps/out_folder.h"
 #include "plant/model_file.h"
 #include "scenarios/scenario.h"
 #include "studies/progress.h"
@@ -156,6 +159,9 @@ void Train(const tuners::LstmDataset& ds, const TrainArgs& a, const std::string&
   // no file that looks like a model.
   const std::string tmp = a.out + ".tmp";
   try {
+    // The model's folder may not exist yet (lstm pipeline checked where it would be created).
+    if (const std::filesystem::path dir = std::filesystem::path(a.out).parent_path(); !dir.empty())
+      std::filesystem::create_directories(dir);
     tuners::SaveLstmModel(model, tmp);
     std::filesystem::rename(tmp, a.out);
   } catch (...) {
@@ -221,6 +227,54 @@ tuners::LstmDatasetConfig ResolveDataset(const DatasetArgs& d) {
   c.plant.model = d.model_file.empty() ? supervisor::ModelFor("truth", {}) : plant::LoadReducedModelParams(d.model_file);
   return c;
 }
+
+/// The nearest folder of `p` (itself or an ancestor) that exists: where a
+/// folder that is still to be created would be created.
+std::filesystem::path ExistingFolderOf(std::filesystem::path p) {
+  std::error_code ec;
+  p = std::filesystem::absolute(p, ec);
+  while (!p.empty() && !std::filesystem::exists(p, ec) && p.has_relative_path()) p = p.parent_path();
+  return p;
+}
+
+/// `hrsg lstm pipeline` refuses everything it can before its dataset is
+/// simulated (minutes; hours for the shipped 60 h): the dataset's settings,
+/// the splits and windows the dataset's shape allows (the rules of
+/// MakeLstmSplits), and the two paths it writes. Settings the library
+/// refuses exit 1 as they do in `lstm dataset`; a shape that cannot be
+/// split depends on the options alone and is a usage error (exit 2); a path
+/// that cannot be written is an error of the work (exit 1).
+void CheckPipeline(const tuners::LstmDatasetConfig& c, const TrainArgs& a, const std::string& work) {
+  namespace fs = std::filesystem;
+  if (const std::string e = c.Validate(); !e.empty()) throw std::invalid_argument("LstmDatasetConfig: " + e);
+  const tuners::LstmDatasetShape shape = tuners::LstmShapeOf(c);
+  if (const std::string e = tuners::LstmSplitProblem(shape, a.window, a.stride); !e.empty()) {
+    std::ostringstream m;
+    m << "--hours " << c.duration_h << " with --segment-s " << c.segment_s << ", --window " << a.window
+      << ": " << e << "; nothing was simulated";
+    throw CLI::ValidationError(m.str());
+  }
+  // A folder still to be created (the example's out/lstm/) is created where
+  // its nearest existing folder is: that one must be a writable folder.
+  auto writable = [](const std::string& option, const std::string& path, const fs::path& folder) {
+    std::error_code ec;
+    const fs::path at = ExistingFolderOf(folder);
+    if (!fs::is_directory(at, ec) || ::access(at.c_str(), W_OK) != 0)
+      throw std::runtime_error(option + " " + path + ": " + at.string() +
+                               " is not a writable folder; nothing was simulated");
+  };
+  std::error_code ec;
+  const fs::path out(a.out);
+  if (fs::is_directory(out, ec))
+    throw std::runtime_error("--out " + a.out + " is a folder; the pipeline writes a model file; nothing was simulated");
+  writable("--out", a.out, out.has_parent_path() ? out.parent_path() : fs::path("."));
+  if (!work.empty()) {
+    if (fs::exists(work, ec) && !fs::is_directory(work, ec))
+      throw std::runtime_error("--work " + work + " is a file, not a folder; nothing was simulated");
+    writable("--work", work, work);
+  }
+}
+
 
 // The dataset's segments on stderr (studies/progress.h); nothing with --quiet.
 // The clock starts now; the generator names the total with its first call
@@ -360,10 +414,13 @@ void RegisterLstm(CLI::App& app) {
       "dataset", "Simulate fault-free operation across the envelope and the optimal gains of every segment's operating point");
   SetExample(dataset, "hrsg lstm dataset --hours 1 --out out/lstm/dataset");
   dataset->add_option("--out", *ds_out, "output folder (features.csv, segments.csv)")->required();
+  auto ds_force = std::make_shared<bool>(false);
+  dataset->add_flag("--force", *ds_force, ForceHelp("lstm dataset"));
   AddDatasetOptions(dataset, *ds_args);
   auto ds_quiet = std::make_shared<bool>(false);
   dataset->add_flag("--quiet", *ds_quiet, "No progress lines on stderr (errors and warnings still print)");
-  dataset->callback([ds_args, ds_out, ds_quiet] {
+  dataset->callback([ds_args, ds_out, ds_quiet, ds_force] {
+    PrepareOutFolder(*ds_out, tuners::LstmDatasetOutputs(), *ds_force);
     const auto progress = studies::StderrProgress("lstm dataset", "segments", *ds_quiet);
     const tuners::LstmDataset ds =
         tuners::GenerateLstmDataset(ResolveDataset(*ds_args), SegmentProgress(progress.get()));
@@ -391,13 +448,17 @@ void RegisterLstm(CLI::App& app) {
   SetExample(pipeline, "hrsg lstm pipeline --out out/lstm/model.json --work out/lstm/dataset");
   pipeline->add_option("--out", pl->out, "model file to write")->capture_default_str()->required();
   pipeline->add_option("--work", *pl_work, "also save the dataset in this folder");
+  auto pl_force = std::make_shared<bool>(false);
+  pipeline->add_flag("--force", *pl_force, ForceHelp("lstm dataset") + " (the --work folder)");
   AddDatasetOptions(pipeline, *pl_args);
   AddTrainOptions(pipeline, *pl);
   pipeline->add_flag("--quiet", pl->quiet, "No progress or epoch lines on stderr (errors and warnings still print)");
-  pipeline->callback([pl_args, pl, pl_work, pipeline] {
+  pipeline->callback([pl_args, pl, pl_work, pl_force, pipeline] {
+    const tuners::LstmDatasetConfig config = ResolveDataset(*pl_args);
+    CheckPipeline(config, *pl, *pl_work);
+    if (!pl_work->empty()) PrepareOutFolder(*pl_work, tuners::LstmDatasetOutputs(), *pl_force, {}, "--work");
     const auto progress = studies::StderrProgress("lstm dataset", "segments", pl->quiet);
-    const tuners::LstmDataset ds =
-        tuners::GenerateLstmDataset(ResolveDataset(*pl_args), SegmentProgress(progress.get()));
+    const tuners::LstmDataset ds = tuners::GenerateLstmDataset(config, SegmentProgress(progress.get()));
     std::printf("dataset: %.1f s; targets: %s\n", ds.generation_wall_s, TargetConvergence(ds).dump().c_str());
     if (!pl_work->empty()) tuners::SaveLstmDataset(ds, *pl_work);
     Train(ds, *pl, CommandLine(pipeline), ds.generation_wall_s);
