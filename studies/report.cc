@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -25,6 +26,10 @@ std::string ReportOptions::Validate() const {
   if (gnuplot.empty()) return "gnuplot: empty (expected a program name or path)";
   if (max_points_per_trace < 100)
     return "max_points_per_trace: " + std::to_string(max_points_per_trace) + " (expected >= 100)";
+  for (const auto& h : highlight)
+    if (h.empty()) return "highlight: an empty policy name (expected policy names or 'all')";
+  if (highlight.size() > 1 && std::find(highlight.begin(), highlight.end(), "all") != highlight.end())
+    return "highlight: 'all' with other names (expected 'all' alone)";
   return {};
 }
 
@@ -238,8 +243,11 @@ double Median(std::vector<double> v) {
 
 /// The y range of a zoom panel: the median run's extremes in the window, so
 /// that one oscillating run does not flatten the others (it is clipped).
+/// With `envelope`, the extremes over all `runs` instead (the highlighted
+/// runs, none of which is to be clipped).
 std::pair<double, double> ZoomRange(const std::vector<const Run*>& runs, const std::pair<double, double>& w,
-                                    const char* col, double pad, double min_half_range, const char* ref = nullptr) {
+                                    const char* col, double pad, double min_half_range, const char* ref = nullptr,
+                                    bool envelope = false) {
   std::vector<double> lows, highs;
   for (const Run* r : runs) {
     const auto& t = r->ts.N("t_s");
@@ -257,6 +265,10 @@ std::pair<double, double> ZoomRange(const std::vector<const Run*>& runs, const s
     if (std::isfinite(lo)) lows.push_back(lo), highs.push_back(hi);
   }
   double lo = Median(lows), hi = Median(highs);
+  if (envelope && !lows.empty()) {
+    lo = *std::min_element(lows.begin(), lows.end());
+    hi = *std::max_element(highs.begin(), highs.end());
+  }
   if (!std::isfinite(lo)) return {0.0, 1.0};
   const double p = std::max(pad * (hi - lo), 1e-6);
   return {lo - p, hi + p};
@@ -265,6 +277,52 @@ std::pair<double, double> ZoomRange(const std::vector<const Run*>& runs, const s
 /// Line width of the i-th of n overlaid runs: earlier runs wider, so that
 /// identical traces show as a core inside a halo.
 std::string Width(size_t i, size_t n) { return Num(1.3 + 0.35 * static_cast<double>(n - 1 - i), 3); }
+
+/// Points per trace of the figures a reader sees only on demand (each run's
+/// own, folded away) and of the grey traces behind the highlighted ones: an
+/// eighth of --max-points (250 of the default 2000), at least 100. The
+/// min/max decimation keeps their peaks and envelopes; the page of the paper
+/// scenario under all 22 policies shrinks from 12 MB to the size stated in
+/// docs/report.md, most of which these figures were.
+size_t SecondaryPoints(size_t max_points) { return std::max<size_t>(100, max_points / 8); }
+
+/// How each run of a scenario is drawn in the overlaid figures: its style if
+/// highlighted (styles in run order, so the first six differ in colour), or
+/// none (thin grey, behind the highlighted ones).
+using RunStyles = std::map<const Run*, std::optional<LineStyle>>;
+
+/// The runs of `runs` that are highlighted in `styles`, in order.
+std::vector<const Run*> Highlighted(const std::vector<const Run*>& runs, const RunStyles& styles) {
+  std::vector<const Run*> out;
+  for (const Run* r : runs)
+    if (const auto it = styles.find(r); it != styles.end() && it->second) out.push_back(r);
+  return out;
+}
+
+/// The plot clauses of the runs' traces `blocks` (one per run): the muted
+/// ones first (thin grey, one key entry for all), then the highlighted ones
+/// on top in their styles, each with `label(run)` as its key entry.
+std::string RunClauses(const std::vector<const Run*>& runs, const std::vector<std::string>& blocks,
+                       const RunStyles& styles, bool key, const std::function<std::string(const Run&)>& label) {
+  std::string p;
+  size_t muted = 0, shown = 0;
+  for (size_t i = 0; i < runs.size(); ++i) {
+    if (styles.at(runs[i])) continue;
+    p += ", " + blocks[i] + " using 1:2 with lines lw 0.9 lc rgb '" + kMutedColor + "' notitle";
+    ++muted;
+  }
+  if (key && muted > 0)
+    p += ", NaN with lines lw 0.9 lc rgb '" + std::string(kMutedColor) + "' title " +
+         Gp(std::to_string(muted) + (muted == 1 ? " other policy" : " other policies") + " (grey)");
+  const size_t n = runs.size() - muted;
+  for (size_t i = 0; i < runs.size(); ++i) {
+    const auto& st = styles.at(runs[i]);
+    if (!st) continue;
+    p += ", " + blocks[i] + " using 1:2 with lines lw " + Width(shown++, n) + " dt " + st->dash + " lc rgb '" +
+         st->color + "' " + (key ? "title " + Gp(label(*runs[i])) : std::string("notitle"));
+  }
+  return p;
+}
 
 /// Title and axis ranges of a figure's lower zoom panel on [t0, t1] x [ylo, yhi].
 void ZoomPanelAxes(Script& s, const std::pair<double, double>& zoom, double ylo, double yhi) {
@@ -277,7 +335,7 @@ void ZoomPanelAxes(Script& s, const std::pair<double, double>& zoom, double ylo,
 
 /// Fig. 6: outlet temperature of every run of one scenario against the
 /// setpoint and its +-1 C band; the full run, then a zoom on the fault.
-void TemperatureFigure(Script& s, const std::vector<const Run*>& runs, const fs::path& file) {
+void TemperatureFigure(Script& s, const std::vector<const Run*>& runs, const RunStyles& styles, const fs::path& file) {
   const Run& r0 = *runs.front();
   const auto& t = r0.ts.N("t_s");
   std::vector<double> lo = r0.ts.N("r_c"), hi = lo;
@@ -288,24 +346,32 @@ void TemperatureFigure(Script& s, const std::vector<const Run*>& runs, const fs:
   const std::string band = s.Block(t, {lo, hi});
   const std::string ref = s.Block(t, {r0.ts.N("r_c")});
   std::vector<std::string> ys;
-  for (const Run* r : runs) ys.push_back(s.Block(r->ts.N("t_s"), {r->ts.N("y_c")}));
+  const size_t full = s.max_points();
+  for (const Run* r : runs) {
+    s.set_max_points(styles.at(r) ? full : SecondaryPoints(full));
+    ys.push_back(s.Block(r->ts.N("t_s"), {r->ts.N("y_c")}));
+  }
+  s.set_max_points(full);
   auto plot = [&](bool key) {
     std::string p = "plot " + band + " using 1:2:3 with filledcurves fc rgb '#cfe2f3' " +
                     (key ? "title 'setpoint ±1 °C band'" : "notitle") + ", " + ref +
                     " using 1:2 with lines dt 2 lw 1.8 lc rgb '#000000' " + (key ? "title 'setpoint r'" : "notitle");
-    for (size_t i = 0; i < runs.size(); ++i)
-      p += ", " + ys[i] + " using 1:2 with lines lw " + Width(i, runs.size()) + " lc rgb '" + PolicyColor(i) + "' " +
-           (key ? "title " + Gp(runs[i]->policy) : std::string("notitle"));
-    return p + "\n";
+    return p + RunClauses(runs, ys, styles, key, [](const Run& r) { return r.policy; }) + "\n";
   };
+  const std::vector<const Run*> shown = Highlighted(runs, styles);
+  const bool subset = shown.size() < runs.size();
   if (zoom) s << "set multiplot layout 2,1\n";
   s << "set title " + Gp("Outlet temperature y against setpoint r — " + r0.scenario) + " font ',15'\n";
   s << "set xlabel 'time t [s]'\nset ylabel 'outlet temperature y [°C]'\n";
   s << "set xrange [0:" + Num(r0.t_end) + "]\n";
+  if (subset) {  // the full run's axis follows the coloured runs too; a grey one beyond it is clipped
+    const auto [ylo, yhi] = ZoomRange(shown, {r0.ts.N("t_s").front(), r0.t_end}, "y_c", 0.1, 1.3, "r_c", true);
+    s << "set yrange [" + Num(ylo) + ":" + Num(yhi) + "]\n";
+  }
   LeakOnsetMarker(s, FirstLeakTime(r0));
   s << plot(true);
   if (zoom) {
-    const auto [ylo, yhi] = ZoomRange(runs, *zoom, "y_c", 0.1, 1.3, "r_c");
+    const auto [ylo, yhi] = ZoomRange(subset ? shown : runs, *zoom, "y_c", 0.1, 1.3, "r_c", subset);
     ZoomPanelAxes(s, *zoom, ylo, yhi);
     s << plot(false);
   }
@@ -314,32 +380,41 @@ void TemperatureFigure(Script& s, const std::vector<const Run*>& runs, const fs:
 
 /// Fig. 7: the valve command of every run of one scenario, with the true
 /// leak; the full run, then a zoom on the fault.
-void ValveFigure(Script& s, const std::vector<const Run*>& runs, const fs::path& file) {
+void ValveFigure(Script& s, const std::vector<const Run*>& runs, const RunStyles& styles, const fs::path& file) {
   const Run& r0 = *runs.front();
   const auto zoom = ZoomWindow(r0);
   s.Begin(file, 1150, zoom ? 860 : 500);
   std::vector<std::string> us;
-  for (const Run* r : runs) us.push_back(s.Block(r->ts.N("t_s"), {r->ts.N("u_cmd_kg_s")}));
+  const size_t full = s.max_points();
+  for (const Run* r : runs) {
+    s.set_max_points(styles.at(r) ? full : SecondaryPoints(full));
+    us.push_back(s.Block(r->ts.N("t_s"), {r->ts.N("u_cmd_kg_s")}));
+  }
+  s.set_max_points(full);
   std::string leak;
   if (r0.ts.Has("leak_true_kg_s")) leak = s.Block(r0.ts.N("t_s"), {r0.ts.N("leak_true_kg_s")});
   auto plot = [&](bool key) {
-    std::string p = "plot ";
-    for (size_t i = 0; i < runs.size(); ++i)
-      p += std::string(i ? ", " : "") + us[i] + " using 1:2 with lines lw " + Width(i, runs.size()) + " lc rgb '" +
-           PolicyColor(i) + "' " + (key ? "title " + Gp("u — " + runs[i]->policy) : std::string("notitle"));
+    // RunClauses starts each clause with ", ": the first one drops it.
+    std::string p = "plot " + RunClauses(runs, us, styles, key, [](const Run& r) { return "u — " + r.policy; }).substr(2);
     if (!leak.empty())
       p += ", " + leak + " using 1:2 with lines dt 2 lw 2 lc rgb '#000000' " +
            (key ? "title 'true leak f'" : "notitle");
     return p + "\n";
   };
+  const std::vector<const Run*> shown = Highlighted(runs, styles);
+  const bool subset = shown.size() < runs.size();
   if (zoom) s << "set multiplot layout 2,1\n";
   s << "set title " + Gp("Spray valve command u — " + r0.scenario) + " font ',15'\n";
   s << "set xlabel 'time t [s]'\nset ylabel 'valve command u, leak f [kg/s]'\n";
   s << "set xrange [0:" + Num(r0.t_end) + "]\n";
+  if (subset) {
+    auto [ylo, yhi] = ZoomRange(shown, {r0.ts.N("t_s").front(), r0.t_end}, "u_cmd_kg_s", 0.1, 0.0, nullptr, true);
+    s << "set yrange [" + Num(std::min(ylo, 0.0)) + ":" + Num(yhi) + "]\n";
+  }
   LeakOnsetMarker(s, FirstLeakTime(r0));
   s << plot(true);
   if (zoom) {
-    auto [ylo, yhi] = ZoomRange(runs, *zoom, "u_cmd_kg_s", 0.1, 0.0);
+    auto [ylo, yhi] = ZoomRange(subset ? shown : runs, *zoom, "u_cmd_kg_s", 0.1, 0.0, nullptr, subset);
     ylo = std::min(ylo, 0.0);
     ZoomPanelAxes(s, *zoom, ylo, yhi);
     s << plot(false);
@@ -594,11 +669,12 @@ void TimelineFigure(Script& s, const std::vector<const Run*>& runs, const std::v
 // ---------------------------------------------------------------- KPI table
 
 struct KpiColumn {
-  std::string header;                                      ///< with unit
+  std::string header;                                      ///< with unit, never a raw kpis.json key
   std::function<std::optional<double>(const Run&)> value;  ///< empty: "—"
   int decimals;
   bool lower_is_better;
   std::function<std::string(const Run&)> text{};           ///< overrides value when set
+  std::string group{};                                     ///< the header row above (Table 3, response, ...)
 };
 
 /// A KPI: a JSON number, or "NaN"/"Infinity"/"-Infinity" (json_rule.h, T37).
@@ -607,61 +683,126 @@ std::optional<double> JsonNumber(const ordered_json& j, const std::string& key) 
   return formats::DoubleFromJson(j[key]);
 }
 
+/// A header for a kpis.json key the table has no name for: words, and the
+/// unit of its suffix in brackets ("sizing_time_s" -> "sizing time [s]"),
+/// so that a new KPI shows up legibly before it is given a name here.
+std::string HeaderOfKey(const std::string& key) {
+  static const std::pair<const char*, const char*> kUnits[] = {
+      {"_kg_s", "kg/s"}, {"_kg", "kg"}, {"_c_s", "°C s"}, {"_c", "°C"}, {"_s", "s"}, {"_pct", "%"}};
+  std::string stem = key, unit;
+  for (const auto& [suffix, u] : kUnits)
+    if (key.size() > std::strlen(suffix) && key.ends_with(suffix)) {
+      stem = key.substr(0, key.size() - std::strlen(suffix));
+      unit = u;
+      break;
+    }
+  std::replace(stem.begin(), stem.end(), '_', ' ');
+  return unit.empty() ? stem : stem + " [" + unit + "]";
+}
+
+/// The time each tuner was active, as shares of the run, largest first
+/// ("pinn 81 %, pi 19 %"): one column instead of one per tuner.
+std::string ActiveShares(const Run& r) {
+  if (!r.kpis.contains("time_active_s") || !r.kpis["time_active_s"].is_object()) return "—";
+  std::vector<std::pair<double, std::string>> shares;
+  double total = 0.0;
+  for (const auto& [id, v] : r.kpis["time_active_s"].items()) {
+    const auto t = formats::DoubleFromJson(v);
+    if (t && std::isfinite(*t) && *t > 0.0) shares.emplace_back(*t, id), total += *t;
+  }
+  if (shares.empty() || !(total > 0.0)) return "—";
+  std::stable_sort(shares.begin(), shares.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  std::string out;
+  for (const auto& [t, id] : shares) {
+    const double pct = 100.0 * t / total;
+    if (pct < 0.5) continue;
+    out += (out.empty() ? "" : ", ") + id + " " + Fixed(pct, 0) + " %";
+  }
+  return out;
+}
+
 std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
   std::vector<KpiColumn> cols;
   auto k = [](std::string key) { return [key](const Run& r) { return JsonNumber(r.kpis, key); }; };
-  cols.push_back({"IAE [°C s]", k("iae_c_s"), 1, true});
-  cols.push_back({"MO [°C]", k("max_overshoot_c"), 3, true});
+  const std::string paper = "Table 3 of the paper", response = "response", supervisor = "supervisor",
+                    fault = "leak detection and sizing";
+  cols.push_back({"IAE [°C s]", k("iae_c_s"), 1, true, {}, paper});
+  cols.push_back({"MO [°C]", k("max_overshoot_c"), 3, true, {}, paper});
   cols.push_back({"Ts [s]", k("settling_time_s"), 0, true,
                   [](const Run& r) {
                     const auto v = JsonNumber(r.kpis, "settling_time_s");
                     if (v && formats::NonFiniteName(*v)) return std::string(formats::NonFiniteName(*v));
                     return v ? Fixed(*v, 0) : std::string("never");
-                  }});
-  cols.push_back({"CEV [(kg/s)²]", k("control_effort_variance"), 5, true});
-  bool any_under = false, any_outside = false, any_switch = false;
-  std::vector<std::string> active_ids, fault_keys;
+                  },
+                  paper});
+  cols.push_back({"CEV [(kg/s)²]", k("control_effort_variance"), 5, true, {}, paper});
+  bool any_under = false, any_outside = false, any_switch = false, any_active = false;
+  std::vector<std::string> fault_keys;
   for (const auto& r : runs) {
     any_under = any_under || r.kpis.contains("max_undershoot_c");
     any_outside = any_outside || r.kpis.contains("time_outside_5c_s");
     any_switch = any_switch || r.kpis.contains("switch_count");
-    if (r.kpis.contains("time_active_s") && r.kpis["time_active_s"].is_object())
-      for (const auto& [id, v] : r.kpis["time_active_s"].items())
-        if (std::find(active_ids.begin(), active_ids.end(), id) == active_ids.end()) active_ids.push_back(id);
+    any_active = any_active || (r.kpis.contains("time_active_s") && r.kpis["time_active_s"].is_object());
     if (r.kpis.contains("fault") && r.kpis["fault"].is_object())
       for (const auto& [key, v] : r.kpis["fault"].items())
         if (std::find(fault_keys.begin(), fault_keys.end(), key) == fault_keys.end()) fault_keys.push_back(key);
   }
-  if (any_under) cols.push_back({"max undershoot [°C]", k("max_undershoot_c"), 3, true});
-  if (any_outside) cols.push_back({"outside ±5 °C [s]", k("time_outside_5c_s"), 0, true});
-  if (any_switch) cols.push_back({"switches", k("switch_count"), 0, false});
-  for (const auto& id : active_ids)
-    cols.push_back({"active " + id + " [s]",
-                    [id](const Run& r) {
-                      return r.kpis.contains("time_active_s") ? JsonNumber(r.kpis["time_active_s"], id)
-                                                              : std::nullopt;
-                    },
-                    0, false});
-  const std::map<std::string, std::pair<std::string, int>> fault_names{
-      {"detected", {"leak detected", 0}},          {"alarm_time_s", {"alarm at [s]", 0}},
-      {"detection_delay_s", {"detection delay [s]", 0}}, {"false_alarms", {"false alarms", 0}},
-      {"f_hat_final_kg_s", {"f_hat final [kg/s]", 3}},   {"f_true_kg_s", {"f true [kg/s]", 3}}};
-  for (const auto& key : fault_keys) {
-    const auto it = fault_names.find(key);
-    const std::string header = it != fault_names.end() ? it->second.first : key;
-    const int dec = it != fault_names.end() ? it->second.second : (key.ends_with("_s") ? 0 : 3);
-    const bool lower = key == "detection_delay_s" || key == "false_alarms";
+  if (any_under) cols.push_back({"max undershoot [°C]", k("max_undershoot_c"), 3, true, {}, response});
+  if (any_outside) cols.push_back({"outside ±5 °C [s]", k("time_outside_5c_s"), 0, true, {}, response});
+  if (any_switch) cols.push_back({"switches", k("switch_count"), 0, false, {}, supervisor});
+  if (any_active)
+    cols.push_back({"time active [% of run]", [](const Run&) { return std::nullopt; }, 0, false, ActiveShares,
+                    supervisor});
+  // The fault object's fields, in this order, under names with units. Left
+  // out of the table (they stay in summary.csv and kpis.json): onset_s (the
+  // scenario's, the same in every row: it is in the caption), alarm_time_s
+  // (onset + delay), f_hat_sd_final_kg_s (shown with f_hat final as its ±)
+  // and f_true_sizing_kg_s (the true leak again, unless it grows).
+  struct FaultField {
+    const char* key;
+    const char* header;
+    int decimals;
+    bool lower_is_better;
+  };
+  static const FaultField kFault[] = {{"detected", "detected", 0, false},
+                                      {"detection_delay_s", "delay [s]", 0, true},
+                                      {"false_alarms", "false alarms", 0, true},
+                                      {"alarms", "alarms", 0, false},
+                                      {"f_true_kg_s", "true f [kg/s]", 3, false},
+                                      {"f_hat_final_kg_s", "f̂ at the end [kg/s]", 3, false},
+                                      {"sizing_time_s", "sized at [s]", 0, false},
+                                      {"f_hat_sizing_kg_s", "f̂ when sized [kg/s]", 3, false}};
+  static const char* const kFaultHidden[] = {"onset_s", "alarm_time_s", "f_hat_sd_final_kg_s", "f_true_sizing_kg_s"};
+  auto fault_text = [](const std::string& key, int dec, const std::string& sd_key) {
+    return [key, dec, sd_key](const Run& r) -> std::string {
+      const ordered_json f = r.kpis.value("fault", ordered_json());
+      if (!f.is_object() || !f.contains(key) || f[key].is_null()) return "—";
+      if (f[key].is_boolean()) return f[key].get<bool>() ? "yes" : "no";
+      if (f[key].is_string() && !formats::DoubleFromJson(f[key])) return f[key].get<std::string>();
+      if (!f[key].is_number() && !f[key].is_string()) return f[key].dump();
+      const auto v = formats::DoubleFromJson(f[key]);
+      if (!v) return "—";
+      if (formats::NonFiniteName(*v)) return formats::NonFiniteName(*v);
+      std::string out = Fixed(*v, dec);
+      if (!sd_key.empty() && f.contains(sd_key)) {
+        const auto sd = formats::DoubleFromJson(f[sd_key]);
+        if (sd && std::isfinite(*sd)) out += " ± " + Fixed(*sd, dec);
+      }
+      return out;
+    };
+  };
+  auto add_fault = [&](const std::string& key, const std::string& header, int dec, bool lower) {
+    const std::string sd_key = key == "f_hat_final_kg_s" ? "f_hat_sd_final_kg_s" : "";
     cols.push_back({header, [key](const Run& r) { return JsonNumber(r.kpis.value("fault", ordered_json()), key); },
-                    dec, lower, [key, dec](const Run& r) -> std::string {
-                      const ordered_json f = r.kpis.value("fault", ordered_json());
-                      if (!f.is_object() || !f.contains(key) || f[key].is_null()) return "—";
-                      if (f[key].is_boolean()) return f[key].get<bool>() ? "yes" : "no";
-                      if (f[key].is_number()) {
-                        const double v = f[key].get<double>();
-                        return formats::NonFiniteName(v) ? std::string(formats::NonFiniteName(v)) : Fixed(v, dec);
-                      }
-                      return f[key].is_string() ? f[key].get<std::string>() : f[key].dump();
-                    }});
+                    dec, lower, fault_text(key, dec, sd_key), fault});
+  };
+  for (const auto& f : kFault)
+    if (std::find(fault_keys.begin(), fault_keys.end(), f.key) != fault_keys.end())
+      add_fault(f.key, f.header, f.decimals, f.lower_is_better);
+  for (const auto& key : fault_keys) {
+    const bool named = std::any_of(std::begin(kFault), std::end(kFault), [&](const FaultField& f) { return key == f.key; });
+    const bool hidden = std::find(std::begin(kFaultHidden), std::end(kFaultHidden), key) != std::end(kFaultHidden);
+    if (!named && !hidden) add_fault(key, HeaderOfKey(key), key.ends_with("_s") && !key.ends_with("_kg_s") ? 0 : 3, false);
   }
   return cols;
 }
@@ -673,13 +814,42 @@ std::string CellText(const KpiColumn& c, const Run& r) {
   return v ? Fixed(*v, c.decimals) : "—";
 }
 
-std::string KpiTableHtml(const std::vector<Run>& runs, const std::vector<KpiColumn>& cols) {
+/// A short sample of the run's line style, for the table's policy cell.
+std::string Swatch(const std::optional<LineStyle>& st) {
+  std::string dash;
+  if (st && st->dash != "1") {
+    dash = st->dash.substr(1, st->dash.size() - 2);  // "(9,4)" -> "9,4": gnuplot's units are about 1 px here
+    dash = " stroke-dasharray=\"" + dash + "\"";
+  }
+  return "<svg class=\"swatch\" width=\"30\" height=\"10\" aria-hidden=\"true\"><line x1=\"1\" y1=\"5\" x2=\"29\" "
+         "y2=\"5\" stroke=\"" +
+         std::string(st ? st->color : kMutedColor) + "\" stroke-width=\"" + (st ? "2.5" : "1.2") + "\"" + dash +
+         "/></svg>";
+}
+
+std::string KpiTableHtml(const std::vector<Run>& runs, const std::vector<KpiColumn>& cols, const RunStyles& styles) {
   std::ostringstream os;
-  os << "<table class=\"kpi\" id=\"kpi-table\">\n<thead><tr><th>scenario</th><th>policy</th>";
+  os << "<table class=\"kpi\" id=\"kpi-table\">\n<thead>";
+  // The group row: Table 3, response, supervisor, leak detection.
+  // One scenario: its name is in the heading, not in every row.
+  bool one_scenario = true;
+  for (const auto& r : runs) one_scenario = one_scenario && r.scenario == runs.front().scenario;
+  os << "<tr><th colspan=\"" << (one_scenario ? 1 : 2) << "\" class=\"group\"></th>";
+  for (size_t c = 0; c < cols.size();) {
+    size_t e = c;
+    while (e < cols.size() && cols[e].group == cols[c].group) ++e;
+    os << "<th colspan=\"" << (e - c) << "\" class=\"group\">" << HtmlEscape(cols[c].group) << "</th>";
+    c = e;
+  }
+  os << "</tr>\n<tr>" << (one_scenario ? "" : "<th class=\"name\">scenario</th>") << "<th class=\"name\">policy</th>";
   for (const auto& c : cols) os << "<th>" << HtmlEscape(c.header) << "</th>";
   os << "</tr></thead>\n<tbody>\n";
   for (const auto& r : runs) {
-    os << "<tr class=\"run\"><td>" << HtmlEscape(r.scenario) << "</td><td>" << HtmlEscape(r.policy) << "</td>";
+    const auto st = styles.find(&r);
+    os << "<tr class=\"run\">";
+    if (!one_scenario) os << "<td class=\"name\">" << HtmlEscape(r.scenario) << "</td>";
+    os << "<td class=\"name\">" << Swatch(st == styles.end() ? std::nullopt : st->second) << HtmlEscape(r.policy)
+       << "</td>";
     for (const auto& c : cols) {
       bool best = false;
       const auto v = c.value(r);
@@ -817,6 +987,74 @@ RunIndex IndexRuns(const std::vector<Run>& runs, std::vector<std::string>& notes
   return index;
 }
 
+/// The policy name without a variant's "@LABEL" (compare --policy-file).
+std::string BasePolicy(const std::string& policy) { return policy.substr(0, policy.find('@')); }
+
+/// Which runs of each scenario are drawn in colour (ReportOptions::highlight)
+/// and in which style, with one line per scenario for ReportResult.
+/// @throws std::runtime_error for a highlighted name no run has.
+RunStyles ChooseStyles(const RunIndex& index, const std::vector<std::string>& highlight,
+                       std::vector<std::string>& described) {
+  RunStyles styles;
+  const bool all = highlight.size() == 1 && highlight[0] == "all";
+  for (const auto& name : highlight) {
+    if (all) break;
+    bool found = false;
+    for (const auto& [sc, rs] : index.by_scenario)
+      for (const Run* r : rs) found = found || r->policy == name;
+    if (!found) {
+      std::string known;
+      for (const auto& sc : index.scenarios)
+        for (const Run* r : index.by_scenario.at(sc))
+          if (known.find("'" + r->policy + "'") == std::string::npos)
+            known += (known.empty() ? "'" : ", '") + r->policy + "'";
+      throw std::runtime_error("report: --highlight: no run has the policy '" + name + "' (the runs': " + known + ")");
+    }
+  }
+  for (const auto& sc : index.scenarios) {
+    const std::vector<const Run*>& rs = index.by_scenario.at(sc);
+    std::vector<char> on(rs.size(), 0);
+    if (all || (highlight.empty() && rs.size() <= kDefaultHighlights)) {
+      on.assign(rs.size(), 1);
+    } else if (!highlight.empty()) {
+      for (size_t i = 0; i < rs.size(); ++i)
+        on[i] = std::find(highlight.begin(), highlight.end(), rs[i]->policy) != highlight.end();
+    } else {
+      // The default: the recommendation, the baseline, then by IAE.
+      auto iae = [&](size_t i) {
+        const auto v = rs[i]->kpis.contains("iae_c_s") ? formats::DoubleFromJson(rs[i]->kpis["iae_c_s"]) : std::nullopt;
+        return v && std::isfinite(*v) ? *v : std::numeric_limits<double>::infinity();
+      };
+      std::vector<size_t> order(rs.size());
+      for (size_t i = 0; i < rs.size(); ++i) order[i] = i;
+      std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return iae(a) < iae(b); });
+      for (size_t i = 0; i < rs.size(); ++i)
+        for (const char* rec : kRecommendedPolicies) on[i] = on[i] || BasePolicy(rs[i]->policy) == rec;
+      for (size_t i : order)
+        if (rs[i]->policy.starts_with("fixed:")) {
+          on[i] = 1;
+          break;
+        }
+      size_t count = static_cast<size_t>(std::count(on.begin(), on.end(), 1));
+      for (size_t i : order)
+        if (count < kDefaultHighlights && !on[i]) on[i] = 1, ++count;
+    }
+    std::string line = sc + ":";
+    size_t k = 0;
+    for (size_t i = 0; i < rs.size(); ++i) {
+      if (on[i]) {
+        styles[rs[i]] = PolicyStyle(k++);
+        line += (k == 1 ? " " : ", ") + rs[i]->policy;
+      } else {
+        styles[rs[i]] = std::nullopt;
+      }
+    }
+    if (k == 0) line += " none";
+    described.push_back(line);
+  }
+  return styles;
+}
+
 /// The figures of the page, in page order, with the one gnuplot script that
 /// draws them all, and where each is shown.
 struct FigureSet {
@@ -866,11 +1104,17 @@ EventsTable EventsTableOf(const std::vector<const Run*>& rs) {
   if (num == 0) {
     table.html = "<p class=\"events-none\">No switches, fallbacks or alarms were logged (events.csv is empty).</p>";
   } else {
-    table.html = "<div class=\"scroll\"><table class=\"events\"><thead><tr><th>#</th><th>t [s]</th><th>policy</th>"
+    // A comparison logs hundreds of events (8000 px of table for 22
+    // policies): past a screenful they are folded away like the runs' figures.
+    table.html = "<details class=\"events\"" + std::string(num <= 12 ? " open" : "") + "><summary>" +
+                 std::to_string(num) + (num == 1 ? " event" : " events") +
+                 " of events.csv, numbered as on the timeline</summary>\n"
+                 "<div class=\"scroll\"><table class=\"events\"><thead><tr><th>#</th><th>t [s]</th><th>policy</th>"
                  "<th>kind</th><th>from → to</th><th>reason</th><th>evidence</th></tr></thead><tbody>\n" +
                  et.str() + "</tbody></table></div>";
     if (shown > 200)
       table.html += "<p>" + std::to_string(shown - 200) + " more events are in the runs' events.csv.</p>";
+    table.html += "</details>";
   }
   return table;
 }
@@ -911,21 +1155,26 @@ void DrawRunFigures(FigureSet& set, const Run& r, const fs::path& partial, std::
 /// (without an "active" column, the table alone), then each run's own.
 /// `suffix` tells its figures from another scenario's.
 void DrawScenarioFigures(FigureSet& set, const std::string& sc, const std::vector<const Run*>& rs,
-                         const std::string& suffix, const std::vector<std::string>& tuners, const fs::path& partial,
-                         std::vector<std::string>& notes) {
+                         const RunStyles& styles, const std::string& suffix, const std::vector<std::string>& tuners,
+                         const fs::path& partial, std::vector<std::string>& notes) {
+  const size_t muted = rs.size() - Highlighted(rs, styles).size();
+  const std::string grey = muted == 0 ? "" : "; " + std::to_string(muted) + " of the " + std::to_string(rs.size()) +
+                                                 " policies thin and grey (not highlighted: --highlight)";
   const std::string policies = rs.size() == 1 ? "the policy " + rs.front()->policy : "each policy";
   {
     Figure f{"temperature", FigureId("temperature", suffix), "Outlet temperature — " + sc, "", "", ""};
     f.caption = "Outlet temperature y (true, the KPIs are computed on it) under " + HtmlEscape(policies) +
-                ", the setpoint r (dashed) and its ±1 °C band; the paper's Fig. 6.";
-    TemperatureFigure(set.script, rs, partial / (f.id + ".svg"));
+                ", the setpoint r (dashed) and its ±1 °C band" + grey +
+                (muted ? "; both y axes follow the coloured runs (a grey one beyond them is clipped)" : "") +
+                ". The paper's Fig. 6.";
+    TemperatureFigure(set.script, rs, styles, partial / (f.id + ".svg"));
     AddFigure(set, set.scenario_figs[sc], f);
   }
   {
     Figure f{"valve", FigureId("valve", suffix), "Valve command — " + sc, "", "", ""};
     f.caption = "Spray valve command u_cmd under " + HtmlEscape(policies) +
-                ", with the true (unmeasured) leak flow f dashed; the paper's Fig. 7.";
-    ValveFigure(set.script, rs, partial / (f.id + ".svg"));
+                ", with the true (unmeasured) leak flow f dashed" + grey + "; the paper's Fig. 7.";
+    ValveFigure(set.script, rs, styles, partial / (f.id + ".svg"));
     AddFigure(set, set.scenario_figs[sc], f);
   }
   const EventsTable events = EventsTableOf(rs);
@@ -942,21 +1191,25 @@ void DrawScenarioFigures(FigureSet& set, const std::string& sc, const std::vecto
     AddNote(notes, "timeline skipped for " + sc + ": timeseries.csv has no 'active' column");
     set.events_html[sc] = events.html;
   }
+  // Folded away when the scenario has more than one run (ReportPage).
+  const size_t full = set.script.max_points();
+  if (rs.size() > 1) set.script.set_max_points(SecondaryPoints(full));
   for (const Run* r : rs) DrawRunFigures(set, *r, partial, notes);
+  set.script.set_max_points(full);
 }
 
 /// Every figure's gnuplot commands, scenario by scenario, into one script
 /// whose files go to a fresh `partial` folder (committed only when the whole
 /// report is written).
-FigureSet DrawFigures(const ReportRuns& loaded, const RunIndex& index, const fs::path& partial, size_t max_points,
-                      std::vector<std::string>& notes) {
+FigureSet DrawFigures(const ReportRuns& loaded, const RunIndex& index, const RunStyles& styles,
+                      const fs::path& partial, size_t max_points, std::vector<std::string>& notes) {
   std::error_code ec;
   fs::remove_all(partial, ec);
   fs::create_directories(partial);
   FigureSet set(max_points);
   for (const auto& sc : index.scenarios)
-    DrawScenarioFigures(set, sc, index.by_scenario.at(sc), loaded.comparison ? Slug(sc) : "", index.tuners, partial,
-                        notes);
+    DrawScenarioFigures(set, sc, index.by_scenario.at(sc), styles, loaded.comparison ? Slug(sc) : "", index.tuners,
+                        partial, notes);
   return set;
 }
 
@@ -976,10 +1229,26 @@ std::vector<KpiColumn> WriteKpiTable(const std::vector<Run>& runs, const fs::pat
   return cols;
 }
 
+/// The leak onsets of the scenarios (kpis.json fault.onset_s), which the
+/// table leaves out since every row of a scenario has the same.
+std::string OnsetNote(const std::vector<Run>& runs) {
+  std::map<std::string, double> onset;
+  std::vector<std::string> order;
+  for (const auto& r : runs) {
+    const auto v = JsonNumber(r.kpis.value("fault", ordered_json()), "onset_s");
+    if (v && std::isfinite(*v) && !onset.count(r.scenario)) onset[r.scenario] = *v, order.push_back(r.scenario);
+  }
+  if (order.empty()) return {};
+  std::string out = "Leak onset: ";
+  for (size_t i = 0; i < order.size(); ++i)
+    out += (i ? ", " : "") + HtmlEscape(order[i]) + " t = " + Fixed(onset[order[i]], 0) + " s";
+  return out + ". ";
+}
+
 /// The page: what was drawn from where, the contents, the notes, the KPI
 /// table, then per scenario its figures (and events table) and its runs'.
-std::string ReportPage(const fs::path& dir, const ReportRuns& loaded, const RunIndex& index, const FigureSet& set,
-                       const std::vector<KpiColumn>& cols, const std::vector<std::string>& notes) {
+std::string ReportPage(const fs::path& dir, const ReportRuns& loaded, const RunIndex& index, const RunStyles& styles,
+                       const FigureSet& set, const std::vector<KpiColumn>& cols, const std::vector<std::string>& notes) {
   const std::vector<Run>& runs = loaded.runs;
   std::ostringstream h;
   const std::string title = loaded.comparison ? "hrsg comparison report" : "hrsg run report — " +
@@ -994,29 +1263,50 @@ std::string ReportPage(const fs::path& dir, const ReportRuns& loaded, const RunI
   if (index.tuners.empty()) h << "none";
   h << ". Every figure is also a standalone SVG in <code>figures/</code>.</p>\n";
   h << "<nav><b>Contents</b><ul>\n<li><a href=\"#fig-kpi_table\">KPI table (Table 3)</a></li>\n";
-  for (const auto& f : set.figures) h << "<li><a href=\"#fig-" << f.id << "\">" << HtmlEscape(f.title) << "</a></li>\n";
+  for (const auto& sc : index.scenarios) {
+    for (size_t i : set.scenario_figs.at(sc))
+      h << "<li><a href=\"#fig-" << set.figures[i].id << "\">" << HtmlEscape(set.figures[i].title) << "</a></li>\n";
+    std::string run_links;
+    for (const Run* r : index.by_scenario.at(sc))
+      if (const auto it = set.run_figs.find(r); it != set.run_figs.end() && !it->second.empty())
+        run_links += std::string(run_links.empty() ? "" : " · ") + "<a href=\"#run-" +
+                     HtmlEscape(r->slug.empty() ? "run" : r->slug) + "\">" + HtmlEscape(r->policy) + "</a>";
+    if (!run_links.empty()) h << "<li>Runs of " << HtmlEscape(sc) << ": " << run_links << "</li>\n";
+  }
   h << "</ul></nav>\n";
   if (!notes.empty()) {
     h << "<div class=\"notes\" id=\"notes\"><b>Not shown</b> (absent from the run files):<ul>\n";
     for (const auto& n : notes) h << "<li>" << HtmlEscape(n) << "</li>\n";
     h << "</ul></div>\n";
   }
-  h << "<h2>Key performance indicators</h2>\n<figure class=\"report-figure\" id=\"fig-kpi_table\" "
+  h << "<h2>Key performance indicators" << (index.scenarios.size() == 1 ? " — " + HtmlEscape(index.scenarios[0]) : "")
+    << "</h2>\n<figure class=\"report-figure\" id=\"fig-kpi_table\" "
        "data-figure=\"kpi_table\">\n<div class=\"scroll\">"
-    << KpiTableHtml(runs, cols)
+    << KpiTableHtml(runs, cols, styles)
     << "</div>\n<figcaption>The paper's Table 3 (IAE, maximum overshoot MO, settling time Ts into ±1 °C, "
        "control-effort variance CEV), computed from the KPI start time of each scenario, plus the columns the "
-       "runs provide (undershoot, switches, time active per tuner, fault detection). Bold: best of the scenario. "
-       "<a href=\"figures/kpi_table.svg\">SVG</a></figcaption>\n</figure>\n";
+       "runs provide (undershoot, switches, each tuner's share of the run, leak detection: delay from the onset, "
+       "f̂ with its σ at the end). Bold: best of the scenario. The line beside a policy is its style in the "
+       "figures (grey: not highlighted). Every KPI under its kpis.json key: summary.csv, docs/outputs.md. "
+    << OnsetNote(runs) << "<a href=\"figures/kpi_table.svg\">SVG</a></figcaption>\n</figure>\n";
   for (const auto& sc : index.scenarios) {
     h << "<h2>Scenario " << HtmlEscape(sc) << "</h2>\n";
     for (size_t i : set.scenario_figs.at(sc)) h << FigureHtml(set.figures[i]);
     if (const auto it = set.events_html.find(sc); it != set.events_html.end()) h << it->second << "\n";
+    // Each run's own figures are folded away: with 20 runs they are 40
+    // figures, which the reader opens one run at a time (a comparison of
+    // one run shows them open).
+    const bool fold = index.by_scenario.at(sc).size() > 1;
     for (const Run* r : index.by_scenario.at(sc)) {
       const auto it = set.run_figs.find(r);
       if (it == set.run_figs.end() || it->second.empty()) continue;
-      h << "<h3>Run " << HtmlEscape(r->policy) << "</h3>\n";
+      std::string kinds;
+      for (size_t i : it->second) kinds += (kinds.empty() ? "" : " and ") + set.figures[i].kind;
+      h << "<details class=\"run-figures\" id=\"run-" << HtmlEscape(r->slug.empty() ? "run" : r->slug) << "\""
+        << (fold ? "" : " open") << "><summary><h3>Run " << HtmlEscape(r->policy) << "</h3> <span>("
+        << HtmlEscape(kinds) << ")</span></summary>\n";
       for (size_t i : it->second) h << FigureHtml(set.figures[i]);
+      h << "</details>\n";
     }
   }
   h << "<p class=\"meta\">Written by <code>hrsg report</code> (docs/report.md) from kpis.json, timeseries.csv and "
@@ -1039,12 +1329,14 @@ ReportResult WriteReport(const fs::path& dir, const ReportOptions& options) {
   result.html = html_path;
   result.runs = static_cast<int>(loaded.runs.size());
   const RunIndex index = IndexRuns(loaded.runs, result.notes);
+  const RunStyles styles = ChooseStyles(index, options.highlight, result.highlighted);
   // Figures, rendered by one gnuplot process into a partial folder; then the KPI table's SVG beside them.
   const fs::path partial = dir / "figures.partial";
-  FigureSet set = DrawFigures(loaded, index, partial, static_cast<size_t>(options.max_points_per_trace), result.notes);
+  FigureSet set =
+      DrawFigures(loaded, index, styles, partial, static_cast<size_t>(options.max_points_per_trace), result.notes);
   RenderFigures(gnuplot, set.script, partial, set.figures);
   const std::vector<KpiColumn> cols = WriteKpiTable(loaded.runs, partial, result.notes);
-  const std::string page = ReportPage(dir, loaded, index, set, cols, result.notes);
+  const std::string page = ReportPage(dir, loaded, index, styles, set, cols, result.notes);
 
   // Commit: figures first, the page last (its presence marks a complete report).
   result.figures = CommitFigures(dir, partial, set.figures);

@@ -32,16 +32,35 @@ struct ReportOptions {
   /// decimated (constant runs collapsed, then min/max per time bucket, so
   /// peaks survive).
   int max_points_per_trace{2000};
+  /// The policies drawn in colour in the overlaid figures (temperature,
+  /// valve); the others are drawn thin and grey behind them, and the zoom
+  /// panels' y range follows the coloured ones. Names as in kpis.json
+  /// ("transient:pinn", "fixed:pi@tuned"); {"all"}: every run in colour.
+  /// Empty: per scenario, every run if it has at most kDefaultHighlights,
+  /// else the recommended policies (kRecommendedPolicies) and the fixed:*
+  /// run of lowest IAE (the baseline a seed sweep pairs against), then the
+  /// lowest IAE until kDefaultHighlights are coloured. A name no run has is
+  /// refused.
+  std::vector<std::string> highlight;
 
   /// Empty if valid, else "field: value (expected ...)".
   std::string Validate() const;
 };
+
+/// Runs a scenario can show all in colour by default [-]: the six base
+/// colours of the palette, every one solid (docs/report.md).
+inline constexpr size_t kDefaultHighlights = 6;
+/// The recommendation of docs/supervisor.md (issue 19's comparison):
+/// transient:pinn where IAE matters, transient:pinn+lstm where overshoot does.
+inline constexpr const char* kRecommendedPolicies[] = {"transient:pinn", "transient:pinn+lstm"};
 
 struct ReportResult {
   std::filesystem::path html;                 ///< DIR/report.html
   std::vector<std::filesystem::path> figures;  ///< DIR/figures/*.svg, in page order
   std::vector<std::string> notes;              ///< what was skipped, and why
   int runs{0};                                ///< runs drawn
+  /// The policies drawn in colour, "scenario: p1, p2, ..." per scenario.
+  std::vector<std::string> highlighted;
 };
 
 /// Writes DIR/report.html and DIR/figures/ (replacing older ones). Any older

@@ -222,6 +222,32 @@ const char* const kPolicyColors[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728",
 
 std::string PolicyColor(size_t i) { return kPolicyColors[i % std::size(kPolicyColors)]; }
 
+namespace {
+// Okabe & Ito (2008), "Color Universal Design": distinguishable under the
+// common colour-vision deficiencies. Their yellow (#f0e442) is left out (it
+// nearly vanishes on white) and their black too (the setpoint and the true
+// leak are drawn black). Blue and vermillion first: the pair that differs
+// most for every deficiency.
+const char* const kPolicyBaseColors[] = {"#0072b2", "#d55e00", "#009e73", "#cc79a7", "#e69f00", "#56b4e9"};
+// Solid, dashed, dotted, dash-dot [gnuplot dash segments, in line widths]:
+// four patterns still told apart at the 1.3-2 px widths of the figures.
+const char* const kPolicyDashes[] = {"1", "(9,4)", "(2,3)", "(10,3,2,3)"};
+}  // namespace
+
+size_t PolicyStyleCount() { return std::size(kPolicyBaseColors) * std::size(kPolicyDashes); }
+
+LineStyle PolicyStyle(size_t i) {
+  const size_t nc = std::size(kPolicyBaseColors), nd = std::size(kPolicyDashes);
+  return {kPolicyBaseColors[i % nc], kPolicyDashes[(i / nc) % nd]};
+}
+
+std::string SvgRgb(const std::string& hex) {
+  char buf[32];
+  const long v = std::strtol(hex.c_str() + 1, nullptr, 16);
+  std::snprintf(buf, sizeof buf, "rgb(%3ld, %3ld, %3ld)", (v >> 16) & 255, (v >> 8) & 255, v & 255);
+  return buf;
+}
+
 // ---------------------------------------------------------------- gnuplot process
 
 std::optional<fs::path> FindProgram(const std::string& name) {
@@ -287,6 +313,34 @@ fs::path RequireGnuplot(const std::string& name, const std::string& skip_flag) {
   return *gnuplot;
 }
 
+std::string StripEmptyGroups(const std::string& svg) {
+  std::string out;
+  out.reserve(svg.size());
+  size_t i = 0;
+  while (i < svg.size()) {
+    const size_t g = svg.find("<g ", i);
+    if (g == std::string::npos) break;
+    const size_t close = svg.find('>', g);
+    if (close == std::string::npos || svg[close - 1] == '/') {
+      out.append(svg, i, (close == std::string::npos ? svg.size() : close + 1) - i);
+      i = close == std::string::npos ? svg.size() : close + 1;
+      continue;
+    }
+    size_t k = close + 1;
+    while (k < svg.size() && (svg[k] == ' ' || svg[k] == '\t' || svg[k] == '\n' || svg[k] == '\r')) ++k;
+    if (svg.compare(k, 4, "</g>") == 0) {
+      out.append(svg, i, g - i);  // drop "<g ...> </g>" and the line break after it
+      i = k + 4;
+      if (i < svg.size() && svg[i] == '\n') ++i;
+    } else {
+      out.append(svg, i, close + 1 - i);
+      i = close + 1;
+    }
+  }
+  out.append(svg, i, std::string::npos);
+  return out;
+}
+
 void RenderFigures(const fs::path& gnuplot, const Script& script, const fs::path& partial,
                    std::vector<Figure>& figures) {
   if (figures.empty()) return;
@@ -300,7 +354,7 @@ void RenderFigures(const fs::path& gnuplot, const Script& script, const fs::path
     const fs::path p = partial / (f.id + ".svg");
     if (!fs::is_regular_file(p) || fs::file_size(p) == 0)
       throw std::runtime_error("report: gnuplot did not write " + p.string());
-    std::string svg = ReadText(p);
+    std::string svg = StripEmptyGroups(ReadText(p));
     ReplaceAll(svg, "<title>Gnuplot</title>", "<title>" + HtmlEscape(f.title) + "</title>");
     supervisor::WriteFileAtomically(p, svg);
     f.svg = InlineSvg(std::move(svg), "f-" + f.id, f.title);
@@ -324,10 +378,15 @@ figcaption{font-size:0.92em;color:#444;margin-top:6px}figcaption a{color:#1f5fa8
 table{border-collapse:collapse;font-size:0.9em;background:#fff}
 th,td{border:1px solid #d9d9d9;padding:4px 8px;text-align:right;white-space:nowrap}
 th{background:#e8eef6}td:nth-child(-n+2),th:nth-child(-n+2){text-align:left}
+table.kpi td,table.kpi th{text-align:right}table.kpi td.name,table.kpi th.name{text-align:left}
 td.best{font-weight:bold;background:#e5f5e0}
 table.sweep td:nth-child(2){text-align:right}table.sweep tr.baseline td{font-style:italic}
 td.better{background:#e5f5e0}td.worse{background:#fde0dd}
 .scroll{overflow-x:auto}
+details.run-figures{margin:6px 0}details.run-figures>summary{cursor:pointer;padding:4px 0}
+details.run-figures>summary h3{display:inline;margin:0;font-size:1.05em}details.run-figures>summary span{color:#666;font-size:0.9em}
+details.events>summary{cursor:pointer;margin:6px 0;color:#334}
+table.kpi th.group{text-align:center;background:#d8e2ef}table.kpi svg.swatch{vertical-align:middle;margin-right:6px}
 table.events td{text-align:left;white-space:normal}table.events td.num{text-align:right}
 table.events code{font-size:0.85em;word-break:break-all}
 )";

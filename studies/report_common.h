@@ -55,7 +55,30 @@ std::vector<long> Decimate(const std::vector<double>& x, const std::vector<const
                            size_t max_points);
 
 /// The i-th policy's colour (a 22-colour cycle: one per policy of `--policies all`).
+/// The seed sweep's and fdi-eval's dot figures use it; the report's line
+/// figures use PolicyStyle.
 std::string PolicyColor(size_t i);
+
+/// A line series' style: colour and dash pattern together.
+struct LineStyle {
+  std::string color;  ///< "#rrggbb"
+  std::string dash;   ///< gnuplot dash type: "1" (solid) or "(a,b,...)"
+  bool operator==(const LineStyle&) const = default;
+};
+
+/// Distinct (colour, dash) styles before PolicyStyle repeats one:
+/// kPolicyBaseColors x kPolicyDashes.
+size_t PolicyStyleCount();
+/// The i-th highlighted policy's style: the colour cycles first (colour is
+/// the stronger cue, so the first six series differ in colour and are all
+/// solid), then the dash; no pair repeats below PolicyStyleCount() (24).
+/// Colours: Okabe & Ito's colour-blind-safe set without its yellow (too
+/// faint on white) and its black (the setpoint's), docs/report.md.
+LineStyle PolicyStyle(size_t i);
+/// The style of the policies that are not highlighted: thin, light grey.
+inline constexpr const char* kMutedColor = "#b8b8b8";
+/// "#rrggbb" as gnuplot's SVG writes it in a stroke: "rgb(  0, 114, 178)".
+std::string SvgRgb(const std::string& hex);
 
 struct Figure {
   std::string kind;     ///< temperature, valve, gains, leak, timeline, kpi_table
@@ -114,6 +137,10 @@ class Script {
     return *this;
   }
   const std::string& text() const { return text_; }
+  size_t max_points() const { return max_points_; }
+  /// The bound of the blocks that follow (the report draws its folded and
+  /// grey traces with fewer points than the rest).
+  void set_max_points(size_t n) { max_points_ = n; }
 
  private:
   size_t max_points_;
@@ -127,6 +154,10 @@ std::optional<fs::path> FindProgram(const std::string& name);
 /// Runs `program -d script`, output to `log`. @throws std::runtime_error with
 /// the log's tail if gnuplot fails.
 void RunGnuplot(const fs::path& program, const fs::path& script, const fs::path& log);
+/// `svg` without the empty groups gnuplot writes for every style change
+/// (`<g ...>` and `</g>` with only blanks between): a third of a figure with
+/// many panels, and nothing drawn.
+std::string StripEmptyGroups(const std::string& svg);
 /// gnuplot's SVG made fit for inlining: no prolog, ids prefixed (several
 /// figures share one page), the figure's own title.
 std::string InlineSvg(std::string svg, const std::string& prefix, const std::string& title);

@@ -21,6 +21,9 @@
 
 #include "scenarios/scenario.h"
 #include "studies/compare.h"
+#include "studies/report_common.h"
+#include "supervisor/policy.h"
+#include "supervisor/tuner_registry.h"
 #include "tests/support/files.h"
 
 namespace hrsg::studies {
@@ -153,6 +156,10 @@ TEST_F(ReportTest, ComparisonOfThePaperScenarioHasEveryFigureDrawn) {
     if (kind == "timeline") {
       EXPECT_GE(Count(text, "<path"), results.size()) << "one bar per run at least";
       EXPECT_NE(text.find("switch"), std::string::npos);
+    } else if (kind == "gains" || kind == "leak") {
+      // Folded away (<details>), so drawn with an eighth of the points.
+      EXPECT_GE(MaxPathVertices(text), 150u) << "a trace with many points";
+      EXPECT_LE(MaxPathVertices(text), 2u * 250u + 10u) << "folded figures are decimated further";
     } else {
       EXPECT_GE(MaxPathVertices(text), 500u) << "a trace with many points";
       EXPECT_LE(MaxPathVertices(text), 2u * 2000u + 10u) << "traces are decimated";
@@ -170,6 +177,10 @@ TEST_F(ReportTest, ComparisonOfThePaperScenarioHasEveryFigureDrawn) {
       EXPECT_NE(text.find("Ki [kg/s per (°C s)]"), std::string::npos);
       for (const char* id : {">pi<", ">pinn<"}) EXPECT_NE(text.find(id), std::string::npos) << id;
     }
+
+  // Each run's figures are folded away, one <details> per run.
+  EXPECT_EQ(Count(html, "<details class=\"run-figures\""), results.size());
+  EXPECT_EQ(Count(html, "<details class=\"run-figures\" id=\"run-paper-load-ramp-leak_fixed_pi\" open>"), 0u);
 
   // The KPI table: one row per run, the paper's columns.
   EXPECT_EQ(Count(html, "<tr class=\"run\">"), results.size());
@@ -238,8 +249,10 @@ TEST_F(ReportTest, DrawsWhatTheRunFilesHold) {
                         "residual [kg/s]"})
     EXPECT_NE(leak.find(s), std::string::npos) << s;
   EXPECT_GE(MaxPathVertices(leak), 100u);
-  for (const char* h : {"leak detected", "detection delay [s]", "false alarms", "f_hat final [kg/s]", "active lstm [s]"})
+  for (const char* h : {">detected<", ">delay [s]<", ">false alarms<", ">f̂ at the end [kg/s]<", ">true f [kg/s]<",
+                        ">time active [% of run]<", ">leak detection and sizing<", ">Table 3 of the paper<"})
     EXPECT_NE(figs["kpi_table"].find(h), std::string::npos) << h;
+  EXPECT_NE(figs["kpi_table"].find("<td>lstm 62 %, pi 38 %</td>"), std::string::npos) << "shares, largest first";
   EXPECT_NE(figs["kpi_table"].find("<td>yes</td>"), std::string::npos);
   EXPECT_NE(figs["kpi_table"].find("<td>never</td>"), std::string::npos) << "settling_time_s null";
   EXPECT_TRUE(fs::exists(root_ / "run" / "figures" / "leak.svg"));
@@ -280,6 +293,118 @@ TEST_F(ReportTest, LongSeriesAreDecimatedButKeepTheirPeaks) {
   opt.max_points_per_trace = 10;
   EXPECT_NE(opt.Validate(), "");
   EXPECT_THROW(WriteReport(root_ / "run", opt), std::invalid_argument);
+}
+
+TEST(ReportPalette, NoRepeatedStyleForTheShippedPolicies) {
+  using report_detail::LineStyle;
+  using report_detail::PolicyStyle;
+  const size_t n = PolicyNames(TunerIds()).size();  // --policies all
+  ASSERT_GE(n, 13u);
+  ASSERT_GE(report_detail::PolicyStyleCount(), std::max<size_t>(n, 16));
+  for (size_t i = 0; i < n; ++i) {
+    const LineStyle a = PolicyStyle(i);
+    ASSERT_EQ(a.color.size(), 7u) << i;
+    EXPECT_NE(a.color, report_detail::kMutedColor) << "grey is for the policies not highlighted";
+    EXPECT_NE(a.color, "#000000") << "black is the setpoint's";
+    for (size_t j = 0; j < i; ++j) EXPECT_FALSE(a == PolicyStyle(j)) << "styles " << i << " and " << j << " repeat";
+  }
+  // The first six are told apart by colour alone (all solid): the default highlight.
+  for (size_t i = 0; i < kDefaultHighlights; ++i) {
+    EXPECT_EQ(PolicyStyle(i).dash, "1") << i;
+    for (size_t j = 0; j < i; ++j) EXPECT_NE(PolicyStyle(i).color, PolicyStyle(j).color) << i << " " << j;
+  }
+  EXPECT_EQ(report_detail::SvgRgb("#0072b2"), "rgb(  0, 114, 178)");  // as gnuplot writes a stroke
+}
+
+/// A comparison folder of synthetic runs (WriteSyntheticRun) under `policies`,
+/// the i-th with IAE 10 + i.
+void WriteSyntheticComparison(const fs::path& dir, const std::vector<std::string>& policies) {
+  std::string summary = "[";
+  for (size_t i = 0; i < policies.size(); ++i) {
+    const fs::path run = dir / "synthetic" / PolicyFolder(policies[i]);
+    WriteSyntheticRun(run);
+    std::string kpis = Slurp(run / "kpis.json");
+    kpis.replace(kpis.find("fault:lstm"), 10, policies[i]);
+    kpis.replace(kpis.find("10.5"), 4, std::to_string(10 + i));
+    Write(run / "kpis.json", kpis);
+    summary += std::string(i ? "," : "") + R"({"scenario":"synthetic","policy":")" + policies[i] + "\"}";
+  }
+  Write(dir / "summary.json", summary + "]");
+}
+
+/// The strokes of the <path>s of `svg` in `color` ("#rrggbb").
+size_t Strokes(const std::string& svg, const std::string& color) {
+  return Count(svg, "stroke='" + report_detail::SvgRgb(color) + "'");
+}
+
+TEST_F(ReportTest, HighlightDrawsTheOtherPoliciesGrey) {
+  using report_detail::PolicyStyle;
+  const std::vector<std::string> policies{"fixed:pi", "fixed:lstm", "transient:pinn"};
+  WriteSyntheticComparison(root_ / "cmp", policies);
+
+  // Three runs: all in colour by default, each in its own style.
+  ReportResult rep = WriteReport(root_ / "cmp");
+  ASSERT_EQ(rep.highlighted.size(), 1u);
+  EXPECT_EQ(rep.highlighted[0], "synthetic: fixed:pi, fixed:lstm, transient:pinn");
+  std::string svg = Slurp(root_ / "cmp" / "figures" / "temperature_synthetic.svg");
+  for (size_t i = 0; i < policies.size(); ++i) EXPECT_GE(Strokes(svg, PolicyStyle(i).color), 2u) << policies[i];
+  EXPECT_EQ(Strokes(svg, report_detail::kMutedColor), 0u);
+
+  // One highlighted: it takes the first style; the two others are grey in both
+  // panels of both overlaid figures, with one key entry for them.
+  ReportOptions opt;
+  opt.highlight = {"transient:pinn"};
+  rep = WriteReport(root_ / "cmp", opt);
+  EXPECT_EQ(rep.highlighted[0], "synthetic: transient:pinn");
+  for (const char* fig : {"temperature_synthetic.svg", "valve_synthetic.svg"}) {
+    SCOPED_TRACE(fig);
+    svg = Slurp(root_ / "cmp" / "figures" / fig);
+    EXPECT_GE(Strokes(svg, PolicyStyle(0).color), 2u) << "the highlighted run, full and zoom panels";
+    EXPECT_EQ(Strokes(svg, PolicyStyle(1).color), 0u);
+    EXPECT_EQ(Strokes(svg, PolicyStyle(2).color), 0u);
+    EXPECT_GE(Strokes(svg, report_detail::kMutedColor), 2u * 2u + 1u) << "two runs, two panels, and the key";
+    EXPECT_EQ(Count(svg, "2 other policies (grey)"), 1u);
+  }
+  // The table shows each policy's style beside its name: grey for the two.
+  const std::string html = Slurp(root_ / "cmp" / "report.html");
+  EXPECT_EQ(Count(html, "<svg class=\"swatch\""), 3u);
+  EXPECT_EQ(Count(html, "stroke=\"" + std::string(report_detail::kMutedColor) + "\" stroke-width=\"1.2\""), 2u);
+
+  // A name no run has is refused, naming it, with no report left; 'all' stands alone.
+  opt.highlight = {"fixed:pinn"};
+  try {
+    WriteReport(root_ / "cmp", opt);
+    ADD_FAILURE() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("'fixed:pinn'"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(root_ / "cmp" / "report.html"));
+  opt.highlight = {"all", "fixed:pi"};
+  EXPECT_THROW(WriteReport(root_ / "cmp", opt), std::invalid_argument);
+}
+
+TEST_F(ReportTest, KpiTableHeadersHaveUnitsAndNoRawKeys) {
+  WriteSyntheticRun(root_ / "run");
+  // A fault field the table has no name for yet, and the hidden ones.
+  std::string kpis = Slurp(root_ / "run" / "kpis.json");
+  kpis.replace(kpis.find("\"f_true_kg_s\""), 0,
+               R"("onset_s":400.0,"f_hat_sd_final_kg_s":0.004,"leak_volume_kg":12.5,"recovery_time_s":80.0,)");
+  Write(root_ / "run" / "kpis.json", kpis);
+  WriteReport(root_ / "run");
+  const std::string html = Slurp(root_ / "run" / "report.html");
+  const size_t t0 = html.find("<table class=\"kpi\""), t1 = html.find("</thead>", t0);
+  ASSERT_NE(t0, std::string::npos);
+  const std::string head = html.substr(t0, t1 - t0);
+  for (size_t p = head.find("<th"); p != std::string::npos; p = head.find("<th", p + 1)) {
+    const size_t a = head.find('>', p) + 1, b = head.find("</th>", a);
+    const std::string text = head.substr(a, b - a);
+    EXPECT_EQ(text.find('_'), std::string::npos) << "a raw kpis.json key as a header: " << text;
+  }
+  EXPECT_NE(head.find(">leak volume [kg]<"), std::string::npos) << head;
+  EXPECT_NE(head.find(">recovery time [s]<"), std::string::npos) << head;
+  EXPECT_EQ(head.find("onset"), std::string::npos) << "the onset is in the caption, the same in every row";
+  EXPECT_NE(html.find("Leak onset: synthetic t = 400 s"), std::string::npos);
+  EXPECT_NE(html.find("<td>0.200 ± 0.004</td>"), std::string::npos) << "f̂ at the end with its σ";
 }
 
 void ExpectRefused(const fs::path& dir, const std::string& must_name) {
