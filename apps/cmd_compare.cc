@@ -1,4 +1,5 @@
 // hrsg compare SCENARIO... --policies LIST|all --out DIR [--policy-file FILE]... [--seeds LIST [--baseline POLICY]]
+#include <algorithm>
 #include <iomanip>
 #include <iostream>
 #include <stdexcept>
@@ -20,6 +21,7 @@ void RegisterCompare(CLI::App& app) {
     int threads{0};
     bool accommodate{false};
     bool no_report{false};
+    std::vector<std::string> highlight;
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("compare", "Run every policy on every scenario in parallel and tabulate the KPIs");
@@ -68,7 +70,9 @@ void RegisterCompare(CLI::App& app) {
                   "policy with the lowest median IAE)")
       ->transform(Trimmed())
       ->needs(seeds_opt);
+  AddHighlightOption(cmd, args->highlight)->excludes(seeds_opt);
   cmd->callback([args, seeds_opt] {
+    CheckHighlight(args->highlight);
     std::vector<scenarios::Scenario> scs;
     for (const auto& path : args->scenarios) scs.push_back(scenarios::LoadScenario(path));
     studies::CompareOptions opt;
@@ -95,10 +99,18 @@ void RegisterCompare(CLI::App& app) {
       if (!args->no_report) std::cout << "wrote " << studies::WriteReport(args->out).html.string() << "\n";
       return;
     }
+    studies::ReportOptions report;
+    report.highlight = args->highlight;
+    // A highlighted policy that will not run is refused before the runs, not after them.
+    const bool all = report.highlight.size() == 1 && report.highlight[0] == "all";
+    const std::vector<std::string> rows = studies::CheckedPolicies(scs, opt);
+    for (const auto& h : report.highlight)
+      if (!all && std::find(rows.begin(), rows.end(), h) == rows.end())
+        throw std::invalid_argument("--highlight: '" + h + "' is not one of the compared policies");
     const auto results = studies::ComparePolicies(scs, opt);
     std::cout << supervisor::KpiTable(results);
     std::cout << "wrote " << args->out << "/{summary.json,summary.csv,summary.md} and one folder per run\n";
-    if (!args->no_report) std::cout << "wrote " << studies::WriteReport(args->out).html.string() << "\n";
+    if (!args->no_report) std::cout << "wrote " << studies::WriteReport(args->out, report).html.string() << "\n";
   });
 }
 

@@ -4,6 +4,8 @@
 /// function; failures print one message to stderr and exit non-zero.
 
 #include <CLI/CLI.hpp>
+#include <string>
+#include <vector>
 
 #include "apps/cli.h"  // the conventions every subcommand follows
 
@@ -22,5 +24,11 @@ void RegisterRerun(CLI::App& app);
 void RegisterLogCheck(CLI::App& app);
 void RegisterCampaign(CLI::App& app);
 void RegisterTunePi(CLI::App& app);
+
+/// `--highlight POLICIES` of report and compare (cmd_report.cc):
+/// studies::ReportOptions::highlight.
+CLI::Option* AddHighlightOption(CLI::App* cmd, std::vector<std::string>& highlight);
+/// @throws CLI::ValidationError (a usage error) if 'all' comes with other names.
+void CheckHighlight(const std::vector<std::string>& highlight);
 
 }  // namespace hrsg::apps
