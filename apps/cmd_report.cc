@@ -26,7 +26,7 @@ void RegisterReport(CLI::App& app) {
   auto dir = std::make_shared<std::string>();
   auto opt = std::make_shared<studies::ReportOptions>();
   auto* cmd = app.add_subcommand("report", "Write DIR/report.html (figures, KPI table) of a run, comparison or seed-sweep folder");
-  SetExample(cmd, "hrsg report out/run --max-points 800 --highlight \"fixed:pi_tuned, transient:pinn\"");
+  SetExample(cmd, "hrsg report out/run --max-points 800");
   cmd->add_option("dir", *dir, "A run folder (kpis.json), a comparison folder (summary.json) or a seed sweep's folder (sweep.json)")->required();
   // ReportOptions takes any count from 100 on; 1e7 is already more than
   // an SVG viewer draws (a 400-day run at 1 s has 3.5e7 points per trace).

@@ -7,12 +7,21 @@
 // chromium missing is a failure, not a skip: CI installs it
 // (scripts/install-deps.sh). The screenshot stays in the build folder
 // (report_browser_test.png) for a human look.
+//
+// Issue 22 item 4, a legible page for many policies: the comparison runs every
+// policy (--policies all), so the page's size bounds are checked where they
+// matter (kMaxPageBytes, kMaxPageHeightPx, docs/report.md); each run's own
+// figures are folded away (closed <details>); the highlighted policies' styles
+// do not repeat, and their colours are in the screenshot's pixels of the
+// temperature figure, beside the grey of the others.
 #include <gtest/gtest.h>
 #include <png.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -33,6 +42,14 @@
 namespace {
 
 namespace fs = std::filesystem;
+
+/// The page of the paper scenario under --policies all (22 policies), at
+/// most [bytes]: measured 3.96 MB (docs/report.md, "Size"; 12.4 MB before
+/// issue 22), with a margin for a policy or a tuner more.
+constexpr long kMaxPageBytes = 4'500'000;
+/// Its height in chromium at 1400 px wide, at most [px]: measured
+/// 5,257 (56,816 before issue 22); the same margin.
+constexpr int kMaxPageHeightPx = 6'500;
 
 using ::hrsg::test_support::Slurp;
 
@@ -60,19 +77,20 @@ const char* kProbe = R"(<script>
 (function () {
   var lines = [];
   document.querySelectorAll('figure.report-figure').forEach(function (f) {
-    var r = f.getBoundingClientRect(), drawn = 0, svg = f.querySelector('svg'), table = f.querySelector('table');
-    if (svg) {
+    var r = f.getBoundingClientRect(), drawn = 0, svg = f.querySelector('svg.plot'), table = f.querySelector('table.kpi');
+    var folded = f.closest('details:not([open])') ? 1 : 0;
+    if (table) {
+      drawn = table.querySelectorAll('tbody tr').length;
+    } else if (svg) {
       var s = svg.getBoundingClientRect();
       svg.querySelectorAll('path, rect, text').forEach(function (e) {
         var b = e.getBBox();
         if (b.width > 0 || b.height > 0) drawn++;
       });
       if (s.width < 300 || s.height < 150) drawn = 0;
-    } else if (table) {
-      drawn = table.querySelectorAll('tbody tr').length;
     }
     lines.push(['FIG', f.id, f.dataset.figure, Math.round(r.left + window.scrollX), Math.round(r.top + window.scrollY),
-                Math.round(r.width), Math.round(r.height), drawn].join(' '));
+                Math.round(r.width), Math.round(r.height), drawn, folded].join(' '));
   });
   lines.push('PAGE ' + document.documentElement.scrollWidth + ' ' + document.documentElement.scrollHeight);
   var pre = document.createElement('pre');
@@ -85,7 +103,42 @@ const char* kProbe = R"(<script>
 struct Box {
   std::string id, kind;
   int x, y, w, h, drawn;
+  int folded{0};  ///< inside a closed <details>: not laid out
 };
+
+/// A highlighted policy as the KPI table's swatch shows it.
+struct Swatch {
+  std::string policy, color, dash;
+};
+
+/// The KPI table's policy cells with a coloured (highlighted) swatch: the
+/// swatch's stroke and dash, then the policy's name up to "</td>".
+std::vector<Swatch> HighlightedSwatches(const std::string& html) {
+  std::vector<Swatch> out;
+  const std::string open = "<svg class=\"swatch\"";
+  for (size_t p = html.find(open); p != std::string::npos; p = html.find(open, p + 1)) {
+    const size_t end = html.find("</svg>", p);
+    const std::string svg = html.substr(p, end - p);
+    if (svg.find("stroke-width=\"2.5\"") == std::string::npos) continue;  // grey: not highlighted
+    auto attr = [&](const std::string& name) {
+      const size_t a = svg.find(name + "=\"");
+      if (a == std::string::npos) return std::string("none");
+      const size_t b = a + name.size() + 2;
+      return svg.substr(b, svg.find('"', b) - b);
+    };
+    const size_t name = end + 6;
+    out.push_back({html.substr(name, html.find("</td>", name) - name), attr("stroke"), attr("stroke-dasharray")});
+  }
+  return out;
+}
+
+/// "#rrggbb" as gnuplot's SVG writes a stroke.
+std::string SvgRgb(const std::string& hex) {
+  const long v = std::strtol(hex.c_str() + 1, nullptr, 16);
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "rgb(%3ld, %3ld, %3ld)", (v >> 16) & 255, (v >> 8) & 255, v & 255);
+  return buf;
+}
 
 struct Rgba {
   unsigned w{0}, h{0};
@@ -106,6 +159,29 @@ Rgba DecodePng(const fs::path& p) {
   img.w = image.width;
   img.h = image.height;
   return img;
+}
+
+/// Pixels in the box drawn in `hex` over white with at least half coverage:
+/// p = 255 - a (255 - q) per channel for one a >= 0.5, within `tol`. Thin
+/// antialiased lines (1.3 px) have few pixels of the pure colour.
+long PixelsOf(const Rgba& img, const Box& b, const std::string& hex, double tol) {
+  const long v = std::strtol(hex.c_str() + 1, nullptr, 16);
+  const double q[3] = {static_cast<double>((v >> 16) & 255), static_cast<double>((v >> 8) & 255),
+                       static_cast<double>(v & 255)};
+  long n = 0;
+  const int x1 = std::min<int>(b.x + b.w, static_cast<int>(img.w)), y1 = std::min<int>(b.y + b.h, static_cast<int>(img.h));
+  for (int y = std::max(b.y, 0); y < y1; ++y)
+    for (int x = std::max(b.x, 0); x < x1; ++x) {
+      const unsigned char* p = &img.px[(static_cast<size_t>(y) * img.w + static_cast<size_t>(x)) * 4];
+      double num = 0.0, den = 0.0;
+      for (int c = 0; c < 3; ++c) num += (255.0 - p[c]) * (255.0 - q[c]), den += (255.0 - q[c]) * (255.0 - q[c]);
+      const double a = den > 0.0 ? num / den : 0.0;
+      if (a < 0.5 || a > 1.1) continue;
+      double worst = 0.0;
+      for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(p[c] - (255.0 - a * (255.0 - q[c]))));
+      n += worst <= tol;
+    }
+  return n;
 }
 
 /// Share of pixels in the box that are not near-white, and of strongly
@@ -136,18 +212,37 @@ TEST(ReportBrowser, ChromiumRendersEveryFigureOfThePaperComparison) {
   const fs::path out = tmp / "cmp";
   const fs::path paper = fs::path(HRSG_SOURCE_DIR) / "scenarios" / "paper_load_ramp_leak.toml";
 
-  // `hrsg compare` writes the report at its end. Seven policies, every family
-  // (fixed twice): with all 13 the page is taller than the 32000 px chromium
-  // screenshots at most.
-  ASSERT_EQ(Shell(Quote(HRSG_CLI_PATH) + " compare " + Quote(paper.string()) +
-                  " --policies fixed:pi,fixed:pinn,fault:pinn,predicted-cost,simplex:pinn,transient:pinn,"
-                  "transient:pinn+lstm --out " +
+  // `hrsg compare` writes the report at its end: every policy (22 since
+  // issue 19), the many-policy page of issue 22 (about 90 s of runs on one core).
+  ASSERT_EQ(Shell(Quote(HRSG_CLI_PATH) + " compare " + Quote(paper.string()) + " --policies all --out " +
                   Quote(out.string()) + " > " + Quote((tmp / "compare.log").string()) + " 2>&1"),
             0)
       << Slurp(tmp / "compare.log");
   const fs::path report = out / "report.html";
   ASSERT_TRUE(fs::exists(report)) << Slurp(tmp / "compare.log");
   const std::string html = Slurp(report);
+  EXPECT_LE(static_cast<long>(fs::file_size(report)), kMaxPageBytes) << "the page's size in bytes";
+
+  // The highlighted policies (the default): a few, each in a style of its own,
+  // and the temperature figure's key draws each in its swatch's colour.
+  const std::vector<Swatch> swatches = HighlightedSwatches(html);
+  ASSERT_GE(swatches.size(), 2u);
+  EXPECT_LE(swatches.size(), 6u) << "the default highlights at most six of the many";
+  for (size_t i = 0; i < swatches.size(); ++i)
+    for (size_t j = 0; j < i; ++j)
+      EXPECT_FALSE(swatches[i].color == swatches[j].color && swatches[i].dash == swatches[j].dash)
+          << swatches[i].policy << " and " << swatches[j].policy << " share a style";
+  const size_t temp_at = html.find("data-figure=\"temperature\"");
+  ASSERT_NE(temp_at, std::string::npos);
+  const std::string temp_svg = html.substr(temp_at, html.find("</figure>", temp_at) - temp_at);
+  for (const auto& sw : swatches) {
+    SCOPED_TRACE(sw.policy);
+    const size_t key = temp_svg.find("<text>" + sw.policy + "</text>");
+    ASSERT_NE(key, std::string::npos) << "a key entry of the temperature figure";
+    const size_t stroke = temp_svg.find("<path stroke='", key);
+    ASSERT_NE(stroke, std::string::npos);
+    EXPECT_EQ(temp_svg.compare(stroke + 14, 18, SvgRgb(sw.color)), 0) << temp_svg.substr(stroke, 60);
+  }
   size_t expected_figures = 0;
   for (size_t p = html.find("<figure class=\"report-figure\""); p != std::string::npos;
        p = html.find("<figure class=\"report-figure\"", p + 1))
@@ -193,17 +288,21 @@ TEST(ReportBrowser, ChromiumRendersEveryFigureOfThePaperComparison) {
     ls >> tag;
     if (tag == "FIG") {
       Box b;
-      ls >> b.id >> b.kind >> b.x >> b.y >> b.w >> b.h >> b.drawn;
+      ls >> b.id >> b.kind >> b.x >> b.y >> b.w >> b.h >> b.drawn >> b.folded;
       boxes.push_back(b);
     } else if (tag == "PAGE") {
       ls >> page_w >> page_h;
     }
   }
   ASSERT_EQ(boxes.size(), expected_figures) << "every figure of report.html is in the rendered DOM";
-  std::map<std::string, int> kinds;
+  std::map<std::string, int> kinds, folded;
   for (const auto& b : boxes) {
     SCOPED_TRACE(b.id);
     ++kinds[b.kind];
+    if (b.folded) {
+      ++folded[b.kind];
+      continue;  // not laid out until opened
+    }
     EXPECT_GT(b.w, 600);
     EXPECT_GT(b.h, 100);
     if (b.kind == "kpi_table") {
@@ -213,7 +312,13 @@ TEST(ReportBrowser, ChromiumRendersEveryFigureOfThePaperComparison) {
     }
   }
   for (const char* k : {"kpi_table", "temperature", "valve", "timeline", "gains"}) EXPECT_GE(kinds[k], 1) << k;
+  // Each run's own figures are folded away; the scenario's are open.
+  EXPECT_EQ(folded["gains"], kinds["gains"]);
+  EXPECT_EQ(folded["gains"], static_cast<int>(runs));
+  EXPECT_EQ(folded["leak"], kinds["leak"]);
+  for (const char* k : {"kpi_table", "temperature", "valve", "timeline"}) EXPECT_EQ(folded[k], 0) << k;
   ASSERT_GT(page_h, 1000);
+  EXPECT_LE(page_h, kMaxPageHeightPx) << "the page's height in the browser";
 
   // 2. Pixels: the report itself, at the full page height so that every figure is in the picture.
   const int shot_h = std::min(page_h + 16, 32000);
@@ -233,12 +338,22 @@ TEST(ReportBrowser, ChromiumRendersEveryFigureOfThePaperComparison) {
   EXPECT_GT(page_ink, 0.03) << "not a blank page";
   for (const auto& b : boxes) {
     SCOPED_TRACE(b.id);
+    if (b.folded) continue;
     ASSERT_LE(b.y + b.h, static_cast<int>(img.h)) << "figure inside the screenshot";
     const auto [ink, colour] = Ink(img, b);
     EXPECT_GT(ink, 0.02) << "ink in the figure's region";
     if (b.kind != "kpi_table") {
       EXPECT_GT(colour, 0.003) << "coloured traces in the figure's region";
     }
+  }
+  // Every highlighted colour is drawn in the temperature figure (its key
+  // sample alone is a line 46 px long on white), and so is the grey of the others.
+  for (const auto& b : boxes) {
+    if (b.kind != "temperature") continue;
+    for (const auto& sw : swatches)
+      EXPECT_GE(PixelsOf(img, b, sw.color, 14.0), 40) << sw.policy << " " << sw.color << " in the screenshot";
+    EXPECT_GE(PixelsOf(img, b, "#b8b8b8", 14.0), 300) << "the policies not highlighted, grey";
+    EXPECT_LT(PixelsOf(img, b, "#7f00ff", 14.0), 40) << "a colour no series has is not found: the count discriminates";
   }
   fs::remove_all(tmp);
 }
