@@ -1,4 +1,5 @@
 // hrsg compare SCENARIO... --policies LIST|all --out DIR [--policy-file FILE]... [--seeds LIST [--baseline POLICY]]
+#include <algorithm>
 #include <iomanip>
 #include <iostream>
 #include <stdexcept>
@@ -23,6 +24,7 @@ void RegisterCompare(CLI::App& app) {
     bool no_report{false};
     bool quiet{false};
     bool force{false};
+    std::vector<std::string> highlight;
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("compare", "Run every policy on every scenario in parallel and tabulate the KPIs");
@@ -73,12 +75,11 @@ void RegisterCompare(CLI::App& app) {
                   "policy with the lowest median IAE)")
       ->transform(Trimmed())
       ->needs(seeds_opt);
+  AddHighlightOption(cmd, args->highlight)->excludes(seeds_opt);
   cmd->callback([args, seeds_opt] {
+    CheckHighlight(args->highlight);
     std::vector<scenarios::Scenario> scs;
     for (const auto& path : args->scenarios) scs.push_back(scenarios::LoadScenario(path));
-    // An older comparison's or sweep's run folders, summaries and report go
-    // first: OUT never shows runs of another comparison beside this one's.
-    PrepareOutFolder(args->out, studies::CompareOutputs(), args->force);
     studies::CompareOptions opt;
     opt.policies = args->policies;
     opt.plant = args->plant;
@@ -93,6 +94,18 @@ void RegisterCompare(CLI::App& app) {
       for (const auto& path : args->policy_files)
         opt.variants.push_back({studies::VariantLabelOf(path), scenarios::LoadPolicyFile(path)});
     }
+    studies::ReportOptions report;
+    report.highlight = args->highlight;
+    // A highlighted policy that will not run is refused before the runs, not after them
+    // (and before OUT is cleaned).
+    const bool all = report.highlight.size() == 1 && report.highlight[0] == "all";
+    const std::vector<std::string> rows = studies::CheckedPolicies(scs, opt);
+    for (const auto& h : report.highlight)
+      if (!all && std::find(rows.begin(), rows.end(), h) == rows.end())
+        throw std::invalid_argument("--highlight: '" + h + "' is not one of the compared policies");
+    // An older comparison's or sweep's run folders, summaries and report go
+    // first: OUT never shows runs of another comparison beside this one's.
+    PrepareOutFolder(args->out, studies::CompareOutputs(), args->force);
     if (seeds_opt->count() > 0) {
       studies::SweepOptions so;
       so.seeds = studies::ParseSeedList(args->seeds);
@@ -108,7 +121,7 @@ void RegisterCompare(CLI::App& app) {
     const auto results = studies::ComparePolicies(scs, opt);
     std::cout << supervisor::KpiTable(results);
     std::cout << "wrote " << args->out << "/{summary.json,summary.csv,summary.md} and one folder per run\n";
-    if (!args->no_report) std::cout << "wrote " << studies::WriteReport(args->out).html.string() << "\n";
+    if (!args->no_report) std::cout << "wrote " << studies::WriteReport(args->out, report).html.string() << "\n";
   });
 }
 
