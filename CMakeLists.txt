@@ -31,6 +31,7 @@ find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(OpenSSL REQUIRED)  # libcrypto's EVP SHA-256: the run manifest's hashes (supervisor/manifest.cc)
 
 include(cmake/HrsgHelpers.cmake)
 
@@ -42,6 +43,16 @@ add_subdirectory(tuners)
 add_subdirectory(supervisor)
 add_subdirectory(studies)
 add_subdirectory(apps)
+
+# cmake --install: the hrsg binary to bin/, the shipped data a run reads
+# (data/: the calibrated reduced model, the LSTM model, the tuned PI gains)
+# and the scenarios to share/hrsg-ftc, where the installed binary finds them
+# (<bin>/../share/hrsg-ftc, supervisor/data_dir.h; docs/cli.md "Install").
+include(GNUInstallDirs)
+install(TARGETS hrsg RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY data/ DESTINATION ${CMAKE_INSTALL_DATADIR}/hrsg-ftc/data)  # all of it: the manifest hashes every file
+install(DIRECTORY scenarios/ DESTINATION ${CMAKE_INSTALL_DATADIR}/hrsg-ftc/scenarios
+        FILES_MATCHING PATTERN "*.toml")
 
 if(HRSG_BUILD_TESTS)
   enable_testing()

@@ -4,6 +4,7 @@
 #include <memory>
 
 #include "apps/commands.h"
+#include "apps/model_options.h"
 #include "scenarios/scenario.h"
 #include "studies/campaign.h"
 
@@ -41,7 +42,10 @@ void RegisterCampaign(CLI::App& app) {
     cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")
         ->check(ThreadCount())
         ->capture_default_str();
-    cmd->callback([opt] {
+    auto models = std::make_shared<ModelOptions>();
+    AddModelOptions(cmd, models);
+    cmd->callback([opt, models] {
+      opt->models = models->Spec();
       const studies::CampaignReport rep = studies::RunCampaign(*opt);
       std::cout << studies::CampaignMarkdown(rep);
       std::cout << "wrote " << opt->out_dir << "/{campaign.json,campaign.csv,campaign.md}\n";
@@ -68,7 +72,10 @@ void RegisterCampaign(CLI::App& app) {
     cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")
         ->check(ThreadCount())
         ->capture_default_str();
-    cmd->callback([opt] {
+    auto models = std::make_shared<ModelOptions>();
+    AddModelOptions(cmd, models);
+    cmd->callback([opt, models] {
+      opt->models = models->Spec();
       const studies::SoakReport rep = studies::RunSoak(*opt);
       std::cout << studies::SoakMarkdown(rep);
       std::cout << "wrote " << opt->out_dir << "/{soak.json,soak.md}\n";

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "apps/commands.h"
+#include "apps/model_options.h"
 #include "studies/compare.h"
 #include "studies/report.h"
 #include "studies/sweep.h"
@@ -68,7 +69,9 @@ void RegisterCompare(CLI::App& app) {
                   "policy with the lowest median IAE)")
       ->transform(Trimmed())
       ->needs(seeds_opt);
-  cmd->callback([args, seeds_opt] {
+  auto models = std::make_shared<ModelOptions>();
+  AddModelOptions(cmd, models);
+  cmd->callback([args, seeds_opt, models] {
     std::vector<scenarios::Scenario> scs;
     for (const auto& path : args->scenarios) scs.push_back(scenarios::LoadScenario(path));
     studies::CompareOptions opt;
@@ -83,6 +86,9 @@ void RegisterCompare(CLI::App& app) {
       for (const auto& path : args->policy_files)
         opt.variants.push_back({studies::VariantLabelOf(path), scenarios::LoadPolicyFile(path)});
     }
+    // The options' model files win over every policy file's (each variant's too).
+    opt.supervisor.models = models->Over(opt.supervisor.models);
+    for (auto& v : opt.variants) v.supervisor.models = models->Over(v.supervisor.models);
     if (seeds_opt->count() > 0) {
       studies::SweepOptions so;
       so.seeds = studies::ParseSeedList(args->seeds);

@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "apps/commands.h"
+#include "apps/model_options.h"
 #include "scenarios/scenario.h"
 #include "studies/fdi_eval.h"
 
@@ -71,8 +72,11 @@ void RegisterFdi(CLI::App& app) {
   cmd->add_flag("--keep-runs", opt->keep_runs, "Also write every run's files under DIR/runs/<scenario>");
   cmd->add_flag("--no-figure", *no_figure,
                 "Do not draw DIR/delay_vs_size.svg and DIR/sizing_since_alarm.svg (they need gnuplot)");
-  cmd->callback([opt, out, no_figure, onsets, profiles, incipient_s] {
+  auto models = std::make_shared<ModelOptions>();
+  AddModelOptions(cmd, models);
+  cmd->callback([opt, out, no_figure, onsets, profiles, incipient_s, models] {
     opt->out_dir = *out;
+    opt->models = models->Spec();
     opt->onsets.clear();
     for (const auto& o : *onsets)
       opt->onsets.push_back(o == "steady"      ? studies::FdiOnset::kSteady

@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "apps/commands.h"
+#include "apps/model_options.h"
 #include "estimators/fallback_parameters.h"
 #include "supervisor/runner.h"
 #include "scenarios/scenario.h"
@@ -64,6 +65,8 @@ void RegisterReplay(CLI::App& app) {
   cmd->add_option("--band", args->band, "Settling band [C]")
       ->check(Number(0.0, 50.0, "C", Ends::kAboveLo))
       ->capture_default_str();
+  auto models = std::make_shared<ModelOptions>();
+  AddModelOptions(cmd, models);
   cmd->add_option("--fallback-file", args->fallback_file,
                   "TOML file with a [fallback] table: hold, operator and substitute settings (docs/scenarios.md)");
   cmd->add_flag("--substitute", args->substitute,
@@ -74,10 +77,11 @@ void RegisterReplay(CLI::App& app) {
                                   "Longest time on the substitute [s], 0..86400 (needs --substitute)")
                       ->check(Number(sub_max_key.lo, sub_max_key.hi, sub_max_key.unit))
                       ->capture_default_str();
-  cmd->callback([args, sub_max] {
+  cmd->callback([args, sub_max, models] {
     supervisor::ReplayOptions opt;
     if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
     opt.policy = supervisor::ResolvePolicyName(args->policy, opt.supervisor);
+    opt.supervisor.models = models->Over(opt.supervisor.models);  // option > policy file
     opt.out_dir = args->out;
     opt.gaps = supervisor::ParseGapPolicy(args->gaps);
     opt.estimator_model = args->model;

@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "apps/commands.h"
+#include "apps/model_options.h"
 #include "scenarios/scenario.h"
 #include "studies/report.h"
 #include "supervisor/runner.h"
@@ -46,7 +47,9 @@ void RegisterRun(CLI::App& app) {
                 "Test baseline only (docs/reliability.md T20/T21): the integrator integrates "
                 "through valve saturation; never for a plant");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
-  cmd->callback([args, seed_opt] {
+  auto models = std::make_shared<ModelOptions>();
+  AddModelOptions(cmd, models);
+  cmd->callback([args, seed_opt, models] {
     // A refused scenario must not leave an older run's kpis.json looking like its result.
     std::error_code ec;
     std::filesystem::remove(std::filesystem::path(args->out) / "kpis.json", ec);
@@ -55,6 +58,7 @@ void RegisterRun(CLI::App& app) {
     supervisor::RunOptions opt;
     if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
     opt.policy = supervisor::ResolvePolicyName(args->policy, sc.supervisor.Overlay(opt.supervisor));
+    opt.supervisor.models = models->Over(opt.supervisor.models);  // option > policy file > scenario
     opt.plant = args->plant;
     opt.out_dir = args->out;
     opt.accommodate = args->accommodate;

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "apps/commands.h"
+#include "apps/model_options.h"
 #include "scenarios/scenario.h"
 #include "studies/pi_tuning.h"
 #include "supervisor/runner.h"
@@ -122,8 +123,11 @@ void RegisterTunePi(CLI::App& app) {
       ->check(WholeNumber(1, 1024))
       ->capture_default_str();
   cmd->add_flag("--quiet", o->quiet, "No progress lines on stderr");
-  cmd->callback([o] {
+  auto models = std::make_shared<ModelOptions>();
+  AddModelOptions(cmd, models);
+  cmd->callback([o, models] {
     auto& cfg = o->config;
+    cfg.models = models->Spec();
     for (const auto& s : o->starts) {
       tuners::Gains g;
       if (const std::string why = ParseStart(s, g); !why.empty()) throw CLI::ValidationError("--start", why);
@@ -151,6 +155,8 @@ void RegisterTunePi(CLI::App& app) {
     for (const auto& s : o->starts) cl << " --start " << s;
     cl << " --xtol-rel " << cfg.xtol_rel << " --xtol-abs " << cfg.xtol_abs << " --initial-step " << cfg.initial_step
        << " --max-evaluations " << cfg.max_evaluations;
+    if (!models->reduced_model.empty()) cl << " --reduced-model " << models->reduced_model;
+    if (!models->lstm_model.empty()) cl << " --lstm-model " << models->lstm_model;
     if (!o->quiet)
       cfg.on_evaluation = [](const studies::PiEvaluation& e) {
         std::fprintf(stderr, "tune-pi: eval %3d start %d: kp %.6g ki %.6g kff %.6g  J %.4f (IAE %.4f + effort %.4f",

@@ -96,6 +96,20 @@ SupervisorSpec SupervisorSpec::Overlay(const SupervisorSpec& over) const {
   }
   for (const auto& [k, v] : over.values) r.values[k] = v;
   if (!over.where.empty()) r.where = over.where;
+  r.models = models.Overlay(over.models);
+  return r;
+}
+
+ModelsSpec ModelsSpec::Overlay(const ModelsSpec& over) const {
+  ModelsSpec r = *this;
+  if (over.reduced_model) {
+    r.reduced_model = over.reduced_model;
+    r.reduced_model_where = over.reduced_model_where;
+  }
+  if (over.lstm_model) {
+    r.lstm_model = over.lstm_model;
+    r.lstm_model_where = over.lstm_model_where;
+  }
   return r;
 }
 
@@ -277,6 +291,28 @@ class Reader {
     return spec;
   }
 
+  /// A [models] table: `reduced_model` and `lstm_model`, non-empty strings,
+  /// a relative path taken from the folder of the file (docs/scenarios.md).
+  ModelsSpec Models(const toml::node& node) const {
+    const toml::table& t = Table(node, "models");
+    OnlyKeys(t, "models.", {"reduced_model", "lstm_model"});
+    ModelsSpec m;
+    auto path = [&](const char* key, std::optional<std::string>& out, std::string& where) {
+      const toml::node* v = t.get(key);
+      if (!v) return;
+      const std::string name = std::string("models.") + key;
+      const std::string text = String(*v, name);
+      if (text.empty()) Fail(v, name, "must not be empty (a model file's path)");
+      std::filesystem::path p(text);
+      if (p.is_relative()) p = std::filesystem::path(file_).parent_path() / p;
+      out = p.lexically_normal().string();
+      where = Where(file_, *v);
+    };
+    path("reduced_model", m.reduced_model, m.reduced_model_where);
+    path("lstm_model", m.lstm_model, m.lstm_model_where);
+    return m;
+  }
+
   /// A [fallback] table: its declared keys (docs/scenarios.md).
   FallbackSpec Fallback(const toml::node& node) const {
     FallbackSpec f;
@@ -333,7 +369,7 @@ class Reader {
 Scenario Build(const toml::table& root, const std::string& file) {
   Reader rd(file);
   rd.OnlyKeys(root, "", {"name", "description", "duration_s", "dt_s", "seed", "signals", "faults", "sensors", "kpi",
-                         "supervisor", "fallback"});
+                         "supervisor", "fallback", "models"});
   Scenario sc;
   sc.source = file;
   sc.name = rd.String(rd.Required(root, nullptr, "", "name"), "name");
@@ -460,6 +496,7 @@ Scenario Build(const toml::table& root, const std::string& file) {
   }
   if (auto snode = root.get("supervisor")) sc.supervisor = rd.Supervisor(*snode);
   if (auto fnode = root.get("fallback")) sc.fallback = rd.Fallback(*fnode);
+  if (auto mnode = root.get("models")) sc.supervisor.models = rd.Models(*mnode);
   return sc;
 }
 
@@ -495,8 +532,13 @@ Scenario ParseScenario(std::string_view toml_text, const std::string& source_nam
 SupervisorSpec ParsePolicyFile(std::string_view toml_text, const std::string& source_name) {
   const toml::table root = ParseToml(toml_text, source_name);
   Reader rd(source_name);
-  rd.OnlyKeys(root, "", {"supervisor"});
-  return rd.Supervisor(rd.Required(root, nullptr, "", "supervisor"));
+  rd.OnlyKeys(root, "", {"supervisor", "models"});
+  const toml::node* models = root.get("models");
+  // A file of models alone is a policy file too (a study's runs take it with --policy-file).
+  SupervisorSpec spec = models && !root.get("supervisor") ? SupervisorSpec{}
+                                                          : rd.Supervisor(rd.Required(root, nullptr, "", "supervisor"));
+  if (models) spec.models = rd.Models(*models);
+  return spec;
 }
 
 toml::table ParseTomlFile(const std::string& path) { return ParseToml(ReadFileText(path), path); }

@@ -104,6 +104,24 @@ struct FallbackSpec {
   bool empty() const { return values.empty(); }
 };
 
+/// The optional [models] table of a scenario or a policy file: model files of
+/// the user's own in place of the shipped ones (docs/scenarios.md, "Model
+/// files"). A relative path is resolved against the folder of the file that
+/// names it, so a scenario and its models can move together; the path is
+/// not checked here (the run checks it, naming the key's place, before the
+/// first step). A key left out: the next source decides (`hrsg run
+/// --reduced-model`/--lstm-model > policy file > scenario > the data
+/// directory's shipped file, supervisor/data_dir.h).
+struct ModelsSpec {
+  std::optional<std::string> reduced_model;  ///< a reduced-model file (plant/model_file.h), as `hrsg calibrate` writes
+  std::optional<std::string> lstm_model;     ///< an LSTM model file (JSON), as `hrsg lstm train` writes
+  std::string reduced_model_where;           ///< "FILE:LINE:COL" of the key, or "--reduced-model"; for messages
+  std::string lstm_model_where;              ///< "FILE:LINE:COL" of the key, or "--lstm-model"; for messages
+  bool empty() const { return !reduced_model && !lstm_model; }
+  /// This spec with `over`'s files in place of its own.
+  ModelsSpec Overlay(const ModelsSpec& over) const;
+};
+
 /// A [supervisor] table, in a scenario or alone in a policy file: the policy
 /// by name and the parameters it sets; every parameter not set keeps its
 /// default. Validated against DeclaredParameterKeys(ParameterSet::kSupervisor)
@@ -115,8 +133,12 @@ struct SupervisorSpec {
   std::string policy_where;              ///< "FILE:LINE:COL" of the policy key
   std::map<std::string, double> values;  ///< set parameters by key
   std::string where;                     ///< "FILE:LINE:COL" of the [supervisor] table
+  /// The [models] table of the same file (a scenario's or a policy file's):
+  /// carried with the parameters so that every run of a study that takes a
+  /// policy file takes its models too. Not part of empty().
+  ModelsSpec models;
   bool empty() const { return !policy && values.empty(); }
-  /// This spec with `over`'s policy and values in place of its own.
+  /// This spec with `over`'s policy, values and models in place of its own.
   SupervisorSpec Overlay(const SupervisorSpec& over) const;
 };
 
@@ -138,7 +160,7 @@ struct Scenario {
   std::vector<FaultSpec> faults;
   SensorSpec sensors;
   KpiSpec kpi;
-  SupervisorSpec supervisor;  ///< the optional [supervisor] table
+  SupervisorSpec supervisor;  ///< the optional [supervisor] table; its `models`: the optional [models] table
   FallbackSpec fallback;      ///< the optional [fallback] table
 
   /// Number of control steps: round(duration_s / dt_s).
@@ -171,8 +193,9 @@ Scenario LoadScenario(const std::string& path);
 /// Same, from text; `source_name` is used in messages.
 Scenario ParseScenario(std::string_view toml_text, const std::string& source_name);
 
-/// A policy file: a TOML file holding one [supervisor] table (the same keys
-/// as a scenario's). @throws ScenarioError naming file, line and key.
+/// A policy file: a TOML file holding a [supervisor] table (the same keys
+/// as a scenario's), a [models] table, or both (at least one).
+/// @throws ScenarioError naming file, line and key.
 SupervisorSpec LoadPolicyFile(const std::string& path);
 SupervisorSpec ParsePolicyFile(std::string_view toml_text, const std::string& source_name);
 

@@ -7,6 +7,7 @@ packages=(
   libeigen3-dev libsundials-dev libnlopt-cxx-dev
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libssl-dev  # OpenSSL EVP: the run manifest's SHA-256
   gnuplot-nox chromium libpng-dev  # hrsg report: figures; its browser test (docs/report.md)
   clang libclang-rt-14-dev libomp-14-dev  # scripts/fuzz.sh: libFuzzer + ASan/UBSan runtimes, OpenMP for clang
 )

@@ -339,6 +339,7 @@ CampaignReport RunCampaign(const CampaignOptions& opt) {
     supervisor::RunOptions ro;
     ro.policy = s.policy;
     ro.plant = opt.plant;
+    ro.supervisor.models = opt.models;
     try {
       Checked c = CheckedRun(s.scenario, ro, s.tuner_faults);
       r.invariants = c.inv;
@@ -455,6 +456,7 @@ SoakReport RunSoak(const SoakOptions& opt) {
     supervisor::RunOptions ro;
     ro.policy = opt.policy;
     ro.plant = opt.plant;
+    ro.supervisor.models = opt.models;
     try {
       const auto& day = days[static_cast<size_t>(d)];
       const Checked c = CheckedRun(day, ro, {});

@@ -63,6 +63,8 @@ struct CampaignOptions {
   /// Policies, used in turn; empty: every registered policy.
   std::vector<std::string> policies;
   std::string plant{"truth"};
+  /// Model files of the user's own (--reduced-model, --lstm-model; docs/cli.md); empty: the shipped ones.
+  scenarios::ModelsSpec models;
   /// Wall time a stalled tuner blocks per faulty call [ms]: 250 ms, more
   /// than the supervisor's 0.2 s tuner budget. The stall sleeps, and the
   /// default synchronous budget check confirms an overrun on thread CPU time,
@@ -132,6 +134,8 @@ struct SoakOptions {
   std::uint64_t seed{1};      ///< day d uses seed + d
   std::string policy{"simplex:pinn"};
   std::string plant{"truth"};
+  /// Model files of the user's own (--reduced-model, --lstm-model; docs/cli.md); empty: the shipped ones.
+  scenarios::ModelsSpec models;
   int threads{0};
   std::string out_dir;        ///< soak.{json,md}; empty: nothing written
   std::string Validate() const;

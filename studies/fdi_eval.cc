@@ -303,6 +303,7 @@ std::vector<supervisor::RunResult> RunFdiWork(const FdiEvalOptions& opt, const s
     supervisor::RunOptions ro;
     ro.policy = opt.policy;
     ro.plant = opt.plant;
+    ro.supervisor.models = opt.models;
     if (opt.keep_runs && !opt.out_dir.empty()) ro.out_dir = (out / "runs" / work[i].scenario.name).string();
     try {
       results[i] = supervisor::RunScenario(work[i].scenario, ro);

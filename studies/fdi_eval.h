@@ -50,6 +50,8 @@ struct FdiEvalOptions {
   double fault_free_days{30.0};             ///< simulated fault-free days, >= 0 (0: none; fractions allowed)
   std::string policy{"fixed:pi"};
   std::string plant{"truth"};
+  /// Model files of the user's own (--reduced-model, --lstm-model; docs/cli.md); empty: the shipped ones.
+  scenarios::ModelsSpec models;
   std::string out_dir;        ///< where fdi.{csv,json,md} go; empty: nothing written
   bool keep_runs{false};      ///< also write every run under out_dir/runs/<name>
   int threads{0};             ///< 0: OpenMP's default

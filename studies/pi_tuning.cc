@@ -104,7 +104,7 @@ std::string PiObjective::Validate() const {
 std::vector<PiMarginPoint> PiMargins(const tuners::Gains& gains, const PiTuningConfig& config) {
   const PiObjective& obj = config.objective;
   const supervisor::SupervisorConfig sup;  // the stability check's lags as shipped (valve 3 s, thermocouple 5 s, transport)
-  tuners::LoopAnalyzer analyzer(supervisor::ModelFor(config.plant, config.source_dir), sup.stability_lags);
+  tuners::LoopAnalyzer analyzer(supervisor::ModelFor(config.plant, config.source_dir, config.models), sup.stability_lags);
   std::vector<PiMarginPoint> out;
   for (const double ms : obj.margin_steam_flows_kg_s) {
     for (const double tgt : obj.margin_exhaust_temps_c) {
@@ -179,6 +179,7 @@ PiEvaluation EvaluatePiGains(const std::vector<scenarios::Scenario>& training, c
       o.policy = "fixed:pi";
       o.plant = config.plant;
       o.source_dir = config.source_dir;
+      o.supervisor.models = config.models;
       // The candidate is the only tuner, named "pi" (index 0, the one
       // fixed:pi drives): under a fixed policy the shadow tuners never touch
       // the valve, so dropping them leaves the loop as fixed:pi_tuned makes it.

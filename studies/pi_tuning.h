@@ -121,7 +121,9 @@ struct PiStartResult {
 
 struct PiTuningConfig {
   std::string plant{"truth"};     ///< "truth" or "reduced" (supervisor/runner.h: supervisor::MakePlant)
-  std::string source_dir;         ///< repository root for data/ (empty: HRSG_SOURCE_DIR)
+  std::string source_dir;         ///< root of the shipped data/ (empty: the data directory, supervisor/data_dir.h)
+  /// Model files of the user's own (--reduced-model, --lstm-model; docs/cli.md); empty: the shipped ones.
+  scenarios::ModelsSpec models;
   /// Bounds of the search (and the envelope the candidate tuner is validated
   /// against): the default envelope, which the supervisor enforces on every
   /// arbitrable tuner anyway.

@@ -2,6 +2,7 @@
 # shadow, the policies and the arbitration, the fallbacks, the switch log, the
 # KPIs, the run logs and their manifest (docs/architecture.md).
 hrsg_add_library(supervisor
+  data_dir.cc
   kpis.cc
   log_reader.cc
   loop.cc
@@ -18,7 +19,7 @@ hrsg_add_library(supervisor
 )
 target_link_libraries(hrsg_supervisor
   PUBLIC hrsg::formats hrsg::scenarios hrsg::plant hrsg::estimators hrsg::tuners
-  PRIVATE nlohmann_json::nlohmann_json)
+  PRIVATE nlohmann_json::nlohmann_json OpenSSL::Crypto)  # OpenSSL: the manifest's SHA-256 (EVP)
 target_compile_definitions(hrsg_supervisor PRIVATE HRSG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # version.cc (supervisor/version.h): regenerated on every build from the
 # project version and the source tree's commit, rewritten only when they change.

@@ -13,13 +13,13 @@
 #include <stdexcept>
 #include <vector>
 
+#include <openssl/evp.h>
+
 #include "estimators/fallback_parameters.h"
+#include "supervisor/data_dir.h"
 #include "supervisor/run_log.h"
 #include "supervisor/version.h"
 
-#ifndef HRSG_SOURCE_DIR
-#define HRSG_SOURCE_DIR "."
-#endif
 #ifndef HRSG_BUILD_TYPE
 #define HRSG_BUILD_TYPE "unknown"
 #endif
@@ -38,91 +38,34 @@ using ordered_json = nlohmann::ordered_json;
 
 namespace {
 
-constexpr std::array<std::uint32_t, 64> kK{
-    0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4, 0xab1c5ed5,
-    0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe, 0x9bdc06a7, 0xc19bf174,
-    0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f, 0x4a7484aa, 0x5cb0a9dc, 0x76f988da,
-    0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7, 0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967,
-    0x27b70a85, 0x2e1b2138, 0x4d2c6dfc, 0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85,
-    0xa2bfe8a1, 0xa81a664b, 0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070,
-    0x19a4c116, 0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
-    0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7, 0xc67178f2};
-
-constexpr std::uint32_t Rotr(std::uint32_t x, int n) { return (x >> n) | (x << (32 - n)); }
-
+/// SHA-256 through OpenSSL's EVP interface (libssl-dev): one streaming
+/// digest for a string or a file read in blocks.
 class Sha256 {
  public:
+  Sha256() : ctx_(EVP_MD_CTX_new()) {
+    if (!ctx_ || EVP_DigestInit_ex(ctx_, EVP_sha256(), nullptr) != 1) throw std::runtime_error("SHA-256: OpenSSL init failed");
+  }
+  ~Sha256() { EVP_MD_CTX_free(ctx_); }
+  Sha256(const Sha256&) = delete;
+  Sha256& operator=(const Sha256&) = delete;
   void Update(const unsigned char* p, std::size_t n) {
-    total_ += n;
-    while (n > 0) {
-      const std::size_t take = std::min(n, sizeof block_ - used_);
-      std::memcpy(block_ + used_, p, take);
-      used_ += take;
-      p += take;
-      n -= take;
-      if (used_ == sizeof block_) {
-        Compress(block_);
-        used_ = 0;
-      }
-    }
+    if (n > 0 && EVP_DigestUpdate(ctx_, p, n) != 1) throw std::runtime_error("SHA-256: OpenSSL update failed");
   }
   std::string HexDigest() {
-    const std::uint64_t bits = total_ * 8;
-    const unsigned char pad = 0x80;
-    Update(&pad, 1);
-    const unsigned char zero = 0;
-    while (used_ != 56) Update(&zero, 1);
-    unsigned char len[8];
-    for (int i = 0; i < 8; ++i) len[i] = static_cast<unsigned char>(bits >> (56 - 8 * i));
-    Update(len, 8);
+    unsigned char md[EVP_MAX_MD_SIZE];
+    unsigned int len = 0;
+    if (EVP_DigestFinal_ex(ctx_, md, &len) != 1) throw std::runtime_error("SHA-256: OpenSSL final failed");
     static const char* hex = "0123456789abcdef";
     std::string out;
-    for (std::uint32_t v : h_)
-      for (int s = 28; s >= 0; s -= 4) out += hex[(v >> s) & 0xf];
+    for (unsigned int i = 0; i < len; ++i) {
+      out += hex[md[i] >> 4];
+      out += hex[md[i] & 0xf];
+    }
     return out;
   }
 
  private:
-  void Compress(const unsigned char* b) {
-    std::uint32_t w[64];
-    for (int i = 0; i < 16; ++i)
-      w[i] = (std::uint32_t{b[4 * i]} << 24) | (std::uint32_t{b[4 * i + 1]} << 16) | (std::uint32_t{b[4 * i + 2]} << 8) |
-             std::uint32_t{b[4 * i + 3]};
-    for (int i = 16; i < 64; ++i) {
-      const std::uint32_t s0 = Rotr(w[i - 15], 7) ^ Rotr(w[i - 15], 18) ^ (w[i - 15] >> 3);
-      const std::uint32_t s1 = Rotr(w[i - 2], 17) ^ Rotr(w[i - 2], 19) ^ (w[i - 2] >> 10);
-      w[i] = w[i - 16] + s0 + w[i - 7] + s1;
-    }
-    std::uint32_t a = h_[0], bb = h_[1], c = h_[2], d = h_[3], e = h_[4], f = h_[5], g = h_[6], h = h_[7];
-    for (int i = 0; i < 64; ++i) {
-      const std::uint32_t S1 = Rotr(e, 6) ^ Rotr(e, 11) ^ Rotr(e, 25);
-      const std::uint32_t ch = (e & f) ^ (~e & g);
-      const std::uint32_t t1 = h + S1 + ch + kK[static_cast<std::size_t>(i)] + w[i];
-      const std::uint32_t S0 = Rotr(a, 2) ^ Rotr(a, 13) ^ Rotr(a, 22);
-      const std::uint32_t maj = (a & bb) ^ (a & c) ^ (bb & c);
-      const std::uint32_t t2 = S0 + maj;
-      h = g;
-      g = f;
-      f = e;
-      e = d + t1;
-      d = c;
-      c = bb;
-      bb = a;
-      a = t1 + t2;
-    }
-    h_[0] += a;
-    h_[1] += bb;
-    h_[2] += c;
-    h_[3] += d;
-    h_[4] += e;
-    h_[5] += f;
-    h_[6] += g;
-    h_[7] += h;
-  }
-  std::uint32_t h_[8]{0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a, 0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19};
-  unsigned char block_[64]{};
-  std::size_t used_{0};
-  std::uint64_t total_{0};
+  EVP_MD_CTX* ctx_;
 };
 
 std::string ReadAll(const fs::path& p) {
@@ -278,7 +221,30 @@ scenarios::Scenario ScenarioFrom(const ordered_json& j, const std::string& sourc
   return sc;
 }
 
-std::string SourceDir(const RunOptions& opt) { return opt.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : opt.source_dir; }
+std::string SourceDir(const RunOptions& opt) { return DataRoot(opt.source_dir); }
+
+/// The model files of a run, in the configuration: the SHA-256 of each file
+/// loaded (null: none, the reduced plant's own model), not its path, so that
+/// the same bytes elsewhere (another data directory, a copy) are the same
+/// configuration.
+ordered_json ModelsConfigJson(const ModelFiles& f) {
+  auto one = [](const ModelFile& m) { return m.path.empty() ? ordered_json(nullptr) : ordered_json(FileSha256Hex(m.path)); };
+  return {{"reduced_model", one(f.reduced_model)}, {"lstm_model", one(f.lstm_model)}};
+}
+
+/// The manifest's record of the model files: path, SHA-256 and where each was
+/// named, the files `hrsg rerun` loads again (after checking the SHA-256).
+ordered_json ModelsRecordJson(const ModelFiles& f) {
+  auto one = [](const ModelFile& m) {
+    if (m.path.empty()) return ordered_json(nullptr);
+    return ordered_json{{"path", m.path}, {"sha256", FileSha256Hex(m.path)}, {"origin", m.origin}};
+  };
+  return {{"reduced_model", one(f.reduced_model)}, {"lstm_model", one(f.lstm_model)}};
+}
+
+ModelFiles RunModelFiles(const scenarios::Scenario& sc, const RunOptions& opt) {
+  return ResolveModelFiles(opt.plant, opt.source_dir, sc.supervisor.models.Overlay(opt.supervisor.models));
+}
 
 /// SHA-256 of every regular file under SOURCE/data, by relative path (sorted).
 ordered_json DataFiles(const std::string& source_dir) {
@@ -295,7 +261,10 @@ ordered_json DataFiles(const std::string& source_dir) {
   return a;
 }
 
-ordered_json ConfigJson(const scenarios::Scenario& sc, const RunOptions& opt, const std::optional<std::string>& text) {
+/// `with_models` false: the configuration as manifests before the model
+/// files were recorded had it (their rerun recomputes the same hash).
+ordered_json ConfigJson(const scenarios::Scenario& sc, const RunOptions& opt, const std::optional<std::string>& text,
+                        bool with_models = true) {
   ordered_json c;
   ordered_json s;
   s["source"] = sc.source;
@@ -313,6 +282,7 @@ ordered_json ConfigJson(const scenarios::Scenario& sc, const RunOptions& opt, co
   if (!opt.supervisor.empty()) c["supervisor"] = SupervisorSpecJson(opt.supervisor);  // the policy file's
   if (!opt.label.empty()) c["label"] = opt.label;  // a comparison variant's; only then, so other hashes stay
   c["data_files"] = DataFiles(SourceDir(opt));
+  if (with_models) c["models"] = ModelsConfigJson(RunModelFiles(sc, opt));
   return c;
 }
 
@@ -380,6 +350,7 @@ ordered_json ManifestHead(const char* kind, std::uint64_t seed, const ordered_js
 
 std::string RunManifestJson(const scenarios::Scenario& sc, const RunOptions& opt) {
   ordered_json m = ManifestHead("run", sc.seed, ConfigJson(sc, opt, ScenarioText(sc)), SourceDir(opt));
+  m["models"] = ModelsRecordJson(RunModelFiles(sc, opt));
   m["rerun"] = "hrsg rerun DIR";
   return formats::DumpJson(m, 2) + "\n";
 }
@@ -392,13 +363,16 @@ void WriteRunManifest(const scenarios::Scenario& sc, const RunOptions& opt) {
 
 namespace {
 
-std::string ReplaySourceDir(const ReplayOptions& opt) {
-  return opt.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : opt.source_dir;
+std::string ReplaySourceDir(const ReplayOptions& opt) { return DataRoot(opt.source_dir); }
+
+ModelFiles ReplayModelFiles(const ReplayOptions& opt) {
+  return ResolveModelFiles(opt.estimator_model, opt.source_dir, opt.supervisor.models);
 }
 
 /// The canonical configuration of a replay: the input file (path as given
 /// and SHA-256) and every option that can change its outputs.
-ordered_json ReplayConfigJson(const std::string& data_path, const std::string& data_sha256, const ReplayOptions& opt) {
+ordered_json ReplayConfigJson(const std::string& data_path, const std::string& data_sha256, const ReplayOptions& opt,
+                              bool with_models = true) {
   ordered_json c;
   c["mode"] = "replay";
   c["data"] = {{"path", data_path}, {"sha256", data_sha256}};
@@ -417,6 +391,7 @@ ordered_json ReplayConfigJson(const std::string& data_path, const std::string& d
   if (!opt.supervisor.empty()) c["supervisor"] = SupervisorSpecJson(opt.supervisor);
   if (!opt.fallback.empty()) c["fallback"] = FallbackSpecJson(opt.fallback);
   c["data_files"] = DataFiles(ReplaySourceDir(opt));
+  if (with_models) c["models"] = ModelsConfigJson(ReplayModelFiles(opt));
   return c;
 }
 
@@ -445,6 +420,7 @@ std::string ReplayManifestJson(const std::string& data_path, const ReplayOptions
                                 ReplaySourceDir(opt));
   std::error_code ec;
   m["data_file_absolute"] = fs::absolute(data_path, ec).lexically_normal().string();
+  m["models"] = ModelsRecordJson(ReplayModelFiles(opt));
   m["rerun"] = "hrsg rerun DIR";
   return formats::DumpJson(m, 2) + "\n";
 }
@@ -532,6 +508,35 @@ fs::path LogOf(const fs::path& dir, const char* name) {
 
 namespace {
 
+/// The model files a manifest recorded, each checked against its SHA-256:
+/// the rerun loads exactly these (as the paths the run was given). A file
+/// missing or changed is refused even with --force: other model bytes cannot
+/// reproduce the run. A manifest from before the record (no "models"): the
+/// data directory's shipped files, as then (an empty spec).
+scenarios::ModelsSpec RecordedModels(const ordered_json& m, const fs::path& mpath) {
+  scenarios::ModelsSpec spec;
+  if (!m.contains("models")) return spec;
+  auto one = [&](const char* key, std::optional<std::string>& path, std::string& where) {
+    const ordered_json& r = m.at("models").at(key);
+    if (r.is_null()) return;
+    const std::string p = r.at("path").get<std::string>(), sha = r.at("sha256").get<std::string>();
+    std::error_code ec;
+    if (!fs::is_regular_file(p, ec))
+      throw std::runtime_error(mpath.string() + ": the run's " + key + " file " + p + " is missing (recorded SHA-256 " +
+                               sha + "); rerun refused");
+    const std::string now = FileSha256Hex(p);
+    if (now != sha)
+      throw std::runtime_error(std::string(key) + " file " + p + " changed since the run: SHA-256 now " + now +
+                               ", recorded " + sha + " in " + mpath.string() +
+                               "; rerun refused (another model cannot reproduce it)");
+    path = p;
+    where = mpath.string() + " (models." + key + ")";
+  };
+  one("reduced_model", spec.reduced_model, spec.reduced_model_where);
+  one("lstm_model", spec.lstm_model, spec.lstm_model_where);
+  return spec;
+}
+
 /// A replay's rerun: the data file checked against its recorded SHA-256, the
 /// options rebuilt from the manifest, the replay run again into `out`.
 void RerunReplay(const ordered_json& m, const fs::path& mpath, const fs::path& out, bool force, RerunReport& r) {
@@ -555,7 +560,8 @@ void RerunReplay(const ordered_json& m, const fs::path& mpath, const fs::path& o
                              sha + " in " + mpath.string() + "; rerun refused (other data cannot reproduce it)");
   r.data_file = use;
   ReplayOptions opt = ReplayOptionsFrom(c);
-  r.config_sha256_now = Sha256Hex(formats::DumpJson(ReplayConfigJson(path, now, opt)));
+  opt.supervisor.models = RecordedModels(m, mpath);
+  r.config_sha256_now = Sha256Hex(formats::DumpJson(ReplayConfigJson(path, now, opt, c.contains("models"))));
   if (r.config_sha256_now != r.config_sha256 && !force) {
     std::string changed;
     if (DataFiles(ReplaySourceDir(opt)) != c.at("data_files")) changed = " (files under data/ differ from the recorded SHA-256s)";
@@ -612,10 +618,11 @@ RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
       opt.law.anti_windup = c.at("law").value("anti_windup", true);
       if (c.contains("supervisor")) opt.supervisor = SupervisorSpecFrom(c.at("supervisor"));
       if (c.contains("label")) opt.label = c.at("label").get<std::string>();
+      opt.supervisor.models = RecordedModels(m, mpath);  // over the scenario's [models]: the files the run loaded
       opt.out_dir = out.string();
       const std::optional<std::string> text =
           s.at("text").is_string() ? std::optional<std::string>(s.at("text").get<std::string>()) : std::nullopt;
-      r.config_sha256_now = Sha256Hex(formats::DumpJson(ConfigJson(sc, opt, text)));
+      r.config_sha256_now = Sha256Hex(formats::DumpJson(ConfigJson(sc, opt, text, c.contains("models"))));
       if (r.config_sha256_now != r.config_sha256 && !force) {
         std::string changed;
         const ordered_json now = DataFiles(SourceDir(opt));

@@ -382,7 +382,7 @@ Supervisor MakeReplaySupervisor(const ReplayOptions& opt) {
   ro.source_dir = opt.source_dir;
   ro.supervisor = opt.supervisor;
   plant::ValveParams valve;
-  return MakeSupervisor(ro, opt.seed, valve, ModelFor(opt.estimator_model, opt.source_dir));
+  return MakeSupervisor(ro, opt.seed, valve, ModelFor(opt.estimator_model, opt.source_dir, opt.supervisor.models));
 }
 
 /// The loop around `sup`, with the estimator's calibration and the input

@@ -15,6 +15,7 @@
 #include "plant/truth_plant.h"
 #include "plant/sensor_faults.h"
 #include "plant/sensors.h"
+#include "supervisor/data_dir.h"
 #include "supervisor/loop.h"
 #include "formats/json_rule.h"
 #include "supervisor/manifest.h"
@@ -22,9 +23,6 @@
 #include "supervisor/run_log.h"
 #include "supervisor/tuner_registry.h"
 
-#ifndef HRSG_SOURCE_DIR
-#define HRSG_SOURCE_DIR "."
-#endif
 
 namespace hrsg::supervisor {
 
@@ -42,10 +40,10 @@ plant::ExogenousInputs InputsAt(const scenarios::Scenario& sc, double t_s) {
 
 }  // namespace
 
-plant::ReducedModelParams ModelFor(const std::string& plant, const std::string& source_dir) {
-  if (plant == "truth")
-    return plant::LoadReducedModelParams((source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : source_dir) +
-                                         "/data/reduced_model_calibrated.toml");
+plant::ReducedModelParams ModelFor(const std::string& plant, const std::string& source_dir,
+                                   const scenarios::ModelsSpec& models) {
+  const ModelFile file = ResolveModelFiles(plant, source_dir, models).reduced_model;
+  if (!file.path.empty()) return plant::LoadReducedModelParams(file.path);
   return {};
 }
 
@@ -97,7 +95,8 @@ Supervisor MakeSupervisor(const RunOptions& opt, std::uint64_t seed, const plant
                           const plant::ReducedModelParams& model, double sensor_tau_s) {
   SupervisorConfig config;
   PolicyParams params;
-  TunerContext ctx{opt.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : opt.source_dir, seed, model};
+  TunerContext ctx{DataRoot(opt.source_dir), seed, model};
+  ctx.lstm_model = ResolveModelFiles(opt.plant, opt.source_dir, opt.supervisor.models).lstm_model.path;
   ApplySupervisorSpec(opt.supervisor, config, params, &ctx.pinn);
   config.model = model;
   config.stability_lags.valve_tau_s = valve.tau_s;
@@ -152,7 +151,10 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
   std::unique_ptr<plant::Plant> plant = MakePlant(opt.plant, sc);
   RunOptions effective = opt;  // the scenario's [supervisor] under the policy file's
   effective.supervisor = EffectiveSupervisorSpec(sc.supervisor, opt.supervisor);
-  Supervisor sup = MakeSupervisor(effective, sc.seed, plant->valve(), ModelFor(opt.plant, opt.source_dir),
+  // The model files (the user's, else the shipped ones) are checked here,
+  // each error naming the file and where it was named.
+  Supervisor sup = MakeSupervisor(effective, sc.seed, plant->valve(),
+                                  ModelFor(opt.plant, opt.source_dir, effective.supervisor.models),
                                   sc.sensors.thermocouple_tau_s);
   plant::SensorParams sp;
   sp.temperature_noise_sd_c = sc.sensors.temperature_noise_sd_c;

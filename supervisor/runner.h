@@ -35,7 +35,7 @@ struct RunOptions {
   std::string policy{"fixed:pi"};
   std::string plant{"truth"};  ///< "truth" (plant/truth_plant.h, default) or "reduced" (the paper's model)
   std::string out_dir;           ///< empty: nothing written
-  std::string source_dir{};      ///< repository root for default data files; empty: HRSG_SOURCE_DIR
+  std::string source_dir{};      ///< root of the shipped data/ files; empty: the data directory (supervisor/data_dir.h)
   tuners::ControlLawParams law{};
   /// Fault accommodation (SupervisorConfig::accommodate): once the leak is
   /// sized the valve command is reduced by f_hat. Recorded in kpis.json as
@@ -128,10 +128,13 @@ struct RunResult {
 std::unique_ptr<plant::Plant> MakePlant(const std::string& name, const scenarios::Scenario& scenario);
 
 /// The reduced-model calibration the estimator, the physics-based tuners and
-/// the look-ahead use on `plant`: "truth" loads data/reduced_model_calibrated.toml
-/// (fitted to the truth plant, docs/truth-plant.md); "reduced" is the model
-/// itself (the defaults). @throws std::runtime_error if the file is bad.
-plant::ReducedModelParams ModelFor(const std::string& plant, const std::string& source_dir);
+/// the look-ahead use on `plant`: the file `models` names (a [models] table,
+/// --reduced-model), else for "truth" the data directory's
+/// data/reduced_model_calibrated.toml (fitted to the truth plant,
+/// docs/truth-plant.md), for "reduced" the model itself (the defaults).
+/// @throws std::runtime_error if the file is missing or bad (naming it).
+plant::ReducedModelParams ModelFor(const std::string& plant, const std::string& source_dir,
+                                   const scenarios::ModelsSpec& models = {});
 
 /// The [supervisor] parameters a run of a scenario uses: its own table
 /// under the policy file's (`file`). The scenario's table is checked alone

@@ -1,21 +1,19 @@
 #include "supervisor/tuner_registry.h"
 
 #include "plant/valve.h"
+#include "supervisor/data_dir.h"
 #include "tuners/gains_file.h"
 #include "tuners/baseline_pi.h"
 #include "tuners/lstm_tuner.h"
 #include "tuners/pinn_tuner.h"
 
-#ifndef HRSG_SOURCE_DIR
-#define HRSG_SOURCE_DIR "."
-#endif
 
 namespace hrsg::supervisor {
 
 std::vector<std::string> TunerIds() { return {"pi", "pi_paper", "pinn", "lstm", "pi_tuned", "pi_paper_pct"}; }
 
 std::string PiTunedPath(const std::string& source_dir) {
-  return (source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : source_dir) + "/data/models/pi_tuned.toml";
+  return DataRoot(source_dir) + "/data/models/pi_tuned.toml";
 }
 
 std::vector<TunerEntry> MakeTuners(const TunerContext& context) {
@@ -29,13 +27,14 @@ std::vector<TunerEntry> MakeTuners(const TunerContext& context) {
   pinn.seed = context.seed;
   pinn.model = context.model;
   out.push_back({std::make_unique<tuners::PinnTuner>(pinn), pinn.envelope});
-  // The LSTM gain scheduler with the shipped model (docs/lstm.md); the PI
-  // baseline while its window fills or if the network fails.
+  // The LSTM gain scheduler with the shipped model or the user's (docs/lstm.md);
+  // the PI baseline while its window fills or if the network fails.
   tuners::LstmTunerConfig lstm;
   lstm.fallback = tuners::BaselinePiGains();
   lstm.envelope = tuners::GainEnvelope{};
-  const std::string root = context.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : context.source_dir;
-  out.push_back({tuners::LstmTuner::FromFile(root + "/data/models/lstm_default.json", lstm),
+  const std::string root = DataRoot(context.source_dir);
+  const std::string lstm_file = context.lstm_model.empty() ? root + "/" + kShippedLstmModel : context.lstm_model;
+  out.push_back({tuners::LstmTuner::FromFile(lstm_file, lstm),
                  lstm.envelope});
   // The fixed PI+FF tuned on the closed loop by `hrsg tune-pi` on
   // scenarios/training/ (docs/control.md, "The tuned fixed PI"): arbitrable,

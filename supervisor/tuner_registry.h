@@ -14,7 +14,7 @@ namespace hrsg::supervisor {
 
 /// What tuners may need to be built.
 struct TunerContext {
-  std::string source_dir;   ///< repository root (default model files live under data/); empty: the build's source tree
+  std::string source_dir;   ///< root of the shipped data/ files; empty: the data directory (supervisor/data_dir.h)
   std::uint64_t seed{0};    ///< scenario seed (learning tuners derive theirs from it)
   /// The reduced model the physics-based tuners use: the calibration that
   /// goes with the plant (supervisor/runner.h: ModelFor).
@@ -23,6 +23,9 @@ struct TunerContext {
   /// model from the two fields above. The [supervisor] table's pinn_* keys
   /// set some of it (docs/scenarios.md), e.g. for an ablation.
   tuners::PinnConfig pinn{};
+  /// The LSTM model file (supervisor/data_dir.h ResolveModelFiles); empty:
+  /// the shipped data/models/lstm_default.json under the root.
+  std::string lstm_model{};
 };
 
 /// One tuner and the envelope its proposals are validated against.
@@ -42,7 +45,7 @@ std::vector<TunerEntry> MakeTuners(const TunerContext& context);
 std::vector<std::string> TunerIds();
 
 /// Where "pi_tuned" reads its gains: SOURCE_DIR/data/models/pi_tuned.toml
-/// (empty source_dir: the build's source tree).
+/// (empty source_dir: the data directory, supervisor/data_dir.h).
 std::string PiTunedPath(const std::string& source_dir);
 
 }  // namespace hrsg::supervisor
