@@ -8,3 +8,11 @@ set_source_files_properties(cli_test.cc PROPERTIES COMPILE_OPTIONS -Wno-maybe-un
 # log-check and rerun on a comparison's folder: every run in it.
 hrsg_add_test(study_folders_test SOURCES study_folders_test.cc RUNS_CLI LIBS hrsg::test_support hrsg::supervisor
   LABELS integration)
+# Model files of the user's own, the data directory and cmake --install
+# (issue 22 item 2; docs/cli.md "Model files"); the install test runs its
+# installed hrsg on a shipped 3600-step scenario.
+hrsg_add_test(model_files_test SOURCES model_files_test.cc RUNS_CLI LIBS hrsg::test_support hrsg::supervisor
+  LABELS integration
+  DEFINITIONS HRSG_BINARY_DIR="${PROJECT_BINARY_DIR}" HRSG_CMAKE_COMMAND="${CMAKE_COMMAND}")
+target_link_libraries(model_files_test PRIVATE nlohmann_json::nlohmann_json)
+hrsg_label_tests(model_files_test LABEL heavy TESTS ModelFiles.TheInstalledBinaryRunsAShippedScenarioOnItsShareFolder)

@@ -1,0 +1,226 @@
+// Model files of the user's own (issue 22 item 2): --reduced-model and
+// --lstm-model, the [models] table of a scenario and of a policy file, the
+// data directory (HRSG_DATA_DIR, next to the binary, the source tree), their
+// record in manifest.json, rerun's check, and `cmake --install`. On the real
+// `hrsg`, with a 120 s scenario under fixed:pi_paper (a cheap policy; the
+// PINN still proposes in shadow on the reduced model, so another model
+// changes timeseries.csv).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "supervisor/manifest.h"
+#include "tests/support/files.h"
+#include "tests/support/process.h"
+
+namespace hrsg::apps {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using test_support::CliResult;
+
+std::string Quote(const fs::path& p) { return test_support::ShellQuoted(p); }
+bool Has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+const fs::path kSource(HRSG_SOURCE_DIR);
+const fs::path kShippedModel = kSource / "data" / "reduced_model_calibrated.toml";
+
+constexpr const char* kShort = R"(name = "short"
+duration_s = 120.0
+dt_s = 1.0
+seed = 5
+[signals]
+setpoint_c = [[0, 515.0]]
+exhaust_temp_c = [[0, 530.0], [20, 530.0], [60, 545.0]]
+steam_flow_kg_s = [[0, 65.0]]
+)";
+
+/// The shipped reduced model with k1 (the spray's gain on x2, kg/s) halved:
+/// a model that is valid but not the shipped one.
+std::string AlteredModel() {
+  std::string text = test_support::Slurp(kShippedModel);
+  const auto at = text.find("\nk1_kg_s = ");
+  EXPECT_NE(at, std::string::npos);
+  const auto end = text.find('\n', at + 1);
+  return text.substr(0, at) + "\nk1_kg_s = 4.2" + text.substr(end);
+}
+
+class ModelFiles : public ::testing::Test {
+ protected:
+  ModelFiles() : scratch_("hrsg_model_files_test", ::testing::UnitTest::GetInstance()->current_test_info()->name()) {
+    test_support::WriteFile(Dir() / "short.toml", kShort);
+    test_support::WriteFile(Dir() / "mine.toml", AlteredModel());
+  }
+  fs::path Dir() const { return scratch_.path(); }
+  CliResult Run(const std::string& args) { return test_support::RunCli(args, Dir()); }
+  /// `hrsg run SCENARIO --policy fixed:pi_paper --no-report --out DIR EXTRA`; expects success.
+  void RunTo(const fs::path& scenario, const fs::path& out, const std::string& extra = "", const std::string& env = "") {
+    const std::string args = "run " + Quote(scenario) + " --policy fixed:pi_paper --no-report --out " + Quote(out) +
+                             (extra.empty() ? "" : " " + extra);
+    const CliResult r = env.empty() ? Run(args)
+                                    : test_support::RunProgram("/usr/bin/env", env + " " + Quote(HRSG_CLI_PATH) + " " + args, Dir());
+    ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  }
+  static json Manifest(const fs::path& run) { return json::parse(test_support::Slurp(run / "manifest.json")); }
+  static std::string Timeseries(const fs::path& run) { return test_support::Slurp(run / "timeseries.csv"); }
+  test_support::ScratchDir scratch_;
+};
+
+TEST(Sha256, KnownVectorsOfFips180) {
+  EXPECT_EQ(supervisor::Sha256Hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(supervisor::Sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  EXPECT_EQ(supervisor::Sha256Hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
+            "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+}
+
+TEST_F(ModelFiles, AnOptionChangesTheRunAndTheManifestNamesItWithItsSha256) {
+  RunTo(Dir() / "short.toml", Dir() / "shipped");
+  RunTo(Dir() / "short.toml", Dir() / "mine", "--reduced-model " + Quote(Dir() / "mine.toml"));
+  EXPECT_NE(Timeseries(Dir() / "shipped"), Timeseries(Dir() / "mine"));
+
+  const json shipped = Manifest(Dir() / "shipped").at("models");
+  EXPECT_EQ(shipped.at("reduced_model").at("path"), kShippedModel.lexically_normal().string());
+  EXPECT_EQ(shipped.at("reduced_model").at("origin"), "data directory");
+  EXPECT_EQ(shipped.at("reduced_model").at("sha256"), supervisor::FileSha256Hex(kShippedModel));
+
+  const json m = Manifest(Dir() / "mine");
+  const json& r = m.at("models").at("reduced_model");
+  EXPECT_EQ(r.at("path"), (Dir() / "mine.toml").string());
+  EXPECT_EQ(r.at("origin"), "--reduced-model");
+  // The SHA-256 of the bytes, as Sha256Hex (checked on FIPS 180 vectors above) computes it.
+  EXPECT_EQ(r.at("sha256"), supervisor::Sha256Hex(AlteredModel()));
+  EXPECT_EQ(m.at("config").at("models").at("reduced_model"), r.at("sha256"));
+  EXPECT_NE(m.at("config_sha256"), Manifest(Dir() / "shipped").at("config_sha256"));
+  // The LSTM model was not named: the shipped one.
+  EXPECT_EQ(m.at("models").at("lstm_model").at("origin"), "data directory");
+}
+
+TEST_F(ModelFiles, AMissingModelFileIsRefusedBeforeTheRunNamingIt) {
+  const CliResult r = Run("run " + Quote(Dir() / "short.toml") + " --no-report --lstm-model " + Quote(Dir() / "nowhere.json") + " --out " +
+                          Quote(Dir() / "out"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_TRUE(Has(r.err, "hrsg: error: ")) << r.err;
+  EXPECT_TRUE(Has(r.err, (Dir() / "nowhere.json").string() + ": LSTM model file not found (named at --lstm-model)"))
+      << r.err;
+  EXPECT_FALSE(fs::exists(Dir() / "out" / "timeseries.csv"));
+  EXPECT_FALSE(fs::exists(Dir() / "out" / "manifest.json"));
+}
+
+TEST_F(ModelFiles, ScenarioAndPolicyFileKeysTakeAPathRelativeToTheirFileAndTheOptionWinsOverBoth) {
+  fs::create_directories(Dir() / "sc" / "models");
+  fs::create_directories(Dir() / "pol");
+  fs::copy_file(Dir() / "mine.toml", Dir() / "sc" / "models" / "a.toml");
+  test_support::WriteFile(Dir() / "pol" / "b.toml", AlteredModel() + "# another copy\n");
+  test_support::WriteFile(Dir() / "sc" / "short.toml", std::string(kShort) + "[models]\nreduced_model = \"models/a.toml\"\n");
+  test_support::WriteFile(Dir() / "pol" / "policy.toml", "[models]\nreduced_model = \"b.toml\"\n");
+
+  // Run from another working directory: the paths are the files', not the shell's.
+  RunTo(Dir() / "sc" / "short.toml", Dir() / "scenario");
+  const json s = Manifest(Dir() / "scenario").at("models").at("reduced_model");
+  EXPECT_EQ(s.at("path"), (Dir() / "sc" / "models" / "a.toml").string());
+  EXPECT_EQ(s.at("origin"), (Dir() / "sc" / "short.toml").string() + ":10:17");
+  // The same bytes as by the option: the same run.
+  RunTo(Dir() / "short.toml", Dir() / "option", "--reduced-model " + Quote(Dir() / "mine.toml"));
+  EXPECT_EQ(Timeseries(Dir() / "scenario"), Timeseries(Dir() / "option"));
+
+  RunTo(Dir() / "sc" / "short.toml", Dir() / "policy", "--policy-file " + Quote(Dir() / "pol" / "policy.toml"));
+  EXPECT_EQ(Manifest(Dir() / "policy").at("models").at("reduced_model").at("path"), (Dir() / "pol" / "b.toml").string());
+
+  RunTo(Dir() / "sc" / "short.toml", Dir() / "both",
+        "--policy-file " + Quote(Dir() / "pol" / "policy.toml") + " --reduced-model " + Quote(kShippedModel));
+  EXPECT_EQ(Manifest(Dir() / "both").at("models").at("reduced_model").at("origin"), "--reduced-model");
+}
+
+TEST_F(ModelFiles, HrsgDataDirOverridesTheDataDirectory) {
+  const fs::path data = Dir() / "data_dir";
+  fs::create_directories(data);
+  fs::copy(kSource / "data", data / "data", fs::copy_options::recursive);
+  test_support::WriteFile(data / "data" / "reduced_model_calibrated.toml", AlteredModel());
+
+  RunTo(Dir() / "short.toml", Dir() / "source");
+  RunTo(Dir() / "short.toml", Dir() / "override", "", "HRSG_DATA_DIR=" + Quote(data));
+  EXPECT_NE(Timeseries(Dir() / "source"), Timeseries(Dir() / "override"));
+  const json m = Manifest(Dir() / "override");
+  EXPECT_EQ(m.at("models").at("reduced_model").at("path"), (data / "data" / "reduced_model_calibrated.toml").string());
+  EXPECT_EQ(m.at("models").at("lstm_model").at("path"), (data / "data" / "models" / "lstm_default.json").string());
+  EXPECT_EQ(m.at("source_dir"), data.string());
+  // The altered model by the option on the source tree's data: the same run.
+  RunTo(Dir() / "short.toml", Dir() / "option", "--reduced-model " + Quote(Dir() / "mine.toml"));
+  EXPECT_EQ(Timeseries(Dir() / "override"), Timeseries(Dir() / "option"));
+
+  // An override that holds no data is an error naming it, not a fall-through.
+  const CliResult bad = test_support::RunProgram(
+      "/usr/bin/env", "HRSG_DATA_DIR=" + Quote(Dir() / "empty") + " " + Quote(HRSG_CLI_PATH) + " run " +
+                          Quote(Dir() / "short.toml") + " --no-report --out " + Quote(Dir() / "bad"),
+      Dir());
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_TRUE(Has(bad.err, "HRSG_DATA_DIR=" + (Dir() / "empty").string() + " does not hold")) << bad.err;
+}
+
+TEST_F(ModelFiles, RerunUsesTheRecordedModelAndRefusesAChangedOne) {
+  RunTo(Dir() / "short.toml", Dir() / "run", "--reduced-model " + Quote(Dir() / "mine.toml"));
+  const CliResult same = Run("rerun " + Quote(Dir() / "run") + " --out " + Quote(Dir() / "again"));
+  EXPECT_EQ(same.exit_code, 0) << same.out << same.err;
+  EXPECT_TRUE(Has(same.out, "timeseries.csv: MATCH")) << same.out;
+
+  test_support::WriteFile(Dir() / "mine.toml", AlteredModel() + "# edited\n");
+  for (const char* force : {"", " --force"}) {  // other model bytes cannot reproduce the run, even forced
+    const CliResult changed = Run("rerun " + Quote(Dir() / "run") + " --out " + Quote(Dir() / "changed") + force);
+    EXPECT_EQ(changed.exit_code, 1) << force;
+    EXPECT_TRUE(Has(changed.err, "reduced_model file " + (Dir() / "mine.toml").string() + " changed since the run"))
+        << changed.err;
+    EXPECT_TRUE(Has(changed.err, "rerun refused")) << changed.err;
+  }
+}
+
+TEST_F(ModelFiles, AManifestWithoutModelsStillRerunsOnTheShippedFiles) {
+  RunTo(Dir() / "short.toml", Dir() / "run");
+  // A manifest as written before the models were recorded: no "models"
+  // anywhere, its config_sha256 over the config without them.
+  nlohmann::ordered_json m = nlohmann::ordered_json::parse(test_support::Slurp(Dir() / "run" / "manifest.json"));
+  m.erase("models");
+  m.at("config").erase("models");
+  m["config_sha256"] = supervisor::Sha256Hex(m.at("config").dump());
+  test_support::WriteFile(Dir() / "run" / "manifest.json", m.dump(2));
+  const CliResult r = Run("rerun " + Quote(Dir() / "run") + " --out " + Quote(Dir() / "again"));
+  EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_TRUE(Has(r.out, "(same now)")) << r.out;
+  EXPECT_TRUE(Has(r.out, "timeseries.csv: MATCH")) << r.out;
+}
+
+#if defined(HRSG_BINARY_DIR) && defined(HRSG_CMAKE_COMMAND)
+TEST_F(ModelFiles, TheInstalledBinaryRunsAShippedScenarioOnItsShareFolder) {
+  const fs::path prefix = Dir() / "prefix";
+  const CliResult install = test_support::RunProgram(
+      HRSG_CMAKE_COMMAND, "--install " + Quote(HRSG_BINARY_DIR) + " --prefix " + Quote(prefix), Dir());
+  ASSERT_EQ(install.exit_code, 0) << install.out << install.err;
+  const fs::path share = prefix / "share" / "hrsg-ftc";
+  ASSERT_TRUE(fs::is_regular_file(prefix / "bin" / "hrsg"));
+  ASSERT_TRUE(fs::is_regular_file(share / "data" / "reduced_model_calibrated.toml"));
+  ASSERT_TRUE(fs::is_regular_file(share / "data" / "models" / "lstm_default.json"));
+  ASSERT_TRUE(fs::is_regular_file(share / "data" / "models" / "pi_tuned.toml"));
+  ASSERT_TRUE(fs::is_regular_file(share / "scenarios" / "leak_step.toml"));
+  EXPECT_FALSE(fs::exists(share / "scenarios" / "scenario.cc"));  // the loader's sources are not data
+
+  // The shortest shipped scenario (3600 steps), from the share folder.
+  const CliResult run = test_support::RunProgram(
+      prefix / "bin" / "hrsg",
+      "run " + Quote(share / "scenarios" / "reliability" / "t20_windup_upper.toml") +
+          " --policy fixed:pi_paper --no-report --out " + Quote(Dir() / "run"),
+      Dir());
+  ASSERT_EQ(run.exit_code, 0) << run.out << run.err;
+  const json m = Manifest(Dir() / "run");
+  EXPECT_TRUE(fs::equivalent(m.at("source_dir").get<std::string>(), share));
+  EXPECT_TRUE(fs::equivalent(m.at("models").at("reduced_model").at("path").get<std::string>(),
+                             share / "data" / "reduced_model_calibrated.toml"));
+  EXPECT_TRUE(fs::equivalent(m.at("models").at("lstm_model").at("path").get<std::string>(),
+                             share / "data" / "models" / "lstm_default.json"));
+  EXPECT_EQ(m.at("models").at("reduced_model").at("sha256"), supervisor::FileSha256Hex(kShippedModel));
+}
+#endif
+
+}  // namespace
+}  // namespace hrsg::apps
