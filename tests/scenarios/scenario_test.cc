@@ -555,6 +555,48 @@ TEST(ParsePolicyFile, OneSupervisorTableAndNothingElse) {
   }
 }
 
+// [models] (docs/scenarios.md, "Model files"): a relative path is taken
+// from the folder of the file that names it, an absolute one as it is; the
+// keys are checked for type, emptiness and name, naming the line.
+TEST(ParseScenario, ModelsTableResolvesAPathAgainstTheFilesFolder) {
+  const Scenario sc = ParseScenario(Text(Base()) + "[models]\nreduced_model = \"m/a.toml\"\nlstm_model = \"/abs/l.json\"\n",
+                                    "/units/u3/scenario.toml");
+  ASSERT_TRUE(sc.supervisor.models.reduced_model);
+  EXPECT_EQ(*sc.supervisor.models.reduced_model, "/units/u3/m/a.toml");
+  EXPECT_EQ(*sc.supervisor.models.lstm_model, "/abs/l.json");
+  EXPECT_NE(sc.supervisor.models.reduced_model_where.find("/units/u3/scenario.toml:"), std::string::npos);
+  EXPECT_TRUE(sc.supervisor.empty());  // a [models] table sets no supervisor parameter
+  const Scenario none = ParseScenario(Text(Base()), "s.toml");
+  EXPECT_TRUE(none.supervisor.models.empty());
+  for (const auto& [table, key] : std::vector<std::pair<std::string, std::string>>{
+           {Text(Base()) + "[models]\nreduced_model = 3\n", "models.reduced_model"},
+           {Text(Base()) + "[models]\nlstm_model = \"\"\n", "models.lstm_model"},
+           {Text(Base()) + "[models]\nreduced = \"a.toml\"\n", "models.reduced"},
+           {"models = \"a.toml\"\n" + Text(Base()), "models"}}) {
+    try {
+      ParseScenario(table, "s.toml");
+      ADD_FAILURE() << "accepted: " << table;
+    } catch (const ScenarioError& e) {
+      EXPECT_EQ(e.key(), key) << e.what();
+    }
+  }
+}
+
+TEST(ParsePolicyFile, AModelsTableAloneOrBesideTheSupervisorsAndTheOverlayTakesTheOverridesFiles) {
+  const SupervisorSpec alone = ParsePolicyFile("[models]\nlstm_model = \"l.json\"\n", "dir/p.toml");
+  EXPECT_FALSE(alone.policy);
+  EXPECT_EQ(*alone.models.lstm_model, "dir/l.json");
+  EXPECT_FALSE(alone.models.reduced_model);
+  const SupervisorSpec both =
+      ParsePolicyFile("[supervisor]\npolicy = \"fixed:pi\"\n[models]\nreduced_model = \"r.toml\"\n", "p.toml");
+  EXPECT_EQ(*both.policy, "fixed:pi");
+  EXPECT_EQ(*both.models.reduced_model, "r.toml");
+  const SupervisorSpec over = both.Overlay(alone);  // the policy file's over a scenario's: per key
+  EXPECT_EQ(*over.models.reduced_model, "r.toml");
+  EXPECT_EQ(*over.models.lstm_model, "dir/l.json");
+  EXPECT_EQ(over.models.lstm_model_where, alone.models.lstm_model_where);
+}
+
 TEST(ParsePolicyFile, AKeyWithChoicesTakesOneOfItsNamesAndHoldsItsIndex) {
   EXPECT_EQ(ParsePolicyFile("[supervisor]\npinn_physics_residual = \"applied\"\n", "p.toml").values.at(
                 "pinn_physics_residual"),

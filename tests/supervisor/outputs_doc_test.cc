@@ -19,6 +19,7 @@
 #include "formats/text.h"
 #include "scenarios/scenario.h"
 #include "studies/compare.h"
+#include "supervisor/manifest.h"
 #include "supervisor/runner.h"
 #include "supervisor/tuner_registry.h"
 #include "tests/support/files.h"
@@ -187,6 +188,46 @@ TEST_F(OutputsDocRun, EveryKeyOfARunsKpisJsonIsInTheTable) {
 }
 
 // Every conditional key too: accommodation on, anti-windup off, a replay's counts.
+/// Every `name` in the first cell of each row of the table under `heading`
+/// (a row may name several, `a`, `b`), cut at the first '.': the top-level keys.
+std::set<std::string> DocTopKeys(const std::vector<std::string>& lines, const std::string& heading) {
+  std::set<std::string> keys;
+  const auto at = std::find(lines.begin(), lines.end(), heading);
+  EXPECT_NE(at, lines.end()) << "docs/outputs.md has no heading line '" << heading << "'";
+  if (at == lines.end()) return keys;
+  bool in_table = false;
+  for (auto it = at + 1; it != lines.end(); ++it) {
+    if (it->empty() || (*it)[0] != '|') {
+      if (in_table) break;
+      continue;
+    }
+    in_table = true;
+    const std::string cell = it->substr(1, it->find('|', 1) - 1);
+    for (size_t b = cell.find('`'); b != std::string::npos; b = cell.find('`', b + 1)) {
+      const size_t e = cell.find('`', b + 1);
+      if (e == std::string::npos) break;
+      const std::string name = cell.substr(b + 1, e - b - 1);
+      keys.insert(name.substr(0, name.find('.')));
+      b = e;
+    }
+  }
+  return keys;
+}
+
+// The manifest's key table lists exactly the keys a run's and a replay's
+// manifest.json have (the models record among them).
+TEST_F(OutputsDocRun, ManifestKeysAreExactlyThoseOfTheTable) {
+  // Each parsed document held in a variable: items() refers to it.
+  const auto run = nlohmann::ordered_json::parse(test_support::Slurp(*dir_ / "run" / "manifest.json"));
+  const auto replay =
+      nlohmann::ordered_json::parse(ReplayManifestJson((*dir_ / "run" / "timeseries.csv").string(), ReplayOptions{}));
+  std::set<std::string> code;
+  for (const auto& doc : {run, replay})
+    for (auto it = doc.begin(); it != doc.end(); ++it) code.insert(it.key());
+  EXPECT_TRUE(code.count("models"));
+  EXPECT_EQ(DocTopKeys(DocLines(), "### manifest.json"), code);
+}
+
 TEST(OutputsDoc, KpisJsonKeysAreExactlyThoseOfTheTable) {
   RunResult r;
   r.scenario = "s";
