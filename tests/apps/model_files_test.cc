@@ -98,6 +98,40 @@ TEST_F(ModelFiles, AnOptionChangesTheRunAndTheManifestNamesItWithItsSha256) {
   EXPECT_EQ(m.at("models").at("lstm_model").at("origin"), "data directory");
 }
 
+TEST_F(ModelFiles, AnLstmModelByOptionChangesTheRunAndIsNamed) {
+  // The shipped network with the mean of its kp output moved by 20 %: the
+  // lstm tuner's shadow proposals (timeseries.csv) move with it.
+  nlohmann::ordered_json net =
+      nlohmann::ordered_json::parse(test_support::Slurp(kSource / "data" / "models" / "lstm_default.json"));
+  net.at("normalization").at("target_mean").at(0) = net.at("normalization").at("target_mean").at(0).get<double>() * 1.2;
+  const std::string bytes = net.dump();
+  test_support::WriteFile(Dir() / "lstm.json", bytes);
+  RunTo(Dir() / "short.toml", Dir() / "shipped");
+  RunTo(Dir() / "short.toml", Dir() / "mine", "--lstm-model " + Quote(Dir() / "lstm.json"));
+  EXPECT_NE(Timeseries(Dir() / "shipped"), Timeseries(Dir() / "mine"));
+  const json l = Manifest(Dir() / "mine").at("models").at("lstm_model");
+  EXPECT_EQ(l.at("path"), (Dir() / "lstm.json").string());
+  EXPECT_EQ(l.at("sha256"), supervisor::Sha256Hex(bytes));
+  EXPECT_EQ(l.at("origin"), "--lstm-model");
+}
+
+TEST_F(ModelFiles, CompareAndReplayTakeTheOptionsToo) {
+  const CliResult c = Run("compare " + Quote(Dir() / "short.toml") + " --policies fixed:pi_paper --no-report --out " +
+                          Quote(Dir() / "cmp") + " --reduced-model " + Quote(Dir() / "mine.toml"));
+  ASSERT_EQ(c.exit_code, 0) << c.out << c.err;
+  const fs::path run = Dir() / "cmp" / "short" / "fixed_pi_paper";
+  ASSERT_TRUE(fs::exists(run / "manifest.json")) << c.out;
+  EXPECT_EQ(Manifest(run).at("models").at("reduced_model").at("path"), (Dir() / "mine.toml").string());
+
+  const CliResult r = Run("replay " + Quote(run / "timeseries.csv") + " --policy fixed:pi_paper --no-report --out " +
+                          Quote(Dir() / "replay") + " --reduced-model " + Quote(Dir() / "mine.toml"));
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  const json m = Manifest(Dir() / "replay");
+  EXPECT_EQ(m.at("kind"), "replay");
+  EXPECT_EQ(m.at("models").at("reduced_model").at("sha256"), supervisor::Sha256Hex(AlteredModel()));
+  EXPECT_EQ(m.at("config").at("models").at("reduced_model"), m.at("models").at("reduced_model").at("sha256"));
+}
+
 TEST_F(ModelFiles, AMissingModelFileIsRefusedBeforeTheRunNamingIt) {
   const CliResult r = Run("run " + Quote(Dir() / "short.toml") + " --no-report --lstm-model " + Quote(Dir() / "nowhere.json") + " --out " +
                           Quote(Dir() / "out"));
