@@ -46,6 +46,7 @@ void RegisterCampaign(CLI::App& app) {
     AddModelOptions(cmd, models);
     cmd->callback([opt, models] {
       opt->models = models->Spec();
+      supervisor::CheckModelFiles(opt->plant, "", opt->models);  // before the first of many runs
       const studies::CampaignReport rep = studies::RunCampaign(*opt);
       std::cout << studies::CampaignMarkdown(rep);
       std::cout << "wrote " << opt->out_dir << "/{campaign.json,campaign.csv,campaign.md}\n";
@@ -76,6 +77,7 @@ void RegisterCampaign(CLI::App& app) {
     AddModelOptions(cmd, models);
     cmd->callback([opt, models] {
       opt->models = models->Spec();
+      supervisor::CheckModelFiles(opt->plant, "", opt->models);  // before the first of many runs
       const studies::SoakReport rep = studies::RunSoak(*opt);
       std::cout << studies::SoakMarkdown(rep);
       std::cout << "wrote " << opt->out_dir << "/{soak.json,soak.md}\n";

@@ -77,6 +77,7 @@ void RegisterFdi(CLI::App& app) {
   cmd->callback([opt, out, no_figure, onsets, profiles, incipient_s, models] {
     opt->out_dir = *out;
     opt->models = models->Spec();
+    supervisor::CheckModelFiles(opt->plant, "", opt->models);  // before a study that may take hours
     opt->onsets.clear();
     for (const auto& o : *onsets)
       opt->onsets.push_back(o == "steady"      ? studies::FdiOnset::kSteady

@@ -140,6 +140,7 @@ void RegisterTunePi(CLI::App& app) {
     if (cfg.starts.empty()) cfg.starts = studies::DefaultPiTuningStarts(cfg.bounds);
     if (auto e = cfg.Validate(); !e.empty()) throw std::invalid_argument("tune-pi: " + e);
     supervisor::MakePlant(cfg.plant, {});  // an unknown plant name throws
+    supervisor::CheckModelFiles(cfg.plant, cfg.source_dir, cfg.models);  // before minutes of runs
     std::error_code ec;
     std::filesystem::create_directories(o->out, ec);
     if (ec || !std::filesystem::is_directory(o->out))

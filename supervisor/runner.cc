@@ -47,6 +47,12 @@ plant::ReducedModelParams ModelFor(const std::string& plant, const std::string& 
   return {};
 }
 
+void CheckModelFiles(const std::string& plant, const std::string& source_dir, const scenarios::ModelsSpec& models) {
+  TunerContext ctx{DataRoot(source_dir), 0, ModelFor(plant, source_dir, models)};
+  ctx.lstm_model = ResolveModelFiles(plant, source_dir, models).lstm_model.path;
+  MakeTuners(ctx);  // the LSTM tuner reads and checks its file
+}
+
 std::string RunRowName(const std::string& policy, const std::string& label) {
   return label.empty() ? policy : policy + "@" + label;
 }

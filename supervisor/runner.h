@@ -136,6 +136,12 @@ std::unique_ptr<plant::Plant> MakePlant(const std::string& name, const scenarios
 plant::ReducedModelParams ModelFor(const std::string& plant, const std::string& source_dir,
                                    const scenarios::ModelsSpec& models = {});
 
+/// Loads the model files a run on `plant` with `models` would load (the
+/// reduced model, and the tuners with the LSTM network), so that a study of
+/// many runs refuses a missing or malformed one before its first run.
+/// @throws std::runtime_error naming the file (and where it was named).
+void CheckModelFiles(const std::string& plant, const std::string& source_dir, const scenarios::ModelsSpec& models);
+
 /// The [supervisor] parameters a run of a scenario uses: its own table
 /// under the policy file's (`file`). The scenario's table is checked alone
 /// first, so that its own errors name it; the combination's errors name both
