@@ -143,6 +143,24 @@ TEST_F(ModelFiles, AMissingModelFileIsRefusedBeforeTheRunNamingIt) {
   EXPECT_FALSE(fs::exists(Dir() / "out" / "manifest.json"));
 }
 
+// The studies of many runs check the files before the first one: one error
+// naming the file, not one failed run per script, and no output folder.
+TEST_F(ModelFiles, EveryStudyCommandTakesTheOptionsAndRefusesAMissingFileFirst) {
+  const std::string missing = Quote(Dir() / "missing.toml");
+  for (const std::string& cmd :
+       {std::string("fdi-eval --no-figure --fault-free-days 0"), std::string("campaign --scripts 1"),
+        std::string("soak --days 1"), "tune-pi " + Quote(Dir() / "short.toml")}) {
+    const CliResult r = Run(cmd + " --reduced-model " + missing + " --out " + Quote(Dir() / "study"));
+    EXPECT_EQ(r.exit_code, 1) << cmd << "\n" << r.out << r.err;
+    EXPECT_TRUE(Has(r.err, (Dir() / "missing.toml").string() + ": reduced-model file not found (named at --reduced-model)"))
+        << cmd << "\n" << r.err;
+    EXPECT_FALSE(fs::exists(Dir() / "study" / "campaign.json")) << cmd;
+    EXPECT_FALSE(fs::exists(Dir() / "study" / "soak.json")) << cmd;
+    EXPECT_FALSE(fs::exists(Dir() / "study" / "fdi.json")) << cmd;
+    EXPECT_TRUE(Has(Run(cmd.substr(0, cmd.find(' ')) + " --help").out, "--lstm-model")) << cmd;
+  }
+}
+
 TEST_F(ModelFiles, ScenarioAndPolicyFileKeysTakeAPathRelativeToTheirFileAndTheOptionWinsOverBoth) {
   fs::create_directories(Dir() / "sc" / "models");
   fs::create_directories(Dir() / "pol");
