@@ -69,13 +69,6 @@ class ModelFiles : public ::testing::Test {
   test_support::ScratchDir scratch_;
 };
 
-TEST(Sha256, KnownVectorsOfFips180) {
-  EXPECT_EQ(supervisor::Sha256Hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
-  EXPECT_EQ(supervisor::Sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
-  EXPECT_EQ(supervisor::Sha256Hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
-            "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
-}
-
 TEST_F(ModelFiles, AnOptionChangesTheRunAndTheManifestNamesItWithItsSha256) {
   RunTo(Dir() / "short.toml", Dir() / "shipped");
   RunTo(Dir() / "short.toml", Dir() / "mine", "--reduced-model " + Quote(Dir() / "mine.toml"));
@@ -90,7 +83,8 @@ TEST_F(ModelFiles, AnOptionChangesTheRunAndTheManifestNamesItWithItsSha256) {
   const json& r = m.at("models").at("reduced_model");
   EXPECT_EQ(r.at("path"), (Dir() / "mine.toml").string());
   EXPECT_EQ(r.at("origin"), "--reduced-model");
-  // The SHA-256 of the bytes, as Sha256Hex (checked on FIPS 180 vectors above) computes it.
+  // The SHA-256 of the bytes, as Sha256Hex computes it (checked on the FIPS 180 vectors: manifest_test,
+  // Sha256.MatchesTheStandardExamples).
   EXPECT_EQ(r.at("sha256"), supervisor::Sha256Hex(AlteredModel()));
   EXPECT_EQ(m.at("config").at("models").at("reduced_model"), r.at("sha256"));
   EXPECT_NE(m.at("config_sha256"), Manifest(Dir() / "shipped").at("config_sha256"));
