@@ -5,6 +5,7 @@
 
 #include "apps/commands.h"
 #include "apps/out_folder.h"
+#include "apps/model_options.h"
 #include "scenarios/scenario.h"
 #include "studies/campaign.h"
 
@@ -46,7 +47,11 @@ void RegisterCampaign(CLI::App& app) {
     auto quiet = std::make_shared<bool>(false);
     cmd->add_flag("--quiet", *quiet, "No progress lines on stderr (errors and warnings still print)");
     cmd->add_flag("--force", *force, ForceHelp("campaign"));
-    cmd->callback([opt, quiet, force] {
+    auto models = std::make_shared<ModelOptions>();
+    AddModelOptions(cmd, models);
+    cmd->callback([opt, quiet, force, models] {
+      opt->models = models->Spec();
+      supervisor::CheckModelFiles(opt->plant, "", opt->models);  // before the first of many runs
       PrepareOutFolder(opt->out_dir, studies::CampaignOutputs(), *force);
       const auto progress = studies::StderrProgress("campaign", "scripts", *quiet);
       studies::CampaignOptions run = *opt;
@@ -81,7 +86,11 @@ void RegisterCampaign(CLI::App& app) {
     auto quiet = std::make_shared<bool>(false);
     cmd->add_flag("--quiet", *quiet, "No progress lines on stderr (errors and warnings still print)");
     cmd->add_flag("--force", *force, ForceHelp("soak"));
-    cmd->callback([opt, quiet, force] {
+    auto models = std::make_shared<ModelOptions>();
+    AddModelOptions(cmd, models);
+    cmd->callback([opt, quiet, force, models] {
+      opt->models = models->Spec();
+      supervisor::CheckModelFiles(opt->plant, "", opt->models);  // before the first of many runs
       PrepareOutFolder(opt->out_dir, studies::SoakOutputs(), *force);
       const auto progress = studies::StderrProgress("soak", "days", *quiet);
       studies::SoakOptions run = *opt;

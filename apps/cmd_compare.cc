@@ -7,6 +7,7 @@
 
 #include "apps/commands.h"
 #include "apps/out_folder.h"
+#include "apps/model_options.h"
 #include "studies/compare.h"
 #include "studies/report.h"
 #include "studies/sweep.h"
@@ -76,7 +77,9 @@ void RegisterCompare(CLI::App& app) {
       ->transform(Trimmed())
       ->needs(seeds_opt);
   AddHighlightOption(cmd, args->highlight)->excludes(seeds_opt);
-  cmd->callback([args, seeds_opt] {
+  auto models = std::make_shared<ModelOptions>();
+  AddModelOptions(cmd, models);
+  cmd->callback([args, seeds_opt, models] {
     CheckHighlight(args->highlight);
     std::vector<scenarios::Scenario> scs;
     for (const auto& path : args->scenarios) scs.push_back(scenarios::LoadScenario(path));
@@ -94,6 +97,9 @@ void RegisterCompare(CLI::App& app) {
       for (const auto& path : args->policy_files)
         opt.variants.push_back({studies::VariantLabelOf(path), scenarios::LoadPolicyFile(path)});
     }
+    // The options' model files win over every policy file's (each variant's too).
+    opt.supervisor.models = models->Over(opt.supervisor.models);
+    for (auto& v : opt.variants) v.supervisor.models = models->Over(v.supervisor.models);
     studies::ReportOptions report;
     report.highlight = args->highlight;
     // A highlighted policy that will not run is refused before the runs, not after them

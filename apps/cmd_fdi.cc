@@ -7,6 +7,7 @@
 
 #include "apps/commands.h"
 #include "apps/out_folder.h"
+#include "apps/model_options.h"
 #include "scenarios/scenario.h"
 #include "studies/fdi_eval.h"
 
@@ -76,8 +77,12 @@ void RegisterFdi(CLI::App& app) {
   auto quiet = std::make_shared<bool>(false);
   cmd->add_flag("--quiet", *quiet, "No progress lines on stderr (errors and warnings still print)");
   cmd->add_flag("--force", *force, ForceHelp("fdi-eval"));
-  cmd->callback([opt, out, no_figure, onsets, profiles, incipient_s, quiet, force] {
+  auto models = std::make_shared<ModelOptions>();
+  AddModelOptions(cmd, models);
+  cmd->callback([opt, out, no_figure, onsets, profiles, incipient_s, quiet, force, models] {
     opt->out_dir = *out;
+    opt->models = models->Spec();
+    supervisor::CheckModelFiles(opt->plant, "", opt->models);  // before a study that may take hours
     opt->onsets.clear();
     for (const auto& o : *onsets)
       opt->onsets.push_back(o == "steady"      ? studies::FdiOnset::kSteady

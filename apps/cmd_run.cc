@@ -7,6 +7,7 @@
 
 #include "apps/commands.h"
 #include "apps/out_folder.h"
+#include "apps/model_options.h"
 #include "scenarios/scenario.h"
 #include "studies/report.h"
 #include "supervisor/runner.h"
@@ -49,7 +50,9 @@ void RegisterRun(CLI::App& app) {
                 "through valve saturation; never for a plant");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
   cmd->add_flag("--force", args->force, ForceHelp("run"));
-  cmd->callback([args, seed_opt] {
+  auto models = std::make_shared<ModelOptions>();
+  AddModelOptions(cmd, models);
+  cmd->callback([args, seed_opt, models] {
     // A run folder and its report; an older run's go first, so that a refused
     // scenario leaves no kpis.json, and --no-report no report.html, of another run.
     static const formats::OutputSpec own{
@@ -60,6 +63,7 @@ void RegisterRun(CLI::App& app) {
     supervisor::RunOptions opt;
     if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
     opt.policy = supervisor::ResolvePolicyName(args->policy, sc.supervisor.Overlay(opt.supervisor));
+    opt.supervisor.models = models->Over(opt.supervisor.models);  // option > policy file > scenario
     opt.plant = args->plant;
     opt.out_dir = args->out;
     opt.accommodate = args->accommodate;

@@ -14,6 +14,7 @@
 
 #include "apps/commands.h"
 #include "apps/out_folder.h"
+#include "apps/model_options.h"
 #include "scenarios/scenario.h"
 #include "studies/pi_tuning.h"
 #include "supervisor/runner.h"
@@ -125,8 +126,11 @@ void RegisterTunePi(CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("--quiet", o->quiet, "No progress lines on stderr");
   cmd->add_flag("--force", o->force, ForceHelp("tune-pi"));
-  cmd->callback([o] {
+  auto models = std::make_shared<ModelOptions>();
+  AddModelOptions(cmd, models);
+  cmd->callback([o, models] {
     auto& cfg = o->config;
+    cfg.models = models->Spec();
     for (const auto& s : o->starts) {
       tuners::Gains g;
       if (const std::string why = ParseStart(s, g); !why.empty()) throw CLI::ValidationError("--start", why);
@@ -139,6 +143,7 @@ void RegisterTunePi(CLI::App& app) {
     if (cfg.starts.empty()) cfg.starts = studies::DefaultPiTuningStarts(cfg.bounds);
     if (auto e = cfg.Validate(); !e.empty()) throw std::invalid_argument("tune-pi: " + e);
     supervisor::MakePlant(cfg.plant, {});  // an unknown plant name throws
+    supervisor::CheckModelFiles(cfg.plant, cfg.source_dir, cfg.models);  // before minutes of runs
     PrepareOutFolder(o->out, studies::PiTuningOutputs(), o->force);
     std::error_code ec;
     std::filesystem::create_directories(o->out, ec);
@@ -155,6 +160,8 @@ void RegisterTunePi(CLI::App& app) {
     for (const auto& s : o->starts) cl << " --start " << s;
     cl << " --xtol-rel " << cfg.xtol_rel << " --xtol-abs " << cfg.xtol_abs << " --initial-step " << cfg.initial_step
        << " --max-evaluations " << cfg.max_evaluations;
+    if (!models->reduced_model.empty()) cl << " --reduced-model " << models->reduced_model;
+    if (!models->lstm_model.empty()) cl << " --lstm-model " << models->lstm_model;
     if (!o->quiet)
       cfg.on_evaluation = [](const studies::PiEvaluation& e) {
         std::fprintf(stderr, "tune-pi: eval %3d start %d: kp %.6g ki %.6g kff %.6g  J %.4f (IAE %.4f + effort %.4f",

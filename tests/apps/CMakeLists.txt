@@ -18,3 +18,11 @@ hrsg_label_tests(progress_cli_test LABEL heavy
   TESTS ProgressCli.FdiEvalAndTheLstmDatasetReportOnStderrAndQuietSilencesThem)
 # Output folders that cannot mislead; calibrate --strict; lstm pipeline's checks before it simulates.
 hrsg_add_test(out_folder_test SOURCES out_folder_test.cc RUNS_CLI LIBS hrsg::test_support LABELS integration)
+# Model files of the user's own, the data directory and cmake --install
+# (issue 22 item 2; docs/cli.md "Model files"); the install test runs its
+# installed hrsg on a shipped 3600-step scenario.
+hrsg_add_test(model_files_test SOURCES model_files_test.cc RUNS_CLI LIBS hrsg::test_support hrsg::supervisor
+  LABELS integration
+  DEFINITIONS HRSG_BINARY_DIR="${PROJECT_BINARY_DIR}" HRSG_CMAKE_COMMAND="${CMAKE_COMMAND}")
+target_link_libraries(model_files_test PRIVATE nlohmann_json::nlohmann_json)
+hrsg_label_tests(model_files_test LABEL heavy TESTS ModelFiles.TheInstalledBinaryRunsAShippedScenarioOnItsShareFolder)
