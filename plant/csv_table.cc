@@ -6,6 +6,8 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <istream>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 #include <system_error>
@@ -31,47 +33,48 @@ std::string Loc(const std::string& source, std::size_t line, std::size_t col) {
   return s;
 }
 
-/// One record of the file: its fields (unquoted), where each starts, and the
-/// line it starts on.
-struct Record {
-  std::vector<std::string> fields;
-  std::vector<std::uint32_t> columns;
-  std::vector<std::uint32_t> line_delta;  ///< per field, lines after `line` (empty: all on it)
-  std::size_t line{0};
-  bool blank{false};  ///< a single unquoted field of blanks only
-};
-
-/// RFC 4180 scanner over the whole text (quoted fields may contain newlines).
+/// RFC 4180 scanner over a stream, buffered: it holds the record being read
+/// (and at most one read-ahead block), never the whole text, so its memory
+/// is bounded by the longest record whatever the file's length. Quoted
+/// fields may contain newlines.
 class Scanner {
  public:
-  Scanner(std::string_view text, const std::string& source) : s_(text), source_(source) {
-    if (s_.substr(0, 3) == "\xEF\xBB\xBF") {
+  /// Reads from `in` (nullptr: only `text`); `text` is what comes first.
+  Scanner(std::istream* in, std::string text, const std::string& source)
+      : in_(in), buf_(std::move(text)), source_(source) {
+    if (Avail(2) && std::string_view(buf_).substr(0, 3) == "\xEF\xBB\xBF") {
       pos_ = 3;
       line_start_ = 3;
     }
   }
 
-  bool Done() const { return pos_ >= s_.size(); }
+  bool Done() { return !Avail(pos_); }
+  bool Bad() const { return in_ != nullptr && in_->bad(); }
 
-  /// Reads the next record. Precondition: !Done().
-  Record Next() {
-    Record r;
+  /// Reads the next record into `r`, reusing its storage. Precondition: !Done().
+  void Next(CsvRecord& r) {
+    Compact();
     r.line = line_;
+    r.line_delta.clear();
+    std::size_t n = 0;
     bool any_quoted = false;
     while (true) {
       const std::uint32_t col = static_cast<std::uint32_t>(pos_ - line_start_ + 1);
       const std::size_t field_line = line_;
-      std::string field;
-      if (pos_ < s_.size() && s_[pos_] == '"') {
+      if (n == r.fields.size()) r.fields.emplace_back();
+      if (n == r.columns.size()) r.columns.push_back(0);
+      std::string& field = r.fields[n];
+      field.clear();
+      if (Avail(pos_) && buf_[pos_] == '"') {
         any_quoted = true;
         const std::size_t open_line = line_;
         ++pos_;
         while (true) {
-          if (pos_ >= s_.size())
+          if (!Avail(pos_))
             throw std::runtime_error(Loc(source_, open_line, col) + "quoted field is not closed before the end of the file");
-          const char c = s_[pos_];
+          const char c = buf_[pos_];
           if (c == '"') {
-            if (pos_ + 1 < s_.size() && s_[pos_ + 1] == '"') {
+            if (Avail(pos_ + 1) && buf_[pos_ + 1] == '"') {
               field += '"';
               pos_ += 2;
               continue;
@@ -86,12 +89,12 @@ class Scanner {
             line_start_ = pos_;
           }
         }
-        if (pos_ < s_.size() && s_[pos_] != ',' && s_[pos_] != '\n' && !(s_[pos_] == '\r' && Crlf()))
+        if (Avail(pos_) && buf_[pos_] != ',' && buf_[pos_] != '\n' && !(buf_[pos_] == '\r' && Crlf()))
           throw std::runtime_error(Loc(source_, line_, pos_ - line_start_ + 1) +
                                    "text after the closing quote of a quoted field");
       } else {
-        while (pos_ < s_.size() && s_[pos_] != ',' && s_[pos_] != '\n') {
-          const char c = s_[pos_];
+        while (Avail(pos_) && buf_[pos_] != ',' && buf_[pos_] != '\n') {
+          const char c = buf_[pos_];
           if (c == '\r') {
             if (Crlf()) break;
             throw std::runtime_error(Loc(source_, line_, pos_ - line_start_ + 1) +
@@ -104,31 +107,57 @@ class Scanner {
           ++pos_;
         }
       }
-      if (field_line != r.line && r.line_delta.empty()) r.line_delta.assign(r.fields.size(), 0);
+      if (field_line != r.line && r.line_delta.empty()) r.line_delta.assign(n, 0);
       if (!r.line_delta.empty()) r.line_delta.push_back(static_cast<std::uint32_t>(field_line - r.line));
-      r.fields.push_back(std::move(field));
-      r.columns.push_back(col);
-      if (pos_ < s_.size() && s_[pos_] == ',') {
+      r.columns[n] = col;
+      ++n;
+      if (Avail(pos_) && buf_[pos_] == ',') {
         ++pos_;
         continue;
       }
       // End of record: CRLF, LF or the end of the file.
-      if (pos_ < s_.size() && s_[pos_] == '\r') ++pos_;
-      if (pos_ < s_.size() && s_[pos_] == '\n') {
+      if (Avail(pos_) && buf_[pos_] == '\r') ++pos_;
+      if (Avail(pos_) && buf_[pos_] == '\n') {
         ++pos_;
         ++line_;
         line_start_ = pos_;
       }
       break;
     }
-    r.blank = !any_quoted && r.fields.size() == 1 && TrimBlanks(r.fields[0]).empty();
-    return r;
+    r.fields.resize(n);
+    r.columns.resize(n);
+    r.blank = !any_quoted && n == 1 && TrimBlanks(r.fields[0]).empty();
   }
 
  private:
-  bool Crlf() const { return pos_ + 1 < s_.size() && s_[pos_ + 1] == '\n'; }
-  std::string_view s_;
-  const std::string& source_;
+  /// True if byte `i` of the buffer exists, reading more of the stream if needed.
+  bool Avail(std::size_t i) { return i < buf_.size() || Fill(i); }
+  bool Fill(std::size_t i) {
+    while (i >= buf_.size() && in_ != nullptr && *in_) {
+      const std::size_t old = buf_.size();
+      buf_.resize(old + kBlock);
+      in_->read(buf_.data() + old, static_cast<std::streamsize>(kBlock));
+      buf_.resize(old + static_cast<std::size_t>(in_->gcount()));
+    }
+    return i < buf_.size();
+  }
+  /// Drops what the records before have consumed (positions are kept
+  /// relative to the buffer, so columns stay right).
+  void Compact() {
+    const std::size_t drop = std::min(pos_, line_start_);
+    if (drop < kBlock) return;  // not worth a move yet
+    buf_.erase(0, drop);
+    pos_ -= drop;
+    line_start_ -= drop;
+  }
+  bool Crlf() { return Avail(pos_ + 1) && buf_[pos_ + 1] == '\n'; }
+
+  /// Bytes read from the stream at a time (64 KiB: a few pages, far below a
+  /// record of a wide export).
+  static constexpr std::size_t kBlock = 1 << 16;
+  std::istream* in_;
+  std::string buf_;
+  std::string source_;
   std::size_t pos_{0}, line_start_{0}, line_{1};
 };
 
@@ -150,62 +179,126 @@ NumericToken ParseNumericToken(std::string_view text) {
   return {v, {}};
 }
 
-CsvTable CsvTable::Read(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path + ": cannot open file");
-  std::ostringstream buf;
-  buf << in.rdbuf();
-  if (in.bad()) throw std::runtime_error(path + ": read error");
-  return Parse(buf.str(), path);
+std::string MissingColumnMessage(const std::string& source, const std::string& role, const std::string& name) {
+  return source + ": missing column '" + name + "' (role " + role + "; map it with --column " + role + "=NAME)";
 }
 
-CsvTable CsvTable::Parse(std::string_view text, const std::string& source) {
-  CsvTable t;
-  t.path_ = source;
-  Scanner sc(text, source);
-  Record header;
+struct CsvReader::Impl {
+  std::unique_ptr<std::istream> owned;
+  Scanner scanner;
+  Impl(std::unique_ptr<std::istream> o, std::istream* in, std::string text, const std::string& source)
+      : owned(std::move(o)), scanner(owned ? owned.get() : in, std::move(text), source) {}
+};
+
+CsvReader::CsvReader(std::unique_ptr<std::istream> owned, std::istream* in, std::string text, std::string source)
+    : source_(std::move(source)) {
+  impl_ = std::make_unique<Impl>(std::move(owned), in, std::move(text), source_);
+  ReadHeader();
+}
+
+CsvReader::CsvReader(std::istream& in, std::string source) : CsvReader(nullptr, &in, {}, std::move(source)) {}
+
+CsvReader::~CsvReader() = default;
+CsvReader::CsvReader(CsvReader&&) noexcept = default;
+
+CsvReader CsvReader::Open(const std::string& path) {
+  auto in = std::make_unique<std::ifstream>(path, std::ios::binary);
+  if (!*in) throw std::runtime_error(path + ": cannot open file");
+  return CsvReader(std::move(in), nullptr, {}, path);
+}
+
+CsvReader CsvReader::FromText(std::string_view text, const std::string& source) {
+  return CsvReader(nullptr, nullptr, std::string(text), source);
+}
+
+void CsvReader::ReadHeader() {
+  Scanner& sc = impl_->scanner;
+  CsvRecord header;
   bool have_header = false;
   while (!sc.Done()) {
-    header = sc.Next();
+    sc.Next(header);
     if (!header.blank) {
       have_header = true;
       break;
     }
   }
-  if (!have_header) throw std::runtime_error(source + ":1:1: empty file (no header row)");
+  if (sc.Bad()) throw std::runtime_error(source_ + ": read error");
+  if (!have_header) throw std::runtime_error(source_ + ":1:1: empty file (no header row)");
+  // A hash of the names, not a scan of the ones before: a header of 200,000
+  // columns is checked in linear time (a pairwise check took seconds).
+  index_.reserve(header.fields.size());
   for (std::size_t i = 0; i < header.fields.size(); ++i) {
-    t.names_.emplace_back(TrimBlanks(header.fields[i]));
-    if (t.names_[i].empty())
-      throw std::runtime_error(Loc(source, header.line, header.columns[i]) + "header field " + std::to_string(i + 1) +
+    names_.emplace_back(TrimBlanks(header.fields[i]));
+    if (names_[i].empty())
+      throw std::runtime_error(Loc(source_, header.line, header.columns[i]) + "header field " + std::to_string(i + 1) +
                                " is empty");
-    for (std::size_t j = 0; j < i; ++j)
-      if (t.names_[j] == t.names_[i])
-        throw std::runtime_error(Loc(source, header.line, header.columns[i]) + "duplicate column '" + t.names_[i] +
-                                 "' (also field " + std::to_string(j + 1) + ")");
+    const auto [it, fresh] = index_.emplace(names_[i], i);
+    if (!fresh)
+      throw std::runtime_error(Loc(source_, header.line, header.columns[i]) + "duplicate column '" + names_[i] +
+                               "' (also field " + std::to_string(it->second + 1) + ")");
   }
+}
+
+std::size_t CsvReader::Column(const std::string& name) const {
+  const auto it = index_.find(name);
+  return it == index_.end() ? CsvTable::npos : it->second;
+}
+
+bool CsvReader::Next(CsvRecord& r) {
+  Scanner& sc = impl_->scanner;
   while (!sc.Done()) {
-    Record r = sc.Next();
+    sc.Next(r);
     if (r.blank) continue;
-    if (r.fields.size() != t.names_.size()) {
-      const std::size_t at = std::min(r.fields.size(), t.names_.size());
+    if (r.fields.size() != names_.size()) {
+      const std::size_t at = std::min(r.fields.size(), names_.size());
       const std::size_t col = at < r.columns.size() ? r.columns[at] : r.columns.back();
-      throw std::runtime_error(Loc(source, r.line, col) + "row has " + std::to_string(r.fields.size()) +
-                               " fields, header has " + std::to_string(t.names_.size()));
+      throw std::runtime_error(Loc(source_, r.line, col) + "row has " + std::to_string(r.fields.size()) +
+                               " fields, header has " + std::to_string(names_.size()));
     }
+    return true;
+  }
+  if (sc.Bad()) throw std::runtime_error(source_ + ": read error");
+  return false;
+}
+
+std::string CsvReader::Where(const CsvRecord& r, std::size_t col) const {
+  const std::size_t line = r.line + (r.line_delta.empty() ? 0 : r.line_delta[col]);
+  std::string s = Loc(source_, line, r.columns[col]);
+  s.resize(s.size() - 2);  // without the trailing ": "
+  return s;
+}
+
+CsvTable CsvTable::FromReader(CsvReader& reader) {
+  CsvTable t;
+  t.path_ = reader.source();
+  t.names_ = reader.names();
+  t.index_ = reader.index_;
+  CsvRecord r;
+  while (reader.Next(r)) {
     t.cells_.push_back(std::move(r.fields));
     t.columns_.push_back(std::move(r.columns));
     t.line_delta_.push_back(std::move(r.line_delta));
     t.lines_.push_back(r.line);
+    r = CsvRecord{};
   }
   return t;
+}
+
+CsvTable CsvTable::Read(const std::string& path) {
+  CsvReader reader = CsvReader::Open(path);
+  return FromReader(reader);
+}
+
+CsvTable CsvTable::Parse(std::string_view text, const std::string& source) {
+  CsvReader reader = CsvReader::FromText(text, source);
+  return FromReader(reader);
 }
 
 bool CsvTable::Has(const std::string& name) const { return Column(name) != npos; }
 
 std::size_t CsvTable::Column(const std::string& name) const {
-  for (std::size_t i = 0; i < names_.size(); ++i)
-    if (names_[i] == name) return i;
-  return npos;
+  const auto it = index_.find(name);
+  return it == index_.end() ? npos : it->second;
 }
 
 std::string CsvTable::Where(std::size_t row, std::size_t col) const {

@@ -21,7 +21,10 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <iosfwd>
+#include <memory>
 #include <string_view>
+#include <unordered_map>
 #include <vector>
 
 namespace hrsg::plant {
@@ -45,6 +48,58 @@ struct NumericToken {
 ///    "1 2") -> invalid "not a number".
 NumericToken ParseNumericToken(std::string_view text);
 
+/// One data record of a CsvReader: its fields (quotes removed, untrimmed),
+/// where each starts, and the file line the record starts on.
+struct CsvRecord {
+  std::vector<std::string> fields;
+  std::vector<std::uint32_t> columns;     ///< 1-based file column of each field, on its own line
+  std::vector<std::uint32_t> line_delta;  ///< per field, lines below `line` (empty: all on it)
+  std::size_t line{0};
+  bool blank{false};  ///< a single unquoted field of blanks only (skipped by CsvReader::Next)
+};
+
+/// Reads a CSV (the syntax above, the same messages as CsvTable) one record
+/// at a time: its memory is one record and a 64 KiB read-ahead block,
+/// whatever the file's length, so a month of 1 Hz rows can be streamed.
+/// The header is read (and checked: empty or duplicate names) on opening;
+/// Column() is a hash lookup, so a header of 200,000 columns costs linear time.
+class CsvReader {
+ public:
+  /// Reads from `in` (which must outlive the reader); `source` names it in messages.
+  CsvReader(std::istream& in, std::string source);
+  /// @throws std::runtime_error if `path` cannot be opened or its header is bad.
+  static CsvReader Open(const std::string& path);
+  static CsvReader FromText(std::string_view text, const std::string& source);
+  ~CsvReader();
+  CsvReader(CsvReader&&) noexcept;
+
+  const std::string& source() const { return source_; }
+  const std::vector<std::string>& names() const { return names_; }
+  /// Index of column `name`, or CsvTable::npos.
+  std::size_t Column(const std::string& name) const;
+  /// The next data record into `r` (blank lines skipped); false at the end.
+  /// @throws std::runtime_error naming FILE:LINE:COLUMN for bad syntax or a
+  /// row with another number of fields than the header.
+  bool Next(CsvRecord& r);
+  /// "FILE:LINE:COLUMN" of field `col` of `r`.
+  std::string Where(const CsvRecord& r, std::size_t col) const;
+
+ private:
+  friend class CsvTable;
+  struct Impl;
+  CsvReader(std::unique_ptr<std::istream> owned, std::istream* in, std::string text, std::string source);
+  void ReadHeader();
+  std::string source_;
+  std::vector<std::string> names_;
+  std::unordered_map<std::string, std::size_t> index_;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// The message of a recorded-data command (replay, calibrate, lstm
+/// predict) for a role's column missing from `source`'s header: the same
+/// words everywhere, with the --column mapping that fixes it.
+std::string MissingColumnMessage(const std::string& source, const std::string& role, const std::string& name);
+
 class CsvTable {
  public:
   /// Reads `path`. @throws std::runtime_error naming FILE:LINE:COLUMN if it
@@ -54,6 +109,8 @@ class CsvTable {
   static CsvTable Read(const std::string& path);
   /// Same from text; `source` names it in messages.
   static CsvTable Parse(std::string_view text, const std::string& source);
+  /// The rest of `reader`'s records.
+  static CsvTable FromReader(CsvReader& reader);
 
   const std::string& path() const { return path_; }
   const std::vector<std::string>& names() const { return names_; }
@@ -85,6 +142,7 @@ class CsvTable {
  private:
   std::string path_;
   std::vector<std::string> names_;
+  std::unordered_map<std::string, std::size_t> index_;  // column by name
   std::vector<std::vector<std::string>> cells_;  // [row][column]
   std::vector<std::vector<std::uint32_t>> columns_;  // [row][column] file column of each cell
   std::vector<std::vector<std::uint32_t>> line_delta_;  // [row][column] lines below the row's first, if any

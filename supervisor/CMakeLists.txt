@@ -10,6 +10,7 @@ hrsg_add_library(supervisor
   parameters.cc
   policy.cc
   predictor.cc
+  record_reader.cc
   replay.cc
   run_log.cc
   runner.cc

@@ -392,6 +392,9 @@ void WriteRunManifest(const scenarios::Scenario& sc, const RunOptions& opt) {
 
 namespace {
 
+/// The data "SHA-256" of a replay of standard input (nothing kept to hash).
+constexpr const char* kStdinSha256 = "none (standard input)";
+
 std::string ReplaySourceDir(const ReplayOptions& opt) {
   return opt.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : opt.source_dir;
 }
@@ -406,6 +409,8 @@ ordered_json ReplayConfigJson(const std::string& data_path, const std::string& d
   c["estimator_model"] = opt.estimator_model;
   c["gaps"] = ToString(opt.gaps);
   c["dt_s"] = Num(opt.dt_s);
+  // Only when named: the configuration (and its hash) of older replays stays as it was.
+  if (opt.time_format != TimeFormat::kAuto) c["time_format"] = ToString(opt.time_format);
   c["dt_tolerance"] = Num(opt.dt_tolerance);
   c["max_hold_steps"] = opt.max_hold_steps;
   c["setpoint_c"] = Num(opt.setpoint_c);
@@ -426,6 +431,7 @@ ReplayOptions ReplayOptionsFrom(const ordered_json& c) {
   o.estimator_model = c.at("estimator_model").get<std::string>();
   o.gaps = ParseGapPolicy(c.at("gaps").get<std::string>());
   o.dt_s = NumFrom(c.at("dt_s"));
+  if (c.contains("time_format")) o.time_format = ParseTimeFormat(c.at("time_format").get<std::string>());
   o.dt_tolerance = NumFrom(c.at("dt_tolerance"));
   o.max_hold_steps = c.at("max_hold_steps").get<long>();
   o.setpoint_c = NumFrom(c.at("setpoint_c"));
@@ -441,7 +447,9 @@ ReplayOptions ReplayOptionsFrom(const ordered_json& c) {
 }  // namespace
 
 std::string ReplayManifestJson(const std::string& data_path, const ReplayOptions& opt) {
-  ordered_json m = ManifestHead("replay", opt.seed, ReplayConfigJson(data_path, FileSha256Hex(data_path), opt),
+  // Standard input cannot be read twice: it is not hashed, and rerun refuses it.
+  const std::string sha = data_path == "-" ? std::string(kStdinSha256) : FileSha256Hex(data_path);
+  ordered_json m = ManifestHead("replay", opt.seed, ReplayConfigJson(data_path, sha, opt),
                                 ReplaySourceDir(opt));
   std::error_code ec;
   m["data_file_absolute"] = fs::absolute(data_path, ec).lexically_normal().string();
@@ -538,6 +546,8 @@ void RerunReplay(const ordered_json& m, const fs::path& mpath, const fs::path& o
   const ordered_json& c = m.at("config");
   const std::string path = c.at("data").at("path").get<std::string>();
   const std::string sha = c.at("data").at("sha256").get<std::string>();
+  if (path == "-")
+    throw std::runtime_error(mpath.string() + ": the replay read standard input, which was not kept; rerun refused");
   // The path as given (the replay's events cite it); else the absolute path
   // recorded beside it (a rerun from another working directory).
   std::string use = path;

@@ -14,7 +14,6 @@
 #include <vector>
 
 #include "formats/evidence.h"
-#include "plant/csv_table.h"
 #include "supervisor/loop.h"
 #include "supervisor/manifest.h"
 #include "supervisor/run_log.h"
@@ -24,105 +23,7 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-/// Parses a cell strictly: optional surrounding blanks, a complete number,
-/// finite. Anything else (empty, "NaN", "1,5", text, 1e400) is NaN.
-double ParseCell(const std::string& text) {
-  size_t b = 0, e = text.size();
-  while (b < e && (text[b] == ' ' || text[b] == '\t' || text[b] == '\r')) ++b;
-  while (e > b && (text[e - 1] == ' ' || text[e - 1] == '\t' || text[e - 1] == '\r')) --e;
-  if (b == e) return kNaN;
-  const char* first = text.data() + b;
-  if (*first == '+') ++first;
-  double v = 0.0;
-  auto [ptr, ec] = std::from_chars(first, text.data() + e, v);
-  if (ec != std::errc() || ptr != text.data() + e || !std::isfinite(v)) return kNaN;
-  return v;
-}
-
 std::string Where(const std::string& path, size_t line) { return path + ":" + std::to_string(line); }
-
-// ---- Reading: the recording and its rows by role.
-
-/// The recording as read: its table, the column of every role it has (the
-/// required ones all), and every row's time.
-struct Recording {
-  plant::CsvTable table;
-  std::map<std::string, size_t> idx;  ///< column by role; an optional role only if present
-  std::vector<double> t;              ///< every row's time [s]
-};
-
-/// Reads the recording and checks what every later stage relies on: the
-/// required columns, at least 2 rows, a number as every row's time.
-/// `cols` names the column of each role.
-Recording ReadRecording(const std::string& path, const std::map<std::string, std::string>& cols) {
-  Recording rec{plant::CsvTable::Read(path), {}, {}};
-  const plant::CsvTable& table = rec.table;
-  for (const char* role : {"t", "y", "x2", "t_in", "tgt", "steam_flow", "u"}) {
-    const size_t c = table.Column(cols.at(role));
-    if (c == plant::CsvTable::npos)
-      throw std::runtime_error(path + ": missing column '" + cols.at(role) + "' (role " + role +
-                               "; map it with --column " + role + "=NAME)");
-    rec.idx[role] = c;
-  }
-  for (const char* role : {"r", "u_prev", "leak_true"})
-    if (const size_t c = table.Column(cols.at(role)); c != plant::CsvTable::npos) rec.idx[role] = c;
-  if (table.rows() < 2) throw std::runtime_error(path + ": needs at least 2 data rows, has " + std::to_string(table.rows()));
-  rec.t.resize(table.rows());
-  for (size_t r = 0; r < table.rows(); ++r) {
-    rec.t[r] = ParseCell(table.Cell(r, rec.idx["t"]));
-    if (std::isnan(rec.t[r]))
-      throw std::runtime_error(Where(table.path(), table.FileLine(r)) + ": column '" + cols.at("t") +
-                               "': time is not a finite number: '" + table.Cell(r, rec.idx["t"]) + "'");
-  }
-  return rec;
-}
-
-/// The nominal step: `dt_s` if set, else the median of the times' forward
-/// differences.
-double NominalStep(const std::vector<double>& t, double dt_s, const std::string& path) {
-  double dt = dt_s;
-  if (dt <= 0.0) {
-    std::vector<double> diffs;
-    for (size_t r = 1; r < t.size(); ++r)
-      if (t[r] > t[r - 1]) diffs.push_back(t[r] - t[r - 1]);
-    if (diffs.empty()) throw std::runtime_error(path + ": time never increases");
-    std::nth_element(diffs.begin(), diffs.begin() + diffs.size() / 2, diffs.end());
-    dt = diffs[diffs.size() / 2];
-  }
-  if (!(dt > 0.0) || !std::isfinite(dt)) throw std::runtime_error(path + ": cannot determine a positive time step");
-  return dt;
-}
-
-/// One row of the recording by role, every cell parsed strictly (NaN:
-/// missing or bad).
-struct RecordedRow {
-  size_t line{0};  ///< its file line, for messages
-  double t_s{0.0};
-  plant::Measurements m;  ///< y, x2, t_in, t_gt, steam flow (t_s is the step's, set when stepping)
-  double u_kg_s{0.0};     ///< the recorded command
-  std::optional<double> r_c, u_prev_kg_s, leak_true_kg_s;  ///< only if the recording has the column
-};
-
-/// Data row `row` of the recording by role (what a row source would yield).
-RecordedRow ReadRow(const Recording& rec, size_t row) {
-  auto cell = [&](const char* role) { return ParseCell(rec.table.Cell(row, rec.idx.at(role))); };
-  auto optional_cell = [&](const char* role) {
-    return rec.idx.count(role) ? std::optional<double>(cell(role)) : std::nullopt;
-  };
-  RecordedRow r;
-  r.line = rec.table.FileLine(row);
-  r.t_s = rec.t[row];
-  r.m.y_c = cell("y");
-  r.m.x2_c = cell("x2");
-  r.m.t_in_c = cell("t_in");
-  r.m.t_gt_c = cell("tgt");
-  r.m.steam_flow_kg_s = cell("steam_flow");
-  r.u_kg_s = cell("u");
-  r.r_c = optional_cell("r");
-  r.u_prev_kg_s = optional_cell("u_prev");
-  r.leak_true_kg_s = optional_cell("leak_true");
-  return r;
-}
 
 // ---- Checking and aligning: what each row makes the loop do.
 
@@ -198,7 +99,7 @@ RowPlan RowAligner::Plan(const RecordedRow& row) {
   // Backward or duplicate time: the row is rejected.
   if (!(tr > t_prev_)) {
     std::ostringstream os;
-    os << Where(path_, row.line) << ": time " << tr << " s is not after the previous row's " << t_prev_ << " s";
+    os << Where(path_, row.line) << ": column '" << cols_.at("t") << "': time " << tr << " s is not after the previous row's " << t_prev_ << " s";
     if (opt_.gaps == GapPolicy::kRefuse) throw std::runtime_error(os.str());
     ++st_.rejected_rows;
     p.time_event = DataEvent{tr, "data_rejected", "time_not_increasing", os.str()};
@@ -351,21 +252,6 @@ void RemoveOldOutputs(const std::string& path, const ReplayOptions& opt) {
   RemoveOldRunLogs(opt.out_dir, path);
 }
 
-/// Column names by role: the defaults, with opt.columns' mapping.
-/// @throws std::invalid_argument for an unknown role.
-std::map<std::string, std::string> ColumnsByRole(const ReplayOptions& opt) {
-  auto cols = DefaultReplayColumns();
-  for (const auto& [role, name] : opt.columns) {
-    if (!cols.count(role)) {
-      std::string known;
-      for (const auto& [k, v] : cols) known += (known.empty() ? "" : ", ") + k;
-      throw std::invalid_argument("replay: unknown column role '" + role + "' (known: " + known + ")");
-    }
-    cols[role] = name;
-  }
-  return cols;
-}
-
 /// The gap options' ranges, checked before the recording is read.
 void CheckGapOptions(const ReplayOptions& opt) {
   if (!(opt.dt_tolerance >= 0.0 && opt.dt_tolerance <= 1.0))
@@ -414,19 +300,6 @@ RunResult FinishReplay(const std::string& path, const ReplayOptions& opt, double
 
 }  // namespace
 
-std::map<std::string, std::string> DefaultReplayColumns() {
-  return {{"t", "t_s"},
-          {"r", "r_c"},
-          {"y", "y_meas_c"},
-          {"x2", "x2_meas_c"},
-          {"t_in", "t_in_meas_c"},
-          {"tgt", "tgt_meas_c"},
-          {"steam_flow", "steam_flow_meas_kg_s"},
-          {"u", "u_cmd_kg_s"},
-          {"u_prev", "u_prev_kg_s"},
-          {"leak_true", "leak_true_kg_s"}};
-}
-
 GapPolicy ParseGapPolicy(const std::string& s) {
   if (s == "hold") return GapPolicy::kHold;
   if (s == "skip") return GapPolicy::kSkip;
@@ -446,10 +319,12 @@ const char* ToString(GapPolicy g) {
 RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   const auto wall0 = std::chrono::steady_clock::now();
   RemoveOldOutputs(path, opt);
-  const std::map<std::string, std::string> cols = ColumnsByRole(opt);
+  const std::map<std::string, std::string> cols = ColumnsByRole(opt.columns);
   CheckGapOptions(opt);
-  const Recording rec = ReadRecording(path, cols);
-  const double dt = NominalStep(rec.t, opt.dt_s, path);
+  // Streamed: rows are read, aligned and stepped one at a time; only the
+  // first kNominalStepRows are read ahead (for the nominal step).
+  RecordReader reader(path, cols, opt.time_format);
+  const double dt = reader.NominalStep(opt.dt_s);
   Supervisor sup = MakeReplaySupervisor(opt);
   ControlLoop loop = MakeReplayLoop(sup, opt);
   // DIR/manifest.json: the data file's SHA-256 and every option, so that
@@ -457,11 +332,12 @@ RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   WriteReplayManifest(path, opt);
 
   ReplayStats st;
-  st.rows = static_cast<long>(rec.table.rows());
   st.gap_policy = ToString(opt.gaps);
-  RowAligner aligner(opt, dt, cols, rec.table.path(), st);
+  RowAligner aligner(opt, dt, cols, reader.path(), st);
   ReplayStepper stepper(loop, dt, st);
-  for (size_t row = 0; row < rec.table.rows(); ++row) stepper.Apply(aligner.Plan(ReadRow(rec, row)));
+  RecordedRow row;
+  while (reader.Next(row)) stepper.Apply(aligner.Plan(row));
+  st.rows = reader.rows();
 
   RunResult res = FinishReplay(path, opt, dt, st, loop);
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();

@@ -32,6 +32,7 @@
 #include <map>
 #include <string>
 
+#include "supervisor/record_reader.h"
 #include "supervisor/runner.h"
 
 namespace hrsg::supervisor {
@@ -45,7 +46,12 @@ struct ReplayOptions {
   /// against the truth plant, standing in for a real unit) or "reduced".
   std::string estimator_model{"truth"};
   GapPolicy gaps{GapPolicy::kHold};
-  double dt_s{0.0};                    ///< nominal step; 0: the median time difference
+  /// Nominal step; 0: the median time difference of the first
+  /// RecordReader::kNominalStepRows rows (the record is streamed, never held).
+  double dt_s{0.0};
+  /// How the time column is read (supervisor/record_reader.h): numbers of
+  /// seconds, ISO 8601, or day/month-first dates when named.
+  TimeFormat time_format{TimeFormat::kAuto};
   double dt_tolerance{0.1};            ///< relative jitter accepted before a gap, 0..1
   /// Most steps "hold" fabricates for one gap (default 3600: an hour at 1 s).
   /// A longer gap (a corrupt or jumping timestamp) is held that long, then the
@@ -68,9 +74,6 @@ struct ReplayOptions {
   scenarios::FallbackSpec fallback;
 };
 
-/// Default column names by role (those of timeseries.csv).
-std::map<std::string, std::string> DefaultReplayColumns();
-
 /// Parses "hold", "skip", "refuse". @throws std::invalid_argument.
 GapPolicy ParseGapPolicy(const std::string& s);
 /// "hold", "skip" or "refuse": the name ParseGapPolicy reads.
@@ -79,6 +82,9 @@ const char* ToString(GapPolicy g);
 /// @throws std::runtime_error naming the file, the column and the line for
 /// missing columns, too few rows, refused data; std::invalid_argument for an
 /// unknown policy or role.
+/// `csv_path` "-" reads standard input (nothing to hash: its manifest
+/// cannot be rerun). The record is read one row at a time: memory does not
+/// grow with its length (docs/cli.md "replay").
 RunResult ReplayRecording(const std::string& csv_path, const ReplayOptions& options);
 
 }  // namespace hrsg::supervisor
