@@ -2,6 +2,7 @@ add_executable(hrsg
   main.cc
   cli.cc
   cmd_calibrate.cc
+  column_option.cc
   cmd_compare.cc
   cmd_fdi.cc
   cmd_lstm.cc

@@ -4,6 +4,7 @@
 #include <memory>
 #include <string>
 
+#include "apps/column_option.h"
 #include "apps/commands.h"
 #include "plant/calibration.h"
 #include "scenarios/scenario.h"
@@ -18,6 +19,7 @@ void RegisterCalibrate(CLI::App& app) {
     plant::CalibrationRequest req;
     bool write_truth{false};
     plant::TruthExperimentOptions truth;
+    std::vector<std::string> columns;  // --column ROLE=NAME
   };
   SetExample(cmd, "hrsg calibrate /tmp/truth_experiment.csv --write-truth-experiment --out out/cal");
   auto o = std::make_shared<Opts>();
@@ -35,6 +37,13 @@ void RegisterCalibrate(CLI::App& app) {
   cmd->add_option("--max-evaluations", o->req.options.max_evaluations, "NLopt evaluation cap")
       ->check(WholeNumber(10, 1000000))
       ->capture_default_str();
+  // The roles of --column, with their default columns; --col-* are the older
+  // per-role spellings, kept as aliases (a --column item wins over them).
+  const plant::CalibrationColumns d;
+  const std::map<std::string, std::string> roles{{"t", d.time_s},     {"u", d.valve_cmd_kg_s}, {"spray", d.spray_kg_s},
+                                                 {"tgt", d.t_gt_c},    {"steam_flow", d.steam_flow_kg_s},
+                                                 {"t_in", d.t_in_c},   {"x2", d.x2_c},          {"y", d.y_c}};
+  AddColumnOption(cmd, o->columns, roles);
   cmd->add_option("--col-time", c.time_s, "Column: time [s]")
       ->transform(Trimmed())
       ->capture_default_str();
@@ -69,7 +78,19 @@ void RegisterCalibrate(CLI::App& app) {
   cmd->add_option("--duration-s", o->truth.duration_s, "Duration of the truth experiment [s]")
       ->check(Number(600.0, 604800.0, "s"))
       ->capture_default_str();
-  cmd->callback([o] {
+  cmd->callback([o, roles] {
+    auto& cols = o->req.columns;
+    for (const auto& [role, name] : ParseColumnOption(o->columns, roles, "calibrate")) {
+      std::string* field = role == "t"            ? &cols.time_s
+                           : role == "u"          ? &cols.valve_cmd_kg_s
+                           : role == "spray"      ? &cols.spray_kg_s
+                           : role == "tgt"        ? &cols.t_gt_c
+                           : role == "steam_flow" ? &cols.steam_flow_kg_s
+                           : role == "t_in"       ? &cols.t_in_c
+                           : role == "x2"         ? &cols.x2_c
+                                                  : &cols.y_c;
+      *field = name;
+    }
     if (o->write_truth) plant::WriteTruthExperimentCsv(o->req.data_csv, o->truth);
     const plant::CalibrationReport r = plant::RunCalibration(o->req);
     std::printf("calibrate: %s (%d evaluations, %s)\n", r.algorithm.c_str(), r.evaluations, r.termination.c_str());

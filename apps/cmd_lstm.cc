@@ -17,7 +17,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "apps/column_option.h"
 #include "apps/commands.h"
+#include "plant/csv_table.h"
 #include "plant/model_file.h"
 #include "scenarios/scenario.h"
 #include "supervisor/runner.h"
@@ -270,53 +272,44 @@ std::string CommandLine(const CLI::App* cmd) {
   return s.str();
 }
 
-void Predict(const std::string& model_path, const std::string& input, const std::string& output) {
+/// The roles of `lstm predict --column` and their default columns, in the
+/// model's input order (tuners::LstmModel::kFeatureNames).
+const std::vector<std::pair<std::string, std::string>>& PredictRoles() {
+  static const std::vector<std::pair<std::string, std::string>> roles{
+      {"e", "e_c"}, {"y", "y_c"}, {"tgt", "tgt_c"}, {"u", "u_kg_s"}, {"steam_flow", "flow_kg_s"}};
+  return roles;
+}
+
+std::map<std::string, std::string> PredictRoleMap() {
+  return {PredictRoles().begin(), PredictRoles().end()};
+}
+
+void Predict(const std::string& model_path, const std::string& input, const std::string& output,
+             const std::map<std::string, std::string>& mapping) {
   tuners::LstmModel model = tuners::LoadLstmModel(model_path);
-  std::ifstream in(input);
-  if (!in) throw std::runtime_error("cannot open " + input);
-  std::string line;
-  if (!std::getline(in, line)) throw std::runtime_error(input + ": empty");
-  // Columns by name.
-  std::vector<std::string> names;
-  {
-    std::stringstream ss(line);
-    std::string cell;
-    while (std::getline(ss, cell, ',')) {
-      while (!cell.empty() && (cell.back() == '\r' || cell.back() == ' ')) cell.pop_back();
-      names.push_back(cell);
-    }
-  }
+  // Read as every recorded-data command reads (plant::CsvReader: strict
+  // RFC 4180, one row at a time, FILE:LINE:COLUMN in every message); only
+  // the model's input columns are parsed, any other column is ignored.
+  plant::CsvReader reader = plant::CsvReader::Open(input);
   const int nf = model.inputs();
-  int col[tuners::LstmModel::kMaxFeatures];
+  std::size_t col[tuners::LstmModel::kMaxFeatures];
+  std::string name[tuners::LstmModel::kMaxFeatures];
   for (int f = 0; f < nf; ++f) {
-    const char* wanted_f = tuners::LstmModel::kFeatureNames[f];
-    col[f] = -1;
-    for (std::size_t k = 0; k < names.size(); ++k) {
-      if (names[k] == wanted_f) col[f] = static_cast<int>(k);
-    }
-    if (col[f] < 0) throw std::runtime_error(input + ": missing column '" + wanted_f + "'");
+    const auto& [role, default_name] = PredictRoles()[static_cast<std::size_t>(f)];
+    name[f] = mapping.count(role) ? mapping.at(role) : default_name;
+    col[f] = reader.Column(name[f]);
+    if (col[f] == plant::CsvTable::npos) throw std::runtime_error(plant::MissingColumnMessage(input, role, name[f]));
   }
   std::vector<double> rows;
-  long line_no = 1;
-  while (std::getline(in, line)) {
-    ++line_no;
-    if (line.empty() || line == "\r") continue;
-    std::vector<double> v;
-    std::stringstream ss(line);
-    std::string cell;
-    while (std::getline(ss, cell, ',')) {
-      try {
-        std::size_t used = 0;
-        v.push_back(std::stod(cell, &used));
-      } catch (const std::exception&) {
-        throw std::runtime_error(input + ":" + std::to_string(line_no) + ": not a number: '" + cell + "'");
-      }
+  plant::CsvRecord rec;
+  while (reader.Next(rec)) {
+    for (int f = 0; f < nf; ++f) {
+      const plant::NumericToken tok = plant::ParseNumericToken(rec.fields[col[f]]);
+      if (!tok.value)
+        throw std::runtime_error(reader.Where(rec, col[f]) + ": column '" + name[f] + "': '" + rec.fields[col[f]] +
+                                 "' is " + tok.reason);
+      rows.push_back(*tok.value);
     }
-    if (v.size() != names.size()) {
-      throw std::runtime_error(input + ":" + std::to_string(line_no) + ": expected " + std::to_string(names.size()) +
-                               " values");
-    }
-    for (int f = 0; f < nf; ++f) rows.push_back(v[static_cast<std::size_t>(col[f])]);
   }
   const Eigen::Index steps = static_cast<Eigen::Index>(rows.size() / static_cast<std::size_t>(nf));
   const Eigen::Map<const Eigen::MatrixXd> series(rows.data(), nf, steps);
@@ -385,13 +378,17 @@ void RegisterLstm(CLI::App& app) {
   auto pr_model = std::make_shared<std::string>();
   auto pr_in = std::make_shared<std::string>();
   auto pr_out = std::make_shared<std::string>();
+  auto pr_columns = std::make_shared<std::vector<std::string>>();
   auto* predict = lstm->add_subcommand("predict", "Gains for every full window of a series (raw network output)");
   SetExample(predict, "hrsg lstm predict --model data/models/lstm_default.json --input out/lstm/series.csv "
                       "--out out/lstm/gains.csv");
   predict->add_option("--model", *pr_model, "model file (JSON)")->required();
   predict->add_option("--input", *pr_in, "CSV with columns e_c,y_c,tgt_c,u_kg_s (and flow_kg_s for a 5-input model), oldest first")->required();
   predict->add_option("--out", *pr_out, "CSV to write: kp,ki,kff (L - N + 1 rows)")->required();
-  predict->callback([pr_model, pr_in, pr_out] { Predict(*pr_model, *pr_in, *pr_out); });
+  AddColumnOption(predict, *pr_columns, PredictRoleMap());
+  predict->callback([pr_model, pr_in, pr_out, pr_columns] {
+    Predict(*pr_model, *pr_in, *pr_out, ParseColumnOption(*pr_columns, PredictRoleMap(), "lstm predict"));
+  });
 }
 
 }  // namespace hrsg::apps

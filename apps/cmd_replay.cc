@@ -2,6 +2,7 @@
 #include <iomanip>
 #include <iostream>
 
+#include "apps/column_option.h"
 #include "apps/commands.h"
 #include "estimators/fallback_parameters.h"
 #include "supervisor/runner.h"
@@ -13,7 +14,7 @@ namespace hrsg::apps {
 
 void RegisterReplay(CLI::App& app) {
   struct Args {
-    std::string data, out, policy, policy_file, fallback_file, gaps{"hold"}, model{"truth"};
+    std::string data, out, policy, policy_file, fallback_file, gaps{"hold"}, model{"truth"}, time_format{"auto"};
     std::vector<std::string> columns;
     double dt{0.0}, setpoint{515.0}, from{0.0}, band{1.0}, substitute_max{1800.0};
     std::uint64_t seed{0};
@@ -22,7 +23,8 @@ void RegisterReplay(CLI::App& app) {
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("replay", "Run the estimator and every tuner in shadow mode on recorded data");
   SetExample(cmd, "hrsg replay out/run/timeseries.csv --policy fixed:pi --out out/replay");
-  cmd->add_option("data", args->data, "Recorded data (CSV with a header; a run's own timeseries.csv works as is)")
+  cmd->add_option("data", args->data,
+                  "Recorded data (CSV with a header; a run's own timeseries.csv works as is; - reads standard input)")
       ->required();
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_option("--policy", args->policy,
@@ -34,15 +36,17 @@ void RegisterReplay(CLI::App& app) {
       ->transform(Trimmed())
       ->check(CLI::IsMember({"hold", "skip", "refuse"}))
       ->capture_default_str();
-  cmd->add_option("--column", args->columns,
-                  "Map a role to a column, ROLE=NAME, repeatable or comma-separated (roles: t, r, y, x2, t_in, tgt, "
-                  "steam_flow, u, u_prev, leak_true)")
-      ->delimiter(',')
-      ->transform(Trimmed());
+  AddColumnOption(cmd, args->columns, supervisor::DefaultReplayColumns());
+  cmd->add_option("--time-format", args->time_format,
+                  "Time column: auto (seconds or ISO 8601), seconds, iso (YYYY-MM-DD[T ]HH:MM:SS[.f][Z|+HH:MM]), "
+                  "dmy (DD/MM/YYYY HH:MM:SS[.f]) or mdy (MM/DD/YYYY ...)")
+      ->transform(Trimmed())
+      ->check(CLI::IsMember({"auto", "seconds", "iso", "dmy", "mdy"}))
+      ->capture_default_str();
   // --dt and --setpoint: the library takes any positive step and any
   // setpoint; the CLI takes a scenario's ranges (a control step of at most
   // 60 s, a superheated-steam setpoint of 300..600 C).
-  cmd->add_option("--dt", args->dt, "Nominal step [s] (0: the median time difference)")
+  cmd->add_option("--dt", args->dt, "Nominal step [s] (0: the median time difference of the first 101 rows)")
       ->check(Number(0.0, 60.0, "s"))
       ->capture_default_str();
   cmd->add_option("--setpoint", args->setpoint, "Setpoint [C] when the data has no setpoint column")
@@ -76,6 +80,8 @@ void RegisterReplay(CLI::App& app) {
                       ->capture_default_str();
   cmd->callback([args, sub_max] {
     supervisor::ReplayOptions opt;
+    opt.columns = ParseColumnOption(args->columns, supervisor::DefaultReplayColumns(), "replay");
+    opt.time_format = supervisor::ParseTimeFormat(args->time_format);
     if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
     opt.policy = supervisor::ResolvePolicyName(args->policy, opt.supervisor);
     opt.out_dir = args->out;
@@ -94,12 +100,6 @@ void RegisterReplay(CLI::App& app) {
       if (fallback.count("substitute") == 0 || fallback.at("substitute") == 0.0)
         throw CLI::ValidationError("--substitute-max needs --substitute (or substitute = true in --fallback-file)");
       fallback["substitute_max_s"] = args->substitute_max;
-    }
-    for (const auto& c : args->columns) {
-      const auto eq = c.find('=');
-      if (eq == std::string::npos || eq == 0 || eq + 1 == c.size())
-        throw CLI::ValidationError("--column", "expects ROLE=NAME, got '" + c + "'");
-      opt.columns[c.substr(0, eq)] = c.substr(eq + 1);
     }
     const auto r = supervisor::ReplayRecording(args->data, opt);
     std::cout << supervisor::KpiTable({r});

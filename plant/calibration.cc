@@ -135,9 +135,14 @@ nlohmann::json ParamsJson(const ReducedModelParams& p) {
 CalibrationRecord ExtractCalibrationRecord(const CsvTable& table, const CalibrationColumns& c) {
   CalibrationRecord r;
   r.source = table.path();
-  r.t_s = table.Numeric(c.time_s);
   r.u_is_spray = !c.spray_kg_s.empty();
   const std::string& u_col = r.u_is_spray ? c.spray_kg_s : c.valve_cmd_kg_s;
+  // Every role's column first, named with its role as replay and lstm predict name it.
+  for (const auto& [role, name] : {std::pair{"t", &c.time_s}, std::pair{r.u_is_spray ? "spray" : "u", &u_col},
+                                   std::pair{"tgt", &c.t_gt_c}, std::pair{"steam_flow", &c.steam_flow_kg_s},
+                                   std::pair{"t_in", &c.t_in_c}, std::pair{"x2", &c.x2_c}, std::pair{"y", &c.y_c}})
+    if (!table.Has(*name)) throw std::runtime_error(MissingColumnMessage(table.path(), role, *name));
+  r.t_s = table.Numeric(c.time_s);
   r.u_kg_s = table.Numeric(u_col);
   r.t_gt_c = table.Numeric(c.t_gt_c);
   r.steam_kg_s = table.Numeric(c.steam_flow_kg_s);

@@ -239,7 +239,9 @@ double RecordReader::TimeOf(const plant::CsvRecord& r) {
   const std::optional<std::int64_t> ns = ParseDateTimeNs(cell, fmt_, &why);
   if (!ns) throw bad(std::string("time is not a ") + ToString(fmt_) + " date and time (" + why + ")");
   if (!t0_ns_) t0_ns_ = *ns;
-  return static_cast<double>(*ns - *t0_ns_) * 1e-9;
+  // A division (correctly rounded), not a product with 1e-9: 15 s after the
+  // first row is 15.0 exactly, the double a numeric "15" reads as.
+  return static_cast<double>(*ns - *t0_ns_) / 1e9;
 }
 
 bool RecordReader::ReadOne(RecordedRow& row) {

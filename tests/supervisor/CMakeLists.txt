@@ -6,6 +6,9 @@ hrsg_add_test(policy_test SOURCES policy_test.cc LIBS hrsg::supervisor LABELS un
 hrsg_add_test(oscillation_monitor_test SOURCES oscillation_monitor_test.cc LIBS hrsg::supervisor hrsg::tuners nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(arbitration_test SOURCES arbitration_test.cc LIBS hrsg::test_support hrsg::supervisor hrsg::tuners hrsg::plant hrsg::estimators hrsg::scenarios LABELS unit)
 hrsg_add_test(replay_test SOURCES replay_test.cc LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios LABELS unit)
+# The reading side of replay: timestamp formats, bad times named, the
+# nominal step from the first rows, a 200,000-column header.
+hrsg_add_test(replay_input_test SOURCES replay_input_test.cc LIBS hrsg::test_support hrsg::supervisor LABELS unit)
 hrsg_add_test(run_log_faults_test SOURCES run_log_faults_test.cc
   LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
 hrsg_add_test(manifest_test SOURCES manifest_test.cc
