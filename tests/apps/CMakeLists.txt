@@ -8,3 +8,9 @@ set_source_files_properties(cli_test.cc PROPERTIES COMPILE_OPTIONS -Wno-maybe-un
 # log-check and rerun on a comparison's folder: every run in it.
 hrsg_add_test(study_folders_test SOURCES study_folders_test.cc RUNS_CLI LIBS hrsg::test_support hrsg::supervisor
   LABELS integration)
+# --column ROLE=NAME of replay, calibrate and lstm predict (apps/column_option).
+hrsg_add_test(column_option_test SOURCES column_option_test.cc RUNS_CLI LIBS hrsg::test_support LABELS integration)
+# Replay's peak memory from standard input; the 30-day record takes minutes
+# of CPU (slow: the sanitized pass leaves it out with -LE slow).
+hrsg_add_test(replay_memory_test SOURCES replay_memory_test.cc RUNS_CLI LIBS hrsg::test_support LABELS integration)
+hrsg_label_tests(replay_memory_test LABEL slow TESTS ReplayMemory.ThirtyDaysFromStandardInputStayUnderTheBound)
