@@ -24,3 +24,6 @@ target_link_libraries(run_log_bench PRIVATE hrsg::supervisor)
 
 hrsg_add_bench(stability_bench stability_bench.cc)
 target_link_libraries(stability_bench PRIVATE hrsg::supervisor hrsg::tuners hrsg::plant)
+
+hrsg_add_bench(record_reader_bench record_reader_bench.cc)
+target_link_libraries(record_reader_bench PRIVATE hrsg::supervisor)

@@ -93,8 +93,19 @@ class Scanner {
           throw std::runtime_error(Loc(source_, line_, pos_ - line_start_ + 1) +
                                    "text after the closing quote of a quoted field");
       } else {
-        while (Avail(pos_) && buf_[pos_] != ',' && buf_[pos_] != '\n') {
+        // The field's bytes up to a special one are appended at once (a
+        // byte at a time was most of the cost of a wide row).
+        while (true) {
+          const std::size_t start = pos_;
+          while (pos_ < buf_.size()) {
+            const char c = buf_[pos_];
+            if (c == ',' || c == '\n' || c == '\r' || c == '"') break;
+            ++pos_;
+          }
+          field.append(buf_, start, pos_ - start);
+          if (!Avail(pos_)) break;  // the end of the file
           const char c = buf_[pos_];
+          if (c == ',' || c == '\n') break;
           if (c == '\r') {
             if (Crlf()) break;
             throw std::runtime_error(Loc(source_, line_, pos_ - line_start_ + 1) +
@@ -103,8 +114,8 @@ class Scanner {
           if (c == '"')
             throw std::runtime_error(Loc(source_, line_, pos_ - line_start_ + 1) +
                                      "quote inside an unquoted field (quote the whole field, \"\" for a quote)");
-          field += c;
-          ++pos_;
+          // An ordinary byte: the buffer ended inside the field and more of
+          // the stream was read; go on.
         }
       }
       if (field_line != r.line && r.line_delta.empty()) r.line_delta.assign(n, 0);
