@@ -237,7 +237,12 @@ double RecordReader::TimeOf(const plant::CsvRecord& r) {
   }
   std::string why;
   const std::optional<std::int64_t> ns = ParseDateTimeNs(cell, fmt_, &why);
-  if (!ns) throw bad(std::string("time is not a ") + ToString(fmt_) + " date and time (" + why + ")");
+  if (!ns) {
+    const char* what = fmt_ == TimeFormat::kIso   ? "an ISO 8601 date and time"
+                       : fmt_ == TimeFormat::kDmy ? "a DD/MM/YYYY date and time"
+                                                  : "a MM/DD/YYYY date and time";
+    throw bad(std::string("time is not ") + what + " (" + why + ")");
+  }
   if (!t0_ns_) t0_ns_ = *ns;
   // A division (correctly rounded), not a product with 1e-9: 15 s after the
   // first row is 15.0 exactly, the double a numeric "15" reads as.

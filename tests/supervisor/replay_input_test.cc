@@ -171,7 +171,8 @@ TEST(ReplayInput, BadAndNonIncreasingTimestampsNameFileLineAndColumn) {
   const std::string bad = ErrorOf([&] {
     ReplayText(d / "bad", Record(20, [](int k) { return k == 5 ? std::string("2026-12-21T10:00:5Z") : Iso(k, false); }));
   });
-  EXPECT_NE(bad.find("rec.csv:7:1: column 't_s': time is not a iso date and time"), std::string::npos) << bad;
+  EXPECT_NE(bad.find("rec.csv:7:1: column 't_s': time is not an ISO 8601 date and time (time of day is not HH:MM:SS): "
+                     "'2026-12-21T10:00:5Z'"), std::string::npos) << bad;
   const std::string mixed = ErrorOf([&] {
     ReplayText(d / "mixed", Record(20, [](int k) { return k == 3 ? Iso(k, false) : Numeric(k); }));
   });
