@@ -392,8 +392,8 @@ void WriteRunManifest(const scenarios::Scenario& sc, const RunOptions& opt) {
 
 namespace {
 
-/// The data "SHA-256" of a replay of standard input (nothing kept to hash).
-constexpr const char* kStdinSha256 = "none (standard input)";
+/// The data "SHA-256" of a replay of standard input or a pipe (nothing kept to hash).
+constexpr const char* kStdinSha256 = "none (standard input or a pipe)";
 
 std::string ReplaySourceDir(const ReplayOptions& opt) {
   return opt.source_dir.empty() ? std::string(HRSG_SOURCE_DIR) : opt.source_dir;
@@ -447,8 +447,11 @@ ReplayOptions ReplayOptionsFrom(const ordered_json& c) {
 }  // namespace
 
 std::string ReplayManifestJson(const std::string& data_path, const ReplayOptions& opt) {
-  // Standard input cannot be read twice: it is not hashed, and rerun refuses it.
-  const std::string sha = data_path == "-" ? std::string(kStdinSha256) : FileSha256Hex(data_path);
+  // Standard input or a named pipe cannot be read twice (hashing would eat
+  // the rows the replay reads): not hashed, and rerun refuses it.
+  std::error_code fec;
+  const bool regular = data_path != "-" && fs::is_regular_file(data_path, fec);
+  const std::string sha = regular ? FileSha256Hex(data_path) : std::string(kStdinSha256);
   ordered_json m = ManifestHead("replay", opt.seed, ReplayConfigJson(data_path, sha, opt),
                                 ReplaySourceDir(opt));
   std::error_code ec;
@@ -546,8 +549,9 @@ void RerunReplay(const ordered_json& m, const fs::path& mpath, const fs::path& o
   const ordered_json& c = m.at("config");
   const std::string path = c.at("data").at("path").get<std::string>();
   const std::string sha = c.at("data").at("sha256").get<std::string>();
-  if (path == "-")
-    throw std::runtime_error(mpath.string() + ": the replay read standard input, which was not kept; rerun refused");
+  if (sha == kStdinSha256)
+    throw std::runtime_error(mpath.string() + ": the replay read " + (path == "-" ? "standard input" : path) +
+                             ", a stream that was not kept; rerun refused");
   // The path as given (the replay's events cite it); else the absolute path
   // recorded beside it (a rerun from another working directory).
   std::string use = path;

@@ -4,6 +4,7 @@
 // stays below the bound docs/cli.md states. The 30-day record is `slow`
 // (minutes of CPU); the 2-hour one runs in the ordinary suite and would
 // catch a replay that holds its rows again (433 MB per day at 1 Hz before).
+// Standard input and a named pipe replay as the file does.
 #include <gtest/gtest.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -100,6 +101,45 @@ void CheckReplay(long rows, long bound_kib) {
   EXPECT_GT(r.max_rss_kib, 1024);  // the measurement is real (a running hrsg is several MiB)
   EXPECT_LT(r.max_rss_kib, bound_kib);
 #endif
+}
+
+/// `hrsg replay` of standard input or a named pipe: the rows are replayed as
+/// from the file, the manifest does not hash them (that would consume the
+/// stream) and `hrsg rerun` refuses the replay, naming why.
+TEST(ReplayStream, StandardInputAndANamedPipeReplayAsTheFileAndRerunRefusesThem) {
+  const test_support::ScratchDir dir("hrsg_replay_memory_test", "stream");
+  std::string rec = "t_s,r_c,y_meas_c,x2_meas_c,t_in_meas_c,tgt_meas_c,steam_flow_meas_kg_s,u_cmd_kg_s\n";
+  char buf[160];
+  for (int k = 0; k < 300; ++k) {
+    std::snprintf(buf, sizeof buf, "%d,515,%.3f,%.3f,560,%.3f,65,%.4f\n", k, 515 + 2 * std::sin(k / 50.0),
+                  420 + std::sin(k / 40.0), 530 + 5 * std::sin(k / 300.0), 0.5 + 0.05 * std::sin(k / 60.0));
+    rec += buf;
+  }
+  test_support::WriteFile(dir / "rec.csv", rec);
+  const std::string hrsg = test_support::ShellQuoted(HRSG_CLI_PATH);
+  const std::string opts = " --policy fixed:pi_paper --no-report --out ";
+  auto q = [](const fs::path& p) { return test_support::ShellQuoted(p); };
+  const auto file = test_support::RunCli("replay " + q(dir / "rec.csv") + opts + q(dir / "file"), dir.path());
+  ASSERT_EQ(file.exit_code, 0) << file.err;
+  const auto in = test_support::RunProgram("cat", q(dir / "rec.csv") + " | " + hrsg + " replay -" + opts + q(dir / "stdin"),
+                                           dir.path());
+  ASSERT_EQ(in.exit_code, 0) << in.err;
+  const auto fifo = test_support::RunProgram(
+      "mkfifo", q(dir / "pipe") + " && { cat " + q(dir / "rec.csv") + " > " + q(dir / "pipe") + " & } && " + hrsg +
+                    " replay " + q(dir / "pipe") + opts + q(dir / "fifo"),
+      dir.path());
+  ASSERT_EQ(fifo.exit_code, 0) << fifo.err;
+  for (const char* leaf : {"stdin", "fifo"}) {
+    SCOPED_TRACE(leaf);
+    EXPECT_EQ(Slurp(dir / leaf / "timeseries.csv"), Slurp(dir / "file" / "timeseries.csv"));
+    EXPECT_EQ(Slurp(dir / leaf / "events.csv"), Slurp(dir / "file" / "events.csv"));
+    EXPECT_NE(Slurp(dir / leaf / "manifest.json").find("\"sha256\": \"none (standard input or a pipe)\""),
+              std::string::npos);
+    const auto rerun = test_support::RunCli("rerun " + q(dir / leaf), dir.path());
+    EXPECT_EQ(rerun.exit_code, 1);
+    EXPECT_NE(rerun.err.find("a stream that was not kept; rerun refused"), std::string::npos) << rerun.err;
+  }
+  EXPECT_EQ(Slurp(dir / "file" / "manifest.json").find("\"sha256\": \"none"), std::string::npos);  // a file is hashed
 }
 
 TEST(ReplayMemory, TwoHoursFromStandardInputStayUnderTheBound) { CheckReplay(2 * 3600, kTwoHoursBoundKib); }
