@@ -154,7 +154,10 @@ class Scanner {
   }
   /// Drops what the records before have consumed (positions are kept
   /// relative to the buffer, so columns stay right).
+  /// Only with a stream: a whole text given at once (Parse) is not moved
+  /// (moving its rest at every block would be quadratic in its length).
   void Compact() {
+    if (in_ == nullptr) return;
     const std::size_t drop = std::min(pos_, line_start_);
     if (drop < kBlock) return;  // not worth a move yet
     buf_.erase(0, drop);

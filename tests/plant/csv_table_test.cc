@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 #include <optional>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -156,6 +157,75 @@ TEST(CsvSyntax, ReadNamesTheFileAndMissingColumnsListTheColumns) {
     ADD_FAILURE();
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("missing column 'c' (columns: a, b)"), std::string::npos) << e.what();
+  }
+}
+
+
+/// A text of several 64 KiB read-ahead blocks whose records straddle the
+/// blocks' ends in every way: quoted fields with "" and newlines, CRLF and
+/// LF, blank lines, fields of every length up to 96 bytes.
+std::string StraddlingText() {
+  std::string t = "a,b,c\r\n";
+  for (int k = 0; t.size() < 4 * 65536; ++k) {
+    const std::string fill(static_cast<std::size_t>(k % 97), static_cast<char>('a' + k % 26));
+    t += std::to_string(k) + ",";
+    if (k % 3 == 0) t += "\"" + fill + "\"\"x\ny\"";  // a quoted field with a quote and a newline
+    else t += fill;
+    t += "," + std::to_string(k % 7);
+    t += k % 2 ? "\r\n" : "\n";
+    if (k % 11 == 0) t += "  \n";  // a blank line
+  }
+  return t;
+}
+
+TEST(CsvReader, StreamedRecordsEqualTheWholeTextsAcrossTheReadAheadBlocks) {
+  const std::string text = StraddlingText();
+  const CsvTable whole = CsvTable::Parse(text, "s.csv");
+  std::istringstream in(text);
+  CsvReader reader(in, "s.csv");
+  ASSERT_EQ(reader.names(), whole.names());
+  CsvRecord r;
+  std::size_t row = 0;
+  while (reader.Next(r)) {
+    ASSERT_LT(row, whole.rows());
+    for (std::size_t c = 0; c < 3; ++c) {
+      ASSERT_EQ(r.fields[c], whole.Cell(row, c)) << "row " << row;
+      ASSERT_EQ(reader.Where(r, c), whole.Where(row, c)) << "row " << row;
+    }
+    ASSERT_EQ(r.line, whole.FileLine(row));
+    ++row;
+  }
+  EXPECT_EQ(row, whole.rows());
+  EXPECT_GT(row, 3000u);
+  // An error past the first blocks names the same FILE:LINE:COLUMN both ways.
+  const std::string bad = text + "1,x\"y,2\n";
+  std::string from_whole, from_stream;
+  try {
+    CsvTable::Parse(bad, "s.csv");
+  } catch (const std::runtime_error& e) {
+    from_whole = e.what();
+  }
+  try {
+    std::istringstream bin(bad);
+    CsvReader b(bin, "s.csv");
+    while (b.Next(r)) {
+    }
+  } catch (const std::runtime_error& e) {
+    from_stream = e.what();
+  }
+  EXPECT_NE(from_whole.find("quote inside an unquoted field"), std::string::npos) << from_whole;
+  EXPECT_EQ(from_stream, from_whole);
+}
+
+TEST(CsvReader, ColumnsAreFoundByNameAndDuplicatesNamedWithBothFields) {
+  CsvReader r = CsvReader::FromText("x, y ,z\n1,2,3\n", "h.csv");
+  EXPECT_EQ(r.Column("y"), 1u);
+  EXPECT_EQ(r.Column("w"), CsvTable::npos);
+  try {
+    CsvReader::FromText("x,y,z,y\n", "h.csv");
+    ADD_FAILURE() << "a duplicate name was accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(), "h.csv:1:7: duplicate column 'y' (also field 2)");
   }
 }
 
