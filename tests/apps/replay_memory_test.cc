@@ -76,7 +76,7 @@ PipedReplay ReplayPipe(long rows, const fs::path& dir) {
 }
 
 /// The bounds docs/cli.md states ("Replay: input"), measured in Release:
-/// 2 hours peaked at 10 MiB, 30 days at 92 MiB. What still grows with the
+/// 2 hours peaked at 10 MiB, 30 days at 92 MiB (93,828 KiB). What still grows with the
 /// length is the loop's KPI series (supervisor/loop.h kt_, kr_, ky_, ku_:
 /// 32 bytes a step, 79 MiB for 30 days), not the record.
 constexpr long kTwoHoursBoundKib = 32 * 1024;
