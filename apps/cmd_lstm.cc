@@ -15,13 +15,17 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 #include <nlohmann/json.hpp>
 
 #include "apps/column_option.h"
 #include "apps/commands.h"
+#include "apps/out_folder.h"
 #include "plant/csv_table.h"
 #include "plant/model_file.h"
 #include "scenarios/scenario.h"
+#include "studies/progress.h"
 #include "supervisor/runner.h"
 #include "tuners/lstm_dataset.h"
 #include "tuners/lstm_model.h"
@@ -46,6 +50,7 @@ struct TrainArgs {
   int inputs{5};
   tuners::LstmTrainerConfig trainer{TrainerDefaults()};
   double dropout{0.2};
+  bool quiet{false};  ///< --quiet: no epoch lines on stderr
 };
 
 void PrintEpoch(const tuners::LstmEpochReport& e) {
@@ -104,7 +109,8 @@ void Train(const tuners::LstmDataset& ds, const TrainArgs& a, const std::string&
   tuners::LstmNetworkConfig net;
   net.dropout = a.dropout;
   tuners::LstmTrainingResult result;
-  tuners::LstmModel model = tuners::TrainLstmModel(net, sp.train, sp.val, a.trainer, &result, PrintEpoch);
+  tuners::LstmModel model = tuners::TrainLstmModel(net, sp.train, sp.val, a.trainer, &result,
+                                                   a.quiet ? tuners::LstmProgress() : tuners::LstmProgress(PrintEpoch));
   const tuners::LstmNormalization& norm = model.normalization();
   auto mse = [&](const tuners::LstmWindowSet& set) {
     return tuners::EvaluateLstm(model.network(), tuners::NormalizeWindows(set, norm));
@@ -155,6 +161,9 @@ void Train(const tuners::LstmDataset& ds, const TrainArgs& a, const std::string&
   // no file that looks like a model.
   const std::string tmp = a.out + ".tmp";
   try {
+    // The model's folder may not exist yet (lstm pipeline checked where it would be created).
+    if (const std::filesystem::path dir = std::filesystem::path(a.out).parent_path(); !dir.empty())
+      std::filesystem::create_directories(dir);
     tuners::SaveLstmModel(model, tmp);
     std::filesystem::rename(tmp, a.out);
   } catch (...) {
@@ -221,7 +230,65 @@ tuners::LstmDatasetConfig ResolveDataset(const DatasetArgs& d) {
   return c;
 }
 
-void PrintSegments(int done, int total) { std::fprintf(stderr, "segments %d / %d\n", done, total); }
+/// The nearest folder of `p` (itself or an ancestor) that exists: where a
+/// folder that is still to be created would be created.
+std::filesystem::path ExistingFolderOf(std::filesystem::path p) {
+  std::error_code ec;
+  p = std::filesystem::absolute(p, ec);
+  while (!p.empty() && !std::filesystem::exists(p, ec) && p.has_relative_path()) p = p.parent_path();
+  return p;
+}
+
+/// `hrsg lstm pipeline` refuses everything it can before its dataset is
+/// simulated (minutes; hours for the shipped 60 h): the dataset's settings,
+/// the splits and windows the dataset's shape allows (the rules of
+/// MakeLstmSplits), and the two paths it writes. Settings the library
+/// refuses exit 1 as they do in `lstm dataset`; a shape that cannot be
+/// split depends on the options alone and is a usage error (exit 2); a path
+/// that cannot be written is an error of the work (exit 1).
+void CheckPipeline(const tuners::LstmDatasetConfig& c, const TrainArgs& a, const std::string& work) {
+  namespace fs = std::filesystem;
+  if (const std::string e = c.Validate(); !e.empty()) throw std::invalid_argument("LstmDatasetConfig: " + e);
+  const tuners::LstmDatasetShape shape = tuners::LstmShapeOf(c);
+  if (const std::string e = tuners::LstmSplitProblem(shape, a.window, a.stride); !e.empty()) {
+    std::ostringstream m;
+    m << "--hours " << c.duration_h << " with --segment-s " << c.segment_s << ", --window " << a.window
+      << ": " << e << "; nothing was simulated";
+    throw CLI::ValidationError(m.str());
+  }
+  // A folder still to be created (the example's out/lstm/) is created where
+  // its nearest existing folder is: that one must be a writable folder.
+  auto writable = [](const std::string& option, const std::string& path, const fs::path& folder) {
+    std::error_code ec;
+    const fs::path at = ExistingFolderOf(folder);
+    if (!fs::is_directory(at, ec) || ::access(at.c_str(), W_OK) != 0)
+      throw std::runtime_error(option + " " + path + ": " + at.string() +
+                               " is not a writable folder; nothing was simulated");
+  };
+  std::error_code ec;
+  const fs::path out(a.out);
+  if (fs::is_directory(out, ec))
+    throw std::runtime_error("--out " + a.out + " is a folder; the pipeline writes a model file; nothing was simulated");
+  writable("--out", a.out, out.has_parent_path() ? out.parent_path() : fs::path("."));
+  if (!work.empty()) {
+    if (fs::exists(work, ec) && !fs::is_directory(work, ec))
+      throw std::runtime_error("--work " + work + " is a file, not a folder; nothing was simulated");
+    writable("--work", work, work);
+  }
+}
+
+
+// The dataset's segments on stderr (studies/progress.h); nothing with --quiet.
+// The clock starts now; the generator names the total with its first call
+// back, after its first block of segments, one call at a time.
+tuners::LstmDatasetProgress SegmentProgress(studies::Progress* p) {
+  if (!p) return {};
+  p->Start(0);
+  return [p](int done, int total) {
+    p->Set(done, total);
+    if (done >= total) p->Finish();
+  };
+}
 
 // The bounds are LstmTrainerConfig::Validate's, LstmNetworkConfig::Validate's
 // (dropout) and MakeLstmSplits's (window, stride, inputs) where they have
@@ -340,9 +407,16 @@ void RegisterLstm(CLI::App& app) {
       "dataset", "Simulate fault-free operation across the envelope and the optimal gains of every segment's operating point");
   SetExample(dataset, "hrsg lstm dataset --hours 1 --out out/lstm/dataset");
   dataset->add_option("--out", *ds_out, "output folder (features.csv, segments.csv)")->required();
+  auto ds_force = std::make_shared<bool>(false);
+  dataset->add_flag("--force", *ds_force, ForceHelp("lstm dataset"));
   AddDatasetOptions(dataset, *ds_args);
-  dataset->callback([ds_args, ds_out] {
-    const tuners::LstmDataset ds = tuners::GenerateLstmDataset(ResolveDataset(*ds_args), PrintSegments);
+  auto ds_quiet = std::make_shared<bool>(false);
+  dataset->add_flag("--quiet", *ds_quiet, "No progress lines on stderr (errors and warnings still print)");
+  dataset->callback([ds_args, ds_out, ds_quiet, ds_force] {
+    PrepareOutFolder(*ds_out, tuners::LstmDatasetOutputs(), *ds_force);
+    const auto progress = studies::StderrProgress("lstm dataset", "segments", *ds_quiet);
+    const tuners::LstmDataset ds =
+        tuners::GenerateLstmDataset(ResolveDataset(*ds_args), SegmentProgress(progress.get()));
     tuners::SaveLstmDataset(ds, *ds_out);
     std::printf("%zu segments in %.1f s; targets: %s; wrote %s\n", ds.segments.size(), ds.generation_wall_s,
                 TargetConvergence(ds).dump().c_str(), ds_out->c_str());
@@ -354,6 +428,7 @@ void RegisterLstm(CLI::App& app) {
   train->add_option("--dataset", tr->dataset_dir, "folder written by `hrsg lstm dataset`")->required();
   train->add_option("--out", tr->out, "model file to write (JSON)")->required();
   AddTrainOptions(train, *tr);
+  train->add_flag("--quiet", tr->quiet, "No epoch lines on stderr (errors and warnings still print)");
   train->callback([tr, train] {
     const tuners::LstmDataset ds = tuners::LoadLstmDataset(tr->dataset_dir);
     Train(ds, *tr, CommandLine(train), 0.0);
@@ -366,10 +441,17 @@ void RegisterLstm(CLI::App& app) {
   SetExample(pipeline, "hrsg lstm pipeline --out out/lstm/model.json --work out/lstm/dataset");
   pipeline->add_option("--out", pl->out, "model file to write")->capture_default_str()->required();
   pipeline->add_option("--work", *pl_work, "also save the dataset in this folder");
+  auto pl_force = std::make_shared<bool>(false);
+  pipeline->add_flag("--force", *pl_force, ForceHelp("lstm dataset") + " (the --work folder)");
   AddDatasetOptions(pipeline, *pl_args);
   AddTrainOptions(pipeline, *pl);
-  pipeline->callback([pl_args, pl, pl_work, pipeline] {
-    const tuners::LstmDataset ds = tuners::GenerateLstmDataset(ResolveDataset(*pl_args), PrintSegments);
+  pipeline->add_flag("--quiet", pl->quiet, "No progress or epoch lines on stderr (errors and warnings still print)");
+  pipeline->callback([pl_args, pl, pl_work, pl_force, pipeline] {
+    const tuners::LstmDatasetConfig config = ResolveDataset(*pl_args);
+    CheckPipeline(config, *pl, *pl_work);
+    if (!pl_work->empty()) PrepareOutFolder(*pl_work, tuners::LstmDatasetOutputs(), *pl_force, {}, "--work");
+    const auto progress = studies::StderrProgress("lstm dataset", "segments", pl->quiet);
+    const tuners::LstmDataset ds = tuners::GenerateLstmDataset(config, SegmentProgress(progress.get()));
     std::printf("dataset: %.1f s; targets: %s\n", ds.generation_wall_s, TargetConvergence(ds).dump().c_str());
     if (!pl_work->empty()) tuners::SaveLstmDataset(ds, *pl_work);
     Train(ds, *pl, CommandLine(pipeline), ds.generation_wall_s);
