@@ -24,8 +24,11 @@ namespace fs = std::filesystem;
 using test_support::Slurp;
 using test_support::WriteFile;
 
+/// A fresh folder under this process's scratch folder, removed at exit
+/// (the 200,000-column files and the replays' outputs are megabytes).
 fs::path TestDir(const std::string& leaf) {
-  const fs::path d = fs::temp_directory_path() / ("hrsg_replay_input_test_" + std::to_string(::getpid())) / leaf;
+  static const test_support::ScratchDir root("hrsg_replay_input_test");
+  const fs::path d = root / leaf;
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
