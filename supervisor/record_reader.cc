@@ -111,7 +111,8 @@ std::map<std::string, std::string> DefaultReplayColumns() {
           {"steam_flow", "steam_flow_meas_kg_s"},
           {"u", "u_cmd_kg_s"},
           {"u_prev", "u_prev_kg_s"},
-          {"leak_true", "leak_true_kg_s"}};
+          {"leak_true", "leak_true_kg_s"},
+          {"y_true", "y_c"}};
 }
 
 TimeFormat ParseTimeFormat(const std::string& s) {
@@ -205,7 +206,7 @@ RecordReader::RecordReader(const std::string& path, const std::map<std::string, 
     if (c == plant::CsvTable::npos) throw std::runtime_error(plant::MissingColumnMessage(path, role, cols.at(role)));
     idx_[role] = c;
   }
-  for (const char* role : {"r", "u_prev", "leak_true"})
+  for (const char* role : {"r", "u_prev", "leak_true", "y_true"})
     if (const size_t c = reader_.Column(cols.at(role)); c != plant::CsvTable::npos) idx_[role] = c;
   Fill(2);
   if (ahead_.size() < 2)
@@ -270,6 +271,7 @@ bool RecordReader::ReadOne(RecordedRow& row) {
   row.r_c = optional_cell("r");
   row.u_prev_kg_s = optional_cell("u_prev");
   row.leak_true_kg_s = optional_cell("leak_true");
+  row.y_true_c = optional_cell("y_true");
   return true;
 }
 

@@ -52,6 +52,9 @@ struct RecordedRow {
   plant::Measurements m;  ///< y, x2, t_in, t_gt, steam flow (t_s is the step's, set when stepping)
   double u_kg_s{0.0};     ///< the recorded command
   std::optional<double> r_c, u_prev_kg_s, leak_true_kg_s;  ///< only if the recording has the column
+  /// A run's own true outlet temperature (role y_true, its y_c), if the
+  /// recording has it; for the replay's KPIs on a simulated run's record.
+  std::optional<double> y_true_c;
 };
 
 /// Default column names by role (those of a run's timeseries.csv).

@@ -62,7 +62,7 @@ TEST_F(ColumnOption, ReplayReadsARenamedHeaderAndNamesUnknownRolesAndMissingColu
                                 Quote(scratch_ / "c"));
   EXPECT_EQ(unknown.exit_code, 2);
   EXPECT_TRUE(Has(unknown.err, "hrsg: error: --column: unknown role 'temp' for replay (roles: leak_true, r, "
-                               "steam_flow, t, t_in, tgt, u, u_prev, x2, y)"))
+                               "steam_flow, t, t_in, tgt, u, u_prev, x2, y, y_true)"))
       << unknown.err;
   EXPECT_FALSE(fs::exists(scratch_ / "c"));
   const CliResult missing = Run("replay " + Quote(scratch_ / "default.csv") + " --column y=TT101" + common +
