@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/column_option.h"
 #include "apps/commands.h"
 #include "apps/out_folder.h"
 #include "estimators/leak_estimator.h"
@@ -62,6 +63,7 @@ void RegisterCalibrate(CLI::App& app) {
     bool force{false};
     bool strict{false};
     plant::TruthExperimentOptions truth;
+    std::vector<std::string> columns;  // --column ROLE=NAME
   };
   SetExample(cmd, "hrsg calibrate /tmp/truth_experiment.csv --write-truth-experiment --out out/cal");
   auto o = std::make_shared<Opts>();
@@ -79,6 +81,13 @@ void RegisterCalibrate(CLI::App& app) {
   cmd->add_option("--max-evaluations", o->req.options.max_evaluations, "NLopt evaluation cap")
       ->check(WholeNumber(10, 1000000))
       ->capture_default_str();
+  // The roles of --column, with their default columns; --col-* are the older
+  // per-role spellings, kept as aliases (a --column item wins over them).
+  const plant::CalibrationColumns d;
+  const std::map<std::string, std::string> roles{{"t", d.time_s},     {"u", d.valve_cmd_kg_s}, {"spray", d.spray_kg_s},
+                                                 {"tgt", d.t_gt_c},    {"steam_flow", d.steam_flow_kg_s},
+                                                 {"t_in", d.t_in_c},   {"x2", d.x2_c},          {"y", d.y_c}};
+  AddColumnOption(cmd, o->columns, roles);
   cmd->add_option("--col-time", c.time_s, "Column: time [s]")
       ->transform(Trimmed())
       ->capture_default_str();
@@ -117,7 +126,19 @@ void RegisterCalibrate(CLI::App& app) {
   cmd->add_flag("--strict", o->strict,
                 "Exit with status 1 after a warning (held-out R^2 of y or x2 below 0.9, or a leak alarm in the "
                 "record); the outputs are still written, for the diagnosis");
-  cmd->callback([o] {
+  cmd->callback([o, roles] {
+    auto& cols = o->req.columns;
+    for (const auto& [role, name] : ParseColumnOption(o->columns, roles, "calibrate")) {
+      std::string* field = role == "t"            ? &cols.time_s
+                           : role == "u"          ? &cols.valve_cmd_kg_s
+                           : role == "spray"      ? &cols.spray_kg_s
+                           : role == "tgt"        ? &cols.t_gt_c
+                           : role == "steam_flow" ? &cols.steam_flow_kg_s
+                           : role == "t_in"       ? &cols.t_in_c
+                           : role == "x2"         ? &cols.x2_c
+                                                  : &cols.y_c;
+      *field = name;
+    }
     // The data file is an input (--write-truth-experiment writes it first):
     // never foreign, never removed, even inside --out.
     PrepareOutFolder(o->req.out_dir, plant::CalibrationOutputs(), o->force, {o->req.data_csv});

@@ -26,3 +26,9 @@ hrsg_add_test(model_files_test SOURCES model_files_test.cc RUNS_CLI LIBS hrsg::t
   DEFINITIONS HRSG_BINARY_DIR="${PROJECT_BINARY_DIR}" HRSG_CMAKE_COMMAND="${CMAKE_COMMAND}")
 target_link_libraries(model_files_test PRIVATE nlohmann_json::nlohmann_json)
 hrsg_label_tests(model_files_test LABEL heavy TESTS ModelFiles.TheInstalledBinaryRunsAShippedScenarioOnItsShareFolder)
+# --column ROLE=NAME of replay, calibrate and lstm predict (apps/column_option).
+hrsg_add_test(column_option_test SOURCES column_option_test.cc RUNS_CLI LIBS hrsg::test_support LABELS integration)
+# Replay's peak memory from standard input; the 30-day record takes minutes
+# of CPU (slow: the sanitized pass leaves it out with -LE slow).
+hrsg_add_test(replay_memory_test SOURCES replay_memory_test.cc RUNS_CLI LIBS hrsg::test_support LABELS integration)
+hrsg_label_tests(replay_memory_test LABEL slow TESTS ReplayMemory.ThirtyDaysFromStandardInputStayUnderTheBound)
