@@ -1,6 +1,7 @@
 // hrsg replay DATA.csv --out DIR: shadow-mode evaluation on recorded data.
 #include <iomanip>
 #include <iostream>
+#include <optional>
 
 #include "apps/commands.h"
 #include "estimators/fallback_parameters.h"
@@ -13,7 +14,7 @@ namespace hrsg::apps {
 
 void RegisterReplay(CLI::App& app) {
   struct Args {
-    std::string data, out, policy, policy_file, fallback_file, gaps{"hold"}, model{"truth"};
+    std::string data, out, policy, policy_file, fallback_file, gaps{"hold"}, model{"truth"}, manifest;
     std::vector<std::string> columns;
     double dt{0.0}, setpoint{515.0}, from{0.0}, band{1.0}, substitute_max{1800.0};
     std::uint64_t seed{0};
@@ -36,7 +37,7 @@ void RegisterReplay(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--column", args->columns,
                   "Map a role to a column, ROLE=NAME, repeatable or comma-separated (roles: t, r, y, x2, t_in, tgt, "
-                  "steam_flow, u, u_prev, leak_true)")
+                  "steam_flow, u, u_prev, leak_true, y_true)")
       ->delimiter(',')
       ->transform(Trimmed());
   // --dt and --setpoint: the library takes any positive step and any
@@ -55,15 +56,20 @@ void RegisterReplay(CLI::App& app) {
       ->check(WholeNumber(0, scenarios::kSeedLimit - 1))
       ->capture_default_str();
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
-  // --kpi-from is a time on the recording's own axis, which may be Unix time
-  // (1.7e9 s in 2024) or start below 0: any time up to +-1e10 s (year 2286).
-  cmd->add_option("--kpi-from", args->from, "KPIs from this time on [s]")
-      ->check(Number(-1e10, 1e10, "s"))
-      ->capture_default_str();
+  // --kpi-start-s is a time on the recording's own axis, which may be Unix
+  // time (1.7e9 s in 2024) or start below 0: any time up to +-1e10 s (year
+  // 2286). --kpi-from: its older name, kept so that scripts keep working.
+  auto* kpi_start = cmd->add_option("--kpi-start-s,--kpi-from", args->from,
+                                    "KPIs from this time on [s] (default: the recorded run's, from its manifest.json; "
+                                    "else 0, with a warning)")
+                        ->check(Number(-1e10, 1e10, "s"));
+  cmd->add_option("--manifest", args->manifest,
+                  "The recorded run's manifest.json, for its KPI window (default: manifest.json beside DATA when "
+                  "DATA is a run folder's timeseries.csv)")
+      ->check(CLI::ExistingFile);
   // --band: a scenario's kpi.band_c range.
-  cmd->add_option("--band", args->band, "Settling band [C]")
-      ->check(Number(0.0, 50.0, "C", Ends::kAboveLo))
-      ->capture_default_str();
+  auto* band = cmd->add_option("--band", args->band, "Settling band [C] (default: the recorded run's, else 1)")
+                   ->check(Number(0.0, 50.0, "C", Ends::kAboveLo));
   cmd->add_option("--fallback-file", args->fallback_file,
                   "TOML file with a [fallback] table: hold, operator and substitute settings (docs/scenarios.md)");
   cmd->add_flag("--substitute", args->substitute,
@@ -74,7 +80,7 @@ void RegisterReplay(CLI::App& app) {
                                   "Longest time on the substitute [s], 0..86400 (needs --substitute)")
                       ->check(Number(sub_max_key.lo, sub_max_key.hi, sub_max_key.unit))
                       ->capture_default_str();
-  cmd->callback([args, sub_max] {
+  cmd->callback([args, sub_max, kpi_start, band] {
     supervisor::ReplayOptions opt;
     if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
     opt.policy = supervisor::ResolvePolicyName(args->policy, opt.supervisor);
@@ -84,8 +90,13 @@ void RegisterReplay(CLI::App& app) {
     opt.dt_s = args->dt;
     opt.seed = args->seed;
     opt.setpoint_c = args->setpoint;
-    opt.kpi.from_s = args->from;
-    opt.kpi.band_c = args->band;
+    // The KPI window: the option, else the recorded run's manifest, else a
+    // guess (warned below with the replay's other warnings).
+    const supervisor::ReplayKpiWindow window = supervisor::ResolveReplayKpiWindow(
+        args->data, args->manifest, kpi_start->count() ? std::optional<double>(args->from) : std::nullopt,
+        band->count() ? std::optional<double>(args->band) : std::nullopt);
+    opt.kpi = window.kpi;
+    opt.kpi_window = window.source;
     // The flags over the fallback file's table.
     if (!args->fallback_file.empty()) opt.fallback = scenarios::LoadFallbackFile(args->fallback_file);
     auto& fallback = opt.fallback.values;  // by [fallback] key (estimators/fallback_parameters.h)
@@ -104,6 +115,11 @@ void RegisterReplay(CLI::App& app) {
     const auto r = supervisor::ReplayRecording(args->data, opt);
     std::cout << supervisor::KpiTable({r});
     const auto& q = *r.replay;
+    for (const auto& w : q.warnings) std::cerr << "hrsg: warning: " << w << "\n";
+    std::cout << "KPIs from t = " << opt.kpi.from_s << " s (" << window.source
+              << (window.source == "manifest" ? " " + window.manifest_path : std::string()) << "); leak: "
+              << supervisor::FaultVerdict(r.fault) << "; estimator at " << q.estimator_period_s << " s, rejected "
+              << q.estimator_rejected_steps << " of " << q.estimator_offered_steps << " valid steps\n";
     std::cout << "replayed " << q.rows << " rows as " << q.steps << " steps: " << q.rejected_rows << " rejected rows, "
               << q.gaps << " gaps (" << q.gap_steps << " steps), " << q.invalid_cells << " invalid cells; wrote "
               << args->out << "\n";

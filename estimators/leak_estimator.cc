@@ -156,6 +156,17 @@ LeakEstimatorConfig LeakEstimatorConfigFor(std::string_view plant_name) {
   return c;
 }
 
+std::optional<LeakEstimatorConfig> ConfigForPeriod(const LeakEstimatorConfig& config, double dt_s) {
+  if (!std::isfinite(dt_s) || dt_s < kMinAdaptedPeriodS || dt_s > kMaxAdaptedPeriodS) return std::nullopt;
+  LeakEstimatorConfig c = config;
+  // The same ARL0 in seconds: ARL0 is counted in samples of the design period.
+  c.target_arl0_samples = config.target_arl0_samples * config.residual.dt_s / dt_s;
+  c.residual.dt_s = dt_s;
+  c.sizer.dt_s = dt_s;
+  if (!c.Validate().empty()) return std::nullopt;
+  return c;
+}
+
 const char* ToString(EstimatorStatus s) {
   switch (s) {
     case EstimatorStatus::kWarmingUp: return "warming_up";

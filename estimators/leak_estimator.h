@@ -19,6 +19,7 @@
 /// nominal step) freezes the statistic, the sizer and the alarm timers: no
 /// bad sample ever feeds them, and after the gap the residual re-warms.
 
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -140,6 +141,32 @@ plant::ReducedModelParams TruthPlantBalanceParams();
 /// Estimator configuration for a named plant: "truth" uses
 /// TruthPlantBalanceParams(); anything else the reduced model's defaults.
 LeakEstimatorConfig LeakEstimatorConfigFor(std::string_view plant_name);
+
+/// Shortest and longest sampling period [s] ConfigForPeriod adapts the
+/// estimator to. Below 0.5 s the thermocouple inversion's gain beta =
+/// 1 / (e^{dt/tau_c} - 1) exceeds 9 and amplifies the sensor noise tenfold;
+/// above 10 s one sample spans a whole state-variable filter time constant
+/// (tau_f = 10 s), the valve model's held-command integration misses the
+/// loop's own moves between samples, and the residual is no longer the
+/// balance it is designed on (docs/estimator.md "Records sampled slower
+/// than the control step").
+constexpr double kMinAdaptedPeriodS = 0.5;
+constexpr double kMaxAdaptedPeriodS = 10.0;
+
+/// `config` (designed for its residual.dt_s) run at the sampling period
+/// `dt_s` instead, with the same mean time between false alarms in seconds:
+///   residual.dt_s = sizer.dt_s = dt_s  (the thermocouple inversion, the
+///     filter's discretisation, the warm-up in samples, the noise model and
+///     the AR whitening filter are all re-derived from dt_s by the residual
+///     generator; everything else is stated in seconds already);
+///   target_arl0_samples = target_arl0_samples * config.residual.dt_s / dt_s
+///     (ARL0 counts samples; 30 days at 1 s is 2.592e6 samples, at 5 s 5.184e5);
+///   the threshold h is then designed for the new ARL0 and the new
+///   delta = f_design / sigma_eps(dt_s) by CusumDesign::FromTarget, as at 1 s.
+/// Returns nullopt when dt_s is outside [kMinAdaptedPeriodS, kMaxAdaptedPeriodS]
+/// or not finite (the caller keeps `config`, which then rejects every sample,
+/// and must say so).
+std::optional<LeakEstimatorConfig> ConfigForPeriod(const LeakEstimatorConfig& config, double dt_s);
 
 /// Name of a status or event for logs ("ok", "raised", ...).
 const char* ToString(EstimatorStatus s);

@@ -235,6 +235,7 @@ void ControlLoop::RecordLeakAlarm(double t, const plant::PlantOutputs& truth, bo
   events_.push_back({t, raise ? "alarm_raise" : "alarm_clear", "", "", "leak_detector", LeakAlarmEvidence(est, raise)});
   if (!raise) return;
   ++fault_.alarms;
+  if (!fault_.first_alarm_s) fault_.first_alarm_s = t;
   if (!leak_present && std::isfinite(truth.leak_kg_s)) ++fault_.false_alarms;
   if (leak_present && !fault_.alarm_time_s) {
     fault_.detected = true;

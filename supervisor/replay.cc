@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <optional>
 #include <sstream>
@@ -13,6 +14,9 @@
 #include <utility>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
+#include "estimators/leak_estimator.h"
 #include "formats/evidence.h"
 #include "plant/csv_table.h"
 #include "supervisor/loop.h"
@@ -284,7 +288,9 @@ int RowAligner::CheckCells(const RecordedRow& row, double r, RowPlan& p) {
 // ---- Stepping: the loop over the rows' plans.
 
 /// Runs each row's plan through the loop on the nominal dt, with no plant
-/// (the true values are NaN but for a recorded leak); counts the steps in `st`.
+/// (the true values are NaN but for a recorded leak and a recorded true y);
+/// counts the steps in `st`, and the steps the estimator was offered and
+/// rejected.
 class ReplayStepper {
  public:
   ReplayStepper(ControlLoop& loop, double dt, ReplayStats& st) : loop_(loop), dt_(dt), st_(st) {
@@ -292,12 +298,19 @@ class ReplayStepper {
     truth_.valve_flow_kg_s = truth_.spray_kg_s = truth_.leak_kg_s = kNaN;
   }
 
-  void Apply(const RowPlan& p) {
+  /// `y_true_c`: the row's recorded true outlet temperature (a run's own
+  /// y_c), NaN if the record has none: the KPIs are then those of the
+  /// recorded run itself, not of its noisy, lagged measurement.
+  void Apply(const RowPlan& p, double y_true_c) {
     if (p.time_event) Log(*p.time_event);
     if (p.hold) Hold(*p.hold);
     if (p.invalid) Log(*p.invalid);
-    if (p.step) Step(*p.step);
+    if (p.step) Step(*p.step, y_true_c);
   }
+
+  /// A finite true leak was recorded on some row: the fault KPIs have ground truth.
+  bool leak_truth_seen() const { return leak_truth_seen_; }
+  double last_step_s() const { return t_step_; }
 
  private:
   void Log(const DataEvent& e) {
@@ -312,6 +325,7 @@ class ReplayStepper {
     held.y_c = held.x2_c = held.t_in_c = held.t_gt_c = held.steam_flow_kg_s = kNaN;
     InputPresence none;
     none.fill(false);
+    truth_.y_c = kNaN;
     for (long k = 0; k < h.count; ++k) {
       t_step_ += dt_;
       held.t_s = t_step_;
@@ -321,15 +335,26 @@ class ReplayStepper {
     }
   }
 
-  void Step(const RowStep& s) {
+  void Step(const RowStep& s, double y_true_c) {
     if (s.initial_command) loop_.set_initial_command(*s.initial_command);
     t_step_ = s.regular_axis ? t_step_ + dt_ : s.t_row_s;
     plant::Measurements m = s.m;
     m.t_s = t_step_;
     if (s.leak_true_kg_s) truth_.leak_kg_s = *s.leak_true_kg_s;
+    if (std::isfinite(truth_.leak_kg_s)) leak_truth_seen_ = true;
+    truth_.y_c = y_true_c;
     loop_.Step(t_step_, dt_, s.r_c, m, truth_, s.u_kg_s, s.present);
     ++st_.steps;
     if (s.invalid) ++st_.invalid_steps;
+    // Offered: a step whose measurements the replay found valid and present
+    // (not held, not flagged, not the first after a skipped gap). The
+    // estimator rejecting most of these is what FinishReplay reports.
+    const bool offered = !s.invalid && std::all_of(s.present.begin(), s.present.end(), [](bool b) { return b; });
+    if (offered) {
+      ++st_.estimator_offered_steps;
+      if (loop_.estimator_output().status == estimators::EstimatorStatus::kInputInvalid)
+        ++st_.estimator_rejected_steps;
+    }
   }
 
   ControlLoop& loop_;
@@ -337,6 +362,7 @@ class ReplayStepper {
   ReplayStats& st_;
   plant::PlantOutputs truth_;
   double t_step_{0.0};  // time of the control step being evaluated
+  bool leak_truth_seen_{false};
 };
 
 // ---- Setting up and finishing.
@@ -386,21 +412,70 @@ Supervisor MakeReplaySupervisor(const ReplayOptions& opt) {
 }
 
 /// The loop around `sup`, with the estimator's calibration and the input
-/// fallback's settings of `opt`, writing to opt.out_dir.
-ControlLoop MakeReplayLoop(Supervisor& sup, const ReplayOptions& opt) {
+/// fallback's settings of `opt`, writing to opt.out_dir. The estimator runs
+/// at the record's period `dt` with the same mean time between false alarms
+/// in seconds (estimators::ConfigForPeriod; docs/estimator.md "Records
+/// sampled slower than the control step"); a period it cannot be adapted to
+/// leaves its 1 s design, which rejects every sample: FinishReplay says so.
+/// The period used is in st.estimator_period_s.
+ControlLoop MakeReplayLoop(Supervisor& sup, const ReplayOptions& opt, double dt, ReplayStats& st) {
   estimators::FallbackConfig fallback;
   estimators::OutletSubstituteConfig substitute;
   ApplyFallbackSpec(opt.fallback, fallback, substitute);
-  return ControlLoop(sup, opt.out_dir, estimators::LeakEstimatorConfigFor(opt.estimator_model),
-                     estimators::DefaultInputQualityConfig(), fallback, substitute);
+  estimators::LeakEstimatorConfig est = estimators::LeakEstimatorConfigFor(opt.estimator_model);
+  if (auto adapted = estimators::ConfigForPeriod(est, dt)) est = *adapted;
+  st.estimator_period_s = est.residual.dt_s;
+  return ControlLoop(sup, opt.out_dir, est, estimators::DefaultInputQualityConfig(), fallback, substitute);
+}
+
+/// The recorded true outlet temperature of every row (role y_true, a run's
+/// own y_c), NaN where the record has no such column or a bad cell.
+std::vector<double> RecordedTrueY(const Recording& rec, const std::map<std::string, std::string>& cols) {
+  std::vector<double> y(rec.table.rows(), kNaN);
+  const size_t c = rec.table.Column(cols.at("y_true"));
+  if (c == plant::CsvTable::npos) return y;
+  for (size_t r = 0; r < y.size(); ++r) y[r] = ParseCell(rec.table.Cell(r, c));
+  return y;
+}
+
+/// The estimator rejected most of what it was offered: an event at the end
+/// of the record and a warning. Rule: more than half of the offered steps
+/// (ReplayStepper) rejected; a detector that saw less than half the record
+/// cannot be read as "no leak".
+void ReportEstimatorRejection(ControlLoop& loop, double t_end_s, double dt, ReplayStats& st) {
+  if (st.estimator_offered_steps == 0 || 2 * st.estimator_rejected_steps <= st.estimator_offered_steps) return;
+  const bool not_adapted = std::abs(st.estimator_period_s - dt) > 1e-9 * dt;
+  std::ostringstream why;
+  why << "the leak estimator rejected " << st.estimator_rejected_steps << " of " << st.estimator_offered_steps
+      << " valid steps (estimator_status input_invalid): no leak alarm can be read from this replay";
+  if (not_adapted)
+    why << "; the record's period " << dt << " s is outside the " << estimators::kMinAdaptedPeriodS << ".."
+        << estimators::kMaxAdaptedPeriodS << " s the estimator can be adapted to, so it kept its "
+        << st.estimator_period_s << " s design";
+  loop.AddEvent({t_end_s, "estimator_rejecting", "", "", not_adapted ? "period_not_adapted" : "inputs_rejected",
+                 formats::Evidence()
+                     .Int("offered_steps", st.estimator_offered_steps)
+                     .Int("rejected_steps", st.estimator_rejected_steps)
+                     .Num("record_period_s", dt)
+                     .Num("estimator_period_s", st.estimator_period_s)
+                     .Text()});
+  st.warnings.push_back(why.str());
 }
 
 /// The replay's result: the KPIs and the logs the loop commits (kpis.json
 /// last), with the data-quality counts. @throws std::runtime_error if no
 /// step could be evaluated (nothing committed).
-RunResult FinishReplay(const std::string& path, const ReplayOptions& opt, double dt, const ReplayStats& st,
-                       ControlLoop& loop) {
+RunResult FinishReplay(const std::string& path, const ReplayOptions& opt, double dt, ReplayStats st,
+                       ControlLoop& loop, const ReplayStepper& stepper) {
   if (st.steps == 0) throw std::runtime_error(path + ": no step could be evaluated");
+  ReportEstimatorRejection(loop, stepper.last_step_s(), dt, st);
+  st.kpi_window = opt.kpi_window;
+  if (opt.kpi_window == "guessed") {
+    std::ostringstream os;
+    os << "KPI window guessed: from t = " << opt.kpi.from_s
+       << " s on the record's time axis (no --kpi-start-s, no manifest.json of the recorded run)";
+    st.warnings.push_back(os.str());
+  }
   RunResult res;
   res.scenario = std::filesystem::path(path).filename().string();
   res.policy = opt.policy;
@@ -409,10 +484,73 @@ RunResult FinishReplay(const std::string& path, const ReplayOptions& opt, double
   res.steps = st.steps;
   res.replay = st;
   loop.Finish(opt.kpi, dt, res);
+  res.fault.ground_truth = stepper.leak_truth_seen();
   return res;
 }
 
 }  // namespace
+
+namespace {
+
+/// The KPI window recorded in a manifest: a run's scenario's, or a replay's own.
+scenarios::KpiSpec ManifestKpiWindow(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path.string() + ": cannot read the manifest");
+  nlohmann::json m;
+  try {
+    m = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(path.string() + ": not a manifest (invalid JSON: " + e.what() + ")");
+  }
+  const bool replay = m.is_object() && m.value("kind", std::string("run")) == "replay";
+  const char* where = replay ? "config.kpi" : "config.scenario.loaded.kpi";
+  auto number = [&](const nlohmann::json& j, const char* key) {
+    if (!j.is_object() || !j.contains(key) || !j.at(key).is_number())
+      throw std::runtime_error(path.string() + ": key '" + where + "." + key + "' missing or not a number");
+    return j.at(key).get<double>();
+  };
+  const nlohmann::json* k = nullptr;
+  try {
+    k = replay ? &m.at("config").at("kpi") : &m.at("config").at("scenario").at("loaded").at("kpi");
+  } catch (const nlohmann::json::exception&) {
+    throw std::runtime_error(path.string() + ": key '" + where + "' missing (not a run or replay manifest?)");
+  }
+  scenarios::KpiSpec kpi;
+  kpi.from_s = number(*k, "from_s");
+  kpi.band_c = number(*k, "band_c");
+  return kpi;
+}
+
+}  // namespace
+
+ReplayKpiWindow ResolveReplayKpiWindow(const std::string& data_path, const std::string& manifest_path,
+                                       std::optional<double> start_s, std::optional<double> band_c) {
+  ReplayKpiWindow w;
+  std::filesystem::path m = manifest_path;
+  if (m.empty()) {
+    const std::filesystem::path d(data_path);
+    const std::filesystem::path beside = d.parent_path() / "manifest.json";
+    std::error_code ec;
+    if (d.filename() == "timeseries.csv" && std::filesystem::is_regular_file(beside, ec)) m = beside;
+  }
+  std::optional<scenarios::KpiSpec> recorded;
+  if (!m.empty() && (!start_s || !band_c)) {
+    recorded = ManifestKpiWindow(m);
+    w.manifest_path = m.string();
+  }
+  if (start_s) {
+    w.kpi.from_s = *start_s;
+    w.source = "option";
+  } else if (recorded) {
+    w.kpi.from_s = recorded->from_s;
+    w.source = "manifest";
+  } else {
+    w.kpi.from_s = 0.0;
+    w.source = "guessed";
+  }
+  w.kpi.band_c = band_c ? *band_c : recorded ? recorded->band_c : 1.0;
+  return w;
+}
 
 std::map<std::string, std::string> DefaultReplayColumns() {
   return {{"t", "t_s"},
@@ -424,7 +562,8 @@ std::map<std::string, std::string> DefaultReplayColumns() {
           {"steam_flow", "steam_flow_meas_kg_s"},
           {"u", "u_cmd_kg_s"},
           {"u_prev", "u_prev_kg_s"},
-          {"leak_true", "leak_true_kg_s"}};
+          {"leak_true", "leak_true_kg_s"},
+          {"y_true", "y_c"}};
 }
 
 GapPolicy ParseGapPolicy(const std::string& s) {
@@ -451,19 +590,20 @@ RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   const Recording rec = ReadRecording(path, cols);
   const double dt = NominalStep(rec.t, opt.dt_s, path);
   Supervisor sup = MakeReplaySupervisor(opt);
-  ControlLoop loop = MakeReplayLoop(sup, opt);
+  ReplayStats st;
+  ControlLoop loop = MakeReplayLoop(sup, opt, dt, st);
   // DIR/manifest.json: the data file's SHA-256 and every option, so that
   // `hrsg rerun DIR` repeats this replay bit for bit (T34, supervisor/manifest.h).
   WriteReplayManifest(path, opt);
 
-  ReplayStats st;
   st.rows = static_cast<long>(rec.table.rows());
   st.gap_policy = ToString(opt.gaps);
   RowAligner aligner(opt, dt, cols, rec.table.path(), st);
   ReplayStepper stepper(loop, dt, st);
-  for (size_t row = 0; row < rec.table.rows(); ++row) stepper.Apply(aligner.Plan(ReadRow(rec, row)));
+  const std::vector<double> y_true = RecordedTrueY(rec, cols);
+  for (size_t row = 0; row < rec.table.rows(); ++row) stepper.Apply(aligner.Plan(ReadRow(rec, row)), y_true[row]);
 
-  RunResult res = FinishReplay(path, opt, dt, st, loop);
+  RunResult res = FinishReplay(path, opt, dt, st, loop, stepper);
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   return res;
 }

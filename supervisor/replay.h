@@ -30,6 +30,7 @@
 /// refuses if the data file changed (supervisor/manifest.h, T34).
 
 #include <map>
+#include <optional>
 #include <string>
 
 #include "supervisor/runner.h"
@@ -54,8 +55,14 @@ struct ReplayOptions {
   long max_hold_steps{3600};
   double setpoint_c{515.0};            ///< used when the data has no setpoint column
   scenarios::KpiSpec kpi{};
+  /// How `kpi` was chosen (ResolveReplayKpiWindow's source): "manifest",
+  /// "option" or "guessed" (a warning). Reported in kpis.json's replay
+  /// object; not part of the configuration (the window itself is).
+  std::string kpi_window{"guessed"};
   /// Column names by role: t, r, y, x2, t_in, tgt, steam_flow, u (and the
-  /// optional u_prev, leak_true). Defaults: a run's own timeseries.csv.
+  /// optional u_prev, leak_true, y_true). Defaults: a run's own
+  /// timeseries.csv. y_true (a run's y_c) is the outlet temperature the KPIs
+  /// are computed on when the record has it; else the measured y.
   std::map<std::string, std::string> columns;
   std::string source_dir{};
   /// Seed of the learning tuners: the recorded run's own seed (its kpis.json)
@@ -67,6 +74,28 @@ struct ReplayOptions {
   /// the recorded y lost past the hold can be replayed on the substitute.
   scenarios::FallbackSpec fallback;
 };
+
+/// The KPI window of a replay and where it came from.
+struct ReplayKpiWindow {
+  scenarios::KpiSpec kpi;     ///< from_s and band_c
+  std::string source;         ///< "manifest", "option" or "guessed"
+  std::string manifest_path;  ///< the manifest read, if any
+};
+
+/// The KPI window of a replay of `data_path`, so that the replay of a run's
+/// timeseries.csv scores the same samples the run did:
+///   from_s: `start_s` if given ("option"); else the recorded run's
+///     kpi.from_s from `manifest_path` if given, else from manifest.json
+///     beside the data when the data file is named timeseries.csv (a run's or
+///     a replay's folder; "manifest"); else 0 s on the record's time axis
+///     ("guessed": the replay warns);
+///   band_c: `band_c` if given, else the manifest's, else 1 degC.
+/// A manifest is read only when something is taken from it. The window has
+/// no end: no run has one (the KPIs run to the last sample).
+/// @throws std::runtime_error naming the manifest and the key when a given
+/// or found manifest cannot be read or lacks the window.
+ReplayKpiWindow ResolveReplayKpiWindow(const std::string& data_path, const std::string& manifest_path,
+                                       std::optional<double> start_s, std::optional<double> band_c);
 
 /// Default column names by role (those of timeseries.csv).
 std::map<std::string, std::string> DefaultReplayColumns();

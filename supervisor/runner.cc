@@ -243,6 +243,9 @@ std::string KpisJson(const RunResult& r) {
   f["sizing_time_s"] = opt(r.fault.sizing_time_s);
   f["f_hat_sizing_kg_s"] = opt(r.fault.f_hat_sizing_kg_s);
   f["f_true_sizing_kg_s"] = opt(r.fault.f_true_sizing_kg_s);
+  f["ground_truth"] = r.fault.ground_truth;
+  f["first_alarm_s"] = opt(r.fault.first_alarm_s);
+  f["verdict"] = FaultVerdict(r.fault);
   j["fault"] = f;
   if (r.replay) {
     const ReplayStats& s = *r.replay;
@@ -255,6 +258,10 @@ std::string KpisJson(const RunResult& r) {
     q["gap_steps"] = s.gap_steps;
     q["invalid_cells"] = s.invalid_cells;
     q["invalid_steps"] = s.invalid_steps;
+    q["kpi_window"] = s.kpi_window;
+    q["estimator_period_s"] = s.estimator_period_s;
+    q["estimator_offered_steps"] = s.estimator_offered_steps;
+    q["estimator_rejected_steps"] = s.estimator_rejected_steps;
     j["replay"] = q;
   }
   // Log health (T32): issues raised by the run's log files (write errors,
@@ -262,6 +269,24 @@ std::string KpisJson(const RunResult& r) {
   j["log_issues"] = r.log_issues;
   j["log_records_lost"] = r.log_records_lost;
   return formats::DumpJson(j, 2);  // every double above under the same rule
+}
+
+std::string FaultVerdict(const FaultKpis& f) {
+  std::ostringstream os;
+  if (!f.ground_truth) {
+    if (f.first_alarm_s) os << "alarm at " << *f.first_alarm_s << " s, no ground truth";
+    else os << "no alarm, no ground truth";
+  } else if (f.detected && f.alarm_time_s) {
+    os << "detected at " << *f.alarm_time_s << " s";
+    if (f.detection_delay_s) os << ", delay " << *f.detection_delay_s << " s";
+  } else if (f.onset_s) {
+    os << "missed (leak from " << *f.onset_s << " s)";
+  } else if (f.false_alarms > 0) {
+    os << "no leak, " << f.false_alarms << " false alarm" << (f.false_alarms == 1 ? "" : "s");
+  } else {
+    os << "no leak, no alarm";
+  }
+  return os.str();
 }
 
 std::string KpiTable(const std::vector<RunResult>& results) {
@@ -278,7 +303,15 @@ std::string KpiTable(const std::vector<RunResult>& results) {
     else if (*r.kpis.settling_time_s == 0.0) os << "0 (in band)";
     else os << std::setprecision(0) << *r.kpis.settling_time_s;
     os << " | " << std::setprecision(4) << r.kpis.control_effort_variance << " | " << std::setprecision(2)
-       << r.kpis.max_undershoot_c << " | " << r.switch_count << " | " << (r.fault.detected ? "yes" : "no") << " | ";
+       << r.kpis.max_undershoot_c << " | " << r.switch_count << " | ";
+    // Without ground truth "no" would claim a leak was missed that nobody
+    // knows of: the verdict says what happened (an alarm, or none) instead.
+    if (!r.fault.ground_truth) {
+      os << FaultVerdict(r.fault) << " | - | - | " << std::setprecision(3) << r.fault.f_hat_final_kg_s
+         << " | unknown |\n";
+      continue;
+    }
+    os << (r.fault.detected ? "yes" : "no") << " | ";
     if (r.fault.detection_delay_s) os << std::setprecision(0) << *r.fault.detection_delay_s;
     else os << "-";
     os << " | " << r.fault.false_alarms << " | " << std::setprecision(3) << r.fault.f_hat_final_kg_s << " | "

@@ -60,6 +60,10 @@ struct RunOptions {
 /// Fault-detection KPIs of a run (issue 6), under every policy.
 struct FaultKpis {
   bool detected{false};                 ///< an alarm raised at or after the leak onset
+  /// The true leak is known (simulated runs; a replay with a leak_true
+  /// column): without it `detected`, the delay and false_alarms say nothing.
+  bool ground_truth{true};
+  std::optional<double> first_alarm_s;  ///< first raise at any time, leak or not
   std::optional<double> onset_s;        ///< first time the true leak was > 0 (simulated runs)
   std::optional<double> alarm_time_s;   ///< first raise at or after the onset
   std::optional<double> detection_delay_s;
@@ -101,6 +105,17 @@ struct ReplayStats {
   long invalid_cells{0};    ///< missing, empty, non-numeric or non-finite cells
   long invalid_steps{0};    ///< steps whose measurements were flagged invalid
   std::string gap_policy;
+  /// Where the KPI window came from: "manifest" (the recorded run's), "option"
+  /// (--kpi-start-s) or "guessed" (neither: the default, with a warning).
+  std::string kpi_window{"guessed"};
+  /// The leak estimator's sampling period [s]: the record's when it could be
+  /// adapted to it (estimators::ConfigForPeriod), else its 1 s design.
+  double estimator_period_s{1.0};
+  long estimator_offered_steps{0};   ///< steps evaluated with valid measurements (not held, not flagged)
+  long estimator_rejected_steps{0};  ///< ... of them the estimator rejected (status input_invalid)
+  /// What the replay could not do as asked, for stderr (each also an event or
+  /// a kpis.json field); not written to kpis.json.
+  std::vector<std::string> warnings;
 };
 
 struct RunResult {
@@ -194,7 +209,18 @@ RunResult RunScenario(const scenarios::Scenario& scenario, const RunOptions& opt
 /// exist (formats/json_rule.h, T37).
 std::string KpisJson(const RunResult& result);
 
-/// One-line-per-run table in the paper's Table 3 layout (Markdown).
+/// The fault KPIs in words, as kpis.json's fault.verdict and the table's
+/// "leak detected" cell of a run without ground truth say them: with the true
+/// leak known "detected at 1008 s, delay 8 s", "missed (leak from 1000 s)",
+/// "no leak, no alarm", "no leak, 2 false alarms"; without it (a replay
+/// without leak_true) "alarm at 1008 s, no ground truth" or "no alarm, no
+/// ground truth": never "not detected" for a leak nobody knows of.
+std::string FaultVerdict(const FaultKpis& fault);
+
+/// One-line-per-run table in the paper's Table 3 layout (Markdown). A run
+/// without ground truth (FaultKpis::ground_truth false) has its verdict in
+/// the "leak detected" cell, "-" as delay and false alarms (not counted) and
+/// "unknown" as the true leak.
 std::string KpiTable(const std::vector<RunResult>& results);
 
 }  // namespace hrsg::supervisor

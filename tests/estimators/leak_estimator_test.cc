@@ -63,6 +63,39 @@ TEST(LeakEstimator, DesignFollowsTheConfig) {
 
 // Issue targets at steady load: 0.1 kg/s within 60 s, 0.2 kg/s within 30 s
 // (five noise seeds each; the worst one must meet the target).
+// A record sampled every dt s (issue 22 item 7): the estimator at that
+// period keeps the mean time between false alarms in seconds. The exact
+// zero-state ARL0 of the design made at dt, times dt, is 30 days, the 1 s
+// design's; outside 0.5..10 s there is no adapted design.
+TEST(LeakEstimator, ConfigForPeriodKeepsTheMeanTimeBetweenFalseAlarmsInSeconds) {
+  const LeakEstimatorConfig base = LeakEstimatorConfigFor("truth");
+  const LeakEstimator at1(base);
+  const double arl0_1s_s = ExactArl(0.0, at1.design().kappa, at1.design().h) * base.residual.dt_s;
+  EXPECT_NEAR(arl0_1s_s, 2.592e6, 1e-6 * 2.592e6);
+  double h_prev = at1.design().h;
+  for (const double dt : {2.0, 5.0, 10.0}) {
+    const auto c = ConfigForPeriod(base, dt);
+    ASSERT_TRUE(c) << dt;
+    EXPECT_EQ(c->residual.dt_s, dt);
+    EXPECT_EQ(c->sizer.dt_s, dt);
+    EXPECT_DOUBLE_EQ(c->target_arl0_samples, 2.592e6 / dt);
+    const LeakEstimator e(*c);
+    const double arl0_s = ExactArl(0.0, e.design().kappa, e.design().h) * dt;
+    EXPECT_NEAR(arl0_s, 2.592e6, 1e-6 * 2.592e6) << dt;
+    // Fewer samples per 30 days: a lower threshold for the same hours.
+    EXPECT_LT(e.design().h, h_prev) << dt;
+    h_prev = e.design().h;
+    // The noise model is the one of the new period, not the 1 s one's.
+    EXPECT_NE(e.noise_model().dc_sd_kg_s, at1.noise_model().dc_sd_kg_s) << dt;
+  }
+  EXPECT_TRUE(ConfigForPeriod(base, 1.0));
+  EXPECT_TRUE(ConfigForPeriod(base, kMinAdaptedPeriodS));
+  EXPECT_FALSE(ConfigForPeriod(base, 0.4));
+  EXPECT_FALSE(ConfigForPeriod(base, 10.5));
+  EXPECT_FALSE(ConfigForPeriod(base, 20.0));
+  EXPECT_FALSE(ConfigForPeriod(base, std::nan("")));
+}
+
 TEST(LeakEstimator, DetectsStepLeaksWithinTargetDelay) {
   for (auto [f, limit_s] : {std::pair{0.1, 60.0}, std::pair{0.2, 30.0}}) {
     double worst = 0.0;

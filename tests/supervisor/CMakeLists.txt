@@ -31,3 +31,8 @@ hrsg_add_test(parameters_test SOURCES parameters_test.cc
   LIBS hrsg::test_support hrsg::supervisor hrsg::tuners hrsg::scenarios LABELS unit)
 # Issue 22 item 5: docs/outputs.md lists every column of timeseries.csv, events.csv, summary.csv, sweep.csv and every key of kpis.json.
 hrsg_add_test(outputs_doc_test SOURCES outputs_doc_test.cc LIBS hrsg::test_support hrsg::supervisor hrsg::studies hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
+# Issue 22 item 7: what a replay means: the recorded run's KPI window, the
+# verdict without ground truth, records sampled every 5 s, a detector that
+# rejects every sample (a few seconds: two 1500 s runs under fixed:pi).
+hrsg_add_test(replay_semantics_test SOURCES replay_semantics_test.cc RUNS_CLI
+  LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS integration)
