@@ -58,11 +58,15 @@ void RegisterReplay(CLI::App& app) {
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
   // --kpi-start-s is a time on the recording's own axis, which may be Unix
   // time (1.7e9 s in 2024) or start below 0: any time up to +-1e10 s (year
-  // 2286). --kpi-from: its older name, kept so that scripts keep working.
-  auto* kpi_start = cmd->add_option("--kpi-start-s,--kpi-from", args->from,
+  // 2286). --kpi-from: its older name, kept so that scripts keep working (an
+  // option of its own, so that --help shows each with its range).
+  auto* kpi_start = cmd->add_option("--kpi-start-s", args->from,
                                     "KPIs from this time on [s] (default: the recorded run's, from its manifest.json; "
                                     "else 0, with a warning)")
                         ->check(Number(-1e10, 1e10, "s"));
+  auto* kpi_from = cmd->add_option("--kpi-from", args->from, "Old name of --kpi-start-s")
+                       ->check(Number(-1e10, 1e10, "s"))
+                       ->excludes(kpi_start);
   cmd->add_option("--manifest", args->manifest,
                   "The recorded run's manifest.json, for its KPI window (default: manifest.json beside DATA when "
                   "DATA is a run folder's timeseries.csv)")
@@ -80,7 +84,7 @@ void RegisterReplay(CLI::App& app) {
                                   "Longest time on the substitute [s], 0..86400 (needs --substitute)")
                       ->check(Number(sub_max_key.lo, sub_max_key.hi, sub_max_key.unit))
                       ->capture_default_str();
-  cmd->callback([args, sub_max, kpi_start, band] {
+  cmd->callback([args, sub_max, kpi_start, kpi_from, band] {
     supervisor::ReplayOptions opt;
     if (!args->policy_file.empty()) opt.supervisor = scenarios::LoadPolicyFile(args->policy_file);
     opt.policy = supervisor::ResolvePolicyName(args->policy, opt.supervisor);
@@ -93,7 +97,7 @@ void RegisterReplay(CLI::App& app) {
     // The KPI window: the option, else the recorded run's manifest, else a
     // guess (warned below with the replay's other warnings).
     const supervisor::ReplayKpiWindow window = supervisor::ResolveReplayKpiWindow(
-        args->data, args->manifest, kpi_start->count() ? std::optional<double>(args->from) : std::nullopt,
+        args->data, args->manifest, kpi_start->count() + kpi_from->count() > 0 ? std::optional<double>(args->from) : std::nullopt,
         band->count() ? std::optional<double>(args->band) : std::nullopt);
     opt.kpi = window.kpi;
     opt.kpi_window = window.source;

@@ -18,6 +18,12 @@ ControlKpis ComputeControlKpis(std::span<const double> t_s, std::span<const doub
   for (size_t i = 0; i < t_s.size(); ++i) {
     if (t_s[i] < from_s) continue;
     const double dev = y_c[i] - r_c[i];
+    // No outlet value (a replay's held gap step, a lost sample with no
+    // recorded truth): nothing to score. Counted, never a NaN IAE.
+    if (!std::isfinite(dev)) {
+      ++k.unscored_samples;
+      continue;
+    }
     k.iae_c_s += std::abs(dev) * dt_s;
     k.max_overshoot_c = std::max(k.max_overshoot_c, dev);
     k.max_undershoot_c = std::max(k.max_undershoot_c, -dev);

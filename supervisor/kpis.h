@@ -6,6 +6,7 @@
 ///          (0 if never outside; empty if still outside at the last sample)
 ///   CEV  = Var(u), population variance of the command [(kg/s)^2]
 /// plus max undershoot max(0, max(r - y)) and the time outside +-5 degC.
+/// A sample with a non-finite y or r is skipped (ControlKpis::unscored_samples).
 
 #include <optional>
 #include <span>
@@ -20,6 +21,9 @@ struct ControlKpis {
   double max_undershoot_c{0.0};
   double time_outside_5c_s{0.0};
   long samples{0};
+  /// Samples in the window without a finite y - r (a replay's held gap
+  /// steps): skipped by every KPI above, so one lost sample cannot make IAE NaN.
+  long unscored_samples{0};
 };
 
 /// All spans have one entry per control step at t_s[k] = k dt_s (held over

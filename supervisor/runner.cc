@@ -259,6 +259,7 @@ std::string KpisJson(const RunResult& r) {
     q["invalid_cells"] = s.invalid_cells;
     q["invalid_steps"] = s.invalid_steps;
     q["kpi_window"] = s.kpi_window;
+    q["kpi_unscored_samples"] = r.kpis.unscored_samples;
     q["estimator_period_s"] = s.estimator_period_s;
     q["estimator_offered_steps"] = s.estimator_offered_steps;
     q["estimator_rejected_steps"] = s.estimator_rejected_steps;

@@ -106,6 +106,19 @@ TEST(ComputeControlKpis, SamplesBeforeFromAreIgnored) {
   EXPECT_EQ(k.time_outside_5c_s, 0.0);
 }
 
+// A replay's held gap steps have no outlet value: skipped and counted, so
+// IAE stays the sum over the scored samples instead of turning NaN.
+TEST(ComputeControlKpis, SamplesWithoutAnOutletValueAreSkippedAndCounted) {
+  const double nan = std::nan("");
+  const Signals s = Make(10, 1.0, [&](int k) { return k == 3 || k == 4 ? nan : 0.5; });
+  const ControlKpis k = Kpis(s, 0.0, 1.0, 1.0);
+  EXPECT_EQ(k.samples, 8);
+  EXPECT_EQ(k.unscored_samples, 2);
+  EXPECT_DOUBLE_EQ(k.iae_c_s, 4.0);
+  EXPECT_DOUBLE_EQ(k.max_overshoot_c, 0.5);
+  EXPECT_EQ(*k.settling_time_s, 0.0);
+}
+
 TEST(ComputeControlKpis, ControlEffortVarianceIsThePopulationVariance) {
   // u = 1 2 3 4: mean 2.5, population variance (2.25 + 0.25 + 0.25 + 2.25) / 4 = 1.25
   // (the sample variance would be 5/3).

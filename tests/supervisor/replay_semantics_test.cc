@@ -8,6 +8,7 @@
 // it can be adapted to) is an event and a warning, never silent.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -16,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "plant/csv_table.h"
 #include "scenarios/scenario.h"
 #include "supervisor/replay.h"
 #include "supervisor/runner.h"
@@ -62,14 +64,22 @@ RunResult RunInto(const fs::path& dir, bool leak) {
   return RunScenario(ShortLeakStep(leak), o);
 }
 
-/// The runs, made once for every test (a run folder each).
+/// The scratch folder and the two runs, each made once, when first asked
+/// for (every test runs in its own process: only the runs it needs).
 struct Runs {
   ScratchDir scratch{"hrsg_replay_semantics_test"};
   fs::path leak_dir = scratch / "leak_run";
   fs::path quiet_dir = scratch / "quiet_run";
-  RunResult leak = RunInto(leak_dir, true);
-  RunResult quiet = RunInto(quiet_dir, false);
+  const RunResult& Leak() const {
+    static const RunResult r = RunInto(leak_dir, true);
+    return r;
+  }
+  const RunResult& Quiet() const {
+    static const RunResult r = RunInto(quiet_dir, false);
+    return r;
+  }
 };
+/// The runs, their folders made on first use.
 const Runs& TheRuns() {
   static const Runs runs;
   return runs;
@@ -103,6 +113,7 @@ size_t CountEvents(const RunResult& r, const std::string& kind) {
 
 TEST(ReplaySemantics, TheKpiWindowOfAReplayedRunIsTheRunsFromItsManifest) {
   const Runs& runs = TheRuns();
+  runs.Leak();
   const fs::path data = runs.leak_dir / "timeseries.csv";
   const ReplayKpiWindow w = ResolveReplayKpiWindow(data.string(), "", std::nullopt, std::nullopt);
   EXPECT_EQ(w.source, "manifest");
@@ -114,7 +125,7 @@ TEST(ReplaySemantics, TheKpiWindowOfAReplayedRunIsTheRunsFromItsManifest) {
   o.kpi = w.kpi;
   o.kpi_window = w.source;
   const RunResult rep = ReplayRecording(data.string(), o);
-  const ControlKpis& a = runs.leak.kpis;
+  const ControlKpis& a = runs.Leak().kpis;
   const ControlKpis& b = rep.kpis;
   // The replay scores the recorded true y and the recorded command on the
   // run's own samples: equal to the CSV's shortest round-trip digits.
@@ -126,7 +137,9 @@ TEST(ReplaySemantics, TheKpiWindowOfAReplayedRunIsTheRunsFromItsManifest) {
   EXPECT_NEAR(b.control_effort_variance, a.control_effort_variance, 1e-9 * a.control_effort_variance + 1e-15);
   EXPECT_NEAR(b.time_outside_5c_s, a.time_outside_5c_s, 1e-9);
   ASSERT_EQ(b.settling_time_s.has_value(), a.settling_time_s.has_value());
-  if (a.settling_time_s) EXPECT_NEAR(*b.settling_time_s, *a.settling_time_s, 1e-9);
+  if (a.settling_time_s) {
+    EXPECT_NEAR(*b.settling_time_s, *a.settling_time_s, 1e-9);
+  }
   ASSERT_TRUE(rep.replay);
   EXPECT_EQ(rep.replay->kpi_window, "manifest");
   EXPECT_TRUE(rep.replay->warnings.empty()) << rep.replay->warnings.front();
@@ -143,6 +156,7 @@ TEST(ReplaySemantics, TheKpiWindowOfAReplayedRunIsTheRunsFromItsManifest) {
 
 TEST(ReplaySemantics, TheKpiWindowOptionWinsAndAStrayRecordIsGuessed) {
   const Runs& runs = TheRuns();
+  runs.Leak();
   const fs::path data = runs.leak_dir / "timeseries.csv";
   const ReplayKpiWindow opt = ResolveReplayKpiWindow(data.string(), "", 700.0, std::nullopt);
   EXPECT_EQ(opt.source, "option");
@@ -178,6 +192,7 @@ TEST(ReplaySemantics, TheKpiWindowOptionWinsAndAStrayRecordIsGuessed) {
 
 TEST(ReplaySemantics, WithoutGroundTruthTheVerdictSaysAlarmAtTNoGroundTruth) {
   const Runs& runs = TheRuns();
+  runs.Leak();
   const fs::path data = runs.leak_dir / "timeseries.csv";
   ReplayOptions o = Options();
   o.columns["leak_true"] = "no_such_column";  // a historian export: no true leak
@@ -233,6 +248,7 @@ TEST(ReplaySemantics, VerdictWordsOfSimulatedRuns) {
 
 TEST(ReplaySemantics, ALeakInARecordSampledEvery5sIsDetected) {
   const Runs& runs = TheRuns();
+  runs.Leak();
   const fs::path data = Decimated(runs.leak_dir / "timeseries.csv", 5, runs.scratch / "leak_5s.csv");
   const RunResult r = ReplayRecording(data.string(), Options());
   ASSERT_TRUE(r.replay);
@@ -254,24 +270,40 @@ TEST(ReplaySemantics, ALeakInARecordSampledEvery5sIsDetected) {
 
 TEST(ReplaySemantics, AFaultFreeRecordSampledEvery5sRaisesNoAlarm) {
   const Runs& runs = TheRuns();
-  ASSERT_EQ(runs.quiet.fault.alarms, 0);  // nor did the 1 s run
+  ASSERT_EQ(runs.Quiet().fault.alarms, 0);  // nor did the 1 s run
   const fs::path data = Decimated(runs.quiet_dir / "timeseries.csv", 5, runs.scratch / "quiet_5s.csv");
-  const RunResult r = ReplayRecording(data.string(), Options());
+  const fs::path out = runs.scratch / "replay_quiet_5s";
+  const RunResult r = ReplayRecording(data.string(), Options(out));
   ASSERT_TRUE(r.replay);
   EXPECT_EQ(r.replay->estimator_period_s, 5.0);
   EXPECT_EQ(r.replay->estimator_rejected_steps, 0);
   EXPECT_TRUE(r.fault.ground_truth);
   EXPECT_EQ(r.fault.alarms, 0) << FaultVerdict(r.fault);
   EXPECT_FALSE(r.fault.first_alarm_s);
-  // Under the 1 s design the detector would not have looked at all; here it
-  // was fed: its statistic moved and stayed below h.
   EXPECT_EQ(FaultVerdict(r.fault), "no leak, no alarm");
+  // Under the 1 s design the detector would not have looked at all; here it
+  // was fed on every row after the warm-up, through the exhaust step
+  // (900..1100 s), and its statistic stayed below h and its size near 0.
+  const auto t = plant::CsvTable::Read((out / "timeseries.csv").string());
+  const size_t cs = t.Column("statistic"), ch = t.Column("threshold"), cst = t.Column("estimator_status");
+  ASSERT_NE(cs, plant::CsvTable::npos);
+  double max_ratio = 0.0;
+  long ok = 0;
+  for (size_t row = 0; row < t.rows(); ++row) {
+    if (t.Cell(row, cst) != "ok") continue;
+    ++ok;
+    max_ratio = std::max(max_ratio, std::stod(t.Cell(row, cs)) / std::stod(t.Cell(row, ch)));
+  }
+  EXPECT_GT(ok, 250);  // of 300 rows: all but the warm-up (80 s, 16 rows, and the whitening's 24)
+  EXPECT_LT(max_ratio, 1.0);
+  EXPECT_LT(r.fault.f_hat_final_kg_s, 0.025);  // below the clear level
 }
 
 // ---- 4. A detector rejecting every sample.
 
 TEST(ReplaySemantics, AnEstimatorRejectingEverySampleIsAnEventAndAWarning) {
   const Runs& runs = TheRuns();
+  runs.Leak();
   const fs::path data = Decimated(runs.leak_dir / "timeseries.csv", 20, runs.scratch / "leak_20s.csv");
   const fs::path out = runs.scratch / "replay_20s";
   const RunResult r = ReplayRecording(data.string(), Options(out));
@@ -298,6 +330,7 @@ TEST(ReplaySemantics, AnEstimatorRejectingEverySampleIsAnEventAndAWarning) {
 
 TEST(ReplaySemantics, TheCliWarnsOnStderrAndSaysTheWindowAndTheVerdict) {
   const Runs& runs = TheRuns();
+  runs.Leak();
   const fs::path data = runs.scratch / "leak_20s.csv";
   if (!fs::exists(data)) Decimated(runs.leak_dir / "timeseries.csv", 20, data);
   const fs::path out = runs.scratch / "cli_20s";
@@ -319,7 +352,7 @@ TEST(ReplaySemantics, TheCliWarnsOnStderrAndSaysTheWindowAndTheVerdict) {
   EXPECT_EQ(run.err, "");
   EXPECT_NE(run.out.find("KPIs from t = 500 s (manifest "), std::string::npos) << run.out;
   const auto j = nlohmann::json::parse(test_support::Slurp(runs.scratch / "cli_1s" / "kpis.json"));
-  EXPECT_NEAR(j.at("iae_c_s").get<double>(), runs.leak.kpis.iae_c_s, 1e-9 * runs.leak.kpis.iae_c_s);
+  EXPECT_NEAR(j.at("iae_c_s").get<double>(), runs.Leak().kpis.iae_c_s, 1e-9 * runs.Leak().kpis.iae_c_s);
   EXPECT_EQ(j.at("replay").at("kpi_window"), "manifest");
 }
 
