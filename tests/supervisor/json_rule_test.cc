@@ -43,6 +43,7 @@ RunResult NonFiniteResult() {
   r.fault.sizing_time_s = kNaN;
   r.fault.f_hat_sizing_kg_s = kInf;
   r.fault.f_true_sizing_kg_s = -kInf;
+  r.fault.first_alarm_s = kNaN;
   return r;
 }
 
@@ -69,6 +70,7 @@ TEST(JsonRule, ForcedNonFiniteKpisAreStringsInStrictJson) {
   EXPECT_EQ(f.at("sizing_time_s"), "NaN");
   EXPECT_EQ(f.at("f_hat_sizing_kg_s"), "Infinity");
   EXPECT_EQ(f.at("f_true_sizing_kg_s"), "-Infinity");
+  EXPECT_EQ(f.at("first_alarm_s"), "NaN");
   // No silent null (every optional here has a value) and no C-library spelling.
   EXPECT_EQ(text.find("null"), std::string::npos) << text;
   std::istringstream lines(text);
