@@ -96,8 +96,9 @@ void RegisterReplay(CLI::App& app) {
     opt.setpoint_c = args->setpoint;
     // The KPI window: the option, else the recorded run's manifest, else a
     // guess (warned below with the replay's other warnings).
+    const bool start_given = kpi_start->count() + kpi_from->count() > 0;
     const supervisor::ReplayKpiWindow window = supervisor::ResolveReplayKpiWindow(
-        args->data, args->manifest, kpi_start->count() + kpi_from->count() > 0 ? std::optional<double>(args->from) : std::nullopt,
+        args->data, args->manifest, start_given ? std::optional<double>(args->from) : std::nullopt,
         band->count() ? std::optional<double>(args->band) : std::nullopt);
     opt.kpi = window.kpi;
     opt.kpi_window = window.source;

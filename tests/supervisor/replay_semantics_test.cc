@@ -320,7 +320,8 @@ TEST(ReplaySemantics, AnEstimatorRejectingEverySampleIsAnEventAndAWarning) {
     }
   // In events.csv too, and the warning.
   bool in_csv = false;
-  for (const auto& line : ReadLines(out / "events.csv")) in_csv |= line.find("estimator_rejecting") != std::string::npos;
+  for (const auto& line : ReadLines(out / "events.csv"))
+    in_csv |= line.find("estimator_rejecting") != std::string::npos;
   EXPECT_TRUE(in_csv);
   ASSERT_FALSE(r.replay->warnings.empty());
   bool warned = false;
