@@ -1049,19 +1049,22 @@ TEST_F(LogFaults, NonFiniteValuesInEveryLoggedFieldKeepEveryLineStrictlyParseabl
     if (!ev.Cell(r, col).empty()) {
       ASSERT_TRUE(nlohmann::json::accept(ev.Cell(r, col))) << ev.Where(r, col) << ": " << ev.Cell(r, col);
     }
-  // kpis.json: strict JSON, and a KPI made non-finite by the injected values
-  // is one of the three strings, never null (T37, formats/json_rule.h).
+  // kpis.json: strict JSON; the samples with a non-finite outlet or set
+  // point (14 of them: truth y in steps 270-279, r in 99, 199, 299, 399) are
+  // skipped by every KPI (ComputeControlKpis, unscored_samples), never a NaN
+  // IAE: y = r = 515 degC elsewhere, so the deviation KPIs are exactly 0. A
+  // KPI that is non-finite would be one of the three strings, never null
+  // (T37, formats/json_rule.h; json_rule_test).
   const nlohmann::json k = nlohmann::json::parse(Slurp(run / "kpis.json"));
-  int non_finite_kpis = 0;
   for (const char* key : {"iae_c_s", "max_overshoot_c", "control_effort_variance", "max_undershoot_c",
                           "time_outside_5c_s"}) {
     ASSERT_FALSE(k.at(key).is_null()) << key;
-    if (k.at(key).is_string()) {
-      EXPECT_TRUE(names.count(k.at(key).get<std::string>())) << key << ": " << k.at(key);
-      ++non_finite_kpis;
-    }
+    if (k.at(key).is_string()) EXPECT_TRUE(names.count(k.at(key).get<std::string>())) << key << ": " << k.at(key);
   }
-  EXPECT_GT(non_finite_kpis, 0) << "the NaN outlet samples made a KPI non-finite";
+  for (const char* key : {"iae_c_s", "max_overshoot_c", "max_undershoot_c", "time_outside_5c_s"}) {
+    ASSERT_TRUE(k.at(key).is_number()) << key << ": " << k.at(key);
+    EXPECT_EQ(k.at(key).get<double>(), 0.0) << key;
+  }
   // The manifest writes a non-finite number as a string.
   scenarios::Scenario sc;
   sc.name = "nonfinite";
