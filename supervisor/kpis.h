@@ -26,6 +26,31 @@ struct ControlKpis {
   long unscored_samples{0};
 };
 
+/// The KPIs of ControlKpis accumulated one sample at a time, in constant
+/// memory (a replay of a month's record keeps no per-step series): the
+/// window (from_s, band_c) and the step dt_s are fixed up front. The same
+/// arithmetic, in the same order, as ComputeControlKpis over the whole
+/// series, which is built on it: the two give the same bits.
+class KpiAccumulator {
+ public:
+  /// @throws std::invalid_argument if dt_s <= 0.
+  KpiAccumulator(double from_s, double band_c, double dt_s);
+  /// One control step's sample: time, set point, outlet, applied command.
+  void Add(double t_s, double r_c, double y_c, double u_kg_s);
+  /// The KPIs of the samples added so far.
+  ControlKpis Result() const;
+  double from_s() const { return from_s_; }
+  double band_c() const { return band_c_; }
+  double dt_s() const { return dt_s_; }
+
+ private:
+  double from_s_, band_c_, dt_s_;
+  ControlKpis k_;
+  double u_mean_{0.0}, u_m2_{0.0};  // Welford
+  double last_outside_t_{-1.0};
+  bool any_outside_{false}, last_sample_outside_{false};
+};
+
 /// All spans have one entry per control step at t_s[k] = k dt_s (held over
 /// [t_k, t_k + dt)). @throws std::invalid_argument on size mismatch or dt <= 0.
 ControlKpis ComputeControlKpis(std::span<const double> t_s, std::span<const double> r_c, std::span<const double> y_c,

@@ -320,10 +320,9 @@ StepOutput ControlLoop::Supervise(const tuners::Observation& obs, const Levels& 
 void ControlLoop::Record(double t, double r, const plant::Measurements& m, const plant::PlantOutputs& truth,
                          const tuners::Observation& obs, const StepOutput& so) {
   if (write_) PollLogIssues(t);
-  kt_.push_back(t);
-  kr_.push_back(r);
-  ky_.push_back(std::isfinite(truth.y_c) ? truth.y_c : m.y_c);
-  ku_.push_back(u_applied_kg_s_);
+  if (!kpi_) throw std::logic_error("ControlLoop: set_kpi_window before the first step");
+  kpi_->Add(t, r, std::isfinite(truth.y_c) ? truth.y_c : m.y_c, u_applied_kg_s_);
+  last_t_s_ = t;
   if (write_) Row(t, r, m, truth, obs, so, est_);
 }
 
@@ -367,7 +366,10 @@ void ControlLoop::PollLogIssues(double t) {
 }
 
 void ControlLoop::Finish(const scenarios::KpiSpec& kpi, double dt, RunResult& res) {
-  res.kpis = ComputeControlKpis(kt_, kr_, ky_, ku_, kpi.from_s, kpi.band_c, dt);
+  const auto same = [](double a, double b) { return a == b || (std::isnan(a) && std::isnan(b)); };
+  if (!kpi_ || !same(kpi.from_s, kpi_->from_s()) || !same(kpi.band_c, kpi_->band_c()) || !same(dt, kpi_->dt_s()))
+    throw std::logic_error("ControlLoop::Finish: the KPI window is not the one set with set_kpi_window");
+  res.kpis = kpi_->Result();
   res.events = events_;
   res.switch_count = 0;
   for (const auto& e : res.events)
@@ -379,7 +381,7 @@ void ControlLoop::Finish(const scenarios::KpiSpec& kpi, double dt, RunResult& re
     // Drain and fsync both logs first: an error there is still an event.
     ts_->Sync();
     ev_->Sync();
-    PollLogIssues(kt_.empty() ? 0.0 : kt_.back());
+    PollLogIssues(last_t_s_);
     WriteEvents();
     res.events = events_;
     std::string failed;

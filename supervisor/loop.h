@@ -91,12 +91,18 @@ class ControlLoop {
   double u_applied_kg_s() const { return u_applied_kg_s_; }
   void set_initial_command(double u_kg_s) { u_applied_kg_s_ = u_kg_s; }
 
+  /// The KPI window and step, before the first Step: the KPIs are
+  /// accumulated as the loop steps (KpiAccumulator), in constant memory
+  /// whatever the run's length. Finish must name the same window.
+  void set_kpi_window(const scenarios::KpiSpec& kpi, double dt_s) { kpi_.emplace(kpi.from_s, kpi.band_c, dt_s); }
+
   /// Computes the KPIs and, if writing, syncs the logs (an fsync error there
   /// is still logged as a log_error event), commits timeseries.csv and
   /// events.csv (or their replacements), then kpis.json (last). Fills
   /// res.kpis, events, switch_count, time_active_s, log_issues,
   /// log_records_lost. @throws std::runtime_error, after committing what it
-  /// can and writing no kpis.json, if a log was left with no usable file.
+  /// can and writing no kpis.json, if a log was left with no usable file;
+  /// std::logic_error if `kpi` and `dt_s` are not those of set_kpi_window.
   void Finish(const scenarios::KpiSpec& kpi, double dt_s, RunResult& res);
 
   /// Log issues turned into log_error events so far.
@@ -152,7 +158,8 @@ class ControlLoop {
   size_t events_written_{0};
   std::size_t ts_issues_seen_{0}, ev_issues_seen_{0};  ///< issues already turned into events
   int log_issues_{0};
-  std::vector<double> kt_, kr_, ky_, ku_;
+  std::optional<KpiAccumulator> kpi_;  ///< set_kpi_window
+  double last_t_s_{0.0};               ///< time of the last step recorded
   std::map<std::string, double> active_time_;
   double u_applied_kg_s_{0.0};
   bool first_{true};

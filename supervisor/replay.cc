@@ -456,6 +456,7 @@ RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   Supervisor sup = MakeReplaySupervisor(opt);
   ReplayStats st;
   ControlLoop loop = MakeReplayLoop(sup, opt, dt, st);
+  loop.set_kpi_window(opt.kpi, dt);
   // DIR/manifest.json: the data file's SHA-256 and every option, so that
   // `hrsg rerun DIR` repeats this replay bit for bit (T34, supervisor/manifest.h).
   WriteReplayManifest(path, opt);

@@ -175,6 +175,7 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
                    estimators::DefaultInputQualityConfig(sp.temperature_noise_sd_c, sp.exhaust_noise_sd_c,
                                                          sp.flow_noise_sd_kg_s),
                    fallback, substitute);
+  loop.set_kpi_window(sc.kpi, sc.dt_s);
   WriteRunManifest(sc, opt);  // DIR/manifest.json: seed, config SHA-256, build (supervisor/manifest.h)
 
   RunResult res;

@@ -86,6 +86,27 @@ TEST(ComputeControlKpis, LeavesTheBandAndComesBack) {
   EXPECT_EQ(*Kpis(s, 0.0, 3.5, 1.0).settling_time_s, 0.0);
 }
 
+// The accumulator keeps no series: read part-way, it gives the KPIs of the
+// samples so far (a settled Ts while inside the band, none while outside),
+// and it goes on from there.
+TEST(KpiAccumulator, ReadPartWayGivesTheKpisOfThePrefixAndGoesOn) {
+  const Signals s = Make(50, 1.0, [](int k) { return k >= 10 && k < 20 ? -3.0 : 0.0; });
+  KpiAccumulator acc(0.0, 1.0, 1.0);
+  for (int k = 0; k < 15; ++k) acc.Add(s.t[k], s.r[k], s.y[k], s.u[k]);
+  const ControlKpis mid = acc.Result();
+  EXPECT_DOUBLE_EQ(mid.iae_c_s, 15.0);
+  EXPECT_EQ(mid.samples, 15);
+  EXPECT_FALSE(mid.settling_time_s.has_value()) << "outside the band at its last sample";
+  for (size_t k = 15; k < s.t.size(); ++k) acc.Add(s.t[k], s.r[k], s.y[k], s.u[k]);
+  const ControlKpis end = acc.Result(), whole = Kpis(s, 0.0, 1.0, 1.0);
+  EXPECT_DOUBLE_EQ(end.iae_c_s, 30.0);
+  ASSERT_TRUE(end.settling_time_s.has_value());
+  EXPECT_DOUBLE_EQ(*end.settling_time_s, 20.0);
+  EXPECT_EQ(end.iae_c_s, whole.iae_c_s);
+  EXPECT_EQ(end.control_effort_variance, whole.control_effort_variance);
+  EXPECT_EQ(end.samples, whole.samples);
+}
+
 TEST(ComputeControlKpis, NeverSettlesIfOutsideAtTheLastSample) {
   const Signals s = Make(30, 1.0, [](int k) { return k < 29 ? 0.0 : 2.0; });
   EXPECT_FALSE(Kpis(s, 0.0, 1.0, 1.0).settling_time_s.has_value());

@@ -1002,6 +1002,7 @@ TEST_F(LogFaults, NonFiniteValuesInEveryLoggedFieldKeepEveryLineStrictlyParseabl
   Supervisor sup = MakeSupervisor(opt, 3, plant::ValveParams{}, {});
   {
     ControlLoop loop(sup, opt.out_dir, estimators::LeakEstimatorConfigFor("reduced"));
+    loop.set_kpi_window(scenarios::KpiSpec{}, 1.0);
     loop.set_initial_command(0.5);
     const double bad[] = {kNaN, kInf, -kInf};
     for (int k = 0; k < 400; ++k) {

@@ -127,6 +127,7 @@ supervisor::RunResult RunSupervisedLoop(const scenarios::Scenario& sc, superviso
                                estimators::DefaultInputQualityConfig(sp.temperature_noise_sd_c,
                                                                      sp.exhaust_noise_sd_c, sp.flow_noise_sd_kg_s),
                                fallback, substitute);
+  loop.set_kpi_window(sc.kpi, sc.dt_s);
   loop.set_initial_command(plant.InitializeSteady(0.0, InputsAt(sc, 0.0), sc.setpoint_c.At(0.0)));
   sensors.Initialize(plant.Outputs());
   plant::SensorFaultInjector faults(sc.faults);
