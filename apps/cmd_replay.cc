@@ -11,6 +11,7 @@
 #include "supervisor/runner.h"
 #include "scenarios/scenario.h"
 #include "supervisor/replay.h"
+#include "studies/progress.h"
 #include "studies/report.h"
 
 namespace hrsg::apps {
@@ -21,7 +22,7 @@ void RegisterReplay(CLI::App& app) {
     std::vector<std::string> columns;
     double dt{0.0}, setpoint{515.0}, from{0.0}, band{1.0}, substitute_max{1800.0};
     std::uint64_t seed{0};
-    bool no_report{false}, substitute{false}, force{false};
+    bool no_report{false}, substitute{false}, force{false}, quiet{false};
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("replay", "Run the estimator and every tuner in shadow mode on recorded data");
@@ -63,6 +64,7 @@ void RegisterReplay(CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
   cmd->add_flag("--force", args->force, ForceHelp("replay"));
+  cmd->add_flag("--quiet", args->quiet, "No progress lines on stderr (errors and warnings still print)");
   // --kpi-start-s is a time on the recording's own axis, which may be Unix
   // time (1.7e9 s in 2024) or start below 0: any time up to +-1e10 s (year
   // 2286). --kpi-from: its older name, kept so that scripts keep working (an
@@ -128,7 +130,14 @@ void RegisterReplay(CLI::App& app) {
     static const formats::OutputSpec own{
         .command = "replay", .includes = {&supervisor::RunFolderOutputs(), &studies::ReportOutputs()}};
     PrepareOutFolder(args->out, own, args->force, {args->data});
+    // Rows replayed so far, on stderr (a stream's length is not known ahead).
+    const auto progress = studies::StderrProgress("replay", "rows", args->quiet);
+    if (progress) {
+      progress->Start(0);
+      opt.progress = [p = progress.get()](long done, long total) { p->Set(done, total); };
+    }
     const auto r = supervisor::ReplayRecording(args->data, opt);
+    if (progress) progress->Finish();
     std::cout << supervisor::KpiTable({r});
     const auto& q = *r.replay;
     for (const auto& w : q.warnings) std::cerr << "hrsg: warning: " << w << "\n";

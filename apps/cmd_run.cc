@@ -9,6 +9,7 @@
 #include "apps/out_folder.h"
 #include "apps/model_options.h"
 #include "scenarios/scenario.h"
+#include "studies/progress.h"
 #include "studies/report.h"
 #include "supervisor/runner.h"
 #include "studies/sweep.h"
@@ -23,6 +24,7 @@ void RegisterRun(CLI::App& app) {
     bool no_anti_windup{false};
     bool no_report{false};
     bool force{false};
+    bool quiet{false};
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("run", "Simulate one scenario in closed loop under one policy");
@@ -50,6 +52,7 @@ void RegisterRun(CLI::App& app) {
                 "through valve saturation; never for a plant");
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report)");
   cmd->add_flag("--force", args->force, ForceHelp("run"));
+  cmd->add_flag("--quiet", args->quiet, "No progress lines on stderr (errors and warnings still print)");
   auto models = std::make_shared<ModelOptions>();
   AddModelOptions(cmd, models);
   cmd->callback([args, seed_opt, models] {
@@ -68,7 +71,14 @@ void RegisterRun(CLI::App& app) {
     opt.out_dir = args->out;
     opt.accommodate = args->accommodate;
     opt.law.anti_windup = !args->no_anti_windup;
+    // Steps done of the scenario's, on stderr (a 24 h scenario is 86400 steps).
+    const auto progress = studies::StderrProgress("run", "steps", args->quiet);
+    if (progress) {
+      progress->Start(0);
+      opt.progress = [p = progress.get()](long done, long total) { p->Set(done, total); };
+    }
     const supervisor::RunResult r = supervisor::RunScenario(sc, opt);
+    if (progress) progress->Finish();
     std::cout << supervisor::KpiTable({r});
     std::cout << "wrote " << args->out << "/{timeseries.csv,events.csv,kpis.json}  (" << r.steps << " steps, "
               << std::fixed << std::setprecision(3) << r.wall_time_s << " s wall)\n";

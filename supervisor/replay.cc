@@ -465,8 +465,12 @@ RunResult ReplayRecording(const std::string& path, const ReplayOptions& opt) {
   RowAligner aligner(opt, dt, cols, reader.path(), st);
   ReplayStepper stepper(loop, dt, st);
   RecordedRow row;
-  while (reader.Next(row)) stepper.Apply(aligner.Plan(row), row.y_true_c.value_or(kNaN));
+  while (reader.Next(row)) {
+    stepper.Apply(aligner.Plan(row), row.y_true_c.value_or(kNaN));
+    if (opt.progress && reader.rows() % kProgressSteps == 0) opt.progress(reader.rows(), -1);
+  }
   st.rows = reader.rows();
+  if (opt.progress) opt.progress(st.rows, -1);
 
   RunResult res = FinishReplay(path, opt, dt, st, loop, stepper);
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();

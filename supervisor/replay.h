@@ -29,6 +29,7 @@
 /// data/ hashes), so `hrsg rerun DIR` reproduces the replay bit for bit and
 /// refuses if the data file changed (supervisor/manifest.h, T34).
 
+#include <functional>
 #include <map>
 #include <optional>
 #include <string>
@@ -79,6 +80,10 @@ struct ReplayOptions {
   /// The input fallback's settings (`--substitute`, `--substitute-max`):
   /// the recorded y lost past the hold can be replayed on the substitute.
   scenarios::FallbackSpec fallback;
+  /// Progress (the CLI's stderr line; not in the manifest): called with
+  /// (rows read, -1: a stream's length is not known) every kProgressSteps
+  /// rows and after the last.
+  std::function<void(long, long)> progress;
 };
 
 /// The KPI window of a replay and where it came from.

@@ -212,6 +212,7 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
       os << "plant '" << opt.plant << "' failed at t = " << t << " s: " << st.message;
       throw std::runtime_error(os.str());  // the loop's streams delete their partial files
     }
+    if (opt.progress && ((k + 1) % kProgressSteps == 0 || k + 1 == n)) opt.progress(k + 1, n);
   }
   loop.Finish(sc.kpi, dt, res);
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();

@@ -56,7 +56,16 @@ struct RunOptions {
   /// fault_injection.h) after they are built; `on_step` sees every step.
   std::function<void(std::vector<TunerEntry>&)> wrap_tuners;
   std::function<void(const StepTrace&)> on_step;
+  /// Progress of the run (the CLI's stderr line; not in the manifest):
+  /// called with (steps done, steps in all) every kProgressSteps steps and
+  /// after the last.
+  std::function<void(long, long)> progress;
 };
+
+/// How often RunOptions::progress and ReplayOptions::progress are called:
+/// every 4096 steps (about 0.4 s of a run with every tuner in shadow), so the
+/// callback costs nothing measurable against the steps.
+inline constexpr long kProgressSteps = 4096;
 
 /// Fault-detection KPIs of a run (issue 6), under every policy.
 struct FaultKpis {

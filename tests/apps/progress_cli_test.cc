@@ -116,6 +116,26 @@ TEST_F(ProgressCli, CampaignCountsItsScriptsOnStderr) {
   EXPECT_EQ(FileNames(scratch_ / "camp" / "cells"), (std::vector<std::string>{"script_0.json", "script_1.json"}));
 }
 
+// run counts its steps against the scenario's (60 here), replay its rows
+// (a stream's length is not known ahead: no total); --quiet silences both.
+TEST_F(ProgressCli, RunAndReplayCountTheirStepsOnStderr) {
+  const fs::path run = scratch_ / "run";
+  const CliResult r = Run("run " + Quote(scratch_ / "short.toml") + " --policy fixed:pi_paper --plant reduced --no-report --out " +
+                          Quote(run));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(Has(r.err, "run: 60/60 steps (100.0 %)")) << r.err;
+  EXPECT_FALSE(Has(r.out, "steps (")) << r.out;
+  const CliResult rp = Run("replay " + Quote(run / "timeseries.csv") + " --policy fixed:pi_paper --no-report --out " +
+                           Quote(scratch_ / "replay"));
+  ASSERT_EQ(rp.exit_code, 0) << rp.err;
+  EXPECT_TRUE(Has(rp.err, "replay: 60 rows, elapsed")) << rp.err;
+  EXPECT_FALSE(Has(rp.out, "replay: 60 rows")) << rp.out;
+  const CliResult quiet = Run("run " + Quote(scratch_ / "short.toml") +
+                              " --policy fixed:pi_paper --plant reduced --no-report --quiet --out " + Quote(run));
+  ASSERT_EQ(quiet.exit_code, 0) << quiet.err;
+  EXPECT_FALSE(Has(quiet.err, "run:")) << quiet.err;
+}
+
 TEST_F(ProgressCli, FdiEvalAndTheLstmDatasetReportOnStderrAndQuietSilencesThem) {
   // One 1500 s cell on the reduced plant, no fault-free days.
   const std::string fdi = "fdi-eval --sizes 0.2 --onsets steady --profiles step --fault-free-days 0 --onset-s 300 "
