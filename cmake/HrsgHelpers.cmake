@@ -116,3 +116,22 @@ function(hrsg_label_tests name)
     set_property(GLOBAL APPEND PROPERTY HRSG_LABELLED_TESTS "${T_LABEL}=${t}")
   endforeach()
 endfunction()
+
+# hrsg_test_cost(EXECUTABLE COST seconds TESTS Suite.Name...) gives the named
+# tests of an executable CTest's COST, so that a parallel `ctest -j` starts
+# them first: CTest orders by the costs of its last run, and a fresh clone
+# (CI) has none, so a minutes-long test numbered last would otherwise run
+# alone at the end of the pass. Set the same way as hrsg_label_tests.
+function(hrsg_test_cost name)
+  cmake_parse_arguments(T "" "COST" "TESTS" ${ARGN})
+  if(NOT TARGET ${name})
+    return()  # left out by HRSG_SKIP_TEST_LABELS
+  endif()
+  set(script "${CMAKE_CURRENT_BINARY_DIR}/${name}_cost.cmake")
+  set(text "")
+  foreach(t IN LISTS T_TESTS)
+    string(APPEND text "set_tests_properties([=[${t}]=] PROPERTIES COST ${T_COST})\n")
+  endforeach()
+  file(WRITE "${script}" "${text}")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${script}")
+endfunction()

@@ -772,10 +772,23 @@ std::vector<KpiColumn> KpiColumns(const std::vector<Run>& runs) {
                                       {"f_hat_final_kg_s", "f̂ at the end [kg/s]", 3, false},
                                       {"sizing_time_s", "sized at [s]", 0, false},
                                       {"f_hat_sizing_kg_s", "f̂ when sized [kg/s]", 3, false}};
-  static const char* const kFaultHidden[] = {"onset_s", "alarm_time_s", "f_hat_sd_final_kg_s", "f_true_sizing_kg_s"};
+  // ground_truth, first_alarm_s and verdict (a replay's) are read by the
+  // "detected" cell, which shows the verdict when there is no ground truth.
+  static const char* const kFaultHidden[] = {"onset_s",          "alarm_time_s", "f_hat_sd_final_kg_s",
+                                             "f_true_sizing_kg_s", "ground_truth", "first_alarm_s",
+                                             "verdict"};
   auto fault_text = [](const std::string& key, int dec, const std::string& sd_key) {
     return [key, dec, sd_key](const Run& r) -> std::string {
       const ordered_json f = r.kpis.value("fault", ordered_json());
+      // A replay without ground truth (fault.ground_truth false): its verdict
+      // ("alarm at 1008 s, no ground truth"), never "detected: no" with a
+      // NaN true leak beside it; what needs the truth is not shown.
+      if (f.is_object() && f.contains("ground_truth") && f["ground_truth"].is_boolean() &&
+          !f["ground_truth"].get<bool>()) {
+        if (key == "detected") return f.value("verdict", std::string("no ground truth"));
+        if (key == "detection_delay_s" || key == "false_alarms") return "—";
+        if (key == "f_true_kg_s") return "unknown";
+      }
       if (!f.is_object() || !f.contains(key) || f[key].is_null()) return "—";
       if (f[key].is_boolean()) return f[key].get<bool>() ? "yes" : "no";
       if (f[key].is_string() && !formats::DoubleFromJson(f[key])) return f[key].get<std::string>();

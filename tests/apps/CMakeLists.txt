@@ -32,3 +32,9 @@ hrsg_add_test(column_option_test SOURCES column_option_test.cc RUNS_CLI LIBS hrs
 # of CPU (slow: the sanitized pass leaves it out with -LE slow).
 hrsg_add_test(replay_memory_test SOURCES replay_memory_test.cc RUNS_CLI LIBS hrsg::test_support LABELS integration)
 hrsg_label_tests(replay_memory_test LABEL slow TESTS ReplayMemory.ThirtyDaysFromStandardInputStayUnderTheBound)
+# 220-270 s in Release: started first in a parallel ctest (hrsg_test_cost).
+hrsg_test_cost(replay_memory_test COST 300 TESTS ReplayMemory.ThirtyDaysFromStandardInputStayUnderTheBound)
+# The RSS tests measure the child's peak RSS, which AddressSanitizer's shadow
+# memory swamps: the 2-hour one `external` (the 30-day one is `slow`), so the
+# sanitized pass leaves both out.
+hrsg_label_tests(replay_memory_test LABEL external TESTS ReplayMemory.TwoHoursFromStandardInputStayUnderTheBound)

@@ -76,11 +76,12 @@ PipedReplay ReplayPipe(long rows, const fs::path& dir) {
 }
 
 /// The bounds docs/cli.md states ("Replay: input"), measured in Release:
-/// 2 hours peaked at 10 MiB, 30 days at 92 MiB (93,828 KiB). What still grows with the
-/// length is the loop's KPI series (supervisor/loop.h kt_, kr_, ky_, ku_:
-/// 32 bytes a step, 79 MiB for 30 days), not the record.
+/// 2 hours peaked at 13.0 MiB, 30 days at 14.4 MiB (14,712 KiB): nothing
+/// grows with the record's length (the record is streamed, the loop's KPIs
+/// accumulated, supervisor::KpiAccumulator), so one bound holds for both.
+/// Before the KPIs were accumulated 30 days took 92 MiB.
 constexpr long kTwoHoursBoundKib = 32 * 1024;
-constexpr long kThirtyDaysBoundKib = 128 * 1024;
+constexpr long kThirtyDaysBoundKib = 32 * 1024;
 
 void CheckReplay(long rows, long bound_kib) {
   const test_support::ScratchDir dir("hrsg_replay_memory_test",

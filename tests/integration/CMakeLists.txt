@@ -9,6 +9,8 @@ hrsg_add_test(run_test SOURCES run_test.cc RUNS_CLI
 find_package(PNG REQUIRED)
 hrsg_add_test(report_browser_test SOURCES report_browser_test.cc RUNS_CLI LIBS hrsg::test_support PNG::PNG
   LABELS external DEFINITIONS HRSG_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+# About 100 s (22 policies on the paper scenario): started first (hrsg_test_cost).
+hrsg_test_cost(report_browser_test COST 120 TESTS ReportBrowser.ChromiumRendersEveryFigureOfThePaperComparison)
 
 hrsg_add_test(estimator_quiet_test SOURCES estimator_quiet_test.cc LIBS hrsg::supervisor LABELS integration)
 hrsg_add_test(sensor_fault_test SOURCES sensor_fault_test.cc

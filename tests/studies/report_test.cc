@@ -281,6 +281,28 @@ TEST_F(ReportTest, ReadsNonFiniteKpisWrittenAsStringsAndShowsThemAsSuch) {
   EXPECT_NE(table.find("<td>never</td>"), std::string::npos) << "null is still 'no value'";
 }
 
+// A replay of a record without ground truth (kpis.json fault.ground_truth
+// false): the table shows the replay's verdict, not "detected: no" beside a
+// NaN true leak, and leaves out what needs the truth.
+TEST_F(ReportTest, AReplayWithoutGroundTruthShowsItsVerdict) {
+  WriteSyntheticRun(root_ / "run");
+  Write(root_ / "run" / "kpis.json",
+        R"({"scenario":"synthetic","policy":"fault:lstm","iae_c_s":10.5,"max_overshoot_c":0.0,"settling_time_s":null,)"
+        R"("control_effort_variance":0.001,"max_undershoot_c":0.8,"switch_count":1,)"
+        R"("time_active_s":{"pi":450.0,"lstm":750.0},)"
+        R"("fault":{"detected":false,"alarm_time_s":"NaN","detection_delay_s":"NaN","false_alarms":0,)"
+        R"("f_hat_final_kg_s":0.2,"f_true_kg_s":"NaN","ground_truth":false,"first_alarm_s":425.0,)"
+        R"("verdict":"alarm at 425 s, no ground truth"}})");
+  WriteReport(root_ / "run");
+  std::map<std::string, std::string> figs;
+  for (const auto& [kind, text] : Figures(Slurp(root_ / "run" / "report.html"))) figs[kind] = text;
+  const std::string& table = figs["kpi_table"];
+  EXPECT_NE(table.find("<td>alarm at 425 s, no ground truth</td>"), std::string::npos) << table;
+  EXPECT_NE(table.find("<td>unknown</td>"), std::string::npos) << "the true leak is not known" << table;
+  EXPECT_EQ(table.find("<td>no</td>"), std::string::npos) << table;
+  EXPECT_EQ(Count(table, "<td>NaN</td>"), 0u) << table;
+}
+
 TEST_F(ReportTest, LongSeriesAreDecimatedButKeepTheirPeaks) {
   WriteSyntheticRun(root_ / "run");
   ReportOptions opt;

@@ -344,9 +344,10 @@ TEST(ReplaySemantics, TheCliWarnsOnStderrAndSaysTheWindowAndTheVerdict) {
   EXPECT_NE(res.err.find("hrsg: warning: the leak estimator rejected 75 of 75"), std::string::npos) << res.err;
   EXPECT_NE(res.out.find("no alarm, no ground truth"), std::string::npos) << res.out;
 
-  // The run's own folder: the manifest's window, no warning.
+  // The run's own folder: the manifest's window, no warning (--quiet: no
+  // progress lines either, so stderr is empty).
   const auto run = test_support::RunCli("replay " + test_support::ShellQuoted(runs.leak_dir / "timeseries.csv") +
-                                            " --policy fixed:pi --seed 44 --no-report --out " +
+                                            " --policy fixed:pi --seed 44 --no-report --quiet --out " +
                                             test_support::ShellQuoted(runs.scratch / "cli_1s"),
                                         runs.scratch.path());
   EXPECT_EQ(run.exit_code, 0) << run.err;
