@@ -8,13 +8,40 @@
 #include "apps/model_options.h"
 #include "scenarios/scenario.h"
 #include "studies/campaign.h"
+#include "studies/progress.h"
 
 namespace hrsg::apps {
+namespace {
+
+/// The flags campaign and soak share (--quiet, --force, the model files),
+/// and their callback's common start: the model files checked before the
+/// first of many runs, OUT prepared (formats/output_folder.h), then `run`
+/// on a copy of the options that carries the progress line on stderr.
+template <class Options, class Run>
+void AddStudyFlags(CLI::App* cmd, const std::shared_ptr<Options>& opt, const char* name, const char* unit,
+                   const formats::OutputSpec& outputs, Run run) {
+  auto quiet = std::make_shared<bool>(false);
+  auto force = std::make_shared<bool>(false);
+  cmd->add_flag("--quiet", *quiet, "No progress lines on stderr (errors and warnings still print)");
+  cmd->add_flag("--force", *force, ForceHelp(name));
+  auto models = std::make_shared<ModelOptions>();
+  AddModelOptions(cmd, models);
+  cmd->callback([opt, quiet, force, models, name, unit, &outputs, run] {
+    opt->models = models->Spec();
+    supervisor::CheckModelFiles(opt->plant, "", opt->models);
+    PrepareOutFolder(opt->out_dir, outputs, *force);
+    const auto progress = studies::StderrProgress(name, unit, *quiet);
+    Options with_progress = *opt;
+    with_progress.progress = progress.get();
+    run(with_progress);
+  });
+}
+
+}  // namespace
 
 void RegisterCampaign(CLI::App& app) {
   {
     auto opt = std::make_shared<studies::CampaignOptions>();
-    auto force = std::make_shared<bool>(false);
     auto* cmd = app.add_subcommand(
         "campaign", "Randomized fault campaign: sensor, leak and tuner faults; every step checked against the invariants");
     SetExample(cmd, "hrsg campaign --scripts 10 --policies fixed:pi,simplex:pinn --out out/campaign");
@@ -44,27 +71,17 @@ void RegisterCampaign(CLI::App& app) {
     cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")
         ->check(ThreadCount())
         ->capture_default_str();
-    auto quiet = std::make_shared<bool>(false);
-    cmd->add_flag("--quiet", *quiet, "No progress lines on stderr (errors and warnings still print)");
-    cmd->add_flag("--force", *force, ForceHelp("campaign"));
-    auto models = std::make_shared<ModelOptions>();
-    AddModelOptions(cmd, models);
-    cmd->callback([opt, quiet, force, models] {
-      opt->models = models->Spec();
-      supervisor::CheckModelFiles(opt->plant, "", opt->models);  // before the first of many runs
-      PrepareOutFolder(opt->out_dir, studies::CampaignOutputs(), *force);
-      const auto progress = studies::StderrProgress("campaign", "scripts", *quiet);
-      studies::CampaignOptions run = *opt;
-      run.progress = progress.get();
+    const auto run_campaign = [opt](const studies::CampaignOptions& run) {
       const studies::CampaignReport rep = studies::RunCampaign(run);
       std::cout << studies::CampaignMarkdown(rep);
       std::cout << "wrote " << opt->out_dir << "/{campaign.json,campaign.csv,campaign.md}\n";
-      if (rep.invariants.violations() > 0 || rep.failed_runs > 0) throw std::runtime_error("campaign: invariants violated");
-    });
+      if (rep.invariants.violations() > 0 || rep.failed_runs > 0)
+        throw std::runtime_error("campaign: invariants violated");
+    };
+    AddStudyFlags(cmd, opt, "campaign", "scripts", studies::CampaignOutputs(), run_campaign);
   }
   {
     auto opt = std::make_shared<studies::SoakOptions>();
-    auto force = std::make_shared<bool>(false);
     auto* cmd = app.add_subcommand("soak", "Nominal soak: fault-free days, ISA-18.2 alarm-rate and switching figures");
     SetExample(cmd, "hrsg soak --days 1 --policy simplex:pinn --out out/soak");
     cmd->add_option("--out", opt->out_dir, "Output folder (soak.json, soak.md)")->required();
@@ -83,23 +100,13 @@ void RegisterCampaign(CLI::App& app) {
     cmd->add_option("--threads", opt->threads, "Worker threads (0: all cores)")
         ->check(ThreadCount())
         ->capture_default_str();
-    auto quiet = std::make_shared<bool>(false);
-    cmd->add_flag("--quiet", *quiet, "No progress lines on stderr (errors and warnings still print)");
-    cmd->add_flag("--force", *force, ForceHelp("soak"));
-    auto models = std::make_shared<ModelOptions>();
-    AddModelOptions(cmd, models);
-    cmd->callback([opt, quiet, force, models] {
-      opt->models = models->Spec();
-      supervisor::CheckModelFiles(opt->plant, "", opt->models);  // before the first of many runs
-      PrepareOutFolder(opt->out_dir, studies::SoakOutputs(), *force);
-      const auto progress = studies::StderrProgress("soak", "days", *quiet);
-      studies::SoakOptions run = *opt;
-      run.progress = progress.get();
+    const auto run_soak = [opt](const studies::SoakOptions& run) {
       const studies::SoakReport rep = studies::RunSoak(run);
       std::cout << studies::SoakMarkdown(rep);
       std::cout << "wrote " << opt->out_dir << "/{soak.json,soak.md}\n";
       if (rep.invariants.violations() > 0) throw std::runtime_error("soak: invariants violated");
-    });
+    };
+    AddStudyFlags(cmd, opt, "soak", "days", studies::SoakOutputs(), run_soak);
   }
 }
 

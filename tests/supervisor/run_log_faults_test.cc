@@ -1060,7 +1060,9 @@ TEST_F(LogFaults, NonFiniteValuesInEveryLoggedFieldKeepEveryLineStrictlyParseabl
   for (const char* key : {"iae_c_s", "max_overshoot_c", "control_effort_variance", "max_undershoot_c",
                           "time_outside_5c_s"}) {
     ASSERT_FALSE(k.at(key).is_null()) << key;
-    if (k.at(key).is_string()) EXPECT_TRUE(names.count(k.at(key).get<std::string>())) << key << ": " << k.at(key);
+    if (k.at(key).is_string()) {
+      EXPECT_TRUE(names.count(k.at(key).get<std::string>())) << key << ": " << k.at(key);
+    }
   }
   for (const char* key : {"iae_c_s", "max_overshoot_c", "max_undershoot_c", "time_outside_5c_s"}) {
     ASSERT_TRUE(k.at(key).is_number()) << key << ": " << k.at(key);
