@@ -17,6 +17,7 @@
 #include "apps/model_options.h"
 #include "scenarios/scenario.h"
 #include "studies/pi_tuning.h"
+#include "studies/progress.h"
 #include "supervisor/runner.h"
 
 namespace hrsg::apps {
@@ -162,8 +163,13 @@ void RegisterTunePi(CLI::App& app) {
        << " --max-evaluations " << cfg.max_evaluations;
     if (!models->reduced_model.empty()) cl << " --reduced-model " << models->reduced_model;
     if (!models->lstm_model.empty()) cl << " --lstm-model " << models->lstm_model;
+    // Done/total, rate and time left, beside the per-evaluation lines: the
+    // total is the cap (starts x --max-evaluations; the shipped starts stop
+    // after 70-100 of 200), so the time left is an upper bound.
+    const auto progress = studies::StderrProgress("tune-pi", "evaluations", o->quiet);
+    studies::ProgressStart(progress.get(), static_cast<long>(cfg.starts.size()) * cfg.max_evaluations);
     if (!o->quiet)
-      cfg.on_evaluation = [](const studies::PiEvaluation& e) {
+      cfg.on_evaluation = [p = progress.get()](const studies::PiEvaluation& e) {
         std::fprintf(stderr, "tune-pi: eval %3d start %d: kp %.6g ki %.6g kff %.6g  J %.4f (IAE %.4f + effort %.4f",
                      e.number, e.start, e.gains.kp, e.gains.ki, e.gains.kff, e.objective, e.iae_sum_c_s,
                      e.effort_sum_c_s);
@@ -173,8 +179,10 @@ void RegisterTunePi(CLI::App& app) {
         for (size_t i = 0; i < e.margins.size(); ++i) gm = i ? std::min(gm, e.margins[i].gain_margin) : e.margins[i].gain_margin;
         if (!e.margins.empty()) std::fprintf(stderr, " min GM %.3f", gm);
         std::fprintf(stderr, "\n");
+        studies::ProgressAdvance(p);
       };
     const studies::PiTuningResult r = studies::TunePi(o->files, cfg);
+    studies::ProgressFinish(progress.get());
     studies::WritePiTuning(o->out, r, cfg, cl.str());
     std::printf("tune-pi: %zu scenarios, %zu evaluations, %.1f s\n", r.scenario_files.size(), r.evaluations.size(),
                 r.wall_time_s);

@@ -136,6 +136,21 @@ TEST_F(ProgressCli, RunAndReplayCountTheirStepsOnStderr) {
   EXPECT_FALSE(Has(quiet.err, "run:")) << quiet.err;
 }
 
+// tune-pi counts its evaluations against their cap (2 default starts x
+// --max-evaluations 5), on stderr beside its per-evaluation lines.
+TEST_F(ProgressCli, TunePiCountsItsEvaluationsAgainstTheCap) {
+  const CliResult c = Run("tune-pi " + Quote(scratch_ / "short.toml") + " --max-evaluations 5 --out " +
+                          Quote(scratch_ / "tune"));
+  ASSERT_EQ(c.exit_code, 0) << c.err;
+  EXPECT_TRUE(Has(c.err, "tune-pi: 0/10 evaluations (0.0 %)")) << c.err;
+  EXPECT_TRUE(Has(c.err, "/10 evaluations (")) << c.err;
+  EXPECT_FALSE(Has(c.out, "evaluations (")) << c.out;
+  const CliResult quiet = Run("tune-pi " + Quote(scratch_ / "short.toml") + " --max-evaluations 5 --quiet --out " +
+                              Quote(scratch_ / "tune"));
+  ASSERT_EQ(quiet.exit_code, 0) << quiet.err;
+  EXPECT_FALSE(Has(quiet.err, "tune-pi:")) << quiet.err;
+}
+
 TEST_F(ProgressCli, FdiEvalAndTheLstmDatasetReportOnStderrAndQuietSilencesThem) {
   // One 1500 s cell on the reduced plant, no fault-free days.
   const std::string fdi = "fdi-eval --sizes 0.2 --onsets steady --profiles step --fault-free-days 0 --onset-s 300 "
