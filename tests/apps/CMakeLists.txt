@@ -15,8 +15,7 @@ hrsg_add_test(progress_cli_test SOURCES progress_cli_test.cc RUNS_CLI LIBS hrsg:
 # 20 s under the sanitizers; the reporter and --quiet run there in the other
 # ProgressCli tests (docs/testing.md, "Labels and what CI runs").
 hrsg_label_tests(progress_cli_test LABEL heavy
-  TESTS ProgressCli.FdiEvalAndTheLstmDatasetReportOnStderrAndQuietSilencesThem
-  ProgressCli.TunePiCountsItsEvaluationsAgainstTheCap)
+  TESTS ProgressCli.FdiEvalAndTheLstmDatasetReportOnStderrAndQuietSilencesThem)
 # Output folders that cannot mislead; calibrate --strict; lstm pipeline's checks before it simulates.
 hrsg_add_test(out_folder_test SOURCES out_folder_test.cc RUNS_CLI LIBS hrsg::test_support LABELS integration)
 # Model files of the user's own, the data directory and cmake --install
