@@ -32,7 +32,7 @@ std::string Quote(const fs::path& path) { return test_support::ShellQuoted(path)
 
 const std::string kPaper = Quote(fs::path(HRSG_SOURCE_DIR) / "scenarios" / "paper_load_ramp_leak.toml");
 
-bool Has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+using test_support::Has;
 
 class Cli : public ::testing::Test {
  protected:

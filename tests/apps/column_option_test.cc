@@ -23,7 +23,7 @@ using test_support::Slurp;
 using test_support::WriteFile;
 
 std::string Quote(const fs::path& p) { return test_support::ShellQuoted(p); }
-bool Has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+using test_support::Has;
 
 /// `text` with its first line replaced by `header`.
 std::string WithHeader(const std::string& text, const std::string& header) {

@@ -23,7 +23,7 @@ using nlohmann::json;
 using test_support::CliResult;
 
 std::string Quote(const fs::path& p) { return test_support::ShellQuoted(p); }
-bool Has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+using test_support::Has;
 
 const fs::path kSource(HRSG_SOURCE_DIR);
 const fs::path kShippedModel = kSource / "data" / "reduced_model_calibrated.toml";

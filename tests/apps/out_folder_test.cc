@@ -23,7 +23,7 @@ namespace fs = std::filesystem;
 using test_support::CliResult;
 
 std::string Quote(const fs::path& p) { return test_support::ShellQuoted(p); }
-bool Has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+using test_support::Has;
 
 /// Every entry under `dir` with its size and mtime: "nothing touched".
 std::map<std::string, std::pair<std::uintmax_t, fs::file_time_type>> Snapshot(const fs::path& dir) {
@@ -33,20 +33,10 @@ std::map<std::string, std::pair<std::uintmax_t, fs::file_time_type>> Snapshot(co
   return out;
 }
 
-constexpr const char* kShort = R"(name = "short"
-duration_s = 60.0
-dt_s = 1.0
-seed = 5
-[signals]
-setpoint_c = [[0, 515.0]]
-exhaust_temp_c = [[0, 530.0], [20, 530.0], [50, 540.0]]
-steam_flow_kg_s = [[0, 65.0]]
-)";
-
 class OutFolder : public ::testing::Test {
  protected:
   OutFolder() : scratch_("hrsg_out_folder_test", ::testing::UnitTest::GetInstance()->current_test_info()->name()) {
-    test_support::WriteFile(scratch_ / "short.toml", kShort);
+    test_support::WriteFile(scratch_ / "short.toml", test_support::kShortScenarioToml);
   }
   CliResult Run(const std::string& args) { return test_support::RunCli(args, scratch_.path()); }
   fs::path Out() const { return scratch_ / "out"; }

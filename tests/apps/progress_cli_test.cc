@@ -29,7 +29,7 @@ namespace fs = std::filesystem;
 using test_support::CliResult;
 
 std::string Quote(const fs::path& p) { return test_support::ShellQuoted(p); }
-bool Has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+using test_support::Has;
 
 // The names of the files in `dir`, sorted.
 std::vector<std::string> FileNames(const fs::path& dir) {
@@ -50,15 +50,7 @@ std::string CampaignArgs(long scripts, const fs::path& out) {
 class ProgressCli : public ::testing::Test {
  protected:
   ProgressCli() : scratch_("hrsg_progress_cli_test", ::testing::UnitTest::GetInstance()->current_test_info()->name()) {
-    test_support::WriteFile(scratch_ / "short.toml", R"(name = "short"
-duration_s = 60.0
-dt_s = 1.0
-seed = 5
-[signals]
-setpoint_c = [[0, 515.0]]
-exhaust_temp_c = [[0, 530.0], [20, 530.0], [50, 540.0]]
-steam_flow_kg_s = [[0, 65.0]]
-)");
+    test_support::WriteFile(scratch_ / "short.toml", test_support::kShortScenarioToml);
   }
   CliResult Run(const std::string& args) { return test_support::RunCli(args, scratch_.path()); }
   test_support::ScratchDir scratch_;

@@ -19,20 +19,12 @@ namespace fs = std::filesystem;
 using test_support::CliResult;
 
 std::string Quote(const fs::path& p) { return test_support::ShellQuoted(p); }
-bool Has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+using test_support::Has;
 
 class StudyFolders : public ::testing::Test {
  protected:
   StudyFolders() : scratch_("hrsg_study_folders_test", ::testing::UnitTest::GetInstance()->current_test_info()->name()) {
-    test_support::WriteFile(scratch_ / "short.toml", R"(name = "short"
-duration_s = 60.0
-dt_s = 1.0
-seed = 5
-[signals]
-setpoint_c = [[0, 515.0]]
-exhaust_temp_c = [[0, 530.0], [20, 530.0], [50, 540.0]]
-steam_flow_kg_s = [[0, 65.0]]
-)");
+    test_support::WriteFile(scratch_ / "short.toml", test_support::kShortScenarioToml);
     const CliResult c = Run("compare " + Quote(scratch_ / "short.toml") + " --policies fixed:pi,fixed:pinn --no-report --out " +
                             Quote(Cmp()));
     EXPECT_EQ(c.exit_code, 0) << c.err;

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <string>
+#include <string_view>
 
 namespace hrsg::test_support {
 
@@ -35,5 +36,20 @@ inline CliResult RunCli(const std::string& args, const std::filesystem::path& sc
   return RunProgram(HRSG_CLI_PATH, args, scratch);
 }
 #endif
+
+/// `part` occurs in `text` (what the CLI tests ask of stdout and stderr).
+inline bool Has(std::string_view text, std::string_view part) { return text.find(part) != std::string_view::npos; }
+
+/// The CLI tests' short scenario: 60 s at 65 kg/s on setpoint, the exhaust
+/// stepping 530 -> 540 degC over 20-50 s (a second of Release time a run).
+inline constexpr const char* kShortScenarioToml = R"(name = "short"
+duration_s = 60.0
+dt_s = 1.0
+seed = 5
+[signals]
+setpoint_c = [[0, 515.0]]
+exhaust_temp_c = [[0, 530.0], [20, 530.0], [50, 540.0]]
+steam_flow_kg_s = [[0, 65.0]]
+)";
 
 }  // namespace hrsg::test_support
