@@ -16,16 +16,10 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 /// Parses a cell strictly: optional surrounding blanks, a complete number,
 /// finite. Anything else (empty, "NaN", "1,5", text, 1e400) is NaN.
 double ParseCell(std::string_view text) {
-  size_t b = 0, e = text.size();
-  while (b < e && (text[b] == ' ' || text[b] == '\t' || text[b] == '\r')) ++b;
-  while (e > b && (text[e - 1] == ' ' || text[e - 1] == '\t' || text[e - 1] == '\r')) --e;
-  if (b == e) return kNaN;
-  const char* first = text.data() + b;
-  if (*first == '+') ++first;
-  double v = 0.0;
-  auto [ptr, ec] = std::from_chars(first, text.data() + e, v);
-  if (ec != std::errc() || ptr != text.data() + e || !std::isfinite(v)) return kNaN;
-  return v;
+  // The project's numeric-token rule (T12, plant::ParseNumericToken), so a
+  // replayed cell and a table cell are numbers by the same test.
+  const plant::NumericToken t = plant::ParseNumericToken(text);
+  return t.value ? *t.value : kNaN;
 }
 
 /// A strict cursor over a timestamp: fixed-width digit fields, literal separators.
