@@ -39,9 +39,6 @@ class KpiAccumulator {
   void Add(double t_s, double r_c, double y_c, double u_kg_s);
   /// The KPIs of the samples added so far.
   ControlKpis Result() const;
-  double from_s() const { return from_s_; }
-  double band_c() const { return band_c_; }
-  double dt_s() const { return dt_s_; }
 
  private:
   double from_s_, band_c_, dt_s_;

@@ -365,10 +365,8 @@ void ControlLoop::PollLogIssues(double t) {
   }
 }
 
-void ControlLoop::Finish(const scenarios::KpiSpec& kpi, double dt, RunResult& res) {
-  const auto same = [](double a, double b) { return a == b || (std::isnan(a) && std::isnan(b)); };
-  if (!kpi_ || !same(kpi.from_s, kpi_->from_s()) || !same(kpi.band_c, kpi_->band_c()) || !same(dt, kpi_->dt_s()))
-    throw std::logic_error("ControlLoop::Finish: the KPI window is not the one set with set_kpi_window");
+void ControlLoop::Finish(RunResult& res) {
+  if (!kpi_) throw std::logic_error("ControlLoop::Finish: set_kpi_window was not called");
   res.kpis = kpi_->Result();
   res.events = events_;
   res.switch_count = 0;

@@ -93,7 +93,8 @@ class ControlLoop {
 
   /// The KPI window and step, before the first Step: the KPIs are
   /// accumulated as the loop steps (KpiAccumulator), in constant memory
-  /// whatever the run's length. Finish must name the same window.
+  /// whatever the run's length. Required: Step throws std::logic_error
+  /// without it.
   void set_kpi_window(const scenarios::KpiSpec& kpi, double dt_s) { kpi_.emplace(kpi.from_s, kpi.band_c, dt_s); }
 
   /// Computes the KPIs and, if writing, syncs the logs (an fsync error there
@@ -101,9 +102,8 @@ class ControlLoop {
   /// events.csv (or their replacements), then kpis.json (last). Fills
   /// res.kpis, events, switch_count, time_active_s, log_issues,
   /// log_records_lost. @throws std::runtime_error, after committing what it
-  /// can and writing no kpis.json, if a log was left with no usable file;
-  /// std::logic_error if `kpi` and `dt_s` are not those of set_kpi_window.
-  void Finish(const scenarios::KpiSpec& kpi, double dt_s, RunResult& res);
+  /// can and writing no kpis.json, if a log was left with no usable file.
+  void Finish(RunResult& res);
 
   /// Log issues turned into log_error events so far.
   int log_issues() const { return log_issues_; }

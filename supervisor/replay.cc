@@ -359,7 +359,7 @@ RunResult FinishReplay(const std::string& path, const ReplayOptions& opt, double
   res.seed = opt.seed;
   res.steps = st.steps;
   res.replay = st;
-  loop.Finish(opt.kpi, dt, res);
+  loop.Finish(res);
   res.fault.ground_truth = stepper.leak_truth_seen();
   return res;
 }

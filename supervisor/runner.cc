@@ -214,7 +214,7 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
     }
     if (opt.progress && ((k + 1) % kProgressSteps == 0 || k + 1 == n)) opt.progress(k + 1, n);
   }
-  loop.Finish(sc.kpi, dt, res);
+  loop.Finish(res);
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   return res;
 }

@@ -1022,7 +1022,7 @@ TEST_F(LogFaults, NonFiniteValuesInEveryLoggedFieldKeepEveryLineStrictlyParseabl
       loop.Step(static_cast<double>(k), 1.0, k % 100 == 99 ? kNaN : 515.0, m, truth, std::nullopt);
     }
     RunResult res;
-    loop.Finish(scenarios::KpiSpec{}, 1.0, res);
+    loop.Finish(res);
   }
   const fs::path run = opt.out_dir;
   // CSV: strict RFC 4180; every numeric-looking cell is a number or exactly NaN/Infinity/-Infinity.

@@ -148,7 +148,7 @@ supervisor::RunResult RunSupervisedLoop(const scenarios::Scenario& sc, superviso
     if (!st.ok()) throw std::runtime_error(PlantFailure(plant, t, st.message));
   }
   supervisor::RunResult res;
-  loop.Finish(sc.kpi, dt, res);
+  loop.Finish(res);
   return res;
 }
 
