@@ -41,6 +41,7 @@ add_subdirectory(plant)
 add_subdirectory(estimators)
 add_subdirectory(tuners)
 add_subdirectory(supervisor)
+add_subdirectory(live)     # the live unit over Modbus TCP (libmodbus), read-only: docs/live.md
 add_subdirectory(studies)
 add_subdirectory(apps)
 

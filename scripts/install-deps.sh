@@ -9,6 +9,8 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libssl-dev  # OpenSSL EVP: the run manifest's SHA-256
   gnuplot-nox chromium libpng-dev  # hrsg report: figures; its browser test (docs/report.md)
+  libmodbus-dev  # live/: the read-only Modbus TCP source of hrsg shadow, the server of hrsg serve (docs/live.md)
+  python3-pymodbus python3-serial python3-serial-asyncio  # tests/live/modbus_test_server.py (pymodbus 3.0.0rc1)
   clang libclang-rt-14-dev libomp-14-dev  # scripts/fuzz.sh: libFuzzer + ASan/UBSan runtimes, OpenMP for clang
 )
 missing=()

@@ -1,0 +1,13 @@
+# The live unit (docs/live.md): the tag map, the register codec and the
+# read-only Modbus TCP source the shadow loop polls (libmodbus: Debian
+# libmodbus-dev). Beside studies/, above supervisor/: it knows the loop's
+# measurement and channel types, nothing above it.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+hrsg_add_library(live
+  registers.cc
+  tag_map.cc
+)
+target_link_libraries(hrsg_live
+  PUBLIC hrsg::supervisor
+  PRIVATE PkgConfig::MODBUS tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)

@@ -1,0 +1,4 @@
+# Tests of live/ (docs/live.md): the tag map, the register codec, the Modbus
+# source against the pymodbus test server (modbus_test_server.py).
+hrsg_add_test(tag_map_test SOURCES tag_map_test.cc LIBS hrsg::live LABELS unit)
+hrsg_add_test(registers_test SOURCES registers_test.cc LIBS hrsg::live LABELS unit)
