@@ -3,7 +3,7 @@
 # libmodbus-dev). Beside studies/, above supervisor/: it knows the loop's
 # measurement and channel types, nothing above it.
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET GLOBAL libmodbus)  # GLOBAL: the tests use it too
 hrsg_add_library(live
   registers.cc
   tag_map.cc

@@ -2,3 +2,6 @@
 # source against the pymodbus test server (modbus_test_server.py).
 hrsg_add_test(tag_map_test SOURCES tag_map_test.cc LIBS hrsg::live LABELS unit)
 hrsg_add_test(registers_test SOURCES registers_test.cc LIBS hrsg::live LABELS unit)
+# The pymodbus test server (modbus_test_server.py) the live tests share.
+hrsg_add_test(modbus_server_test SOURCES modbus_server_test.cc
+  LIBS hrsg::test_support hrsg::live PkgConfig::MODBUS LABELS integration)
