@@ -5,6 +5,7 @@
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET GLOBAL libmodbus)  # GLOBAL: the tests use it too
 hrsg_add_library(live
+  modbus_source.cc
   registers.cc
   tag_map.cc
 )

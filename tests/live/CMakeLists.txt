@@ -5,3 +5,7 @@ hrsg_add_test(registers_test SOURCES registers_test.cc LIBS hrsg::live LABELS un
 # The pymodbus test server (modbus_test_server.py) the live tests share.
 hrsg_add_test(modbus_server_test SOURCES modbus_server_test.cc
   LIBS hrsg::test_support hrsg::live PkgConfig::MODBUS LABELS integration)
+# The Modbus source against the pymodbus server: values, zero writes,
+# coalescing, and every plant-network fault (a few seconds each).
+hrsg_add_test(modbus_source_test SOURCES modbus_source_test.cc
+  LIBS hrsg::test_support hrsg::live nlohmann_json::nlohmann_json LABELS integration)

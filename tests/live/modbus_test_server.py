@@ -37,13 +37,18 @@ Faults (rows are the record's 0-based data rows; A:B is inclusive):
                                    in rows A..B every read (or only those of
                                    ROLE's registers) gets exception C
   --freeze ROLE:FROM_ROW           ROLE's registers keep the value of FROM_ROW
-  --out-of-range ROLE:A:B:VALUE    in rows A..B, ROLE serves VALUE
+  --out-of-range ROLE:A:B:VALUE    in rows A..B, ROLE serves VALUE (the mode
+                                   role too: a bad mode word)
   --garbage-unit                   short for --garbage-kind unit (every row
                                    unless --garbage-rows)
   --garbage-rows A:B --garbage-kind unit|length|function
                                    in rows A..B the responses are malformed:
-                                   another unit id, a byte count that does not
-                                   match, or another function code
+                                   another unit id, a byte count 2 short of
+                                   the registers asked for, or the other read
+                                   function code (0x03 for 0x04 and back).
+                                   libmodbus 3.1.6 does not check the unit id
+                                   of a TCP response: "unit" is not detected
+                                   (docs/live.md "The Modbus source")
 SIGTERM or SIGINT: the counts are written and the server exits with 0.
 """
 
@@ -175,12 +180,12 @@ class State:
 
     def value(self, role, row):
         tag = self.tags[role]
+        if self.out_of_range and self.out_of_range[0] == role and self.out_of_range[1] <= row <= self.out_of_range[2]:
+            return self.out_of_range[3]
         if role == "mode":
             return float(tag["good_values"][0])
         if self.freeze and self.freeze[0] == role and row >= self.freeze[1]:
             row = self.freeze[1]
-        if self.out_of_range and self.out_of_range[0] == role and self.out_of_range[1] <= row <= self.out_of_range[2]:
-            return self.out_of_range[3]
         return float(self.rows[row][COLUMNS[role]])
 
     def words(self, unit, table, address, count):
@@ -279,7 +284,7 @@ class Handler(ModbusConnectedRequestHandler):
             elif kind == "function":
                 packet[7] = 0x03 if packet[7] == 0x04 else 0x04
             elif kind == "length" and len(packet) > 9:
-                packet[8] = (packet[8] + 2) & 0xFF  # the byte count says 2 more than follow
+                packet[8] = (packet[8] - 2) & 0xFF  # the byte count says 2 fewer than asked for (and follow)
         self.transport.write(bytes(packet))
         return None
 
