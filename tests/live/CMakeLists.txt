@@ -9,3 +9,5 @@ hrsg_add_test(modbus_server_test SOURCES modbus_server_test.cc
 # coalescing, and every plant-network fault (a few seconds each).
 hrsg_add_test(modbus_source_test SOURCES modbus_source_test.cc
   LIBS hrsg::test_support hrsg::live nlohmann_json::nlohmann_json LABELS integration)
+# Read-only by construction: live/'s client side calls no libmodbus write.
+hrsg_add_test(read_only_test SOURCES read_only_test.cc LIBS hrsg::test_support LABELS unit)

@@ -395,7 +395,9 @@ TEST_F(ModbusSourceTest, MalformedResponsesAreGarbageNotACrash) {
     for (int i = 0; i < 12 && ok_after < 2; ++i) {
       const LiveSample s = PollOnce(*src, i);
       for (double v : {s.m.y_c, s.m.x2_c, s.m.t_in_c, s.m.t_gt_c, s.m.steam_flow_kg_s, s.u_kg_s}) {
-        if (!std::isnan(v)) EXPECT_TRUE(std::isfinite(v));
+        if (!std::isnan(v)) {
+          EXPECT_TRUE(std::isfinite(v));
+        }
       }
       if (!AllPresent(s)) {
         ++bad;
