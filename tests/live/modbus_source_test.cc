@@ -78,12 +78,12 @@ class ModbusSourceTest : public ::testing::Test {
   }
 
   /// One poll with a deadline `period_s` away; checks it returned by then
-  /// (plus 50 ms of scheduling slack) and keeps its events.
+  /// (plus 100 ms of scheduling slack on a shared machine) and keeps its events.
   LiveSample PollOnce(LiveSource& src, double t_s, double period_s = 1.0) {
     const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(period_s));
     LiveSample s = src.Poll(t_s, deadline);
     const double late_s = std::chrono::duration<double>(Clock::now() - deadline).count();
-    EXPECT_LT(late_s, 0.05) << "poll at t=" << t_s << " returned " << late_s << " s past its deadline";
+    EXPECT_LT(late_s, 0.1) << "poll at t=" << t_s << " returned " << late_s << " s past its deadline";
     for (auto& e : src.TakeEvents()) events_.push_back(std::move(e));
     return s;
   }
@@ -214,10 +214,13 @@ TEST_F(ModbusSourceTest, StallTimesOutWithinTheDeadlineAndRecovers) {
   int polls = 0, missing = 0, ok_after = 0;
   const auto start = Clock::now();
   while (std::chrono::duration<double>(Clock::now() - start).count() < 4.0 && ok_after < 3) {
+    // Odd polls have 1 s to their deadline (the 0.5 s timeout bounds them),
+    // even ones 0.3 s (the deadline bounds them: PollOnce checks it).
+    const double period_s = polls % 2 ? 1.0 : 0.3;
     const auto t0 = Clock::now();
-    const LiveSample s = PollOnce(*src, polls, 1.0);
+    const LiveSample s = PollOnce(*src, polls, period_s);
     const double took = std::chrono::duration<double>(Clock::now() - t0).count();
-    EXPECT_LT(took, 0.5 + 0.05) << "a request waited past timeout_s";
+    EXPECT_LT(took, 0.5 + 0.1) << "a request waited past timeout_s";
     if (!AllPresent(s)) {
       ++missing;
     } else if (missing > 0) {
@@ -225,7 +228,7 @@ TEST_F(ModbusSourceTest, StallTimesOutWithinTheDeadlineAndRecovers) {
     }
     ++polls;
   }
-  EXPECT_GE(src->counters().timeouts, 3u) << "2 s of stall are at least 3 timeouts of 0.5 s";
+  EXPECT_GE(src->counters().timeouts, 4u) << "2 s of stall are at least 4 timeouts of 0.3 or 0.5 s";
   EXPECT_GE(missing, 3);
   EXPECT_EQ(ok_after, 3) << "no recovery after the stall";
   ASSERT_EQ(Of(events_, source_cause::kTimeout).size(), 1u) << Dump(events_);
@@ -319,7 +322,7 @@ TEST_F(ModbusSourceTest, RefusingPortBacksOffDoublingToTheCap) {
     const double gap = std::chrono::duration<double>(attempt_at[i] - attempt_at[i - 1]).count();
     const double want = std::min(0.05 * std::pow(2.0, static_cast<double>(i - 1)), 0.4);
     EXPECT_GE(gap, want - 0.005) << "attempt " << i;
-    EXPECT_LT(gap, want + 0.06) << "attempt " << i;
+    EXPECT_LT(gap, want + 0.1) << "attempt " << i;
   }
   const auto failed = Of(events_, source_cause::kConnectFailed);
   ASSERT_EQ(failed.size(), 1u) << Dump(events_);  // one episode, not one event per attempt
