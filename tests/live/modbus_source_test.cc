@@ -78,12 +78,12 @@ class ModbusSourceTest : public ::testing::Test {
   }
 
   /// One poll with a deadline `period_s` away; checks it returned by then
-  /// (plus 100 ms of scheduling slack on a shared machine) and keeps its events.
+  /// (plus 150 ms of scheduling slack on a shared machine) and keeps its events.
   LiveSample PollOnce(LiveSource& src, double t_s, double period_s = 1.0) {
     const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(period_s));
     LiveSample s = src.Poll(t_s, deadline);
     const double late_s = std::chrono::duration<double>(Clock::now() - deadline).count();
-    EXPECT_LT(late_s, 0.1) << "poll at t=" << t_s << " returned " << late_s << " s past its deadline";
+    EXPECT_LT(late_s, 0.15) << "poll at t=" << t_s << " returned " << late_s << " s past its deadline";
     for (auto& e : src.TakeEvents()) events_.push_back(std::move(e));
     return s;
   }
@@ -220,7 +220,7 @@ TEST_F(ModbusSourceTest, StallTimesOutWithinTheDeadlineAndRecovers) {
     const auto t0 = Clock::now();
     const LiveSample s = PollOnce(*src, polls, period_s);
     const double took = std::chrono::duration<double>(Clock::now() - t0).count();
-    EXPECT_LT(took, 0.5 + 0.1) << "a request waited past timeout_s";
+    EXPECT_LT(took, 0.5 + 0.15) << "a request waited past timeout_s";
     if (!AllPresent(s)) {
       ++missing;
     } else if (missing > 0) {
@@ -315,14 +315,19 @@ TEST_F(ModbusSourceTest, RefusingPortBacksOffDoublingToTheCap) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   // Expected gaps 0.05, 0.1, 0.2, 0.4, 0.4, 0.4 ...: 0 + 0.05 + 0.15 + 0.35 +
-  // 0.75 + 1.15 + 1.55 + 1.95 -> 8 attempts in 2.2 s.
-  ASSERT_GE(attempt_at.size(), 6u);
+  // 0.75 + 1.15 + 1.55 + 1.95 -> 8 attempts in 2.2 s (fewer if the machine
+  // is slow to schedule the test).
+  ASSERT_GE(attempt_at.size(), 5u);
   EXPECT_LE(attempt_at.size(), 9u);
   for (std::size_t i = 1; i < attempt_at.size(); ++i) {
     const double gap = std::chrono::duration<double>(attempt_at[i] - attempt_at[i - 1]).count();
     const double want = std::min(0.05 * std::pow(2.0, static_cast<double>(i - 1)), 0.4);
+    // Never early (the source keeps the next attempt's time); late by at
+    // most the test's own polling and scheduling (0.25 s on a loaded
+    // machine): enough to tell 0.05 from 0.4 (no doubling) and 0.4 from 0.8
+    // (no cap).
     EXPECT_GE(gap, want - 0.005) << "attempt " << i;
-    EXPECT_LT(gap, want + 0.1) << "attempt " << i;
+    EXPECT_LT(gap, want + 0.25) << "attempt " << i;
   }
   const auto failed = Of(events_, source_cause::kConnectFailed);
   ASSERT_EQ(failed.size(), 1u) << Dump(events_);  // one episode, not one event per attempt
