@@ -365,6 +365,14 @@ void ControlLoop::PollLogIssues(double t) {
   }
 }
 
+void ControlLoop::RotateLogs() {
+  if (!write_) return;
+  // Every event so far goes to the file being closed.
+  WriteEvents();
+  ts_->Rotate();
+  ev_->Rotate();
+}
+
 void ControlLoop::Finish(RunResult& res) {
   if (!kpi_) throw std::logic_error("ControlLoop::Finish: set_kpi_window was not called");
   res.kpis = kpi_->Result();

@@ -105,6 +105,14 @@ class ControlLoop {
   /// can and writing no kpis.json, if a log was left with no usable file.
   void Finish(RunResult& res);
 
+  /// Rotates both logs (CsvStream::Rotate): the current timeseries and events
+  /// files are committed at this step boundary and the next ones open, seq
+  /// continuing (docs/logging.md "Rotation"). What a shadow run calls every N
+  /// hours of unit time; the size limit is LogPolicy::rotate_bytes (the
+  /// default policy, SetDefaultLogPolicy, reaches the loop's streams). Never
+  /// blocks on the disk under the default policy; no-op when not writing.
+  void RotateLogs();
+
   /// Log issues turned into log_error events so far.
   int log_issues() const { return log_issues_; }
 

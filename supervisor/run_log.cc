@@ -197,6 +197,7 @@ CsvStream::CsvStream(const std::filesystem::path& final_path, const std::vector<
     std::filesystem::remove(partial_path_, ec);
     throw std::runtime_error("write failed: " + partial_path_.string() + ": " + std::strerror(err));
   }
+  seg_bytes_ = head_.size();
   status_.file = seg_path_.filename().string();
   if (policy_.async) writer_ = std::thread([this] { WriterLoop(); });
 }
@@ -275,6 +276,7 @@ void CsvStream::Enqueue(std::string&& line) {
     if (!policy_.async && queue_.size() >= policy_.flush_rows) {
       std::vector<std::string> batch;
       batch.swap(queue_);
+      queued_rotations_ = 0;
       lock.unlock();
       WriteBatch(batch);
       ReportDropouts(false);
@@ -296,9 +298,11 @@ void CsvStream::WriterLoop() {
   std::vector<std::string> batch;
   std::unique_lock lock(mu_);
   while (true) {
-    cv_.wait_for(lock, period, [this] { return stop_ || queue_.size() >= policy_.flush_rows; });
+    cv_.wait_for(lock, period,
+                 [this] { return stop_ || queue_.size() >= policy_.flush_rows || queued_rotations_ > 0; });
     if (!queue_.empty()) {
       batch.swap(queue_);
+      queued_rotations_ = 0;
       lock.unlock();
       WriteBatch(batch);
       batch.clear();
@@ -313,31 +317,119 @@ void CsvStream::WriterLoop() {
 // the synchronous policy, on Sync() and on Commit()): fd_ and the segment
 // state are touched only here, status_ under mu_.
 void CsvStream::WriteBatch(std::vector<std::string>& batch) {
-  if (batch.empty()) return;
+  const std::size_t n = batch.size();
+  std::size_t i = 0;
+  while (i < n) {
+    if (batch[i].empty()) {
+      // A Rotate() request: every row before it is written, none after it.
+      RotateSegment();
+      ++i;
+      continue;
+    }
+    std::size_t j = i;
+    if (policy_.rotate_bytes == 0) {
+      while (j < n && !batch[j].empty()) ++j;
+    } else {
+      // The file reached the size with its last row: committed before this one.
+      if (fd_ >= 0 && seg_records_ > 0 && seg_bytes_ >= policy_.rotate_bytes) RotateSegment();
+      // Rows up to the one that makes the file reach the size (at least one).
+      std::uint64_t bytes = seg_bytes_;
+      do {
+        bytes += batch[j++].size();
+      } while (j < n && !batch[j].empty() && bytes < policy_.rotate_bytes);
+    }
+    WriteRows(batch, i, j);
+    i = j;
+  }
+}
+
+void CsvStream::WriteRows(const std::vector<std::string>& batch, std::size_t first, std::size_t last) {
+  if (first >= last) return;
+  const std::uint64_t n = last - first;
+  const std::uint64_t seq0 = SeqOf(batch[first]);
   if (fd_ < 0) {
     std::lock_guard lock(mu_);
-    NoteUnreportedLoss(SeqOf(batch.front()));
-    status_.lost_to_error += batch.size();
+    NoteUnreportedLoss(seq0);
+    status_.lost_to_error += n;
     return;
   }
   std::string buf;
   size_t total = 0;
-  for (const auto& l : batch) total += l.size();
+  for (std::size_t k = first; k < last; ++k) total += batch[k].size();
   buf.reserve(total);
-  for (const auto& l : batch) buf += l;
-  const std::uint64_t n = batch.size();
+  for (std::size_t k = first; k < last; ++k) buf += batch[k];
   while (true) {
     const int err = WriteAll(*ops_, fd_, buf.data(), buf.size());
     if (err == 0) {
-      if (seg_records_ == 0) seg_first_seq_ = SeqOf(batch.front());
+      if (seg_records_ == 0) seg_first_seq_ = seq0;
       seg_records_ += n;
+      seg_bytes_ += buf.size();
       std::lock_guard lock(mu_);
       status_.written += n;
       return;
     }
-    // The file failed: it is never written again. The batch is still here:
-    // it goes to the replacement, if one opens.
-    if (!Replace("write", err, SeqOf(batch.front()), n)) return;
+    // The file failed: it is never written again. The rows are still here:
+    // they go to the replacement, if one opens.
+    if (!Replace("write", err, seq0, n)) return;
+  }
+}
+
+void CsvStream::RotateSegment() {
+  std::vector<LogIssue> raised;
+  if (fd_ >= 0) {
+    if (seg_records_ == 0) return;  // nothing in it yet: no empty files
+    // 1. The file is made durable, closed and renamed into place. A failed
+    //    fsync or close is a write error (T32): Replace() fails the file and
+    //    its replacement is the next file.
+    if (policy_.fsync && ops_->fsync(fd_) != 0) {
+      Replace("fsync", Errno(), 0, 0);
+      return;
+    }
+    if (ops_->close(fd_) != 0) {
+      const int err = Errno();
+      fd_ = -1;
+      Replace("close", err, 0, 0);
+      return;
+    }
+    fd_ = -1;
+    const auto issue = [&](const char* cause, const char* op, int err, const std::filesystem::path& kept) {
+      LogIssue is;
+      is.type = "ERROR";
+      is.cause = cause;
+      is.op = op;
+      is.err = err;
+      is.error = std::strerror(err);
+      is.file = seg_path_.filename().string();
+      is.kept_as = kept.filename().string();
+      is.records_kept = seg_records_;
+      raised.push_back(std::move(is));
+    };
+    std::error_code ec;
+    std::filesystem::rename(partial_path_, seg_path_, ec);
+    if (ec) {
+      issue(log_cause::kRenameError, "rename", ec.value(), partial_path_);
+    } else if (policy_.fsync) {
+      if (const int err = FsyncFolder(*ops_, seg_path_); err != 0)
+        issue(log_cause::kFsyncError, "fsync_folder", err, seg_path_);
+    }
+    std::lock_guard lock(mu_);
+    ++status_.rotations;
+  } else {
+    // No usable file since every replacement failed: the records lost so
+    // far are reported, and a new file is tried with a new budget.
+    ReportRemainingLoss();
+  }
+  // 2. The next file, header first, seq continuing; the T32 budget is per file.
+  replacement_attempts_ = 0;
+  const bool ok = TryOpenNext(raised) || OpenReplacement(raised);
+  {
+    std::lock_guard lock(mu_);
+    status_.usable = ok;
+    status_.file = ok ? seg_path_.filename().string() : std::string();
+  }
+  for (auto& r : raised) {
+    r.replacement = ok ? seg_path_.filename().string() : std::string();
+    Raise(std::move(r));
   }
 }
 
@@ -350,6 +442,7 @@ int CsvStream::OpenSegment(const char** op) {
   *op = "write";
   if (const int err = WriteAll(*ops_, fd_, head_.data(), head_.size()); err != 0) return err;
   seg_records_ = 0;
+  seg_bytes_ = head_.size();
   return 0;
 }
 
@@ -369,9 +462,11 @@ bool CsvStream::Replace(const char* op, int err, std::uint64_t pending_first_seq
   is.error = std::strerror(err);
   is.file = seg_path_.filename().string();
   bool durable = std::strcmp(op, "fsync") != 0;
-  if (durable && policy_.fsync && seg_records_ > 0 && ops_->fsync(fd_) != 0) durable = false;
-  ops_->close(fd_);
-  fd_ = -1;
+  if (fd_ >= 0) {  // (a failed close on rotation has closed it: fsynced before, durable)
+    if (durable && policy_.fsync && seg_records_ > 0 && ops_->fsync(fd_) != 0) durable = false;
+    ops_->close(fd_);
+    fd_ = -1;
+  }
   const std::filesystem::path failed = seg_path_.string() + kFailedSuffix;
   std::error_code ec;
   std::filesystem::rename(partial_path_, failed, ec);
@@ -394,35 +489,7 @@ bool CsvStream::Replace(const char* op, int err, std::uint64_t pending_first_seq
   //    An index is used up only by a file that exists: a failed open creates
   //    nothing, and the next attempt takes the same name, so the chain on
   //    disk has no missing index (log_reader.h). The bound counts attempts.
-  bool ok = false;
-  while (replacement_attempts_ < policy_.max_replacement_files) {
-    ++replacement_attempts_;
-    ++segment_;
-    const char* what = "open";
-    const int e = OpenSegment(&what);
-    if (e == 0) {
-      ok = true;
-      break;
-    }
-    if (fd_ < 0) --segment_;  // nothing was created under that name
-    LogIssue r;
-    r.type = "ERROR";
-    r.op = what;
-    r.cause = std::strcmp(what, "open") == 0 ? log_cause::kOpenError : log_cause::kWriteError;
-    r.err = e;
-    r.error = std::strerror(e);
-    r.file = seg_path_.filename().string();
-    if (fd_ >= 0) {
-      ops_->close(fd_);
-      fd_ = -1;
-      std::error_code ec2;
-      std::filesystem::rename(partial_path_, seg_path_.string() + kFailedSuffix, ec2);
-      r.kept_as = ec2 ? partial_path_.filename().string() : seg_path_.filename().string() + kFailedSuffix;
-      std::lock_guard lock(mu_);
-      status_.failed_files.push_back(r.kept_as);
-    }
-    raised.push_back(r);
-  }
+  const bool ok = OpenReplacement(raised);
   {
     std::lock_guard lock(mu_);
     status_.usable = ok;
@@ -444,11 +511,49 @@ bool CsvStream::Replace(const char* op, int err, std::uint64_t pending_first_seq
   return ok;
 }
 
+bool CsvStream::OpenReplacement(std::vector<LogIssue>& raised) {
+  while (replacement_attempts_ < policy_.max_replacement_files) {
+    ++replacement_attempts_;
+    if (TryOpenNext(raised)) return true;
+  }
+  return false;
+}
+
+bool CsvStream::TryOpenNext(std::vector<LogIssue>& raised) {
+  ++segment_;
+  const char* what = "open";
+  const int e = OpenSegment(&what);
+  if (e == 0) return true;
+  if (fd_ < 0) --segment_;  // nothing was created under that name
+  LogIssue r;
+  r.type = "ERROR";
+  r.op = what;
+  r.cause = std::strcmp(what, "open") == 0 ? log_cause::kOpenError : log_cause::kWriteError;
+  r.err = e;
+  r.error = std::strerror(e);
+  r.file = seg_path_.filename().string();
+  if (fd_ >= 0) {
+    ops_->close(fd_);
+    fd_ = -1;
+    std::error_code ec;
+    std::filesystem::rename(partial_path_, seg_path_.string() + kFailedSuffix, ec);
+    r.kept_as = ec ? partial_path_.filename().string() : seg_path_.filename().string() + kFailedSuffix;
+    std::lock_guard lock(mu_);
+    status_.failed_files.push_back(r.kept_as);
+  }
+  raised.push_back(std::move(r));
+  return false;
+}
+
 void CsvStream::Raise(LogIssue issue) {
   std::string text = issue.file + ": ";
   if (issue.type == "DROPOUT") {
     text += "DROPOUT: " + std::to_string(issue.records_lost) + " records from seq " +
             std::to_string(issue.first_lost_seq) + " lost (writer queue full)";
+  } else if (issue.cause == log_cause::kRenameError || issue.op == "fsync_folder") {
+    text += ErrnoText(issue.op.c_str(), issue.err) + " on rotation (its " + std::to_string(issue.records_kept) +
+            " records are kept in " + issue.kept_as + "; the log goes on in " +
+            (issue.replacement.empty() ? std::string("no file: none could be opened") : issue.replacement) + ")";
   } else if (issue.cause == log_cause::kRecordsLost) {
     text += std::to_string(issue.records_lost) + " more records from seq " + std::to_string(issue.first_lost_seq) +
             " lost: no usable file left";
@@ -487,6 +592,7 @@ void CsvStream::StopWriter() {
   {
     std::lock_guard lock(mu_);
     rest.swap(queue_);
+    queued_rotations_ = 0;
   }
   WriteBatch(rest);
 }
@@ -577,6 +683,24 @@ void CsvStream::Commit() {
     if (const int err = FsyncFolder(*ops_, seg_path_); err != 0)
       throw std::runtime_error("fsync of the folder of " + seg_path_.string() + " failed: " + std::strerror(err));
   }
+}
+
+void CsvStream::Rotate() {
+  if (finished_) return;
+  std::unique_lock lock(mu_);
+  queue_.emplace_back();  // the marker: a row is never empty (it ends with '\n')
+  ++queued_rotations_;
+  if (!policy_.async) {
+    std::vector<std::string> batch;
+    batch.swap(queue_);
+    queued_rotations_ = 0;
+    lock.unlock();
+    WriteBatch(batch);
+    ReportDropouts(false);
+    return;
+  }
+  // The writer thread rotates (or, after Sync() stopped it, Commit() does).
+  if (writer_.joinable()) cv_.notify_one();
 }
 
 void CsvStream::Abort() {

@@ -42,6 +42,18 @@
 /// The control loop keeps running: EndRow() never throws for I/O, and
 /// Commit() throws only if the stream ended with no usable file.
 /// Output bytes do not depend on the policy (sync or async, batch sizes).
+///
+/// Rotation (runs of weeks, docs/logging.md "Rotation"): with
+/// LogPolicy::rotate_bytes, a file that has reached that size is committed at
+/// the next row boundary (fsync, rename from .partial, folder fsync) and the
+/// next file opens with the header, seq continuing; Rotate() does the same on
+/// the caller's request (time-based rotation). Rotated files and T32
+/// replacements share one numbering (LogSegmentPath: timeseries.csv,
+/// timeseries.1.csv, ...), so a stream's files are ordered by their index
+/// alone; the T32 rules hold per file (the replacement budget is renewed by
+/// each rotation). Only the current file is NAME.partial. The rotation runs
+/// where the rows are written (the writer thread under the default policy),
+/// so it never blocks the control step, and it loses or repeats no row.
 
 #include <atomic>
 #include <condition_variable>
@@ -88,6 +100,13 @@ struct LogPolicy {
   /// so the bound stops a failing disk from collecting empty files and the
   /// issue log from flooding. Beyond it, later records are counted lost.
   int max_replacement_files{3};
+  /// Rotation by size [bytes, header included]: a file whose size has reached
+  /// this is committed before the next row is written, and the next file
+  /// (LogSegmentPath index + 1) opens with the header, so a file holds at
+  /// most rotate_bytes + one row. 0: never (the default: one file per stream,
+  /// the output of every run unchanged). A shadow run of weeks sets it from
+  /// `--rotate-mb` so that no file grows without bound.
+  std::uint64_t rotate_bytes{0};
 };
 /// Policy used by streams opened afterwards (default: LogPolicy{}).
 void SetDefaultLogPolicy(const LogPolicy& policy);
@@ -108,6 +127,7 @@ inline constexpr const char* kOpenError = "LOG_OPEN_ERROR";     ///< a replaceme
 inline constexpr const char* kCloseError = "LOG_CLOSE_ERROR";   ///< close(2) failed on Commit
 inline constexpr const char* kDropout = "LOG_DROPOUT";          ///< the writer queue was full (stalled disk)
 inline constexpr const char* kRecordsLost = "LOG_RECORDS_LOST"; ///< records lost after the last file failed (summary)
+inline constexpr const char* kRenameError = "LOG_RENAME_ERROR"; ///< a rotated file could not be renamed from NAME.partial (its records are kept there)
 }  // namespace log_cause
 
 /// One DROPOUT or write error of one stream, as written to log_issues.jsonl.
@@ -115,7 +135,7 @@ struct LogIssue {
   std::string type;      ///< "ERROR" or "DROPOUT"
   std::string cause;     ///< a log_cause code
   std::string file;      ///< the file it happened to, e.g. "timeseries.csv" (a replacement: "timeseries.1.csv")
-  std::string op;        ///< "write", "fsync", "open", "close" ("" for DROPOUT and LOG_RECORDS_LOST)
+  std::string op;        ///< "write", "fsync", "open", "close", "rename", "fsync_folder" ("" for DROPOUT and LOG_RECORDS_LOST)
   int err{0};            ///< errno (0 for DROPOUT and LOG_RECORDS_LOST)
   std::string error;     ///< strerror(err)
   std::string kept_as;   ///< the failed file's name on disk, e.g. "timeseries.csv.failed" ("" if none)
@@ -160,6 +180,7 @@ struct LogStatus {
   std::string error;               ///< first write/fsync error, e.g. "write: No space left on device"
   std::string file;                ///< the file written now (final name, e.g. "timeseries.1.csv"); "" if none
   std::vector<std::string> failed_files;  ///< failed files as kept on disk, in order
+  std::uint64_t rotations{0};      ///< files committed by rotation (rotate_bytes or Rotate()) so far
   std::uint64_t Lost() const { return dropped + lost_to_error; }
 };
 /// Number of DROPOUT and write-error records raised by any stream in this
@@ -193,8 +214,19 @@ class CsvStream {
   /// @throws std::runtime_error if no usable file is left (every replacement
   /// failed) or closing/renaming fails; the partial and failed files are kept.
   void Commit();
-  /// Closes and deletes the partial file (called by the destructor if not committed).
+  /// Closes and deletes the current partial file (called by the destructor
+  /// if not committed). Files already committed by rotation are kept.
   void Abort();
+  /// Time-based rotation: the current file is committed at this row boundary
+  /// (after every row ended before the call, before any row ended after it)
+  /// and the next one opens with the header, as with LogPolicy::rotate_bytes.
+  /// Only enqueues the request under the default policy (the writer thread
+  /// rotates), so it never waits for the disk; the synchronous policy
+  /// rotates in the caller. A file with no record yet is not rotated (no
+  /// empty files). A stream left with no usable file (T32, every replacement
+  /// failed) tries a new file here, with a new replacement budget. No-op
+  /// after Commit() or Abort(). Never throws for I/O.
+  void Rotate();
   size_t rows() const { return rows_; }
   /// A snapshot (thread-safe).
   LogStatus status() const;
@@ -207,7 +239,20 @@ class CsvStream {
   void Cell();
   void Enqueue(std::string&& line);
   void WriterLoop();
+  /// Writes a batch in order: rows, and rotation markers (empty entries, a
+  /// row never is) at which RotateSegment() runs; splits it at rotate_bytes.
   void WriteBatch(std::vector<std::string>& batch);
+  /// Writes rows [first, last) of `batch` (no marker among them) to the
+  /// current file, replacing it on a write error (T32).
+  void WriteRows(const std::vector<std::string>& batch, std::size_t first, std::size_t last);
+  /// Commits the current file (fsync, close, rename, folder fsync) and opens
+  /// the next one; with no usable file, tries a new one. Writer side only.
+  void RotateSegment();
+  /// One attempt to open file number segment_ + 1 (header first); a failure
+  /// is appended to `raised` (and a created file kept as NAME.failed).
+  bool TryOpenNext(std::vector<LogIssue>& raised);
+  /// Further attempts, bounded by max_replacement_files (T32).
+  bool OpenReplacement(std::vector<LogIssue>& raised);
   /// The current file failed in `op` ("write", "fsync") with errno `err`:
   /// closes it (never written again), keeps it as NAME.failed, counts its
   /// records lost unless an fsync proves them durable, and opens the next
@@ -238,6 +283,7 @@ class CsvStream {
   bool finished_{false};              ///< committed or aborted
   std::uint64_t seg_records_{0};      ///< records written to the current file
   std::uint64_t seg_first_seq_{0};    ///< seq of its first record
+  std::uint64_t seg_bytes_{0};        ///< bytes written to the current file (header included)
   std::uint64_t reported_lost_{0};    ///< lost_to_error already carried by an issue
   std::uint64_t first_unreported_lost_seq_{0};
   std::string line_;
@@ -245,7 +291,8 @@ class CsvStream {
 
   mutable std::mutex mu_;
   std::condition_variable cv_;
-  std::vector<std::string> queue_;
+  std::vector<std::string> queue_;   ///< rows, and "" for a Rotate() request
+  std::size_t queued_rotations_{0};  ///< Rotate() requests in queue_ (wakes the writer)
   bool stop_{false};
   LogStatus status_;
   std::vector<LogIssue> issues_;
