@@ -127,10 +127,16 @@ std::size_t LogChainReport::failed_files() const {
   return n;
 }
 
+std::size_t LogChainReport::rotated_files() const {
+  std::size_t n = 0;
+  for (std::size_t i = 0; i + 1 < files.size(); ++i) n += files[i].state != LogFileState::kFailed;
+  return n;
+}
+
 bool LogChainReport::ends_failed() const { return !files.empty() && files.back().state == LogFileState::kFailed; }
 
 bool LogChainReport::Consistent() const {
-  if (files.empty() || !gaps.empty() || !duplicates.empty()) return false;
+  if (files.empty() || !gaps.empty() || !duplicates.empty() || repeated > 0 || !header_mismatch.empty()) return false;
   // Later records were lost: the chain ends in a failed file (no replacement
   // could take over), or log_issues.jsonl says a write error lost records.
   if (ends_failed() || records_lost > 0) return false;
@@ -198,6 +204,12 @@ LogChainReport ReadLogChain(const fs::path& dir, const std::string& name) {
     }
     if (p.empty()) continue;
     LogFileReport f = ReadLogFile(p, last);
+    // Only a failed write leaves records that the next file repeats.
+    if (!c.files.empty() && c.files.back().state != LogFileState::kFailed) c.repeated += f.overlap;
+    if (!f.header.empty()) {
+      const auto first = std::find_if(c.files.begin(), c.files.end(), [](const auto& g) { return !g.header.empty(); });
+      if (first != c.files.end() && first->header != f.header) c.header_mismatch.push_back(p.filename().string());
+    }
     const std::uint64_t distinct = f.records - f.overlap;
     if (distinct > 0) {
       if (c.records == 0) c.first_seq = f.first_seq;
@@ -314,8 +326,9 @@ std::string FormatRunLogCheck(const RunLogCheck& c) {
       FormatFile(os, f);
       if (f.state == LogFileState::kFailed) os << " (FAILED file, no replacement)";
     } else {
-      os << "  " << l.name << ": " << l.records << " records in " << l.files.size() << " files (" << l.failed_files()
-         << " failed, replaced)";
+      os << "  " << l.name << ": " << l.records << " records in " << l.files.size() << " files (";
+      if (l.rotated_files() > 0) os << l.rotated_files() << " rotated, ";
+      os << l.failed_files() << " failed, replaced)";
       if (l.records > 0) os << " (seq " << l.first_seq << ".." << l.last_seq << ")";
       os << ", " << l.gaps.size() << " gaps (" << l.LostInside() << " records missing)";
     }
@@ -328,6 +341,10 @@ std::string FormatRunLogCheck(const RunLogCheck& c) {
     else if (l.ends_failed())
       os << "; count unknown (not in log_issues.jsonl)";
     os << "\n";
+    if (l.repeated > 0)
+      os << "    " << l.repeated << " records repeated at the start of a file after a complete one (duplicates)\n";
+    for (const auto& h : l.header_mismatch)
+      os << "    " << h << ": its header differs from the first file's (another run's?)\n";
     for (const auto& d : l.duplicates) os << "    " << d << ": a second file for one place of the chain (another run's?)\n";
     if (l.files.size() > 1)
       for (const auto& f : l.files) {

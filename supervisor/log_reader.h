@@ -12,6 +12,14 @@
 /// replacement (the part of a failed write that reached the failed file
 /// before the error, written again in full to the replacement) is counted as
 /// an overlap, not as bad, and the gaps are those of the whole chain.
+///
+/// Rotated logs (docs/logging.md "Rotation"): a long run's files committed by
+/// rotation share that numbering (timeseries.csv, timeseries.1.csv, ...), so
+/// the same chain is every file of the log in order: committed files, failed
+/// ones and their replacements, and the current one (NAME.k.csv.partial) if
+/// the run was killed or is still running. A file that follows one that did
+/// not fail must start exactly where it ended: a record repeated there is a
+/// duplicate (the writer never writes one), reported and not consistent.
 
 #include <cstdint>
 #include <filesystem>
@@ -72,16 +80,25 @@ struct LogChainReport {
   std::uint64_t first_seq{0}, last_seq{0};
   std::vector<SeqGap> gaps;          ///< over the whole chain
   std::vector<std::string> duplicates;  ///< second files found for one index (e.g. NAME and NAME.failed)
+  /// Records repeated at the start of a file that follows a file that did not
+  /// fail (an overlap is expected only after a failed write): duplicates.
+  std::uint64_t repeated{0};
+  /// Files whose header differs from the first file's with a header (another
+  /// run's or another build's file in the chain).
+  std::vector<std::string> header_mismatch;
   std::uint64_t records_lost{0};     ///< sum of records_lost of this log's ERROR issues in log_issues.jsonl
   std::uint64_t first_lost_seq{0};   ///< smallest first_lost_seq among them (0: none)
   bool exists() const { return !files.empty(); }
   std::size_t failed_files() const;
+  /// Files followed by another one that are not failed: closed by rotation
+  /// (or, kept as NAME.partial, a rotated file whose rename failed).
+  std::size_t rotated_files() const;
   /// The last file is a failed one: no replacement took over, later records were lost.
   bool ends_failed() const;
   /// Every file has its header (except a failed replacement with no record,
   /// whose header write failed) and no bad line, the chain has no gap and no
-  /// duplicate, does not end in a failed file, and log_issues.jsonl reports
-  /// no record of it lost.
+  /// duplicate file, header mismatch or repeated record, does not end in a failed file, and
+  /// log_issues.jsonl reports no record of it lost.
   bool Consistent() const;
   std::uint64_t LostInside() const;
 };

@@ -39,3 +39,11 @@ hrsg_add_test(outputs_doc_test SOURCES outputs_doc_test.cc LIBS hrsg::test_suppo
 # rejects every sample (a few seconds: two 1500 s runs under fixed:pi).
 hrsg_add_test(replay_semantics_test SOURCES replay_semantics_test.cc RUNS_CLI
   LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS integration)
+# Issue 23 item 5: log rotation by size and on request, a rotated set read by
+# log-check, a killed rotated run (fork + SIGKILL), write errors, 10,000 rotations.
+hrsg_add_test(rotation_test SOURCES rotation_test.cc
+  LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios LABELS unit)
+# Thousands of files each (5 s in Release): 20 s or more under the sanitizers.
+hrsg_label_tests(rotation_test LABEL heavy TESTS
+  Rotation.BySizeEachFileReachesTheLimitHoldsAtMostOneRowMoreAndTheSetIsTheUnrotatedFile
+  Rotation.TenThousandRotationsLeaveOneOpenFileAndNoGrowingState)
