@@ -1,5 +1,6 @@
 // hrsg log-check DIR: read a run's logs tolerantly (a killed run's .partial
-// files too, and the replacement files of a log whose file failed, T32) and
+// files too, the replacement files of a log whose file failed, T32, and the
+// files of a rotated log, docs/logging.md "Rotation") and
 // report records, sequence gaps, failed files and a truncated final record;
 // for a study's folder (compare, sweep, fdi-eval --keep-runs), of every run in it.
 #include <filesystem>
@@ -20,7 +21,7 @@ void RegisterLogCheck(CLI::App& app) {
                                  "Check a run folder's logs: records, seq gaps, truncated tail (exit 1 if inconsistent)");
   SetExample(cmd, "hrsg log-check out/run");
   cmd->add_option("dir", *dir,
-                  "Run folder (timeseries.csv, events.csv, their .partial, .failed and replacement NAME.k.csv files), "
+                  "Run folder (timeseries.csv, events.csv, their .partial, .failed, replacement and rotated NAME.k.csv files), "
                   "or a comparison's, seed sweep's or fdi-eval's folder: every run folder in it")
       ->required();
   cmd->callback([dir] {
