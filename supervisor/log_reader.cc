@@ -140,13 +140,20 @@ bool LogChainReport::Consistent() const {
   // Later records were lost: the chain ends in a failed file (no replacement
   // could take over), or log_issues.jsonl says a write error lost records.
   if (ends_failed() || records_lost > 0) return false;
-  for (const auto& f : files) {
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    const LogFileReport& f = files[i];
     if (!f.bad_lines.empty()) return false;
     // A replacement whose header write failed: kept as .failed, no header,
     // no record. It holds nothing to read; the chain goes on after it.
-    if (f.header.empty() && !(f.state == LogFileState::kFailed && f.records == 0)) return false;
+    if (f.header.empty() && !(f.state == LogFileState::kFailed && f.records == 0) && !OpenedWhenKilled(i))
+      return false;
   }
   return true;
+}
+
+bool LogChainReport::OpenedWhenKilled(std::size_t i) const {
+  const LogFileReport& f = files[i];
+  return i > 0 && i + 1 == files.size() && f.state == LogFileState::kPartial && f.header.empty() && f.records == 0;
 }
 
 std::uint64_t LogChainReport::LostInside() const {
@@ -347,9 +354,11 @@ std::string FormatRunLogCheck(const RunLogCheck& c) {
       os << "    " << h << ": its header differs from the first file's (another run's?)\n";
     for (const auto& d : l.duplicates) os << "    " << d << ": a second file for one place of the chain (another run's?)\n";
     if (l.files.size() > 1)
-      for (const auto& f : l.files) {
+      for (std::size_t i = 0; i < l.files.size(); ++i) {
+        const auto& f = l.files[i];
         os << "    " << f.path.filename().string() << " [" << ToString(f.state) << "]: ";
         FormatFile(os, f);
+        if (l.OpenedWhenKilled(i)) os << " (created when the run stopped, before its header: holds nothing)";
         os << "\n";
       }
     for (const auto& g : l.gaps) os << "    gap after seq " << g.after_seq << ": " << g.missing << " missing\n";

@@ -96,11 +96,16 @@ struct LogChainReport {
   /// The last file is a failed one: no replacement took over, later records were lost.
   bool ends_failed() const;
   /// Every file has its header (except a failed replacement with no record,
-  /// whose header write failed) and no bad line, the chain has no gap and no
+  /// whose header write failed, and OpenedWhenKilled) and no bad line, the chain has no gap and no
   /// duplicate file, header mismatch or repeated record, does not end in a failed file, and
   /// log_issues.jsonl reports no record of it lost.
   bool Consistent() const;
   std::uint64_t LostInside() const;
+  /// File i is the last of a chain of several, NAME.k.csv.partial with no
+  /// complete header and no record: the run stopped (kill -9) between
+  /// creating the next file (a rotation or a replacement) and writing its
+  /// header. It holds nothing; the chain is not made inconsistent by it.
+  bool OpenedWhenKilled(std::size_t i) const;
 };
 LogChainReport ReadLogChain(const std::filesystem::path& dir, const std::string& name);
 

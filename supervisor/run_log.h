@@ -150,7 +150,7 @@ struct LogIssue {
 std::string LogIssueJson(const LogIssue& issue);
 
 /// Path of file number `index` of a stream whose first file is `final_path`
-/// (T32 replacements): index 0 is final_path itself; index k >= 1 puts ".k"
+/// (T32 replacements and rotated files share the numbering): index 0 is final_path itself; index k >= 1 puts ".k"
 /// before the extension: DIR/timeseries.csv -> DIR/timeseries.1.csv,
 /// DIR/timeseries.2.csv; a name without extension gets ".k" appended.
 std::filesystem::path LogSegmentPath(const std::filesystem::path& final_path, int index);

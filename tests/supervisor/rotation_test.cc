@@ -369,6 +369,26 @@ TEST_F(Rotation, LogCheckReadsARotatedSetFindsEveryRowAndFlagsAMissingOrForeignF
     test_support::WriteFile(ts.files[3].path, cur);
   }
   EXPECT_TRUE(ReadLogChain(dir_, "timeseries.csv").Consistent());
+  // Killed between creating the next file and writing its header: an empty
+  // last .partial holds nothing; the same in the middle of a chain does not
+  // (a file there had records or at least its header).
+  const std::size_t n = ts.files.size();
+  const fs::path next = LogSegmentPath(dir_ / "timeseries.csv", static_cast<int>(n)).string() + ".partial";
+  test_support::WriteFile(next, "");
+  {
+    const LogChainReport opened = ReadLogChain(dir_, "timeseries.csv");
+    ASSERT_EQ(opened.files.size(), n + 1);
+    EXPECT_TRUE(opened.OpenedWhenKilled(n));
+    EXPECT_TRUE(opened.Consistent()) << FormatRunLogCheck(CheckRunLogs(dir_));
+    EXPECT_EQ(opened.records, static_cast<std::uint64_t>(kRows));
+    EXPECT_NE(FormatRunLogCheck(CheckRunLogs(dir_)).find("before its header: holds nothing"), std::string::npos);
+  }
+  test_support::WriteFile(LogSegmentPath(dir_ / "timeseries.csv", static_cast<int>(n + 1)), Slurp(ts.files[0].path));
+  {
+    const LogChainReport middle = ReadLogChain(dir_, "timeseries.csv");
+    EXPECT_FALSE(middle.OpenedWhenKilled(n));
+    EXPECT_FALSE(middle.Consistent());
+  }
 }
 
 // ------------------------------------------------------------ kill -9
@@ -458,6 +478,10 @@ TEST_F(Rotation, AKilledRotatedRunLeavesCompleteEarlierFilesAndOnePartialThatLog
     const pid_t pid = ::fork();
     ASSERT_GE(pid, 0);
     if (pid == 0) ChildWrites(d, p, -1);
+    // The delay counts from the child's first file (a loaded machine may
+    // take longer than the delay to start it).
+    for (int w = 0; w < 5000 && !fs::exists(d / "timeseries.csv.partial") && !fs::exists(d / "timeseries.csv"); ++w)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
     std::this_thread::sleep_for(std::chrono::milliseconds(ms));
     ::kill(pid, SIGKILL);
     int status = 0;
@@ -487,8 +511,11 @@ struct FlakyDisk {
   static inline std::map<std::string, int> writes;
   static inline std::string fail_file;     ///< e.g. "timeseries.3.csv.partial"
   static inline int fail_call{-1};         ///< its write call that fails (0 = header)
-  static inline std::string fsync_fail_file;  ///< every fsync of this file fails (EIO)
+  static inline std::string fsync_fail_file;  ///< fsyncs of this file (or folder) fail (EIO) ...
+  static inline int fsync_fail_max{1 << 30};  ///< ... this many times
   static inline int fsync_failures{0};
+  static inline std::string close_fail_file;  ///< closing this file fails (EIO; the fd is closed)
+  static inline int close_failures{0};
   static void Reset() {
     std::lock_guard l(mu);
     fd_name.clear();
@@ -496,7 +523,10 @@ struct FlakyDisk {
     fail_file.clear();
     fail_call = -1;
     fsync_fail_file.clear();
+    fsync_fail_max = 1 << 30;
     fsync_failures = 0;
+    close_fail_file.clear();
+    close_failures = 0;
   }
   static int Open(const char* path, int flags, int mode) {
     const int fd = PosixFileOps().open(path, flags, mode);
@@ -521,7 +551,7 @@ struct FlakyDisk {
   static int Fsync(int fd) {
     {
       std::lock_guard l(mu);
-      if (!fsync_fail_file.empty() && fd_name[fd] == fsync_fail_file) {
+      if (!fsync_fail_file.empty() && fd_name[fd] == fsync_fail_file && fsync_failures < fsync_fail_max) {
         ++fsync_failures;
         errno = EIO;
         return -1;
@@ -530,11 +560,19 @@ struct FlakyDisk {
     return PosixFileOps().fsync(fd);
   }
   static int Close(int fd) {
+    bool fail = false;
     {
       std::lock_guard l(mu);
+      fail = !close_fail_file.empty() && fd_name[fd] == close_fail_file;
+      close_failures += fail;
       fd_name.erase(fd);
     }
-    return PosixFileOps().close(fd);
+    const int rc = PosixFileOps().close(fd);
+    if (fail) {
+      errno = EIO;
+      return -1;
+    }
+    return rc;
   }
   static const FileOps& Ops() {
     static const FileOps ops{Open, Write, Fsync, Close};
@@ -640,6 +678,69 @@ struct OpenGate {
     return PosixFileOps().open(path, flags, mode);
   }
 };
+
+TEST_F(Rotation, AFailedCloseOrFolderFsyncAtRotationKeepsEveryRecordAndIsAnIssue) {
+  constexpr int kRows = 2000;
+  const std::string ref = WithoutHeader(Reference(dir_ / "ref.csv", kRows));
+  {
+    // close(2) of timeseries.1.csv fails: after a good fsync its records are
+    // durable, so they are kept (in the failed file) and none is lost.
+    const fs::path d = dir_ / "close";
+    fs::create_directories(d);
+    LogPolicy p = Sync1();
+    p.rotate_bytes = 10000;
+    FlakyDisk::Reset();
+    FlakyDisk::close_fail_file = "timeseries.1.csv.partial";
+    SetFileOpsForTesting(&FlakyDisk::Ops());
+    CsvStream csv(d / "timeseries.csv", kHeader, p);
+    for (int i = 0; i < kRows; ++i) WriteRow(csv, i);
+    csv.Commit();
+    SetFileOpsForTesting(nullptr);
+    EXPECT_EQ(FlakyDisk::close_failures, 1);
+    const std::vector<LogIssue> issues = csv.issues();
+    ASSERT_EQ(issues.size(), 1u);
+    EXPECT_EQ(issues[0].cause, log_cause::kCloseError);
+    EXPECT_EQ(issues[0].kept_as, "timeseries.1.csv.failed");
+    EXPECT_EQ(issues[0].replacement, "timeseries.2.csv");
+    EXPECT_EQ(issues[0].records_lost, 0u);
+    EXPECT_GT(issues[0].records_kept, 0u);
+    EXPECT_EQ(csv.status().Lost(), 0u);
+    const LogChainReport chain = ReadLogChain(d, "timeseries.csv");
+    EXPECT_TRUE(chain.Consistent()) << FormatRunLogCheck(CheckRunLogs(d));
+    EXPECT_EQ(chain.files[1].path.filename(), "timeseries.1.csv.failed");
+    EXPECT_EQ(chain.files[1].records, issues[0].records_kept);
+    EXPECT_EQ(DistinctRecords(chain), ref);
+  }
+  {
+    // The folder's fsync after the first rotation's rename fails once: the
+    // rename may not survive a power loss, the file itself is durable.
+    const fs::path d = dir_ / "folder";
+    fs::create_directories(d);
+    LogPolicy p = Sync1();
+    p.rotate_bytes = 10000;
+    FlakyDisk::Reset();
+    FlakyDisk::fsync_fail_file = d.filename().string();
+    FlakyDisk::fsync_fail_max = 1;
+    SetFileOpsForTesting(&FlakyDisk::Ops());
+    CsvStream csv(d / "timeseries.csv", kHeader, p);
+    for (int i = 0; i < kRows; ++i) WriteRow(csv, i);
+    csv.Commit();
+    SetFileOpsForTesting(nullptr);
+    EXPECT_EQ(FlakyDisk::fsync_failures, 1);
+    const std::vector<LogIssue> issues = csv.issues();
+    ASSERT_EQ(issues.size(), 1u);
+    EXPECT_EQ(issues[0].cause, log_cause::kFsyncError);
+    EXPECT_EQ(issues[0].op, "fsync_folder");
+    EXPECT_EQ(issues[0].file, "timeseries.csv");
+    EXPECT_EQ(issues[0].kept_as, "timeseries.csv");
+    EXPECT_EQ(issues[0].replacement, "timeseries.1.csv");
+    EXPECT_EQ(issues[0].records_lost, 0u);
+    const LogChainReport chain = ReadLogChain(d, "timeseries.csv");
+    EXPECT_TRUE(chain.Consistent()) << FormatRunLogCheck(CheckRunLogs(d));
+    EXPECT_EQ(chain.failed_files(), 0u);
+    EXPECT_EQ(DistinctRecords(chain), ref);
+  }
+}
 
 TEST_F(Rotation, AStreamWithNoUsableFileTriesANewOneAtTheNextRotation) {
   // Every file creation fails for a while (a full disk), then works again.
