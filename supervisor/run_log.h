@@ -225,7 +225,8 @@ class CsvStream {
   /// rotates in the caller. A file with no record yet is not rotated (no
   /// empty files). A stream left with no usable file (T32, every replacement
   /// failed) tries a new file here, with a new replacement budget. No-op
-  /// after Commit() or Abort(). Never throws for I/O.
+  /// after Commit() or Abort(). Never throws for I/O. Called from the thread
+  /// that ends the rows (its place among them is the order of the calls).
   void Rotate();
   size_t rows() const { return rows_; }
   /// A snapshot (thread-safe).
