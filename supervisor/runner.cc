@@ -205,7 +205,7 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
     const StepOutput so = loop.Step(t, dt, sc.setpoint_c.At(t), fm.m, truth, std::nullopt, present);
     if (opt.on_step)
       opt.on_step({t, &so, plant->valve().u_min_kg_s, plant->valve().u_max_kg_s, sup.tuner_ids().size(),
-                   loop.estimator_output().detector.statistic});
+                   loop.estimator_output().detector.statistic, &fm.m, &present, sc.setpoint_c.At(t)});
     const plant::IntegratorStatus st = plant->Advance(so.u_kg_s, InputsAt(sc, t), dt);
     if (!st.ok()) {
       std::ostringstream os;
@@ -213,6 +213,10 @@ RunResult RunScenario(const scenarios::Scenario& sc, const RunOptions& opt) {
       throw std::runtime_error(os.str());  // the loop's streams delete their partial files
     }
     if (opt.progress && ((k + 1) % kProgressSteps == 0 || k + 1 == n)) opt.progress(k + 1, n);
+    if (opt.stop && k + 1 < n && opt.stop()) {
+      res.steps = k + 1;  // ended early: the KPIs and logs are of the steps done
+      break;
+    }
   }
   loop.Finish(res);
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();

@@ -6,6 +6,7 @@
 /// with timeseries.csv, events.csv and kpis.json written atomically to the
 /// output folder (supervisor/run_log.h).
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -17,6 +18,7 @@
 #include "estimators/input_quality.h"
 #include "estimators/outlet_substitute.h"
 #include "plant/plant.h"
+#include "plant/sensors.h"
 #include "scenarios/scenario.h"
 #include "supervisor/kpis.h"
 #include "supervisor/supervisor.h"
@@ -30,6 +32,13 @@ struct StepTrace {
   double u_min_kg_s{0.0}, u_max_kg_s{0.0};  ///< the valve's command range [kg/s]
   size_t tuners{0};                          ///< number of tuners in the supervisor
   double detector_statistic{0.0};            ///< the leak detector's statistic after the step
+  /// What the loop was given this step (hrsg serve publishes it, live/serve.h):
+  /// the sampled measurements (sensor noise and the scenario's sensor faults
+  /// included, as timeseries.csv logs them), which channels had a sample, and
+  /// the setpoint [degC].
+  const plant::Measurements* measurements{nullptr};
+  const std::array<bool, estimators::kChannelCount>* present{nullptr};  ///< ControlLoop's InputPresence
+  double setpoint_c{0.0};
 };
 
 struct RunOptions {
@@ -56,6 +65,11 @@ struct RunOptions {
   /// fault_injection.h) after they are built; `on_step` sees every step.
   std::function<void(std::vector<TunerEntry>&)> wrap_tuners;
   std::function<void(const StepTrace&)> on_step;
+  /// Asked after each step (after on_step and the plant's advance): true ends
+  /// the run there, as if the scenario ended (the logs, kpis.json and the
+  /// manifest committed; RunResult::steps counts the steps done). hrsg serve's
+  /// SIGINT/SIGTERM. Not in the manifest. Empty: the whole scenario runs.
+  std::function<bool()> stop;
   /// Progress of the run (the CLI's stderr line; not in the manifest):
   /// called with (steps done, steps in all) every kProgressSteps steps and
   /// after the last.
