@@ -15,6 +15,7 @@ add_executable(hrsg
   cmd_log_check.cc
   cmd_campaign.cc
   cmd_tune_pi.cc
+  cmd_serve.cc
   model_options.cc
 )
-target_link_libraries(hrsg PRIVATE hrsg::studies CLI11::CLI11 hrsg_warnings)
+target_link_libraries(hrsg PRIVATE hrsg::studies hrsg::live CLI11::CLI11 hrsg_warnings)

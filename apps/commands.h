@@ -24,6 +24,7 @@ void RegisterRerun(CLI::App& app);
 void RegisterLogCheck(CLI::App& app);
 void RegisterCampaign(CLI::App& app);
 void RegisterTunePi(CLI::App& app);
+void RegisterServe(CLI::App& app);
 
 /// `--highlight POLICIES` of report and compare (cmd_report.cc):
 /// studies::ReportOptions::highlight.

@@ -20,5 +20,6 @@ int main(int argc, char** argv) {
   hrsg::apps::RegisterLogCheck(app);
   hrsg::apps::RegisterCampaign(app);
   hrsg::apps::RegisterTunePi(app);
+  hrsg::apps::RegisterServe(app);
   return hrsg::apps::RunCommandLine(app, argc, argv);
 }
