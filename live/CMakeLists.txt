@@ -7,6 +7,8 @@ pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET GLOBAL libmodbus)  # GLOBAL: t
 hrsg_add_library(live
   registers.cc
   tag_map.cc
+  modbus_server.cc  # hrsg serve: the read-only Modbus TCP server
+  serve.cc          # hrsg serve: the scenario run published over Modbus
 )
 target_link_libraries(hrsg_live
   PUBLIC hrsg::supervisor

@@ -5,3 +5,6 @@ hrsg_add_test(registers_test SOURCES registers_test.cc LIBS hrsg::live LABELS un
 # The pymodbus test server (modbus_test_server.py) the live tests share.
 hrsg_add_test(modbus_server_test SOURCES modbus_server_test.cc
   LIBS hrsg::test_support hrsg::live PkgConfig::MODBUS LABELS integration)
+# hrsg serve's Modbus server, served tag map and stop (live/modbus_server.h,
+# live/serve.h), with a libmodbus client in the test.
+hrsg_add_test(serve_test SOURCES serve_test.cc LIBS hrsg::live hrsg::test_support PkgConfig::MODBUS LABELS unit)
