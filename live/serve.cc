@@ -64,6 +64,16 @@ void SleepUntil(Clock::time_point until, const std::atomic<bool>* stop) {
   }
 }
 
+/// The folder `path` is to be written in (the tag map may go into OUT, which
+/// the run creates only later). @throws std::runtime_error naming it.
+void CreateParent(const std::string& path) {
+  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  if (parent.empty()) return;
+  std::error_code ec;
+  std::filesystem::create_directories(parent, ec);
+  if (ec) throw std::runtime_error("cannot create " + parent.string() + ": " + ec.message());
+}
+
 void RemoveQuietly(const std::string& path) {
   if (path.empty()) return;
   std::error_code ec;
@@ -159,6 +169,7 @@ ServeResult RunServe(const scenarios::Scenario& sc, const ServeOptions& options)
   int registers = 0;
   for (const auto& [role, tag] : map.tags) registers = std::max(registers, tag.address + tag.RegisterCount());
   // The map first, so that a client that finds the port also finds the map.
+  CreateParent(options.tags_out);
   supervisor::WriteFileAtomically(options.tags_out, FormatTagMap(map));
 
   ServeResult res;
@@ -175,8 +186,10 @@ ServeResult RunServe(const scenarios::Scenario& sc, const ServeOptions& options)
   }
   res.port = server->port();
   try {
-    if (!options.port_file.empty())
+    if (!options.port_file.empty()) {
+      CreateParent(options.port_file);
       supervisor::WriteFileAtomically(options.port_file, std::to_string(res.port) + "\n");
+    }
     if (options.on_listening) options.on_listening(res.port);
     if (options.wait_for_client) server->WaitForConnections(1, options.stop);
 

@@ -38,3 +38,7 @@ hrsg_test_cost(replay_memory_test COST 300 TESTS ReplayMemory.ThirtyDaysFromStan
 # memory swamps: the 2-hour one `external` (the 30-day one is `slow`), so the
 # sanitized pass leaves both out.
 hrsg_label_tests(replay_memory_test LABEL external TESTS ReplayMemory.TwoHoursFromStandardInputStayUnderTheBound)
+# hrsg serve (issue 23 item 6; docs/live.md "hrsg serve"): the served run is
+# hrsg run's, a libmodbus client reads its samples in order; a few seconds.
+hrsg_add_test(serve_cli_test SOURCES serve_cli_test.cc RUNS_CLI LIBS hrsg::test_support hrsg::live PkgConfig::MODBUS
+  LABELS integration)
