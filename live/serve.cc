@@ -220,7 +220,9 @@ ServeResult RunServe(const scenarios::Scenario& sc, const ServeOptions& options)
       SleepUntil(t0 + std::chrono::duration_cast<Clock::duration>(period * static_cast<double>(k + 1)), options.stop);
     };
     run.stop = [stop = options.stop] { return stop != nullptr && stop->load(); };
-    if (options.stop == nullptr || !options.stop->load()) res.run = supervisor::RunScenario(sc, run);
+    if (options.stop != nullptr && options.stop->load())  // while waiting for a client: nothing ran
+      throw std::runtime_error("serve: stopped before the first step; nothing was run");
+    res.run = supervisor::RunScenario(sc, run);
     res.interrupted = res.run.steps < sc.steps();
     if (!res.interrupted)
       SleepUntil(Clock::now() + std::chrono::duration_cast<Clock::duration>(Seconds(options.linger_s)), options.stop);

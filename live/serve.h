@@ -98,8 +98,10 @@ struct ServeResult {
 
 /// Runs the scenario served over Modbus (see the file comment).
 /// @throws std::runtime_error if the tag map cannot be written or the
-///   address cannot be bound (nothing run then), and whatever RunScenario
-///   throws; std::invalid_argument for a speed below 1 or a negative linger.
+///   address cannot be bound, or `stop` came before the first step (while
+///   waiting for a client): nothing run then, and the tag map and port file
+///   removed; whatever RunScenario throws (the same removal);
+///   std::invalid_argument for a speed below 1 or a negative linger.
 ServeResult RunServe(const scenarios::Scenario& scenario, const ServeOptions& options);
 
 /// What RunServe writes into the run folder: the run's outputs.

@@ -380,6 +380,34 @@ TEST(RunServe, AStopMidwayEndsAfterThatStepWithTheLogsCommitted) {
   EXPECT_NO_THROW(ParseTagMap((dir / "tags.toml").string()));
 }
 
+TEST(RunServe, AStopWhileWaitingForAClientRunsNothingAndLeavesNoMap) {
+  test_support::ScratchDir dir("serve_stop_waiting");
+  std::atomic<bool> stop{false};
+  ServeOptions o;
+  o.run.out_dir = (dir / "out").string();
+  o.tags_out = (dir / "tags.toml").string();
+  o.port_file = (dir / "port").string();
+  o.wait_for_client = true;
+  o.stop = &stop;
+  bool listened = false;
+  o.on_listening = [&](int) { listened = true; };
+  std::thread stopper([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    stop.store(true);
+  });
+  try {
+    RunServe(ShortScenario(), o);
+    ADD_FAILURE() << "a stop before the first step ran the scenario";
+  } catch (const std::runtime_error& e) {
+    EXPECT_TRUE(Has(e.what(), "nothing was run")) << e.what();
+  }
+  stopper.join();
+  EXPECT_TRUE(listened);
+  EXPECT_FALSE(std::filesystem::exists(dir / "tags.toml"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "port"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "out" / "timeseries.csv"));
+}
+
 TEST(RunServe, AnAddressInUseLeavesNoTagMapAndRunsNothing) {
   test_support::ScratchDir dir("serve_in_use");
   ModbusServerOptions taken;
