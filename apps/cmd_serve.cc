@@ -119,7 +119,9 @@ void RegisterServe(CLI::App& app) {
       ->check(Number(0.0, 86400.0, "s"))
       ->capture_default_str();
   cmd->add_flag("--wait-client", args->wait_client,
-                "Start the scenario only once a client has connected (it then reads every sample)");
+                "Publish sample 0, then wait for a client's first read (--port-file is written in between): "
+                "the periods' middles are that read + k dt/N, so a client polling then and every dt/N after "
+                "reads every sample");
   cmd->add_flag("--force", args->force, ForceHelp("serve"));
   cmd->add_flag("--quiet", args->quiet, "No progress lines on stderr (errors and warnings still print)");
   auto models = std::make_shared<ModelOptions>();

@@ -131,15 +131,14 @@ ModbusServerCounts ModbusServer::counts() const {
   return counts_;
 }
 
-bool ModbusServer::WaitForConnections(long n, const std::atomic<bool>* stop) const {
-  while (true) {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      if (counts_.connections >= n) return true;
-    }
-    if (stop != nullptr && stop->load()) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+std::optional<std::chrono::steady_clock::time_point> ModbusServer::WaitForRead(const std::atomic<bool>* stop) const {
+  std::unique_lock<std::mutex> lock(mutex_);
+  const long before = counts_.reads_answered;
+  while (counts_.reads_answered == before) {
+    if (stop != nullptr && stop->load()) return std::nullopt;
+    read_answered_.wait_for(lock, std::chrono::milliseconds(20));
   }
+  return last_read_;
 }
 
 void ModbusServer::Serve() {
@@ -192,6 +191,7 @@ bool ModbusServer::Answer(int fd) {
   const int n = modbus_receive(ctx_->ctx, query);
   if (n == 0) return true;   // a request libmodbus ignored: keep the connection
   if (n < 0) return false;   // closed, timed out mid-request or not Modbus: drop it
+  const auto received = std::chrono::steady_clock::now();
   const int fc = query[modbus_get_header_length(ctx_->ctx)];
   const bool read = fc == 0x03 || fc == 0x04;
   {
@@ -199,6 +199,7 @@ bool ModbusServer::Answer(int fd) {
     ++counts_.requests_by_function[fc];
     if (read) {
       ++counts_.reads_answered;
+      last_read_ = received;
       if (copied_ != published_) {  // the newest whole sample, copied under the lock
         std::copy(staged_holding_.begin(), staged_holding_.end(), ctx_->map->tab_registers);
         std::copy(staged_input_.begin(), staged_input_.end(), ctx_->map->tab_input_registers);
@@ -211,6 +212,7 @@ bool ModbusServer::Answer(int fd) {
   // Only the two reads reach modbus_reply, which would also serve writes.
   const int sent = read ? modbus_reply(ctx_->ctx, query, n, ctx_->map)
                         : modbus_reply_exception(ctx_->ctx, query, MODBUS_EXCEPTION_ILLEGAL_FUNCTION);
+  if (read) read_answered_.notify_all();
   return sent >= 0;
 }
 

@@ -17,10 +17,13 @@
 /// reply), so the simulation never waits for a client.
 
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <span>
 #include <string>
 #include <thread>
@@ -80,9 +83,10 @@ class ModbusServer {
   void Publish(std::span<const std::uint16_t> holding, std::span<const std::uint16_t> input);
 
   ModbusServerCounts counts() const;
-  /// Blocks until at least `n` connections have been accepted since the
-  /// start, or `stop` becomes true (checked every 20 ms). True if they were.
-  bool WaitForConnections(long n, const std::atomic<bool>* stop) const;
+  /// Blocks until a read (0x03/0x04) is answered after this call's start,
+  /// or `stop` becomes true (checked every 20 ms). The steady-clock time the
+  /// read was received at, or nullopt if stopped.
+  std::optional<std::chrono::steady_clock::time_point> WaitForRead(const std::atomic<bool>* stop) const;
 
  private:
   void Serve();
@@ -104,6 +108,8 @@ class ModbusServer {
   std::uint64_t published_{0};  // Publish calls; the server copies staged_* when it changed
   std::uint64_t copied_{0};     // server thread only
   ModbusServerCounts counts_;
+  std::chrono::steady_clock::time_point last_read_{};  // when the newest read was received
+  mutable std::condition_variable read_answered_;      // notified after each read
 
   std::atomic<bool> stopping_{false};
   std::thread thread_;

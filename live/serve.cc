@@ -185,13 +185,19 @@ ServeResult RunServe(const scenarios::Scenario& sc, const ServeOptions& options)
     throw;
   }
   res.port = server->port();
+  // Until sample 0: every register "no value" (NaN, or the integer type's
+  // extreme), never zeros that would read as a sample at t = 0.
+  server->Publish(EncodeSample(map, {}), {});
   try {
-    if (!options.port_file.empty()) {
+    auto write_port_file = [&] {
+      if (options.port_file.empty()) return;
       CreateParent(options.port_file);
       supervisor::WriteFileAtomically(options.port_file, std::to_string(res.port) + "\n");
-    }
+    };
+    // --wait-client: the port file once sample 0 is there, so that a client
+    // that waits for the file never reads the registers before it.
+    if (!options.wait_for_client) write_port_file();
     if (options.on_listening) options.on_listening(res.port);
-    if (options.wait_for_client) server->WaitForConnections(1, options.stop);
 
     const std::vector<std::uint16_t> no_input;
     const Seconds period(sc.dt_s / options.speed);
@@ -209,19 +215,29 @@ ServeResult RunServe(const scenarios::Scenario& sc, const ServeOptions& options)
                                                  {"u", s.out->u_kg_s},
                                                  {"r", s.setpoint_c}};
       const std::vector<std::uint16_t> regs = EncodeSample(map, values);
-      const Clock::time_point now = Clock::now();
+      Clock::time_point now = Clock::now();
       server->Publish(regs, no_input);
       const long k = res.periods++;
-      if (k == 0) t0 = now;
+      if (k == 0 && options.wait_for_client) {
+        // Sample 0 is there before the client's first read; the grid is
+        // placed so that the middle of period k is that read + k P: a client
+        // that polls then and every P after reads each sample once.
+        write_port_file();
+        const auto first_read = server->WaitForRead(options.stop);
+        if (!first_read) return;  // stopped: run.stop ends the run after this step
+        now = Clock::now();
+        t0 = *first_read - std::chrono::duration_cast<Clock::duration>(period * 0.5);
+      } else if (k == 0) {
+        t0 = now;
+      }
       const auto start = t0 + std::chrono::duration_cast<Clock::duration>(period * static_cast<double>(k));
-      const double late_s = Seconds(now - start).count();
+      // Sample 0 of --wait-client was there before the grid: never late.
+      const double late_s = k == 0 && options.wait_for_client ? 0.0 : Seconds(now - start).count();
       res.max_late_s = std::max(res.max_late_s, late_s);
       if (late_s > 0.5 * period.count()) ++res.late_periods;
       SleepUntil(t0 + std::chrono::duration_cast<Clock::duration>(period * static_cast<double>(k + 1)), options.stop);
     };
     run.stop = [stop = options.stop] { return stop != nullptr && stop->load(); };
-    if (options.stop != nullptr && options.stop->load())  // while waiting for a client: nothing ran
-      throw std::runtime_error("serve: stopped before the first step; nothing was run");
     res.run = supervisor::RunScenario(sc, run);
     res.interrupted = res.run.steps < sc.steps();
     if (!res.interrupted)

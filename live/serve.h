@@ -72,12 +72,18 @@ struct ServeOptions {
   double speed{1.0};
   ServeRegisterType register_type{ServeRegisterType::kFloat32};
   std::string tags_out;    ///< the tag map's path (written before listening); required
-  std::string port_file;   ///< empty: none; else the bound port and a newline, written once listening
+  /// Empty: none; else the bound port and a newline, written once listening
+  /// (with wait_for_client: once sample 0 is published).
+  std::string port_file;
   /// After the scenario ends: keep serving the last sample this long [s,
   /// wall], so that a client can read the end. 0: stop at once.
   double linger_s{0.0};
-  /// Wait until a client has connected before the first step (`--wait-client`):
-  /// a HIL test then reads every sample from the first one.
+  /// `--wait-client`: sample 0 is published (then the port file written),
+  /// the run waits for the first read after it, and the period grid is
+  /// placed so that the middle of period k is that read's time + k P (t0 =
+  /// first read - P/2): a client that polls on connecting and every P after
+  /// (hrsg shadow) reads each sample once, from sample 0. A stop while
+  /// waiting ends the run after step 0 (interrupted, nothing served).
   bool wait_for_client{false};
   /// Set (by a signal handler) to stop: the run ends after the current step
   /// with its logs committed, lingering is cut short. May be null.
@@ -98,9 +104,8 @@ struct ServeResult {
 
 /// Runs the scenario served over Modbus (see the file comment).
 /// @throws std::runtime_error if the tag map cannot be written or the
-///   address cannot be bound, or `stop` came before the first step (while
-///   waiting for a client): nothing run then, and the tag map and port file
-///   removed; whatever RunScenario throws (the same removal);
+///   address cannot be bound (nothing run then, and the tag map removed);
+///   whatever RunScenario throws (the tag map and port file removed);
 ///   std::invalid_argument for a speed below 1 or a negative linger.
 ServeResult RunServe(const scenarios::Scenario& scenario, const ServeOptions& options);
 

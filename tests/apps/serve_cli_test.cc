@@ -121,18 +121,13 @@ TEST_F(ServeCli, ItsRunFolderIsRunsAndAClientPollingMidPeriodReadsEverySampleInO
     EXPECT_EQ(modbus_read_registers(ctx, 0, n, regs.data()), n) << modbus_strerror(errno);
     return Decode(map, regs);
   };
-  // Sample 0: the outlet temperature in its range (every register is 0 before).
-  const auto give_up = Clock::now() + std::chrono::seconds(10);
-  Read first = poll();
-  while (!(first.by_role["y"] >= 250.0) && Clock::now() < give_up) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    first = poll();
-  }
+  // --wait-client: the port file comes once sample 0 is published, and the
+  // middle of period k is the first read + k P: poll now and every P after.
   const Clock::time_point c0 = Clock::now();
-  std::vector<Read> reads{first};
-  for (int k = 1; k < 60; ++k) {  // the middle of period k, on the client's clock
-    std::this_thread::sleep_until(c0 + std::chrono::duration_cast<Clock::duration>(
-                                           std::chrono::duration<double>((k + 0.5) * kPeriodS)));
+  std::vector<Read> reads{poll()};
+  for (int k = 1; k < 60; ++k) {
+    std::this_thread::sleep_until(
+        c0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(k * kPeriodS)));
     reads.push_back(poll());
   }
   // The register after the map's last is not served: the map is the table.

@@ -380,32 +380,53 @@ TEST(RunServe, AStopMidwayEndsAfterThatStepWithTheLogsCommitted) {
   EXPECT_NO_THROW(ParseTagMap((dir / "tags.toml").string()));
 }
 
-TEST(RunServe, AStopWhileWaitingForAClientRunsNothingAndLeavesNoMap) {
+TEST(RunServe, BeforeSampleZeroEveryRegisterReadsAsNoValueNotAsASampleAtTimeZero) {
+  test_support::ScratchDir dir("serve_before_zero");
+  for (const ServeRegisterType type : {ServeRegisterType::kFloat32, ServeRegisterType::kInt16}) {
+    SCOPED_TRACE(ToString(type));
+    ServeOptions o;
+    o.run.out_dir = (dir / "out").string();
+    o.tags_out = (dir / "tags.toml").string();
+    o.register_type = type;
+    o.speed = 1000.0;
+    const TagMap map = ServeTagMap(type, ShortScenario(10.0), o.tags_out);
+    int port = 0;
+    o.on_listening = [&](int p) { port = p; };
+    std::vector<std::uint16_t> before;
+    o.run.on_step = [&](const supervisor::StepTrace& s) {
+      if (s.t_s != 0.0) return;  // called before serve publishes the step's sample
+      Client c(port);
+      before = c.Read(RegisterTable::kHolding, 0, RegisterCount(map));
+    };
+    RunServe(ShortScenario(10.0), o);
+    ASSERT_EQ(static_cast<int>(before.size()), RegisterCount(map));
+    for (const auto& [role, tag] : map.tags) {
+      const double v = DecodeTag(tag, std::span(before).subspan(static_cast<size_t>(tag.address),
+                                                                static_cast<size_t>(tag.RegisterCount())));
+      EXPECT_FALSE(std::isfinite(v) && v >= tag.min && v <= tag.max) << role << " = " << v;
+    }
+  }
+}
+
+TEST(RunServe, AStopWhileWaitingForAClientEndsTheRunAfterSampleZero) {
   test_support::ScratchDir dir("serve_stop_waiting");
   std::atomic<bool> stop{false};
   ServeOptions o;
   o.run.out_dir = (dir / "out").string();
   o.tags_out = (dir / "tags.toml").string();
-  o.port_file = (dir / "port").string();
   o.wait_for_client = true;
   o.stop = &stop;
-  bool listened = false;
-  o.on_listening = [&](int) { listened = true; };
   std::thread stopper([&] {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
     stop.store(true);
   });
-  try {
-    RunServe(ShortScenario(), o);
-    ADD_FAILURE() << "a stop before the first step ran the scenario";
-  } catch (const std::runtime_error& e) {
-    EXPECT_TRUE(Has(e.what(), "nothing was run")) << e.what();
-  }
+  const ServeResult r = RunServe(ShortScenario(), o);
   stopper.join();
-  EXPECT_TRUE(listened);
-  EXPECT_FALSE(std::filesystem::exists(dir / "tags.toml"));
-  EXPECT_FALSE(std::filesystem::exists(dir / "port"));
-  EXPECT_FALSE(std::filesystem::exists(dir / "out" / "timeseries.csv"));
+  EXPECT_TRUE(r.interrupted);
+  EXPECT_EQ(r.run.steps, 1);
+  EXPECT_EQ(r.counts.connections, 0);
+  EXPECT_EQ(test_support::ReadCsv(dir / "out" / "timeseries.csv").rows.size(), 1U);
+  EXPECT_TRUE(std::filesystem::exists(dir / "out" / "kpis.json"));
 }
 
 TEST(RunServe, AnAddressInUseLeavesNoTagMapAndRunsNothing) {
