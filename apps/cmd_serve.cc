@@ -77,6 +77,7 @@ void RegisterServe(CLI::App& app) {
     double speed{1.0};
     double linger_s{0.0};
     bool wait_client{false};
+    bool lockstep{false};
     bool force{false};
     bool quiet{false};
   };
@@ -122,6 +123,9 @@ void RegisterServe(CLI::App& app) {
                 "Publish sample 0, then wait for a client's first read (--port-file is written in between): "
                 "the periods' middles are that read + k dt/N, so a client polling then and every dt/N after "
                 "reads every sample");
+  cmd->add_flag("--lockstep", args->lockstep,
+                "One step per read, for one client (hrsg shadow --speed 0): each read gets the next sample, "
+                "whatever the timing; --speed is not used");
   cmd->add_flag("--force", args->force, ForceHelp("serve"));
   cmd->add_flag("--quiet", args->quiet, "No progress lines on stderr (errors and warnings still print)");
   auto models = std::make_shared<ModelOptions>();
@@ -153,6 +157,7 @@ void RegisterServe(CLI::App& app) {
     opt.port_file = args->port_file;
     opt.linger_s = args->linger_s;
     opt.wait_for_client = args->wait_client;
+    opt.lockstep = args->lockstep;
     opt.stop = &g_stop;
     const auto progress = studies::StderrProgress("serve", "steps", args->quiet);
     opt.on_listening = [&](int port) {

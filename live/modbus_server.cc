@@ -77,6 +77,9 @@ ModbusServer::ModbusServer(const ModbusServerOptions& options) : options_(option
   std::uint32_t sec = 0, usec = 0;
   SplitSeconds(options_.byte_timeout_s, sec, usec);
   modbus_set_byte_timeout(ctx_->ctx, sec, usec);
+  lockstep_ = options_.lockstep;
+  if (options_.lockstep && !(options_.lockstep_timeout_s > 0.0))
+    throw std::invalid_argument("ModbusServer: lockstep_timeout_s must be > 0");
   ctx_->map = modbus_mapping_new_start_address(0, 0, 0, 0, 0, static_cast<unsigned>(options_.holding_registers), 0,
                                                static_cast<unsigned>(options_.input_registers));
   if (ctx_->map == nullptr) throw std::runtime_error(std::string("ModbusServer: ") + modbus_strerror(errno));
@@ -114,16 +117,40 @@ ModbusServer::~ModbusServer() {
   if (ctx_->ctx != nullptr) modbus_set_socket(ctx_->ctx, -1);
 }
 
-void ModbusServer::Publish(std::span<const std::uint16_t> holding, std::span<const std::uint16_t> input) {
+std::uint64_t ModbusServer::Publish(std::span<const std::uint16_t> holding, std::span<const std::uint16_t> input,
+                                    bool fresh) {
   if (holding.size() != staged_holding_.size() || input.size() != staged_input_.size())
     throw std::invalid_argument("ModbusServer::Publish: " + std::to_string(holding.size()) + " holding and " +
                                 std::to_string(input.size()) + " input registers given, the tables hold " +
                                 std::to_string(staged_holding_.size()) + " and " +
                                 std::to_string(staged_input_.size()));
-  std::lock_guard<std::mutex> lock(mutex_);
-  std::copy(holding.begin(), holding.end(), staged_holding_.begin());
-  std::copy(input.begin(), input.end(), staged_input_.begin());
-  ++published_;
+  std::uint64_t number = 0;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::copy(holding.begin(), holding.end(), staged_holding_.begin());
+    std::copy(input.begin(), input.end(), staged_input_.begin());
+    number = ++published_;
+    if (!fresh) answered_ = published_;  // nothing to read once
+  }
+  published_cv_.notify_all();
+  return number;
+}
+
+bool ModbusServer::WaitUntilRead(std::uint64_t number, const std::atomic<bool>* stop) const {
+  std::unique_lock<std::mutex> lock(mutex_);
+  while (answered_ < number) {
+    if (stop != nullptr && stop->load()) return false;
+    read_answered_.wait_for(lock, std::chrono::milliseconds(20));
+  }
+  return true;
+}
+
+void ModbusServer::EndLockstep() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    lockstep_ = false;
+  }
+  published_cv_.notify_all();
 }
 
 ModbusServerCounts ModbusServer::counts() const {
@@ -195,9 +222,15 @@ bool ModbusServer::Answer(int fd) {
   const int fc = query[modbus_get_header_length(ctx_->ctx)];
   const bool read = fc == 0x03 || fc == 0x04;
   {
-    std::lock_guard<std::mutex> lock(mutex_);
+    std::unique_lock<std::mutex> lock(mutex_);
     ++counts_.requests_by_function[fc];
     if (read) {
+      // Lock-step: a sample is read once; wait for the next (bounded).
+      const auto give_up = received + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                          std::chrono::duration<double>(options_.lockstep_timeout_s));
+      while (lockstep_ && answered_ >= published_ && !stopping_.load() &&
+             std::chrono::steady_clock::now() < give_up)
+        published_cv_.wait_for(lock, std::chrono::milliseconds(20));
       ++counts_.reads_answered;
       last_read_ = received;
       if (copied_ != published_) {  // the newest whole sample, copied under the lock
@@ -205,6 +238,7 @@ bool ModbusServer::Answer(int fd) {
         std::copy(staged_input_.begin(), staged_input_.end(), ctx_->map->tab_input_registers);
         copied_ = published_;
       }
+      answered_ = std::max(answered_, copied_);
     } else {
       ++counts_.refused_functions;
     }

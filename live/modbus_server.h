@@ -45,6 +45,14 @@ struct ModbusServerOptions {
   /// client that stops mid-request is dropped after it (libmodbus's byte
   /// timeout). 0.5 s: libmodbus's default.
   double byte_timeout_s{0.5};
+  /// Lock-step (`hrsg serve --lockstep`, one reader): each read is answered
+  /// with a sample no earlier read was answered with; a read that finds the
+  /// newest sample already read waits for the next Publish (up to
+  /// lockstep_timeout_s, then it is answered with the old one). Off: every
+  /// read gets the newest sample at once.
+  bool lockstep{false};
+  /// 10 s: far above a step's cost (ms), so it acts only if the owner died.
+  double lockstep_timeout_s{10.0};
 };
 
 /// What the server has seen (counters since it started).
@@ -79,8 +87,17 @@ class ModbusServer {
   const std::string& address() const { return options_.address; }
 
   /// Replaces both tables at once with `holding` and `input` (each exactly
-  /// the size given at construction). @throws std::invalid_argument if not.
-  void Publish(std::span<const std::uint16_t> holding, std::span<const std::uint16_t> input);
+  /// the size given at construction) and returns the sample's number (1,
+  /// 2, ...). `fresh` false: the values are no sample (a placeholder before
+  /// the first one), which a lock-step read does not wait for nor count.
+  /// @throws std::invalid_argument if a size differs.
+  std::uint64_t Publish(std::span<const std::uint16_t> holding, std::span<const std::uint16_t> input,
+                        bool fresh = true);
+  /// Blocks until a read has been answered with sample `number` or a later
+  /// one, or `stop` becomes true (checked every 20 ms); true if it was.
+  bool WaitUntilRead(std::uint64_t number, const std::atomic<bool>* stop) const;
+  /// Ends lock-step: waiting reads are answered at once, later ones too.
+  void EndLockstep();
 
   ModbusServerCounts counts() const;
   /// Blocks until a read (0x03/0x04) is answered after this call's start,
@@ -106,7 +123,10 @@ class ModbusServer {
   mutable std::mutex mutex_;  // guards staged_*, counts_, published_
   std::vector<std::uint16_t> staged_holding_, staged_input_;
   std::uint64_t published_{0};  // Publish calls; the server copies staged_* when it changed
-  std::uint64_t copied_{0};     // server thread only
+  std::uint64_t copied_{0};     // the sample in the mapping
+  std::uint64_t answered_{0};   // the newest sample a read was answered with (or the placeholder)
+  bool lockstep_{false};
+  std::condition_variable published_cv_;  // notified by Publish and EndLockstep
   ModbusServerCounts counts_;
   std::chrono::steady_clock::time_point last_read_{};  // when the newest read was received
   mutable std::condition_variable read_answered_;      // notified after each read

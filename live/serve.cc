@@ -179,6 +179,7 @@ ServeResult RunServe(const scenarios::Scenario& sc, const ServeOptions& options)
     so.address = options.bind_address;
     so.port = options.port;
     so.holding_registers = registers;
+    so.lockstep = options.lockstep;
     server = std::make_unique<ModbusServer>(so);
   } catch (...) {
     RemoveQuietly(options.tags_out);  // no map of a unit that is not served
@@ -187,7 +188,7 @@ ServeResult RunServe(const scenarios::Scenario& sc, const ServeOptions& options)
   res.port = server->port();
   // Until sample 0: every register "no value" (NaN, or the integer type's
   // extreme), never zeros that would read as a sample at t = 0.
-  server->Publish(EncodeSample(map, {}), {});
+  server->Publish(EncodeSample(map, {}), {}, /*fresh=*/false);
   try {
     auto write_port_file = [&] {
       if (options.port_file.empty()) return;
@@ -196,7 +197,8 @@ ServeResult RunServe(const scenarios::Scenario& sc, const ServeOptions& options)
     };
     // --wait-client: the port file once sample 0 is there, so that a client
     // that waits for the file never reads the registers before it.
-    if (!options.wait_for_client) write_port_file();
+    const bool port_after_sample_0 = options.wait_for_client || options.lockstep;
+    if (!port_after_sample_0) write_port_file();
     if (options.on_listening) options.on_listening(res.port);
 
     const std::vector<std::uint16_t> no_input;
@@ -216,8 +218,13 @@ ServeResult RunServe(const scenarios::Scenario& sc, const ServeOptions& options)
                                                  {"r", s.setpoint_c}};
       const std::vector<std::uint16_t> regs = EncodeSample(map, values);
       Clock::time_point now = Clock::now();
-      server->Publish(regs, no_input);
+      const std::uint64_t number = server->Publish(regs, no_input);
       const long k = res.periods++;
+      if (options.lockstep) {  // one step per read: no clock, nothing late
+        if (k == 0) write_port_file();
+        server->WaitUntilRead(number, options.stop);
+        return;
+      }
       if (k == 0 && options.wait_for_client) {
         // Sample 0 is there before the client's first read; the grid is
         // placed so that the middle of period k is that read + k P: a client
@@ -239,6 +246,7 @@ ServeResult RunServe(const scenarios::Scenario& sc, const ServeOptions& options)
     };
     run.stop = [stop = options.stop] { return stop != nullptr && stop->load(); };
     res.run = supervisor::RunScenario(sc, run);
+    server->EndLockstep();  // the last sample, lingering, to every read
     res.interrupted = res.run.steps < sc.steps();
     if (!res.interrupted)
       SleepUntil(Clock::now() + std::chrono::duration_cast<Clock::duration>(Seconds(options.linger_s)), options.stop);

@@ -85,6 +85,12 @@ struct ServeOptions {
   /// (hrsg shadow) reads each sample once, from sample 0. A stop while
   /// waiting ends the run after step 0 (interrupted, nothing served).
   bool wait_for_client{false};
+  /// `--lockstep` (one reader): each read is answered with the next sample
+  /// and the run advances one step per read (ModbusServerOptions::lockstep);
+  /// no clock, `speed` unused: a HIL test then reads every sample exactly
+  /// once however loaded the machine is. The port file comes once sample 0
+  /// is published. Lingering serves the last sample to every read.
+  bool lockstep{false};
   /// Set (by a signal handler) to stop: the run ends after the current step
   /// with its logs committed, lingering is cut short. May be null.
   const std::atomic<bool>* stop{nullptr};

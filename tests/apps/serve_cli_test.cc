@@ -181,6 +181,39 @@ TEST_F(ServeCli, ItsRunFolderIsRunsAndAClientPollingMidPeriodReadsEverySampleInO
   EXPECT_GE(advanced_by_one, 54) << "of 59 polls";
 }
 
+TEST_F(ServeCli, LockstepGivesOneClientEverySampleOnceHoweverFastItReads) {
+  const fs::path port_file = scratch_ / "port";
+  Background server("serve --scenario " + Quote(scratch_ / "short.toml") + " --modbus 127.0.0.1:0 --tags-out " +
+                        Quote(scratch_ / "tags.toml") + " --out " + Quote(scratch_ / "serve") + " --lockstep --port-file " +
+                        Quote(port_file) + " --quiet",
+                    scratch_.path());
+  const int port = WaitForPort(port_file);
+  ASSERT_GT(port, 0) << "no port file";
+  const live::TagMap map = live::ParseTagMap((scratch_ / "tags.toml").string());
+  const int n = RegisterCount(map);
+  modbus_t* ctx = modbus_new_tcp("127.0.0.1", port);
+  ASSERT_EQ(modbus_connect(ctx), 0);
+  std::vector<Read> reads;
+  std::vector<std::uint16_t> regs(static_cast<size_t>(n));
+  for (int k = 0; k < 60; ++k) {  // back to back: no clock on either side
+    ASSERT_EQ(modbus_read_registers(ctx, 0, n, regs.data()), n) << modbus_strerror(errno);
+    reads.push_back(Decode(map, regs));
+  }
+  modbus_close(ctx);
+  modbus_free(ctx);
+  const CliResult& served = server.Join();
+  ASSERT_EQ(served.exit_code, 0) << served.err;
+  EXPECT_TRUE(Has(served.out, "served 60 periods")) << served.out;
+  const test_support::Csv ts = test_support::ReadCsv(scratch_ / "serve" / "timeseries.csv");
+  ASSERT_EQ(ts.rows.size(), 60U);
+  for (const auto& [role, name] : RoleColumns()) {
+    const std::vector<double> want = ts.Numbers(name);
+    for (size_t k = 0; k < reads.size(); ++k)
+      EXPECT_LE(std::abs(reads[k].by_role.at(role) - want[k]), live::QuantisationError(map.tags.at(role), want[k]))
+          << role << " read " << k;
+  }
+}
+
 TEST_F(ServeCli, Int16RegistersServeTheLastSampleWhileLingering) {
   const fs::path port_file = scratch_ / "port";
   Background server("serve --scenario " + Quote(scratch_ / "short.toml") + " --modbus 127.0.0.1:0 --tags-out " +

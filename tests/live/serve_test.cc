@@ -14,6 +14,7 @@
 #include <cerrno>
 #include <cmath>
 #include <memory>
+#include <numeric>
 #include <thread>
 #include <vector>
 
@@ -274,6 +275,38 @@ TEST(ModbusServer, ServesSeveralClientsAtOnceAndNoReadSeesHalfASample) {
   }
   EXPECT_EQ(server.counts().connections, kClients);
   EXPECT_EQ(server.counts().reads_answered, kClients * kReads);
+}
+
+TEST(ModbusServer, LockstepAnswersEachSampleToExactlyOneReadInOrder) {
+  ModbusServerOptions o;
+  o.holding_registers = 4;
+  o.lockstep = true;
+  ModbusServer server(o);
+  server.Publish(std::vector<std::uint16_t>(4, 0xFFFF), {}, /*fresh=*/false);  // no sample yet
+  constexpr int kSamples = 50;
+  std::thread owner([&] {
+    for (std::uint16_t k = 1; k <= kSamples; ++k) {
+      const std::uint64_t number = server.Publish(std::vector<std::uint16_t>(4, k), {});
+      if (!server.WaitUntilRead(number, nullptr)) return;
+      // A slow step: the reader's next request arrives before the next sample.
+      if (k % 10 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    }
+  });
+  Client c(server.port());
+  ASSERT_TRUE(c.connected);
+  std::vector<std::uint16_t> seen;
+  for (int r = 0; r < kSamples; ++r) {  // back to back, as fast as the server answers
+    const auto regs = c.Read(RegisterTable::kHolding, 0, 4);
+    ASSERT_EQ(regs.size(), 4U);
+    seen.push_back(regs[0]);
+  }
+  owner.join();
+  std::vector<std::uint16_t> want(kSamples);
+  std::iota(want.begin(), want.end(), std::uint16_t{1});
+  EXPECT_EQ(seen, want);
+  // Ended: a read is answered at once with the last sample.
+  server.EndLockstep();
+  EXPECT_EQ(c.Read(RegisterTable::kHolding, 0, 4), std::vector<std::uint16_t>(4, kSamples));
 }
 
 TEST(ModbusServer, PortZeroGivesARealPortAndAPortInUseIsAClearError) {
