@@ -2,11 +2,15 @@
 # comparison, seed sweeps, fault-detection evaluation, fault campaigns and
 # nominal soaks with tuner fault injection, the closed-loop PI tuning) and the
 # HTML/SVG reports (docs/architecture.md). Built on hrsg::supervisor only.
+# Boost.Math (header-only, Debian libboost-dev): the chi-square, normal and
+# Poisson distributions of the false-alarm study (studies/false_alarm.cc).
+find_package(Boost 1.74 REQUIRED)
 hrsg_add_library(studies
   campaign.cc
   cells.cc
   compare.cc
   fault_injection.cc
+  false_alarm.cc
   fdi_eval.cc
   pi_tuning.cc
   progress.cc
@@ -17,4 +21,4 @@ hrsg_add_library(studies
 )
 target_link_libraries(hrsg_studies
   PUBLIC hrsg::supervisor
-  PRIVATE nlohmann_json::nlohmann_json NLopt::nlopt tomlplusplus::tomlplusplus OpenMP::OpenMP_CXX)
+  PRIVATE nlohmann_json::nlohmann_json Boost::headers NLopt::nlopt tomlplusplus::tomlplusplus OpenMP::OpenMP_CXX)

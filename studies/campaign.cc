@@ -479,6 +479,24 @@ std::string SoakDayJson(long d, const scenarios::Scenario& day, const AlarmRates
   return formats::DumpJson(j, 2);
 }
 
+namespace {
+
+/// The false-alarm study of a soak's days (studies/false_alarm.h): every day
+/// restarts the detector, so each contributes its length less the warm-up.
+FalseAlarmStudy SoakFalseAlarms(const std::vector<scenarios::Scenario>& days, long false_alarms,
+                                const estimators::LeakEstimatorConfig& detector) {
+  const double warmup_s = DetectorWarmupS(detector);
+  double simulated_s = 0.0, exposure_s = 0.0;
+  for (const auto& day : days) {
+    simulated_s += day.duration_s;
+    exposure_s += std::max(day.duration_s - warmup_s, 0.0);
+  }
+  return AnalyseFalseAlarms(simulated_s, exposure_s, false_alarms,
+                            detector.target_arl0_samples * detector.residual.dt_s);
+}
+
+}  // namespace
+
 SoakReport RunSoak(const SoakOptions& opt) {
   if (auto e = opt.Validate(); !e.empty()) throw std::invalid_argument("soak: " + e);
   supervisor::MakePolicy(opt.policy, supervisor::TunerIds());
@@ -534,7 +552,9 @@ SoakReport RunSoak(const SoakOptions& opt) {
     rep.invariants.Add(day.inv);
     rep.leak_alarms += day.false_alarms;
   }
-  rep.design_leak_alarms_per_day = 86400.0 / estimators::LeakEstimatorConfigFor(opt.plant).target_arl0_samples;
+  const estimators::LeakEstimatorConfig detector = estimators::LeakEstimatorConfigFor(opt.plant);
+  rep.design_leak_alarms_per_day = 86400.0 / detector.target_arl0_samples;
+  rep.false_alarm = SoakFalseAlarms(days, rep.leak_alarms, detector);
   rep.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   if (!opt.out_dir.empty()) {
     const std::filesystem::path out(opt.out_dir);
@@ -559,6 +579,7 @@ SoakReport RunSoak(const SoakOptions& opt) {
     j["invariant_violations"] = rep.invariants.violations();
     j["steps"] = rep.invariants.steps;
     j["rss_mib"] = rep.rss_mib;
+    j["false_alarm"] = FalseAlarmJson(rep.false_alarm);
     supervisor::WriteFileAtomically(out / "soak.json", formats::DumpJson(j, 2) + "\n");  // T37
     supervisor::WriteFileAtomically(out / "soak.md", SoakMarkdown(rep));
   }
@@ -583,6 +604,7 @@ std::string SoakMarkdown(const SoakReport& rep) {
   os << "| switch chattering episodes (>= 3 in 60 s) | " << a.switch_chattering << " | 0 (T18) |\n";
   os << "| steps with an invalid valve command | " << rep.invariants.invalid_u << " | 0 |\n";
   os << "| invariant violations | " << rep.invariants.violations() << " | 0 |\n";
+  if (rep.false_alarm.exposure_s > 0.0) os << "\n" << FalseAlarmLine(rep.false_alarm);
   if (!a.by_kind.empty()) {
     os << "\nAlarms by kind:";
     for (const auto& [k, v] : a.by_kind) os << " " << k << " " << v << ";";

@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "studies/false_alarm.h"
 #include "studies/fault_injection.h"
 #include "studies/progress.h"
 #include "supervisor/runner.h"
@@ -160,6 +161,10 @@ struct SoakReport {
   InvariantCounts invariants;
   long leak_alarms{0};        ///< false leak alarms (no leak is injected)
   double design_leak_alarms_per_day{0.0};
+  /// The false-alarm study of the leak detector over the soak's days
+  /// (studies/false_alarm.h): each day an independent restart, its exposure
+  /// the day less DetectorWarmupS; soak.json's `false_alarm`.
+  FalseAlarmStudy false_alarm;
   std::vector<double> rss_mib;  ///< after each day, in day order of completion
   double wall_time_s{0.0};
 };
