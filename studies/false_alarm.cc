@@ -95,7 +95,7 @@ double ExactExposureToResolveFactor(double target, double factor, double step, d
 double DetectorWarmupS(const estimators::LeakEstimatorConfig& config) {
   const estimators::ResidualConfig& r = config.residual;
   const double filter_samples = std::ceil(r.warmup_filter_taus * r.filter_tau_s / r.dt_s);
-  return (filter_samples + static_cast<double>(r.ar_order) + 1.0) * r.dt_s;
+  return (filter_samples + static_cast<double>(r.ar_order)) * r.dt_s;
 }
 
 FalseAlarmStudy AnalyseFalseAlarms(double simulated_s, double exposure_s, long alarms, double design_target_s,

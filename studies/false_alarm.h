@@ -88,9 +88,9 @@ double ExactExposureToResolveFactor(double target, double factor, double step, d
 
 /// The estimator's warm-up at a start [s]: the samples during which nothing
 /// feeds the CUSUM, ceil(warmup_filter_taus * filter_tau_s / dt_s) samples
-/// of the residual's filters, then ar_order samples of the whitening
-/// filter's history, then one (the first sample only initialises the
-/// filters): 106 s for the shipped 1 s configuration.
+/// of the residual's filters (the first sample, which initialises them,
+/// among them), then ar_order samples of the whitening filter's history:
+/// 80 + 24 = 104 s for the shipped 1 s configuration.
 double DetectorWarmupS(const estimators::LeakEstimatorConfig& config);
 
 /// The result of a false-alarm study.

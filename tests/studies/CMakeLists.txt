@@ -28,3 +28,6 @@ hrsg_label_tests(pi_tuning_test LABEL heavy TESTS PiTuning.TwoStartsReachOneOpti
 hrsg_add_test(progress_test SOURCES progress_test.cc LIBS hrsg::test_support hrsg::studies LABELS unit)
 hrsg_add_test(cell_files_test SOURCES cell_files_test.cc LIBS hrsg::test_support hrsg::studies nlohmann_json::nlohmann_json
   LABELS unit)
+# Issue 24 item 7: the false-alarm study's statistics and the soak's false_alarm object.
+hrsg_add_test(false_alarm_test SOURCES false_alarm_test.cc LIBS hrsg::test_support hrsg::studies hrsg::plant
+  nlohmann_json::nlohmann_json LABELS unit)
