@@ -65,19 +65,23 @@ double ExposureToResolveFactor(double target, double factor, double alpha, doubl
 double GarwoodPower(double exposure, double true_mtbfa, double target, double confidence) {
   if (!(exposure > 0.0) || !(true_mtbfa > 0.0) || !(target > 0.0) || !ValidConfidence(confidence))
     throw std::invalid_argument("GarwoodPower: expected positive exposure, MTBFA and target, confidence in (0, 1)");
+  const double half_alpha = (1.0 - confidence) / 2.0;
   const double mean = exposure / true_mtbfa;
-  const double mean_at_target = exposure / target;
-  const boost::math::poisson_distribution<double> counts(mean);
-  // Every count that carries probability: 12 sd above the mean and 20 more
-  // leave out less than 1e-30 of it.
-  const long last = static_cast<long>(std::ceil(mean + 12.0 * std::sqrt(mean) + 20.0));
+  const double m0 = exposure / target;  // the count the design expects
+  // The MTBFA interval [T / hi(k), T / lo(k)] excludes the target exactly
+  // when the mean's interval excludes m0. Garwood's limits invert the Poisson
+  // tails (P(X <= k | hi) = P(X >= k | lo) = alpha / 2, both monotone in the
+  // mean), so hi(k) < m0 <=> P(X <= k | m0) < alpha / 2 and lo(k) > m0 <=>
+  // P(X >= k | m0) < alpha / 2: the test rejects for k <= a and for k >= b,
+  // found from the tails at m0 without a quantile per count.
+  const boost::math::poisson_distribution<double> at_target(m0), counts(mean);
+  long a = -1;  // largest k with P(X <= k | m0) < alpha / 2 (-1: none)
+  while (boost::math::cdf(at_target, static_cast<double>(a + 1)) < half_alpha) ++a;
+  long b = 1;   // smallest k >= 1 with P(X >= k | m0) < alpha / 2
+  while (boost::math::cdf(boost::math::complement(at_target, static_cast<double>(b - 1))) >= half_alpha) ++b;
   double power = 0.0;
-  for (long k = 0; k <= last; ++k) {
-    const PoissonMeanInterval iv = GarwoodInterval(k, confidence);
-    // The MTBFA interval [T / hi, T / lo] excludes the target exactly when the
-    // mean's interval excludes T / target.
-    if (iv.hi < mean_at_target || iv.lo > mean_at_target) power += boost::math::pdf(counts, static_cast<double>(k));
-  }
+  if (a >= 0) power += boost::math::cdf(counts, static_cast<double>(a));
+  power += boost::math::cdf(boost::math::complement(counts, static_cast<double>(b - 1)));
   return power;
 }
 

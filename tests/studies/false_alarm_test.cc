@@ -82,7 +82,9 @@ TEST(Garwood, LimitsInvertThePoissonCdf) {
   for (long k = 0; k <= 60; ++k) {
     const PoissonMeanInterval iv = GarwoodInterval(k, 0.95);
     EXPECT_NEAR(PoissonCdf(k, iv.hi), 0.025, 1e-10) << k;
-    if (k > 0) EXPECT_NEAR(1.0 - PoissonCdf(k - 1, iv.lo), 0.025, 1e-10) << k;
+    if (k > 0) {
+      EXPECT_NEAR(1.0 - PoissonCdf(k - 1, iv.lo), 0.025, 1e-10) << k;
+    }
     EXPECT_LT(iv.lo, static_cast<double>(k) + 1e-12);
     EXPECT_GT(iv.hi, static_cast<double>(k));
   }
@@ -143,13 +145,16 @@ TEST(FactorTwo, GarwoodPowerEqualsTheSimulatedRejectionRate) {
     constexpr int kDraws = 20000;
     int rejected = 0;
     for (int i = 0; i < kDraws; ++i) {
-      const FalseAlarmStudy s = AnalyseFalseAlarms(t_days, t_days, draw(rng), 30.0);
-      rejected += s.verdict != MtbfaVerdict::kConsistent;
+      // The MTBFA interval [T / hi, T / lo] (AnalyseFalseAlarms's) against 30 days.
+      const PoissonMeanInterval iv = GarwoodInterval(draw(rng), 0.95);
+      rejected += t_days / iv.hi > 30.0 || (iv.lo > 0.0 && t_days / iv.lo < 30.0);
     }
     const double se = std::sqrt(power * (1.0 - power) / kDraws);
     EXPECT_NEAR(static_cast<double>(rejected) / kDraws, power, 4.0 * se) << true_days;
     // Under the design itself the "power" is the test's size: at most 5 %.
-    if (true_days == 30.0) EXPECT_LE(power, 0.05);
+    if (true_days == 30.0) {
+      EXPECT_LE(power, 0.05);
+    }
   }
 }
 
