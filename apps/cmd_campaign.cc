@@ -82,15 +82,17 @@ void RegisterCampaign(CLI::App& app) {
   }
   {
     auto opt = std::make_shared<studies::SoakOptions>();
-    auto* cmd = app.add_subcommand("soak", "Nominal soak: fault-free days, ISA-18.2 alarm-rate and switching figures");
+    auto* cmd = app.add_subcommand("soak", "Nominal soak: fault-free days, ISA-18.2 alarm-rate and switching figures, the leak detector's MTBFA");
     SetExample(cmd, "hrsg soak --days 1 --policy simplex:pinn --out out/soak");
-    cmd->add_option("--out", opt->out_dir, "Output folder (soak.json, soak.md)")->required();
+    cmd->add_option("--out", opt->out_dir, "Output folder (soak.json with its false_alarm study, soak.md)")->required();
     // SoakOptions::Validate takes any days > 0; the CLI's: up to ten years,
     // as fdi-eval's fault-free days.
     cmd->add_option("--days", opt->days, "Simulated fault-free days")
         ->check(Number(0.0, 3650.0, "days", Ends::kAboveLo))
         ->capture_default_str();
-    cmd->add_option("--seed", opt->seed, "Base seed (day d uses seed + d)")
+    // Each day is one independent cell (its own seed, the detector restarted):
+    // the days are the shards of the false-alarm study (docs/studies.md).
+    cmd->add_option("--seed", opt->seed, "Base seed (day d uses seed + d; each day an independent restart)")
         ->check(WholeNumber(0, scenarios::kSeedLimit - 1))
         ->capture_default_str();
     cmd->add_option("--policy", opt->policy, "Policy of every day")->transform(Trimmed())->capture_default_str();

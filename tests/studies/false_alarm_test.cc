@@ -60,7 +60,7 @@ TEST(Garwood, OneEventLowerLimitIsTheClosedForm) {
   EXPECT_NEAR(GarwoodInterval(1, 0.95).lo, -std::log(0.975), 1e-12);
 }
 
-TEST(Garwood, MatchesPublishedTableValues) {
+TEST(Garwood, MatchesIndependentlyComputedLimits) {
   // Exact 95 % limits of a Poisson mean to 4 decimals, as tables of them
   // give (computed for this test apart from Boost, by bisection on the
   // Poisson CDF in Python).
