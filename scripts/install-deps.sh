@@ -8,6 +8,7 @@ packages=(
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libssl-dev  # OpenSSL EVP: the run manifest's SHA-256
+  libboost-dev  # Boost.Math chi-square quantiles: the false-alarm study's exact Poisson interval (studies/false_alarm.cc)
   gnuplot-nox chromium libpng-dev  # hrsg report: figures; its browser test (docs/report.md)
   libmodbus-dev  # live/: the read-only Modbus TCP source of hrsg shadow, the server of hrsg serve (docs/live.md)
   python3-pymodbus python3-serial python3-serial-asyncio  # tests/live/modbus_test_server.py (pymodbus 3.0.0rc1)
