@@ -43,7 +43,3 @@ hrsg_add_test(replay_semantics_test SOURCES replay_semantics_test.cc RUNS_CLI
 # log-check, a killed rotated run (fork + SIGKILL), write errors, 10,000 rotations.
 hrsg_add_test(rotation_test SOURCES rotation_test.cc
   LIBS hrsg::test_support hrsg::supervisor hrsg::scenarios LABELS unit)
-# Thousands of files each (5 s in Release): 20 s or more under the sanitizers.
-hrsg_label_tests(rotation_test LABEL heavy TESTS
-  Rotation.BySizeEachFileReachesTheLimitHoldsAtMostOneRowMoreAndTheSetIsTheUnrotatedFile
-  Rotation.TenThousandRotationsLeaveOneOpenFileAndNoGrowingState)
