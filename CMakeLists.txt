@@ -32,6 +32,16 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(OpenSSL REQUIRED)  # libcrypto's EVP SHA-256: the run manifest's hashes (supervisor/manifest.cc)
+# Open MPI (libopenmpi-dev): studies over many processes and nodes
+# (studies/distributed.h). On when found; OFF builds every study for one
+# process, with the same results. The C API, called from C++ (the project
+# enables no C compiler; MPI's deprecated C++ bindings are not used).
+set(MPI_CXX_SKIP_MPICXX ON)
+find_package(MPI QUIET COMPONENTS CXX)
+option(HRSG_MPI "Run study cells over MPI ranks (mpirun -n N hrsg compare|fdi-eval|campaign|soak)" ${MPI_CXX_FOUND})
+if(HRSG_MPI)
+  find_package(MPI REQUIRED COMPONENTS CXX)
+endif()
 
 include(cmake/HrsgHelpers.cmake)
 

@@ -8,12 +8,13 @@
 #include "apps/model_options.h"
 #include "scenarios/scenario.h"
 #include "studies/campaign.h"
+#include "studies/distributed.h"
 #include "studies/progress.h"
 
 namespace hrsg::apps {
 namespace {
 
-/// The flags campaign and soak share (--quiet, --force, the model files),
+/// The flags campaign and soak share (--quiet, --force, --resume, the model files),
 /// and their callback's common start: the model files checked before the
 /// first of many runs, OUT prepared (formats/output_folder.h), then `run`
 /// on a copy of the options that carries the progress line on stderr.
@@ -24,13 +25,15 @@ void AddStudyFlags(CLI::App* cmd, const std::shared_ptr<Options>& opt, const cha
   auto force = std::make_shared<bool>(false);
   cmd->add_flag("--quiet", *quiet, "No progress lines on stderr (errors and warnings still print)");
   cmd->add_flag("--force", *force, ForceHelp(name));
+  cmd->add_flag("--resume", opt->resume, ResumeHelp(name));
   auto models = std::make_shared<ModelOptions>();
   AddModelOptions(cmd, models);
   cmd->callback([opt, quiet, force, models, name, unit, &outputs, run] {
     opt->models = models->Spec();
     supervisor::CheckModelFiles(opt->plant, "", opt->models);
-    PrepareOutFolder(opt->out_dir, outputs, *force);
-    const auto progress = studies::StderrProgress(name, unit, *quiet);
+    // A resume keeps OUT as the stopped study left it; only rank 0 touches OUT.
+    if (!opt->resume && studies::IsRootRank()) PrepareOutFolder(opt->out_dir, outputs, *force);
+    const auto progress = studies::StderrProgress(name, unit, *quiet || !studies::IsRootRank());
     Options with_progress = *opt;
     with_progress.progress = progress.get();
     run(with_progress);

@@ -9,6 +9,7 @@
 #include "apps/out_folder.h"
 #include "apps/model_options.h"
 #include "studies/compare.h"
+#include "studies/distributed.h"
 #include "studies/report.h"
 #include "studies/sweep.h"
 
@@ -25,6 +26,7 @@ void RegisterCompare(CLI::App& app) {
     bool no_report{false};
     bool quiet{false};
     bool force{false};
+    bool resume{false};
     std::vector<std::string> highlight;
   };
   auto args = std::make_shared<Args>();
@@ -54,6 +56,7 @@ void RegisterCompare(CLI::App& app) {
   cmd->add_flag("--no-report", args->no_report, "Do not write OUT/report.html and OUT/figures/ (hrsg report draws them later)");
   cmd->add_flag("--quiet", args->quiet, "No progress lines on stderr (errors and warnings still print)");
   cmd->add_flag("--force", args->force, ForceHelp("compare"));
+  cmd->add_flag("--resume", args->resume, ResumeHelp("compare"));
   auto* seeds_opt = cmd->add_option(
       "--seeds", args->seeds,
       "Seed sweep: repeat the comparison with each seed in place of the scenarios' own (e.g. 1-20 or 3,7,40-42); "
@@ -89,7 +92,8 @@ void RegisterCompare(CLI::App& app) {
     opt.out_dir = args->out;
     opt.threads = args->threads;
     opt.accommodate = args->accommodate;
-    const auto progress = studies::StderrProgress("compare", "runs", args->quiet);
+    opt.resume = args->resume;
+    const auto progress = studies::StderrProgress("compare", "runs", args->quiet || !studies::IsRootRank());
     opt.progress = progress.get();
     if (args->policy_files.size() == 1) {
       opt.supervisor = scenarios::LoadPolicyFile(args->policy_files.front());
@@ -111,7 +115,9 @@ void RegisterCompare(CLI::App& app) {
         throw std::invalid_argument("--highlight: '" + h + "' is not one of the compared policies");
     // An older comparison's or sweep's run folders, summaries and report go
     // first: OUT never shows runs of another comparison beside this one's.
-    PrepareOutFolder(args->out, studies::CompareOutputs(), args->force);
+    // A resume keeps OUT as the stopped study left it (its run folders, its
+    // cells); only rank 0 touches OUT.
+    if (!args->resume && studies::IsRootRank()) PrepareOutFolder(args->out, studies::CompareOutputs(), args->force);
     if (seeds_opt->count() > 0) {
       studies::SweepOptions so;
       so.seeds = studies::ParseSeedList(args->seeds);

@@ -9,6 +9,7 @@
 #include "apps/out_folder.h"
 #include "apps/model_options.h"
 #include "scenarios/scenario.h"
+#include "studies/distributed.h"
 #include "studies/fdi_eval.h"
 
 namespace hrsg::apps {
@@ -77,6 +78,7 @@ void RegisterFdi(CLI::App& app) {
   auto quiet = std::make_shared<bool>(false);
   cmd->add_flag("--quiet", *quiet, "No progress lines on stderr (errors and warnings still print)");
   cmd->add_flag("--force", *force, ForceHelp("fdi-eval"));
+  cmd->add_flag("--resume", opt->resume, ResumeHelp("fdi-eval"));
   auto models = std::make_shared<ModelOptions>();
   AddModelOptions(cmd, models);
   cmd->callback([opt, out, no_figure, onsets, profiles, incipient_s, quiet, force, models] {
@@ -91,8 +93,10 @@ void RegisterFdi(CLI::App& app) {
     opt->ramps_s.clear();
     for (const auto& p : *profiles) opt->ramps_s.push_back(p == "step" ? 0.0 : *incipient_s);
     if (!*no_figure) studies::RequireFdiFigureTools();  // before a run that may take hours
-    PrepareOutFolder(*out, studies::FdiEvalOutputs(), *force);  // an older evaluation's runs/ and figures too
-    const auto progress = studies::StderrProgress("fdi-eval", "runs", *quiet);
+    // An older evaluation's runs/ and figures too; a resume keeps OUT as the
+    // stopped evaluation left it. Only rank 0 touches OUT.
+    if (!opt->resume && studies::IsRootRank()) PrepareOutFolder(*out, studies::FdiEvalOutputs(), *force);
+    const auto progress = studies::StderrProgress("fdi-eval", "runs", *quiet || !studies::IsRootRank());
     opt->progress = progress.get();
     const studies::FdiReport rep = studies::RunFdiEval(*opt);
     opt->progress = nullptr;

@@ -1,8 +1,12 @@
 // hrsg: the command line of hrsg-ftc. A thin layer: parse, call the library.
 #include "apps/cli.h"
 #include "apps/commands.h"
+#include "studies/distributed.h"
 
 int main(int argc, char** argv) {
+  // MPI only when started by mpirun or srun (studies/distributed.h); a
+  // study's worker ranks end inside it, rank 0 and a lone process return here.
+  hrsg::studies::InitMpi(&argc, &argv);
   CLI::App app{"hrsg: fault-tolerant supervisory control of HRSG steam temperature"};
   app.require_subcommand(1);
   app.set_version_flag("--version", hrsg::apps::VersionText(), "Print the version and the source commit, then exit");
@@ -20,5 +24,9 @@ int main(int argc, char** argv) {
   hrsg::apps::RegisterLogCheck(app);
   hrsg::apps::RegisterCampaign(app);
   hrsg::apps::RegisterTunePi(app);
-  return hrsg::apps::RunCommandLine(app, argc, argv);
+  const int status = hrsg::apps::RunCommandLine(app, argc, argv);
+  // A failed command on one rank must not leave the others waiting for it.
+  if (status != 0) hrsg::studies::AbortMpi(status);
+  hrsg::studies::FinalizeMpi();
+  return status;
 }

@@ -20,6 +20,13 @@ inline std::string ForceHelp(std::string_view command) {
          " did not write (they are left as they are; its own older outputs are removed either way)";
 }
 
+/// The help of every --resume of a study (studies/distributed.h).
+inline std::string ResumeHelp(std::string_view command) {
+  return "Complete a stopped hrsg " + std::string(command) +
+         " in --out: run only the cells without a file in OUT/cells/ (same options; refused if they differ), "
+         "then write the summaries as an uninterrupted run would";
+}
+
 /// Checks `dir` against `own` and removes own older outputs (never `keep`,
 /// the command's inputs). Call it after every other usage check and before
 /// the command writes anything.

@@ -6,6 +6,7 @@ hrsg_add_library(studies
   campaign.cc
   cells.cc
   compare.cc
+  distributed.cc
   fault_injection.cc
   fdi_eval.cc
   pi_tuning.cc
@@ -18,3 +19,8 @@ hrsg_add_library(studies
 target_link_libraries(hrsg_studies
   PUBLIC hrsg::supervisor
   PRIVATE nlohmann_json::nlohmann_json NLopt::nlopt tomlplusplus::tomlplusplus OpenMP::OpenMP_CXX)
+# MPI only in studies/distributed.cc (HRSG_MPI, top-level CMakeLists.txt).
+if(HRSG_MPI)
+  target_link_libraries(hrsg_studies PRIVATE MPI::MPI_CXX)
+  set_source_files_properties(distributed.cc PROPERTIES COMPILE_DEFINITIONS HRSG_HAVE_MPI=1)
+endif()

@@ -1,7 +1,5 @@
 #include "studies/campaign.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -18,6 +16,7 @@
 
 #include "estimators/leak_estimator.h"
 #include "studies/cells.h"
+#include "studies/distributed.h"
 #include "studies/fdi_eval.h"
 #include "supervisor/policy.h"
 #include "formats/json_rule.h"
@@ -327,7 +326,91 @@ std::string CampaignScriptJson(const CampaignScriptResult& r) {
   j["switches"] = r.alarms.switches;
   j["iae_c_s"] = r.iae_c_s;
   j["error"] = r.error;
+  // The rest of the script's alarm rates, so that the cell is its whole
+  // result (studies/distributed.h: the summaries are built from the cells).
+  j["alarm_days"] = r.alarms.days;
+  j["alarms_per_day"] = r.alarms.per_day;
+  j["max_alarms_per_10min"] = r.alarms.max_per_10min;
+  j["floods"] = r.alarms.floods;
+  j["chattering_episodes"] = r.alarms.chattering;
+  j["switches_per_hour"] = r.alarms.switches_per_hour;
+  j["switch_chattering_episodes"] = r.alarms.switch_chattering;
+  j["alarms_by_kind"] = r.alarms.by_kind;
   return formats::DumpJson(j, 2);  // T37: a non-finite IAE as a string
+}
+
+namespace {
+
+using Json = nlohmann::ordered_json;
+
+const Json& CellKey(const Json& j, const char* key, const std::string& where) {
+  if (!j.is_object() || !j.contains(key)) throw std::runtime_error(where + ": key '" + key + "' is missing");
+  return j.at(key);
+}
+
+template <class T>
+T CellInteger(const Json& j, const char* key, const std::string& where) {
+  const Json& v = CellKey(j, key, where);
+  if (!v.is_number_integer()) throw std::runtime_error(where + ": key '" + key + "' is not an integer");
+  return v.get<T>();
+}
+
+double CellNumber(const Json& j, const char* key, const std::string& where) {
+  const auto v = formats::DoubleFromJson(CellKey(j, key, where));
+  if (!v) throw std::runtime_error(where + ": key '" + key + "' is not a number");
+  return *v;
+}
+
+std::map<std::string, long> CellCounts(const Json& j, const char* key, const std::string& where) {
+  const Json& v = CellKey(j, key, where);
+  if (!v.is_object()) throw std::runtime_error(where + ": key '" + key + "' is not an object");
+  std::map<std::string, long> m;
+  for (const auto& [k, n] : v.items()) m[k] = CellInteger<long>(v, k.c_str(), where + ": " + key);
+  return m;
+}
+
+Json ParseCell(const std::string& text, const std::string& where) {
+  try {
+    return Json::parse(text);
+  } catch (const nlohmann::json::exception& ex) {
+    throw std::runtime_error(where + ": not JSON (" + ex.what() + ")");
+  }
+}
+
+}  // namespace
+
+CampaignScriptResult CampaignScriptFromJson(const std::string& text, const std::string& where) {
+  const Json j = ParseCell(text, where);
+  CampaignScriptResult r;
+  r.index = CellInteger<long>(j, "index", where);
+  const Json& policy = CellKey(j, "policy", where);
+  const Json& faults = CellKey(j, "faults", where);
+  const Json& error = CellKey(j, "error", where);
+  if (!policy.is_string() || !faults.is_array() || !error.is_string())
+    throw std::runtime_error(where + ": 'policy', 'faults' or 'error' is not text");
+  r.policy = policy.get<std::string>();
+  for (const auto& f : faults) {
+    if (!f.is_string()) throw std::runtime_error(where + ": key 'faults' holds something that is not text");
+    r.labels.push_back(f.get<std::string>());
+  }
+  r.error = error.get<std::string>();
+  r.invariants.steps = CellInteger<long>(j, "steps", where);
+  r.invariants.invalid_u = CellInteger<long>(j, "invalid_u_steps", where);
+  r.invariants.bad_active = CellInteger<long>(j, "bad_active_steps", where);
+  r.invariants.unlogged_switches = CellInteger<long>(j, "unlogged_switches", where);
+  r.invariants.nonfinite_statistic = CellInteger<long>(j, "nonfinite_statistic_steps", where);
+  r.alarms.annunciated = CellInteger<long>(j, "annunciated_alarms", where);
+  r.alarms.switches = CellInteger<long>(j, "switches", where);
+  r.iae_c_s = CellNumber(j, "iae_c_s", where);
+  r.alarms.days = CellNumber(j, "alarm_days", where);
+  r.alarms.per_day = CellNumber(j, "alarms_per_day", where);
+  r.alarms.max_per_10min = CellInteger<int>(j, "max_alarms_per_10min", where);
+  r.alarms.floods = CellInteger<int>(j, "floods", where);
+  r.alarms.chattering = CellInteger<int>(j, "chattering_episodes", where);
+  r.alarms.switches_per_hour = CellNumber(j, "switches_per_hour", where);
+  r.alarms.switch_chattering = CellInteger<int>(j, "switch_chattering_episodes", where);
+  r.alarms.by_kind = CellCounts(j, "alarms_by_kind", where);
+  return r;
 }
 
 CampaignReport RunCampaign(const CampaignOptions& opt) {
@@ -343,19 +426,27 @@ CampaignReport RunCampaign(const CampaignOptions& opt) {
   scripts.reserve(static_cast<size_t>(n));
   for (long i = 0; i < n; ++i) scripts.push_back(MakeCampaignScript(opt, i, policies));
   rep.scripts.resize(static_cast<size_t>(n));
-  std::mutex mu;
-  long done = 0;
   const long warm = std::max(1L, n / 10);
-  // Each script's cell file as it ends, so a killed campaign keeps them.
-  const std::filesystem::path cells = opt.out_dir.empty() ? std::filesystem::path() : ResetCells(opt.out_dir);
-  std::string cell_error;  // the first cell file that could not be written
-  ProgressStart(opt.progress, n);
-  if (opt.threads > 0) omp_set_num_threads(opt.threads);
-#pragma omp parallel for schedule(dynamic, 1)
-  for (long i = 0; i < n; ++i) {
-    const CampaignScript& s = scripts[static_cast<size_t>(i)];
-    CampaignScriptResult& r = rep.scripts[static_cast<size_t>(i)];
-    r.index = i;
+  std::vector<CellSpec> cells;
+  for (long i = 0; i < n; ++i) cells.push_back({"script_" + std::to_string(i), opt.script_s});
+  CellRunOptions co;
+  co.study = "campaign";
+  co.out_dir = opt.out_dir;
+  {
+    std::ostringstream os;
+    os.precision(17);
+    os << "scripts " << n << "\nscript_s " << opt.script_s << "\nseed " << opt.seed << "\nplant " << opt.plant
+       << "\nstall_ms " << opt.stall_ms << "\npolicies";
+    for (const auto& p : policies) os << " " << p;
+    co.config = os.str() + "\n";
+  }
+  co.resume = opt.resume;
+  co.threads = opt.threads;
+  co.progress = opt.progress;
+  const auto run_script = [&](size_t i) {
+    const CampaignScript& s = scripts[i];
+    CampaignScriptResult r;
+    r.index = static_cast<long>(i);
     r.policy = s.policy;
     r.labels = s.labels;
     supervisor::RunOptions ro;
@@ -368,22 +459,24 @@ CampaignReport RunCampaign(const CampaignOptions& opt) {
       r.alarms = ComputeAlarmRates(c.result.events, s.scenario.duration_s);
       r.iae_c_s = c.result.kpis.iae_c_s;
     } catch (const std::exception& ex) {
-      r.error = ex.what();
+      r.error = ex.what();  // a failed run is a result of the campaign, not of the cell
     }
-    r.rss_mib_after = ResidentMiB();
-    std::string write_error;
-    if (!cells.empty()) try {
-        WriteCell(cells, "script_" + std::to_string(i), CampaignScriptJson(r));
-      } catch (const std::exception& ex) {  // nothing may leave an OpenMP region
-        write_error = ex.what();
-      }
-    ProgressAdvance(opt.progress);
-    std::lock_guard<std::mutex> lock(mu);
-    if (++done == warm) rep.rss_mib_warm = r.rss_mib_after;
-    if (cell_error.empty()) cell_error = write_error;
+    return CampaignScriptJson(r);
+  };
+  // Each script's cell file as it ends, so a killed campaign keeps them;
+  // the results are read back from the cells' texts in script order.
+  const std::vector<CellOutcome> outcomes = RunCells(cells, run_script, co);
+  for (long i = 0; i < n; ++i) {
+    const CellOutcome& o = outcomes[static_cast<size_t>(i)];
+    CampaignScriptResult& r = rep.scripts[static_cast<size_t>(i)];
+    if (!o.ok()) throw std::runtime_error("campaign: script " + std::to_string(i) + ": " + o.error);
+    r = CampaignScriptFromJson(o.text, (std::filesystem::path(opt.out_dir) / kCellsFolder /
+                                        (cells[static_cast<size_t>(i)].stem + ".json")).string());
+    // The resident set of the process that ran it, after it (NaN for a
+    // script read back by --resume); the warm figure is script warm - 1's.
+    r.rss_mib_after = o.rss_mib;
+    if (i == warm - 1) rep.rss_mib_warm = r.rss_mib_after;
   }
-  ProgressFinish(opt.progress);
-  if (!cell_error.empty()) throw std::runtime_error("campaign: " + cell_error);
   rep.rss_mib_final = ResidentMiB();
   for (size_t i = 0; i < rep.scripts.size(); ++i) {
     const auto& r = rep.scripts[i];
@@ -476,6 +569,11 @@ std::string SoakDayJson(long d, const scenarios::Scenario& day, const AlarmRates
   j["alarms_by_kind"] = a.by_kind;
   j["switches"] = a.switches;
   j["switch_chattering_episodes"] = a.switch_chattering;
+  // The other two invariants, so that the cell is the day's whole result
+  // (studies/distributed.h: soak.* are built from the cells).
+  j["bad_active_steps"] = inv.bad_active;
+  j["unlogged_switches"] = inv.unlogged_switches;
+  j["nonfinite_statistic_steps"] = inv.nonfinite_statistic;
   return formats::DumpJson(j, 2);
 }
 
@@ -500,35 +598,62 @@ SoakReport RunSoak(const SoakOptions& opt) {
     int false_alarms{0};
   };
   std::vector<DaySummary> results(static_cast<size_t>(n));
-  std::vector<std::string> errors(static_cast<size_t>(n));
-  std::mutex mu;
-  // Each day's cell file as it ends, so a killed soak keeps them.
-  const std::filesystem::path cells = opt.out_dir.empty() ? std::filesystem::path() : ResetCells(opt.out_dir);
-  ProgressStart(opt.progress, n);
-  if (opt.threads > 0) omp_set_num_threads(opt.threads);
-#pragma omp parallel for schedule(dynamic, 1)
-  for (long d = 0; d < n; ++d) {
+  std::vector<CellSpec> cells;
+  for (long d = 0; d < n; ++d) cells.push_back({"day_" + std::to_string(d), days[static_cast<size_t>(d)].duration_s});
+  CellRunOptions co;
+  co.study = "soak";
+  co.out_dir = opt.out_dir;
+  {
+    std::ostringstream os;
+    os.precision(17);
+    os << "days " << opt.days << "\nseed " << opt.seed << "\npolicy " << opt.policy << "\nplant " << opt.plant << "\n";
+    co.config = os.str();
+  }
+  co.resume = opt.resume;
+  co.threads = opt.threads;
+  co.progress = opt.progress;
+  const auto run_day = [&](size_t d) {
     supervisor::RunOptions ro;
     ro.policy = opt.policy;
     ro.plant = opt.plant;
     ro.supervisor.models = opt.models;
-    try {
-      const auto& day = days[static_cast<size_t>(d)];
-      const Checked c = CheckedRun(day, ro, {});
-      const DaySummary& s = results[static_cast<size_t>(d)] = {ComputeAlarmRates(c.result.events, day.duration_s),
-                                                               c.inv, c.result.fault.false_alarms};
-      if (!cells.empty()) WriteCell(cells, "day_" + std::to_string(d), SoakDayJson(d, day, s.alarms, s.inv, s.false_alarms));
-    } catch (const std::exception& ex) {  // a failed run or cell file; nothing may leave an OpenMP region
-      errors[static_cast<size_t>(d)] = days[static_cast<size_t>(d)].name + ": " + ex.what();
-    }
-    ProgressAdvance(opt.progress);
-    const double rss = ResidentMiB();
-    std::lock_guard<std::mutex> lock(mu);
-    rep.rss_mib.push_back(rss);
+    const auto& day = days[d];
+    const Checked c = CheckedRun(day, ro, {});
+    return SoakDayJson(static_cast<long>(d), day, ComputeAlarmRates(c.result.events, day.duration_s), c.inv,
+                       c.result.fault.false_alarms);
+  };
+  // Each day's cell file as it ends, so a killed soak keeps them; the
+  // figures are read back from the cells' texts in day order.
+  const std::vector<CellOutcome> outcomes = RunCells(cells, run_day, co);
+  for (long d = 0; d < n; ++d) {
+    const CellOutcome& o = outcomes[static_cast<size_t>(d)];
+    if (!o.ok()) throw std::runtime_error("soak: " + days[static_cast<size_t>(d)].name + ": " + o.error);
+    const std::string where =
+        (std::filesystem::path(opt.out_dir) / kCellsFolder / (cells[static_cast<size_t>(d)].stem + ".json")).string();
+    const Json j = ParseCell(o.text, where);
+    DaySummary& s = results[static_cast<size_t>(d)];
+    const double duration_s = CellNumber(j, "duration_s", where);
+    s.alarms.days = duration_s / 86400.0;  // as ComputeAlarmRates
+    s.alarms.annunciated = CellInteger<long>(j, "annunciated_alarms", where);
+    s.alarms.max_per_10min = CellInteger<int>(j, "max_alarms_per_10min", where);
+    s.alarms.floods = CellInteger<int>(j, "floods", where);
+    s.alarms.chattering = CellInteger<int>(j, "chattering_episodes", where);
+    s.alarms.by_kind = CellCounts(j, "alarms_by_kind", where);
+    s.alarms.switches = CellInteger<long>(j, "switches", where);
+    s.alarms.switch_chattering = CellInteger<int>(j, "switch_chattering_episodes", where);
+    s.alarms.per_day = s.alarms.days > 0.0 ? static_cast<double>(s.alarms.annunciated) / s.alarms.days : 0.0;
+    s.alarms.switches_per_hour =
+        duration_s > 0.0 ? static_cast<double>(s.alarms.switches) / (duration_s / 3600.0) : 0.0;
+    s.inv.steps = CellInteger<long>(j, "steps", where);
+    s.inv.invalid_u = CellInteger<long>(j, "invalid_u_steps", where);
+    s.inv.bad_active = CellInteger<long>(j, "bad_active_steps", where);
+    s.inv.unlogged_switches = CellInteger<long>(j, "unlogged_switches", where);
+    s.inv.nonfinite_statistic = CellInteger<long>(j, "nonfinite_statistic_steps", where);
+    s.false_alarms = CellInteger<int>(j, "false_leak_alarms", where);
+    // The resident set of the process that ran the day, after it (NaN for a
+    // day read back by --resume), in day order.
+    rep.rss_mib.push_back(o.rss_mib);
   }
-  ProgressFinish(opt.progress);
-  for (const auto& e : errors)
-    if (!e.empty()) throw std::runtime_error("soak: " + e);
   for (const DaySummary& day : results) {
     Accumulate(rep.alarms, day.alarms);
     rep.invariants.Add(day.inv);
@@ -598,12 +723,15 @@ std::string SoakMarkdown(const SoakReport& rep) {
 
 const formats::OutputSpec& CampaignOutputs() {
   static const formats::OutputSpec spec{.command = "campaign",
-                                        .names = {"campaign.csv", "campaign.json", "campaign.md", "cells"}};
+                                        .names = {"campaign.csv", "campaign.json", "campaign.md", "cells",
+                                                  "cells.manifest", "cells.running", "accounting.json"}};
   return spec;
 }
 
 const formats::OutputSpec& SoakOutputs() {
-  static const formats::OutputSpec spec{.command = "soak", .names = {"soak.json", "soak.md", "cells"}};
+  static const formats::OutputSpec spec{
+      .command = "soak",
+      .names = {"soak.json", "soak.md", "cells", "cells.manifest", "cells.running", "accounting.json"}};
   return spec;
 }
 

@@ -77,6 +77,7 @@ struct CampaignOptions {
   /// ends (studies/cells.h); empty: nothing written
   std::string out_dir;
   Progress* progress{nullptr}; ///< counts the scripts; null: silent (not owned)
+  bool resume{false};          ///< read the scripts that have a cell file, run the others (studies/distributed.h)
   std::string Validate() const;
 };
 
@@ -110,7 +111,7 @@ struct CampaignScriptResult {
   InvariantCounts invariants;
   AlarmRates alarms;
   double iae_c_s{0.0};
-  double rss_mib_after{0.0};  ///< process resident set after the run [MiB]
+  double rss_mib_after{0.0};  ///< resident set of the process that ran it, after the run [MiB]; NaN if resumed
   std::string error;          ///< a run that threw (counted as a failure)
 };
 
@@ -130,6 +131,9 @@ struct CampaignReport {
 /// holds of it but the resident set (which differs from one run to the
 /// next), as one JSON object (docs/outputs.md, "Cell files").
 std::string CampaignScriptJson(const CampaignScriptResult& result);
+/// The script result of a CampaignScriptJson text (rss_mib_after not set).
+/// @throws std::runtime_error naming `where` (the cell file) and the key.
+CampaignScriptResult CampaignScriptFromJson(const std::string& text, const std::string& where);
 
 /// Runs the campaign in parallel (each script a separate run sharing nothing,
 /// so the results do not depend on the thread count) and writes
@@ -151,6 +155,7 @@ struct SoakOptions {
   /// (studies/cells.h); empty: nothing written
   std::string out_dir;
   Progress* progress{nullptr}; ///< counts the days; null: silent (not owned)
+  bool resume{false};          ///< read the days that have a cell file, run the others (studies/distributed.h)
   std::string Validate() const;
 };
 

@@ -5,11 +5,14 @@
 /// killed keeps what it finished. Each file is written atomically (a
 /// `.partial` file, fsync, rename), so a file that exists under its own name
 /// is complete; its name is the cell's identity (docs/outputs.md, "Cell
-/// files"). The summary files are written from memory at the end, exactly as
-/// before; the cell files are the ground of a later resume, not read yet.
+/// files"). Each file is the complete record of its cell's result: the
+/// summary files are built from the cells' texts in cell order, whichever
+/// process ran them (studies/distributed.h), and `--resume` reads them back.
 
 #include <filesystem>
 #include <string>
+
+#include "supervisor/runner.h"
 
 namespace hrsg::studies {
 
@@ -24,5 +27,17 @@ std::filesystem::path ResetCells(const std::filesystem::path& out);
 /// Writes CELLS/STEM.json (`json` plus a newline) atomically.
 /// @throws std::runtime_error naming the path on I/O error.
 void WriteCell(const std::filesystem::path& cells, const std::string& stem, const std::string& json);
+
+/// The cell record of a closed-loop run (a compare or fdi-eval cell): its
+/// kpis.json object (supervisor::KpisJson) followed by "trace", what the
+/// studies use of the run beyond kpis.json (FaultKpis::f_true_at_alarm_kg_s
+/// and sizing_error_since_alarm_kg_s). Numbers are shortest round-trip, so
+/// RunResultFromCell gives back every field KpisJson writes, bit for bit.
+std::string RunCellJson(const supervisor::RunResult& result);
+
+/// The run of a RunCellJson text: the fields it holds (events, the replay
+/// statistics and the wall time are not part of a cell). @throws
+/// std::runtime_error naming `where` (the cell file) and the key.
+supervisor::RunResult RunResultFromCell(const std::string& text, const std::string& where);
 
 }  // namespace hrsg::studies

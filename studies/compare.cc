@@ -1,7 +1,5 @@
 #include "studies/compare.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cctype>
 #include <filesystem>
@@ -11,6 +9,7 @@
 
 #include "formats/json_rule.h"
 #include "studies/cells.h"
+#include "studies/distributed.h"
 #include "studies/report.h"
 #include "supervisor/run_log.h"
 #include "supervisor/tuner_registry.h"
@@ -112,16 +111,36 @@ std::string GridCellStem(const std::filesystem::path& study_dir, const GridRun& 
   return stem;
 }
 
+namespace {
+
+/// What a grid's results depend on besides the cell stems: each run's
+/// scenario name, seed and length, policy and label, and the plant and
+/// accommodation of all (the resume manifest, studies/distributed.h).
+std::string GridConfig(const std::vector<GridRun>& runs, const CompareOptions& opt) {
+  std::ostringstream os;
+  os.precision(17);
+  os << "plant " << opt.plant << "\naccommodate " << opt.accommodate << "\n";
+  for (const GridRun& r : runs)
+    os << r.scenario.name << " seed " << r.scenario.seed << " duration_s " << r.scenario.duration_s << " policy "
+       << r.policy << " label " << r.label << "\n";
+  return os.str();
+}
+
+}  // namespace
+
 std::vector<supervisor::RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOptions& opt) {
-  const int n = static_cast<int>(runs.size());
-  std::vector<supervisor::RunResult> results(runs.size());
-  std::vector<std::string> errors(runs.size());
-  // Each run's cell file as it ends, so a killed comparison keeps them.
-  const std::filesystem::path cells = opt.out_dir.empty() ? std::filesystem::path() : ResetCells(opt.out_dir);
-  ProgressStart(opt.progress, n);
-  if (opt.threads > 0) omp_set_num_threads(opt.threads);
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int i = 0; i < n; ++i) {
+  std::vector<CellSpec> cells;
+  for (const GridRun& run : runs)  // without a folder, no files: the index names the cell
+    cells.push_back({opt.out_dir.empty() ? std::to_string(cells.size()) : GridCellStem(opt.out_dir, run),
+                     run.scenario.duration_s});
+  CellRunOptions co;
+  co.study = "compare";
+  co.out_dir = opt.out_dir;
+  co.config = GridConfig(runs, opt);
+  co.resume = opt.resume;
+  co.threads = opt.threads;
+  co.progress = opt.progress;
+  const auto run_cell = [&](size_t i) {
     const GridRun& run = runs[i];
     supervisor::RunOptions ro;
     ro.policy = run.policy;
@@ -132,23 +151,24 @@ std::vector<supervisor::RunResult> RunGrid(const std::vector<GridRun>& runs, con
     ro.supervisor.policy.reset();  // the names come from the grid
     ro.supervisor.policy_where.clear();
     ro.out_dir = run.out_dir;
-    try {
-      results[i] = supervisor::RunScenario(run.scenario, ro);
-      if (!cells.empty()) WriteCell(cells, GridCellStem(opt.out_dir, run), supervisor::KpisJson(results[i]));
-    } catch (const std::exception& ex) {  // a failed run or cell file; nothing may leave an OpenMP region
-      std::ostringstream os;
-      os << run.scenario.name << " (seed " << run.scenario.seed << ") / " << run.policy << ": " << ex.what();
-      errors[i] = os.str();
-    }
-    ProgressAdvance(opt.progress);
-  }
-  ProgressFinish(opt.progress);
+    return RunCellJson(supervisor::RunScenario(run.scenario, ro));
+  };
+  // Each run's cell file as it ends, so a killed comparison keeps them.
+  const std::vector<CellOutcome> outcomes = RunCells(cells, run_cell, co);
+  std::vector<supervisor::RunResult> results(runs.size());
   std::string all_errors;
-  for (const auto& e : errors)
-    if (!e.empty()) {
-      if (!all_errors.empty()) all_errors += '\n';
-      all_errors += e;
+  for (size_t i = 0; i < runs.size(); ++i) {
+    if (outcomes[i].ok()) {
+      results[i] = RunResultFromCell(outcomes[i].text, (std::filesystem::path(opt.out_dir) / kCellsFolder /
+                                                        (cells[i].stem + ".json")).string());
+      continue;
     }
+    std::ostringstream os;
+    os << runs[i].scenario.name << " (seed " << runs[i].scenario.seed << ") / " << runs[i].policy << ": "
+       << outcomes[i].error;
+    if (!all_errors.empty()) all_errors += '\n';
+    all_errors += os.str();
+  }
   if (!all_errors.empty()) throw std::runtime_error("compare: runs failed:\n" + all_errors);
   return results;
 }
@@ -233,7 +253,8 @@ const formats::OutputSpec& CompareOutputs() {
   static const formats::OutputSpec scenario_folder{.command = "compare", .folders = {&supervisor::RunFolderOutputs()}};
   static const formats::OutputSpec spec{
       .command = "compare",
-      .names = {"summary.json", "summary.csv", "summary.md", "sweep.json", "sweep.csv", "sweep.md", "cells"},
+      .names = {"summary.json", "summary.csv", "summary.md", "sweep.json", "sweep.csv", "sweep.md", "cells",
+                "cells.manifest", "cells.running", "accounting.json"},
       .includes = {&ReportOutputs()},
       .folders = {&scenario_folder},
       .nested = true};

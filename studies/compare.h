@@ -49,6 +49,10 @@ struct CompareOptions {
   /// variant's parameters, one row "<policy>@<label>" per pair, policy-major.
   std::vector<PolicyVariant> variants;
   Progress* progress{nullptr};        ///< counts the runs (RunGrid); null: silent (not owned)
+  /// Resume a killed comparison or sweep in out_dir: the runs with a cell
+  /// file are read, the others run (studies/distributed.h). false: cells/ is
+  /// emptied first.
+  bool resume{false};
 };
 
 /// Folder-safe form of a policy name ("fixed:pi" -> "fixed_pi").
@@ -102,11 +106,13 @@ GridRun GridRunOf(const scenarios::Scenario& sc, const CompareRow& row, const st
 /// "seed_3__leak_step__fixed_pi"): unique as the run folders are.
 std::string GridCellStem(const std::filesystem::path& study_dir, const GridRun& run);
 
-/// Runs every entry in parallel (OpenMP, options.threads), each exactly as
-/// `hrsg run` would alone; results in the order of `runs`. With
-/// options.out_dir set, each run's kpis.json object is also written as it
-/// ends to OUT/cells/<GridCellStem>.json (studies/cells.h; an older study's
-/// cells/ is removed first). @throws
+/// Runs every entry (studies/distributed.h: in parallel over
+/// options.threads, over MPI ranks when started by mpirun), each exactly as
+/// `hrsg run` would alone; results in the order of `runs`, each read back
+/// from its cell record (RunCellJson), so they are the same whichever
+/// process ran them. With options.out_dir set, each run's record is also
+/// written as it ends to OUT/cells/<GridCellStem>.json (studies/cells.h; an
+/// older study's cells/ is removed first unless options.resume). @throws
 /// std::runtime_error naming the scenario, seed and policy of every run that
 /// failed, after all runs ended.
 std::vector<supervisor::RunResult> RunGrid(const std::vector<GridRun>& runs, const CompareOptions& options);

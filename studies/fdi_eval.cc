@@ -17,6 +17,7 @@
 #include "estimators/leak_estimator.h"
 #include "supervisor/policy.h"
 #include "studies/cells.h"
+#include "studies/distributed.h"
 #include "studies/report_common.h"
 #include "formats/json_rule.h"
 #include "supervisor/run_log.h"
@@ -290,40 +291,54 @@ void ClearFdiOutputs(const FdiEvalOptions& opt) {
     std::filesystem::remove(out / f);
 }
 
-/// Runs every work item (in parallel, each a separate RunScenario, kept
-/// under out_dir/runs/<name> with keep_runs), its result at its index.
-/// @throws std::runtime_error naming every run that failed, after all ended.
+/// What the evaluation's results depend on besides the runs' names (the
+/// resume manifest, studies/distributed.h): the options that shape the runs.
+std::string FdiConfig(const FdiEvalOptions& opt, const std::vector<FdiWork>& work) {
+  std::ostringstream os;
+  os.precision(17);
+  os << "policy " << opt.policy << "\nplant " << opt.plant << "\nseed " << opt.seed << "\nseeds_per_cell "
+     << opt.seeds_per_cell << "\nonset_s " << opt.onset_s << "\nnoise_sd_c " << opt.temperature_noise_sd_c
+     << "\nfault_free_days " << opt.fault_free_days << "\n";
+  for (const FdiWork& w : work) os << w.scenario.name << " seed " << w.scenario.seed << " duration_s " << w.scenario.duration_s << "\n";
+  return os.str();
+}
+
+/// Runs every work item (studies/distributed.h: in parallel, over MPI
+/// ranks when started by mpirun; each a separate RunScenario, kept under
+/// out_dir/runs/<name> with keep_runs), its result at its index, read back
+/// from its cell record. @throws std::runtime_error naming every run that
+/// failed, after all ended.
 std::vector<supervisor::RunResult> RunFdiWork(const FdiEvalOptions& opt, const std::vector<FdiWork>& work) {
   const std::filesystem::path out(opt.out_dir);
-  const int n = static_cast<int>(work.size());
-  std::vector<supervisor::RunResult> results(n);
-  std::vector<std::string> errors(n);
-  // Each run's cell file as it ends, so a killed evaluation keeps them.
-  const std::filesystem::path cells = opt.out_dir.empty() ? std::filesystem::path() : ResetCells(out);
-  ProgressStart(opt.progress, n);
-  if (opt.threads > 0) omp_set_num_threads(opt.threads);
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int i = 0; i < n; ++i) {
+  std::vector<CellSpec> cells;
+  for (const FdiWork& w : work) cells.push_back({w.scenario.name, w.scenario.duration_s});
+  CellRunOptions co;
+  co.study = "fdi-eval";
+  co.out_dir = opt.out_dir;
+  co.config = FdiConfig(opt, work);
+  co.resume = opt.resume;
+  co.threads = opt.threads;
+  co.progress = opt.progress;
+  const auto run_cell = [&](size_t i) {
     supervisor::RunOptions ro;
     ro.policy = opt.policy;
     ro.plant = opt.plant;
     ro.supervisor.models = opt.models;
     if (opt.keep_runs && !opt.out_dir.empty()) ro.out_dir = (out / "runs" / work[i].scenario.name).string();
-    try {
-      results[i] = supervisor::RunScenario(work[i].scenario, ro);
-      if (!cells.empty()) WriteCell(cells, work[i].scenario.name, supervisor::KpisJson(results[i]));
-    } catch (const std::exception& ex) {  // a failed run or cell file; nothing may leave an OpenMP region
-      errors[i] = work[i].scenario.name + ": " + ex.what();
-    }
-    ProgressAdvance(opt.progress);
-  }
-  ProgressFinish(opt.progress);
+    return RunCellJson(supervisor::RunScenario(work[i].scenario, ro));
+  };
+  // Each run's cell file as it ends, so a killed evaluation keeps them.
+  const std::vector<CellOutcome> outcomes = RunCells(cells, run_cell, co);
+  std::vector<supervisor::RunResult> results(work.size());
   std::string all_errors;
-  for (const auto& e : errors)
-    if (!e.empty()) {
-      if (!all_errors.empty()) all_errors += "; ";
-      all_errors += e;
+  for (size_t i = 0; i < work.size(); ++i) {
+    if (outcomes[i].ok()) {
+      results[i] = RunResultFromCell(outcomes[i].text, (out / kCellsFolder / (cells[i].stem + ".json")).string());
+      continue;
     }
+    if (!all_errors.empty()) all_errors += "; ";
+    all_errors += work[i].scenario.name + ": " + outcomes[i].error;
+  }
   if (!all_errors.empty()) throw std::runtime_error("fdi-eval: " + all_errors);
   return results;
 }
@@ -706,7 +721,7 @@ const formats::OutputSpec& FdiEvalOutputs() {
   static const formats::OutputSpec spec{
       .command = "fdi-eval",
       .names = {"fdi.csv", "fdi.json", "fdi.md", "delay_vs_size.svg", "sizing_since_alarm.svg", "fdi_figure", "runs",
-                "cells"}};
+                "cells", "cells.manifest", "cells.running", "accounting.json"}};
   return spec;
 }
 

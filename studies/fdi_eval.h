@@ -69,6 +69,9 @@ struct FdiEvalOptions {
   /// kpis.json object is also written as it ends to
   /// out_dir/cells/<run's scenario name>.json (studies/cells.h).
   Progress* progress{nullptr};
+  /// Resume a killed evaluation in out_dir: the runs with a cell file are
+  /// read, the others run (studies/distributed.h); false: cells/ emptied first.
+  bool resume{false};
   std::string Validate() const;  ///< empty if valid, else "field: value (expected ...)"
 };
 

@@ -69,10 +69,23 @@ std::string Progress::Line(const std::string& label, const std::string& unit, lo
   return os.str();
 }
 
+std::string Progress::LineWithDays(const std::string& label, const std::string& unit, long done, long total,
+                                   double elapsed_s, double sim_days) {
+  std::string line = Line(label, unit, done, total, elapsed_s);
+  if (!(sim_days > 0.0)) return line;
+  std::ostringstream os;
+  os << ", ";
+  if (elapsed_s > 0.0) os << std::setprecision(3) << sim_days / elapsed_s;
+  else os << "-";
+  os << " sim days/s";
+  return line + os.str();
+}
+
 void Progress::Start(long total) {
   std::lock_guard<std::mutex> lock(mu_);
   total_ = std::max(0L, total);
   done_ = 0;
+  sim_days_ = 0.0;
   start_s_ = clock_();
   last_write_s_ = start_s_;
   finished_ = false;
@@ -82,6 +95,14 @@ void Progress::Start(long total) {
 void Progress::Advance(long n) {
   std::lock_guard<std::mutex> lock(mu_);
   done_ += n;
+  const double now = clock_();
+  if (now - last_write_s_ >= (terminal_ ? kTerminalIntervalS : kPlainIntervalS)) WriteLocked(false);
+}
+
+void Progress::AdvanceDays(double sim_days) {
+  std::lock_guard<std::mutex> lock(mu_);
+  ++done_;
+  sim_days_ += sim_days;
   const double now = clock_();
   if (now - last_write_s_ >= (terminal_ ? kTerminalIntervalS : kPlainIntervalS)) WriteLocked(false);
 }
@@ -104,7 +125,7 @@ void Progress::Finish() {
 void Progress::WriteLocked(bool final_line) {
   const double now = clock_();
   last_write_s_ = now;
-  const std::string line = Line(label_, unit_, done_, total_, now - start_s_);
+  const std::string line = LineWithDays(label_, unit_, done_, total_, now - start_s_, sim_days_);
   if (terminal_) {
     // Pad over the rest of a longer previous line.
     out_ << '\r' << line;

@@ -53,6 +53,10 @@ class Progress {
   void Start(long total);
   /// `n` more done (from any thread); writes a line if the interval passed.
   void Advance(long n = 1);
+  /// One more done that simulated `sim_days` days (a study's cell,
+  /// studies/distributed.h): from then on every line also says the
+  /// simulated days per wall-clock second (LineWithDays).
+  void AdvanceDays(double sim_days);
   /// Sets the count done, and the total if `total` >= 0 (for work that
   /// reports its own count, and learns its total only once it has begun).
   void Set(long done, long total = -1);
@@ -66,6 +70,10 @@ class Progress {
   /// left (total - done) / rate; both "-" until something is done and some
   /// time has passed. With total 0: "LABEL: DONE UNIT, elapsed T".
   static std::string Line(const std::string& label, const std::string& unit, long done, long total, double elapsed_s);
+  /// Line(...) followed by ", D sim days/s" (3 significant digits; "-" until
+  /// time has passed) when `sim_days` > 0; exactly Line(...) otherwise.
+  static std::string LineWithDays(const std::string& label, const std::string& unit, long done, long total,
+                                  double elapsed_s, double sim_days);
   /// "42 s", "12 min 05 s", "3 h 07 min" (rounded down to the unit shown).
   static std::string Duration(double seconds);
 
@@ -78,6 +86,7 @@ class Progress {
   Clock clock_;
   std::mutex mu_;
   long done_{0}, total_{0};
+  double sim_days_{0.0};
   double start_s_{0.0}, last_write_s_{0.0};
   size_t last_width_{0};     // terminal: the length of the line on screen
   bool open_line_{false};    // terminal: a line without its newline yet
