@@ -67,7 +67,8 @@ std::string Text(const Json& j, const char* key, const std::string& where) {
 
 }  // namespace
 
-std::string RunCellJson(const supervisor::RunResult& r) {
+std::string RunCellJson(const supervisor::RunResult& r, bool trace) {
+  if (!trace) return supervisor::KpisJson(r);
   Json j = Json::parse(supervisor::KpisJson(r));
   Json t;
   t["f_true_at_alarm_kg_s"] =
@@ -123,6 +124,7 @@ supervisor::RunResult RunResultFromCell(const std::string& text, const std::stri
   r.fault.first_alarm_s = OptNumber(f, "first_alarm_s", fw);
   r.log_issues = Integer<int>(j, "log_issues", where);
   r.log_records_lost = Integer<std::uint64_t>(j, "log_records_lost", where);
+  if (!j.contains("trace")) return r;
   const Json& t = At(j, "trace", where);
   const std::string tw = where + ": trace";
   r.fault.f_true_at_alarm_kg_s = OptNumber(t, "f_true_at_alarm_kg_s", tw);

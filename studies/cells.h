@@ -28,15 +28,17 @@ std::filesystem::path ResetCells(const std::filesystem::path& out);
 /// @throws std::runtime_error naming the path on I/O error.
 void WriteCell(const std::filesystem::path& cells, const std::string& stem, const std::string& json);
 
-/// The cell record of a closed-loop run (a compare or fdi-eval cell): its
-/// kpis.json object (supervisor::KpisJson) followed by "trace", what the
-/// studies use of the run beyond kpis.json (FaultKpis::f_true_at_alarm_kg_s
-/// and sizing_error_since_alarm_kg_s). Numbers are shortest round-trip, so
-/// RunResultFromCell gives back every field KpisJson writes, bit for bit.
-std::string RunCellJson(const supervisor::RunResult& result);
+/// The cell record of a closed-loop run: its kpis.json object
+/// (supervisor::KpisJson; a compare cell, the run's entry of summary.json)
+/// followed, with `trace` (an fdi-eval cell), by "trace": what fdi-eval uses
+/// of the run beyond kpis.json (FaultKpis::f_true_at_alarm_kg_s and
+/// sizing_error_since_alarm_kg_s). Numbers are shortest round-trip, so
+/// RunResultFromCell gives back every field written, bit for bit.
+std::string RunCellJson(const supervisor::RunResult& result, bool trace);
 
 /// The run of a RunCellJson text: the fields it holds (events, the replay
-/// statistics and the wall time are not part of a cell). @throws
+/// statistics and the wall time are not part of a cell; without "trace" the
+/// two trace fields stay empty). @throws
 /// std::runtime_error naming `where` (the cell file) and the key.
 supervisor::RunResult RunResultFromCell(const std::string& text, const std::string& where);
 

@@ -151,7 +151,7 @@ std::vector<supervisor::RunResult> RunGrid(const std::vector<GridRun>& runs, con
     ro.supervisor.policy.reset();  // the names come from the grid
     ro.supervisor.policy_where.clear();
     ro.out_dir = run.out_dir;
-    return RunCellJson(supervisor::RunScenario(run.scenario, ro));
+    return RunCellJson(supervisor::RunScenario(run.scenario, ro), false);
   };
   // Each run's cell file as it ends, so a killed comparison keeps them.
   const std::vector<CellOutcome> outcomes = RunCells(cells, run_cell, co);

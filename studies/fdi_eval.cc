@@ -325,7 +325,7 @@ std::vector<supervisor::RunResult> RunFdiWork(const FdiEvalOptions& opt, const s
     ro.plant = opt.plant;
     ro.supervisor.models = opt.models;
     if (opt.keep_runs && !opt.out_dir.empty()) ro.out_dir = (out / "runs" / work[i].scenario.name).string();
-    return RunCellJson(supervisor::RunScenario(work[i].scenario, ro));
+    return RunCellJson(supervisor::RunScenario(work[i].scenario, ro), true);
   };
   // Each run's cell file as it ends, so a killed evaluation keeps them.
   const std::vector<CellOutcome> outcomes = RunCells(cells, run_cell, co);

@@ -38,3 +38,11 @@ hrsg_test_cost(replay_memory_test COST 300 TESTS ReplayMemory.ThirtyDaysFromStan
 # memory swamps: the 2-hour one `external` (the 30-day one is `slow`), so the
 # sanitized pass leaves both out.
 hrsg_label_tests(replay_memory_test LABEL external TESTS ReplayMemory.TwoHoursFromStandardInputStayUnderTheBound)
+# Issue 24 items 1-4: studies over MPI under the real mpirun (studies/
+# distributed.h): byte identity for N = 1, 2, 3, kill -9 then --resume, a
+# worker killed mid-cell. Their subject is other processes (mpirun and its
+# ranks; Open MPI's own allocations would swamp LeakSanitizer): `external`.
+if(HRSG_MPI)
+  hrsg_add_test(mpi_study_test SOURCES mpi_study_test.cc RUNS_CLI LIBS hrsg::test_support nlohmann_json::nlohmann_json
+    LABELS external)
+endif()
