@@ -8,6 +8,7 @@ packages=(
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libssl-dev  # OpenSSL EVP: the run manifest's SHA-256
+  libopenmpi-dev openmpi-bin  # Open MPI: studies over many ranks (HRSG_MPI, studies/distributed.h); mpirun for tests/apps/mpi_study_test
   gnuplot-nox chromium libpng-dev  # hrsg report: figures; its browser test (docs/report.md)
   clang libclang-rt-14-dev libomp-14-dev  # scripts/fuzz.sh: libFuzzer + ASan/UBSan runtimes, OpenMP for clang
 )

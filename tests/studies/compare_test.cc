@@ -202,10 +202,12 @@ TEST(ComparePolicies, TwoComparisonsGiveTheSameBytes) {
   ComparePolicies(TwoScenarios(), co2);
   const auto a = Tree(co.out_dir), b = Tree(co2.out_dir);
   ASSERT_EQ(a.size(), b.size());
-  // summary x 3; per run: timeseries, events, kpis, manifest, and its cells/ file
-  EXPECT_EQ(a.size(), 3u + 6u * 5u);
+  // summary x 3; per run: timeseries, events, kpis, manifest, and its cells/
+  // file; cells.manifest and accounting.json (studies/distributed.h)
+  EXPECT_EQ(a.size(), 3u + 6u * 5u + 2u);
   for (const auto& [path, bytes] : a) {
     ASSERT_TRUE(b.count(path)) << path;
+    if (fs::path(path).filename() == "accounting.json") continue;  // the threads and wall times of the process
     EXPECT_EQ(bytes, b.at(path)) << path;
   }
 }
