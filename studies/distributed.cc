@@ -34,10 +34,12 @@ namespace hrsg::studies {
 namespace {
 
 MpiWorld g_world;
-bool g_mpi_started = false;
 CellAccounting g_accounting;
 
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+#if HRSG_HAVE_MPI
+bool g_mpi_started = false;
 
 /// Launched by mpirun (Open MPI), or by srun / another PMI launcher.
 bool StartedByLauncher() {
@@ -85,6 +87,8 @@ Request Unpack(const std::string& m) {
   r.text = m.substr(kHead);
   return r;
 }
+
+#endif
 
 std::string ReadWhole(const std::filesystem::path& p) {
   std::ifstream in(p, std::ios::binary);
