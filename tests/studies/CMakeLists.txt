@@ -28,3 +28,6 @@ hrsg_label_tests(pi_tuning_test LABEL heavy TESTS PiTuning.TwoStartsReachOneOpti
 hrsg_add_test(progress_test SOURCES progress_test.cc LIBS hrsg::test_support hrsg::studies LABELS unit)
 hrsg_add_test(cell_files_test SOURCES cell_files_test.cc LIBS hrsg::test_support hrsg::studies nlohmann_json::nlohmann_json
   LABELS unit)
+# Issue 24 items 2-3: the cell records the summaries are built from and the
+# one-process path of studies/distributed.h (longest first, commits, resume).
+hrsg_add_test(mpi_cells_test SOURCES mpi_cells_test.cc LIBS hrsg::test_support hrsg::studies hrsg::scenarios LABELS unit)
