@@ -2,7 +2,11 @@
 
 #include <omp.h>
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <atomic>
+#include <csignal>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -37,6 +41,34 @@ MpiWorld g_world;
 CellAccounting g_accounting;
 
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+// What rank 0 says if it is told to stop (SIGTERM: Open MPI aborting the job
+// after a rank died, Slurm at the time limit) while cells run: a line naming
+// them, kept ready in one of two buffers (the other being rewritten), so the
+// handler only calls write(2).
+constexpr size_t kLostBufferBytes = 4096;
+char g_lost_text[2][kLostBufferBytes];
+std::atomic<size_t> g_lost_len[2];
+std::atomic<int> g_lost_current{-1};
+
+extern "C" void OnTerminate(int sig) {
+  const int k = g_lost_current.load();
+  if (k >= 0) {
+    const ssize_t n = ::write(STDERR_FILENO, g_lost_text[k], g_lost_len[k].load());
+    (void)n;
+  }
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
+}
+
+/// Keeps `text` ready for OnTerminate (cut at the buffer's size).
+void SetLostText(const std::string& text) {
+  const int next = g_lost_current.load() == 0 ? 1 : 0;
+  const size_t n = std::min(text.size(), kLostBufferBytes);
+  std::memcpy(g_lost_text[next], text.data(), n);
+  g_lost_len[next].store(n);
+  g_lost_current.store(next);
+}
 
 #if HRSG_HAVE_MPI
 bool g_mpi_started = false;
@@ -232,8 +264,14 @@ class Pool {
  private:
   void WriteRunningLocked() {
     if (dir_.empty()) return;
-    std::string text;
-    for (const auto& [i, rank] : running_) text += cells_[i].stem + " " + std::to_string(rank) + "\n";
+    std::string text, lost;
+    for (const auto& [i, rank] : running_) {
+      text += cells_[i].stem + " " + std::to_string(rank) + "\n";
+      lost += (lost.empty() ? " " : ", ") + cells_[i].stem + " (rank " + std::to_string(rank) + ")";
+    }
+    SetLostText(running_.empty() ? std::string()
+                                 : opt_.study + ": stopped with " + std::to_string(running_.size()) +
+                                       " cells running, lost (--resume runs them again):" + lost + "\n");
     try {
       supervisor::WriteFileAtomically(running_file_, text);
     } catch (const std::exception& ex) {
@@ -468,6 +506,8 @@ std::vector<CellOutcome> RunCells(const std::vector<CellSpec>& cells, const Cell
   if (opt.progress) {
     opt.progress->Start(static_cast<long>(work.pending()));
   }
+  // Told to stop while cells run, rank 0 names them on stderr first.
+  const auto previous_handler = opt.out_dir.empty() ? SIG_DFL : std::signal(SIGTERM, OnTerminate);
   if (g_world.size == 1) {
 #pragma omp parallel num_threads(threads)
     work.RunLocal(run, 0);
@@ -482,6 +522,8 @@ std::vector<CellOutcome> RunCells(const std::vector<CellSpec>& cells, const Cell
     }
 #endif
   }
+  if (!opt.out_dir.empty()) std::signal(SIGTERM, previous_handler);
+  g_lost_current.store(-1);
   if (opt.progress) opt.progress->Finish();
   if (setup_error) std::rethrow_exception(setup_error);
   work.Finish();

@@ -4,8 +4,8 @@
 // (2 policies x 2 seeds), a small fdi-eval grid and a small campaign; a
 // campaign whose every rank is killed with SIGKILL once cell files appear,
 // then resumed, ends with the bytes of an uninterrupted run; one worker rank
-// killed mid-cell: Open MPI aborts the job, the cells it lost are named by
-// --resume on stderr, and the resumed study has the same bytes; a resume of
+// killed mid-cell: Open MPI aborts the job, the cells that were running
+// are named in the abort output (rank 0, on SIGTERM) and by --resume, and the resumed study has the same bytes; a resume of
 // other options or beside a foreign cell file is refused naming the file.
 // mpirun must exist (openmpi-bin; CI installs it): the test fails, not
 // skips, without it. Short work only: 60 s scenarios, 600 s scripts on the
@@ -267,12 +267,19 @@ TEST_F(MpiStudy, AWorkerKilledMidCellLosesOnlyItsCellsWhichResumeNamesAndRuns) {
   // What was running when the job ended, rank 2's cell among it.
   const std::string running = test_support::Slurp(out / "cells.running");
   EXPECT_TRUE(Has(running, " 2\n")) << running;
+  // Open MPI ends the other ranks with SIGTERM: rank 0 names the lost cells
+  // in the job's abort output.
+  const std::string abort_err = test_support::Slurp(scratch_ / "killed_err.txt");
+  EXPECT_TRUE(Has(abort_err, "campaign: stopped with ")) << abort_err;
   const CliResult r = Mpi(2, CampaignArgs(30, out) + " --resume");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   std::istringstream is(running);
   std::string stem;
   int rank = 0;
-  while (is >> stem >> rank) EXPECT_TRUE(Has(r.err, stem + " (rank " + std::to_string(rank) + ")")) << r.err;
+  while (is >> stem >> rank) {
+    EXPECT_TRUE(Has(r.err, stem + " (rank " + std::to_string(rank) + ")")) << r.err;
+    EXPECT_TRUE(Has(abort_err, stem + " (rank " + std::to_string(rank) + ")")) << abort_err;
+  }
   ExpectSameSummaries(whole, out);
 }
 
