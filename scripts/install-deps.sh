@@ -9,6 +9,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libssl-dev  # OpenSSL EVP: the run manifest's SHA-256
   libboost-dev  # Boost.Math chi-square quantiles: the false-alarm study's exact Poisson interval (studies/false_alarm.cc)
+  libopenmpi-dev openmpi-bin  # Open MPI: studies over many ranks (HRSG_MPI, studies/distributed.h); mpirun for tests/apps/mpi_study_test
   gnuplot-nox chromium libpng-dev  # hrsg report: figures; its browser test (docs/report.md)
   libmodbus-dev  # live/: the read-only Modbus TCP source of hrsg shadow, the server of hrsg serve (docs/live.md)
   python3-pymodbus python3-serial python3-serial-asyncio  # tests/live/modbus_test_server.py (pymodbus 3.0.0rc1)

@@ -31,3 +31,6 @@ hrsg_add_test(cell_files_test SOURCES cell_files_test.cc LIBS hrsg::test_support
 # Issue 24 item 7: the false-alarm study's statistics and the soak's false_alarm object.
 hrsg_add_test(false_alarm_test SOURCES false_alarm_test.cc LIBS hrsg::test_support hrsg::studies hrsg::plant
   nlohmann_json::nlohmann_json LABELS unit)
+# Issue 24 items 2-3: the cell records the summaries are built from and the
+# one-process path of studies/distributed.h (longest first, commits, resume).
+hrsg_add_test(mpi_cells_test SOURCES mpi_cells_test.cc LIBS hrsg::test_support hrsg::studies hrsg::scenarios LABELS unit)
