@@ -352,6 +352,15 @@ void ControlLoop::WriteEvents() {
   }
 }
 
+void ControlLoop::ForgetWrittenEvents() {
+  if (!write_ || events_written_ == 0) return;
+  const auto written = events_.begin() + static_cast<std::ptrdiff_t>(events_written_);
+  forgotten_switches_ +=
+      static_cast<int>(std::count_if(events_.begin(), written, [](const Event& e) { return e.kind == "switch"; }));
+  events_.erase(events_.begin(), written);
+  events_written_ = 0;
+}
+
 void ControlLoop::PollLogIssues(double t) {
   // Two atomic loads per step; the issue records are copied only when new.
   for (auto [stream, seen] : {std::pair{ts_.get(), &ts_issues_seen_}, std::pair{ev_.get(), &ev_issues_seen_}}) {
@@ -369,7 +378,7 @@ void ControlLoop::Finish(RunResult& res) {
   if (!kpi_) throw std::logic_error("ControlLoop::Finish: set_kpi_window was not called");
   res.kpis = kpi_->Result();
   res.events = events_;
-  res.switch_count = 0;
+  res.switch_count = forgotten_switches_;
   for (const auto& e : res.events)
     if (e.kind == "switch") ++res.switch_count;
   res.time_active_s = active_time_;

@@ -87,6 +87,13 @@ class ControlLoop {
   /// Logs an event from the measurement source (e.g. a data gap in replay).
   void AddEvent(Event e) { events_.push_back(std::move(e)); }
 
+  /// Drops from memory the events already written to events.csv, so that a
+  /// loop stepping for weeks (live shadow mode, live/shadow.h) holds a
+  /// bounded number of them: events() then holds only those not yet
+  /// written, RunResult::events after Finish only the events since the last
+  /// call, and switch_count still counts every switch. No-op when not writing.
+  void ForgetWrittenEvents();
+
   /// The command applied over the previous step (the observation's u_applied).
   double u_applied_kg_s() const { return u_applied_kg_s_; }
   void set_initial_command(double u_kg_s) { u_applied_kg_s_ = u_kg_s; }
@@ -156,6 +163,7 @@ class ControlLoop {
   std::unique_ptr<CsvStream> ts_, ev_;
   std::vector<Event> events_;
   size_t events_written_{0};
+  int forgotten_switches_{0};  ///< switch events dropped by ForgetWrittenEvents
   std::size_t ts_issues_seen_{0}, ev_issues_seen_{0};  ///< issues already turned into events
   int log_issues_{0};
   std::optional<KpiAccumulator> kpi_;  ///< set_kpi_window
