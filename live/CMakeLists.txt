@@ -6,6 +6,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET GLOBAL libmodbus)  # GLOBAL: the tests use it too
 hrsg_add_library(live
   registers.cc
+  shadow.cc
   tag_map.cc
 )
 target_link_libraries(hrsg_live

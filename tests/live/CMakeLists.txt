@@ -5,3 +5,8 @@ hrsg_add_test(registers_test SOURCES registers_test.cc LIBS hrsg::live LABELS un
 # The pymodbus test server (modbus_test_server.py) the live tests share.
 hrsg_add_test(modbus_server_test SOURCES modbus_server_test.cc
   LIBS hrsg::test_support hrsg::live PkgConfig::MODBUS LABELS integration)
+# Shadow mode (live/shadow.h) on a scripted source, no network: replay's
+# rows bit for bit, missed periods, the stop flag, the rolling snapshot,
+# commands in bounds under source faults.
+hrsg_add_test(shadow_test SOURCES shadow_test.cc
+  LIBS hrsg::test_support hrsg::live hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
