@@ -134,11 +134,11 @@ TagMap TestMap() {
 class ScriptedSource : public LiveSource {
  public:
   std::function<void(long, LiveSample&, std::vector<SourceEvent>&)> fault;
-  std::function<void(long)> before;
+  std::function<void(long, double)> before;  ///< (poll index, loop time)
 
   LiveSample Poll(double t_s, Clock::time_point) override {
     const long i = static_cast<long>(counters_.polls++);
-    if (before) before(i);
+    if (before) before(i, t_s);
     const auto& rec = Record();
     const Row& w = rec[std::min(static_cast<size_t>(i), rec.size() - 1)];
     LiveSample s;
@@ -237,37 +237,55 @@ TEST(Shadow, SameRowsAsTheReplayOfTheQuantisedRecordBitForBit) {
 }
 
 TEST(Shadow, MissedPeriodsAreSteppedAsHeldRowsAndCounted) {
-  // 50 ms periods (dt 1 s at speed 20); poll 20 stalls 175 ms past its
-  // period's start: periods 21 and 22 end before it returns (missed), the
-  // poll is late, and the run goes on at period 23.
+  // 200 ms periods (dt 1 s at speed 5); the first poll at or after t = 10 s
+  // stalls 700 ms: the two periods after it end before it returns (missed),
+  // the poll is late, and the run goes on at the period then running. The
+  // machine may make other periods late too (a loaded CI): each is counted
+  // and held the same way, so the rules are checked on every episode.
   const fs::path out = TestDir("late");
   ScriptedSource src;
-  src.before = [](long i) {
-    if (i == 20) std::this_thread::sleep_for(std::chrono::milliseconds(175));
+  double stalled_t = -1.0;
+  src.before = [&stalled_t](long, double t_s) {
+    if (t_s >= 10.0 && stalled_t < 0.0) {
+      stalled_t = t_s;
+      std::this_thread::sleep_for(std::chrono::milliseconds(700));
+    }
   };
-  ShadowOptions o = Options(out, 60);
-  o.speed = 20.0;
+  ShadowOptions o = Options(out, 30);
+  o.speed = 5.0;
   const ShadowResult r = RunShadow(src, TestMap(), o);
-  EXPECT_EQ(r.stats.periods, 60);
-  EXPECT_EQ(r.stats.steps, 60);  // a row per period
+  ASSERT_GE(stalled_t, 10.0);
+  EXPECT_EQ(r.stats.periods, 30);
+  EXPECT_EQ(r.stats.steps, 30);  // a row per period
   EXPECT_GE(r.stats.late_periods, 1);
   EXPECT_GE(r.stats.missed_periods, 2);
-  EXPECT_LE(r.stats.missed_periods, 3);
-  EXPECT_EQ(r.stats.late_episodes, r.stats.late_periods);
-  EXPECT_EQ(static_cast<long>(src.counters().polls), 60 - r.stats.missed_periods);
+  EXPECT_EQ(static_cast<long>(src.counters().polls), 30 - r.stats.missed_periods);
   const Csv ts = ReadCsv(out / "timeseries.csv");
-  ASSERT_EQ(ts.rows.size(), 60u);
+  ASSERT_EQ(ts.rows.size(), 30u);
   const auto t = ts.Numbers("t_s");
   for (size_t k = 0; k < t.size(); ++k) ASSERT_EQ(t[k], static_cast<double>(k));  // the nominal grid
-  const auto qy = ts.Column("q_y");
-  for (long k = 21; k < 21 + r.stats.missed_periods; ++k) EXPECT_EQ(qy[static_cast<size_t>(k)], "gap") << k;
-  // The episode is an event; log-check finds every row.
+  // Each episode is an event; the stall's names 2 (or, loaded, 3) missed
+  // periods, stepped with no sample: every channel GAP.
   const Csv ev = ReadCsv(out / "events.csv");
-  int late = 0;
-  for (const auto& row : ev.rows) late += row[static_cast<size_t>(ev.Col("reason"))] == kShadowLate;
+  long late = 0, missed_in_events = 0, stall_missed = -1;
+  for (const auto& row : ev.rows) {
+    if (row[static_cast<size_t>(ev.Col("reason"))] != kShadowLate) continue;
+    ++late;
+    const auto e = nlohmann::json::parse(row[static_cast<size_t>(ev.Col("evidence"))]);
+    missed_in_events += e.at("missed_periods").get<long>();
+    if (std::stod(row[static_cast<size_t>(ev.Col("t_s"))]) == stalled_t) stall_missed = e.at("missed_periods").get<long>();
+  }
   EXPECT_EQ(late, r.stats.late_episodes);
+  EXPECT_GE(stall_missed, 2);
+  EXPECT_LE(stall_missed, 3);
+  const auto qy = ts.Column("q_y"), qu = ts.Column("q_u");
+  for (long k = 1; k <= stall_missed; ++k) {
+    EXPECT_EQ(qy[static_cast<size_t>(stalled_t) + static_cast<size_t>(k)], "gap") << k;
+    EXPECT_EQ(qu[static_cast<size_t>(stalled_t) + static_cast<size_t>(k)], "gap") << k;
+  }
+  EXPECT_LE(missed_in_events, r.stats.missed_periods);  // an episode's later late polls add to the count only
   const auto rep = supervisor::ReadLogFile(out / "timeseries.csv");
-  EXPECT_EQ(rep.records, 60u);
+  EXPECT_EQ(rep.records, 30u);
   ExpectCommandsFiniteInBounds(ts);
 }
 
@@ -275,7 +293,7 @@ TEST(Shadow, TheStopFlagFinishesThePeriodAndCommitsLogsAndKpis) {
   const fs::path out = TestDir("stop");
   std::atomic<bool> stop{false};
   ScriptedSource src;
-  src.before = [&stop](long i) {
+  src.before = [&stop](long i, double) {
     if (i == 40) stop = true;  // as the SIGINT handler does, mid-period
   };
   ShadowOptions o = Options(out, 0);  // no duration: until stopped
