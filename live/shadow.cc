@@ -386,8 +386,8 @@ std::string ShadowDriver::StatusLine(double t) const {
   for (int c = 0; c < estimators::kChannelCount; ++c) {
     const auto flag = q.ch[static_cast<size_t>(c)].flag;
     if (flag == estimators::Quality::kGood) continue;
-    bad += (bad.empty() ? "" : ",") + std::string(estimators::ToString(static_cast<Channel>(c))) + ":" +
-           estimators::ToString(flag);
+    if (!bad.empty()) bad += ',';
+    bad.append(estimators::ToString(static_cast<Channel>(c))).append(":").append(estimators::ToString(flag));
   }
   const SourceCounters& sc = src_.counters();
   os << (bad.empty() ? "good" : bad) << "; late " << st_.late_periods << ", missed " << st_.missed_periods

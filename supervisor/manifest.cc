@@ -611,6 +611,10 @@ RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
       throw std::runtime_error("config_sha256 does not match the recorded config (the manifest was edited)");
     if (r.kind == "replay") {
       RerunReplay(m, mpath, out, force, r);
+    } else if (r.kind == "shadow") {
+      // Live data (hrsg shadow, live/shadow.h) was read once and is gone.
+      throw std::runtime_error(mpath.string() + ": a shadow run of live data cannot be rerun; its record can be " +
+                               "replayed: hrsg replay " + (dir / "timeseries.csv").string() + " --out OUT");
     } else if (r.kind != "run") {
       throw std::runtime_error("unknown manifest kind '" + r.kind + "' (known: run, replay)");
     } else {

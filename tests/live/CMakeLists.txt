@@ -10,3 +10,6 @@ hrsg_add_test(modbus_server_test SOURCES modbus_server_test.cc
 # commands in bounds under source faults.
 hrsg_add_test(shadow_test SOURCES shadow_test.cc
   LIBS hrsg::test_support hrsg::live hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
+# Seven unit days at 10 s (10 s CPU in Release, minutes under ASan, whose
+# shadow memory swamps the RSS it asserts): heavy.
+hrsg_label_tests(shadow_test LABEL heavy TESTS ShadowLong.SevenDaysOfUnitTimeInFlatMemory)

@@ -13,6 +13,7 @@
 #include <fstream>
 #include <functional>
 #include <iomanip>
+#include <iostream>
 #include <sstream>
 #include <thread>
 
@@ -430,6 +431,61 @@ TEST(Shadow, TheInputRangesAreTheTagMapsIntersectedWithTheDefaults) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("test-tags.toml:1: y:"), std::string::npos) << e.what();
   }
+}
+
+/// The process's resident set [KiB] (/proc/self/status VmRSS).
+long RssKiB() {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
+  return -1;
+}
+
+TEST(ShadowLong, SevenDaysOfUnitTimeInFlatMemory) {
+  // 7 days at a 10 s period (60,480 steps; the estimator adapted to 10 s),
+  // unpaced, every tuner in shadow under a switching policy, the record
+  // played forwards and backwards so the signals stay continuous. RSS is
+  // sampled every unit day: after the first day it may not grow by more
+  // than 2 MiB (the logs stream, the events are dropped once written, the
+  // snapshot window is a fixed ring, the KPIs accumulate).
+  const fs::path out = TestDir("long");
+  ScriptedSource src;
+  const long n = static_cast<long>(Record().size());
+  std::vector<long> rss;
+  src.before = [&rss](long i, double t_s) {
+    if (i % 8640 == 0) rss.push_back(RssKiB());  // each unit day at 10 s
+    (void)t_s;
+  };
+  src.fault = [n](long i, LiveSample& s, std::vector<SourceEvent>&) {
+    const long j = i % (2 * n - 2);
+    const Row& w = Record()[static_cast<size_t>(j < n ? j : 2 * n - 2 - j)];
+    s.m.y_c = w.y;
+    s.m.x2_c = w.x2;
+    s.m.t_in_c = w.t_in;
+    s.m.t_gt_c = w.tgt;
+    s.m.steam_flow_kg_s = w.flow;
+    s.u_kg_s = w.u;
+    s.r_c = w.r;
+  };
+  ShadowOptions o = Options(out, 7 * 86400);
+  o.dt_s = 10.0;
+  o.policy = "transient:pinn+lstm";
+  o.snapshot_interval_s = 3600.0;
+  o.snapshot_window_s = 3600.0;
+  const ShadowResult r = RunShadow(src, TestMap(), o);
+  EXPECT_EQ(r.stats.steps, 7 * 8640);
+  ASSERT_GE(rss.size(), 7u);
+  const long peak = *std::max_element(rss.begin() + 1, rss.end());
+  std::cout << "RSS by unit day [KiB]:";
+  for (long v : rss) std::cout << " " << v;
+  std::cout << "\n";
+  EXPECT_LE(peak - rss[1], 2048) << "RSS grew by " << (peak - rss[1]) << " KiB from day 1 to day 7";
+  EXPECT_LT(r.run.events.size(), 5u);
+  EXPECT_EQ(r.stats.snapshots, 7 * 24 + 1);
+  const auto rep = supervisor::ReadLogFile(out / "timeseries.csv");
+  EXPECT_EQ(rep.records, static_cast<std::uint64_t>(7 * 8640));
+  EXPECT_TRUE(rep.bad_lines.empty());
 }
 
 }  // namespace
