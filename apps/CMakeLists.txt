@@ -11,10 +11,11 @@ add_executable(hrsg
   cmd_replay.cc
   cmd_report.cc
   cmd_run.cc
+  cmd_shadow.cc
   cmd_rerun.cc
   cmd_log_check.cc
   cmd_campaign.cc
   cmd_tune_pi.cc
   model_options.cc
 )
-target_link_libraries(hrsg PRIVATE hrsg::studies CLI11::CLI11 hrsg_warnings)
+target_link_libraries(hrsg PRIVATE hrsg::studies hrsg::live CLI11::CLI11 hrsg_warnings)

@@ -13,6 +13,7 @@ namespace hrsg::apps {
 
 void RegisterRun(CLI::App& app);
 void RegisterReplay(CLI::App& app);
+void RegisterShadow(CLI::App& app);
 void RegisterCalibrate(CLI::App& app);
 void RegisterCompare(CLI::App& app);
 void RegisterModelInfo(CLI::App& app);

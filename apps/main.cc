@@ -9,6 +9,7 @@ int main(int argc, char** argv) {
   hrsg::apps::SetExample(&app, "hrsg run scenarios/paper_load_ramp_leak.toml --policy transient:pinn+lstm --out out/run");
   hrsg::apps::RegisterRun(app);
   hrsg::apps::RegisterReplay(app);
+  hrsg::apps::RegisterShadow(app);
   hrsg::apps::RegisterCalibrate(app);
   hrsg::apps::RegisterCompare(app);
   hrsg::apps::RegisterModelInfo(app);

@@ -44,6 +44,8 @@ void CheckOptions(const ShadowOptions& o) {
   if (o.snapshot_interval_s > 0.0 && !(o.snapshot_window_s >= o.dt_s && o.snapshot_window_s <= 30.0 * 86400.0))
     bad("snapshot_window_s must be in [dt_s, 30 days]");
   if (o.max_hold_steps < 0) bad("max_hold_steps must be >= 0");
+  if (!(o.rotate_interval_s >= 0.0)) bad("rotate_interval_s must be >= 0");
+  if (o.rotate_interval_s > 0.0 && o.rotate_interval_s < o.dt_s) bad("rotate_interval_s must be 0 or >= dt_s");
 }
 
 /// The supervisor of a replay (supervisor/replay.cc): every tuner in shadow,
@@ -58,13 +60,32 @@ supervisor::Supervisor MakeShadowSupervisor(const ShadowOptions& o) {
                                     supervisor::ModelFor(o.estimator_model, o.source_dir, o.supervisor.models));
 }
 
-/// The loop of a replay at period dt_s, with the map's input ranges.
+/// The default log policy with `rotate_bytes` while the loop opens its
+/// streams (they keep the policy they were opened with), then as it was.
+class RotateBytesScope {
+ public:
+  explicit RotateBytesScope(std::uint64_t rotate_bytes) : saved_(supervisor::DefaultLogPolicy()) {
+    supervisor::LogPolicy p = saved_;
+    p.rotate_bytes = rotate_bytes;
+    supervisor::SetDefaultLogPolicy(p);
+  }
+  ~RotateBytesScope() { supervisor::SetDefaultLogPolicy(saved_); }
+  RotateBytesScope(const RotateBytesScope&) = delete;
+  RotateBytesScope& operator=(const RotateBytesScope&) = delete;
+
+ private:
+  supervisor::LogPolicy saved_;
+};
+
+/// The loop of a replay at period dt_s, with the map's input ranges and the
+/// size rotation of `o`.
 ControlLoop MakeShadowLoop(supervisor::Supervisor& sup, const TagMap& map, const ShadowOptions& o) {
   estimators::FallbackConfig fallback;
   estimators::OutletSubstituteConfig substitute;
   supervisor::ApplyFallbackSpec(o.fallback, fallback, substitute);
   estimators::LeakEstimatorConfig est = estimators::LeakEstimatorConfigFor(o.estimator_model);
   if (auto adapted = estimators::ConfigForPeriod(est, o.dt_s)) est = *adapted;
+  const RotateBytesScope rotation(o.rotate_bytes);
   return ControlLoop(sup, o.out_dir, est, ShadowInputQuality(map), fallback, substitute);
 }
 
@@ -165,6 +186,7 @@ nlohmann::ordered_json StatsObject(const ShadowStats& s) {
   j["source_events"] = s.source_events;
   j["incomplete_steps"] = s.incomplete_steps;
   j["snapshots"] = s.snapshots;
+  j["rotations"] = s.rotations;
   j["unit_time_s"] = formats::NumberJson(s.unit_time_s);
   j["wall_time_s"] = formats::NumberJson(s.wall_time_s);
   j["stopped"] = s.stopped ? "signal" : "duration";
@@ -226,7 +248,7 @@ class ShadowDriver {
   bool started_{false};
   size_t last_active_{0};  ///< tuner index of the last step
   double u_min_{0.0}, u_max_{2.0};
-  double next_status_s_{0.0}, next_snapshot_s_{0.0};
+  double next_status_s_{0.0}, next_snapshot_s_{0.0}, next_rotation_s_{0.0};
   std::chrono::steady_clock::time_point wall0_;
 };
 
@@ -252,6 +274,7 @@ void ShadowDriver::StepSample(long k, const LiveSample& s) {
     started_ = true;
     next_status_s_ = t + o_.status_interval_s;
     next_snapshot_s_ = t + o_.snapshot_interval_s;
+    next_rotation_s_ = t + o_.rotate_interval_s;
   }
   plant::Measurements m = s.m;
   m.t_s = t;
@@ -334,6 +357,12 @@ void ShadowDriver::Periodic(double t) {
   if (o_.snapshot_interval_s > 0.0 && t + o_.dt_s >= next_snapshot_s_ - eps) {
     WriteSnapshot(t);
     next_snapshot_s_ += o_.snapshot_interval_s;
+  }
+  // Time rotation at this step boundary: the rows up to t stay in the file committed.
+  if (o_.rotate_interval_s > 0.0 && t + o_.dt_s >= next_rotation_s_ - eps) {
+    loop_.RotateLogs();
+    ++st_.rotations;
+    next_rotation_s_ += o_.rotate_interval_s;
   }
 }
 
@@ -523,6 +552,8 @@ std::string ShadowManifestJson(const ShadowOptions& o) {
   c["snapshot_interval_s"] = formats::NumberJson(o.snapshot_interval_s);
   c["snapshot_window_s"] = formats::NumberJson(o.snapshot_window_s);
   c["max_hold_steps"] = o.max_hold_steps;
+  c["rotate_interval_s"] = formats::NumberJson(o.rotate_interval_s);
+  c["rotate_bytes"] = o.rotate_bytes;
   nlohmann::ordered_json m;
   m["format"] = "hrsg-run-manifest/1";
   m["log_format"] = supervisor::kLogFormat;

@@ -84,6 +84,13 @@ struct ShadowOptions {
   /// rolling window it covers [s] (3600: an hour).
   double snapshot_interval_s{600.0};
   double snapshot_window_s{3600.0};
+  /// Log rotation (docs/logging.md "Rotation"): every rotate_interval_s of
+  /// unit time (0: never) ControlLoop::RotateLogs commits the current
+  /// timeseries and events files and opens the next ones, seq continuing;
+  /// rotate_bytes (0: never) rotates a file once it reaches that size
+  /// (LogPolicy::rotate_bytes, set for this run's streams only).
+  double rotate_interval_s{0.0};
+  std::uint64_t rotate_bytes{0};
   /// Most missed periods one late episode steps (3600: an hour at 1 s, as
   /// replay's max_hold_steps); beyond it the loop's axis jumps (a GAP).
   long max_hold_steps{3600};
@@ -106,6 +113,7 @@ struct ShadowStats {
   long source_events{0};    ///< source events logged
   long incomplete_steps{0}; ///< steps with a channel not present
   long snapshots{0};        ///< kpis.snapshot.json writes
+  long rotations{0};        ///< RotateLogs calls (rotate_interval_s)
   long status_lines{0};
   double unit_time_s{0.0};  ///< unit time run: steps * dt_s
   double wall_time_s{0.0};

@@ -473,6 +473,8 @@ TEST(ShadowLong, SevenDaysOfUnitTimeInFlatMemory) {
   o.policy = "transient:pinn+lstm";
   o.snapshot_interval_s = 3600.0;
   o.snapshot_window_s = 3600.0;
+  o.rotate_interval_s = 86400.0;  // a file a unit day
+  o.rotate_bytes = 8u << 20;      // and none above 8 MiB (+ one row)
   const ShadowResult r = RunShadow(src, TestMap(), o);
   EXPECT_EQ(r.stats.steps, 7 * 8640);
   ASSERT_GE(rss.size(), 7u);
@@ -483,9 +485,21 @@ TEST(ShadowLong, SevenDaysOfUnitTimeInFlatMemory) {
   EXPECT_LE(peak - rss[1], 2048) << "RSS grew by " << (peak - rss[1]) << " KiB from day 1 to day 7";
   EXPECT_LT(r.run.events.size(), 5u);
   EXPECT_EQ(r.stats.snapshots, 7 * 24 + 1);
-  const auto rep = supervisor::ReadLogFile(out / "timeseries.csv");
-  EXPECT_EQ(rep.records, static_cast<std::uint64_t>(7 * 8640));
-  EXPECT_TRUE(rep.bad_lines.empty());
+  EXPECT_EQ(r.stats.rotations, 7);
+  // The rotated set: every row once, seq contiguous over the files, none
+  // above the size limit by more than a row.
+  const supervisor::LogChainReport chain = supervisor::ReadLogChain(out, "timeseries.csv");
+  EXPECT_EQ(chain.records, static_cast<std::uint64_t>(7 * 8640));
+  EXPECT_EQ(chain.first_seq, 1u);
+  EXPECT_EQ(chain.last_seq, static_cast<std::uint64_t>(7 * 8640));
+  EXPECT_TRUE(chain.gaps.empty());
+  EXPECT_EQ(chain.repeated, 0u);
+  EXPECT_TRUE(chain.Consistent());
+  EXPECT_GE(chain.files.size(), 8u);  // 7 rotations by time, more by size
+  for (const auto& f : fs::directory_iterator(out))
+    if (f.path().filename().string().rfind("timeseries", 0) == 0) EXPECT_LE(f.file_size(), (8u << 20) + 4096) << f.path();
+  EXPECT_FALSE(fs::exists(out / "timeseries.csv.partial"));
+  EXPECT_EQ(supervisor::ReadLogChain(out, "events.csv").gaps.size(), 0u);
 }
 
 }  // namespace
