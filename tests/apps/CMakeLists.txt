@@ -38,3 +38,8 @@ hrsg_test_cost(replay_memory_test COST 300 TESTS ReplayMemory.ThirtyDaysFromStan
 # memory swamps: the 2-hour one `external` (the 30-day one is `slow`), so the
 # sanitized pass leaves both out.
 hrsg_label_tests(replay_memory_test LABEL external TESTS ReplayMemory.TwoHoursFromStandardInputStayUnderTheBound)
+# hrsg shadow against the pymodbus test server (issue 23): the replay's
+# decisions, zero writes, and each plant-network fault (seconds each; the
+# killed-server run takes about 8 s of wall time).
+hrsg_add_test(shadow_cli_test SOURCES shadow_cli_test.cc RUNS_CLI LIBS hrsg::test_support nlohmann_json::nlohmann_json
+  LABELS integration)
