@@ -496,8 +496,11 @@ TEST(ShadowLong, SevenDaysOfUnitTimeInFlatMemory) {
   EXPECT_EQ(chain.repeated, 0u);
   EXPECT_TRUE(chain.Consistent());
   EXPECT_GE(chain.files.size(), 8u);  // 7 rotations by time, more by size
-  for (const auto& f : fs::directory_iterator(out))
-    if (f.path().filename().string().rfind("timeseries", 0) == 0) EXPECT_LE(f.file_size(), (8u << 20) + 4096) << f.path();
+  for (const auto& f : fs::directory_iterator(out)) {
+    if (f.path().filename().string().rfind("timeseries", 0) == 0) {
+      EXPECT_LE(f.file_size(), (8u << 20) + 4096) << f.path();
+    }
+  }
   EXPECT_FALSE(fs::exists(out / "timeseries.csv.partial"));
   EXPECT_EQ(supervisor::ReadLogChain(out, "events.csv").gaps.size(), 0u);
 }
