@@ -10,10 +10,12 @@
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <iomanip>
 #include <memory>
@@ -203,6 +205,31 @@ TEST(ShadowCli, ABadTagMapIsRefusedWithFileLineKeyBeforeAnythingIsWritten) {
   EXPECT_EQ(r.exit_code, 2) << r.err;
   EXPECT_TRUE(Has(r.err, "bad_tags.toml:")) << r.err;
   EXPECT_FALSE(fs::exists(out));
+}
+
+TEST(ShadowCli, SigintFinishesThePeriodCommitsTheLogsAndWritesKpis) {
+  // Real time (1 s periods): SIGINT after about 2.5 s, mid-run with no
+  // duration; the handler's flag ends the run at the end of its period.
+  const Fixture& f = Work();
+  ModbusTestServer server(f.record, f.tags, f.dir, {}, 0, "sigint");
+  const fs::path out = f.dir / "sigint";
+  const fs::path script = f.dir / "sigint.sh";
+  test_support::WriteFile(script, ShellQuoted(HRSG_CLI_PATH) + " " + Shadow(server.url(), out, "--speed 1") +
+                                      " > " + ShellQuoted(f.dir / "sigint.out") + " 2> " +
+                                      ShellQuoted(f.dir / "sigint.err") + " &\npid=$!\nsleep 2.5\nkill -INT $pid\n"
+                                      "wait $pid\nexit $?\n");
+  const int status = std::system(("/bin/sh " + ShellQuoted(script)).c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << test_support::Slurp(f.dir / "sigint.err");
+  EXPECT_TRUE(fs::exists(out / "timeseries.csv"));
+  EXPECT_FALSE(fs::exists(out / "timeseries.csv.partial"));
+  std::ifstream in(out / "kpis.json");
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j.at("live").at("stopped").get<std::string>(), "signal");
+  const long steps = j.at("live").at("steps").get<long>();
+  EXPECT_GE(steps, 2);
+  EXPECT_LE(steps, 4);
+  ExpectLogCheck(out, steps);
 }
 
 /// A TCP port on 127.0.0.1 with nothing listening on it.

@@ -299,11 +299,23 @@ TEST(Shadow, TheStopFlagFinishesThePeriodAndCommitsLogsAndKpis) {
   };
   ShadowOptions o = Options(out, 0);  // no duration: until stopped
   o.stop = &stop;
+  std::vector<std::string> status;
+  o.status_interval_s = 10.0;
+  o.status = [&status](const std::string& line) { status.push_back(line); };
   o.snapshot_interval_s = 10.0;
   o.snapshot_window_s = 10.0;
   const ShadowResult r = RunShadow(src, TestMap(), o);
   EXPECT_TRUE(r.stats.stopped);
   EXPECT_EQ(r.stats.steps, 41);  // the period of the signal is finished
+  // A status line every 10 s of unit time: at the ends of the periods 9, 19, 29, 39.
+  ASSERT_EQ(status.size(), 4u);
+  EXPECT_EQ(status[0].rfind("hrsg shadow: t=9 s ", 0), 0u) << status[0];
+  EXPECT_EQ(status[3].rfind("hrsg shadow: t=39 s ", 0), 0u) << status[3];
+  for (const auto& line : status) {
+    EXPECT_EQ(line.find('\n'), std::string::npos);
+    EXPECT_NE(line.find("active "), std::string::npos) << line;
+    EXPECT_NE(line.find("; quality good; late 0, missed 0; reconnects 0; polls "), std::string::npos) << line;
+  }
   EXPECT_TRUE(fs::exists(out / "timeseries.csv"));
   EXPECT_TRUE(fs::exists(out / "events.csv"));
   EXPECT_FALSE(fs::exists(out / "timeseries.csv.partial"));
