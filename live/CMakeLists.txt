@@ -9,6 +9,8 @@ hrsg_add_library(live
   registers.cc
   shadow.cc
   tag_map.cc
+  modbus_server.cc  # hrsg serve: the read-only Modbus TCP server
+  serve.cc          # hrsg serve: the scenario run published over Modbus
 )
 target_link_libraries(hrsg_live
   PUBLIC hrsg::supervisor

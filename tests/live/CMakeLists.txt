@@ -11,6 +11,9 @@ hrsg_add_test(modbus_source_test SOURCES modbus_source_test.cc
   LIBS hrsg::test_support hrsg::live nlohmann_json::nlohmann_json LABELS integration)
 # Read-only by construction: live/'s client side calls no libmodbus write.
 hrsg_add_test(read_only_test SOURCES read_only_test.cc LIBS hrsg::test_support LABELS unit)
+# hrsg serve's Modbus server, served tag map and stop (live/modbus_server.h,
+# live/serve.h), with a libmodbus client in the test.
+hrsg_add_test(serve_test SOURCES serve_test.cc LIBS hrsg::live hrsg::test_support PkgConfig::MODBUS LABELS unit)
 # Shadow mode (live/shadow.h) on a scripted source, no network: replay's
 # rows bit for bit, missed periods, the stop flag, the rolling snapshot,
 # commands in bounds under source faults.
