@@ -7,10 +7,11 @@
 /// nothing is actuated), and makes the same ControlLoop::Step call, so the
 /// same record gives the same decisions live and in replay.
 ///
-/// Time: the loop's time axis is the nominal grid t_k = k dt_s, t_0 = 0 at the
-/// first complete sample (every required channel present and a finite
-/// command; the periods before it are counted as waiting_periods and make no
-/// row). Wall clock: period k of the run starts at start + k dt_s / speed on
+/// Time: the loop's time axis is the nominal grid t_k = k dt_s, k the period
+/// since the run started (t = 0 at the first poll). The loop starts stepping
+/// at the first complete sample (every channel present and a finite command,
+/// which becomes the command before the first step); the periods before it
+/// are counted as waiting_periods and make no row. Wall clock: period k of the run starts at start + k dt_s / speed on
 /// the steady clock; the poll of period k gives up at the start of period k+1
 /// (its deadline), and the driver sleeps (std::this_thread::sleep_until)
 /// until the next period starts. A poll that returns after its deadline is
@@ -76,7 +77,8 @@ struct ShadowOptions {
   /// or a long accelerated test, never beside a real unit.
   double speed{1.0};
   double unpaced_deadline_s{5.0};       ///< speed 0: how long one poll may take [s]
-  /// Unit time to run [s] (0: until *stop). Counted from the first step.
+  /// Unit time to run [s] (0: until *stop): the run ends after the period
+  /// whose end reaches it, counted from the first poll.
   double duration_s{0.0};
   /// Unit time between stderr status lines [s] (600: ten minutes; 0: none).
   double status_interval_s{600.0};
@@ -138,8 +140,10 @@ std::string ShadowManifestJson(const ShadowOptions& options);
 /// Runs until *stop or duration_s (see the file comment). Writes
 /// DIR/manifest.json before the first poll, DIR/kpis.snapshot.json
 /// periodically, the logs and DIR/kpis.json at the end.
+/// A source that never delivered a complete sample gives committed logs with
+/// no row and kpis.json with steps 0 (the events say why).
 /// @throws std::invalid_argument for bad options, std::runtime_error if the
-/// output folder cannot be written or no step was made before the stop.
+/// output folder cannot be written or the logs could not be kept.
 ShadowResult RunShadow(LiveSource& source, const TagMap& map, const ShadowOptions& options);
 
 /// What a shadow run writes: a run folder (supervisor::RunFolderOutputs) and
