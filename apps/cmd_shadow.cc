@@ -23,13 +23,13 @@ namespace {
 std::atomic<bool> g_stop{false};
 static_assert(std::atomic<bool>::is_always_lock_free);
 
-extern "C" void OnStopSignal(int) { g_stop.store(true); }
+extern "C" void ShadowOnStopSignal(int) { g_stop.store(true); }
 
 /// SIGINT and SIGTERM set g_stop (sigaction, no SA_RESTART: a sleeping poll
 /// wakes as soon as the system lets it).
 void InstallStopHandlers() {
   struct sigaction sa {};
-  sa.sa_handler = OnStopSignal;
+  sa.sa_handler = ShadowOnStopSignal;
   sigemptyset(&sa.sa_mask);
   sa.sa_flags = 0;
   sigaction(SIGINT, &sa, nullptr);

@@ -232,6 +232,48 @@ TEST(ShadowCli, SigintFinishesThePeriodCommitsTheLogsAndWritesKpis) {
   ExpectLogCheck(out, steps);
 }
 
+TEST(ShadowCli, AgainstHrsgServeItReadsTheServedSamplesInOrderAndNeverWrites) {
+  // The simulated unit at 20x (200 s in 10 s), started by the shadow's
+  // first connection; the shadow at the same speed for 150 s. Not lock-step:
+  // a poll that reads the same sample clock twice is SOURCE_STALE (held),
+  // so the claim is the order and the values, not one sample per poll.
+  const Fixture& f = Work();
+  const fs::path unit = f.dir / "unit", out = f.dir / "vs_serve", port = f.dir / "serve.port";
+  const fs::path tags = f.dir / "served_tags.toml", script = f.dir / "serve.sh";
+  const std::string hrsg = ShellQuoted(HRSG_CLI_PATH);
+  test_support::WriteFile(
+      script, hrsg + " serve --scenario " + ShellQuoted(f.dir / "sc.toml") + " --modbus 127.0.0.1:0 --port-file " +
+                  ShellQuoted(port) + " --tags-out " + ShellQuoted(tags) + " --out " + ShellQuoted(unit) +
+                  " --speed 20 --wait-client --linger-s 2 --quiet > " + ShellQuoted(f.dir / "serve.out") + " 2>&1 &\n" +
+                  "spid=$!\nfor i in $(seq 150); do [ -s " + ShellQuoted(port) + " ] && break; sleep 0.1; done\n" +
+                  hrsg + " shadow --source modbus://127.0.0.1:$(cat " + ShellQuoted(port) + ") --tags " +
+                  ShellQuoted(tags) + " --out " + ShellQuoted(out) + " --quiet --speed 20 --duration-s 150 > " +
+                  ShellQuoted(f.dir / "vs_serve.out") + " 2>&1\nrc=$?\nwait $spid\nexit $rc\n");
+  const int status = std::system(("/bin/sh " + ShellQuoted(script)).c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_EQ(WEXITSTATUS(status), 0) << test_support::Slurp(f.dir / "vs_serve.out");
+  const std::string served = test_support::Slurp(f.dir / "serve.out");
+  EXPECT_TRUE(Has(served, " 0 write requests refused")) << served;
+  const Csv ts = ReadCsv(out / "timeseries.csv"), rec = ReadCsv(unit / "timeseries.csv");
+  ASSERT_EQ(ts.rows.size(), 150u);
+  ExpectCommandsFiniteInBounds(ts);
+  ExpectLogCheck(out, 150);
+  // Every sample the shadow took as present is a served row, as float32
+  // gives it, and the rows come in the unit's order.
+  const auto y = ts.Numbers("y_meas_c"), x2 = ts.Numbers("x2_meas_c");
+  const auto ry = rec.Numbers("y_meas_c"), rx2 = rec.Numbers("x2_meas_c");
+  auto f32 = [](double v) { return static_cast<double>(static_cast<float>(v)); };
+  size_t j = 0;
+  long matched = 0;
+  for (size_t k = 0; k < ts.rows.size(); ++k) {
+    if (!std::isfinite(y[k])) continue;  // held: not present this period
+    while (j < ry.size() && !(f32(ry[j]) == y[k] && f32(rx2[j]) == x2[k])) ++j;
+    ASSERT_LT(j, ry.size()) << "shadow row " << k << ": y " << y[k] << " is no later served row";
+    ++matched;
+  }
+  EXPECT_GE(matched, 100) << "most periods read a fresh sample";
+}
+
 /// A TCP port on 127.0.0.1 with nothing listening on it.
 int RefusingPort() {
   const int fd = socket(AF_INET, SOCK_STREAM, 0);
