@@ -11,6 +11,7 @@ add_executable(hrsg
   cmd_replay.cc
   cmd_report.cc
   cmd_run.cc
+  cmd_shadow.cc
   cmd_rerun.cc
   cmd_log_check.cc
   cmd_campaign.cc

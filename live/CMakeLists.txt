@@ -7,6 +7,7 @@ pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET GLOBAL libmodbus)  # GLOBAL: t
 hrsg_add_library(live
   modbus_source.cc
   registers.cc
+  shadow.cc
   tag_map.cc
   modbus_server.cc  # hrsg serve: the read-only Modbus TCP server
   serve.cc          # hrsg serve: the scenario run published over Modbus

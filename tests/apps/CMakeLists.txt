@@ -50,3 +50,9 @@ if(HRSG_MPI)
   hrsg_add_test(mpi_study_test SOURCES mpi_study_test.cc RUNS_CLI LIBS hrsg::test_support nlohmann_json::nlohmann_json
     LABELS external)
 endif()
+
+# hrsg shadow against the pymodbus test server (issue 23): the replay's
+# decisions, zero writes, and each plant-network fault (seconds each; the
+# killed-server run takes about 8 s of wall time).
+hrsg_add_test(shadow_cli_test SOURCES shadow_cli_test.cc RUNS_CLI LIBS hrsg::test_support nlohmann_json::nlohmann_json
+  LABELS integration)

@@ -14,3 +14,11 @@ hrsg_add_test(read_only_test SOURCES read_only_test.cc LIBS hrsg::test_support L
 # hrsg serve's Modbus server, served tag map and stop (live/modbus_server.h,
 # live/serve.h), with a libmodbus client in the test.
 hrsg_add_test(serve_test SOURCES serve_test.cc LIBS hrsg::live hrsg::test_support PkgConfig::MODBUS LABELS unit)
+# Shadow mode (live/shadow.h) on a scripted source, no network: replay's
+# rows bit for bit, missed periods, the stop flag, the rolling snapshot,
+# commands in bounds under source faults.
+hrsg_add_test(shadow_test SOURCES shadow_test.cc
+  LIBS hrsg::test_support hrsg::live hrsg::supervisor hrsg::scenarios nlohmann_json::nlohmann_json LABELS unit)
+# Seven unit days at 10 s (10 s CPU in Release, minutes under ASan, whose
+# shadow memory swamps the RSS it asserts): heavy.
+hrsg_label_tests(shadow_test LABEL heavy TESTS ShadowLong.SevenDaysOfUnitTimeInFlatMemory)
