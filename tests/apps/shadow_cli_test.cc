@@ -93,9 +93,10 @@ const Fixture& Work() {
   return f;
 }
 
-/// The record's replay columns quantised to float32, t = 0, 1, 2, ...
-fs::path QuantisedRecord(const fs::path& out) {
-  const Csv c = ReadCsv(Work().record);
+/// The replay columns of `record` (a run's timeseries.csv, by default the
+/// fixture's) quantised to float32, t = 0, 1, 2, ...
+fs::path QuantisedRecord(const fs::path& out, const fs::path& record = Work().record) {
+  const Csv c = ReadCsv(record);
   std::ofstream o(out);
   const char* cols[] = {"r_c", "y_meas_c", "x2_meas_c", "t_in_meas_c", "tgt_meas_c", "steam_flow_meas_kg_s",
                         "u_cmd_kg_s"};
@@ -272,6 +273,47 @@ TEST(ShadowCli, AgainstHrsgServeItReadsTheServedSamplesInOrderAndNeverWrites) {
     ++matched;
   }
   EXPECT_GE(matched, 100) << "most periods read a fresh sample";
+}
+
+TEST(ShadowCli, AgainstHrsgServeInLockstepItMakesTheReplaysDecisionsOnTheServedRecord) {
+  // hrsg serve --lockstep steps the simulated unit once per read, so the
+  // shadow (unpaced, one coalesced read a period) sees every served sample
+  // once, whatever the machine's load: its rows are those of `hrsg replay`
+  // of serve's own timeseries.csv as the served map (float32) quantises it,
+  // bit for bit, and serve counts no write request.
+  const Fixture& f = Work();
+  const fs::path unit = f.dir / "lockstep_unit", out = f.dir / "lockstep", port = f.dir / "lockstep.port";
+  const fs::path tags = f.dir / "lockstep_tags.toml", script = f.dir / "lockstep.sh";
+  const std::string hrsg = ShellQuoted(HRSG_CLI_PATH);
+  test_support::WriteFile(
+      script, hrsg + " serve --scenario " + ShellQuoted(f.dir / "sc.toml") + " --modbus 127.0.0.1:0 --port-file " +
+                  ShellQuoted(port) + " --tags-out " + ShellQuoted(tags) + " --out " + ShellQuoted(unit) +
+                  " --lockstep --quiet > " + ShellQuoted(f.dir / "lockstep_serve.out") + " 2>&1 &\n" +
+                  "spid=$!\nfor i in $(seq 150); do [ -s " + ShellQuoted(port) + " ] && break; sleep 0.1; done\n" +
+                  hrsg + " shadow --source modbus://127.0.0.1:$(cat " + ShellQuoted(port) + ") --tags " +
+                  ShellQuoted(tags) + " --out " + ShellQuoted(out) + " --quiet --speed 0 --duration-s " +
+                  std::to_string(kRows) + " > " + ShellQuoted(f.dir / "lockstep.out") +
+                  " 2>&1\nrc=$?\nwait $spid\nsrc=$?\n[ $rc -ne 0 ] && exit $rc\nexit $src\n");
+  const int status = std::system(("/bin/sh " + ShellQuoted(script)).c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_EQ(WEXITSTATUS(status), 0) << test_support::Slurp(f.dir / "lockstep.out")
+                                    << test_support::Slurp(f.dir / "lockstep_serve.out");
+  const std::string served = test_support::Slurp(f.dir / "lockstep_serve.out");
+  EXPECT_TRUE(Has(served, " 0 write requests refused")) << served;
+  const fs::path rep = f.dir / "lockstep_replay";
+  const auto q = RunCli("replay " + ShellQuoted(QuantisedRecord(f.dir / "lockstep_quantised.csv", unit / "timeseries.csv")) +
+                            " --out " + ShellQuoted(rep) + " --no-report --kpi-start-s 0",
+                        f.dir);
+  ASSERT_EQ(q.exit_code, 0) << q.err;
+  const Csv a = ReadCsv(out / "timeseries.csv"), b = ReadCsv(rep / "timeseries.csv");
+  ASSERT_EQ(a.header, b.header);
+  ASSERT_EQ(a.rows.size(), static_cast<size_t>(kRows));
+  ASSERT_EQ(a.rows.size(), b.rows.size());
+  for (size_t k = 0; k < a.rows.size(); ++k) ASSERT_EQ(a.rows[k], b.rows[k]) << "data row " << k;
+  const auto alarm = a.Numbers("alarm");
+  EXPECT_GT(std::count(alarm.begin(), alarm.end(), 1.0), 10);  // the leak is alarmed: not a trivial run
+  ExpectCommandsFiniteInBounds(a);
+  ExpectLogCheck(out, kRows);
 }
 
 /// A TCP port on 127.0.0.1 with nothing listening on it.
