@@ -28,20 +28,23 @@ ReducedPlantParams Validated(ReducedPlantParams p) {
 }
 }  // namespace
 
-ReducedPlant::ReducedPlant(ReducedPlantParams params)
-    : params_(Validated(params)),
-      model_(params_.model),
-      integrator_(
-          kStates,
-          [this](double, const double* x, double* xdot) {
-            Rhs(x, xdot);
-            return 0;
-          },
-          [this](double, const double* x, double* jac) {
-            Jac(x, jac);
-            return 0;
-          },
-          params_.cvode) {}
+ReducedPlant::ReducedPlant(ReducedPlantParams params) : params_(Validated(params)), model_(params_.model) {
+  auto rhs = [this](double, const double* x, double* xdot) {
+    Rhs(x, xdot);
+    return 0;
+  };
+  if (params_.integrator == ReducedIntegrator::kErk) {
+    erk_ = std::make_unique<ErkIntegrator>(kStates, rhs, params_.erk);
+  } else {
+    bdf_ = std::make_unique<CvodeIntegrator>(
+        kStates, rhs,
+        [this](double, const double* x, double* jac) {
+          Jac(x, jac);
+          return 0;
+        },
+        params_.cvode);
+  }
+}
 
 void ReducedPlant::Rhs(const double* x, double* xdot) const {
   const auto& in = held_;
@@ -104,9 +107,9 @@ IntegratorStatus ReducedPlant::Advance(double u_cmd_kg_s, const ExogenousInputs&
   held_ = in;
   held_.leak_kg_s = std::isfinite(in.leak_kg_s) ? std::max(0.0, in.leak_kg_s) : 0.0;
   u_cmd_held_ = ClampValveCommand(params_.valve, u_cmd_kg_s, u_cmd_held_);
-  if (auto s = integrator_.Reset(t_s_, x_); !s.ok()) return s;
+  if (auto s = erk_ ? erk_->Reset(t_s_, x_) : bdf_->Reset(t_s_, x_); !s.ok()) return s;
   std::array<double, kStates> next{};
-  auto s = integrator_.StepTo(t_s_ + dt_s, next);
+  auto s = erk_ ? erk_->StepTo(t_s_ + dt_s, next) : bdf_->StepTo(t_s_ + dt_s, next);
   if (!s.ok()) return s;  // state left at the start of the step
   x_ = next;
   t_s_ += dt_s;

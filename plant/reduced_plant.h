@@ -7,13 +7,21 @@
 ///   T_in,ss  = t_in_nominal + a_gt (T_gt - 530) + a_m (m_s - 65)
 ///   (x1, x2) per ReducedModel with s = u_v + f and dT_in/dt from above,
 ///   du_v/dt per ValveRate.
-/// Integrated with CVODE (BDF, analytic dense Jacobian), re-initialised at the
-/// start of every control step because every input is held and may jump.
+/// Integrated by default with ARKODE's explicit Dormand-Prince 5(4) pair
+/// (adaptive, plant/erk_integrator.h), re-initialised at the start of every
+/// control step because every input is held and may jump; CVODE's BDF with
+/// the analytic dense Jacobian remains selectable (ReducedPlantParams::
+/// integrator) and is the tight-tolerance reference of the tests. The system
+/// is not stiff at the control step: its time constants are 3 s (valve),
+/// 25 s (desuperheater), 90 s (final superheater) and 120 s (primary
+/// superheater), so an explicit method's stability limit (~3.3 / |lambda| =
+/// 10 s for DP5) is far above the steps its error test takes (~0.1-1 s).
 
 #include <array>
 #include <memory>
 
 #include "plant/cvode_integrator.h"
+#include "plant/erk_integrator.h"
 #include "plant/plant.h"
 #include "plant/reduced_model.h"
 
@@ -39,11 +47,27 @@ struct PrimarySuperheaterParams {
   }
 };
 
+/// Which integrator advances the reduced plant.
+enum class ReducedIntegrator {
+  kErk,  ///< ARKODE ARKStep, explicit Dormand-Prince 5(4), `erk` options (default)
+  kBdf,  ///< CVODE BDF, Newton with the analytic dense Jacobian, `cvode` options
+};
+
 struct ReducedPlantParams {
   ReducedModelParams model;
   PrimarySuperheaterParams primary;
   ValveParams valve;
-  /// Tighter than the CvodeOptions defaults: the solver restarts at every 1 s
+  ReducedIntegrator integrator{ReducedIntegrator::kErk};
+  /// DP5 with rel_tol 1e-9, abs_tol 1e-8 (degC, kg/s), the first step of each
+  /// control step the last one the error test chose: 21 right-hand sides per
+  /// 1 s step against BDF's 36 at rel_tol 1e-10, and 15x closer to a
+  /// rel_tol 1e-13 BDF reference over a 4000 s closed-loop-like command
+  /// sequence (max 9e-8 against 1.4e-6 degC; tests/plant/
+  /// reduced_plant_test.cc, ReducedPlantIntegration.*). A one-step method
+  /// does not restart at order 1, so its local errors do not pile up the way
+  /// BDF's do below.
+  ErkOptions erk{.rel_tol = 1e-9, .abs_tol = 1e-8};
+  /// BDF (integrator kBdf): tighter than the CvodeOptions defaults: the solver restarts at every 1 s
   /// control step at order 1, and the local errors then add up step after
   /// step (rel_tol 1e-7 drifts ~3e-3 degC from a fine reference in 200 s);
   /// 1e-10 keeps the drift ~1e-5 degC at ~2x the right-hand-side evaluations
@@ -71,14 +95,17 @@ class ReducedPlant final : public Plant {
   void SetState(double t_s, const std::array<double, kStates>& x, const ExogenousInputs& in, double u_cmd_kg_s);
   /// Right-hand side for the held inputs (exposed for tests and benchmarks).
   void Rhs(const double* x, double* xdot) const;
-  long rhs_evaluations() const { return integrator_.rhs_evaluations(); }
+  /// Right-hand sides evaluated by the integrator so far (ERK stages, or
+  /// CVODE's count, which excludes its Jacobian: that one is analytic).
+  long rhs_evaluations() const { return erk_ ? erk_->rhs_evaluations() : bdf_->rhs_evaluations(); }
 
  private:
   void Jac(const double* x, double* jac) const;
 
   ReducedPlantParams params_;
   ReducedModel model_;
-  CvodeIntegrator integrator_;
+  std::unique_ptr<ErkIntegrator> erk_;   // integrator kErk
+  std::unique_ptr<CvodeIntegrator> bdf_; // integrator kBdf
   std::array<double, kStates> x_{};
   double t_s_{0.0};
   ExogenousInputs held_{};

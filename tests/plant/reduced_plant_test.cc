@@ -57,16 +57,16 @@ State CvodeRun(const ExogenousInputs& in, double u_cmd, double t_end, State* x0_
   return p.state();
 }
 
-// Tolerance: CVODE runs with rel_tol 1e-7 on states of ~500 degC, i.e. a local
-// error weight of ~5e-5 degC per internal step; on these strongly damped
-// dynamics the global error stays of that order. RK4 at h = 1e-3 s on time
+// Tolerance: the plant's integrator (ERK rel_tol 1e-9, or BDF rel_tol 1e-10)
+// has a local error weight of ~5e-7 degC per internal step on states of ~500
+// degC; on these strongly damped dynamics the global error stays of that order. RK4 at h = 1e-3 s on time
 // constants >= 3 s has a truncation error of ~(h/3)^4 ~ 1e-14 relative, and
 // the valve's rate-limit kink costs O(h^2) once: the reference is exact to
 // far below 1e-6 degC. 1e-4 degC is twice the solver's error weight.
 constexpr double kTempTol_c = 1e-4;
 constexpr double kValveTol_kg_s = 1e-6;  // abs_tol 1e-6 on the valve state
 
-TEST(ReducedPlant, CvodeMatchesRk4ReferenceAfterValveStep) {
+TEST(ReducedPlant, IntegratorMatchesRk4ReferenceAfterValveStep) {
   State x0{};
   ReducedPlant probe;
   const double u0 = probe.InitializeSteady(0.0, kNominal, 515.0);
@@ -81,7 +81,7 @@ TEST(ReducedPlant, CvodeMatchesRk4ReferenceAfterValveStep) {
   EXPECT_GT(std::abs(ref[ReducedPlant::kX1] - x0[ReducedPlant::kX1]), 1.0);
 }
 
-TEST(ReducedPlant, CvodeMatchesRk4ReferenceAfterExhaustStepWithLeakAndFlowChange) {
+TEST(ReducedPlant, IntegratorMatchesRk4ReferenceAfterExhaustStepWithLeakAndFlowChange) {
   State x0{};
   ReducedPlant probe;
   const double u0 = probe.InitializeSteady(0.0, kNominal, 515.0);
@@ -94,6 +94,83 @@ TEST(ReducedPlant, CvodeMatchesRk4ReferenceAfterExhaustStepWithLeakAndFlowChange
   EXPECT_NEAR(cv[ReducedPlant::kValve], ref[ReducedPlant::kValve], kValveTol_kg_s);
   EXPECT_GT(std::abs(ref[ReducedPlant::kX1] - x0[ReducedPlant::kX1]), 1.0);
   EXPECT_GT(std::abs(ref[ReducedPlant::kTin] - x0[ReducedPlant::kTin]), 1.0);
+}
+
+// The integrator of the shipped plant (ERK, DP5) against BDF at rel_tol
+// 1e-13 / abs_tol 1e-12 (a reference ~1e-10 degC exact), over 4000 control
+// steps of a closed-loop-like command: a 0.05 kg/s square wave of period 20 s
+// on a slow sine, an exhaust ramp of 30 degC from 1000 s, a 0.25 kg/s leak
+// from 2000 s and a 0.8 kg/s command step at 3000 s (the valve's rate limit
+// engages). Measured (2026-12-21): ERK max 9.4e-8 degC / 5.7e-8 kg/s at 21.2
+// right-hand sides a step, BDF at its shipped rel_tol 1e-10 max 1.4e-6 degC /
+// 1.4e-7 kg/s at 36.1. The bounds: ERK within 3e-7 degC and 2e-7 kg/s (3x
+// the measured error, ~1/500 of the 1e-4 degC the RK4 tests allow), no less
+// accurate in temperature than BDF, and at most 25 right-hand sides a step,
+// fewer than BDF's.
+struct SequenceResult {
+  double max_temp_err_c{0.0};
+  double max_valve_err_kg_s{0.0};
+  double rhs_per_step{0.0};
+};
+
+SequenceResult RunSequenceAgainstReference(ReducedPlantParams params) {
+  ReducedPlantParams ref_params;
+  ref_params.integrator = ReducedIntegrator::kBdf;
+  ref_params.cvode.rel_tol = 1e-13;
+  ref_params.cvode.abs_tol = 1e-12;
+  ReducedPlant p(params), ref(ref_params);
+  ExogenousInputs in = kNominal;
+  const double u0 = p.InitializeSteady(0.0, in, 515.0);
+  ref.InitializeSteady(0.0, in, 515.0);
+  SequenceResult r;
+  constexpr int kSteps = 4000;
+  for (int k = 0; k < kSteps; ++k) {
+    in.t_gt_c = 530.0 + (k > 1000 ? std::min(30.0, (k - 1000) * 0.05) : 0.0);
+    in.leak_kg_s = k > 2000 ? 0.25 : 0.0;
+    const double u = u0 + 0.05 * ((k % 20) < 10 ? 1.0 : -1.0) + 0.3 * std::sin(k * 0.01) + (k > 3000 ? 0.8 : 0.0);
+    const IntegratorStatus s = p.Advance(u, in, 1.0);
+    EXPECT_TRUE(s.ok()) << s.message;
+    EXPECT_TRUE(ref.Advance(u, in, 1.0).ok());
+    for (int j : {ReducedPlant::kX1, ReducedPlant::kX2, ReducedPlant::kTin})
+      r.max_temp_err_c = std::max(r.max_temp_err_c, std::abs(p.state()[j] - ref.state()[j]));
+    r.max_valve_err_kg_s =
+        std::max(r.max_valve_err_kg_s, std::abs(p.state()[ReducedPlant::kValve] - ref.state()[ReducedPlant::kValve]));
+  }
+  r.rhs_per_step = static_cast<double>(p.rhs_evaluations()) / kSteps;
+  return r;
+}
+
+TEST(ReducedPlantIntegration, ErkIsAsAccurateAsBdfWithFewerRightHandSides) {
+  const ReducedPlantParams erk_params;  // the shipped default
+  ASSERT_EQ(erk_params.integrator, ReducedIntegrator::kErk);
+  ReducedPlantParams bdf_params;
+  bdf_params.integrator = ReducedIntegrator::kBdf;
+  const SequenceResult erk = RunSequenceAgainstReference(erk_params);
+  const SequenceResult bdf = RunSequenceAgainstReference(bdf_params);
+  EXPECT_LT(erk.max_temp_err_c, 3e-7);
+  EXPECT_LT(erk.max_valve_err_kg_s, 2e-7);
+  EXPECT_LE(erk.max_temp_err_c, bdf.max_temp_err_c);
+  EXPECT_LE(erk.rhs_per_step, 25.0);
+  EXPECT_LT(erk.rhs_per_step, bdf.rhs_per_step);
+  // The sequence does exercise the integrators (the test can fail): BDF's
+  // error is well above ERK's bound, and BDF restarts cost it > 30 RHS a step.
+  EXPECT_GT(bdf.max_temp_err_c, 3e-7);
+  EXPECT_GT(bdf.rhs_per_step, 30.0);
+}
+
+// The counter adds up across the Reset of every control step: it grows at
+// every Advance and by at least one DP5 step (6 new stages) each time.
+TEST(ReducedPlantIntegration, RhsCounterAccumulatesAcrossControlSteps) {
+  ReducedPlant p;
+  p.InitializeSteady(0.0, kNominal, 515.0);
+  long before = p.rhs_evaluations();
+  EXPECT_EQ(before, 0);
+  for (int k = 0; k < 50; ++k) {
+    ASSERT_TRUE(p.Advance(0.9 + 0.1 * (k % 2), kNominal, 1.0).ok());
+    const long now = p.rhs_evaluations();
+    EXPECT_GE(now - before, 6) << "step " << k;
+    before = now;
+  }
 }
 
 TEST(ReducedPlant, SteadyStateStaysPutOver2000s) {
