@@ -205,6 +205,33 @@ void GemmAccumulate(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const 
 }
 
 HRSG_LSTM_CLONES
+void GemvAccumulate(std::ptrdiff_t m, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda, const double* x,
+                    double* c, bool descending) {
+  // The row blocks of GemmAccumulate's matrix-vector path (32 rows, then 8,
+  // then the scalar tail), visited first to last or last to first.
+  const std::ptrdiff_t n32 = m / (4 * kW);
+  const std::ptrdiff_t n8 = (m - n32 * 4 * kW) / kW;
+  const std::ptrdiff_t tail = n32 * 4 * kW + n8 * kW;
+  auto block32 = [&](std::ptrdiff_t q) {
+    const std::ptrdiff_t i = q * 4 * kW;
+    GemmBlock<4, 1>(k, a + i, lda, x, 1, 0, c + i, m);
+  };
+  auto block8 = [&](std::ptrdiff_t q) {
+    const std::ptrdiff_t i = n32 * 4 * kW + q * kW;
+    GemmBlock<1, 1>(k, a + i, lda, x, 1, 0, c + i, m);
+  };
+  if (!descending) {
+    for (std::ptrdiff_t q = 0; q < n32; ++q) block32(q);
+    for (std::ptrdiff_t q = 0; q < n8; ++q) block8(q);
+    if (tail < m) GemmTailRows<1>(tail, m, k, a, lda, x, 1, 0, c, m);
+  } else {
+    if (tail < m) GemmTailRows<1>(tail, m, k, a, lda, x, 1, 0, c, m);
+    for (std::ptrdiff_t q = n8 - 1; q >= 0; --q) block8(q);
+    for (std::ptrdiff_t q = n32 - 1; q >= 0; --q) block32(q);
+  }
+}
+
+HRSG_LSTM_CLONES
 void CellForward(std::ptrdiff_t hidden, double* z, const double* c_prev, double* c, double* tanh_c, double* h) {
   std::ptrdiff_t j = 0;
   for (; j + kW <= hidden; j += kW) CellChunk(hidden, j, kW, z, c_prev, c, tanh_c, h);

@@ -19,6 +19,16 @@ namespace hrsg::tuners::lstm_kernels {
 void GemmAccumulate(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda,
                     const double* b, std::ptrdiff_t b_row, std::ptrdiff_t b_col, double* c, std::ptrdiff_t ldc);
 
+/// c += A x for one column (GemmAccumulate with n = 1, b_row = 1, ldc = m: the
+/// same sums, p ascending for every element), A column-major m x k with
+/// leading dimension lda. `descending` visits the row blocks last to first:
+/// a recurrence that alternates the direction from one step to the next finds
+/// the part of A it touched last still in L1 when A is larger than L1
+/// (LRU keeps the most recent lines; a repeated sweep in one direction evicts
+/// every line before its reuse).
+void GemvAccumulate(std::ptrdiff_t m, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda, const double* x,
+                    double* c, bool descending);
+
 /// One LSTM cell step for one column: z [4H] holds the pre-activations
 /// (i, f, g, o) on entry and the activated gates on exit;
 ///   c = f * c_prev + i * g  (c_prev null: c = i * g),  tanh_c = tanh(c),  h = o * tanh_c.

@@ -138,7 +138,12 @@ void LstmNetwork::LayerForward(const LayerLayout& lay, const Eigen::Ref<const Ei
   lstm_kernels::GemmAccumulate(g4, n, lay.in, p + lay.w_ih, g4, x.data(), 1, x.outerStride(), c.gates.data(), g4);
   for (int t = 0; t < steps; ++t) {
     double* z = c.gates.data() + t * b * g4;
-    if (t > 0) {
+    if (t > 0 && b == 1) {
+      // Batch-1 inference (the tuner's window): the same sums, with the row
+      // blocks visited in alternate directions so that the part of W_hh the
+      // last step touched is still in L1 (W_hh of layer 1 is 80 kB).
+      lstm_kernels::GemvAccumulate(g4, h, p + lay.w_hh, g4, c.hidden.data() + (t - 1) * h, z, t % 2 == 0);
+    } else if (t > 0) {
       lstm_kernels::GemmAccumulate(g4, b, h, p + lay.w_hh, g4, c.hidden.data() + (t - 1) * b * h, 1, h, z, g4);
     }
     for (Index k = 0; k < b; ++k) {

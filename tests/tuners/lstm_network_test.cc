@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tuners/lstm_kernels.h"
 #include "tuners/lstm_model.h"
 #include "tuners/lstm_network.h"
 #include "tuners/lstm_trainer.h"
@@ -111,6 +112,35 @@ TEST(LstmNetwork, ForwardMatchesPyTorchFixture) {
   EXPECT_NEAR(g.kp, expected(0, 0), 1e-9 * std::abs(expected(0, 0)));
   EXPECT_NEAR(g.ki, expected(1, 0), 1e-9 * std::abs(expected(1, 0)));
   EXPECT_NEAR(g.kff, expected(2, 0), 1e-9 * std::abs(expected(2, 0)));
+}
+
+// The recurrence's batch-1 kernel (row blocks in either direction) computes
+// the same sums as the general one's matrix-vector path, which batch-1
+// inference used before, bit for bit, for sizes with and without 32- and
+// 8-row blocks and a scalar tail: the tuner's gains are unchanged. (A batched
+// Forward does not match batch-1 inference bit for bit, which is why this is
+// tested on the kernel: the dense layer's Eigen product may sum differently
+// for one column than for several.)
+TEST(LstmKernels, GemvEitherDirectionEqualsGemmBitForBit) {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (const auto& [m, k] : {std::pair<int, int>{200, 50}, {100, 25}, {13, 7}, {40, 3}, {5, 9}}) {
+    MatrixXd a(m, k);
+    VectorXd x(k), c0(m);
+    for (Index i = 0; i < a.size(); ++i) a.data()[i] = normal(rng);
+    for (Index i = 0; i < k; ++i) x[i] = normal(rng);
+    for (Index i = 0; i < m; ++i) c0[i] = normal(rng);
+    VectorXd ref = c0, up = c0, down = c0;
+    lstm_kernels::GemmAccumulate(m, 1, k, a.data(), m, x.data(), 1, k, ref.data(), m);
+    lstm_kernels::GemvAccumulate(m, k, a.data(), m, x.data(), up.data(), false);
+    lstm_kernels::GemvAccumulate(m, k, a.data(), m, x.data(), down.data(), true);
+    for (Index i = 0; i < m; ++i) {
+      EXPECT_EQ(up[i], ref[i]) << "m " << m << " row " << i;
+      EXPECT_EQ(down[i], ref[i]) << "m " << m << " row " << i;
+    }
+    // The product did change c (the test can fail).
+    EXPECT_GT((ref - c0).norm(), 1e-3);
+  }
 }
 
 TEST(LstmNetwork, BpttGradientsMatchPyTorchFixture) {
