@@ -35,15 +35,15 @@ class GainScheduler(nn.Module):
         return self.dense(self.drop2(h[:, -1, :]))
 
 
-def time_per_call(fn, min_time_s):
-    """Seconds per call of fn, from as many calls as fit in min_time_s."""
+def time_per_call(fn, min_time_s, clock=time.perf_counter):
+    """Seconds per call of fn on `clock`, from as many calls as fit in min_time_s of it."""
     for _ in range(20):
         fn()
-    calls, start = 0, time.perf_counter()
+    calls, start = 0, clock()
     while True:
         fn()
         calls += 1
-        elapsed = time.perf_counter() - start
+        elapsed = clock() - start
         if elapsed >= min_time_s:
             return elapsed / calls
 
@@ -66,6 +66,9 @@ def main():
             return net(window)
 
     infer_us = [1e6 * time_per_call(infer, args.min_time) for _ in range(args.repetitions)]
+    # CPU time of this thread, as Google Benchmark's "CPU" column: on a shared
+    # machine wall time also counts the time other processes held the core.
+    infer_cpu_us = [1e6 * time_per_call(infer, args.min_time, time.thread_time) for _ in range(args.repetitions)]
 
     batch = 64
     x = torch.randn(batch, 30, 4, dtype=torch.float64)
@@ -85,6 +88,8 @@ def main():
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}, float64")
     print(f"batch-1 inference, 30-step window: median {statistics.median(infer_us):.1f} us "
           f"(min {min(infer_us):.1f}, max {max(infer_us):.1f}) over {args.repetitions} repetitions")
+    print(f"batch-1 inference, 30-step window, thread CPU time: median {statistics.median(infer_cpu_us):.1f} us "
+          f"(min {min(infer_cpu_us):.1f}, max {max(infer_cpu_us):.1f})")
     print(f"training, batch 64: median {statistics.median(train_sps):.0f} samples/s "
           f"(min {min(train_sps):.0f}, max {max(train_sps):.0f})")
 
