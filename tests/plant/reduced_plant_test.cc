@@ -13,6 +13,7 @@
 #include <limits>
 #include <vector>
 
+#include "plant/erk_integrator.h"
 #include "plant/sensors.h"
 #include "plant/valve.h"
 
@@ -171,6 +172,28 @@ TEST(ReducedPlantIntegration, RhsCounterAccumulatesAcrossControlSteps) {
     EXPECT_GE(now - before, 6) << "step " << k;
     before = now;
   }
+}
+
+// The integrator's counter is the number of right-hand-side calls, summed
+// over the re-initialisations (ARKStepReInit zeroes ARKODE's own counters).
+TEST(ReducedPlantIntegration, ErkCounterEqualsTheRightHandSideCalls) {
+  long calls = 0;
+  double u = 1.0;
+  ErkIntegrator integrator(2, [&](double, const double* x, double* xdot) {
+    ++calls;
+    xdot[0] = -x[0] / 3.0 + u;           // the valve's 3 s lag
+    xdot[1] = (x[0] - x[1]) / 25.0;      // the desuperheater's 25 s
+    return 0;
+  });
+  std::array<double, 2> x{0.0, 0.0};
+  for (int k = 0; k < 100; ++k) {
+    u = (k % 2) ? 1.0 : 0.5;  // an input jump at every step
+    ASSERT_TRUE(integrator.Reset(k, x).ok());
+    ASSERT_TRUE(integrator.StepTo(k + 1.0, x).ok());
+  }
+  EXPECT_EQ(integrator.rhs_evaluations(), calls);
+  EXPECT_GT(calls, 100 * 6);  // at least one DP5 step (6 new stages) per interval
+  EXPECT_GE(integrator.internal_steps(), 100);
 }
 
 TEST(ReducedPlant, SteadyStateStaysPutOver2000s) {
