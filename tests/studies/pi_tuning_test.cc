@@ -189,7 +189,9 @@ TEST(PiTuningObjective, ScaledCoordinatesMapTheBoundsOntoTheUnitCube) {
 // Two starts, the SIMC gains and the centre of the bounds, on the two short
 // scenarios on the reduced plant (the optimiser's behaviour, at a tenth of
 // the truth plant's cost): both converge (SUCCESS: BOBYQA's trust region
-// reached its final radius, 1e-5 of every range) to one optimum, within
+// reached its final radius, 1e-5 of every range; or XTOL_REACHED: a step
+// below xtol_rel, which is where a 1e-7 degC change of the plant's
+// integrator moved one start; never MAXEVAL_REACHED) to one optimum, within
 // 1 % of every gain's range and 0.1 % of J, and it beats SIMC.
 TEST(PiTuning, TwoStartsReachOneOptimumThatBeatsSimc) {
   const Files f = TrainingFiles("converge");
@@ -203,7 +205,8 @@ TEST(PiTuning, TwoStartsReachOneOptimumThatBeatsSimc) {
   const PiTuningResult r = TunePi(f.paths, c);
   ASSERT_EQ(r.starts.size(), 2u);
   for (const auto& s : r.starts) {
-    EXPECT_EQ(s.result, "SUCCESS") << "after " << s.evaluations << " evaluations";
+    EXPECT_TRUE(s.result == "SUCCESS" || s.result == "XTOL_REACHED")
+        << s.result << " after " << s.evaluations << " evaluations";
     EXPECT_LT(s.evaluations, c.max_evaluations);
   }
   EXPECT_TRUE(r.restarts_agree()) << "spread " << r.restart_spread;
