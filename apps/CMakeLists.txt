@@ -17,6 +17,7 @@ add_executable(hrsg
   cmd_campaign.cc
   cmd_tune_pi.cc
   cmd_serve.cc
+  fallback_options.cc
   model_options.cc
 )
 target_link_libraries(hrsg PRIVATE hrsg::studies hrsg::live CLI11::CLI11 hrsg_warnings)

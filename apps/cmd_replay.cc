@@ -6,8 +6,8 @@
 #include "apps/column_option.h"
 #include "apps/commands.h"
 #include "apps/out_folder.h"
+#include "apps/fallback_options.h"
 #include "apps/model_options.h"
-#include "estimators/fallback_parameters.h"
 #include "supervisor/runner.h"
 #include "scenarios/scenario.h"
 #include "supervisor/replay.h"
@@ -18,11 +18,11 @@ namespace hrsg::apps {
 
 void RegisterReplay(CLI::App& app) {
   struct Args {
-    std::string data, out, policy, policy_file, fallback_file, gaps{"hold"}, model{"truth"}, time_format{"auto"}, manifest;
+    std::string data, out, policy, policy_file, gaps{"hold"}, model{"truth"}, time_format{"auto"}, manifest;
     std::vector<std::string> columns;
-    double dt{0.0}, setpoint{515.0}, from{0.0}, band{1.0}, substitute_max{1800.0};
+    double dt{0.0}, setpoint{515.0}, from{0.0}, band{1.0};
     std::uint64_t seed{0};
-    bool no_report{false}, substitute{false}, force{false}, quiet{false};
+    bool no_report{false}, force{false}, quiet{false};
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("replay", "Run the estimator and every tuner in shadow mode on recorded data");
@@ -85,17 +85,9 @@ void RegisterReplay(CLI::App& app) {
                    ->check(Number(0.0, 50.0, "C", Ends::kAboveLo));
   auto models = std::make_shared<ModelOptions>();
   AddModelOptions(cmd, models);
-  cmd->add_option("--fallback-file", args->fallback_file,
-                  "TOML file with a [fallback] table: hold, operator and substitute settings (docs/scenarios.md)");
-  cmd->add_flag("--substitute", args->substitute,
-                "y lost past the hold: close on the model substitute for y with PI forced (docs/reliability.md)");
-  // The range of the key it sets (estimators/fallback_parameters.h), refused before anything is read.
-  const scenarios::ParameterKey& sub_max_key = estimators::FindFallbackParameter("substitute_max_s")->key;
-  auto* sub_max = cmd->add_option("--substitute-max", args->substitute_max,
-                                  "Longest time on the substitute [s], 0..86400 (needs --substitute)")
-                      ->check(Number(sub_max_key.lo, sub_max_key.hi, sub_max_key.unit))
-                      ->capture_default_str();
-  cmd->callback([args, sub_max, models, kpi_start, kpi_from, band] {
+  auto fallback = std::make_shared<FallbackOptions>();
+  AddFallbackOptions(cmd, fallback);
+  cmd->callback([args, fallback, models, kpi_start, kpi_from, band] {
     supervisor::ReplayOptions opt;
     opt.columns = ParseColumnOption(args->columns, supervisor::DefaultReplayColumns(), "replay");
     opt.time_format = supervisor::ParseTimeFormat(args->time_format);
@@ -116,15 +108,7 @@ void RegisterReplay(CLI::App& app) {
         band->count() ? std::optional<double>(args->band) : std::nullopt);
     opt.kpi = window.kpi;
     opt.kpi_window = window.source;
-    // The flags over the fallback file's table.
-    if (!args->fallback_file.empty()) opt.fallback = scenarios::LoadFallbackFile(args->fallback_file);
-    auto& fallback = opt.fallback.values;  // by [fallback] key (estimators/fallback_parameters.h)
-    if (args->substitute) fallback["substitute"] = 1.0;
-    if (sub_max->count() > 0) {
-      if (fallback.count("substitute") == 0 || fallback.at("substitute") == 0.0)
-        throw CLI::ValidationError("--substitute-max needs --substitute (or substitute = true in --fallback-file)");
-      fallback["substitute_max_s"] = args->substitute_max;
-    }
+    opt.fallback = fallback->Spec();  // the flags over the fallback file's table
     // A run folder and its report, as run's; the data file is never removed
     // (a replay may read DIR/timeseries.csv of its own --out).
     static const formats::OutputSpec own{

@@ -6,9 +6,9 @@
 #include <iostream>
 
 #include "apps/commands.h"
+#include "apps/fallback_options.h"
 #include "apps/model_options.h"
 #include "apps/out_folder.h"
-#include "estimators/fallback_parameters.h"
 #include "live/modbus_source.h"
 #include "live/shadow.h"
 #include "live/tag_map.h"
@@ -40,12 +40,12 @@ void InstallStopHandlers() {
 
 void RegisterShadow(CLI::App& app) {
   struct Args {
-    std::string source, tags, out, policy, policy_file, fallback_file, model{"truth"};
-    double dt{1.0}, speed{1.0}, duration{0.0}, setpoint{515.0}, from{0.0}, band{1.0}, substitute_max{1800.0};
+    std::string source, tags, out, policy, policy_file, model{"truth"};
+    double dt{1.0}, speed{1.0}, duration{0.0}, setpoint{515.0}, from{0.0}, band{1.0};
     double status_minutes{10.0}, snapshot_minutes{10.0}, snapshot_window_minutes{60.0}, timeout{0.0};
     double rotate_hours{0.0}, rotate_mb{0.0};
     std::uint64_t seed{0};
-    bool substitute{false}, force{false}, quiet{false};
+    bool force{false}, quiet{false};
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("shadow", "Run the estimator and every tuner in shadow mode beside a live unit "
@@ -107,18 +107,11 @@ void RegisterShadow(CLI::App& app) {
       ->capture_default_str();
   auto models = std::make_shared<ModelOptions>();
   AddModelOptions(cmd, models);
-  cmd->add_option("--fallback-file", args->fallback_file,
-                  "TOML file with a [fallback] table: hold, operator and substitute settings (docs/scenarios.md)");
-  cmd->add_flag("--substitute", args->substitute,
-                "y lost past the hold: close on the model substitute for y with PI forced (docs/reliability.md)");
-  const scenarios::ParameterKey& sub_max_key = estimators::FindFallbackParameter("substitute_max_s")->key;
-  auto* sub_max = cmd->add_option("--substitute-max", args->substitute_max,
-                                  "Longest time on the substitute [s], 0..86400 (needs --substitute)")
-                      ->check(Number(sub_max_key.lo, sub_max_key.hi, sub_max_key.unit))
-                      ->capture_default_str();
+  auto fallback = std::make_shared<FallbackOptions>();
+  AddFallbackOptions(cmd, fallback);
   cmd->add_flag("--force", args->force, ForceHelp("shadow"));
   cmd->add_flag("--quiet", args->quiet, "No status lines on stderr (errors and warnings still print)");
-  cmd->callback([args, sub_max, models] {
+  cmd->callback([args, fallback, models] {
     if (args->speed > 0.0 && args->speed < 1.0) throw CLI::ValidationError("--speed must be 0 (unpaced) or >= 1");
     // The source and the tag map, checked before anything connects or is written.
     live::ModbusEndpoint endpoint;
@@ -159,14 +152,7 @@ void RegisterShadow(CLI::App& app) {
       throw CLI::ValidationError("--rotate-hours must be 0 or at least one period (--dt)");
     opt.source_url = args->source;
     opt.tags_path = args->tags;
-    if (!args->fallback_file.empty()) opt.fallback = scenarios::LoadFallbackFile(args->fallback_file);
-    auto& fallback = opt.fallback.values;
-    if (args->substitute) fallback["substitute"] = 1.0;
-    if (sub_max->count() > 0) {
-      if (fallback.count("substitute") == 0 || fallback.at("substitute") == 0.0)
-        throw CLI::ValidationError("--substitute-max needs --substitute (or substitute = true in --fallback-file)");
-      fallback["substitute_max_s"] = args->substitute_max;
-    }
+    opt.fallback = fallback->Spec();  // the flags over the fallback file's table
     if (!args->quiet) opt.status = [](const std::string& line) { std::cerr << line << std::endl; };
     live::ModbusSourceOptions so;
     so.timeout_s = args->timeout > 0.0 ? args->timeout : map.connection.timeout_s;
