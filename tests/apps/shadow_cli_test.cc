@@ -233,27 +233,42 @@ TEST(ShadowCli, SigintFinishesThePeriodCommitsTheLogsAndWritesKpis) {
   ExpectLogCheck(out, steps);
 }
 
+/// `hrsg serve` of the fixture's scenario (port 0, its port file) in the
+/// background, then `hrsg shadow` against it; the folders and logs are
+/// f.dir/NAME_unit (serve's run), f.dir/NAME (the shadow's), NAME_serve.out,
+/// NAME.out. The exit status of the shadow, else of serve.
+struct Served {
+  fs::path unit, out, tags, serve_log, shadow_log;
+  int status{-1};
+};
+Served ServeThenShadow(const std::string& name, const std::string& serve_flags, const std::string& shadow_flags) {
+  const Fixture& f = Work();
+  Served s{f.dir / (name + "_unit"), f.dir / name, f.dir / (name + "_tags.toml"), f.dir / (name + "_serve.out"),
+           f.dir / (name + ".out")};
+  const fs::path port = f.dir / (name + ".port"), script = f.dir / (name + ".sh");
+  const std::string hrsg = ShellQuoted(HRSG_CLI_PATH);
+  test_support::WriteFile(
+      script, hrsg + " serve --scenario " + ShellQuoted(f.dir / "sc.toml") + " --modbus 127.0.0.1:0 --port-file " +
+                  ShellQuoted(port) + " --tags-out " + ShellQuoted(s.tags) + " --out " + ShellQuoted(s.unit) + " " +
+                  serve_flags + " --quiet > " + ShellQuoted(s.serve_log) + " 2>&1 &\n" +
+                  "spid=$!\nfor i in $(seq 150); do [ -s " + ShellQuoted(port) + " ] && break; sleep 0.1; done\n" +
+                  hrsg + " shadow --source modbus://127.0.0.1:$(cat " + ShellQuoted(port) + ") --tags " +
+                  ShellQuoted(s.tags) + " --out " + ShellQuoted(s.out) + " --quiet " + shadow_flags + " > " +
+                  ShellQuoted(s.shadow_log) + " 2>&1\nrc=$?\nwait $spid\nsrc=$?\n[ $rc -ne 0 ] && exit $rc\nexit $src\n");
+  const int status = std::system(("/bin/sh " + ShellQuoted(script)).c_str());
+  s.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return s;
+}
+
 TEST(ShadowCli, AgainstHrsgServeItReadsTheServedSamplesInOrderAndNeverWrites) {
   // The simulated unit at 20x (200 s in 10 s), started by the shadow's
   // first connection; the shadow at the same speed for 150 s. Not lock-step:
   // a poll that reads the same sample clock twice is SOURCE_STALE (held),
   // so the claim is the order and the values, not one sample per poll.
-  const Fixture& f = Work();
-  const fs::path unit = f.dir / "unit", out = f.dir / "vs_serve", port = f.dir / "serve.port";
-  const fs::path tags = f.dir / "served_tags.toml", script = f.dir / "serve.sh";
-  const std::string hrsg = ShellQuoted(HRSG_CLI_PATH);
-  test_support::WriteFile(
-      script, hrsg + " serve --scenario " + ShellQuoted(f.dir / "sc.toml") + " --modbus 127.0.0.1:0 --port-file " +
-                  ShellQuoted(port) + " --tags-out " + ShellQuoted(tags) + " --out " + ShellQuoted(unit) +
-                  " --speed 20 --wait-client --linger-s 2 --quiet > " + ShellQuoted(f.dir / "serve.out") + " 2>&1 &\n" +
-                  "spid=$!\nfor i in $(seq 150); do [ -s " + ShellQuoted(port) + " ] && break; sleep 0.1; done\n" +
-                  hrsg + " shadow --source modbus://127.0.0.1:$(cat " + ShellQuoted(port) + ") --tags " +
-                  ShellQuoted(tags) + " --out " + ShellQuoted(out) + " --quiet --speed 20 --duration-s 150 > " +
-                  ShellQuoted(f.dir / "vs_serve.out") + " 2>&1\nrc=$?\nwait $spid\nexit $rc\n");
-  const int status = std::system(("/bin/sh " + ShellQuoted(script)).c_str());
-  ASSERT_TRUE(WIFEXITED(status));
-  ASSERT_EQ(WEXITSTATUS(status), 0) << test_support::Slurp(f.dir / "vs_serve.out");
-  const std::string served = test_support::Slurp(f.dir / "serve.out");
+  const Served sv = ServeThenShadow("vs_serve", "--speed 20 --wait-client --linger-s 2", "--speed 20 --duration-s 150");
+  ASSERT_EQ(sv.status, 0) << test_support::Slurp(sv.shadow_log) << test_support::Slurp(sv.serve_log);
+  const fs::path unit = sv.unit, out = sv.out;
+  const std::string served = test_support::Slurp(sv.serve_log);
   EXPECT_TRUE(Has(served, " 0 write requests refused")) << served;
   const Csv ts = ReadCsv(out / "timeseries.csv"), rec = ReadCsv(unit / "timeseries.csv");
   ASSERT_EQ(ts.rows.size(), 150u);
@@ -282,23 +297,10 @@ TEST(ShadowCli, AgainstHrsgServeInLockstepItMakesTheReplaysDecisionsOnTheServedR
   // of serve's own timeseries.csv as the served map (float32) quantises it,
   // bit for bit, and serve counts no write request.
   const Fixture& f = Work();
-  const fs::path unit = f.dir / "lockstep_unit", out = f.dir / "lockstep", port = f.dir / "lockstep.port";
-  const fs::path tags = f.dir / "lockstep_tags.toml", script = f.dir / "lockstep.sh";
-  const std::string hrsg = ShellQuoted(HRSG_CLI_PATH);
-  test_support::WriteFile(
-      script, hrsg + " serve --scenario " + ShellQuoted(f.dir / "sc.toml") + " --modbus 127.0.0.1:0 --port-file " +
-                  ShellQuoted(port) + " --tags-out " + ShellQuoted(tags) + " --out " + ShellQuoted(unit) +
-                  " --lockstep --quiet > " + ShellQuoted(f.dir / "lockstep_serve.out") + " 2>&1 &\n" +
-                  "spid=$!\nfor i in $(seq 150); do [ -s " + ShellQuoted(port) + " ] && break; sleep 0.1; done\n" +
-                  hrsg + " shadow --source modbus://127.0.0.1:$(cat " + ShellQuoted(port) + ") --tags " +
-                  ShellQuoted(tags) + " --out " + ShellQuoted(out) + " --quiet --speed 0 --duration-s " +
-                  std::to_string(kRows) + " > " + ShellQuoted(f.dir / "lockstep.out") +
-                  " 2>&1\nrc=$?\nwait $spid\nsrc=$?\n[ $rc -ne 0 ] && exit $rc\nexit $src\n");
-  const int status = std::system(("/bin/sh " + ShellQuoted(script)).c_str());
-  ASSERT_TRUE(WIFEXITED(status));
-  ASSERT_EQ(WEXITSTATUS(status), 0) << test_support::Slurp(f.dir / "lockstep.out")
-                                    << test_support::Slurp(f.dir / "lockstep_serve.out");
-  const std::string served = test_support::Slurp(f.dir / "lockstep_serve.out");
+  const Served sv = ServeThenShadow("lockstep", "--lockstep", "--speed 0 --duration-s " + std::to_string(kRows));
+  ASSERT_EQ(sv.status, 0) << test_support::Slurp(sv.shadow_log) << test_support::Slurp(sv.serve_log);
+  const fs::path unit = sv.unit, out = sv.out;
+  const std::string served = test_support::Slurp(sv.serve_log);
   EXPECT_TRUE(Has(served, " 0 write requests refused")) << served;
   const fs::path rep = f.dir / "lockstep_replay";
   const auto q = RunCli("replay " + ShellQuoted(QuantisedRecord(f.dir / "lockstep_quantised.csv", unit / "timeseries.csv")) +
