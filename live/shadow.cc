@@ -186,6 +186,7 @@ nlohmann::ordered_json StatsObject(const ShadowStats& s) {
   j["source_events"] = s.source_events;
   j["incomplete_steps"] = s.incomplete_steps;
   j["snapshots"] = s.snapshots;
+  j["snapshot_failures"] = s.snapshot_failures;
   j["rotations"] = s.rotations;
   j["unit_time_s"] = formats::NumberJson(s.unit_time_s);
   j["wall_time_s"] = formats::NumberJson(s.wall_time_s);
@@ -399,8 +400,20 @@ void ShadowDriver::WriteSnapshot(double t) {
   tot["live"] = StatsObject(st_);
   tot["source"] = CountersObject(src_.counters());
   j["total"] = tot;
-  ++st_.snapshots;
-  supervisor::WriteFileAtomically(std::filesystem::path(o_.out_dir) / "kpis.snapshot.json", formats::DumpJson(j, 2) + "\n");
+  // The snapshot is a monitoring aid: a failed write (disk full, EIO) is a
+  // log_error event and a count, never the end of a run whose logs keep
+  // their own write-error rules (docs/logging.md "Write errors").
+  try {
+    supervisor::WriteFileAtomically(std::filesystem::path(o_.out_dir) / "kpis.snapshot.json",
+                                    formats::DumpJson(j, 2) + "\n");
+    ++st_.snapshots;
+  } catch (const std::exception& ex) {
+    ++st_.snapshot_failures;
+    nlohmann::ordered_json ev;
+    ev["file"] = "kpis.snapshot.json";
+    ev["error"] = ex.what();
+    loop_.AddEvent({t, "log_error", "kpis.snapshot.json", "", "LOG_SNAPSHOT_ERROR", formats::DumpJson(ev)});
+  }
 }
 
 /// "hrsg shadow: t=3600 s (1 h): active pi; alarm off, f_hat 0.0012 kg/s;
@@ -577,9 +590,12 @@ ShadowResult RunShadow(LiveSource& source, const TagMap& map, const ShadowOption
   CheckOptions(options);
   formats::RemoveOwnOutputs(options.out_dir, ShadowFolderOutputs(), {});
   std::filesystem::create_directories(options.out_dir);
+  // The supervisor and the loop first (a bad policy, [supervisor] value or
+  // model file throws here), then the manifest: a refused shadow leaves no
+  // manifest that looks like a run that started. Still before the first poll.
+  ShadowDriver driver(source, map, options);
   supervisor::WriteFileAtomically(std::filesystem::path(options.out_dir) / "manifest.json",
                                   ShadowManifestJson(options));
-  ShadowDriver driver(source, map, options);
   return driver.Run();
 }
 

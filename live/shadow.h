@@ -115,6 +115,7 @@ struct ShadowStats {
   long source_events{0};    ///< source events logged
   long incomplete_steps{0}; ///< steps with a channel not present
   long snapshots{0};        ///< kpis.snapshot.json writes
+  long snapshot_failures{0};  ///< snapshot writes that failed (each a log_error event LOG_SNAPSHOT_ERROR; the run goes on)
   long rotations{0};        ///< RotateLogs calls (rotate_interval_s)
   long status_lines{0};
   double unit_time_s{0.0};  ///< unit time run: steps * dt_s

@@ -10,6 +10,8 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstring>
+#include <fcntl.h>
 #include <fstream>
 #include <functional>
 #include <iomanip>
@@ -23,6 +25,7 @@
 #include "supervisor/kpis.h"
 #include "supervisor/log_reader.h"
 #include "supervisor/replay.h"
+#include "supervisor/run_log.h"
 #include "supervisor/runner.h"
 #include "tests/support/files.h"
 
@@ -327,6 +330,55 @@ TEST(Shadow, TheStopFlagFinishesThePeriodAndCommitsLogsAndKpis) {
   EXPECT_EQ(j.at("live").at("source").at("polls").get<long>(), 41);
   std::ifstream mi(out / "manifest.json");
   EXPECT_EQ(nlohmann::json::parse(mi).at("kind").get<std::string>(), "shadow");
+}
+
+/// The file layer with every open of a kpis.snapshot.json.partial failing (ENOSPC).
+int OpenFailingSnapshots(const char* path, int flags, int mode) {
+  if (std::strstr(path, "kpis.snapshot.json.partial") != nullptr) {
+    errno = ENOSPC;
+    return -1;
+  }
+  return supervisor::PosixFileOps().open(path, flags, mode);
+}
+
+TEST(Shadow, AFailedSnapshotWriteIsALogErrorAndTheRunAndItsLogsGoOn) {
+  const fs::path out = TestDir("snapfail");
+  ShadowOptions o = Options(out, 40);
+  o.snapshot_interval_s = 10.0;
+  o.snapshot_window_s = 10.0;
+  supervisor::FileOps ops = supervisor::PosixFileOps();
+  ops.open = &OpenFailingSnapshots;
+  supervisor::SetFileOpsForTesting(&ops);
+  ScriptedSource src;
+  ShadowResult r;
+  try {
+    r = RunShadow(src, TestMap(), o);
+  } catch (...) {
+    supervisor::SetFileOpsForTesting(nullptr);
+    throw;
+  }
+  supervisor::SetFileOpsForTesting(nullptr);
+  EXPECT_EQ(r.stats.steps, 40);
+  EXPECT_EQ(r.stats.snapshots, 0);
+  EXPECT_EQ(r.stats.snapshot_failures, 5);  // at 10, 20, 30, 40 s of unit time and at the end
+  EXPECT_FALSE(fs::exists(out / "kpis.snapshot.json"));
+  EXPECT_EQ(ReadCsv(out / "timeseries.csv").rows.size(), 40u);
+  const Csv ev = ReadCsv(out / "events.csv");
+  long failures = 0;
+  for (const auto& row : ev.rows) failures += row[static_cast<size_t>(ev.Col("reason"))] == "LOG_SNAPSHOT_ERROR";
+  EXPECT_EQ(failures, 5);
+  std::ifstream in(out / "kpis.json");
+  EXPECT_EQ(nlohmann::json::parse(in).at("live").at("snapshot_failures").get<long>(), 5);
+}
+
+TEST(Shadow, ABadPolicyIsRefusedBeforeAManifestIsWritten) {
+  const fs::path out = TestDir("badpolicy");
+  ShadowOptions o = Options(out, 10);
+  o.policy = "no-such-policy";
+  ScriptedSource src;
+  EXPECT_THROW(RunShadow(src, TestMap(), o), std::exception);
+  EXPECT_FALSE(fs::exists(out / "manifest.json"));
+  EXPECT_EQ(src.counters().polls, 0u);
 }
 
 TEST(Shadow, TheSnapshotHoldsTheKpisOfTheLastWindowAsComputedFromTheLog) {
