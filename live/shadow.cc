@@ -60,23 +60,6 @@ supervisor::Supervisor MakeShadowSupervisor(const ShadowOptions& o) {
                                     supervisor::ModelFor(o.estimator_model, o.source_dir, o.supervisor.models));
 }
 
-/// The default log policy with `rotate_bytes` while the loop opens its
-/// streams (they keep the policy they were opened with), then as it was.
-class RotateBytesScope {
- public:
-  explicit RotateBytesScope(std::uint64_t rotate_bytes) : saved_(supervisor::DefaultLogPolicy()) {
-    supervisor::LogPolicy p = saved_;
-    p.rotate_bytes = rotate_bytes;
-    supervisor::SetDefaultLogPolicy(p);
-  }
-  ~RotateBytesScope() { supervisor::SetDefaultLogPolicy(saved_); }
-  RotateBytesScope(const RotateBytesScope&) = delete;
-  RotateBytesScope& operator=(const RotateBytesScope&) = delete;
-
- private:
-  supervisor::LogPolicy saved_;
-};
-
 /// The loop of a replay at period dt_s, with the map's input ranges and the
 /// size rotation of `o`.
 ControlLoop MakeShadowLoop(supervisor::Supervisor& sup, const TagMap& map, const ShadowOptions& o) {
@@ -85,8 +68,9 @@ ControlLoop MakeShadowLoop(supervisor::Supervisor& sup, const TagMap& map, const
   supervisor::ApplyFallbackSpec(o.fallback, fallback, substitute);
   estimators::LeakEstimatorConfig est = estimators::LeakEstimatorConfigFor(o.estimator_model);
   if (auto adapted = estimators::ConfigForPeriod(est, o.dt_s)) est = *adapted;
-  const RotateBytesScope rotation(o.rotate_bytes);
-  return ControlLoop(sup, o.out_dir, est, ShadowInputQuality(map), fallback, substitute);
+  supervisor::LogPolicy logs = supervisor::DefaultLogPolicy();
+  logs.rotate_bytes = o.rotate_bytes;
+  return ControlLoop(sup, o.out_dir, est, ShadowInputQuality(map), fallback, substitute, logs);
 }
 
 /// One step's sample in the rolling window.

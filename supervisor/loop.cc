@@ -30,7 +30,7 @@ std::vector<std::string> Header(const std::vector<std::string>& ids) {
 
 ControlLoop::ControlLoop(Supervisor& supervisor, const std::string& out_dir, estimators::LeakEstimatorConfig estimator,
                          estimators::InputQualityConfig quality, estimators::FallbackConfig fallback,
-                         estimators::OutletSubstituteConfig substitute)
+                         estimators::OutletSubstituteConfig substitute, const LogPolicy& log_policy)
     : sup_(supervisor),
       estimator_(std::move(estimator)),
       monitor_(std::move(quality)),
@@ -42,9 +42,9 @@ ControlLoop::ControlLoop(Supervisor& supervisor, const std::string& out_dir, est
   for (const auto& id : ids_) active_time_[id] = 0.0;
   if (write_) {
     std::filesystem::create_directories(dir_);
-    ts_ = std::make_unique<CsvStream>(dir_ / "timeseries.csv", Header(ids_));
-    ev_ = std::make_unique<CsvStream>(dir_ / "events.csv",
-                                      std::vector<std::string>{"t_s", "kind", "from", "to", "reason", "evidence"});
+    ts_ = std::make_unique<CsvStream>(dir_ / "timeseries.csv", Header(ids_), log_policy);
+    ev_ = std::make_unique<CsvStream>(
+        dir_ / "events.csv", std::vector<std::string>{"t_s", "kind", "from", "to", "reason", "evidence"}, log_policy);
   }
 }
 

@@ -60,11 +60,13 @@ inline InputPresence AllPresent() { return {true, true, true, true, true, true};
 
 class ControlLoop {
  public:
-  /// `out_dir` empty: nothing written. @throws std::runtime_error if the
-  /// output files cannot be opened.
+  /// `out_dir` empty: nothing written. `log_policy`: how the two logs are
+  /// written (writer thread, fsync, size rotation). @throws
+  /// std::runtime_error if the output files cannot be opened.
   ControlLoop(Supervisor& supervisor, const std::string& out_dir, estimators::LeakEstimatorConfig estimator,
               estimators::InputQualityConfig quality = estimators::DefaultInputQualityConfig(),
-              estimators::FallbackConfig fallback = {}, estimators::OutletSubstituteConfig substitute = {});
+              estimators::FallbackConfig fallback = {}, estimators::OutletSubstituteConfig substitute = {},
+              const LogPolicy& log_policy = DefaultLogPolicy());
 
   /// One step at t_s. `truth` holds the plant's true values (NaN in replay).
   /// `recorded_u_kg_s` is set in replay: nothing is actuated, the returned
@@ -115,8 +117,8 @@ class ControlLoop {
   /// Rotates both logs (CsvStream::Rotate): the current timeseries and events
   /// files are committed at this step boundary and the next ones open, seq
   /// continuing (docs/logging.md "Rotation"). What a shadow run calls every N
-  /// hours of unit time; the size limit is LogPolicy::rotate_bytes (the
-  /// default policy, SetDefaultLogPolicy, reaches the loop's streams). Never
+  /// hours of unit time; the size limit is the constructor's
+  /// LogPolicy::rotate_bytes. Never
   /// blocks on the disk under the default policy; no-op when not writing.
   void RotateLogs();
 

@@ -837,12 +837,13 @@ TEST_F(Rotation, TenThousandRotationsLeaveOneOpenFileAndNoGrowingState) {
 
 /// A 400-step loop with bad inputs (input_quality events); rotates its logs
 /// every `every` steps (0: never). Returns the run's kpis.json text.
-std::string RunLoop(const fs::path& out, int every) {
+std::string RunLoop(const fs::path& out, int every, const LogPolicy& logs = LogPolicy{}) {
   RunOptions opt;
   opt.plant = "reduced";
   opt.out_dir = out.string();
   Supervisor sup = MakeSupervisor(opt, 3, plant::ValveParams{}, {});
-  ControlLoop loop(sup, opt.out_dir, estimators::LeakEstimatorConfigFor("reduced"));
+  ControlLoop loop(sup, opt.out_dir, estimators::LeakEstimatorConfigFor("reduced"),
+                   estimators::DefaultInputQualityConfig(), {}, {}, logs);
   loop.set_kpi_window(scenarios::KpiSpec{}, 1.0);
   loop.set_initial_command(0.5);
   for (int k = 0; k < 400; ++k) {
@@ -861,9 +862,7 @@ TEST_F(Rotation, ControlLoopRotateLogsRotatesBothLogsWithoutChangingARecord) {
   const std::string kpis_plain = RunLoop(dir_ / "plain", 0);
   LogPolicy p;
   p.rotate_bytes = 16384;
-  SetDefaultLogPolicy(p);  // how a policy reaches the loop's streams
-  const std::string kpis_rot = RunLoop(dir_ / "rot", 60);
-  SetDefaultLogPolicy(LogPolicy{});
+  const std::string kpis_rot = RunLoop(dir_ / "rot", 60, p);  // the loop's own log policy
   EXPECT_EQ(kpis_rot, kpis_plain);
   for (const char* name : {"timeseries.csv", "events.csv"}) {
     const LogChainReport plain = ReadLogChain(dir_ / "plain", name);
