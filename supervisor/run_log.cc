@@ -252,6 +252,14 @@ void CsvStream::Enqueue(std::string&& line) {
     // No file left (every replacement failed): counted, reported on Sync().
     NoteUnreportedLoss(rows_);
     ++status_.lost_to_error;
+    // Size rotation tries a new file when the rows lost would have filled
+    // one, as Rotate() requests do: a log rotated by size alone (no caller
+    // of Rotate) must not stay dead after one transient full disk.
+    if (policy_.rotate_bytes > 0 && (lost_bytes_ += line.size()) >= policy_.rotate_bytes) {
+      lost_bytes_ = 0;
+      lock.unlock();
+      Rotate();
+    }
     return;
   }
   if (queue_.size() >= policy_.queue_rows) {
@@ -425,6 +433,7 @@ void CsvStream::RotateSegment() {
   {
     std::lock_guard lock(mu_);
     status_.usable = ok;
+    lost_bytes_ = 0;
     status_.file = ok ? seg_path_.filename().string() : std::string();
   }
   for (auto& r : raised) {

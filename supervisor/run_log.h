@@ -294,6 +294,9 @@ class CsvStream {
   std::condition_variable cv_;
   std::vector<std::string> queue_;   ///< rows, and "" for a Rotate() request
   std::size_t queued_rotations_{0};  ///< Rotate() requests in queue_ (wakes the writer)
+  /// Bytes of the rows lost since the stream last had no usable file: with
+  /// size rotation, a new file is tried when they reach rotate_bytes.
+  std::uint64_t lost_bytes_{0};
   bool stop_{false};
   LogStatus status_;
   std::vector<LogIssue> issues_;

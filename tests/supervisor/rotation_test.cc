@@ -782,6 +782,41 @@ TEST_F(Rotation, AStreamWithNoUsableFileTriesANewOneAtTheNextRotation) {
   EXPECT_FALSE(chain.Consistent());
 }
 
+TEST_F(Rotation, SizeRotationAloneTriesANewFileOnceTheLostRowsWouldHaveFilledOne) {
+  // --rotate-mb without --rotate-hours: no Rotate() caller. The disk is full
+  // when the first file reaches its size, then has room again: the stream
+  // tries a new file by itself after about one file's worth of lost rows.
+  static const FileOps ops{OpenGate::Open, PosixFileOps().write, PosixFileOps().fsync, PosixFileOps().close};
+  auto& Gate = OpenGate::closed;
+  LogPolicy p = Sync1();
+  p.max_replacement_files = 2;
+  p.rotate_bytes = 4096;
+  SetFileOpsForTesting(&ops);
+  CsvStream csv(dir_ / "timeseries.csv", kHeader, p);
+  Gate = true;
+  int i = 0;
+  while (csv.status().usable && i < 100000) WriteRow(csv, i++);
+  ASSERT_FALSE(csv.status().usable);
+  Gate = false;
+  const int failed_at = i;
+  while (!csv.status().usable && i < failed_at + 100000) WriteRow(csv, i++);
+  EXPECT_TRUE(csv.status().usable) << "no new file after " << i - failed_at << " lost rows";
+  for (int k = 0; k < 50; ++k) WriteRow(csv, i++);
+  csv.Commit();
+  SetFileOpsForTesting(nullptr);
+  const LogStatus st = csv.status();
+  const LogChainReport chain = ReadLogChain(dir_, "timeseries.csv");
+  ASSERT_EQ(chain.files.size(), 2u);
+  const auto in_first = static_cast<long>(chain.files[0].records);
+  const auto lost = static_cast<long>(st.lost_to_error);
+  EXPECT_NEAR(static_cast<double>(lost), static_cast<double>(in_first), in_first / 4.0 + 2.0)
+      << "lost rows: about one file's worth (" << in_first << " rows)";
+  ASSERT_EQ(chain.gaps.size(), 1u);
+  EXPECT_EQ(chain.gaps[0].after_seq, static_cast<std::uint64_t>(in_first));
+  EXPECT_EQ(chain.gaps[0].missing, static_cast<std::uint64_t>(lost));
+  EXPECT_EQ(chain.records, static_cast<std::uint64_t>(i - lost));
+}
+
 // ------------------------------------------------------------ weeks
 
 int OpenFds() {
