@@ -283,6 +283,14 @@ TEST_F(MpiStudy, AWorkerKilledMidCellLosesOnlyItsCellsWhichResumeNamesAndRuns) {
   ExpectSameSummaries(whole, out);
 }
 
+TEST_F(MpiStudy, ACommandThatIsNotAStudyIsRefusedUnderMpirunBeforeItWritesAnything) {
+  const fs::path out = scratch_ / "run_under_mpi";
+  const CliResult r = Mpi(2, "run " + Quote(scratch_ / "short.toml") + " --no-report --quiet --out " + Quote(out));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_EQ(Count(r.err, "hrsg run: runs in one process"), 1) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+}
+
 TEST_F(MpiStudy, AResumeOfOtherOptionsOrBesideAForeignCellIsRefusedNamingTheFile) {
   const fs::path out = scratch_ / "camp";
   ASSERT_EQ(Run(CampaignArgs(2, out) + " --quiet").exit_code, 0);
