@@ -31,6 +31,8 @@ using supervisor::InputPresence;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 /// The options' ranges, checked before anything is opened or polled.
+constexpr long kMaxWindowSamples = 30L * 86400L;
+
 void CheckOptions(const ShadowOptions& o) {
   auto bad = [](const std::string& what) { throw std::invalid_argument("shadow: " + what); };
   if (o.out_dir.empty()) bad("an output folder is required");
@@ -43,6 +45,11 @@ void CheckOptions(const ShadowOptions& o) {
   if (!(o.snapshot_interval_s >= 0.0)) bad("snapshot_interval_s must be >= 0");
   if (o.snapshot_interval_s > 0.0 && !(o.snapshot_window_s >= o.dt_s && o.snapshot_window_s <= 30.0 * 86400.0))
     bad("snapshot_window_s must be in [dt_s, 30 days]");
+  // The window is a ring of window/dt samples (40 bytes each) allocated at
+  // the start: 30 days at 1 s (about 100 MiB) at the most, whatever --dt.
+  if (o.snapshot_interval_s > 0.0 && o.snapshot_window_s / o.dt_s > kMaxWindowSamples)
+    bad("the snapshot window holds window/dt samples, at most " + std::to_string(kMaxWindowSamples) +
+        " (30 days at 1 s): shorten --snapshot-window-minutes or lengthen --dt");
   if (o.max_hold_steps < 0) bad("max_hold_steps must be >= 0");
   if (!(o.rotate_interval_s >= 0.0)) bad("rotate_interval_s must be >= 0");
   if (o.rotate_interval_s > 0.0 && o.rotate_interval_s < o.dt_s) bad("rotate_interval_s must be 0 or >= dt_s");

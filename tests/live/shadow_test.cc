@@ -371,6 +371,25 @@ TEST(Shadow, AFailedSnapshotWriteIsALogErrorAndTheRunAndItsLogsGoOn) {
   EXPECT_EQ(nlohmann::json::parse(in).at("live").at("snapshot_failures").get<long>(), 5);
 }
 
+TEST(Shadow, ASnapshotWindowOfMoreThanThirtyDaysAt1sIsRefusedBeforeAnythingIsAllocated) {
+  const fs::path out = TestDir("bigwindow");
+  ShadowOptions o = Options(out, 10);
+  o.snapshot_interval_s = 600.0;
+  o.snapshot_window_s = 30.0 * 86400.0;
+  o.dt_s = 0.01;  // 2.6e8 samples: 10 GB of ring
+  ScriptedSource src;
+  try {
+    RunShadow(src, TestMap(), o);
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("--snapshot-window-minutes"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(out / "manifest.json"));
+  o.dt_s = 1.0;  // exactly the bound: accepted
+  o.duration_s = 5.0;
+  EXPECT_EQ(RunShadow(src, TestMap(), o).stats.steps, 5);
+}
+
 TEST(Shadow, ABadPolicyIsRefusedBeforeAManifestIsWritten) {
   const fs::path out = TestDir("badpolicy");
   ShadowOptions o = Options(out, 10);
