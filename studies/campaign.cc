@@ -431,6 +431,7 @@ CampaignReport RunCampaign(const CampaignOptions& opt) {
   for (long i = 0; i < n; ++i) cells.push_back({"script_" + std::to_string(i), opt.script_s});
   CellRunOptions co;
   co.study = "campaign";
+  co.check = [](const std::string& text, const std::string& where) { CampaignScriptFromJson(text, where); };
   co.out_dir = opt.out_dir;
   {
     std::ostringstream os;
@@ -595,6 +596,40 @@ FalseAlarmStudy SoakFalseAlarms(const std::vector<scenarios::Scenario>& days, lo
 
 }  // namespace
 
+/// What a soak keeps of a day (its events, with their evidence, are dropped
+/// as soon as its alarm rates are counted, so the resident set does not grow
+/// with the number of days), as read back from its cell file.
+struct SoakDaySummary {
+  AlarmRates alarms;
+  InvariantCounts inv;
+  int false_alarms{0};
+};
+
+/// A day's cell text (SoakDayJson) read back. @throws std::runtime_error
+/// naming `where` and the key.
+SoakDaySummary SoakDayFromJson(const std::string& text, const std::string& where) {
+  const Json j = ParseCell(text, where);
+  SoakDaySummary s;
+  const double duration_s = CellNumber(j, "duration_s", where);
+  s.alarms.days = duration_s / 86400.0;  // as ComputeAlarmRates
+  s.alarms.annunciated = CellInteger<long>(j, "annunciated_alarms", where);
+  s.alarms.max_per_10min = CellInteger<int>(j, "max_alarms_per_10min", where);
+  s.alarms.floods = CellInteger<int>(j, "floods", where);
+  s.alarms.chattering = CellInteger<int>(j, "chattering_episodes", where);
+  s.alarms.by_kind = CellCounts(j, "alarms_by_kind", where);
+  s.alarms.switches = CellInteger<long>(j, "switches", where);
+  s.alarms.switch_chattering = CellInteger<int>(j, "switch_chattering_episodes", where);
+  s.alarms.per_day = s.alarms.days > 0.0 ? static_cast<double>(s.alarms.annunciated) / s.alarms.days : 0.0;
+  s.alarms.switches_per_hour = duration_s > 0.0 ? static_cast<double>(s.alarms.switches) / (duration_s / 3600.0) : 0.0;
+  s.inv.steps = CellInteger<long>(j, "steps", where);
+  s.inv.invalid_u = CellInteger<long>(j, "invalid_u_steps", where);
+  s.inv.bad_active = CellInteger<long>(j, "bad_active_steps", where);
+  s.inv.unlogged_switches = CellInteger<long>(j, "unlogged_switches", where);
+  s.inv.nonfinite_statistic = CellInteger<long>(j, "nonfinite_statistic_steps", where);
+  s.false_alarms = CellInteger<int>(j, "false_leak_alarms", where);
+  return s;
+}
+
 SoakReport RunSoak(const SoakOptions& opt) {
   if (auto e = opt.Validate(); !e.empty()) throw std::invalid_argument("soak: " + e);
   supervisor::MakePolicy(opt.policy, supervisor::TunerIds());
@@ -607,19 +642,12 @@ SoakReport RunSoak(const SoakOptions& opt) {
     const double len = std::min(1.0, opt.days - static_cast<double>(d)) * 86400.0;
     days.push_back(FdiFaultFreeScenario(opt.seed + static_cast<std::uint64_t>(d), std::max(len, 600.0), 0.05));
   }
-  // Each day keeps only what the figures need: a day's events (with their
-  // evidence) are dropped as soon as its alarm rates are counted, so the
-  // resident set does not grow with the number of days.
-  struct DaySummary {
-    AlarmRates alarms;
-    InvariantCounts inv;
-    int false_alarms{0};
-  };
-  std::vector<DaySummary> results(static_cast<size_t>(n));
+  std::vector<SoakDaySummary> results(static_cast<size_t>(n));
   std::vector<CellSpec> cells;
   for (long d = 0; d < n; ++d) cells.push_back({"day_" + std::to_string(d), days[static_cast<size_t>(d)].duration_s});
   CellRunOptions co;
   co.study = "soak";
+  co.check = [](const std::string& text, const std::string& where) { SoakDayFromJson(text, where); };
   co.out_dir = opt.out_dir;
   {
     std::ostringstream os;
@@ -648,31 +676,12 @@ SoakReport RunSoak(const SoakOptions& opt) {
     if (!o.ok()) throw std::runtime_error("soak: " + days[static_cast<size_t>(d)].name + ": " + o.error);
     const std::string where =
         (std::filesystem::path(opt.out_dir) / kCellsFolder / (cells[static_cast<size_t>(d)].stem + ".json")).string();
-    const Json j = ParseCell(o.text, where);
-    DaySummary& s = results[static_cast<size_t>(d)];
-    const double duration_s = CellNumber(j, "duration_s", where);
-    s.alarms.days = duration_s / 86400.0;  // as ComputeAlarmRates
-    s.alarms.annunciated = CellInteger<long>(j, "annunciated_alarms", where);
-    s.alarms.max_per_10min = CellInteger<int>(j, "max_alarms_per_10min", where);
-    s.alarms.floods = CellInteger<int>(j, "floods", where);
-    s.alarms.chattering = CellInteger<int>(j, "chattering_episodes", where);
-    s.alarms.by_kind = CellCounts(j, "alarms_by_kind", where);
-    s.alarms.switches = CellInteger<long>(j, "switches", where);
-    s.alarms.switch_chattering = CellInteger<int>(j, "switch_chattering_episodes", where);
-    s.alarms.per_day = s.alarms.days > 0.0 ? static_cast<double>(s.alarms.annunciated) / s.alarms.days : 0.0;
-    s.alarms.switches_per_hour =
-        duration_s > 0.0 ? static_cast<double>(s.alarms.switches) / (duration_s / 3600.0) : 0.0;
-    s.inv.steps = CellInteger<long>(j, "steps", where);
-    s.inv.invalid_u = CellInteger<long>(j, "invalid_u_steps", where);
-    s.inv.bad_active = CellInteger<long>(j, "bad_active_steps", where);
-    s.inv.unlogged_switches = CellInteger<long>(j, "unlogged_switches", where);
-    s.inv.nonfinite_statistic = CellInteger<long>(j, "nonfinite_statistic_steps", where);
-    s.false_alarms = CellInteger<int>(j, "false_leak_alarms", where);
+    results[static_cast<size_t>(d)] = SoakDayFromJson(o.text, where);
     // The resident set of the process that ran the day, after it (NaN for a
     // day read back by --resume), in day order.
     rep.rss_mib.push_back(o.rss_mib);
   }
-  for (const DaySummary& day : results) {
+  for (const SoakDaySummary& day : results) {
     Accumulate(rep.alarms, day.alarms);
     rep.invariants.Add(day.inv);
     rep.leak_alarms += day.false_alarms;

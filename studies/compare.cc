@@ -135,6 +135,7 @@ std::vector<supervisor::RunResult> RunGrid(const std::vector<GridRun>& runs, con
                      run.scenario.duration_s});
   CellRunOptions co;
   co.study = "compare";
+  co.check = [](const std::string& text, const std::string& where) { RunResultFromCell(text, where); };
   co.out_dir = opt.out_dir;
   co.config = GridConfig(runs, opt);
   co.resume = opt.resume;

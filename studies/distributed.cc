@@ -180,7 +180,14 @@ void LoadForResume(const std::filesystem::path& out_dir, const std::filesystem::
     std::string text = ReadWhole(p);
     if (!text.empty() && text.back() == '\n') text.pop_back();
     if (!nlohmann::ordered_json::accept(text))
-      throw std::runtime_error(opt.study + " --resume: " + p.string() + ": not a cell file (not JSON)");
+      throw std::runtime_error(opt.study + " --resume: " + p.string() +
+                               ": not a cell file (not JSON; remove it and --resume runs that cell again)");
+    if (opt.check) try {
+        opt.check(text, p.string());
+      } catch (const std::exception& ex) {
+        throw std::runtime_error(opt.study + " --resume: " + ex.what() +
+                                 " (remove the file and --resume runs that cell again)");
+      }
     out[it->second].text = std::move(text);
     have[it->second] = true;
   }

@@ -83,6 +83,11 @@ struct CellRunOptions {
   /// (the study's options): its SHA-256 is the manifest's config_sha256.
   std::string config;
   bool resume{false};           ///< read the cells that have a file (above); false: ResetCells first
+  /// The study's reader of a cell text: on --resume every cell file found is
+  /// read with it before any cell runs, so a file that is JSON but not a
+  /// whole cell (a key missing, a wrong type) is refused at once, naming the
+  /// file and the key, not after hours of running the others. May be empty.
+  std::function<void(const std::string& text, const std::string& where)> check;
   int threads{0};               ///< concurrent cells per rank; 0: OpenMP's default
   Progress* progress{nullptr};  ///< rank 0's progress line (counts cells); null: silent
 };

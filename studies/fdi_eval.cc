@@ -314,6 +314,7 @@ std::vector<supervisor::RunResult> RunFdiWork(const FdiEvalOptions& opt, const s
   for (const FdiWork& w : work) cells.push_back({w.scenario.name, w.scenario.duration_s});
   CellRunOptions co;
   co.study = "fdi-eval";
+  co.check = [](const std::string& text, const std::string& where) { RunResultFromCell(text, where); };
   co.out_dir = opt.out_dir;
   co.config = FdiConfig(opt, work);
   co.resume = opt.resume;

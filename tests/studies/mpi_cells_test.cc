@@ -168,6 +168,25 @@ TEST_F(MpiCellsRun, AResumeOfOtherOptionsOrBesideAForeignCellIsRefusedNamingTheF
         << e.what();
   }
   fs::remove(opt_.out_dir / "cells" / "e.json");
+  // A cell file that is JSON but not a whole cell: refused by the study's
+  // reader before any cell runs, naming the file and the key.
+  opt_.check = [](const std::string& text, const std::string& where) {
+    if (text.find("\"cell\"") == std::string::npos) throw std::runtime_error(where + ": key 'cell' is missing");
+  };
+  fs::remove(opt_.out_dir / "cells" / "c.json");
+  test_support::WriteFile(opt_.out_dir / "cells" / "d.json", "{}\n");
+  try {
+    Run(false);
+    ADD_FAILURE() << "resumed beside a cell that is not whole";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find((opt_.out_dir / "cells" / "d.json").string() + ": key 'cell' is missing"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_TRUE(ran_.empty()) << "nothing runs before every cell file is read";
+  test_support::WriteFile(opt_.out_dir / "cells" / "d.json", "{\"cell\": \"d\"}\n");
+  Run(false);
+  EXPECT_EQ(ran_, std::vector<std::string>{"c"});
   // A cell killed mid-write leaves only its .partial file: it is run again.
   fs::remove(opt_.out_dir / "cells" / "b.json");
   test_support::WriteFile(opt_.out_dir / "cells" / "b.json.partial", "{\"ce");
