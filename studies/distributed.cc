@@ -280,7 +280,9 @@ class Pool {
                                  : opt_.study + ": stopped with " + std::to_string(running_.size()) +
                                        " cells running, lost (--resume runs them again):" + lost + "\n");
     try {
-      supervisor::WriteFileAtomically(running_file_, text);
+      // Twice per cell under the pool's lock: renamed, not fsynced (it is a
+      // diagnostic; --resume runs every missing cell whatever it says).
+      supervisor::WriteFileAtomically(running_file_, text, supervisor::Durability::kNoSync);
     } catch (const std::exception& ex) {
       if (first_write_error_.empty()) first_write_error_ = ex.what();
     }

@@ -723,13 +723,13 @@ void CsvStream::Abort() {
   }
 }
 
-void WriteFileAtomically(const std::filesystem::path& path, std::string_view text) {
+void WriteFileAtomically(const std::filesystem::path& path, std::string_view text, Durability durability) {
   const FileOps& ops = CurrentFileOps();
   const std::filesystem::path partial = path.string() + ".partial";
   const int fd = ops.open(partial.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   if (fd < 0) throw std::runtime_error("cannot open " + partial.string() + " for writing: " + std::strerror(errno));
   int err = WriteAll(ops, fd, text.data(), text.size());
-  const bool sync = DefaultLogPolicy().fsync;
+  const bool sync = durability == Durability::kPolicy && DefaultLogPolicy().fsync;
   if (err == 0 && sync && ops.fsync(fd) != 0) err = errno ? errno : EIO;
   if (ops.close(fd) != 0 && err == 0) err = errno ? errno : EIO;
   if (err != 0) {

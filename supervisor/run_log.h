@@ -307,8 +307,16 @@ class CsvStream {
   std::thread writer_;
 };
 
-/// Writes `text` to DIR/NAME atomically (partial file, fsync, rename, folder fsync).
+/// Whether WriteFileAtomically makes the file durable: kPolicy follows
+/// DefaultLogPolicy().fsync (results: cells, kpis.json, manifests); kNoSync
+/// only renames (a diagnostic rewritten often, e.g. a study's cells.running:
+/// a kill -9 leaves the page cache's copy, only a power loss can lose it).
+enum class Durability { kPolicy, kNoSync };
+
+/// Writes `text` to DIR/NAME atomically (partial file, fsync, rename, folder
+/// fsync; the fsyncs left out under Durability::kNoSync).
 /// @throws std::runtime_error naming the path on I/O error.
-void WriteFileAtomically(const std::filesystem::path& path, std::string_view text);
+void WriteFileAtomically(const std::filesystem::path& path, std::string_view text,
+                         Durability durability = Durability::kPolicy);
 
 }  // namespace hrsg::supervisor
