@@ -614,9 +614,11 @@ RerunReport Rerun(const fs::path& dir, const fs::path& out, bool force) {
     } else if (r.kind == "shadow") {
       // Live data (hrsg shadow, live/shadow.h) was read once and is gone.
       throw std::runtime_error(mpath.string() + ": a shadow run of live data cannot be rerun; its record can be " +
-                               "replayed: hrsg replay " + (dir / "timeseries.csv").string() + " --out OUT");
+                               "replayed: hrsg replay " + (dir / "timeseries.csv").string() +
+                               " --out OUT (a rotated record is timeseries.csv, timeseries.1.csv, ...: hrsg log-check " +
+                               dir.string() + " lists them)");
     } else if (r.kind != "run") {
-      throw std::runtime_error("unknown manifest kind '" + r.kind + "' (known: run, replay)");
+      throw std::runtime_error("unknown manifest kind '" + r.kind + "' (known: run, replay, shadow)");
     } else {
       const ordered_json& s = c.at("scenario");
       const std::string source = s.at("source").get<std::string>();

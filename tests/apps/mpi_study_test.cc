@@ -252,7 +252,11 @@ TEST_F(MpiStudy, AWorkerKilledMidCellLosesOnlyItsCellsWhichResumeNamesAndRuns) {
   const fs::path whole = scratch_ / "whole", out = scratch_ / "w";
   const CliResult w = Run(CampaignArgs(30, whole) + " --quiet");
   ASSERT_EQ(w.exit_code, 0) << w.err;
-  const pid_t pid = Spawn(kMpirun + " -n 3 " + Hrsg() + " " + CampaignArgs(30, out) + " >" +
+  // Open MPI ends the other ranks with SIGTERM, then SIGKILL after
+  // odls_base_sigkill_timeout (1 s by default): on a loaded machine rank 0's
+  // message was not always forwarded within it. 10 s gives it the time.
+  const pid_t pid = Spawn(kMpirun + " --mca odls_base_sigkill_timeout 10 -n 3 " + Hrsg() + " " +
+                          CampaignArgs(30, out) + " >" +
                           Quote(scratch_ / "killed_out.txt") + " 2>" + Quote(scratch_ / "killed_err.txt"));
   ASSERT_GT(pid, 0);
   const bool seen = WaitForCells(out, 2);
