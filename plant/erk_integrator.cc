@@ -101,10 +101,13 @@ IntegratorStatus ErkIntegrator::Reset(double t0, std::span<const double> x0) {
   m.steps_before_reset += m.Counter(true);
   for (int i = 0; i < n_; ++i) y[i] = x0[i];
   auto s = Check(ARKStepReInit(m.mem, &Impl::RhsThunk, nullptr, t0, m.y), "ARKStepReInit");
-  if (s.ok() && m.last_step_s > 0.0) s = Check(ARKStepSetInitStep(m.mem, m.last_step_s), "ARKStepSetInitStep");
+  // The carried step, or 0 (ARKODE estimates it) on a fresh or forgotten run.
+  if (s.ok()) s = Check(ARKStepSetInitStep(m.mem, m.last_step_s), "ARKStepSetInitStep");
   m.initialised = s.ok();
   return s;
 }
+
+void ErkIntegrator::ForgetStep() { impl_->last_step_s = 0.0; }
 
 IntegratorStatus ErkIntegrator::StepTo(double t_out, std::span<double> x_out) {
   auto& m = *impl_;

@@ -46,6 +46,9 @@ class ErkIntegrator {
   IntegratorStatus Reset(double t0, std::span<const double> x0);
   /// Integrates to exactly t_out (stop time set, no overshoot) into x_out.
   IntegratorStatus StepTo(double t_out, std::span<double> x_out);
+  /// Forgets the step carried from the last StepTo: the next Reset starts
+  /// as on a fresh integrator (a state set from outside, not continued).
+  void ForgetStep();
 
   int size() const { return n_; }
   long rhs_evaluations() const;  ///< cumulative over the integrator's life

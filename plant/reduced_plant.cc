@@ -100,6 +100,9 @@ void ReducedPlant::SetState(double t_s, const std::array<double, kStates>& x, co
   x_ = x;
   held_ = in;
   u_cmd_held_ = ClampValveCommand(params_.valve, u_cmd_kg_s, params_.valve.u_min_kg_s);
+  // A state set from outside starts afresh: the next Advance must not depend
+  // on what this plant integrated before (as CVODE's ReInit never did).
+  if (erk_) erk_->ForgetStep();
 }
 
 IntegratorStatus ReducedPlant::Advance(double u_cmd_kg_s, const ExogenousInputs& in, double dt_s) {

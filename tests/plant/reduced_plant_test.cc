@@ -174,6 +174,26 @@ TEST(ReducedPlantIntegration, RhsCounterAccumulatesAcrossControlSteps) {
   }
 }
 
+// A state set from outside (SetState, InitializeSteady) starts afresh: the
+// next steps are those of a fresh plant from that state, bit for bit,
+// whatever the plant integrated before (the step the ERK integrator carries
+// from one control step to the next is forgotten).
+TEST(ReducedPlantIntegration, SetStateForgetsWhatThePlantIntegratedBefore) {
+  ReducedPlant fresh, used;
+  const ExogenousInputs part_load{545.0, 30.0, 0.1};
+  used.InitializeSteady(0.0, part_load, 515.0);
+  for (int k = 0; k < 37; ++k) ASSERT_TRUE(used.Advance(k % 3 ? 1.4 : 0.2, part_load, 1.0).ok());
+  fresh.InitializeSteady(100.0, kNominal, 515.0);
+  used.InitializeSteady(100.0, kNominal, 515.0);
+  ASSERT_EQ(used.state(), fresh.state());
+  for (int k = 0; k < 20; ++k) {
+    const double u = 0.9 + 0.2 * (k % 2);
+    ASSERT_TRUE(fresh.Advance(u, kNominal, 1.0).ok());
+    ASSERT_TRUE(used.Advance(u, kNominal, 1.0).ok());
+    ASSERT_EQ(used.state(), fresh.state()) << "step " << k;
+  }
+}
+
 // The integrator's counter is the number of right-hand-side calls, summed
 // over the re-initialisations (ARKStepReInit zeroes ARKODE's own counters).
 TEST(ReducedPlantIntegration, ErkCounterEqualsTheRightHandSideCalls) {
