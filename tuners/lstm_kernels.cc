@@ -4,6 +4,7 @@
 #include <bit>
 #include <cstdint>
 #include <cstring>
+#include <vector>
 
 // Vectors of 8 doubles (GCC/Clang vector extensions): one AVX-512 register,
 // two AVX2 registers or four SSE2 registers, depending on the clone. Every
@@ -73,31 +74,120 @@ HRSG_INLINE Vd VExp(Vd v) {
   return p * std::bit_cast<Vd>((k + 1023) << 52);
 }
 
-HRSG_INLINE Vd VSigmoid(Vd x) { return 1.0 / (1.0 + VExp(-x)); }
-HRSG_INLINE Vd VTanh(Vd x) { return 1.0 - 2.0 / (1.0 + VExp(2.0 * x)); }
+// VExp of U vectors in place: the same operations on each, written in
+// lockstep (operation by operation across the U vectors) so that the
+// instruction stream interleaves U independent chains. Written one after the
+// other, each chain of ~30 dependent operations fills the FP scheduler before
+// the next one starts, and the units wait on latency.
+template <int U>
+HRSG_INLINE void VExpN(Vd (&v)[U]) {
+  const Vd lo = Splat(-708.0), hi = Splat(709.0);
+  const Vd magic = Splat(0x1.8p52);
+  Vd t[U], r[U], p[U];
+#pragma GCC unroll 8
+  for (int u = 0; u < U; ++u) {
+    Vd x = v[u] < lo ? lo : v[u];
+    x = x > hi ? hi : x;
+    t[u] = x * 1.4426950408889634 + magic;
+    const Vd n = t[u] - magic;
+    r[u] = (x - n * 0.693145751953125) - n * 1.42860682030941723212e-6;
+    p[u] = Splat(1.0 / 479001600.0);
+  }
+  constexpr double kC[] = {1.0 / 39916800.0, 1.0 / 3628800.0, 1.0 / 362880.0, 1.0 / 40320.0, 1.0 / 5040.0,
+                           1.0 / 720.0,      1.0 / 120.0,     1.0 / 24.0,     1.0 / 6.0,     0.5,
+                           1.0,              1.0};
+#pragma GCC unroll 16
+  for (double c : kC) {
+#pragma GCC unroll 8
+    for (int u = 0; u < U; ++u) p[u] = p[u] * r[u] + c;
+  }
+#pragma GCC unroll 8
+  for (int u = 0; u < U; ++u) {
+    const Vl k = std::bit_cast<Vl>(t[u]) - std::bit_cast<Vl>(magic);
+    v[u] = p[u] * std::bit_cast<Vd>((k + 1023) << 52);
+  }
+}
 
-// One chunk of CellForward (n <= kW elements at offset j).
-HRSG_INLINE void CellChunk(std::ptrdiff_t hidden, std::ptrdiff_t j, std::ptrdiff_t n, double* z,
-                           const double* c_prev, double* c, double* tanh_c, double* h) {
-  double* zi = z + j;
-  double* zf = z + hidden + j;
-  double* zg = z + 2 * hidden + j;
-  double* zo = z + 3 * hidden + j;
-  const bool full = n == kW;
-  const Vd i = VSigmoid(full ? Load(zi) : LoadPartial(zi, n));
-  const Vd f = VSigmoid(full ? Load(zf) : LoadPartial(zf, n));
-  const Vd g = VTanh(full ? Load(zg) : LoadPartial(zg, n));
-  const Vd o = VSigmoid(full ? Load(zo) : LoadPartial(zo, n));
-  Vd cell = i * g;
-  if (c_prev != nullptr) cell = f * (full ? Load(c_prev + j) : LoadPartial(c_prev + j, n)) + cell;
-  const Vd tc = VTanh(cell);
-  const Vd hid = o * tc;
-  if (full) {
-    Store(zi, i), Store(zf, f), Store(zg, g), Store(zo, o);
-    Store(c + j, cell), Store(tanh_c + j, tc), Store(h + j, hid);
-  } else {
-    StorePartial(zi, i, n), StorePartial(zf, f, n), StorePartial(zg, g, n), StorePartial(zo, o, n);
-    StorePartial(c + j, cell, n), StorePartial(tanh_c + j, tc, n), StorePartial(h + j, hid, n);
+// One vector of work: the kW elements (n < kW: the first n) at offset o.
+// Where a range is at least kW long and kW does not divide it, its last job
+// overlaps the one before it (ending exactly at the range's end), so no
+// partial vector is loaded; the overlapping lanes are computed twice, from
+// the same inputs with the same operations, and written twice with the same
+// value (the kernels below never compute in place).
+struct Job {
+  std::ptrdiff_t o;
+  std::ptrdiff_t n;
+};
+
+// Appends the jobs covering [a, b) to `jobs` (at index `count`).
+HRSG_INLINE std::size_t CoverRange(std::ptrdiff_t a, std::ptrdiff_t b, Job* jobs, std::size_t count) {
+  if (b - a < kW) {
+    if (b > a) jobs[count++] = {a, b - a};
+    return count;
+  }
+  std::ptrdiff_t j = a;
+  for (; j + kW <= b; j += kW) jobs[count++] = {j, kW};
+  if (j < b) jobs[count++] = {b - kW, kW};
+  return count;
+}
+
+HRSG_INLINE Vd LoadJob(const double* p, const Job& job) {
+  return job.n == kW ? Load(p + job.o) : LoadPartial(p + job.o, job.n);
+}
+HRSG_INLINE void StoreJob(double* p, const Job& job, Vd v) {
+  job.n == kW ? Store(p + job.o, v) : StorePartial(p + job.o, v, job.n);
+}
+
+// Per-call scratch of the cell kernel: the activated gates and the job lists.
+struct CellScratch {
+  std::vector<double> act;
+  std::vector<Job> gate_jobs, cell_jobs;
+  std::ptrdiff_t hidden{-1};
+};
+
+// Activated gates of U jobs, from z into act, the U exponentials in lockstep.
+// sigma(x) = 1 / d with d = 1 + exp(-x) (lanes of the i, f and o blocks),
+// tanh(x) = 1 - 2 / d with d = 1 + exp(2 x) (the g block [2H, 3H)). As one
+// formula per job, exact in both cases: d = 1 + exp(s x) with s = -1 or 2,
+// then a + b (m / d) with (a, b, m) = (0, 1, 1) or (1, -1, 2).
+template <int U>
+HRSG_INLINE void ActivateJobs(std::ptrdiff_t hidden, const Job* jobs, const double* z, double* act) {
+  Vd x[U];
+  double s[U], m[U], a[U], b[U];
+#pragma GCC unroll 8
+  for (int u = 0; u < U; ++u) {
+    const bool tanh = jobs[u].o >= 2 * hidden && jobs[u].o < 3 * hidden;
+    s[u] = tanh ? 2.0 : -1.0;
+    m[u] = tanh ? 2.0 : 1.0;
+    a[u] = tanh ? 1.0 : 0.0;
+    b[u] = tanh ? -1.0 : 1.0;
+    x[u] = LoadJob(z, jobs[u]) * s[u];
+  }
+  VExpN(x);
+#pragma GCC unroll 8
+  for (int u = 0; u < U; ++u) Store(act + jobs[u].o, a[u] + b[u] * (m[u] / (1.0 + x[u])));
+}
+
+// The cell update of U jobs of hidden units: c = f c_prev + i g (c_prev null:
+// c = i g), tanh_c = tanh(c) = 1 - 2 / (1 + exp(2 c)), h = o tanh_c.
+template <int U>
+HRSG_INLINE void UpdateJobs(std::ptrdiff_t hidden, const Job* jobs, const double* act, const double* c_prev,
+                            double* c, double* tanh_c, double* h) {
+  Vd cell[U], e[U];
+#pragma GCC unroll 8
+  for (int u = 0; u < U; ++u) {
+    const std::ptrdiff_t o = jobs[u].o;
+    cell[u] = Load(act + o) * Load(act + 2 * hidden + o);
+    if (c_prev != nullptr) cell[u] = Load(act + hidden + o) * LoadJob(c_prev, jobs[u]) + cell[u];
+    e[u] = 2.0 * cell[u];
+  }
+  VExpN(e);
+#pragma GCC unroll 8
+  for (int u = 0; u < U; ++u) {
+    const Vd tc = 1.0 - 2.0 / (1.0 + e[u]);
+    StoreJob(c, jobs[u], cell[u]);
+    StoreJob(tanh_c, jobs[u], tc);
+    StoreJob(h, jobs[u], Load(act + 3 * hidden + jobs[u].o) * tc);
   }
 }
 
@@ -177,65 +267,107 @@ HRSG_INLINE void GemmTailRows(std::ptrdiff_t i0, std::ptrdiff_t m, std::ptrdiff_
   }
 }
 
+// GemmBlock<Rows, 1> for a run-time Rows in [1, 8].
+HRSG_INLINE void ColumnBlock(int rows, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda, const double* b,
+                             std::ptrdiff_t b_row, double* c) {
+  switch (rows) {
+    case 1: return GemmBlock<1, 1>(k, a, lda, b, b_row, 0, c, 0);
+    case 2: return GemmBlock<2, 1>(k, a, lda, b, b_row, 0, c, 0);
+    case 3: return GemmBlock<3, 1>(k, a, lda, b, b_row, 0, c, 0);
+    case 4: return GemmBlock<4, 1>(k, a, lda, b, b_row, 0, c, 0);
+    case 5: return GemmBlock<5, 1>(k, a, lda, b, b_row, 0, c, 0);
+    case 6: return GemmBlock<6, 1>(k, a, lda, b, b_row, 0, c, 0);
+    case 7: return GemmBlock<7, 1>(k, a, lda, b, b_row, 0, c, 0);
+    default: return GemmBlock<8, 1>(k, a, lda, b, b_row, 0, c, 0);
+  }
+}
+
+// c += A b for one column: the m / 8 full vectors of rows in as few blocks of
+// at most 8 vectors as there can be, of even width (200 rows: 6, 6, 6, 7), so
+// that every block has ~6 or more independent accumulator chains (the adds'
+// latency is hidden) and none is left with one; then the scalar tail of
+// m % 8 rows. `descending` visits them last to first.
+HRSG_INLINE void ColumnPanel(std::ptrdiff_t m, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda,
+                             const double* b, std::ptrdiff_t b_row, double* c, bool descending) {
+  const std::ptrdiff_t nv = m / kW;
+  const std::ptrdiff_t nb = (nv + 7) / 8;
+  const std::ptrdiff_t tail = nv * kW;
+  if (descending && tail < m) GemmTailRows<1>(tail, m, k, a, lda, b, b_row, 0, c, m);
+  for (std::ptrdiff_t s = 0; s < nb; ++s) {
+    // Block q covers vectors [q nv / nb, (q + 1) nv / nb).
+    const std::ptrdiff_t q = descending ? nb - 1 - s : s;
+    const std::ptrdiff_t v0 = q * nv / nb, v1 = (q + 1) * nv / nb;
+    ColumnBlock(static_cast<int>(v1 - v0), k, a + v0 * kW, lda, b, b_row, c + v0 * kW);
+  }
+  if (!descending && tail < m) GemmTailRows<1>(tail, m, k, a, lda, b, b_row, 0, c, m);
+}
+
+// C += A B for Cols columns (Cols >= 2): 16 rows at a time (2 x Cols
+// accumulator chains), then 8, then the scalar tail.
+template <int Cols>
+HRSG_INLINE void Panel(std::ptrdiff_t m, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda, const double* b,
+                       std::ptrdiff_t b_row, std::ptrdiff_t b_col, double* c, std::ptrdiff_t ldc) {
+  std::ptrdiff_t i = 0;
+  for (; i + 2 * kW <= m; i += 2 * kW) GemmBlock<2, Cols>(k, a + i, lda, b, b_row, b_col, c + i, ldc);
+  for (; i + kW <= m; i += kW) GemmBlock<1, Cols>(k, a + i, lda, b, b_row, b_col, c + i, ldc);
+  if (i < m) GemmTailRows<Cols>(i, m, k, a, lda, b, b_row, b_col, c, ldc);
+}
+
 }  // namespace
 
 HRSG_LSTM_CLONES
 void GemmAccumulate(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda,
                     const double* b, std::ptrdiff_t b_row, std::ptrdiff_t b_col, double* c, std::ptrdiff_t ldc) {
+  // Six columns at a time (each load of A feeds six accumulators; a 30-step
+  // window is five panels), then the 1 to 5 columns left as one panel.
+  // (No lambdas in these functions: a lambda is not cloned with its
+  // target_clones caller and would run the baseline code.)
   std::ptrdiff_t j = 0;
-  // Four columns at a time: each load of A feeds four accumulators.
-  for (; j + 4 <= n; j += 4) {
-    const double* bj = b + j * b_col;
-    double* cj = c + j * ldc;
-    std::ptrdiff_t i = 0;
-    for (; i + 2 * kW <= m; i += 2 * kW) GemmBlock<2, 4>(k, a + i, lda, bj, b_row, b_col, cj + i, ldc);
-    for (; i + kW <= m; i += kW) GemmBlock<1, 4>(k, a + i, lda, bj, b_row, b_col, cj + i, ldc);
-    if (i < m) GemmTailRows<4>(i, m, k, a, lda, bj, b_row, b_col, cj, ldc);
-  }
-  // Remaining columns (all of a matrix-vector product): 32 rows at a time,
-  // four independent chains.
-  for (; j < n; ++j) {
-    const double* bj = b + j * b_col;
-    double* cj = c + j * ldc;
-    std::ptrdiff_t i = 0;
-    for (; i + 4 * kW <= m; i += 4 * kW) GemmBlock<4, 1>(k, a + i, lda, bj, b_row, b_col, cj + i, ldc);
-    for (; i + kW <= m; i += kW) GemmBlock<1, 1>(k, a + i, lda, bj, b_row, b_col, cj + i, ldc);
-    if (i < m) GemmTailRows<1>(i, m, k, a, lda, bj, b_row, b_col, cj, ldc);
+  for (; j + 6 <= n; j += 6) Panel<6>(m, k, a, lda, b + j * b_col, b_row, b_col, c + j * ldc, ldc);
+  const double* bj = b + j * b_col;
+  double* cj = c + j * ldc;
+  switch (n - j) {
+    case 5: Panel<5>(m, k, a, lda, bj, b_row, b_col, cj, ldc); break;
+    case 4: Panel<4>(m, k, a, lda, bj, b_row, b_col, cj, ldc); break;
+    case 3: Panel<3>(m, k, a, lda, bj, b_row, b_col, cj, ldc); break;
+    case 2: Panel<2>(m, k, a, lda, bj, b_row, b_col, cj, ldc); break;
+    case 1: ColumnPanel(m, k, a, lda, bj, b_row, cj, false); break;
+    default: break;
   }
 }
 
 HRSG_LSTM_CLONES
 void GemvAccumulate(std::ptrdiff_t m, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda, const double* x,
                     double* c, bool descending) {
-  // The row blocks of GemmAccumulate's matrix-vector path (32 rows, then 8,
-  // then the scalar tail), visited first to last or last to first.
-  const std::ptrdiff_t n32 = m / (4 * kW);
-  const std::ptrdiff_t n8 = (m - n32 * 4 * kW) / kW;
-  const std::ptrdiff_t tail = n32 * 4 * kW + n8 * kW;
-  auto block32 = [&](std::ptrdiff_t q) {
-    const std::ptrdiff_t i = q * 4 * kW;
-    GemmBlock<4, 1>(k, a + i, lda, x, 1, 0, c + i, m);
-  };
-  auto block8 = [&](std::ptrdiff_t q) {
-    const std::ptrdiff_t i = n32 * 4 * kW + q * kW;
-    GemmBlock<1, 1>(k, a + i, lda, x, 1, 0, c + i, m);
-  };
-  if (!descending) {
-    for (std::ptrdiff_t q = 0; q < n32; ++q) block32(q);
-    for (std::ptrdiff_t q = 0; q < n8; ++q) block8(q);
-    if (tail < m) GemmTailRows<1>(tail, m, k, a, lda, x, 1, 0, c, m);
-  } else {
-    if (tail < m) GemmTailRows<1>(tail, m, k, a, lda, x, 1, 0, c, m);
-    for (std::ptrdiff_t q = n8 - 1; q >= 0; --q) block8(q);
-    for (std::ptrdiff_t q = n32 - 1; q >= 0; --q) block32(q);
-  }
+  ColumnPanel(m, k, a, lda, x, 1, c, descending);
 }
 
 HRSG_LSTM_CLONES
 void CellForward(std::ptrdiff_t hidden, double* z, const double* c_prev, double* c, double* tanh_c, double* h) {
-  std::ptrdiff_t j = 0;
-  for (; j + kW <= hidden; j += kW) CellChunk(hidden, j, kW, z, c_prev, c, tanh_c, h);
-  if (j < hidden) CellChunk(hidden, j, hidden - j, z, c_prev, c, tanh_c, h);
+  // Four jobs at a time (four exponentials in flight); a short last group
+  // repeats its last job, which only writes the same values again.
+  constexpr int U = 4;
+  thread_local CellScratch scratch;
+  if (scratch.hidden != hidden) {
+    const std::size_t most = static_cast<std::size_t>(4 * hidden / kW + 4 + U);
+    scratch.act.assign(static_cast<std::size_t>(4 * hidden + kW), 0.0);
+    scratch.gate_jobs.resize(most);
+    scratch.cell_jobs.resize(most);
+    std::size_t n = CoverRange(0, 2 * hidden, scratch.gate_jobs.data(), 0);
+    n = CoverRange(2 * hidden, 3 * hidden, scratch.gate_jobs.data(), n);
+    n = CoverRange(3 * hidden, 4 * hidden, scratch.gate_jobs.data(), n);
+    for (; n % U != 0; ++n) scratch.gate_jobs[n] = scratch.gate_jobs[n - 1];
+    scratch.gate_jobs.resize(n);
+    n = CoverRange(0, hidden, scratch.cell_jobs.data(), 0);
+    for (; n % U != 0; ++n) scratch.cell_jobs[n] = scratch.cell_jobs[n - 1];
+    scratch.cell_jobs.resize(n);
+    scratch.hidden = hidden;
+  }
+  double* act = scratch.act.data();
+  for (std::size_t q = 0; q < scratch.gate_jobs.size(); q += U) ActivateJobs<U>(hidden, &scratch.gate_jobs[q], z, act);
+  for (std::size_t q = 0; q < scratch.cell_jobs.size(); q += U)
+    UpdateJobs<U>(hidden, &scratch.cell_jobs[q], act, c_prev, c, tanh_c, h);
+  std::memcpy(z, act, static_cast<std::size_t>(4 * hidden) * sizeof(double));
 }
 
 HRSG_LSTM_CLONES

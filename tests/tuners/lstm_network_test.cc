@@ -7,6 +7,8 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -114,32 +116,88 @@ TEST(LstmNetwork, ForwardMatchesPyTorchFixture) {
   EXPECT_NEAR(g.kff, expected(2, 0), 1e-9 * std::abs(expected(2, 0)));
 }
 
-// The recurrence's batch-1 kernel (row blocks in either direction) computes
-// the same sums as the general one's matrix-vector path, which batch-1
-// inference used before, bit for bit, for sizes with and without 32- and
-// 8-row blocks and a scalar tail: the tuner's gains are unchanged. (A batched
-// Forward does not match batch-1 inference bit for bit, which is why this is
-// tested on the kernel: the dense layer's Eigen product may sum differently
-// for one column than for several.)
-TEST(LstmKernels, GemvEitherDirectionEqualsGemmBitForBit) {
+// The kernels' contract (tuners/lstm_kernels.h): every output element is one
+// fixed sequence of IEEE operations, whatever the blocking, the clone or the
+// direction. Each kernel is checked bit for bit against the plain scalar loop
+// of that sequence, for sizes that give every block width, overlapping last
+// vectors and scalar tails (the shipped network's 200 x 50 and 100 x 25
+// included). Any blocking change that reorders a sum fails here.
+double KernelExp(double x) {
+  double y = 0.0;
+  lstm_kernels::Exp(1, &x, &y);
+  return y;
+}
+
+TEST(LstmKernels, GemmAndGemvComputeThePlainAscendingSumsBitForBit) {
   std::mt19937_64 rng(7);
   std::normal_distribution<double> normal(0.0, 1.0);
-  for (const auto& [m, k] : {std::pair<int, int>{200, 50}, {100, 25}, {13, 7}, {40, 3}, {5, 9}}) {
-    MatrixXd a(m, k);
-    VectorXd x(k), c0(m);
-    for (Index i = 0; i < a.size(); ++i) a.data()[i] = normal(rng);
-    for (Index i = 0; i < k; ++i) x[i] = normal(rng);
-    for (Index i = 0; i < m; ++i) c0[i] = normal(rng);
-    VectorXd ref = c0, up = c0, down = c0;
-    lstm_kernels::GemmAccumulate(m, 1, k, a.data(), m, x.data(), 1, k, ref.data(), m);
-    lstm_kernels::GemvAccumulate(m, k, a.data(), m, x.data(), up.data(), false);
-    lstm_kernels::GemvAccumulate(m, k, a.data(), m, x.data(), down.data(), true);
-    for (Index i = 0; i < m; ++i) {
-      EXPECT_EQ(up[i], ref[i]) << "m " << m << " row " << i;
-      EXPECT_EQ(down[i], ref[i]) << "m " << m << " row " << i;
+  const std::pair<int, int> shapes[] = {{200, 50}, {100, 25}, {200, 5}, {13, 7}, {40, 3}, {5, 9}, {64, 4}, {72, 2}, {8, 1}};
+  for (const auto& [m, k] : shapes) {
+    for (const int n : {1, 2, 3, 4, 5, 6, 7, 11, 12, 13, 30}) {
+      // B(p, j) = b[p * b_row + j * b_col], both layouts the network uses.
+      for (const bool b_transposed : {false, true}) {
+        MatrixXd a(m, k), c0(m, n);
+        VectorXd b(k * n);
+        for (Index i = 0; i < a.size(); ++i) a.data()[i] = normal(rng);
+        for (Index i = 0; i < b.size(); ++i) b[i] = normal(rng);
+        for (Index i = 0; i < c0.size(); ++i) c0.data()[i] = normal(rng);
+        const Index b_row = b_transposed ? n : 1, b_col = b_transposed ? 1 : k;
+        MatrixXd ref = c0, got = c0;
+        for (Index j = 0; j < n; ++j) {
+          for (Index i = 0; i < m; ++i) {
+            double acc = c0(i, j);
+            for (Index p = 0; p < k; ++p) acc = acc + a(i, p) * b[p * b_row + j * b_col];
+            ref(i, j) = acc;
+          }
+        }
+        lstm_kernels::GemmAccumulate(m, n, k, a.data(), m, b.data(), b_row, b_col, got.data(), m);
+        for (Index i = 0; i < ref.size(); ++i) {
+          ASSERT_EQ(got.data()[i], ref.data()[i]) << m << " x " << n << " x " << k << " element " << i;
+        }
+        if (n == 1 && !b_transposed) {
+          for (const bool descending : {false, true}) {
+            VectorXd gv = c0.col(0);
+            lstm_kernels::GemvAccumulate(m, k, a.data(), m, b.data(), gv.data(), descending);
+            for (Index i = 0; i < m; ++i) ASSERT_EQ(gv[i], ref(i, 0)) << m << " x " << k << " row " << i;
+          }
+        }
+        EXPECT_GT((ref - c0).norm(), 1e-3);  // the product did change C (the test can fail)
+      }
     }
-    // The product did change c (the test can fail).
-    EXPECT_GT((ref - c0).norm(), 1e-3);
+  }
+}
+
+TEST(LstmKernels, CellForwardIsThePlainGateAndCellFormulasBitForBit) {
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> normal(0.0, 3.0);
+  for (int hidden = 1; hidden <= 70; hidden += (hidden < 20 ? 1 : 5)) {
+    for (const bool first_step : {true, false}) {
+      std::vector<double> z(4 * hidden), c_prev(hidden);
+      for (double& v : z) v = normal(rng);
+      for (double& v : c_prev) v = normal(rng);
+      z[0] = 800.0;  // beyond the exponential's clamp at both ends
+      if (hidden > 1) z[1] = -800.0;
+      std::vector<double> zk = z, c(hidden), tanh_c(hidden), h(hidden);
+      lstm_kernels::CellForward(hidden, zk.data(), first_step ? nullptr : c_prev.data(), c.data(), tanh_c.data(),
+                                h.data());
+      auto sigma = [](double x) { return 1.0 / (1.0 + KernelExp(-x)); };
+      auto tanh = [](double x) { return 1.0 - 2.0 / (1.0 + KernelExp(2.0 * x)); };
+      for (int j = 0; j < hidden; ++j) {
+        const double i = sigma(z[j]), f = sigma(z[hidden + j]), g = tanh(z[2 * hidden + j]),
+                     o = sigma(z[3 * hidden + j]);
+        double cell = i * g;
+        if (!first_step) cell = f * c_prev[j] + cell;
+        ASSERT_EQ(zk[j], i) << "H " << hidden << " unit " << j;
+        ASSERT_EQ(zk[hidden + j], f) << "H " << hidden << " unit " << j;
+        ASSERT_EQ(zk[2 * hidden + j], g) << "H " << hidden << " unit " << j;
+        ASSERT_EQ(zk[3 * hidden + j], o) << "H " << hidden << " unit " << j;
+        ASSERT_EQ(c[j], cell) << "H " << hidden << " unit " << j;
+        ASSERT_EQ(tanh_c[j], tanh(cell)) << "H " << hidden << " unit " << j;
+        ASSERT_EQ(h[j], o * tanh(cell)) << "H " << hidden << " unit " << j;
+      }
+      // The exponential: ~1 ulp of libm's over the gates' range.
+      for (double x = -30.0; x <= 30.0; x += 0.37) EXPECT_NEAR(KernelExp(x), std::exp(x), 4e-16 * std::exp(x));
+    }
   }
 }
 
