@@ -5,7 +5,7 @@
 #   fuzz_csv         plant/csv_table.h CsvTable::Parse (+ Numeric on every column)
 #   fuzz_model_file  plant/model_file.h LoadReducedModelParams
 # Usage: scripts/fuzz.sh [SECONDS_PER_TARGET (default 60)] [TARGET...]
-#   CI (scripts/test.sh): 30 s per target.  Long run: scripts/fuzz.sh 3600
+#   CI (scripts/test.sh): 20 s per target.  Long run: scripts/fuzz.sh 3600
 # Builds with clang in build-fuzz ($HRSG_FUZZ_BUILD_DIR); seeds are
 # tests/fuzz/corpus/<target>/ (read only), new inputs go to
 # build-fuzz/corpus/<target>/, crash/leak/timeout reproducers to

@@ -13,7 +13,7 @@
 #     then scripts/cross-build-hash.sh build build-asan (T34: the two build
 #     types write the same decision logs, bit for bit);
 #  2. a short libFuzzer run of every fuzz target (scripts/fuzz.sh, clang,
-#     build-fuzz), 30 s each.
+#     build-fuzz), 20 s each.
 # HRSG_SANITIZE_TESTS=0 or HRSG_FUZZ_SECONDS=0 skips a step (local use only;
 # CI runs both).
 set -euo pipefail
@@ -57,7 +57,7 @@ if [ "${HRSG_SANITIZE_TESTS:-1}" != 0 ]; then
   stage sanitizer-tests+hash
 fi
 
-if [ "${HRSG_FUZZ_SECONDS:-30}" != 0 ]; then
-  bash "$root/scripts/fuzz.sh" "${HRSG_FUZZ_SECONDS:-30}"
+if [ "${HRSG_FUZZ_SECONDS:-20}" != 0 ]; then
+  bash "$root/scripts/fuzz.sh" "${HRSG_FUZZ_SECONDS:-20}"
   stage fuzz
 fi

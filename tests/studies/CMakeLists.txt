@@ -16,7 +16,8 @@ hrsg_add_test(pi_tuning_slow_test SOURCES pi_tuning_slow_test.cc LIBS hrsg::stud
 # sanitized pass leaves them out (scripts/test.sh), the Release pass runs them,
 # and the code they drive runs under the sanitizers in shorter tests of the
 # same pass (docs/testing.md, "Labels and what CI runs").
-hrsg_label_tests(fdi_eval_test LABEL heavy TESTS FdiEval.FaultFreeStretchIsQuietAndFilesAreWritten)
+hrsg_label_tests(fdi_eval_test LABEL heavy TESTS FdiEval.FaultFreeStretchIsQuietAndFilesAreWritten
+  FdiEval.SeedsPerCellAreSeparateRunsSummedUpPerCell)
 hrsg_label_tests(report_test LABEL heavy TESTS ReportTest.ComparisonOfThePaperScenarioHasEveryFigureDrawn)
 hrsg_label_tests(compare_test LABEL heavy TESTS ComparePolicies.EqualsSeparateRunsByteForByte
   ComparePolicies.TwoComparisonsGiveTheSameBytes)
@@ -24,6 +25,9 @@ hrsg_label_tests(sweep_test LABEL heavy TESTS SeedSweep.EqualsSeparateRunsWithTh
 # tune-pi's optimiser from two starts (24 s in Release, minutes under the
 # sanitizers); its code paths run in the other PiTuning tests.
 hrsg_label_tests(pi_tuning_test LABEL heavy TESTS PiTuning.TwoStartsReachOneOptimumThatBeatsSimc)
+# A soak day's figures against its own run (32 s under the sanitizers); the
+# soak's code runs there in SoakFalseAlarm's short day.
+hrsg_label_tests(campaign_test LABEL heavy TESTS Soak.ADaysFiguresAreThoseOfItsOwnRunAndTheReportIsWritten)
 # Issue 22 item 1: the progress reporter on an injected clock, the cell files.
 hrsg_add_test(progress_test SOURCES progress_test.cc LIBS hrsg::test_support hrsg::studies LABELS unit)
 hrsg_add_test(cell_files_test SOURCES cell_files_test.cc LIBS hrsg::test_support hrsg::studies nlohmann_json::nlohmann_json
