@@ -1,5 +1,6 @@
-// LSTM gain scheduler: batch-1 inference of one 30-step window (what the
-// tuner does every control step) and training throughput at batch 64
+// LSTM gain scheduler: batch-1 inference of one 30-step window, alone
+// (BM_LstmInferBatch1) and as the tuner computes it every control step
+// (BM_LstmStreamPush: the same window's output, incrementally) and training throughput at batch 64
 // (forward with dropout, BPTT, Adam). PyTorch side by side:
 // bench/lstm_torch_reference.py. Figures in docs/lstm.md, measured with
 //   build/bench/lstm_bench --benchmark_repetitions=10 --benchmark_report_aggregates_only=true
@@ -41,6 +42,25 @@ void BM_LstmInferBatch1(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_LstmInferBatch1)->Arg(30)->Unit(benchmark::kMicrosecond);
+
+// The tuner's per-step cost: one sample into the streaming inference, which
+// completes that step's window (every open window advanced as one column of
+// each layer's product; bit for bit Infer of the window).
+void BM_LstmStreamPush(benchmark::State& state) {
+  const int steps = static_cast<int>(state.range(0));
+  LstmNetwork net;
+  net.InitializePyTorch(1);
+  const Eigen::MatrixXd samples = RandomMatrix(4, 1000, 2);
+  net.StreamReset(steps);
+  long k = 0;
+  for (auto _ : state) {
+    const Eigen::MatrixXd* y = net.StreamPush(samples.col(k++ % samples.cols()).data());
+    benchmark::DoNotOptimize(y);
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_LstmStreamPush)->Arg(30)->Unit(benchmark::kMicrosecond);
 
 // The tuner's path: normalisation, network, de-normalisation to gains.
 void BM_LstmModelPredict(benchmark::State& state) {

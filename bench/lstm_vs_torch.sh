@@ -20,7 +20,7 @@ bench=$build/bench/lstm_bench
 
 cpp_json=$(mktemp "${TMPDIR:-/tmp}/lstm_vs_torch.XXXXXX")
 trap 'rm -f "$cpp_json"' EXIT
-"$bench" --benchmark_filter='BM_LstmInferBatch1/30$' --benchmark_repetitions="$reps" \
+"$bench" --benchmark_filter='BM_LstmInferBatch1/30$|BM_LstmStreamPush/30$' --benchmark_repetitions="$reps" \
   --benchmark_report_aggregates_only=true --benchmark_format=json >"$cpp_json" ||
   { echo "lstm_vs_torch.sh: $bench failed" >&2; exit 2; }
 torch_out=$(/usr/bin/python3 "$root/bench/lstm_torch_reference.py" --repetitions "$reps") ||
@@ -29,9 +29,12 @@ torch_out=$(/usr/bin/python3 "$root/bench/lstm_torch_reference.py" --repetitions
 /usr/bin/python3 - "$cpp_json" "$torch_out" <<'PY'
 import json, re, sys
 runs = json.load(open(sys.argv[1]))["benchmarks"]
-med = next(b for b in runs if b.get("aggregate_name") == "median")
-scale = {"ns": 1e-3, "us": 1.0, "ms": 1e3}[med["time_unit"]]
-cpp_cpu, cpp_wall = med["cpu_time"] * scale, med["real_time"] * scale
+def median(name):
+    b = next(b for b in runs if b.get("aggregate_name") == "median" and b["run_name"] == name)
+    scale = {"ns": 1e-3, "us": 1.0, "ms": 1e3}[b["time_unit"]]
+    return b["cpu_time"] * scale, b["real_time"] * scale
+cpp_cpu, cpp_wall = median("BM_LstmInferBatch1/30")
+stream_cpu, stream_wall = median("BM_LstmStreamPush/30")
 text = sys.argv[2]
 torch_wall = float(re.search(r"30-step window: median ([0-9.]+) us", text).group(1))
 torch_cpu = float(re.search(r"thread CPU time: median ([0-9.]+) us", text).group(1))
@@ -40,4 +43,7 @@ print(f"batch-1 inference, 30-step window, medians:")
 print(f"  C++ (BM_LstmInferBatch1/30)  CPU {cpp_cpu:8.1f} us   wall {cpp_wall:8.1f} us")
 print(f"  PyTorch                      CPU {torch_cpu:8.1f} us   wall {torch_wall:8.1f} us")
 print(f"  ratio PyTorch / C++          CPU {torch_cpu / cpp_cpu:8.1f} x    wall {torch_wall / cpp_wall:8.1f} x")
+print("per control step (the window completed by one more sample, bit for bit the same output):")
+print(f"  C++ (BM_LstmStreamPush/30)   CPU {stream_cpu:8.1f} us   wall {stream_wall:8.1f} us")
+print(f"  ratio PyTorch / C++          CPU {torch_cpu / stream_cpu:8.1f} x    wall {torch_wall / stream_wall:8.1f} x")
 PY

@@ -166,6 +166,17 @@ Gains LstmModel::Predict(const Eigen::Ref<const Eigen::MatrixXd>& raw_window) {
   return {m[0] + s[0] * y(0, 0), m[1] + s[1] * y(1, 0), m[2] + s[2] * y(2, 0)};
 }
 
+std::optional<Gains> LstmModel::StreamPush(const double* raw) {
+  // The normalisation of Predict, element by element.
+  scaled_sample_ = (Eigen::Map<const Eigen::VectorXd>(raw, inputs()) - normalization_.input_mean).array() /
+                   normalization_.input_std.array();
+  const Eigen::MatrixXd* y = network_.StreamPush(scaled_sample_.data());
+  if (y == nullptr) return std::nullopt;
+  const Eigen::VectorXd& m = normalization_.target_mean;
+  const Eigen::VectorXd& s = normalization_.target_std;
+  return Gains{m[0] + s[0] * (*y)(0, 0), m[1] + s[1] * (*y)(1, 0), m[2] + s[2] * (*y)(2, 0)};
+}
+
 LstmModel ParseLstmModel(const std::string& json_text, const std::string& source) {
   json root;
   try {

@@ -20,6 +20,7 @@
 /// so tests/data/fixtures/lstm/reference.json loads as a model as it is.
 
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include <Eigen/Core>
@@ -62,6 +63,14 @@ class LstmModel {
   /// weights give NaN gains (the caller decides what to do with them).
   Gains Predict(const Eigen::Ref<const Eigen::MatrixXd>& raw_window);
 
+  /// Predict on every new sample, incrementally (LstmNetwork::StreamPush):
+  /// StreamReset() forgets the samples pushed; StreamPush(raw) takes one raw
+  /// sample [inputs()] and returns the gains of the window of the last
+  /// window() samples pushed, bit for bit Predict() of that window, at about
+  /// 2/3 of its cost, or nullopt while fewer than window() were pushed.
+  void StreamReset() { network_.StreamReset(window_); }
+  std::optional<Gains> StreamPush(const double* raw);
+
   LstmNetwork& network() { return network_; }
   const LstmNetwork& network() const { return network_; }
   const LstmNormalization& normalization() const { return normalization_; }
@@ -76,6 +85,7 @@ class LstmModel {
   int window_;
   std::string training_report_json_;
   Eigen::MatrixXd scaled_;  // [inputs, window]
+  Eigen::VectorXd scaled_sample_;  // [inputs]
 };
 
 /// Parses a model from JSON text; `source` names it in messages.

@@ -5,6 +5,7 @@
 
 #include "tuners/lstm_kernels.h"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -182,6 +183,81 @@ const Eigen::MatrixXd& LstmNetwork::Forward(const Eigen::Ref<const Eigen::Matrix
   out_.noalias() = w_d * last2_;
   out_.colwise() += b_d;
   return out_;
+}
+
+void LstmNetwork::StreamReset(int steps) {
+  eigen_assert(steps >= 1);
+  auto size = [&](StreamLayer& s, const LayerLayout& lay) {
+    const Index h = lay.hidden;
+    s.gates.resize(4 * h, steps);
+    s.cell.setZero(h, steps);
+    s.cell_next.setZero(h, steps);
+    s.tanh_c.resize(h, steps);
+    s.hidden.setZero(h, steps);
+    s.bias.resize(4 * h);
+  };
+  size(s1_, lay1_);
+  size(s2_, lay2_);
+  stream_last_.resize(config_.hidden2, 1);
+  stream_out_.resize(config_.outputs, 1);
+  stream_steps_ = steps;
+  stream_count_ = 0;
+}
+
+void LstmNetwork::StreamLayerStep(const LayerLayout& lay, StreamLayer& s, const double* in, Index in_stride,
+                                  int slot, int active) {
+  const Index h = lay.hidden;
+  const Index g4 = 4 * h;
+  const double* p = params_.data();
+  double* gates = s.gates.data();
+  s.bias = Map<const VectorXd>(p + lay.b_ih, g4) + Map<const VectorXd>(p + lay.b_hh, g4);
+  // Input projection, as LayerForward's: Z = (b_ih + b_hh) + W_ih x, each
+  // element summed over the inputs in ascending order.
+  if (in_stride == 0) {
+    double* z = gates + slot * g4;
+    Map<VectorXd>(z, g4) = s.bias;
+    lstm_kernels::GemmAccumulate(g4, 1, lay.in, p + lay.w_ih, g4, in, 1, lay.in, z, g4);
+    for (int q = 0; q < active; ++q) {
+      if (q != slot) std::copy(z, z + g4, gates + q * g4);
+    }
+  } else {
+    s.gates.leftCols(active).colwise() = s.bias;
+    lstm_kernels::GemmAccumulate(g4, active, lay.in, p + lay.w_ih, g4, in, 1, in_stride, gates, g4);
+  }
+  // Recurrence of every window but the one opened here (h_0 = 0: no term).
+  const double* w_hh = p + lay.w_hh;
+  if (slot > 0) lstm_kernels::GemmAccumulate(g4, slot, h, w_hh, g4, s.hidden.data(), 1, h, gates, g4);
+  if (slot + 1 < active) {
+    lstm_kernels::GemmAccumulate(g4, active - slot - 1, h, w_hh, g4, s.hidden.data() + (slot + 1) * h, 1, h,
+                                 gates + (slot + 1) * g4, g4);
+  }
+  for (int q = 0; q < active; ++q) {
+    lstm_kernels::CellForward(h, gates + q * g4, q == slot ? nullptr : s.cell.data() + q * h,
+                              s.cell_next.data() + q * h, s.tanh_c.data() + q * h, s.hidden.data() + q * h);
+  }
+  s.cell.swap(s.cell_next);
+}
+
+const Eigen::MatrixXd* LstmNetwork::StreamPush(const double* x) {
+  eigen_assert(stream_steps_ >= 1);
+  const int steps = stream_steps_;
+  // The window opened at sample n uses slot n mod steps; the one opened
+  // steps - 1 samples ago completes at this sample.
+  const int slot = static_cast<int>(stream_count_ % steps);
+  const int active = static_cast<int>(std::min<long>(stream_count_ + 1, steps));
+  StreamLayerStep(lay1_, s1_, x, 0, slot, active);
+  StreamLayerStep(lay2_, s2_, s1_.hidden.data(), config_.hidden1, slot, active);
+  ++stream_count_;
+  if (stream_count_ < steps) return nullptr;
+  const int done = static_cast<int>(stream_count_ % steps);
+  // The dense layer exactly as Forward's (same Eigen product on an [H2, 1] matrix).
+  stream_last_ = s2_.hidden.col(done);
+  const double* p = params_.data();
+  const Map<const MatrixXd> w_d(p + dense_w_, config_.outputs, config_.hidden2);
+  const Map<const VectorXd> b_d(p + dense_b_, config_.outputs);
+  stream_out_.noalias() = w_d * stream_last_;
+  stream_out_.colwise() += b_d;
+  return &stream_out_;
 }
 
 void LstmNetwork::LayerBackward(const LayerLayout& lay, const Eigen::Ref<const Eigen::MatrixXd>& x, int steps,

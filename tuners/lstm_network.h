@@ -118,6 +118,25 @@ class LstmNetwork {
     return Forward(window, 1, LstmMode::kInference);
   }
 
+  /// Streaming batch-1 inference of every sliding window of `steps` samples:
+  /// the gain scheduler's use, one window per control step, each the last
+  /// `steps` samples. StreamReset(steps) starts a stream (no window open).
+  /// StreamPush(x) takes the next sample x [inputs]: it opens a window at x,
+  /// advances every open window (one per sample of the last `steps`) by one
+  /// time step, the windows side by side as the columns of one product per
+  /// layer, and returns the output [outputs, 1] of the window that ends at x
+  /// (in an internal buffer valid until the next push), or nullptr while
+  /// fewer than `steps` samples were pushed since the reset. Each window sees
+  /// exactly the operations Infer() performs on it (every element's sums in
+  /// the same order, the same cell kernel, the same dense product), so the
+  /// output is Infer's bit for bit; W_hh is read once per sample for all the
+  /// windows instead of once per window step. The parameters must not change
+  /// during a stream (the open windows would mix them; StreamReset after
+  /// changing them). Allocation-free after StreamReset; independent of
+  /// Forward's buffers.
+  void StreamReset(int steps);
+  const Eigen::MatrixXd* StreamPush(const double* x);
+
   /// Backpropagation through time of the last Forward. `d_out` = dL/dy
   /// [outputs, batch]. Adds dL/dtheta to `grad` (size num_params(), same
   /// layout as params()); if `d_input` is non-null it receives dL/dx with the
@@ -142,6 +161,18 @@ class LstmNetwork {
                      const Eigen::MatrixXd* d_hidden_seq, const Eigen::MatrixXd* d_hidden_last,
                      LstmLayerCache& cache, Eigen::VectorXd& grad, Eigen::MatrixXd* d_x);
   void DrawMask(Eigen::MatrixXd& mask, std::mt19937_64& rng) const;
+  /// One layer of the stream (see StreamPush).
+  struct StreamLayer {
+    Eigen::MatrixXd gates;            // [4H, T] the windows' gates at this step
+    Eigen::MatrixXd cell, cell_next;  // [H, T] c at the last step, c at this one
+    Eigen::MatrixXd tanh_c, hidden;   // [H, T]
+    Eigen::VectorXd bias;             // [4H] b_ih + b_hh
+  };
+  /// Advances the open windows [0, active) of one layer; `slot` is the window
+  /// opened at this sample. `in` is the one input of every window
+  /// (in_stride 0, layer 1) or a [in, T] matrix of per-window inputs.
+  void StreamLayerStep(const LayerLayout& lay, StreamLayer& s, const double* in, Eigen::Index in_stride, int slot,
+                       int active);
 
   LstmNetworkConfig config_;
   std::vector<LstmTensorInfo> tensors_;
@@ -162,6 +193,12 @@ class LstmNetwork {
   // Backward buffers.
   Eigen::MatrixXd d_last2_;   // [H2, B]
   Eigen::MatrixXd d_seq1_;    // [H1, T B]
+  // Stream state (StreamReset, StreamPush).
+  int stream_steps_{0};
+  long stream_count_{0};      // samples pushed since the reset
+  StreamLayer s1_, s2_;
+  Eigen::MatrixXd stream_last_;  // [H2, 1] dense input of the completed window
+  Eigen::MatrixXd stream_out_;   // [outputs, 1]
 };
 
 /// Portable uniform double in [0, 1) with 53 random bits from one draw.

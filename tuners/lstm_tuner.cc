@@ -15,8 +15,7 @@ std::string LstmTunerConfig::Validate() const {
 
 LstmTuner::LstmTuner(LstmModel model, LstmTunerConfig config) : model_(std::move(model)), config_(std::move(config)) {
   if (const std::string e = config_.Validate(); !e.empty()) throw std::invalid_argument("LstmTunerConfig: " + e);
-  ring_.setZero(model_.inputs(), model_.window());
-  window_.setZero(model_.inputs(), model_.window());
+  model_.StreamReset();
   last_ = config_.fallback;
 }
 
@@ -29,8 +28,7 @@ TunerHealth LstmTuner::health() const { return threw_ ? TunerHealth::kFailed : h
 std::string LstmTuner::health_detail() const { return threw_ ? exception_what_ : std::string(detail_); }
 
 void LstmTuner::Reset() {
-  head_ = 0;
-  count_ = 0;
+  model_.StreamReset();
   health_ = TunerHealth::kWarmingUp;
   detail_ = "window filling";
   last_ = config_.fallback;
@@ -43,21 +41,17 @@ Gains LstmTuner::DoPropose(const Observation& obs) {
     detail_ = "invalid observation skipped (window unchanged)";
     return last_;
   }
-  const int n = model_.window();
-  for (int f = 0; f < inputs; ++f) ring_(f, head_) = s[f];
-  head_ = (head_ + 1) % n;
-  if (count_ < n) ++count_;
-  if (count_ < n) {
+  // The gains of the window of the last window() valid samples, oldest
+  // first (model_.Predict of that window, bit for bit, computed
+  // incrementally: LstmModel::StreamPush).
+  const std::optional<Gains> predicted = model_.StreamPush(s);
+  if (!predicted) {
     health_ = TunerHealth::kWarmingUp;
     detail_ = "window filling";
     last_ = config_.fallback;
     return last_;
   }
-  // Oldest first: the oldest sample sits at head_.
-  const int tail = n - head_;
-  window_.leftCols(tail) = ring_.rightCols(tail);
-  if (head_ > 0) window_.rightCols(head_) = ring_.leftCols(head_);
-  const Gains raw = model_.Predict(window_);
+  const Gains raw = *predicted;
   if (!raw.finite()) {
     health_ = TunerHealth::kDegraded;
     detail_ = "network output not finite: fallback gains";

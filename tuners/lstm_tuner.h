@@ -58,10 +58,6 @@ class LstmTuner final : public GainTuner {
  private:
   LstmModel model_;
   LstmTunerConfig config_;
-  Eigen::MatrixXd ring_;    // [inputs, N] circular
-  Eigen::MatrixXd window_;  // [inputs, N] oldest first
-  int head_{0};             // next column to write
-  int count_{0};
   TunerHealth health_{TunerHealth::kWarmingUp};
   const char* detail_{"window filling"};
   Gains last_{};

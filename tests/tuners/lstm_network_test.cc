@@ -201,6 +201,49 @@ TEST(LstmKernels, CellForwardIsThePlainGateAndCellFormulasBitForBit) {
   }
 }
 
+// The streaming inference (every open window one column of the layer's
+// product) gives each window's Infer() output bit for bit: the shipped
+// network's sizes and odd ones, windows of 30, 1, 2 and 7 samples, a reset in
+// mid-stream, and Forward calls in between (the stream has its own buffers).
+TEST(LstmNetwork, StreamPushIsInferOfEveryWindowBitForBit) {
+  const LstmNetworkConfig configs[] = {{5, 50, 25, 3, 0.2}, {3, 13, 7, 3, 0.2}, {4, 9, 17, 2, 0.0}};
+  long windows = 0;
+  for (const LstmNetworkConfig& c : configs) {
+    LstmNetwork net(c);
+    net.InitializePyTorch(17);
+    for (const int steps : {30, 1, 2, 7}) {
+      std::mt19937_64 rng(3);
+      std::normal_distribution<double> normal(0.0, 2.0);
+      MatrixXd xs(c.inputs, 150);
+      for (Index i = 0; i < xs.size(); ++i) xs.data()[i] = normal(rng);
+      net.StreamReset(steps);
+      int since_reset = 0;
+      for (Index k = 0; k < xs.cols(); ++k) {
+        if (k == 90) {
+          net.StreamReset(steps);
+          since_reset = 0;
+        }
+        const MatrixXd* y = net.StreamPush(xs.col(k).data());
+        ++since_reset;
+        if (since_reset < steps) {
+          ASSERT_EQ(y, nullptr) << "steps " << steps << " sample " << k;
+          continue;
+        }
+        ASSERT_NE(y, nullptr) << "steps " << steps << " sample " << k;
+        const MatrixXd streamed = *y;
+        const MatrixXd& inferred = net.Infer(xs.middleCols(k - steps + 1, steps));
+        ASSERT_EQ(streamed.rows(), c.outputs);
+        for (Index i = 0; i < inferred.size(); ++i) {
+          ASSERT_EQ(streamed.data()[i], inferred.data()[i])
+              << "H " << c.hidden1 << "/" << c.hidden2 << " steps " << steps << " sample " << k << " output " << i;
+        }
+        ++windows;
+      }
+    }
+  }
+  EXPECT_EQ(windows, 3 * ((150 - 29 - 29) + 150 + (150 - 2) + (150 - 12)));
+}
+
 TEST(LstmNetwork, BpttGradientsMatchPyTorchFixture) {
   LstmModel model = LoadLstmModel(kFixturePath);
   LstmNetwork& net = model.network();

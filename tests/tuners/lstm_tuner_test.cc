@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -81,6 +82,44 @@ TEST(LstmTuner, NonFiniteOutputFallsBackAndInvalidObservationIsSkipped) {
   bad.valid = false;
   EXPECT_EQ(ok.Propose(bad), g);
   EXPECT_EQ(ok.Propose(Obs(32, 515.0, 530.0, 0.85)), g);  // same window content
+}
+
+// The tuner predicts incrementally (LstmModel::StreamPush); its window is
+// still the last 30 valid samples, oldest first: after a Reset it refills
+// from nothing, and skipped (invalid) observations are not part of it. Each
+// proposal is the reference's Predict of that window, bit for bit.
+TEST(LstmTuner, AfterAResetAndAroundSkippedObservationsItsWindowIsTheLastValidSamples) {
+  LstmTuner tuner(LoadLstmModel(kFixturePath), Config());
+  LstmModel reference = LoadLstmModel(kFixturePath);
+  const int n = tuner.window();
+  std::vector<Eigen::Vector4d> valid;
+  int predicted = 0;
+  for (int k = 0; k < 140; ++k) {
+    if (k == 70) {
+      tuner.Reset();
+      valid.clear();
+    }
+    Observation o = Obs(k, 515.0 + 0.4 * std::sin(0.13 * k), 530.0 + 3.0 * std::sin(0.05 * k), 0.8 + 0.2 * std::cos(0.07 * k));
+    const bool skipped = k % 11 == 5;
+    if (skipped) o.valid = false;
+    const Gains g = tuner.Propose(o);
+    if (skipped) continue;
+    valid.emplace_back(o.e_c, o.y_c, o.t_gt_c, o.u_applied_kg_s);
+    if (static_cast<int>(valid.size()) < n) {
+      EXPECT_EQ(tuner.health(), TunerHealth::kWarmingUp) << k;
+      EXPECT_EQ(g, Config().fallback) << k;
+      continue;
+    }
+    Eigen::MatrixXd window(4, n);
+    for (int t = 0; t < n; ++t) window.col(t) = valid[valid.size() - n + t];
+    const Gains raw = reference.Predict(window);
+    const GainEnvelope e;
+    ASSERT_EQ(g.kp, std::clamp(raw.kp, e.kp_min, e.kp_max)) << k;
+    ASSERT_EQ(g.ki, std::clamp(raw.ki, e.ki_min, e.ki_max)) << k;
+    ASSERT_EQ(g.kff, std::clamp(raw.kff, e.kff_min, e.kff_max)) << k;
+    ++predicted;
+  }
+  EXPECT_GT(predicted, 60);  // both halves predicted after their warm-up
 }
 
 TEST(LstmTuner, RejectsFallbackOutsideEnvelopeAndBadFiles) {
