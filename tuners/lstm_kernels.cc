@@ -170,7 +170,7 @@ HRSG_INLINE void ActivateJobs(std::ptrdiff_t hidden, const Job* jobs, const doub
 
 // The cell update of U jobs of hidden units: c = f c_prev + i g (c_prev null:
 // c = i g), tanh_c = tanh(c) = 1 - 2 / (1 + exp(2 c)), h = o tanh_c.
-template <int U>
+template <int U, bool StoreTanh>
 HRSG_INLINE void UpdateJobs(std::ptrdiff_t hidden, const Job* jobs, const double* act, const double* c_prev,
                             double* c, double* tanh_c, double* h) {
   Vd cell[U], e[U];
@@ -186,7 +186,7 @@ HRSG_INLINE void UpdateJobs(std::ptrdiff_t hidden, const Job* jobs, const double
   for (int u = 0; u < U; ++u) {
     const Vd tc = 1.0 - 2.0 / (1.0 + e[u]);
     StoreJob(c, jobs[u], cell[u]);
-    StoreJob(tanh_c, jobs[u], tc);
+    if (StoreTanh) StoreJob(tanh_c, jobs[u], tc);
     StoreJob(h, jobs[u], Load(act + 3 * hidden + jobs[u].o) * tc);
   }
 }
@@ -214,15 +214,18 @@ HRSG_INLINE void CellBackwardChunk(std::ptrdiff_t hidden, std::ptrdiff_t j, std:
 }
 
 // C[r * 8 .. r * 8 + 8, 0 .. Cols) += A B for an (8 Rows) x Cols block, p ascending:
-// Rows * Cols independent accumulator chains in registers.
+// Rows * Cols independent accumulator chains in registers. With `init`
+// non-null every column starts from init (the block's rows of one column)
+// instead of from C.
 template <int Rows, int Cols>
 HRSG_INLINE void GemmBlock(std::ptrdiff_t k, const double* a, std::ptrdiff_t lda, const double* b,
-                           std::ptrdiff_t b_row, std::ptrdiff_t b_col, double* c, std::ptrdiff_t ldc) {
+                           std::ptrdiff_t b_row, std::ptrdiff_t b_col, double* c, std::ptrdiff_t ldc,
+                           const double* init) {
   Vd acc[Rows][Cols];
 #pragma GCC unroll 8
   for (int q = 0; q < Cols; ++q) {
 #pragma GCC unroll 8
-    for (int r = 0; r < Rows; ++r) acc[r][q] = Load(c + q * ldc + r * kW);
+    for (int r = 0; r < Rows; ++r) acc[r][q] = Load(init != nullptr ? init + r * kW : c + q * ldc + r * kW);
   }
   for (std::ptrdiff_t p = 0; p < k; ++p) {
     const double* ap = a + p * lda;
@@ -248,11 +251,11 @@ HRSG_INLINE void GemmBlock(std::ptrdiff_t k, const double* a, std::ptrdiff_t lda
 template <int Cols>
 HRSG_INLINE void GemmTailRows(std::ptrdiff_t i0, std::ptrdiff_t m, std::ptrdiff_t k, const double* a,
                               std::ptrdiff_t lda, const double* b, std::ptrdiff_t b_row, std::ptrdiff_t b_col,
-                              double* c, std::ptrdiff_t ldc) {
+                              double* c, std::ptrdiff_t ldc, const double* init) {
   double acc[kW][Cols];
   const std::ptrdiff_t rows = m - i0;
   for (std::ptrdiff_t r = 0; r < rows; ++r) {
-    for (int q = 0; q < Cols; ++q) acc[r][q] = c[q * ldc + i0 + r];
+    for (int q = 0; q < Cols; ++q) acc[r][q] = init != nullptr ? init[i0 + r] : c[q * ldc + i0 + r];
   }
   for (std::ptrdiff_t p = 0; p < k; ++p) {
     const double* ap = a + p * lda + i0;
@@ -269,16 +272,16 @@ HRSG_INLINE void GemmTailRows(std::ptrdiff_t i0, std::ptrdiff_t m, std::ptrdiff_
 
 // GemmBlock<Rows, 1> for a run-time Rows in [1, 8].
 HRSG_INLINE void ColumnBlock(int rows, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda, const double* b,
-                             std::ptrdiff_t b_row, double* c) {
+                             std::ptrdiff_t b_row, double* c, const double* init) {
   switch (rows) {
-    case 1: return GemmBlock<1, 1>(k, a, lda, b, b_row, 0, c, 0);
-    case 2: return GemmBlock<2, 1>(k, a, lda, b, b_row, 0, c, 0);
-    case 3: return GemmBlock<3, 1>(k, a, lda, b, b_row, 0, c, 0);
-    case 4: return GemmBlock<4, 1>(k, a, lda, b, b_row, 0, c, 0);
-    case 5: return GemmBlock<5, 1>(k, a, lda, b, b_row, 0, c, 0);
-    case 6: return GemmBlock<6, 1>(k, a, lda, b, b_row, 0, c, 0);
-    case 7: return GemmBlock<7, 1>(k, a, lda, b, b_row, 0, c, 0);
-    default: return GemmBlock<8, 1>(k, a, lda, b, b_row, 0, c, 0);
+    case 1: return GemmBlock<1, 1>(k, a, lda, b, b_row, 0, c, 0, init);
+    case 2: return GemmBlock<2, 1>(k, a, lda, b, b_row, 0, c, 0, init);
+    case 3: return GemmBlock<3, 1>(k, a, lda, b, b_row, 0, c, 0, init);
+    case 4: return GemmBlock<4, 1>(k, a, lda, b, b_row, 0, c, 0, init);
+    case 5: return GemmBlock<5, 1>(k, a, lda, b, b_row, 0, c, 0, init);
+    case 6: return GemmBlock<6, 1>(k, a, lda, b, b_row, 0, c, 0, init);
+    case 7: return GemmBlock<7, 1>(k, a, lda, b, b_row, 0, c, 0, init);
+    default: return GemmBlock<8, 1>(k, a, lda, b, b_row, 0, c, 0, init);
   }
 }
 
@@ -288,29 +291,58 @@ HRSG_INLINE void ColumnBlock(int rows, std::ptrdiff_t k, const double* a, std::p
 // latency is hidden) and none is left with one; then the scalar tail of
 // m % 8 rows. `descending` visits them last to first.
 HRSG_INLINE void ColumnPanel(std::ptrdiff_t m, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda,
-                             const double* b, std::ptrdiff_t b_row, double* c, bool descending) {
+                             const double* b, std::ptrdiff_t b_row, double* c, bool descending,
+                             const double* init) {
   const std::ptrdiff_t nv = m / kW;
   const std::ptrdiff_t nb = (nv + 7) / 8;
   const std::ptrdiff_t tail = nv * kW;
-  if (descending && tail < m) GemmTailRows<1>(tail, m, k, a, lda, b, b_row, 0, c, m);
+  if (descending && tail < m) GemmTailRows<1>(tail, m, k, a, lda, b, b_row, 0, c, m, init);
   for (std::ptrdiff_t s = 0; s < nb; ++s) {
     // Block q covers vectors [q nv / nb, (q + 1) nv / nb).
     const std::ptrdiff_t q = descending ? nb - 1 - s : s;
     const std::ptrdiff_t v0 = q * nv / nb, v1 = (q + 1) * nv / nb;
-    ColumnBlock(static_cast<int>(v1 - v0), k, a + v0 * kW, lda, b, b_row, c + v0 * kW);
+    ColumnBlock(static_cast<int>(v1 - v0), k, a + v0 * kW, lda, b, b_row, c + v0 * kW,
+                init != nullptr ? init + v0 * kW : nullptr);
   }
-  if (!descending && tail < m) GemmTailRows<1>(tail, m, k, a, lda, b, b_row, 0, c, m);
+  if (!descending && tail < m) GemmTailRows<1>(tail, m, k, a, lda, b, b_row, 0, c, m, init);
 }
 
 // C += A B for Cols columns (Cols >= 2): 16 rows at a time (2 x Cols
 // accumulator chains), then 8, then the scalar tail.
 template <int Cols>
 HRSG_INLINE void Panel(std::ptrdiff_t m, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda, const double* b,
-                       std::ptrdiff_t b_row, std::ptrdiff_t b_col, double* c, std::ptrdiff_t ldc) {
+                       std::ptrdiff_t b_row, std::ptrdiff_t b_col, double* c, std::ptrdiff_t ldc, const double* init) {
   std::ptrdiff_t i = 0;
-  for (; i + 2 * kW <= m; i += 2 * kW) GemmBlock<2, Cols>(k, a + i, lda, b, b_row, b_col, c + i, ldc);
-  for (; i + kW <= m; i += kW) GemmBlock<1, Cols>(k, a + i, lda, b, b_row, b_col, c + i, ldc);
-  if (i < m) GemmTailRows<Cols>(i, m, k, a, lda, b, b_row, b_col, c, ldc);
+  for (; i + 2 * kW <= m; i += 2 * kW)
+    GemmBlock<2, Cols>(k, a + i, lda, b, b_row, b_col, c + i, ldc, init != nullptr ? init + i : nullptr);
+  for (; i + kW <= m; i += kW)
+    GemmBlock<1, Cols>(k, a + i, lda, b, b_row, b_col, c + i, ldc, init != nullptr ? init + i : nullptr);
+  if (i < m) GemmTailRows<Cols>(i, m, k, a, lda, b, b_row, b_col, c, ldc, init);
+}
+
+}  // namespace
+
+namespace {
+
+HRSG_INLINE void GemmImpl(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda,
+                          const double* b, std::ptrdiff_t b_row, std::ptrdiff_t b_col, double* c, std::ptrdiff_t ldc,
+                          const double* init) {
+  // Six columns at a time (each load of A feeds six accumulators; a 30-step
+  // window is five panels), then the 1 to 5 columns left as one panel.
+  // (No lambdas in these functions: a lambda is not cloned with its
+  // target_clones caller and would run the baseline code.)
+  std::ptrdiff_t j = 0;
+  for (; j + 6 <= n; j += 6) Panel<6>(m, k, a, lda, b + j * b_col, b_row, b_col, c + j * ldc, ldc, init);
+  const double* bj = b + j * b_col;
+  double* cj = c + j * ldc;
+  switch (n - j) {
+    case 5: Panel<5>(m, k, a, lda, bj, b_row, b_col, cj, ldc, init); break;
+    case 4: Panel<4>(m, k, a, lda, bj, b_row, b_col, cj, ldc, init); break;
+    case 3: Panel<3>(m, k, a, lda, bj, b_row, b_col, cj, ldc, init); break;
+    case 2: Panel<2>(m, k, a, lda, bj, b_row, b_col, cj, ldc, init); break;
+    case 1: ColumnPanel(m, k, a, lda, bj, b_row, cj, false, init); break;
+    default: break;
+  }
 }
 
 }  // namespace
@@ -318,36 +350,33 @@ HRSG_INLINE void Panel(std::ptrdiff_t m, std::ptrdiff_t k, const double* a, std:
 HRSG_LSTM_CLONES
 void GemmAccumulate(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda,
                     const double* b, std::ptrdiff_t b_row, std::ptrdiff_t b_col, double* c, std::ptrdiff_t ldc) {
-  // Six columns at a time (each load of A feeds six accumulators; a 30-step
-  // window is five panels), then the 1 to 5 columns left as one panel.
-  // (No lambdas in these functions: a lambda is not cloned with its
-  // target_clones caller and would run the baseline code.)
-  std::ptrdiff_t j = 0;
-  for (; j + 6 <= n; j += 6) Panel<6>(m, k, a, lda, b + j * b_col, b_row, b_col, c + j * ldc, ldc);
-  const double* bj = b + j * b_col;
-  double* cj = c + j * ldc;
-  switch (n - j) {
-    case 5: Panel<5>(m, k, a, lda, bj, b_row, b_col, cj, ldc); break;
-    case 4: Panel<4>(m, k, a, lda, bj, b_row, b_col, cj, ldc); break;
-    case 3: Panel<3>(m, k, a, lda, bj, b_row, b_col, cj, ldc); break;
-    case 2: Panel<2>(m, k, a, lda, bj, b_row, b_col, cj, ldc); break;
-    case 1: ColumnPanel(m, k, a, lda, bj, b_row, cj, false); break;
-    default: break;
-  }
+  GemmImpl(m, n, k, a, lda, b, b_row, b_col, c, ldc, nullptr);
+}
+
+HRSG_LSTM_CLONES
+void GemmFrom(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const double* init, const double* a,
+              std::ptrdiff_t lda, const double* b, std::ptrdiff_t b_row, std::ptrdiff_t b_col, double* c,
+              std::ptrdiff_t ldc) {
+  GemmImpl(m, n, k, a, lda, b, b_row, b_col, c, ldc, init);
 }
 
 HRSG_LSTM_CLONES
 void GemvAccumulate(std::ptrdiff_t m, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda, const double* x,
                     double* c, bool descending) {
-  ColumnPanel(m, k, a, lda, x, 1, c, descending);
+  ColumnPanel(m, k, a, lda, x, 1, c, descending, nullptr);
 }
 
-HRSG_LSTM_CLONES
-void CellForward(std::ptrdiff_t hidden, double* z, const double* c_prev, double* c, double* tanh_c, double* h) {
-  // Four jobs at a time (four exponentials in flight); a short last group
-  // repeats its last job, which only writes the same values again.
-  constexpr int U = 4;
-  thread_local CellScratch scratch;
+namespace {
+
+// Four jobs at a time (four exponentials in flight); a short last group
+// repeats its last job, which only writes the same values again.
+constexpr int kJobsInFlight = 4;
+
+thread_local CellScratch tls_cell_scratch;
+
+HRSG_INLINE CellScratch& CellScratchFor(std::ptrdiff_t hidden) {
+  constexpr int U = kJobsInFlight;
+  CellScratch& scratch = tls_cell_scratch;
   if (scratch.hidden != hidden) {
     const std::size_t most = static_cast<std::size_t>(4 * hidden / kW + 4 + U);
     scratch.act.assign(static_cast<std::size_t>(4 * hidden + kW), 0.0);
@@ -363,11 +392,37 @@ void CellForward(std::ptrdiff_t hidden, double* z, const double* c_prev, double*
     scratch.cell_jobs.resize(n);
     scratch.hidden = hidden;
   }
+  return scratch;
+}
+
+// One column: the gates from z into the scratch, then the cell update.
+template <bool StoreTanh>
+HRSG_INLINE void CellColumn(std::ptrdiff_t hidden, CellScratch& scratch, const double* z, const double* c_prev,
+                            double* c, double* tanh_c, double* h) {
+  constexpr int U = kJobsInFlight;
   double* act = scratch.act.data();
   for (std::size_t q = 0; q < scratch.gate_jobs.size(); q += U) ActivateJobs<U>(hidden, &scratch.gate_jobs[q], z, act);
   for (std::size_t q = 0; q < scratch.cell_jobs.size(); q += U)
-    UpdateJobs<U>(hidden, &scratch.cell_jobs[q], act, c_prev, c, tanh_c, h);
-  std::memcpy(z, act, static_cast<std::size_t>(4 * hidden) * sizeof(double));
+    UpdateJobs<U, StoreTanh>(hidden, &scratch.cell_jobs[q], act, c_prev, c, tanh_c, h);
+}
+
+}  // namespace
+
+HRSG_LSTM_CLONES
+void CellForward(std::ptrdiff_t hidden, double* z, const double* c_prev, double* c, double* tanh_c, double* h) {
+  CellScratch& scratch = CellScratchFor(hidden);
+  CellColumn<true>(hidden, scratch, z, c_prev, c, tanh_c, h);
+  std::memcpy(z, scratch.act.data(), static_cast<std::size_t>(4 * hidden) * sizeof(double));
+}
+
+HRSG_LSTM_CLONES
+void CellForwardInfer(std::ptrdiff_t hidden, std::ptrdiff_t columns, const double* z, std::ptrdiff_t ldz,
+                      const double* c_prev, double* c, double* h) {
+  CellScratch& scratch = CellScratchFor(hidden);
+  for (std::ptrdiff_t q = 0; q < columns; ++q) {
+    CellColumn<false>(hidden, scratch, z + q * ldz, c_prev != nullptr ? c_prev + q * hidden : nullptr,
+                      c + q * hidden, nullptr, h + q * hidden);
+  }
 }
 
 HRSG_LSTM_CLONES

@@ -19,6 +19,13 @@ namespace hrsg::tuners::lstm_kernels {
 void GemmAccumulate(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const double* a, std::ptrdiff_t lda,
                     const double* b, std::ptrdiff_t b_row, std::ptrdiff_t b_col, double* c, std::ptrdiff_t ldc);
 
+/// C[:, j] = init + sum_{p = 0..k-1} A[:, p] * B(p, j) for every column j: GemmAccumulate
+/// with every column of C starting from the one column `init` [m] (the same
+/// sums as copying init into each column first, without the copies).
+void GemmFrom(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const double* init, const double* a,
+              std::ptrdiff_t lda, const double* b, std::ptrdiff_t b_row, std::ptrdiff_t b_col, double* c,
+              std::ptrdiff_t ldc);
+
 /// c += A x for one column (GemmAccumulate with n = 1, b_row = 1, ldc = m: the
 /// same sums, p ascending for every element), A column-major m x k with
 /// leading dimension lda. `descending` visits the row blocks last to first:
@@ -34,6 +41,14 @@ void GemvAccumulate(std::ptrdiff_t m, std::ptrdiff_t k, const double* a, std::pt
 ///   c = f * c_prev + i * g  (c_prev null: c = i * g),  tanh_c = tanh(c),  h = o * tanh_c.
 /// sigma(x) = 1 / (1 + exp(-x)), tanh(x) = 1 - 2 / (1 + exp(2 x)), exp to ~1 ulp.
 void CellForward(std::ptrdiff_t hidden, double* z, const double* c_prev, double* c, double* tanh_c, double* h);
+
+/// CellForward's c and h, bit for bit, for `columns` columns (column q's
+/// pre-activations at z + q ldz, its states at c_prev, c and h + q hidden;
+/// c_prev null: every column's first step), for inference: the activated
+/// gates and tanh(c), which only backpropagation needs, are not written and
+/// z is left as it was.
+void CellForwardInfer(std::ptrdiff_t hidden, std::ptrdiff_t columns, const double* z, std::ptrdiff_t ldz,
+                      const double* c_prev, double* c, double* h);
 
 /// Backward of CellForward for one column, given the activated gates `a` [4H],
 /// tanh_c, c_prev (null at the first step), dL/dh (dh) and the carried dL/dc

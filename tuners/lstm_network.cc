@@ -192,7 +192,6 @@ void LstmNetwork::StreamReset(int steps) {
     s.gates.resize(4 * h, steps);
     s.cell.setZero(h, steps);
     s.cell_next.setZero(h, steps);
-    s.tanh_c.resize(h, steps);
     s.hidden.setZero(h, steps);
     s.bias.resize(4 * h);
   };
@@ -211,30 +210,38 @@ void LstmNetwork::StreamLayerStep(const LayerLayout& lay, StreamLayer& s, const 
   const double* p = params_.data();
   double* gates = s.gates.data();
   s.bias = Map<const VectorXd>(p + lay.b_ih, g4) + Map<const VectorXd>(p + lay.b_hh, g4);
-  // Input projection, as LayerForward's: Z = (b_ih + b_hh) + W_ih x, each
-  // element summed over the inputs in ascending order.
+  const double* w_hh = p + lay.w_hh;
+  const Index late = active - slot - 1;  // open windows in the slots after the new one
+  // As LayerForward: Z = (b_ih + b_hh) + W_ih x + W_hh h_prev, each element
+  // summed over the inputs, then over the hidden units, in ascending order;
+  // the window opened at this sample has no W_hh term (h_0 = 0).
   if (in_stride == 0) {
+    // One input for every window: its projection once, in the new window's
+    // column, and every other window's recurrence starts from it.
     double* z = gates + slot * g4;
     Map<VectorXd>(z, g4) = s.bias;
     lstm_kernels::GemmAccumulate(g4, 1, lay.in, p + lay.w_ih, g4, in, 1, lay.in, z, g4);
-    for (int q = 0; q < active; ++q) {
-      if (q != slot) std::copy(z, z + g4, gates + q * g4);
+    if (slot > 0) lstm_kernels::GemmFrom(g4, slot, h, z, w_hh, g4, s.hidden.data(), 1, h, gates, g4);
+    if (late > 0) {
+      lstm_kernels::GemmFrom(g4, late, h, z, w_hh, g4, s.hidden.data() + (slot + 1) * h, 1, h,
+                             gates + (slot + 1) * g4, g4);
     }
   } else {
-    s.gates.leftCols(active).colwise() = s.bias;
-    lstm_kernels::GemmAccumulate(g4, active, lay.in, p + lay.w_ih, g4, in, 1, in_stride, gates, g4);
+    lstm_kernels::GemmFrom(g4, active, lay.in, s.bias.data(), p + lay.w_ih, g4, in, 1, in_stride, gates, g4);
+    if (slot > 0) lstm_kernels::GemmAccumulate(g4, slot, h, w_hh, g4, s.hidden.data(), 1, h, gates, g4);
+    if (late > 0) {
+      lstm_kernels::GemmAccumulate(g4, late, h, w_hh, g4, s.hidden.data() + (slot + 1) * h, 1, h,
+                                   gates + (slot + 1) * g4, g4);
+    }
   }
-  // Recurrence of every window but the one opened here (h_0 = 0: no term).
-  const double* w_hh = p + lay.w_hh;
-  if (slot > 0) lstm_kernels::GemmAccumulate(g4, slot, h, w_hh, g4, s.hidden.data(), 1, h, gates, g4);
-  if (slot + 1 < active) {
-    lstm_kernels::GemmAccumulate(g4, active - slot - 1, h, w_hh, g4, s.hidden.data() + (slot + 1) * h, 1, h,
-                                 gates + (slot + 1) * g4, g4);
-  }
-  for (int q = 0; q < active; ++q) {
-    lstm_kernels::CellForward(h, gates + q * g4, q == slot ? nullptr : s.cell.data() + q * h,
-                              s.cell_next.data() + q * h, s.tanh_c.data() + q * h, s.hidden.data() + q * h);
-  }
+  // The cells: the windows before the new one, the new one (no c_prev), those after.
+  double* c_next = s.cell_next.data();
+  const double* c_last = s.cell.data();
+  double* hid = s.hidden.data();
+  lstm_kernels::CellForwardInfer(h, slot, gates, g4, c_last, c_next, hid);
+  lstm_kernels::CellForwardInfer(h, 1, gates + slot * g4, g4, nullptr, c_next + slot * h, hid + slot * h);
+  lstm_kernels::CellForwardInfer(h, late, gates + (slot + 1) * g4, g4, c_last + (slot + 1) * h,
+                                 c_next + (slot + 1) * h, hid + (slot + 1) * h);
   s.cell.swap(s.cell_next);
 }
 

@@ -165,7 +165,7 @@ class LstmNetwork {
   struct StreamLayer {
     Eigen::MatrixXd gates;            // [4H, T] the windows' gates at this step
     Eigen::MatrixXd cell, cell_next;  // [H, T] c at the last step, c at this one
-    Eigen::MatrixXd tanh_c, hidden;   // [H, T]
+    Eigen::MatrixXd hidden;           // [H, T]
     Eigen::VectorXd bias;             // [4H] b_ih + b_hh
   };
   /// Advances the open windows [0, active) of one layer; `slot` is the window

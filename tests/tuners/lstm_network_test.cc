@@ -154,6 +154,19 @@ TEST(LstmKernels, GemmAndGemvComputeThePlainAscendingSumsBitForBit) {
         for (Index i = 0; i < ref.size(); ++i) {
           ASSERT_EQ(got.data()[i], ref.data()[i]) << m << " x " << n << " x " << k << " element " << i;
         }
+        // GemmFrom: every column from one initial column, C's contents ignored.
+        MatrixXd from = MatrixXd::Constant(m, n, 1e300), ref_from(m, n);
+        for (Index j = 0; j < n; ++j) {
+          for (Index i = 0; i < m; ++i) {
+            double acc = c0(i, 0);
+            for (Index p = 0; p < k; ++p) acc = acc + a(i, p) * b[p * b_row + j * b_col];
+            ref_from(i, j) = acc;
+          }
+        }
+        lstm_kernels::GemmFrom(m, n, k, c0.data(), a.data(), m, b.data(), b_row, b_col, from.data(), m);
+        for (Index i = 0; i < ref_from.size(); ++i) {
+          ASSERT_EQ(from.data()[i], ref_from.data()[i]) << "from: " << m << " x " << n << " x " << k << " element " << i;
+        }
         if (n == 1 && !b_transposed) {
           for (const bool descending : {false, true}) {
             VectorXd gv = c0.col(0);
@@ -167,7 +180,7 @@ TEST(LstmKernels, GemmAndGemvComputeThePlainAscendingSumsBitForBit) {
   }
 }
 
-TEST(LstmKernels, CellForwardIsThePlainGateAndCellFormulasBitForBit) {
+TEST(LstmKernels, CellForwardAndItsInferenceFormAreThePlainGateAndCellFormulasBitForBit) {
   std::mt19937_64 rng(11);
   std::normal_distribution<double> normal(0.0, 3.0);
   for (int hidden = 1; hidden <= 70; hidden += (hidden < 20 ? 1 : 5)) {
@@ -194,6 +207,27 @@ TEST(LstmKernels, CellForwardIsThePlainGateAndCellFormulasBitForBit) {
         ASSERT_EQ(c[j], cell) << "H " << hidden << " unit " << j;
         ASSERT_EQ(tanh_c[j], tanh(cell)) << "H " << hidden << " unit " << j;
         ASSERT_EQ(h[j], o * tanh(cell)) << "H " << hidden << " unit " << j;
+      }
+      // The inference form, three columns at once: the same c and h, z untouched.
+      std::vector<double> z3, c_prev3, c3(3 * hidden), h3(3 * hidden);
+      for (int q = 0; q < 3; ++q) {
+        z3.insert(z3.end(), z.begin(), z.end());
+        c_prev3.insert(c_prev3.end(), c_prev.begin(), c_prev.end());
+      }
+      for (int j = 0; j < 4 * hidden; ++j) z3[4 * hidden + j] = 0.5 * z[j];  // a different middle column
+      const std::vector<double> z3_in = z3;
+      lstm_kernels::CellForwardInfer(hidden, 3, z3.data(), 4 * hidden, first_step ? nullptr : c_prev3.data(),
+                                     c3.data(), h3.data());
+      EXPECT_EQ(z3, z3_in);
+      for (int q = 0; q < 3; ++q) {
+        std::vector<double> zq(z3_in.begin() + q * 4 * hidden, z3_in.begin() + (q + 1) * 4 * hidden);
+        std::vector<double> cq(hidden), tq(hidden), hq(hidden);
+        lstm_kernels::CellForward(hidden, zq.data(), first_step ? nullptr : c_prev.data(), cq.data(), tq.data(),
+                                  hq.data());
+        for (int j = 0; j < hidden; ++j) {
+          ASSERT_EQ(c3[q * hidden + j], cq[j]) << "H " << hidden << " column " << q << " unit " << j;
+          ASSERT_EQ(h3[q * hidden + j], hq[j]) << "H " << hidden << " column " << q << " unit " << j;
+        }
       }
       // The exponential: ~1 ulp of libm's over the gates' range.
       for (double x = -30.0; x <= 30.0; x += 0.37) EXPECT_NEAR(KernelExp(x), std::exp(x), 4e-16 * std::exp(x));
