@@ -440,6 +440,11 @@ struct Check {
 };
 
 Check CheckCall(const Supervisor::CallResult& c, const Supervisor::Slot& s, double budget_s) {
+  // The usual case, a proposal that passes, builds no text (a stream per
+  // tuner per step was ~2 % of a control step).
+  if (!c.threw && !c.late && c.health != tuners::TunerHealth::kFailed && c.gains.finite() &&
+      s.entry.envelope.Contains(c.gains))
+    return {};
   std::ostringstream why;
   why.precision(6);
   std::string cause_code;
@@ -643,9 +648,23 @@ std::vector<Supervisor::CallResult> Supervisor::CallTuners(const tuners::Observa
   // call over the budget on the (cheap) steady clock is confirmed on the
   // thread's CPU time, so that preemption on a loaded machine never rejects a
   // proposal: a simulated run stays deterministic. The CPU time since the
-  // last mark bounds the call's own from above; one system call per step.
+  // mark bounds the call's own from above. The mark (a system call, 3-5 us
+  // on this VM, ~8 % of a step) is renewed when it is more than 1/200 of the
+  // budget old on the steady clock (or was taken on another thread), so the
+  // bound exceeds the call's own CPU time by at most that (1 ms of the
+  // default 0.2 s) plus the calls before it in this step: a call is rejected
+  // only if it computed for more than 99.5 % of the budget.
   const std::function<double()>& clock = config_.clock;
-  double cpu_mark = (!clock && (!async || n > 0)) ? ThreadCpuSeconds() : 0.0;
+  if (!clock && (!async || n > 0)) {
+    const double now_s = SteadySeconds();
+    const std::thread::id self = std::this_thread::get_id();
+    if (!(now_s - cpu_mark_steady_s_ <= config_.tuner_budget_s / 200.0) || self != cpu_mark_thread_) {
+      cpu_mark_s_ = ThreadCpuSeconds();
+      cpu_mark_steady_s_ = now_s;
+      cpu_mark_thread_ = self;
+    }
+  }
+  double cpu_mark = cpu_mark_s_;
   for (size_t i = 0; i < n; ++i) {
     if (async && i > 0) continue;
     const double t0 = clock ? clock() : SteadySeconds();
@@ -656,6 +675,8 @@ std::vector<Supervisor::CallResult> Supervisor::CallTuners(const tuners::Observa
       const double cpu = ThreadCpuSeconds();
       calls[i].cpu_s = cpu - cpu_mark;
       cpu_mark = cpu;
+      cpu_mark_s_ = cpu;
+      cpu_mark_steady_s_ = t1;
       calls[i].late = !(calls[i].cpu_s <= config_.tuner_budget_s);
     } else {
       calls[i].late = !(calls[i].elapsed_s <= config_.tuner_budget_s);

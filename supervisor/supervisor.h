@@ -19,6 +19,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "plant/reduced_model.h"
@@ -89,7 +90,8 @@ enum class TunerTiming {
   /// mode detects CPU overruns, it cannot preempt, and a tuner that blocks
   /// without computing (sleep, I/O) is the asynchronous mode's case.
   /// Deterministic: the outcome depends on time only if a call really
-  /// computes for longer than the budget.
+  /// computes for longer than 99.5 % of the budget (the CPU mark is renewed
+  /// once it is 1/200 of the budget old, docs/supervisor.md).
   kSynchronous,
   /// Live use: every tuner but the PI baseline proposes on its own worker
   /// thread; the control thread waits at most the budget (measured from the
@@ -365,6 +367,11 @@ class Supervisor {
   std::vector<std::string> ids_;
   std::unique_ptr<ArbitrationPolicy> policy_;
   SupervisorConfig config_;
+  /// The thread-CPU mark of the synchronous budget check (CallTuners): CPU
+  /// time [s] of `cpu_mark_thread_` at steady time `cpu_mark_steady_s_`.
+  double cpu_mark_s_{0.0};
+  double cpu_mark_steady_s_{-std::numeric_limits<double>::infinity()};
+  std::thread::id cpu_mark_thread_{};
   plant::ReducedModel model_;
   SupervisorState state_;
   bool simplex_latched_{false};

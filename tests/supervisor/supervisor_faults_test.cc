@@ -19,6 +19,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <ctime>
 #include <mutex>
 #include <cmath>
 #include <functional>
@@ -44,6 +45,21 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 const tuners::Gains kAlt{0.3, 1.0e-3, 0.04};  // inside the default envelope
 const tuners::Gains kAlt2{0.2, 1.5e-3, 0.03};
 
+double ThreadCpuS() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+/// Computes (burns this thread's CPU) for `cpu_s` seconds of CPU time.
+void SpinCpu(double cpu_s) {
+  const double until = ThreadCpuS() + cpu_s;
+  volatile double x = 1.0;
+  while (ThreadCpuS() < until) {
+    for (int i = 0; i < 1000; ++i) x = x * 1.0000001;
+  }
+}
+
 /// A tuner whose every step is a script: what it returns, whether it throws,
 /// how long it "takes" (on an injected clock or a real sleep), its health.
 class ScriptTuner final : public tuners::GainTuner {
@@ -53,6 +69,7 @@ class ScriptTuner final : public tuners::GainTuner {
     bool throws{false};
     double advance_clock_s{0.0};  ///< added to the injected clock during the call
     double sleep_s{0.0};          ///< real sleep during the call
+    double spin_s{0.0};           ///< thread CPU time burnt during the call
   };
   ScriptTuner(std::string name, std::function<Step(double t_s)> script, double* clock = nullptr)
       : name_(std::move(name)), script_(std::move(script)), clock_(clock) {}
@@ -68,6 +85,7 @@ class ScriptTuner final : public tuners::GainTuner {
     const Step s = script_(obs.t_s);
     if (clock_) *clock_ += s.advance_clock_s;
     if (s.sleep_s > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(s.sleep_s));
+    if (s.spin_s > 0.0) SpinCpu(s.spin_s);
     if (s.throws) throw std::runtime_error("scripted \"failure\"");
     return s.gains;
   }
@@ -361,6 +379,38 @@ TEST(SupervisorFaults, T15ThrowingTunerIsContainedAndCounted) {
   EXPECT_NE(latches[1]->evidence.find("\"clear_steps_required\":120"), std::string::npos) << latches[1]->evidence;
   // The message (with its quotes) is in strict JSON.
   EXPECT_NE(latches[0]->evidence.find("scripted \\\"failure\\\""), std::string::npos) << latches[0]->evidence;
+}
+
+// The synchronous budget on the real clocks: a call over the budget in wall
+// time is rejected only if it computed for longer than the budget (its CPU
+// time), so a call that is slow because it waited (here: slept, as a
+// preempted thread would) keeps its proposal. The CPU mark is renewed at a
+// step's start once it is older than 1/200 of the budget: the test's own
+// computing between two steps is not charged to the next call.
+TEST(SupervisorFaults, SynchronousBudgetIsJudgedOnTheCallsOwnCpuTime) {
+  auto tuner = std::make_unique<ScriptTuner>("pinn", [&](double t) {
+    ScriptTuner::Step s;
+    if (t == 10 || t == 15) s.sleep_s = 0.12;  // 2.4x the budget in wall time, no CPU
+    if (t == 20) s.spin_s = 0.12;              // 2.4x the budget in CPU time
+    return s;
+  });
+  SupervisorConfig cfg;
+  cfg.tuner_budget_s = 0.05;
+  Supervisor sup(Set(One(std::move(tuner))), std::make_unique<FixedPolicy>("pinn", 1), {}, cfg);
+  const Trace r = Drive(sup, 40, 0.0, [](int k, const StepOutput&) {
+    if (k == 14) SpinCpu(0.12);  // the caller computes between two steps
+  });
+  ExpectCommandsValid(r);
+  for (int k = 1; k < 40; ++k) {
+    if (k == 20) continue;
+    EXPECT_TRUE(r.out[k].slots[1].valid) << "k " << k << ": " << r.out[k].slots[1].cause;
+  }
+  EXPECT_EQ(r.out[20].slots[1].cause, cause::kTunerDeadline);
+  EXPECT_EQ(r.out[20].active, 0);
+  const auto latches = r.Of("tuner_latch");
+  ASSERT_EQ(latches.size(), 1u);
+  EXPECT_EQ(latches[0]->t_s, 20.0);
+  EXPECT_NE(latches[0]->evidence.find(" s CPU ("), std::string::npos) << latches[0]->evidence;
 }
 
 TEST(SupervisorFaults, T15AsynchronousModeNeverWaitsMoreThanTheBudget) {
