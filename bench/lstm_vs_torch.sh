@@ -2,8 +2,9 @@
 # The LSTM window side by side with PyTorch, in one invocation: batch-1
 # inference of one 30-step window of the paper's network (4 -> 50 -> 25 -> 3,
 # float64, one thread), by bench/lstm_bench (BM_LstmInferBatch1/30) and by
-# bench/lstm_torch_reference.py, each the median of its repetitions; prints
-# both (CPU and wall time) and the ratio PyTorch / C++.
+# bench/lstm_torch_reference.py, each the median of its repetitions, and the
+# tuner's per-step cost of the same window (BM_LstmStreamPush/30); prints
+# each (CPU and wall time) and the ratios PyTorch / C++.
 #
 # Usage: bench/lstm_vs_torch.sh [BUILD_DIR] [REPETITIONS]
 #   BUILD_DIR    a build with -DHRSG_BUILD_BENCH=ON (default: build)

@@ -648,7 +648,7 @@ std::vector<Supervisor::CallResult> Supervisor::CallTuners(const tuners::Observa
   // call over the budget on the (cheap) steady clock is confirmed on the
   // thread's CPU time, so that preemption on a loaded machine never rejects a
   // proposal: a simulated run stays deterministic. The CPU time since the
-  // mark bounds the call's own from above. The mark (a system call, 3-5 us
+  // mark bounds the call's own from above. The mark (a system call, ~4 us
   // on this VM, ~8 % of a step) is renewed when it is more than 1/200 of the
   // budget old on the steady clock (or was taken on another thread), so the
   // bound exceeds the call's own CPU time by at most that (1 ms of the
