@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <vector>
 
@@ -114,13 +115,15 @@ struct SequenceResult {
   double rhs_per_step{0.0};
 };
 
-SequenceResult RunSequenceAgainstReference(ReducedPlantParams params) {
+SequenceResult RunSequenceAgainstReference(ReducedPlantParams params, double flow0_kg_s = kNominal.steam_flow_kg_s,
+                                           double flow_ramp_kg_s_per_s = 0.0) {
   ReducedPlantParams ref_params;
   ref_params.integrator = ReducedIntegrator::kBdf;
   ref_params.cvode.rel_tol = 1e-13;
   ref_params.cvode.abs_tol = 1e-12;
   ReducedPlant p(params), ref(ref_params);
   ExogenousInputs in = kNominal;
+  in.steam_flow_kg_s = flow0_kg_s;
   const double u0 = p.InitializeSteady(0.0, in, 515.0);
   ref.InitializeSteady(0.0, in, 515.0);
   SequenceResult r;
@@ -128,6 +131,7 @@ SequenceResult RunSequenceAgainstReference(ReducedPlantParams params) {
   for (int k = 0; k < kSteps; ++k) {
     in.t_gt_c = 530.0 + (k > 1000 ? std::min(30.0, (k - 1000) * 0.05) : 0.0);
     in.leak_kg_s = k > 2000 ? 0.25 : 0.0;
+    in.steam_flow_kg_s = flow0_kg_s + flow_ramp_kg_s_per_s * std::clamp(k - 1500, 0, 1000);
     const double u = u0 + 0.05 * ((k % 20) < 10 ? 1.0 : -1.0) + 0.3 * std::sin(k * 0.01) + (k > 3000 ? 0.8 : 0.0);
     const IntegratorStatus s = p.Advance(u, in, 1.0);
     EXPECT_TRUE(s.ok()) << s.message;
@@ -157,6 +161,27 @@ TEST(ReducedPlantIntegration, ErkIsAsAccurateAsBdfWithFewerRightHandSides) {
   // error is well above ERK's bound, and BDF restarts cost it > 30 RHS a step.
   EXPECT_GT(bdf.max_temp_err_c, 3e-7);
   EXPECT_GT(bdf.rhs_per_step, 30.0);
+}
+
+// The same at part load, where the loop is slowest and the delay longest: 30
+// kg/s (the envelope's lower end), ramping to 50 kg/s between 1500 and 2500
+// s, with the same command, exhaust ramp, leak and valve step. Measured
+// (2026-12-21): ERK max 2.8e-8 degC / 4.4e-9 kg/s at 13.8 right-hand sides
+// a step; BDF at its shipped rel_tol 1e-10: 2.1e-5 degC at 23.1. Same bounds
+// as at 65 kg/s.
+TEST(ReducedPlantIntegration, ErkIsAsAccurateAsBdfAtPartLoadAndThroughAFlowRamp) {
+  const ReducedPlantParams erk_params;
+  ReducedPlantParams bdf_params;
+  bdf_params.integrator = ReducedIntegrator::kBdf;
+  const SequenceResult erk = RunSequenceAgainstReference(erk_params, 30.0, 0.02);
+  const SequenceResult bdf = RunSequenceAgainstReference(bdf_params, 30.0, 0.02);
+  std::printf("FIGURE part load: ERK %.3g degC %.3g kg/s %.1f RHS, BDF %.3g degC %.1f RHS\n", erk.max_temp_err_c,
+              erk.max_valve_err_kg_s, erk.rhs_per_step, bdf.max_temp_err_c, bdf.rhs_per_step);
+  EXPECT_LT(erk.max_temp_err_c, 3e-7);
+  EXPECT_LT(erk.max_valve_err_kg_s, 2e-7);
+  EXPECT_LE(erk.max_temp_err_c, bdf.max_temp_err_c);
+  EXPECT_LE(erk.rhs_per_step, 25.0);
+  EXPECT_LT(erk.rhs_per_step, bdf.rhs_per_step);
 }
 
 // The counter adds up across the Reset of every control step: it grows at
