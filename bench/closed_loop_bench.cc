@@ -1,5 +1,5 @@
 // Cost of the closed loop: one control step (sensors, supervisor with every
-// tuner in shadow, control law, one CVODE integration of the reduced plant
+// tuner in shadow, control law, one ARKODE (DP5) integration of the reduced plant
 // over dt = 1 s), and a whole paper-scenario run without file output.
 #include <benchmark/benchmark.h>
 
@@ -23,7 +23,7 @@ void BM_ReducedPlantAdvance(benchmark::State& state) {
   double u = u0;
   long k = 0;
   for (auto _ : state) {
-    u = u0 + 0.05 * ((k++ % 20) < 10 ? 1.0 : -1.0);  // a square wave keeps CVODE honest
+    u = u0 + 0.05 * ((k++ % 20) < 10 ? 1.0 : -1.0);  // a square wave keeps the integrator honest
     auto s = p.Advance(u, in, 1.0);
     benchmark::DoNotOptimize(s.flag);
   }
