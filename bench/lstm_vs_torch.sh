@@ -27,7 +27,7 @@ trap 'rm -f "$cpp_json"' EXIT
 torch_out=$(/usr/bin/python3 "$root/bench/lstm_torch_reference.py" --repetitions "$reps") ||
   { echo "lstm_vs_torch.sh: lstm_torch_reference.py failed" >&2; exit 2; }
 
-/usr/bin/python3 - "$cpp_json" "$torch_out" <<'PY'
+/usr/bin/python3 - "$cpp_json" "$torch_out" <<'PY' || { echo "lstm_vs_torch.sh: the summary failed (a benchmark or the PyTorch output missing)" >&2; exit 2; }
 import json, re, sys
 runs = json.load(open(sys.argv[1]))["benchmarks"]
 def median(name):
