@@ -209,16 +209,20 @@ TEST(ShadowCli, ABadTagMapIsRefusedWithFileLineKeyBeforeAnythingIsWritten) {
 }
 
 TEST(ShadowCli, SigintFinishesThePeriodCommitsTheLogsAndWritesKpis) {
-  // Real time (1 s periods): SIGINT after about 2.5 s, mid-run with no
-  // duration; the handler's flag ends the run at the end of its period.
+  // Real time (1 s periods), no duration: SIGINT once two periods are in
+  // the log (the .partial file has its header and two rows; polled, so a
+  // slow start-up on a loaded machine does not shorten the run), and the
+  // handler's flag ends the run at the end of its period.
   const Fixture& f = Work();
   ModbusTestServer server(f.record, f.tags, f.dir, {}, 0, "sigint");
   const fs::path out = f.dir / "sigint";
   const fs::path script = f.dir / "sigint.sh";
   test_support::WriteFile(script, ShellQuoted(HRSG_CLI_PATH) + " " + Shadow(server.url(), out, "--speed 1") +
                                       " > " + ShellQuoted(f.dir / "sigint.out") + " 2> " +
-                                      ShellQuoted(f.dir / "sigint.err") + " &\npid=$!\nsleep 2.5\nkill -INT $pid\n"
-                                      "wait $pid\nexit $?\n");
+                                      ShellQuoted(f.dir / "sigint.err") + " &\npid=$!\ni=0\nwhile [ $i -lt 600 ]; do\n"
+                                      "  n=$(wc -l < " + ShellQuoted(out / "timeseries.csv.partial") +
+                                      " 2>/dev/null || echo 0)\n  [ \"$n\" -ge 3 ] && break\n  sleep 0.05; i=$((i+1))\n"
+                                      "done\nkill -INT $pid\nwait $pid\nexit $?\n");
   const int status = std::system(("/bin/sh " + ShellQuoted(script)).c_str());
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 0) << test_support::Slurp(f.dir / "sigint.err");
