@@ -118,6 +118,19 @@ class MpiCellsRun : public ::testing::Test {
   std::mutex mu_;
 };
 
+// The load imbalance is the busiest rank's time over the mean: 1 when all
+// ranks were equally busy, NaN when nothing ran.
+TEST(MpiCells, LoadImbalanceIsTheBusiestRankOverTheMean) {
+  CellAccounting a;
+  EXPECT_TRUE(std::isnan(a.imbalance()));
+  a.busy_s = {2.0, 1.0, 3.0};
+  EXPECT_DOUBLE_EQ(a.imbalance(), 1.5);
+  a.busy_s = {4.0, 4.0};
+  EXPECT_EQ(a.imbalance(), 1.0);
+  a.busy_s = {0.0, 0.0};
+  EXPECT_TRUE(std::isnan(a.imbalance()));
+}
+
 TEST_F(MpiCellsRun, LongestFirstEachCommittedAFailedOneNotAndResumeRunsOnlyTheMissing) {
   const std::vector<CellOutcome> first = Run(true);
   EXPECT_EQ(ran_, (std::vector<std::string>{"b", "d", "c", "a"})) << "longest first, ties in cell order";
@@ -133,6 +146,9 @@ TEST_F(MpiCellsRun, LongestFirstEachCommittedAFailedOneNotAndResumeRunsOnlyTheMi
   const CellAccounting acc = LastAccounting();
   EXPECT_EQ(acc.cells, std::vector<long>{4});
   EXPECT_NEAR(acc.sim_days, 2110.0 / 86400.0, 1e-15);
+  // One process: its busy time is the cells' (measured, > 0), so max / mean is 1.
+  ASSERT_EQ(acc.busy_s.size(), 1u);
+  EXPECT_GT(acc.busy_s[0], 0.0);
   EXPECT_EQ(acc.imbalance(), 1.0);
 
   opt_.resume = true;
