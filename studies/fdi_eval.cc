@@ -1,7 +1,5 @@
 #include "studies/fdi_eval.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>

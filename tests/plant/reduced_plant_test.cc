@@ -64,7 +64,10 @@ State CvodeRun(const ExogenousInputs& in, double u_cmd, double t_end, State* x0_
 // degC; on these strongly damped dynamics the global error stays of that order. RK4 at h = 1e-3 s on time
 // constants >= 3 s has a truncation error of ~(h/3)^4 ~ 1e-14 relative, and
 // the valve's rate-limit kink costs O(h^2) once: the reference is exact to
-// far below 1e-6 degC. 1e-4 degC is twice the solver's error weight.
+// far below 1e-6 degC. 1e-4 degC, the bound of the first release (CVODE at
+// a looser tolerance), is now ~200x the error weight: these two tests guard
+// against gross errors (a wrong right-hand side, a lost input); the
+// integrators' accuracy is pinned by the ERK-against-BDF tests below (3e-7).
 constexpr double kTempTol_c = 1e-4;
 constexpr double kValveTol_kg_s = 1e-6;  // abs_tol 1e-6 on the valve state
 
