@@ -112,6 +112,16 @@ class MpiCellsRun : public ::testing::Test {
         opt_);
   }
   test_support::ScratchDir scratch_;
+  /// A Run(false) that must throw, its message containing `what`.
+  void ExpectRefused(const std::string& what, const char* case_name) {
+    try {
+      Run(false);
+      ADD_FAILURE() << case_name;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << case_name << ": " << e.what();
+    }
+  }
+
   std::vector<CellSpec> cells_;
   CellRunOptions opt_;
   std::vector<std::string> ran_;
@@ -164,25 +174,12 @@ TEST_F(MpiCellsRun, AResumeOfOtherOptionsOrBesideAForeignCellIsRefusedNamingTheF
   Run(false);
   opt_.resume = true;
   opt_.config = "options 2\n";
-  try {
-    Run(false);
-    ADD_FAILURE() << "resumed other options";
-  } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find((opt_.out_dir / kStudyManifest).string() + ":2: key 'config_sha256'"),
-              std::string::npos)
-        << e.what();
-  }
+  ExpectRefused((opt_.out_dir / kStudyManifest).string() + ":2: key 'config_sha256'", "resumed other options");
   EXPECT_TRUE(ran_.empty());
   opt_.config = "options 1\n";
   test_support::WriteFile(opt_.out_dir / "cells" / "e.json", "{}\n");
-  try {
-    Run(false);
-    ADD_FAILURE() << "resumed beside a foreign cell";
-  } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find((opt_.out_dir / "cells" / "e.json").string() + " is not a cell of this study"),
-              std::string::npos)
-        << e.what();
-  }
+  ExpectRefused((opt_.out_dir / "cells" / "e.json").string() + " is not a cell of this study",
+                "resumed beside a foreign cell");
   fs::remove(opt_.out_dir / "cells" / "e.json");
   // A cell file that is JSON but not a whole cell: refused by the study's
   // reader before any cell runs, naming the file and the key.
@@ -191,14 +188,8 @@ TEST_F(MpiCellsRun, AResumeOfOtherOptionsOrBesideAForeignCellIsRefusedNamingTheF
   };
   fs::remove(opt_.out_dir / "cells" / "c.json");
   test_support::WriteFile(opt_.out_dir / "cells" / "d.json", "{}\n");
-  try {
-    Run(false);
-    ADD_FAILURE() << "resumed beside a cell that is not whole";
-  } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find((opt_.out_dir / "cells" / "d.json").string() + ": key 'cell' is missing"),
-              std::string::npos)
-        << e.what();
-  }
+  ExpectRefused((opt_.out_dir / "cells" / "d.json").string() + ": key 'cell' is missing",
+                "resumed beside a cell that is not whole");
   EXPECT_TRUE(ran_.empty()) << "nothing runs before every cell file is read";
   test_support::WriteFile(opt_.out_dir / "cells" / "d.json", "{\"cell\": \"d\"}\n");
   Run(false);
