@@ -31,10 +31,12 @@ void BM_ReducedPlantAdvance(benchmark::State& state) {
 }
 BENCHMARK(BM_ReducedPlantAdvance);
 
+// Arg: the steam flow [kg/s]: 65 (the paper's point) and 30 (part load, the
+// envelope's lower end, where the PINN's stability projection works hardest).
 void BM_ClosedLoopStep(benchmark::State& state) {
   plant::ReducedPlant p;
   plant::SensorSuite sensors({}, 1);
-  const plant::ExogenousInputs in{545.0, 65.0, 0.1};
+  const plant::ExogenousInputs in{545.0, static_cast<double>(state.range(0)), 0.1};
   double u = p.InitializeSteady(0.0, in, 515.0);
   sensors.Initialize(p.Outputs());
   auto tuners_set = supervisor::MakeTuners({});
@@ -62,7 +64,7 @@ void BM_ClosedLoopStep(benchmark::State& state) {
     events.clear();
   }
 }
-BENCHMARK(BM_ClosedLoopStep);
+BENCHMARK(BM_ClosedLoopStep)->Arg(65)->Arg(30)->ArgNames({"flow_kg_s"});
 
 void BM_PaperScenarioRun(benchmark::State& state) {
   const auto sc = scenarios::LoadScenario(std::string(HRSG_SOURCE_DIR) + "/scenarios/paper_load_ramp_leak.toml");
